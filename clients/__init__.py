@@ -1,0 +1,1 @@
+"""granflow clients: the command line and the Python HTTP client."""

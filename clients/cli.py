@@ -1,0 +1,119 @@
+"""The ``granflow`` command line: local runs, plots and diagnostics, plus remote commands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from . import remote_commands
+
+__all__ = ["main", "build_parser"]
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from solvers import config_model, load_scene, make_solver
+    from solvers.run import run_to_file
+
+    scene = load_scene(args.scene or args.preset)
+    if args.t_end is not None:
+        scene = scene.model_validate(scene.model_dump() | {"t_end": args.t_end})
+    if args.output_interval is not None:
+        scene = scene.model_validate(scene.model_dump() | {"output_interval": args.output_interval})
+    config = dict(json.loads(args.config)) if args.config else {}
+    fields = config_model(args.solver).model_fields
+    if args.dx is not None:
+        if "dx" not in fields:
+            raise ValueError(f"--dx is a continuum option; the {args.solver} solver has no grid")
+        config["dx"] = args.dx
+    if args.fidelity is not None:
+        config["fidelity"] = args.fidelity
+    solver = make_solver(args.solver, scene, config)
+    out = Path(args.out or f"runs/{scene.name}-{args.solver}.h5")
+    frames = run_to_file(solver, out, progress=not args.quiet)
+    print(f"wrote {frames} frames to {out}")
+    if args.plot:
+        from solvers.plotting import plot_run
+
+        png = plot_run(out, args.plot if args.plot != "auto" else out.with_suffix(".png"))
+        print(f"wrote {png}")
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from solvers.plotting import plot_run
+
+    png = plot_run(args.run, args.out, t=args.t, particles=args.particles)
+    print(f"wrote {png}")
+    return 0
+
+
+def _cmd_diagnose(args: argparse.Namespace) -> int:
+    from solvers import read_run
+
+    run = read_run(args.run)
+    k = len(run) - 1 if args.t is None else run.index_at(args.t)
+    diag = {"t": float(run.t[k]), "V_pa": float(run.V_pa[k]), "inlet": bool(run.inlet[k])}
+    diag |= run.diagnostics_at(k)
+    if args.json:
+        print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v)
+                          for k, v in diag.items()}, indent=2))
+    else:
+        width = max(map(len, diag))
+        for name, value in diag.items():
+            print(f"{name:<{width}}  {value:.6g}" if isinstance(value, float) else f"{name:<{width}}  {value}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="granflow", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("run", help="run a scene and write a run file (HDF5)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("scene", nargs="?", help="scene file (.toml or .json)")
+    src.add_argument("--preset", default="paper-2022", help="preset scene name (default paper-2022)")
+    p.add_argument("--solver", choices=("continuum", "dem"), default="continuum")
+    p.add_argument("--t-end", type=float, help="end time, s (default: the scene's)")
+    p.add_argument("--output-interval", type=float, help="time between frames, s")
+    p.add_argument("--dx", type=float, help="continuum grid spacing, m")
+    p.add_argument("--fidelity", choices=("auto", "full"),
+                   help="auto: reduce to what the scene needs (default); full: no reductions")
+    p.add_argument("--config", help="solver config as JSON, e.g. '{\"cfl\": 0.4}'")
+    p.add_argument("--out", help="run file path (default runs/<scene>-<solver>.h5)")
+    p.add_argument("--plot", nargs="?", const="auto", help="also write a PNG (optional path)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("plot", help="draw a run file: overhead h map, centre-line profile, V_pa history")
+    p.add_argument("run", help="run file (.h5)")
+    p.add_argument("--out", help="PNG path (default: beside the run file)")
+    p.add_argument("--t", type=float, help="time of the snapshot, s (default: last frame)")
+    p.add_argument("--particles", action="store_true", help="DEM runs: overlay stored particles")
+    p.set_defaults(func=_cmd_plot)
+
+    p = sub.add_parser("diagnose", help="print the diagnostics of a run file")
+    p.add_argument("run", help="run file (.h5)")
+    p.add_argument("--t", type=float, help="time, s (default: last frame)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_diagnose)
+
+    remote_commands.add_commands(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, KeyError, FileNotFoundError) as exc:
+        print(f"granflow {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

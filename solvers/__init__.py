@@ -1,0 +1,45 @@
+"""granflow solvers: the scene schema, the continuum and DEM solvers, diagnostics and run files."""
+
+from .base import SOLVER_KINDS, Solver, config_model, make_solver
+from .errors import GranflowError, SolverDivergedError, StabilityLimitError
+from .observation import Observation
+from .presets import PRESETS, preset
+from .runfile import Run, RunWriter, read_run
+from .scene import (
+    Chute,
+    CoulombFriction,
+    Inlet,
+    InletSwitch,
+    Material,
+    MuIbFriction,
+    Obstacle,
+    PouliquenFriction,
+    Scene,
+    load_scene,
+)
+
+__all__ = [
+    "PRESETS",
+    "SOLVER_KINDS",
+    "Chute",
+    "CoulombFriction",
+    "GranflowError",
+    "Inlet",
+    "InletSwitch",
+    "Material",
+    "MuIbFriction",
+    "Observation",
+    "Obstacle",
+    "PouliquenFriction",
+    "Run",
+    "RunWriter",
+    "Scene",
+    "Solver",
+    "SolverDivergedError",
+    "StabilityLimitError",
+    "config_model",
+    "load_scene",
+    "make_solver",
+    "preset",
+    "read_run",
+]

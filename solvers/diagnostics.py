@@ -1,0 +1,178 @@
+"""Flow diagnostics shared by every solver: shock, granular vacuum, speeds.
+
+All functions take fields on a uniform cell-centred grid (arrays shaped (ny, nx),
+coordinates ``x`` (nx,) and ``y`` (ny,), m) so the continuum (on its compute grid)
+and the DEM (on its coarse-graining grid) are measured by the same code.
+
+Shock diagnostics are read on the centre line y = y_c of the *primary* obstacle
+(``scene.obstacles[0]``), from the fields interpolated linearly in y:
+
+* ``h2`` (m): the largest thickness within two diameters upstream of the cylinder's
+  forward face x_f = x_c - D/2 (the shock height at the obstacle's front).
+* the shock foot: scanning upstream from the position of ``h2``, the first cell at
+  which the thickness stops falling by more than ``FOOT_DROP`` (5 %) per cell, i.e.
+  the upstream edge of the captured jump. ``h1`` (m) and ``u1`` (m/s, the speed
+  |u|) are read there; ``Fr1 = u1 / sqrt(g h1 cos zeta)``.
+* the shock position x_s: where the thickness crosses (h1 + h2) / 2 between the foot
+  and the peak (linear interpolation); ``ssd_over_d = (x_f - x_s) / D``.
+* ``h2_theory`` (m): the normal-shock prediction of Eq. (19) from h1 and Fr1.
+
+They are NaN when there is no primary obstacle or no shock in front of it (peak
+thinner than ``VACUUM_THICKNESS``).
+
+The granular vacuum is the set of fluid cells with h < ``VACUUM_THICKNESS`` (the
+paper's h = 1 mm contour) that is connected (4-neighbour) to the downstream half of
+the primary obstacle: ``vacuum_area`` (m^2) and ``vacuum_length`` (m, from the rear
+face x_c + D/2 to the farthest vacuum cell edge); ``vacuum_open`` is 1 when the
+region reaches the outflow edge. ``front_x`` (m) is the downstream edge of the
+farthest cell thicker than ``VACUUM_THICKNESS``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage
+
+from .scene import Scene
+
+__all__ = [
+    "FOOT_DROP",
+    "VACUUM_THICKNESS",
+    "DIAGNOSTIC_NAMES",
+    "flow_diagnostics",
+    "mean_speeds",
+    "normal_shock_ratio",
+    "obstacle_mask",
+]
+
+VACUUM_THICKNESS = 1.0e-3
+"""Thickness below which a cell counts as granular vacuum, m (the paper's contour)."""
+FOOT_DROP = 0.05
+"""Relative drop per cell that still counts as inside the shock (see module doc)."""
+
+DIAGNOSTIC_NAMES = (
+    "h1",
+    "u1",
+    "Fr1",
+    "h2",
+    "h2_theory",
+    "ssd_over_d",
+    "x_shock",
+    "vacuum_area",
+    "vacuum_length",
+    "vacuum_open",
+    "front_x",
+)
+"""Names returned by :func:`flow_diagnostics`; solvers add V_pa, V_pa_wet and the masses."""
+
+
+def normal_shock_ratio(fr1: float) -> float:
+    """h2 / h1 across a stationary normal shock, Eq. (19)."""
+    return 0.5 * (math.sqrt(1.0 + 8.0 * fr1 * fr1) - 1.0)
+
+
+def obstacle_mask(x: np.ndarray, y: np.ndarray, scene: Scene, only: int | None = None) -> np.ndarray:
+    """Cells whose centres lie inside an obstacle (or only inside obstacle ``only``)."""
+    X, Y = np.meshgrid(x, y)
+    mask = np.zeros(X.shape, dtype=bool)
+    obstacles = scene.obstacles if only is None else [scene.obstacles[only]]
+    for ob in obstacles:
+        mask |= (X - ob.center[0]) ** 2 + (Y - ob.center[1]) ** 2 < ob.radius**2
+    return mask
+
+
+def mean_speeds(h: np.ndarray, u: np.ndarray, v: np.ndarray, solid: np.ndarray) -> tuple[float, float]:
+    """(V_pa, V_pa_wet), m/s: mean speed over all fluid cells, and over cells with h >= 1 mm."""
+    speed = np.hypot(u, v)
+    fluid = ~solid
+    wet = fluid & (h >= VACUUM_THICKNESS)
+    v_all = float(speed[fluid].mean()) if fluid.any() else 0.0
+    v_wet = float(speed[wet].mean()) if wet.any() else 0.0
+    return v_all, v_wet
+
+
+def _centre_line(field: np.ndarray, y: np.ndarray, yc: float) -> np.ndarray:
+    """Field interpolated linearly in y to y = yc, per column."""
+    if field.shape[0] == 1:
+        return field[0]
+    j = int(np.clip(np.searchsorted(y, yc) - 1, 0, len(y) - 2))
+    w = float(np.clip((yc - y[j]) / (y[j + 1] - y[j]), 0.0, 1.0))
+    return (1.0 - w) * field[j] + w * field[j + 1]
+
+
+def _shock(h: np.ndarray, u: np.ndarray, v: np.ndarray, x: np.ndarray, y: np.ndarray,
+           scene: Scene) -> dict[str, float]:
+    nan = dict.fromkeys(("h1", "u1", "Fr1", "h2", "h2_theory", "ssd_over_d", "x_shock"), math.nan)
+    if not scene.obstacles:
+        return nan
+    ob = scene.obstacles[0]
+    xc, yc = ob.center
+    x_front = xc - ob.radius
+    hc = _centre_line(h, y, yc)
+    sc = np.hypot(_centre_line(u, y, yc), _centre_line(v, y, yc))
+    upstream = np.nonzero((x < x_front) & (x >= x_front - 2.0 * ob.diameter))[0]
+    if upstream.size == 0:
+        return nan
+    i2 = int(upstream[np.argmax(hc[upstream])])
+    h2 = float(hc[i2])
+    if h2 < VACUUM_THICKNESS:
+        return nan
+    i1 = i2
+    while i1 > 0 and hc[i1 - 1] < hc[i1] * (1.0 - FOOT_DROP):
+        i1 -= 1
+    h1 = float(hc[i1])
+    out = dict(nan, h2=h2)
+    if i1 == i2 or h1 <= 0.0:
+        return out
+    u1 = float(sc[i1])
+    g_n = scene.chute.g * math.cos(scene.chute.zeta)
+    fr1 = u1 / math.sqrt(g_n * h1)
+    h_mid = 0.5 * (h1 + h2)
+    k = i1
+    while hc[k + 1] < h_mid:
+        k += 1
+    frac = (h_mid - hc[k]) / (hc[k + 1] - hc[k])
+    x_s = float(x[k] + frac * (x[k + 1] - x[k]))
+    out.update(
+        h1=h1, u1=u1, Fr1=fr1, h2_theory=h1 * normal_shock_ratio(fr1),
+        ssd_over_d=(x_front - x_s) / ob.diameter, x_shock=x_s,
+    )
+    return out
+
+
+def _vacuum(h: np.ndarray, x: np.ndarray, y: np.ndarray, solid: np.ndarray,
+            scene: Scene) -> dict[str, float]:
+    if not scene.obstacles:
+        return {"vacuum_area": math.nan, "vacuum_length": math.nan, "vacuum_open": math.nan}
+    ob = scene.obstacles[0]
+    dx = float(x[1] - x[0]) if len(x) > 1 else scene.chute.length
+    dy = float(y[1] - y[0]) if len(y) > 1 else scene.chute.width
+    vacuum = (h < VACUUM_THICKNESS) & ~solid
+    labels, _ = ndimage.label(vacuum)
+    body = obstacle_mask(x, y, scene, only=0)
+    X, _ = np.meshgrid(x, y)
+    rim = ndimage.binary_dilation(body) & ~body & (X > ob.center[0])
+    ids = np.unique(labels[rim & vacuum])
+    ids = ids[ids > 0]
+    if ids.size == 0:
+        return {"vacuum_area": 0.0, "vacuum_length": 0.0, "vacuum_open": 0.0}
+    region = np.isin(labels, ids)
+    far = float(X[region].max() + 0.5 * dx)
+    return {
+        "vacuum_area": float(region.sum() * dx * dy),
+        "vacuum_length": max(0.0, far - (ob.center[0] + ob.radius)),
+        "vacuum_open": float(region[:, -1].any()),
+    }
+
+
+def flow_diagnostics(h: np.ndarray, u: np.ndarray, v: np.ndarray, x: np.ndarray,
+                     y: np.ndarray, solid: np.ndarray, scene: Scene) -> dict[str, float]:
+    """Shock, vacuum and front diagnostics of one snapshot (see the module docstring)."""
+    out = _shock(h, u, v, x, y, scene)
+    out.update(_vacuum(h, x, y, solid, scene))
+    wet_cols = np.nonzero((h >= VACUUM_THICKNESS).any(axis=0))[0]
+    dx = float(x[1] - x[0]) if len(x) > 1 else scene.chute.length
+    out["front_x"] = float(x[wet_cols[-1]] + 0.5 * dx) if wet_cols.size else scene.chute.x_min
+    return out

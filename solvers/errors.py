@@ -1,0 +1,26 @@
+"""granflow's exception tree for solver failures."""
+
+from __future__ import annotations
+
+__all__ = ["GranflowError", "SolverDivergedError", "StabilityLimitError"]
+
+
+class GranflowError(Exception):
+    """Base class of errors raised by granflow solvers."""
+
+
+class SolverDivergedError(GranflowError):
+    """The numerical solution became invalid (NaN, infinite or negative thickness).
+
+    Carries the simulated time ``t`` (s) and the place ``where`` (a description such
+    as ``"cell (i=12, j=40) at x=0.1745 m, y=0.0810 m"``).
+    """
+
+    def __init__(self, message: str, *, t: float, where: str):
+        super().__init__(f"{message} at t={t:.6g} s, {where}")
+        self.t = t
+        self.where = where
+
+
+class StabilityLimitError(GranflowError, ValueError):
+    """A requested numerical setting exceeds the solver's stability limit."""

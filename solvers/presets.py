@@ -1,0 +1,63 @@
+"""Named scenes: the paper's benchmark (Cui et al. 2022) and its variants."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from .scene import CoulombFriction, InletSwitch, MuIbFriction, Obstacle, Scene
+
+__all__ = ["PRESETS", "preset"]
+
+_PAPER_CYLINDER = Obstacle(center=(0.300, 0.100), diameter=0.028)
+_PAPER_RUN_OUT = [InletSwitch(t=1.0, on=False)]
+
+
+def _paper_2022() -> Scene:
+    """Sec. II C continuum benchmark: 40 deg chute, delta = 18 deg, inlet off at 1.0 s."""
+    return Scene(
+        name="paper-2022",
+        obstacles=[_PAPER_CYLINDER],
+        inlet_schedule=_PAPER_RUN_OUT,
+        friction=CoulombFriction(delta_deg=18.0),
+        t_end=1.3,
+    )
+
+
+def _paper_2022_mu_ib() -> Scene:
+    """Fig. 22: the mu(I_b) law with mu1 = 0.3939, mu2 = 0, I_b1 = 1.0, I_b2 = 1.1."""
+    return _paper_2022().model_copy(
+        update={"name": "paper-2022-mu-ib", "friction": MuIbFriction(), "t_end": 1.0,
+                "inlet_schedule": []}
+    )
+
+
+def _paper_2022_tan_21_5() -> Scene:
+    """Fig. 22 reference: constant mu = tan(21.5 deg) = 0.3939."""
+    return _paper_2022().model_copy(
+        update={"name": "paper-2022-tan-21.5", "friction": CoulombFriction(delta_deg=21.5),
+                "t_end": 1.0, "inlet_schedule": []}
+    )
+
+
+def _paper_2022_no_obstacle() -> Scene:
+    """The one-dimensional solution of the paper: no cylinder, steady inflow."""
+    return _paper_2022().model_copy(
+        update={"name": "paper-2022-no-obstacle", "obstacles": [], "inlet_schedule": [],
+                "t_end": 1.0}
+    )
+
+
+PRESETS: dict[str, Callable[[], Scene]] = {
+    "paper-2022": _paper_2022,
+    "paper-2022-mu-ib": _paper_2022_mu_ib,
+    "paper-2022-tan-21.5": _paper_2022_tan_21_5,
+    "paper-2022-no-obstacle": _paper_2022_no_obstacle,
+}
+
+
+def preset(name: str) -> Scene:
+    """The preset scene called ``name``; raises KeyError listing the known names."""
+    try:
+        return PRESETS[name]()
+    except KeyError:
+        raise KeyError(f"unknown preset {name!r}; known presets: {', '.join(sorted(PRESETS))}") from None

@@ -1,0 +1,66 @@
+"""The output loop: step a solver frame by frame and write a run file.
+
+The solver owns its time step (CFL or contact stability); this loop only decides
+when frames are taken and written, reports progress and honours a stop request.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+from tqdm.auto import tqdm
+
+from .base import Solver
+from .observation import Observation
+from .runfile import RunWriter
+
+__all__ = ["run_to_file"]
+
+FrameCallback = Callable[[int, Observation, dict[str, float]], None]
+
+
+def run_to_file(solver: Solver, path: str | Path, *, t_end: float | None = None,
+                output_interval: float | None = None, progress: bool = True,
+                on_frame: FrameCallback | None = None,
+                should_stop: Callable[[], bool] | None = None) -> int:
+    """Run ``solver`` from its current state to ``t_end`` writing a frame every ``output_interval``.
+
+    Defaults come from the scene. Frame 0 is the current state. ``on_frame(k, obs,
+    diagnostics)`` is called after each frame is on disk; ``should_stop()`` is polled
+    between frames and ends the run early (the file keeps every finished frame).
+    Returns the number of frames written.
+    """
+    scene = solver.scene
+    t_end = scene.t_end if t_end is None else float(t_end)
+    interval = scene.output_interval if output_interval is None else float(output_interval)
+    if not (math.isfinite(t_end) and t_end > solver.t):
+        raise ValueError(f"t_end must be finite and after the current time {solver.t} s, got {t_end}")
+    if not (math.isfinite(interval) and interval > 0):
+        raise ValueError(f"output_interval must be a finite number of seconds > 0, got {interval}")
+    n_frames = math.ceil((t_end - solver.t) / interval - 1e-9)
+    obs = solver.observe()
+    diag = solver.diagnostics()
+    with RunWriter(path, solver_kind=solver.kind, scene=scene, config=solver.config,
+                   x=obs.x, y=obs.y, solid=obs.solid, diagnostic_names=list(diag),
+                   describe=solver.describe()) as writer:
+        writer.append(obs, diag)
+        if on_frame:
+            on_frame(0, obs, diag)
+        bar = tqdm(total=round(t_end - solver.t, 6), unit="sim s", disable=not progress,
+                   desc=f"{solver.kind} {scene.name}", bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
+        with bar:
+            t0 = solver.t
+            for k in range(1, n_frames + 1):
+                if should_stop is not None and should_stop():
+                    break
+                target = min(t_end, t0 + k * interval)
+                obs = solver.step(target - solver.t)
+                diag = solver.diagnostics()
+                writer.append(obs, diag)
+                bar.update(round(obs.t - t0, 6) - bar.n)
+                bar.set_postfix(V_pa=f"{obs.V_pa:.3f}", inlet="on" if obs.inlet else "off")
+                if on_frame:
+                    on_frame(k, obs, diag)
+        return writer.frames

@@ -1,0 +1,178 @@
+"""Run files: HDF5 (h5py) storage of a run's frames, written incrementally.
+
+Layout (format "granflow-run", version 1)::
+
+    /                attrs: format, format_version, solver, scene (JSON), config (JSON),
+                            granflow_version, describe (JSON)
+    /x (nx), /y (ny), /solid (ny, nx)
+    /t (nt), /inlet (nt), /V_pa (nt)
+    /h, /u, /v (nt, ny, nx) float32, chunked by frame, gzip-compressed
+    /diagnostics/<name> (nt)
+
+Every appended frame is flushed, so a run killed midway leaves a readable file with
+every finished frame. :func:`read_run` opens a file as a :class:`Run`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from .observation import Observation
+from .scene import Scene
+
+__all__ = ["FORMAT", "FORMAT_VERSION", "Run", "RunWriter", "read_run", "granflow_version"]
+
+FORMAT = "granflow-run"
+FORMAT_VERSION = 1
+FIELDS = ("h", "u", "v")
+
+
+def granflow_version() -> str:
+    try:
+        return version("granflow")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+class RunWriter:
+    """Append frames of one run to an HDF5 file; use as a context manager.
+
+    ``diagnostic_names`` declares the per-frame diagnostics; ``describe`` is stored as
+    JSON in the root attributes (what the solver chose and why). The file is in SWMR
+    mode, so readers may open it (``swmr=True``) while frames are being appended.
+    """
+
+    def __init__(self, path: str | Path, *, solver_kind: str, scene: Scene, config: Any,
+                 x: np.ndarray, y: np.ndarray, solid: np.ndarray,
+                 diagnostic_names: list[str], describe: Mapping[str, Any] | None = None):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = h5py.File(self.path, "w", libver="latest")
+        f = self._file
+        f.attrs["format"] = FORMAT
+        f.attrs["format_version"] = FORMAT_VERSION
+        f.attrs["solver"] = solver_kind
+        f.attrs["scene"] = scene.model_dump_json()
+        f.attrs["config"] = config.model_dump_json() if hasattr(config, "model_dump_json") else json.dumps(config)
+        f.attrs["granflow_version"] = granflow_version()
+        f.attrs["describe"] = json.dumps(describe or {}, default=str)
+        ny, nx = solid.shape
+        f["x"] = np.asarray(x, dtype=np.float64)
+        f["y"] = np.asarray(y, dtype=np.float64)
+        f["solid"] = np.asarray(solid, dtype=bool)
+        for name, dtype in (("t", np.float64), ("inlet", np.bool_), ("V_pa", np.float64)):
+            f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(256,))
+        for name in FIELDS:
+            f.create_dataset(name, shape=(0, ny, nx), maxshape=(None, ny, nx), dtype=np.float32,
+                             chunks=(1, ny, nx), compression="gzip", compression_opts=4,
+                             shuffle=True)
+        group = f.create_group("diagnostics")
+        for name in diagnostic_names:
+            group.create_dataset(name, shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(256,))
+        self._nt = 0
+        self._file.swmr_mode = True
+
+    @property
+    def frames(self) -> int:
+        """Number of frames written."""
+        return self._nt
+
+    def append(self, obs: Observation, diagnostics: Mapping[str, float]) -> None:
+        """Write one frame and flush it to disk."""
+        f, k = self._file, self._nt
+        unknown = diagnostics.keys() - set(f["diagnostics"])
+        if unknown:
+            raise ValueError(f"diagnostics {sorted(unknown)} were not declared when the file was opened")
+        for name in ("t", "inlet", "V_pa"):
+            f[name].resize((k + 1,))
+        f["t"][k] = obs.t
+        f["inlet"][k] = obs.inlet
+        f["V_pa"][k] = obs.V_pa
+        for name in FIELDS:
+            ds = f[name]
+            ds.resize((k + 1, *ds.shape[1:]))
+            ds[k] = getattr(obs, name).astype(np.float32)
+        for name, ds in f["diagnostics"].items():
+            ds.resize((k + 1,))
+            ds[k] = float(diagnostics.get(name, math.nan))
+        self._nt = k + 1
+        f.flush()
+
+    def close(self) -> None:
+        if self._file.id.valid:
+            self._file.close()
+
+    def __enter__(self) -> RunWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+@dataclass
+class Run:
+    """A run file read into memory (small runs) or indexed lazily by frame."""
+
+    path: Path
+    solver: str
+    scene: Scene
+    config: dict[str, Any]
+    describe: dict[str, Any]
+    x: np.ndarray
+    y: np.ndarray
+    solid: np.ndarray
+    t: np.ndarray
+    inlet: np.ndarray
+    V_pa: np.ndarray
+    diagnostics: dict[str, np.ndarray]
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def frame(self, k: int) -> Observation:
+        """Frame ``k`` (negative counts from the end) as an Observation."""
+        k = range(len(self))[k]
+        with h5py.File(self.path, "r", swmr=True) as f:
+            h, u, v = (f[name][k].astype(np.float64) for name in FIELDS)
+        return Observation(t=float(self.t[k]), h=h, u=u, v=v, V_pa=float(self.V_pa[k]),
+                           x=self.x, y=self.y, solid=self.solid, inlet=bool(self.inlet[k]))
+
+    def frames(self) -> Iterator[Observation]:
+        """Every frame in time order."""
+        for k in range(len(self)):
+            yield self.frame(k)
+
+    def index_at(self, t: float) -> int:
+        """Index of the frame nearest to time t (s)."""
+        return int(np.argmin(np.abs(self.t - t)))
+
+    def diagnostics_at(self, k: int) -> dict[str, float]:
+        return {name: float(series[k]) for name, series in self.diagnostics.items()}
+
+
+def read_run(path: str | Path) -> Run:
+    """Open a granflow run file; raises ValueError if it is not one."""
+    path = Path(path)
+    with h5py.File(path, "r", swmr=True) as f:
+        if f.attrs.get("format") != FORMAT:
+            raise ValueError(f"{path} is not a granflow run file (format attribute missing)")
+        nt = f["t"].shape[0]
+        return Run(
+            path=path,
+            solver=str(f.attrs["solver"]),
+            scene=Scene.model_validate_json(f.attrs["scene"]),
+            config=json.loads(f.attrs["config"]),
+            describe=json.loads(f.attrs.get("describe", "{}")),
+            x=f["x"][:], y=f["y"][:], solid=f["solid"][:].astype(bool),
+            t=f["t"][:nt], inlet=f["inlet"][:nt].astype(bool), V_pa=f["V_pa"][:nt],
+            diagnostics={name: ds[:nt] for name, ds in f["diagnostics"].items()},
+        )

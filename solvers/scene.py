@@ -1,0 +1,381 @@
+"""The scene: the physical situation a granflow solver simulates.
+
+One pydantic v2 model, :class:`Scene`, is the schema for Python, scene files
+(TOML or JSON) and HTTP bodies. It holds physics only; numerical choices (grid
+spacing, CFL number, particle scale, symmetry) live in each solver's config.
+
+Axes and units (SI): x downslope, y cross-slope, z normal to the bed; gravity in
+chute axes is ``g * (sin zeta, 0, -cos zeta)``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    field_validator,
+    model_validator,
+)
+
+__all__ = [
+    "Chute",
+    "CoulombFriction",
+    "FrictionLaw",
+    "Inlet",
+    "InletSwitch",
+    "Material",
+    "MuIbFriction",
+    "Obstacle",
+    "PouliquenFriction",
+    "Scene",
+    "load_scene",
+]
+
+
+class _Model(BaseModel):
+    """Strict base: unknown fields, NaN and infinities are rejected."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class Chute(_Model):
+    """Inclined flat chute and the simulated window of it."""
+
+    inclination_deg: Annotated[float, Field(ge=0.0, lt=90.0)] = 40.0
+    """Chute inclination zeta from horizontal, degrees, in [0, 90)."""
+    g: Annotated[float, Field(gt=0.0, le=100.0)] = 9.80
+    """Gravitational acceleration, m/s^2."""
+    x_min: float = 0.150
+    """Upstream edge of the domain (the inlet), m."""
+    x_max: float = 0.480
+    """Downstream edge of the domain (outflow), m."""
+    y_min: float = 0.0
+    """Lateral edge of the domain, m."""
+    y_max: float = 0.200
+    """Other lateral edge of the domain, m."""
+    lateral: Literal["open", "wall", "periodic"] = "wall"
+    """Lateral boundaries: open (outflow), wall (frictional / slip sidewall) or periodic."""
+
+    @model_validator(mode="after")
+    def _extent(self) -> Chute:
+        if not self.x_max > self.x_min:
+            raise ValueError(f"chute.x_max ({self.x_max}) must be greater than chute.x_min ({self.x_min})")
+        if not self.y_max > self.y_min:
+            raise ValueError(f"chute.y_max ({self.y_max}) must be greater than chute.y_min ({self.y_min})")
+        return self
+
+    @property
+    def zeta(self) -> float:
+        """Inclination in radians."""
+        return math.radians(self.inclination_deg)
+
+    @property
+    def length(self) -> float:
+        """Downslope extent of the domain, m."""
+        return self.x_max - self.x_min
+
+    @property
+    def width(self) -> float:
+        """Cross-slope extent of the domain, m."""
+        return self.y_max - self.y_min
+
+
+class Obstacle(_Model):
+    """A vertical circular cylinder standing on the bed."""
+
+    center: tuple[float, float]
+    """Centre (x, y) of the cylinder, m."""
+    diameter: Annotated[float, Field(gt=0.0)] = 0.028
+    """Outer diameter, m, > 0."""
+
+    @property
+    def radius(self) -> float:
+        return 0.5 * self.diameter
+
+
+class Inlet(_Model):
+    """Uniform inflow through the upstream edge x = x_min."""
+
+    h0: Annotated[float, Field(gt=0.0, le=1.0)] = 0.015
+    """Inlet thickness, m, in (0, 1]."""
+    u0: Annotated[float, Field(ge=0.0, le=50.0)] = 1.1521
+    """Depth-averaged downslope inlet velocity, m/s, in [0, 50]."""
+    v0: Annotated[float, Field(ge=-50.0, le=50.0)] = 0.0
+    """Depth-averaged cross-slope inlet velocity, m/s, in [-50, 50]."""
+    profile: Literal["uniform", "linear"] = "uniform"
+    """Velocity profile over the depth (DEM insertion): uniform u0, or linear
+    between ``basal_velocity_ratio * u0`` at the bed and the free-surface value
+    that keeps the depth average at u0 (the paper's Sec. V A)."""
+    basal_velocity_ratio: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
+    """For the linear profile: basal velocity / depth-averaged velocity, in [0, 1]."""
+    y_range: tuple[float, float] | None = None
+    """Cross-slope extent (y_lo, y_hi) of the inlet, m; None means the full width."""
+    on_at_start: bool = True
+    """Whether the inlet delivers material from t = 0."""
+
+    @model_validator(mode="after")
+    def _range(self) -> Inlet:
+        if self.y_range is not None and not self.y_range[1] > self.y_range[0]:
+            raise ValueError(f"inlet.y_range {self.y_range} must be (y_lo, y_hi) with y_hi > y_lo")
+        return self
+
+
+class InletSwitch(_Model):
+    """At time ``t`` the inlet turns on (``on=True``) or off."""
+
+    t: Annotated[float, Field(ge=0.0)]
+    """Switch time, s, >= 0."""
+    on: bool
+
+
+class Material(_Model):
+    """DEM particle properties (the paper's Table I) and the continuum density."""
+
+    diameter: Annotated[float, Field(gt=0.0, le=0.1)] = 0.001
+    """Particle diameter d, m, in (0, 0.1]."""
+    density: Annotated[float, Field(gt=0.0, le=30000.0)] = 811.54
+    """Particle density rho_s, kg/m^3 (also converts continuum volume to mass, Eq. 15)."""
+    youngs_modulus: Annotated[float, Field(gt=0.0, le=1e12)] = 5.17e6
+    """Young's modulus E, Pa."""
+    poisson_ratio: Annotated[float, Field(ge=0.0, lt=0.5)] = 0.25
+    """Poisson's ratio nu, in [0, 0.5)."""
+    restitution: Annotated[float, Field(gt=0.0, le=1.0)] = 0.55
+    """Normal coefficient of restitution e, in (0, 1]."""
+    friction_pp: Annotated[float, Field(ge=0.0, le=10.0)] = 0.4877
+    """Particle-particle sliding friction coefficient."""
+    friction_wall: Annotated[float, Field(ge=0.0, le=10.0)] = 0.3939
+    """Particle-wall (base, sidewalls, cylinder) sliding friction coefficient."""
+    rolling_friction: Annotated[float, Field(ge=0.0, le=1.0)] = 0.005
+    """Constant-torque rolling friction coefficient mu_r (Eq. B8)."""
+    size_dispersity: Annotated[float, Field(ge=0.0, le=0.5)] = 0.0
+    """Half-width of a uniform diameter distribution relative to d, in [0, 0.5]."""
+
+
+class CoulombFriction(_Model):
+    """Constant basal friction mu = tan(delta)."""
+
+    law: Literal["coulomb"] = "coulomb"
+    delta_deg: Annotated[float, Field(ge=0.0, lt=90.0)] = 18.0
+    """Basal friction angle delta, degrees, in [0, 90)."""
+
+    @property
+    def mu(self) -> float:
+        return math.tan(math.radians(self.delta_deg))
+
+
+class MuIbFriction(_Model):
+    """The paper's mu(I_b) law, Eqs. (20)-(21).
+
+    I_b = sqrt(2) (d / h) Fr with Fr = |u| / sqrt(g h cos zeta); mu = mu1 for
+    I_b <= I_b1, linear to mu2 at I_b2, mu2 beyond. I_b1 == I_b2 is a step change.
+    """
+
+    law: Literal["mu_ib"] = "mu_ib"
+    mu1: Annotated[float, Field(ge=0.0, le=10.0)] = 0.3939
+    mu2: Annotated[float, Field(ge=0.0, le=10.0)] = 0.0
+    I_b1: Annotated[float, Field(ge=0.0, le=1e3)] = 1.0
+    I_b2: Annotated[float, Field(ge=0.0, le=1e3)] = 1.1
+
+    @model_validator(mode="after")
+    def _order(self) -> MuIbFriction:
+        if self.I_b2 < self.I_b1:
+            raise ValueError(f"friction.I_b2 ({self.I_b2}) must be >= friction.I_b1 ({self.I_b1})")
+        return self
+
+
+class PouliquenFriction(_Model):
+    """Pouliquen and Forterre's mu(h, Fr) law for rough beds.
+
+    mu = tan(delta1) + (tan(delta2) - tan(delta1)) / (beta h / (L Fr) + 1),
+    so mu -> tan(delta1) as Fr -> 0 (the static value) and -> tan(delta2) for fast, thin flow.
+    """
+
+    law: Literal["pouliquen"] = "pouliquen"
+    delta1_deg: Annotated[float, Field(ge=0.0, lt=90.0)] = 21.0
+    delta2_deg: Annotated[float, Field(ge=0.0, lt=90.0)] = 33.9
+    beta: Annotated[float, Field(gt=0.0, le=10.0)] = 0.136
+    L: Annotated[float, Field(gt=0.0, le=1.0)] = 0.00065
+    """Characteristic length of the bed roughness, m."""
+
+    @model_validator(mode="after")
+    def _order(self) -> PouliquenFriction:
+        if self.delta2_deg < self.delta1_deg:
+            raise ValueError(
+                f"friction.delta2_deg ({self.delta2_deg}) must be >= friction.delta1_deg ({self.delta1_deg})"
+            )
+        return self
+
+
+FrictionLaw = Annotated[
+    CoulombFriction | MuIbFriction | PouliquenFriction, Field(discriminator="law")
+]
+
+
+class Scene(_Model):
+    """A granular chute flow: chute, obstacles, inlet and its schedule, material, friction, timing."""
+
+    name: str = "custom"
+    chute: Chute = Chute()
+    obstacles: list[Obstacle] = []
+    inlet: Inlet = Inlet()
+    inlet_schedule: list[InletSwitch] = []
+    """Inlet switches, sorted by time: this is how run-up and run-out are driven."""
+    material: Material = Material()
+    friction: FrictionLaw = CoulombFriction()
+    """Basal friction law of the continuum model."""
+    t_end: Annotated[float, Field(gt=0.0, le=1e4)] = 1.3
+    """End of the simulation, s, in (0, 1e4]."""
+    output_interval: Annotated[float, Field(gt=0.0, le=1e4)] = 0.01
+    """Simulated time between stored frames, s."""
+    obs_dx: Annotated[float, Field(gt=0.0, le=1.0)] = 0.002
+    """Spacing of the observation grid shared by all solvers, m."""
+
+    @field_validator("inlet_schedule")
+    @classmethod
+    def _sorted(cls, schedule: list[InletSwitch]) -> list[InletSwitch]:
+        times = [s.t for s in schedule]
+        if any(b < a for a, b in zip(times, times[1:], strict=False)):
+            raise ValueError(f"inlet_schedule times must be sorted ascending, got {times}")
+        return schedule
+
+    @model_validator(mode="after")
+    def _geometry(self) -> Scene:
+        c = self.chute
+        for k, ob in enumerate(self.obstacles):
+            x, y = ob.center
+            if not (c.x_min <= x <= c.x_max and c.y_min <= y <= c.y_max):
+                raise ValueError(
+                    f"obstacles[{k}].center {ob.center} must lie inside the domain "
+                    f"x in [{c.x_min}, {c.x_max}], y in [{c.y_min}, {c.y_max}]"
+                )
+            if ob.diameter >= min(c.length, c.width):
+                raise ValueError(
+                    f"obstacles[{k}].diameter {ob.diameter} must be smaller than the domain "
+                    f"({min(c.length, c.width)} m)"
+                )
+            for j in range(k):
+                other = self.obstacles[j]
+                gap = math.dist(ob.center, other.center) - ob.radius - other.radius
+                if gap <= 0.0:
+                    raise ValueError(
+                        f"obstacles[{k}] overlaps obstacles[{j}] (gap {gap:.4g} m); "
+                        "obstacles must not touch or overlap"
+                    )
+        if self.inlet.y_range is not None:
+            lo, hi = self.inlet.y_range
+            if lo < c.y_min or hi > c.y_max:
+                raise ValueError(
+                    f"inlet.y_range {self.inlet.y_range} must lie within [{c.y_min}, {c.y_max}]"
+                )
+        if self.obs_dx > 0.5 * min(c.length, c.width):
+            raise ValueError(
+                f"obs_dx ({self.obs_dx}) must be at most half the smaller domain extent "
+                f"({0.5 * min(c.length, c.width)} m)"
+            )
+        if self.output_interval > self.t_end:
+            raise ValueError(
+                f"output_interval ({self.output_interval}) must not exceed t_end ({self.t_end})"
+            )
+        return self
+
+    # -- derived quantities -------------------------------------------------
+
+    def inlet_on_at(self, t: float) -> bool:
+        """Inlet state from ``on_at_start`` and the schedule at time t (s)."""
+        on = self.inlet.on_at_start
+        for switch in self.inlet_schedule:
+            if switch.t <= t:
+                on = switch.on
+        return on
+
+    def inlet_span(self) -> tuple[float, float]:
+        """Cross-slope extent of the inlet, m."""
+        return self.inlet.y_range or (self.chute.y_min, self.chute.y_max)
+
+    def mass_flow_rate(self) -> float:
+        """Inlet mass flow while on, kg/s: m_dot = h0 W u0 rho_s (Eq. 15)."""
+        lo, hi = self.inlet_span()
+        return self.inlet.h0 * (hi - lo) * self.inlet.u0 * self.material.density
+
+    def obs_shape(self) -> tuple[int, int]:
+        """(ny, nx) of the observation grid."""
+        c = self.chute
+        return (max(1, round(c.width / self.obs_dx)), max(1, round(c.length / self.obs_dx)))
+
+    def obs_axes(self):
+        """Cell-centre coordinates (x, y) of the observation grid, m."""
+        import numpy as np
+
+        ny, nx = self.obs_shape()
+        c = self.chute
+        dx, dy = c.length / nx, c.width / ny
+        return (
+            c.x_min + dx * (np.arange(nx) + 0.5),
+            c.y_min + dy * (np.arange(ny) + 0.5),
+        )
+
+    def mirror_line(self) -> float | None:
+        """The line y = const about which the scene is mirror-symmetric, or None.
+
+        A scene is symmetric about the domain's centre line when the inlet is
+        (its span centred and v0 = 0) and every obstacle lies on the line or has
+        a mirror twin.
+        """
+        c = self.chute
+        ym = 0.5 * (c.y_min + c.y_max)
+        tol = 1e-9 * max(1.0, c.width)
+        lo, hi = self.inlet_span()
+        if self.inlet.v0 != 0.0 or abs((lo + hi) - 2 * ym) > tol:
+            return None
+        for ob in self.obstacles:
+            x, y = ob.center
+            twin = (x, 2 * ym - y)
+            if abs(y - ym) <= tol:
+                continue
+            if not any(
+                math.dist(twin, o.center) <= tol and abs(o.diameter - ob.diameter) <= tol
+                for o in self.obstacles
+            ):
+                return None
+        return ym
+
+    def is_one_dimensional(self) -> bool:
+        """True when nothing varies across the slope: no obstacle, inlet over the full width, v0 = 0."""
+        lo, hi = self.inlet_span()
+        c = self.chute
+        return (
+            not self.obstacles
+            and self.inlet.v0 == 0.0
+            and lo <= c.y_min
+            and hi >= c.y_max
+        )
+
+
+def load_scene(source: str | Path | Scene) -> Scene:
+    """A Scene from a Scene, a preset name, or a ``.toml`` / ``.json`` scene file."""
+    from .presets import PRESETS, preset
+
+    if isinstance(source, Scene):
+        return source
+    text = str(source)
+    if text in PRESETS:
+        return preset(text)
+    path = Path(text)
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"scene {text!r} is neither a preset ({', '.join(sorted(PRESETS))}) nor a file"
+        )
+    if path.suffix.lower() == ".toml":
+        data = tomllib.loads(path.read_text())
+    elif path.suffix.lower() == ".json":
+        data = json.loads(path.read_text())
+    else:
+        raise ValueError(f"scene file {path.name!r} must end in .toml or .json")
+    return Scene.model_validate(data)
