@@ -1,0 +1,128 @@
+"""The observation space of the granflow envs and the conversion of a solver snapshot into it.
+
+An env observation is a ``Dict`` of float32 ``Box``es:
+
+* ``h`` (m), ``u`` and ``v`` (m/s), shaped (ny, nx): the solver's fields on the scene's
+  observation grid, or averaged over equal blocks of it onto a coarser ``shape`` whose
+  sizes divide the grid's (thickness as the block mean, velocities as thickness-weighted
+  means, so volume and momentum are kept);
+* ``V_pa`` (m/s), shape (1,): the paper's average particle speed.
+
+Bounds are physical estimates (:func:`speed_bound`, :func:`thickness_bound`); a value a
+solver reports beyond them is clipped to the bound and counted, never hidden: the env
+puts the count in ``info["clipped_cells"]``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from gymnasium import spaces
+
+from solvers import Observation, Scene, SolverDivergedError
+
+__all__ = ["ObservationAdapter", "speed_bound", "thickness_bound"]
+
+BOUND_MARGIN = 2.0
+"""Factor between the physical speed estimate and the declared velocity bound."""
+
+
+def speed_bound(scene: Scene) -> float:
+    """Largest depth-averaged speed the scene can produce, m/s (with margin ``BOUND_MARGIN``).
+
+    Sum of the inlet speed |(u0, v0)|, the largest speed gain of a collapsing inlet
+    layer 2 sqrt(g cos(zeta) h0) (the dam-break front), and the frictionless free-fall
+    gain over the domain length sqrt(2 g sin(zeta) L); basal friction and shocks only
+    take energy away.
+    """
+    c, inlet = scene.chute, scene.inlet
+    g_normal = c.g * math.cos(c.zeta)
+    estimate = (
+        math.hypot(inlet.u0, inlet.v0)
+        + 2.0 * math.sqrt(g_normal * inlet.h0)
+        + math.sqrt(2.0 * c.g * math.sin(c.zeta) * c.length)
+    )
+    return BOUND_MARGIN * estimate
+
+
+def thickness_bound(scene: Scene, speed_max: float) -> float:
+    """Largest thickness, m: the inlet layer plus the stagnation head speed_max^2 / (2 g cos zeta).
+
+    This is the height a flow reaches when all its kinetic energy is spent piling up in
+    front of an obstacle or a deposit.
+    """
+    c = scene.chute
+    return scene.inlet.h0 + speed_max**2 / (2.0 * c.g * math.cos(c.zeta))
+
+
+def _divisors(n: int) -> list[int]:
+    return [k for k in range(1, n + 1) if n % k == 0]
+
+
+class ObservationAdapter:
+    """Turns a solver :class:`~solvers.Observation` into the env's observation dict.
+
+    ``grid_shape`` is the scene's observation grid (ny, nx); ``shape`` (default: the
+    grid itself) is the (ny, nx) the env reports, each a divisor of the grid's.
+    """
+
+    def __init__(self, grid_shape: tuple[int, int], shape: tuple[int, int] | None,
+                 h_max: float, speed_max: float):
+        shape = tuple(grid_shape) if shape is None else tuple(int(n) for n in shape)
+        if len(shape) != 2 or any(n < 1 or g % n for n, g in zip(shape, grid_shape, strict=True)):
+            raise ValueError(
+                f"obs_shape {shape} must be (ny, nx) dividing the scene's observation grid "
+                f"{tuple(grid_shape)}: ny in {_divisors(grid_shape[0])} and nx in "
+                f"{_divisors(grid_shape[1])}"
+            )
+        for name, value in (("h_max", h_max), ("speed_max", speed_max)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        self.grid_shape = tuple(grid_shape)
+        self.shape = shape
+        self.h_max = float(h_max)
+        self.speed_max = float(speed_max)
+        self._block = (grid_shape[0] // shape[0], grid_shape[1] // shape[1])
+        self._coarse = shape != self.grid_shape
+        vel = {"low": -self.speed_max, "high": self.speed_max, "shape": shape, "dtype": np.float32}
+        self.space = spaces.Dict({
+            "h": spaces.Box(0.0, self.h_max, shape=shape, dtype=np.float32),
+            "u": spaces.Box(**vel),
+            "v": spaces.Box(**vel),
+            "V_pa": spaces.Box(0.0, self.speed_max, shape=(1,), dtype=np.float32),
+        })
+
+    def _block_mean(self, field: np.ndarray) -> np.ndarray:
+        (ny, nx), (by, bx) = self.shape, self._block
+        return field.reshape(ny, by, nx, bx).mean(axis=(1, 3))
+
+    def _fields(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if not self._coarse:
+            return obs.h, obs.u, obs.v
+        h = self._block_mean(obs.h)
+        wet = h > 0.0
+        safe = np.where(wet, h, 1.0)
+        u = np.where(wet, self._block_mean(obs.h * obs.u) / safe, 0.0)
+        v = np.where(wet, self._block_mean(obs.h * obs.v) / safe, 0.0)
+        return h, u, v
+
+    def __call__(self, obs: Observation) -> tuple[dict[str, np.ndarray], int]:
+        """(observation dict, number of values clipped to the declared bounds).
+
+        Raises :class:`~solvers.SolverDivergedError` for a non-finite field, which a
+        solver must never report.
+        """
+        h, u, v = self._fields(obs)
+        raw = {"h": h, "u": u, "v": v, "V_pa": np.array([obs.V_pa])}
+        for name, field in raw.items():
+            if not np.isfinite(field).all():
+                j, i = np.argwhere(~np.isfinite(np.atleast_2d(field)))[0]
+                raise SolverDivergedError(f"non-finite {name} in the observation", t=obs.t,
+                                          where=f"observation cell (row {j}, column {i})")
+        out, clipped = {}, 0
+        for name, box in self.space.items():
+            value = raw[name]
+            clipped += int(np.count_nonzero((value < box.low) | (value > box.high)))
+            out[name] = np.clip(value, box.low, box.high).astype(np.float32)
+        return out, clipped

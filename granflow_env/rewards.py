@@ -1,0 +1,181 @@
+"""Rewards of the granflow envs: small named pure functions of one step's outcome.
+
+Every reward is ``fn(outcome: StepOutcome, **params) -> float``; the envs select one by
+name (``reward="mass_delivered"``) with ``reward_kwargs`` bound to its parameters, or
+take the user's own callable of the same signature.
+
+Chute (inlet control, per step):
+
+* ``mass_delivered``: kg of material that left through the outflow edge x = x_max
+  during the step.
+* ``shock_height_penalty(limit)``: minus the relative excess (h2 - limit) / limit of the
+  shock height h2 at the primary obstacle over ``limit`` (m, default twice the inlet
+  thickness h0); 0 while h2 <= limit or without a shock.
+* ``delivery_with_shock_limit(limit)``: ``mass_delivered`` plus the shock penalty
+  weighted by the mass the inlet delivers in one step while on (so a 100 % excess
+  costs one step's full inflow).
+
+ObstaclePlacement (design, on the state the run ends in):
+
+* ``protect_zone(zone)``: minus the mass, kg, inside the rectangle
+  ``zone = (x_lo, x_hi, y_lo, y_hi)`` (m) at the end of the run: the avalanche-defence
+  objective, least material reaching the protected area. Default zone: the last
+  quarter of the chute, a quarter of its width wide, on its centre line.
+* ``least_peak_thickness``: minus the largest thickness, m, within one diameter of
+  any obstacle's face (the load on the obstacles).
+* ``largest_vacuum_area``: the area of granular vacuum (h < 1 mm) sheltered behind the
+  primary obstacle (``scene.obstacles[0]``), m^2 (see :mod:`solvers.diagnostics`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from functools import partial
+from typing import Any
+
+import numpy as np
+
+from solvers import Observation, Scene
+
+__all__ = [
+    "CHUTE_REWARDS",
+    "PLACEMENT_REWARDS",
+    "RewardFn",
+    "StepOutcome",
+    "default_zone",
+    "delivery_with_shock_limit",
+    "largest_vacuum_area",
+    "least_peak_thickness",
+    "mass_delivered",
+    "protect_zone",
+    "resolve_reward",
+    "shock_height_penalty",
+    "zone_mask",
+]
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """What a reward sees: the state before and after an env step, and the scene.
+
+    ``diagnostics`` are the solver's (:mod:`solvers.diagnostics` plus masses, kg);
+    undefined ones are NaN.
+    """
+
+    obs: Observation
+    diagnostics: Mapping[str, float]
+    previous_obs: Observation
+    previous_diagnostics: Mapping[str, float]
+    scene: Scene
+
+    @property
+    def duration(self) -> float:
+        """Simulated time the step covered, s."""
+        return self.obs.t - self.previous_obs.t
+
+
+RewardFn = Callable[..., float]
+
+
+# -- inlet control ------------------------------------------------------------
+
+
+def mass_delivered(o: StepOutcome) -> float:
+    """Mass that left through x = x_max during the step, kg."""
+    return o.diagnostics["mass_out"] - o.previous_diagnostics["mass_out"]
+
+
+def shock_height_penalty(o: StepOutcome, limit: float | None = None) -> float:
+    """-(h2 - limit) / limit when the shock height h2 exceeds ``limit`` (m), else 0."""
+    limit = 2.0 * o.scene.inlet.h0 if limit is None else float(limit)
+    h2 = o.diagnostics.get("h2", math.nan)
+    if not math.isfinite(h2) or h2 <= limit:
+        return 0.0
+    return -(h2 - limit) / limit
+
+
+def delivery_with_shock_limit(o: StepOutcome, limit: float | None = None) -> float:
+    """``mass_delivered`` + (inlet mass per step) * ``shock_height_penalty``, kg."""
+    full_step = o.scene.mass_flow_rate() * o.duration
+    return mass_delivered(o) + full_step * shock_height_penalty(o, limit)
+
+
+# -- obstacle placement -------------------------------------------------------
+
+
+def default_zone(scene: Scene) -> tuple[float, float, float, float]:
+    """The last quarter of the chute, a quarter of its width wide, on its centre line, m."""
+    c = scene.chute
+    yc = 0.5 * (c.y_min + c.y_max)
+    return (c.x_max - 0.25 * c.length, c.x_max, yc - 0.125 * c.width, yc + 0.125 * c.width)
+
+
+def zone_mask(x: np.ndarray, y: np.ndarray, zone: tuple[float, float, float, float]) -> np.ndarray:
+    """Cells (ny, nx) whose centres lie in ``zone = (x_lo, x_hi, y_lo, y_hi)``; at least one."""
+    x_lo, x_hi, y_lo, y_hi = (float(z) for z in zone)
+    if not (x_hi > x_lo and y_hi > y_lo):
+        raise ValueError(f"zone {zone} must be (x_lo, x_hi, y_lo, y_hi) with x_hi > x_lo "
+                         "and y_hi > y_lo (m)")
+    X, Y = np.meshgrid(x, y)
+    mask = (X >= x_lo) & (X <= x_hi) & (Y >= y_lo) & (Y <= y_hi)
+    if not mask.any():
+        raise ValueError(
+            f"zone {zone} holds no observation cell centre (x from {x[0]:.4g} to {x[-1]:.4g} m, "
+            f"y from {y[0]:.4g} to {y[-1]:.4g} m)"
+        )
+    return mask
+
+
+def _cell_area(obs: Observation, scene: Scene) -> float:
+    ny, nx = obs.h.shape
+    return (scene.chute.length / nx) * (scene.chute.width / ny)
+
+
+def protect_zone(o: StepOutcome, zone: tuple[float, float, float, float] | None = None) -> float:
+    """Minus the mass inside ``zone`` (m; default :func:`default_zone`) at the run's end, kg."""
+    zone = default_zone(o.scene) if zone is None else zone
+    inside = zone_mask(o.obs.x, o.obs.y, zone) & ~o.obs.solid
+    volume = float(o.obs.h[inside].sum()) * _cell_area(o.obs, o.scene)
+    return -o.scene.material.density * volume
+
+
+def least_peak_thickness(o: StepOutcome) -> float:
+    """Minus the largest thickness within one diameter of any obstacle's face, m."""
+    X, Y = np.meshgrid(o.obs.x, o.obs.y)
+    near = np.zeros(X.shape, dtype=bool)
+    for ob in o.scene.obstacles:
+        near |= np.hypot(X - ob.center[0], Y - ob.center[1]) <= ob.radius + ob.diameter
+    near &= ~o.obs.solid
+    return -float(o.obs.h[near].max()) if near.any() else 0.0
+
+
+def largest_vacuum_area(o: StepOutcome) -> float:
+    """Granular vacuum area behind the primary obstacle, m^2 (0 when undefined)."""
+    area = o.diagnostics.get("vacuum_area", math.nan)
+    return float(area) if math.isfinite(area) else 0.0
+
+
+CHUTE_REWARDS: dict[str, RewardFn] = {
+    "mass_delivered": mass_delivered,
+    "shock_height_penalty": shock_height_penalty,
+    "delivery_with_shock_limit": delivery_with_shock_limit,
+}
+PLACEMENT_REWARDS: dict[str, RewardFn] = {
+    "protect_zone": protect_zone,
+    "least_peak_thickness": least_peak_thickness,
+    "largest_vacuum_area": largest_vacuum_area,
+}
+
+
+def resolve_reward(reward: str | RewardFn, known: Mapping[str, RewardFn],
+                   reward_kwargs: Mapping[str, Any] | None) -> RewardFn:
+    """The reward named ``reward`` in ``known`` (or the callable itself), kwargs bound."""
+    if isinstance(reward, str):
+        if reward not in known:
+            raise ValueError(f"reward must be one of {sorted(known)} or a callable, got {reward!r}")
+        reward = known[reward]
+    elif not callable(reward):
+        raise TypeError(f"reward must be a name or a callable(outcome) -> float, got {reward!r}")
+    return partial(reward, **dict(reward_kwargs or {}))
