@@ -9,16 +9,18 @@ Shock diagnostics are read on the centre line y = y_c of the *primary* obstacle
 
 * ``h2`` (m): the largest thickness within two diameters upstream of the cylinder's
   forward face x_f = x_c - D/2 (the shock height at the obstacle's front).
-* the shock foot: scanning upstream from the position of ``h2``, the first cell at
-  which the thickness stops falling by more than ``FOOT_DROP`` (5 %) per cell, i.e.
-  the upstream edge of the captured jump. ``h1`` (m) and ``u1`` (m/s, the speed
+* the shock foot: scanning upstream from the position of ``h2`` past the first cell
+  thinner than h2 / 2 (inside the jump), the first cell at which the thickness stops
+  falling by more than ``FOOT_DROP`` (5 %) per cell, i.e. the upstream edge of the
+  captured jump. ``h1`` (m) and ``u1`` (m/s, the speed
   |u|) are read there; ``Fr1 = u1 / sqrt(g h1 cos zeta)``.
 * the shock position x_s: where the thickness crosses (h1 + h2) / 2 between the foot
   and the peak (linear interpolation); ``ssd_over_d = (x_f - x_s) / D``.
 * ``h2_theory`` (m): the normal-shock prediction of Eq. (19) from h1 and Fr1.
 
 They are NaN when there is no primary obstacle or no shock in front of it (peak
-thinner than ``VACUUM_THICKNESS``).
+thinner than ``VACUUM_THICKNESS``, or no jump by at least a factor 2 within the
+domain).
 
 The granular vacuum is the set of fluid cells with h < ``VACUUM_THICKNESS`` (the
 paper's h = 1 mm contour) that is connected (4-neighbour) to the downstream half of
@@ -119,12 +121,15 @@ def _shock(h: np.ndarray, u: np.ndarray, v: np.ndarray, x: np.ndarray, y: np.nda
     h2 = float(hc[i2])
     if h2 < VACUUM_THICKNESS:
         return nan
-    i1 = i2
+    i_s = i2
+    while i_s > 0 and hc[i_s] >= 0.5 * h2:
+        i_s -= 1
+    i1 = i_s
     while i1 > 0 and hc[i1 - 1] < hc[i1] * (1.0 - FOOT_DROP):
         i1 -= 1
     h1 = float(hc[i1])
     out = dict(nan, h2=h2)
-    if i1 == i2 or h1 <= 0.0:
+    if i_s == 0 or h1 <= 0.0:
         return out
     u1 = float(sc[i1])
     g_n = scene.chute.g * math.cos(scene.chute.zeta)

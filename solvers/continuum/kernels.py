@@ -1,0 +1,326 @@
+"""Numba kernels of the depth-averaged continuum solver (Eqs. 2-6 of the paper).
+
+Free functions over arrays and scalars; the time loop, boundary choices and I/O live
+in :mod:`solvers.continuum.solver`. Conserved variables on a Cartesian grid with
+``GHOST`` ghost layers: ``h`` (m), ``m = h u`` and ``n = h v`` (m^2/s), arrays
+shaped (NY, NX) with row index j (y) and column index i (x).
+
+Scheme: the second-order semi-discrete central-upwind scheme of Kurganov and
+Petrova (2007), a Godunov-type descendant of the paper's non-oscillatory central
+scheme, reconstructing h and the velocities with the generalised minmod limiter
+minmod(theta dq-, dq_c, theta dq+) (theta = 1.3, Kurganov-Petrova's value, for
+"minmod"; theta = 2, monotonized central, for "mc"; theta = 1 limit-cycles on
+accelerating steady flow instead of converging), advanced by SSP-RK2 (Heun). Velocities
+are desingularised below the dry threshold ``h_dry`` (u = 2 h m / (h^2 + max(h^2,
+h_dry^2))), which keeps h >= 0 under the CFL condition and wet/dry fronts free of
+spurious velocities.
+
+Faces between two cells that were at rest at the start of the step are *locked*:
+no mass crosses them and only the central momentum flux acts, so material held
+by friction (the static regime) keeps its thickness exactly instead of creeping
+under the numerical diffusion of the central scheme. Obstacles are slip walls on
+the staircase of solid cells: the state beyond a wall face is the mirror of the
+state before it (normal momentum reversed), which makes the mass flux through
+the face exactly zero.
+
+Basal friction is a projection inside every Runge-Kutta stage (see
+:func:`rk_update`): it opposes the momentum and at most stops it, never reverses it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+GHOST = 2
+"""Ghost layers on every side (the stencil of the second-order reconstruction)."""
+
+COULOMB, MU_IB, POULIQUEN = 0, 1, 2
+"""Friction-law codes for :func:`rk_update` (``law`` argument)."""
+
+
+@njit(cache=True, inline="always")
+def _minmod(a, b, c):
+    if a > 0.0 and b > 0.0 and c > 0.0:
+        return min(a, b, c)
+    if a < 0.0 and b < 0.0 and c < 0.0:
+        return max(a, b, c)
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def _slope(qm, q0, qp, theta):
+    """Limited slope (per cell) of q from its left, centre and right values."""
+    return _minmod(theta * (q0 - qm), 0.5 * (qp - qm), theta * (qp - q0))
+
+
+@njit(cache=True, inline="always")
+def _velocity(h, q, h_dry):
+    """Desingularised velocity q / h: exact for h >= h_dry, smoothly to 0 below."""
+    h2 = h * h
+    return 2.0 * h * q / (h2 + max(h2, h_dry * h_dry))
+
+
+@njit(cache=True, inline="always")
+def _face_flux(hl, pl, ql, hr, pr, qr, locked, g_n, h_dry):
+    """Central-upwind flux through a face with normal momentum p and transverse q.
+
+    Returns (F_h, F_p, F_q, local wave speed). ``locked`` faces pass no mass and only
+    the central momentum flux.
+    """
+    ul = _velocity(hl, pl, h_dry)
+    vl = _velocity(hl, ql, h_dry)
+    ur = _velocity(hr, pr, h_dry)
+    vr = _velocity(hr, qr, h_dry)
+    pl = hl * ul
+    ql = hl * vl
+    pr = hr * ur
+    qr = hr * vr
+    cl = math.sqrt(g_n * hl)
+    cr = math.sqrt(g_n * hr)
+    fpl = pl * ul + 0.5 * g_n * hl * hl
+    fpr = pr * ur + 0.5 * g_n * hr * hr
+    if locked:
+        return 0.0, 0.5 * (fpl + fpr), 0.5 * (ql * ul + qr * ur), max(cl, cr)
+    ap = max(ul + cl, ur + cr, 0.0)
+    am = min(ul - cl, ur - cr, 0.0)
+    width = ap - am
+    if width < 1e-14:
+        return 0.0, 0.0, 0.0, 0.0
+    w = ap * am / width
+    fh = (ap * pl - am * pr) / width + w * (hr - hl)
+    fp = (ap * fpl - am * fpr) / width + w * (pr - pl)
+    fq = (ap * ql * ul - am * qr * ur) / width + w * (qr - ql)
+    return fh, fp, fq, max(ap, -am)
+
+
+@njit(cache=True, inline="always")
+def _reconstruct(h, p, q, solid, j0, i0, dj, di, side, theta, h_dry):
+    """Face state (h, h u_p, h u_q) of cell (j0, i0) on its +side (side=+1) or -side (-1).
+
+    Thickness and the velocities (u_p normal to the face, u_q along it) are
+    reconstructed, so face velocities stay within their neighbours' range; solid
+    neighbours are replaced by the mirror image of the cell (h, -u_p, u_q).
+    """
+    h0 = h[j0, i0]
+    up0 = _velocity(h0, p[j0, i0], h_dry)
+    uq0 = _velocity(h0, q[j0, i0], h_dry)
+    jm, im, jp, ip = j0 - dj, i0 - di, j0 + dj, i0 + di
+    if solid[jm, im]:
+        hm, upm, uqm = h0, -up0, uq0
+    else:
+        hm = h[jm, im]
+        upm = _velocity(hm, p[jm, im], h_dry)
+        uqm = _velocity(hm, q[jm, im], h_dry)
+    if solid[jp, ip]:
+        hp, upp, uqp = h0, -up0, uq0
+    else:
+        hp = h[jp, ip]
+        upp = _velocity(hp, p[jp, ip], h_dry)
+        uqp = _velocity(hp, q[jp, ip], h_dry)
+    s = 0.5 * side
+    hf = h0 + s * _slope(hm, h0, hp, theta)
+    return (
+        hf,
+        hf * (up0 + s * _slope(upm, up0, upp, theta)),
+        hf * (uq0 + s * _slope(uqm, uq0, uqp, theta)),
+    )
+
+
+@njit(cache=True, inline="always")
+def _wall_or_face_flux(h, p, q, solid, rest, jl, il, jr, ir, dj, di, theta, g_n, h_dry):
+    """Flux from cell (jl, il) to its neighbour (jr, ir) = (jl + dj, il + di)."""
+    sl = solid[jl, il]
+    sr = solid[jr, ir]
+    if sl and sr:
+        return 0.0, 0.0, 0.0, 0.0
+    if sr:
+        hl, pl, ql = _reconstruct(h, p, q, solid, jl, il, dj, di, 1.0, theta, h_dry)
+        return _face_flux(hl, pl, ql, hl, -pl, ql, False, g_n, h_dry)
+    if sl:
+        hr, pr, qr = _reconstruct(h, p, q, solid, jr, ir, dj, di, -1.0, theta, h_dry)
+        return _face_flux(hr, -pr, qr, hr, pr, qr, False, g_n, h_dry)
+    hl, pl, ql = _reconstruct(h, p, q, solid, jl, il, dj, di, 1.0, theta, h_dry)
+    hr, pr, qr = _reconstruct(h, p, q, solid, jr, ir, dj, di, -1.0, theta, h_dry)
+    locked = rest[jl, il] and rest[jr, ir]
+    return _face_flux(hl, pl, ql, hr, pr, qr, locked, g_n, h_dry)
+
+
+@njit(cache=True, parallel=True)
+def x_fluxes(h, m, n, solid, rest, lo, hi, theta, g_n, h_dry, fh, fm, fn, speed):
+    """Fluxes through the x-faces of the active cells of every interior row.
+
+    Face i of row j (stored at ``f*[j, i]``) separates cells i - 1 and i; row j's
+    active cells are ``lo[j] <= i <= hi[j]`` (none when lo > hi). ``speed[j]``
+    receives the row's largest wave speed, m/s.
+    """
+    ny_tot = h.shape[0]
+    for j in prange(GHOST, ny_tot - GHOST):
+        smax = 0.0
+        if lo[j] <= hi[j]:
+            for i in range(lo[j], hi[j] + 2):
+                a, b, c, s = _wall_or_face_flux(h, m, n, solid, rest, j, i - 1, j, i, 0, 1,
+                                                theta, g_n, h_dry)
+                fh[j, i] = a
+                fm[j, i] = b
+                fn[j, i] = c
+                smax = max(smax, s)
+        speed[j] = smax
+
+
+@njit(cache=True, parallel=True)
+def y_fluxes(h, m, n, solid, rest, lo, hi, theta, g_n, h_dry, gh, gm, gn, speed):
+    """Fluxes through the y-faces: face j of column i (``g*[j, i]``) separates rows j - 1 and j.
+
+    Computed for the union of the active ranges of the two rows; ``speed[j]`` gets
+    the largest wave speed over face row j, m/s.
+    """
+    ny_tot = h.shape[0]
+    for j in prange(GHOST, ny_tot - GHOST + 1):
+        a_lo = min(lo[j - 1], lo[j])
+        a_hi = max(hi[j - 1], hi[j])
+        smax = 0.0
+        for i in range(a_lo, a_hi + 1):
+            # the momentum normal to a y-face is n, the transverse one m
+            a, b, c, s = _wall_or_face_flux(h, n, m, solid, rest, j - 1, i, j, i, 1, 0,
+                                            theta, g_n, h_dry)
+            gh[j, i] = a
+            gn[j, i] = b
+            gm[j, i] = c
+            smax = max(smax, s)
+        speed[j] = smax
+
+
+@njit(cache=True, inline="always")
+def _basal_mu(law, params, h, speed, g_n):
+    if law == COULOMB:
+        return params[0]
+    froude = speed / math.sqrt(g_n * h)
+    if law == MU_IB:
+        mu1, mu2, ib1, ib2, d = params[0], params[1], params[2], params[3], params[4]
+        ib = math.sqrt(2.0) * d / h * froude
+        if ib <= ib1:
+            return mu1
+        if ib > ib2:
+            return mu2
+        return mu1 + (mu2 - mu1) * (ib - ib1) / (ib2 - ib1)
+    tan1, tan2, beta, length = params[0], params[1], params[2], params[3]
+    return tan1 + (tan2 - tan1) * length * froude / (beta * h + length * froude)
+
+
+@njit(cache=True, inline="always")
+def _friction_projection(h, m, n, impulse_per_mu, law, params, g_n, h_dry):
+    """Momentum after the basal friction impulse ``impulse_per_mu * mu * h``.
+
+    The impulse opposes (m, n); if it is at least |(m, n)| the cell stops exactly (the
+    static regime), otherwise the momentum shrinks along its own direction: friction
+    never reverses the flow.
+    """
+    q = math.sqrt(m * m + n * n)
+    if h < h_dry or q == 0.0:
+        return 0.0, 0.0
+    impulse = impulse_per_mu * _basal_mu(law, params, h, q / h, g_n) * h
+    if impulse >= q:
+        return 0.0, 0.0
+    scale = 1.0 - impulse / q
+    return m * scale, n * scale
+
+
+@njit(cache=True, parallel=True)
+def rk_update(h0, m0, n0, hs, ms, ns, fh, fm, fn, gh, gm, gn, lo, hi, solid,
+              a0, bs, dt, dx, dy, g_x, g_n, h_dry, use_y, law, params,
+              h_out, m_out, n_out, bad):
+    """One SSP-RK stage with friction: out = P(a0 * U0 + bs * (Us + dt * L(Us))).
+
+    L is minus the flux divergence plus the slope-gravity source (0, g sin(zeta) h, 0);
+    P is the friction projection with the impulse bs * dt * mu * g cos(zeta) * h, so a
+    state in exact balance between driving and friction is a fixed point of every
+    stage (steady states do not depend on dt) and decelerating flow stops exactly.
+    ``law`` is COULOMB (params: mu), MU_IB (mu1, mu2, I_b1, I_b2, d) or POULIQUEN
+    (tan delta1, tan delta2, beta, L). ``bad[j]`` receives the first column of row j
+    holding a non-finite or negative thickness, else -1.
+    """
+    ny_tot = h0.shape[0]
+    impulse_per_mu = bs * dt * g_n
+    for j in prange(GHOST, ny_tot - GHOST):
+        bad[j] = -1
+        for i in range(lo[j], hi[j] + 1):
+            if solid[j, i]:
+                continue
+            dh = -(fh[j, i + 1] - fh[j, i]) / dx
+            dm = -(fm[j, i + 1] - fm[j, i]) / dx + g_x * hs[j, i]
+            dn = -(fn[j, i + 1] - fn[j, i]) / dx
+            if use_y:
+                dh -= (gh[j + 1, i] - gh[j, i]) / dy
+                dm -= (gm[j + 1, i] - gm[j, i]) / dy
+                dn -= (gn[j + 1, i] - gn[j, i]) / dy
+            hn = a0 * h0[j, i] + bs * (hs[j, i] + dt * dh)
+            mn = a0 * m0[j, i] + bs * (ms[j, i] + dt * dm)
+            nn = a0 * n0[j, i] + bs * (ns[j, i] + dt * dn)
+            if not (hn >= -1e-13 and math.isfinite(mn) and math.isfinite(nn)):
+                if bad[j] < 0:
+                    bad[j] = i
+                hn = 0.0
+            if hn < 0.0:
+                hn = 0.0
+            mn, nn = _friction_projection(hn, mn, nn, impulse_per_mu, law, params, g_n, h_dry)
+            h_out[j, i] = hn
+            m_out[j, i] = mn
+            n_out[j, i] = nn
+
+
+@njit(cache=True, parallel=True)
+def wave_speeds(h, m, n, lo, hi, h_dry, g_n, ax, ay):
+    """Largest |u| + c and |v| + c per row over the active cells (including ghosts), m/s."""
+    ny_tot, nx_tot = h.shape
+    for j in prange(ny_tot):
+        sx = 0.0
+        sy = 0.0
+        ilo = max(lo[j] - GHOST, 0)
+        ihi = min(hi[j] + GHOST, nx_tot - 1)
+        for i in range(ilo, ihi + 1):
+            hc = h[j, i]
+            if hc <= 0.0:
+                continue
+            c = math.sqrt(g_n * hc)
+            sx = max(sx, abs(_velocity(hc, m[j, i], h_dry)) + c)
+            sy = max(sy, abs(_velocity(hc, n[j, i], h_dry)) + c)
+        ax[j] = sx
+        ay[j] = sy
+
+
+@njit(cache=True)
+def active_ranges(h, reach, lateral_wrap, lo, hi):
+    """Per row, the interior columns within ``reach`` cells (in x and y) of any material.
+
+    Cells farther than ``reach`` from every cell with h > 0 (ghosts included) cannot
+    change within a step and are skipped. Rows with nothing active get lo > hi.
+    """
+    ny_tot, nx_tot = h.shape
+    first = np.full(ny_tot, nx_tot, dtype=np.int64)
+    last = np.full(ny_tot, -1, dtype=np.int64)
+    for j in range(ny_tot):
+        for i in range(nx_tot):
+            if h[j, i] > 0.0:
+                first[j] = i
+                break
+        for i in range(nx_tot - 1, -1, -1):
+            if h[j, i] > 0.0:
+                last[j] = i
+                break
+    ny = ny_tot - 2 * GHOST
+    for j in range(ny_tot):
+        a = nx_tot
+        b = -1
+        for k in range(j - reach, j + reach + 1):
+            kk = k
+            if lateral_wrap and (k < GHOST or k >= ny_tot - GHOST):
+                kk = GHOST + (k - GHOST) % ny
+            if kk < 0 or kk >= ny_tot:
+                continue
+            a = min(a, first[kk])
+            b = max(b, last[kk])
+        lo[j] = max(a - reach, GHOST)
+        hi[j] = min(b + reach, nx_tot - GHOST - 1)

@@ -1,0 +1,325 @@
+"""The depth-averaged continuum solver: time loop, boundary conditions, mass accounting.
+
+The kernels (:mod:`solvers.continuum.kernels`) advance the conserved variables
+(h, hu, hv); this module owns the time step (adaptive CFL), the ghost cells that
+carry the boundary conditions, the friction law, and the translation of the
+computed region (1D row, half or full domain) to the scene's observation grid.
+
+Boundaries: the inlet at x_min imposes (h0, h0 u0, h0 v0) over its span while it is
+on and is a closed gate (reflecting wall: zero mass flux, zero velocity) while it
+is off or outside its span; x_max is a zero-gradient outflow; the sides are walls
+(slip), open (zero-gradient) or periodic as the scene says; a symmetry plane is a
+slip wall. Mass is density * h * area with the particle density of the scene
+(the paper's Eq. 15 convention).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..base import Solver
+from ..diagnostics import flow_diagnostics, mean_speeds, obstacle_mask
+from ..errors import SolverDivergedError
+from ..observation import Observation
+from ..scene import CoulombFriction, MuIbFriction, Scene
+from . import kernels as K
+from .config import ContinuumConfig
+from .grid import build_grid, overlap_matrix
+
+__all__ = ["ContinuumSolver"]
+
+THETA = {"minmod": 1.3, "mc": 2.0}
+"""Generalised-minmod parameter of each limiter (see :mod:`solvers.continuum.kernels`)."""
+
+_REACH = 4
+"""Cells a disturbance can travel in one SSP-RK2 step (two stages x stencil of 2)."""
+
+
+def _friction_params(scene: Scene) -> tuple[int, np.ndarray]:
+    law = scene.friction
+    if isinstance(law, CoulombFriction):
+        return K.COULOMB, np.array([law.mu])
+    if isinstance(law, MuIbFriction):
+        return K.MU_IB, np.array([law.mu1, law.mu2, law.I_b1, law.I_b2, scene.material.diameter])
+    return K.POULIQUEN, np.array([math.tan(math.radians(law.delta1_deg)),
+                                  math.tan(math.radians(law.delta2_deg)), law.beta, law.L])
+
+
+class ContinuumSolver(Solver):
+    """Second-order central-upwind finite volumes for the paper's Eqs. (2)-(6)."""
+
+    kind = "continuum"
+
+    def __init__(self, scene: Scene, config: ContinuumConfig):
+        super().__init__(scene, config)
+        self.grid = grid = build_grid(scene, config)
+        zeta = scene.chute.zeta
+        self._g_n = scene.chute.g * math.cos(zeta)
+        self._g_x = scene.chute.g * math.sin(zeta)
+        self._theta = THETA[config.limiter]
+        self._law, self._law_params = _friction_params(scene)
+        self._skip_dry = config.fidelity == "auto"
+        shape = grid.shape
+        self._U = [np.zeros(shape) for _ in range(3)]
+        self._U1 = [np.zeros(shape) for _ in range(3)]
+        self._U2 = [np.zeros(shape) for _ in range(3)]
+        ny_tot, nx_tot = shape
+        self._fx = [np.zeros((ny_tot, nx_tot + 1)) for _ in range(3)]
+        self._fy = [np.zeros((ny_tot + 1, nx_tot)) for _ in range(3)]
+        self._lo = np.zeros(ny_tot, dtype=np.int64)
+        self._hi = np.zeros(ny_tot, dtype=np.int64)
+        self._speed_x = np.zeros(ny_tot)
+        self._speed_y = np.zeros(ny_tot + 1)
+        self._ax = np.zeros(ny_tot)
+        self._ay = np.zeros(ny_tot)
+        self._bad = np.full(ny_tot, -1, dtype=np.int64)
+        g = K.GHOST
+        lo, hi = scene.inlet_span()
+        rows = np.zeros(ny_tot, dtype=bool)
+        rows[g:g + grid.ny] = (grid.y >= lo) & (grid.y <= hi) if grid.mode != "1d" else True
+        self._inlet_rows = rows
+        self._fluid_full = ~grid.expand(grid.solid[grid.interior])
+        self._fluid_cells = float(self._fluid_full.sum())
+        # observation grid and the conservative remap onto it
+        self._x_obs, self._y_obs = scene.obs_axes()
+        c = scene.chute
+        x_edges = np.linspace(c.x_min, c.x_max, grid.nx + 1)
+        y_edges = np.linspace(c.y_min, c.y_max, grid.ny_full + 1)
+        ny_o, nx_o = scene.obs_shape()
+        self._Rx = overlap_matrix(x_edges, np.linspace(c.x_min, c.x_max, nx_o + 1))
+        self._Ry = overlap_matrix(y_edges, np.linspace(c.y_min, c.y_max, ny_o + 1))
+        self._solid_obs = obstacle_mask(self._x_obs, self._y_obs, scene)
+        self._frac_obs = self._remap(self._fluid_full.astype(float))
+        self.steps = 0
+        """Time steps taken since reset."""
+        self.cell_updates = 0
+        """Sum over steps of the cells computed (active cells) since reset."""
+
+    # -- state --------------------------------------------------------------
+
+    def _reset(self, seed: int | None) -> None:
+        for arr in (*self._U, *self._U1, *self._U2):
+            arr.fill(0.0)
+        self._volume_in = 0.0
+        self._volume_out = 0.0
+        self._cache_key = None
+        self.steps = 0
+        self.cell_updates = 0
+
+    def _fill_ghosts(self, h: np.ndarray, m: np.ndarray, n: np.ndarray) -> None:
+        """Boundary conditions as ghost-cell values around the interior."""
+        g, grid = K.GHOST, self.grid
+        ny, nx = grid.ny, grid.nx
+        inlet = self.scene.inlet
+        rows = self._inlet_rows if self._inlet_on else np.zeros_like(self._inlet_rows)
+        for k in range(g):
+            src, dst = g + k, g - 1 - k
+            h[:, dst], m[:, dst], n[:, dst] = h[:, src], -m[:, src], n[:, src]
+            h[rows, dst] = inlet.h0
+            m[rows, dst] = inlet.h0 * inlet.u0
+            n[rows, dst] = inlet.h0 * inlet.v0
+            src, dst = g + nx - 1, g + nx + k
+            h[:, dst], m[:, dst], n[:, dst] = h[:, src], m[:, src], n[:, src]
+        lateral = self.scene.chute.lateral
+        south = "copy" if grid.mode == "1d" else ("mirror" if lateral == "wall" else lateral)
+        north = "mirror" if grid.mode == "half" else south
+        if grid.mode == "half" and lateral == "periodic":
+            south = "mirror"  # symmetric and periodic: mirror-symmetric about y_min too
+        for k in range(g):
+            for side, interior_row, ghost_row, wrap_row in (
+                (south, g + k, g - 1 - k, g + ny - 1 - k),
+                (north, g + ny - 1 - k, g + ny + k, g + k),
+            ):
+                if side == "mirror":
+                    h[ghost_row], m[ghost_row], n[ghost_row] = (
+                        h[interior_row], m[interior_row], -n[interior_row])
+                elif side == "periodic":
+                    h[ghost_row], m[ghost_row], n[ghost_row] = (
+                        h[wrap_row], m[wrap_row], n[wrap_row])
+                else:  # open / 1d: zero gradient
+                    edge = g if ghost_row < g else g + ny - 1
+                    h[ghost_row], m[ghost_row], n[ghost_row] = h[edge], m[edge], n[edge]
+
+    # -- time loop -----------------------------------------------------------
+
+    def _advance_to(self, t_stop: float) -> None:
+        cfl = self.config.cfl
+        dx, dy = self.grid.dx, self.grid.dy
+        use_y = self.grid.mode != "1d"
+        t = self._t
+        while t < t_stop:
+            h, m, n = self._U
+            self._fill_ghosts(h, m, n)
+            self._update_active(h)
+            K.wave_speeds(h, m, n, self._lo, self._hi, self.config.h_dry, self._g_n,
+                          self._ax, self._ay)
+            rate = self._ax.max() / dx + (self._ay.max() / dy if use_y else 0.0)
+            if rate == 0.0:  # nothing moves and nothing comes in
+                break
+            dt = min(cfl / rate, t_stop - t)
+            if dt < 1e-12 * max(1.0, t):
+                raise SolverDivergedError("time step collapsed (dt < 1e-12 s)", t=t,
+                                          where=self._where_fastest())
+            self._rk2_step(dt, t)
+            t = t + dt if t_stop - t > dt else t_stop
+            self._t = t
+            self.steps += 1
+        self._cache_key = None
+
+    def _update_active(self, h: np.ndarray) -> None:
+        if self._skip_dry:
+            K.active_ranges(h, _REACH, self.scene.chute.lateral == "periodic" and
+                            self.grid.mode == "full", self._lo, self._hi)
+        else:
+            self._lo.fill(K.GHOST)
+            self._hi.fill(K.GHOST + self.grid.nx - 1)
+        self._lo[: K.GHOST] = self._lo[K.GHOST]
+        self._hi[: K.GHOST] = self._hi[K.GHOST]
+        top = K.GHOST + self.grid.ny
+        self._lo[top:] = self._lo[top - 1]
+        self._hi[top:] = self._hi[top - 1]
+
+    def _stage(self, src, dst, a0: float, bs: float, dt: float, rest: np.ndarray, t: float) -> tuple[float, float]:
+        """dst = a0 * U + bs * (src + dt L(src)); returns (inflow, outflow) volume rates, m^3/s."""
+        g, grid = K.GHOST, self.grid
+        h, m, n = src
+        self._fill_ghosts(h, m, n)
+        fh, fm, fn = self._fx
+        gh, gm, gn = self._fy
+        solid, lo, hi = grid.solid, self._lo, self._hi
+        K.x_fluxes(h, m, n, solid, rest, lo, hi, self._theta, self._g_n, self.config.h_dry,
+                   fh, fm, fn, self._speed_x)
+        use_y = grid.mode != "1d"
+        if use_y:
+            K.y_fluxes(h, m, n, solid, rest, lo, hi, self._theta, self._g_n, self.config.h_dry,
+                       gh, gm, gn, self._speed_y)
+        for s, d in zip(src, dst, strict=True):
+            if d is not s:
+                d[:] = s
+        h0, m0, n0 = self._U
+        K.rk_update(h0, m0, n0, h, m, n, fh, fm, fn, gh, gm, gn, lo, hi, solid, a0, bs, dt,
+                    grid.dx, grid.dy, self._g_x, self._g_n, self.config.h_dry, use_y,
+                    self._law, self._law_params, *dst, self._bad)
+        if self._bad.max() >= 0:
+            j = int(np.argmax(self._bad >= 0))
+            raise SolverDivergedError("non-finite or negative thickness", t=t,
+                                      where=self._cell_text(j, int(self._bad[j])))
+        rows = slice(g, g + grid.ny)
+        inflow = fh[rows, g].sum() * grid.dy
+        outflow = fh[rows, g + grid.nx].sum() * grid.dy
+        if use_y:
+            cols = slice(g, g + grid.nx)
+            outflow += (gh[g + grid.ny, cols].sum() - gh[g, cols].sum()) * grid.dx
+        return inflow, outflow
+
+    def _rk2_step(self, dt: float, t: float) -> None:
+        """One SSP-RK2 (Heun) step of dt seconds, friction inside each stage."""
+        h, m, n = self._U
+        rest = (m == 0.0) & (n == 0.0)
+        in1, out1 = self._stage(self._U, self._U1, 0.0, 1.0, dt, rest, t)
+        in2, out2 = self._stage(self._U1, self._U2, 0.5, 0.5, dt, rest, t)
+        scale = 0.5 * dt * self.grid.area_factor
+        self._volume_in += scale * (in1 + in2)
+        self._volume_out += scale * (out1 + out2)
+        self._U, self._U2 = self._U2, self._U
+        self.cell_updates += int(np.clip(self._hi - self._lo + 1, 0, None)[
+            K.GHOST:K.GHOST + self.grid.ny].sum())
+
+    def _cell_text(self, j: int, i: int) -> str:
+        g = K.GHOST
+        x = self.grid.x[min(max(i - g, 0), self.grid.nx - 1)]
+        y = self.grid.y[min(max(j - g, 0), self.grid.ny - 1)]
+        return f"cell (i={i - g}, j={j - g}) at x={x:.4f} m, y={y:.4f} m"
+
+    def _where_fastest(self) -> str:
+        j = int(np.argmax(self._ax))
+        h, m, _ = self._U
+        i = int(np.argmax(np.abs(m[j]) / np.maximum(h[j], self.config.h_dry)))
+        return self._cell_text(j, i)
+
+    # -- outputs -------------------------------------------------------------
+
+    def _full_fields(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """h, m, n and the speed on the whole computed width (compute-grid resolution)."""
+        key = (self.steps, self._t)
+        if self._cache_key != key:
+            inner = self.grid.interior
+            h, m, n = (a[inner] for a in self._U)
+            h, m, n = self.grid.expand(h), self.grid.expand(m), self.grid.expand(n, odd=True)
+            self._full = (h, m, n)
+            self._cache_key = key
+        return self._full
+
+    def _remap(self, field: np.ndarray) -> np.ndarray:
+        return self._Ry @ field @ self._Rx.T
+
+    def observe(self) -> Observation:
+        h, m, n = self._full_fields()
+        fluid = self._fluid_full
+        frac = self._frac_obs
+        safe = np.where(frac > 0.0, frac, 1.0)
+        h_o = self._remap(h) / safe
+        m_o = self._remap(m) / safe
+        n_o = self._remap(n) / safe
+        wet = (h_o > self.config.h_dry) & ~self._solid_obs & (frac > 0.0)
+        u_o = np.where(wet, m_o / np.where(wet, h_o, 1.0), 0.0)
+        v_o = np.where(wet, n_o / np.where(wet, h_o, 1.0), 0.0)
+        h_o = np.where(self._solid_obs | (frac == 0.0), 0.0, h_o)
+        v_pa, _ = self._speeds(h, m, n, fluid)
+        return Observation(t=self._t, h=h_o, u=u_o, v=v_o, V_pa=v_pa, x=self._x_obs,
+                           y=self._y_obs, solid=self._solid_obs, inlet=self._inlet_on)
+
+    def _velocities(self, h, m, n):
+        wet = h > self.config.h_dry
+        safe = np.where(wet, h, 1.0)
+        return np.where(wet, m / safe, 0.0), np.where(wet, n / safe, 0.0)
+
+    def _speeds(self, h, m, n, fluid) -> tuple[float, float]:
+        u, v = self._velocities(h, m, n)
+        return mean_speeds(h, u, v, ~fluid)
+
+    def mass(self) -> float:
+        """Mass in the domain, kg."""
+        h = self._U[0][self.grid.interior]
+        return (self.scene.material.density * h.sum() * self.grid.dx * self.grid.dy
+                * self.grid.area_factor)
+
+    def diagnostics(self) -> dict[str, float]:
+        """Shock, vacuum and front (:mod:`solvers.diagnostics`), V_pa, V_pa_wet (m/s) and masses (kg).
+
+        Read on the compute grid (finer than the observation grid). ``mass_balance`` is
+        mass - mass_in + mass_out (the domain starts empty): zero to round-off.
+        """
+        h, m, n = self._full_fields()
+        u, v = self._velocities(h, m, n)
+        out = flow_diagnostics(h, u, v, self.grid.x, self.grid.full_y, ~self._fluid_full,
+                               self.scene)
+        out["V_pa"], out["V_pa_wet"] = mean_speeds(h, u, v, ~self._fluid_full)
+        rho = self.scene.material.density
+        mass = self.mass()
+        out.update(mass=mass, mass_in=rho * self._volume_in, mass_out=rho * self._volume_out,
+                   mass_balance=mass - rho * (self._volume_in - self._volume_out))
+        return out
+
+    def describe(self) -> dict[str, Any]:
+        grid = self.grid
+        law = self.scene.friction
+        return {
+            "solver": "continuum",
+            "model": "depth-averaged mass and momentum (Eqs. 2-6), earth pressure "
+                     "0.5 g h^2 cos(zeta), basal friction as a non-reversing projection",
+            "scheme": "Kurganov-Petrova central-upwind, second order, SSP-RK2, adaptive CFL",
+            "limiter": self.config.limiter,
+            "cfl": self.config.cfl,
+            "mode": grid.mode,
+            "reasons": list(grid.reasons),
+            "grid": {"nx": grid.nx, "ny": grid.ny, "dx": grid.dx, "dy": grid.dy,
+                     "ny_full_width": grid.ny_full},
+            "skip_dry_cells": self._skip_dry,
+            "dry_threshold_m": self.config.h_dry,
+            "friction": law.model_dump(),
+            "obstacles": "slip walls on the staircase of cells whose centres lie inside a cylinder",
+        }

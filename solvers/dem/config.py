@@ -1,0 +1,60 @@
+"""Numerical settings (the speed knobs) of the granflow DEM solver.
+
+The defaults are a *reduced* model of the paper's scene that runs the 1.3 s
+``paper-2022`` preset in minutes on two cores: parcels three times the particle
+diameter (``particle_scale = 3``), a Young's modulus ten times softer
+(``stiffness_scale = 0.1``) and the half domain for mirror-symmetric scenes. Set
+``particle_scale = 1``, ``stiffness_scale = 1`` and ``fidelity = "full"`` for the
+paper's model itself (458 300 particles at 1 s: a cluster-sized job).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = ["DEMConfig", "DT_STABILITY_FRACTION"]
+
+DT_STABILITY_FRACTION = 0.5
+"""Largest time step, as a fraction of the Rayleigh time, the explicit integrator accepts."""
+
+
+class DEMConfig(BaseModel):
+    """Speed/accuracy knobs of the DEM solver (see the module docstring for the defaults)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+    particle_scale: Annotated[float, Field(ge=1.0, le=10.0)] = 3.0
+    """Parcel diameter / particle diameter s, in [1, 10]: parcels of diameter s*d and the
+    scene's density, inserted at the scene's mass flow rate (so s^3 times fewer)."""
+    stiffness_scale: Annotated[float, Field(gt=0.0, le=1.0)] = 0.1
+    """Factor on the Young's modulus E, in (0, 1]: softer contacts allow a time step
+    larger by 1/sqrt(stiffness_scale) but overlap more (overlap ~ E^(-2/5))."""
+    dt_fraction: Annotated[float, Field(gt=0.0, le=DT_STABILITY_FRACTION)] = 0.2
+    """Time step as a fraction of the Rayleigh time of the smallest parcel, in (0, 0.5]."""
+    fidelity: Literal["auto", "full"] = "auto"
+    """auto: simulate the half domain behind a frictionless mirror wall when the scene is
+    mirror-symmetric (``Scene.mirror_line()``); full: always the whole domain."""
+    lateral_width: Annotated[float, Field(gt=0.0, le=10.0)] | None = None
+    """Simulate only a cross-slope strip of this width (m) centred on the domain's centre
+    line; None for the full width. For one-dimensional scenes the strip is periodic and its
+    fields stand for the whole width; otherwise the scene's lateral boundary moves in."""
+    thickness: Literal["solid_volume", "free_surface"] = "solid_volume"
+    """Which thickness goes into ``Observation.h``: the column's solid volume over (cell area
+    x bulk solid fraction), or the free-surface height (twice the mean particle height)."""
+    bulk_solid_fraction: Annotated[float, Field(gt=0.0, le=0.75)] | None = None
+    """Bulk solid fraction used to turn solid volume into thickness; None measures it in
+    the dense flow at each observation (see ``solvers.dem.coarse_grain``)."""
+    air_drag: bool = False
+    """Still-air drag on every particle (Schiller-Naumann), off by default."""
+    air_density: Annotated[float, Field(gt=0.0, le=10.0)] = 1.204
+    """Air density for the drag, kg/m^3."""
+    air_viscosity: Annotated[float, Field(gt=0.0, le=1e-3)] = 1.81e-5
+    """Air dynamic viscosity for the drag, Pa s."""
+    max_overlap_fraction: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
+    """Largest overlap / radius tolerated before the run stops with an error, in (0, 1]."""
+    max_particles: Annotated[int, Field(ge=1, le=50_000_000)] = 200_000
+    """Refuse configurations expected to hold more simulated particles than this."""
+    resort_interval: Annotated[int, Field(ge=1, le=100_000)] = 50
+    """Steps between re-sorts of the particle arrays by cell (memory locality)."""

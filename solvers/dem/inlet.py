@@ -1,0 +1,141 @@
+"""The DEM inlet: a conveyor of particle rows feeding the chute at a set mass flow rate.
+
+Upstream of the release line x = x_min lies a zone of length ``ZONE_SPACINGS`` lattice
+spacings where particles move kinematically (no forces act on them, they push the free
+particles downstream of them). The zone is stacked in layers of height a = 1.1 d_max
+(d_max the largest parcel diameter); layer k moves at the inlet velocity profile's value
+u_k at its mid-height, and a new row of sites spaced a_y >= a across the inlet span is
+appended at the zone's upstream end every time the previous row has moved a. Positions are
+jittered by less than (a - d_max) / 2 per axis, so inserted particles never overlap, and
+sites and diameters are drawn from a seeded generator. Particles become free when they
+cross x_min.
+
+The layer count L (the top layer partly filled) is set so the number flux
+(n_row / a) sum_k f_k u_k times the mean parcel mass equals the scene's
+m_dot = h0 W u0 rho_s (Eq. 15) exactly on average; h0 is a solid-equivalent thickness, so
+the loose inlet stream (solid fraction about 0.39) is about 2.5 h0 deep. Velocity profiles:
+uniform u0, or linear from u_b = ratio * u0 at the bed to 2 u0 - u_b at the top, which
+keeps the depth average at u0 (the paper's Sec. V A).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["InletStream", "ZONE_SPACINGS"]
+
+ZONE_SPACINGS = 2.0
+"""Length of the kinematic inlet zone upstream of x_min, in lattice spacings."""
+SPACING_OVER_DMAX = 1.1
+"""Lattice spacing / largest parcel diameter."""
+
+
+def mean_cube(d: float, dispersity: float) -> float:
+    """E[D^3], m^3, for D uniform in [d (1 - s), d (1 + s)]."""
+    lo, hi = d * (1.0 - dispersity), d * (1.0 + dispersity)
+    if hi == lo:
+        return d**3
+    return (hi**4 - lo**4) / (4.0 * (hi - lo))
+
+
+@dataclass
+class InletStream:
+    """Inlet geometry and schedule state handed to the kernels (see the module docstring).
+
+    Args:
+        x_release: x_min, m; particles are free downstream of it.
+        y_span: (lo, hi) cross-slope extent of the inlet, m.
+        h0, u0, v0: solid-equivalent thickness (m) and depth-averaged velocities (m/s).
+        profile: "uniform" or "linear"; basal_ratio: u_b / u0 for "linear".
+        density: parcel density, kg/m^3; diameter: mean parcel diameter, m;
+        dispersity: half-width of the uniform diameter distribution relative to it.
+    """
+
+    x_release: float
+    y_span: tuple[float, float]
+    h0: float
+    u0: float
+    v0: float
+    profile: str
+    basal_ratio: float
+    density: float
+    diameter: float
+    dispersity: float
+    layer_z: np.ndarray = field(init=False)
+    layer_u: np.ndarray = field(init=False)
+    layer_fill: np.ndarray = field(init=False)
+    row_y: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        d_max = self.diameter * (1.0 + self.dispersity)
+        self.spacing = SPACING_OVER_DMAX * d_max
+        self.jitter = 0.45 * (self.spacing - d_max)
+        lo, hi = self.y_span
+        n_row = int((hi - lo) / self.spacing)
+        if n_row < 1:
+            raise ValueError(
+                f"the inlet span ({hi - lo:.4g} m) is narrower than one parcel site "
+                f"({self.spacing:.4g} m); widen the inlet or lower particle_scale"
+            )
+        a_y = (hi - lo) / n_row
+        self.row_y = lo + a_y * (np.arange(n_row) + 0.5)
+        self.mean_mass = self.density * math.pi / 6.0 * mean_cube(self.diameter, self.dispersity)
+        self.x_spawn = self.x_release - ZONE_SPACINGS * self.spacing
+        self._layers(n_row)
+
+    @property
+    def target_mass_flow(self) -> float:
+        """m_dot = h0 W u0 rho_s, kg/s."""
+        return self.h0 * (self.y_span[1] - self.y_span[0]) * self.u0 * self.density
+
+    @property
+    def mass_flow(self) -> float:
+        """Mean mass flow the lattice delivers while on, kg/s."""
+        return self.mean_mass * len(self.row_y) / self.spacing * float(self.layer_u @ self.layer_fill)
+
+    def _layers(self, n_row: int) -> None:
+        a = self.spacing
+        if self.u0 <= 0.0:
+            self.layer_z = self.layer_u = self.layer_fill = np.zeros(0)
+            return
+        # sum_k f_k u_k needed for the target number flux
+        need = self.target_mass_flow / self.mean_mass * a / n_row
+        layers = need / self.u0
+        full = int(math.floor(layers))
+        u_b = self.basal_ratio * self.u0 if self.profile == "linear" else self.u0
+        u_s = 2.0 * self.u0 - u_b
+
+        def speed(zeta: float) -> float:
+            return u_b + (u_s - u_b) * zeta
+
+        u = [speed((k + 0.5) / layers) for k in range(full)]
+        fill = [1.0] * full
+        top = speed(min(1.0, (full + 0.5 * (layers - full)) / layers))
+        rest = (need - sum(u)) / top if top > 0.0 else 0.0
+        if rest > 1e-9:
+            u.append(top)
+            fill.append(min(rest, 1.0))
+        self.layer_u = np.array(u, dtype=np.float64)
+        self.layer_fill = np.array(fill, dtype=np.float64)
+        self.layer_z = a * (np.arange(len(u)) + 0.5)
+
+    def max_rows_per_step(self, dt: float) -> int:
+        """Upper bound on the particles appended in one step of dt s."""
+        if not len(self.layer_u):
+            return 0
+        rows = np.floor(self.layer_u * dt / self.spacing) + 1
+        return int(rows.sum()) * len(self.row_y)
+
+    def kernel_params(self, on: bool) -> np.ndarray:
+        d_lo = self.diameter * (1.0 - self.dispersity)
+        d_hi = self.diameter * (1.0 + self.dispersity)
+        return np.array([1.0 if on else 0.0, self.spacing, self.jitter, self.x_spawn, self.v0,
+                         d_lo, d_hi, self.density], dtype=np.float64)
+
+    @property
+    def depth(self) -> float:
+        """Height of the inlet stream, m."""
+        return float(len(self.layer_u) * self.spacing)

@@ -1,0 +1,506 @@
+"""numba kernels of the DEM time step: forces, velocity-Verlet integration, bookkeeping.
+
+One step (kick-drift-kick velocity Verlet for translation and rotation):
+
+1. half kick of free particles with last step's forces and torques, drift of all
+   particles (inlet-zone particles move kinematically at their inlet velocity);
+2. inlet rows spawned (:mod:`solvers.dem.inlet`), inlet particles released at x_min,
+   domain entries/exits counted and particles past the outflow removed;
+3. linked cells rebuilt (:mod:`solvers.dem.neighbours`) and contact forces evaluated per
+   particle in parallel: each particle visits all its contacts itself (each pair is computed
+   twice, bit-exactly antisymmetric), so no atomics are needed and the result does not
+   depend on the thread count;
+4. second half kick.
+
+Every parameter arrives as an argument (``params`` holds the scalars, indices below);
+nothing is allocated inside the step loop. Status codes report a blow-up or a full
+particle array back to Python, which raises the error or grows the arrays.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .contact import contact_force
+from .neighbours import build_cells, cell_index, cell_key, hash_key
+
+# -- scalar parameters (indices into ``params``) --------------------------------
+GX, GY, GZ = 0, 1, 2
+E_STAR, G_STAR, C_DAMP, MU_PP, MUR_PP = 3, 4, 5, 6, 7
+Y_PERIOD = 8          # periodic width in y (0: not periodic)
+DRAG, AIR_RHO, AIR_MU = 9, 10, 11
+MAX_OVERLAP = 12      # largest overlap / radius tolerated
+X_RELEASE = 13        # inlet-zone particles become free here (x_min)
+DOM_X0, DOM_X1, DOM_Y0, DOM_Y1 = 14, 15, 16, 17   # the counted domain
+KEEP_X0, KEEP_X1, KEEP_Y0, KEEP_Y1, KEEP_Z0, KEEP_Z1 = 18, 19, 20, 21, 22, 23  # removal box
+Y_ORIGIN = 24         # y of the periodic origin
+N_PARAMS = 25
+
+# -- integer counters ------------------------------------------------------------
+N, NEXT_ID, N_INSERTED, N_REMOVED, N_ENTERED, N_LEFT, STATUS, WHO, STEPS = range(9)
+N_COUNTERS = 9
+# -- float accumulators ------------------------------------------------------------
+MASS_ENTERED, MASS_LEFT = 0, 1
+
+# -- status codes ------------------------------------------------------------------
+OK, NEED_CAPACITY, OVERLAP, TOO_MANY_CONTACTS, NOT_FINITE = 0, 1, 2, 3, 4
+
+# -- inlet parameters (indices into ``inlet_params``) ---------------------------------
+IN_ON, IN_SPACING, IN_JITTER, IN_X_SPAWN, IN_V0, IN_D_LO, IN_D_HI, IN_DENSITY = range(8)
+
+
+@njit(cache=True, inline="always")
+def _uniform(rng):
+    """Uniform float in [0, 1) from a splitmix64 state held in ``rng[0]``."""
+    rng[0] += np.uint64(0x9E3779B97F4A7C15)
+    z = rng[0]
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z = z ^ (z >> np.uint64(31))
+    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True, parallel=True)
+def kick_drift(n, dt, pos, vel, omg, frc, trq, inv_mass, inv_inertia, driven):
+    """Half kick of free particles, then a full drift of every particle."""
+    h = 0.5 * dt
+    for i in prange(n):
+        if driven[i] == 0:
+            for k in range(3):
+                vel[i, k] += h * frc[i, k] * inv_mass[i]
+                omg[i, k] += h * trq[i, k] * inv_inertia[i]
+        for k in range(3):
+            pos[i, k] += dt * vel[i, k]
+
+
+@njit(cache=True, parallel=True)
+def kick(n, dt, vel, omg, frc, trq, inv_mass, inv_inertia, driven):
+    """Second half kick of free particles."""
+    h = 0.5 * dt
+    for i in prange(n):
+        if driven[i] == 0:
+            for k in range(3):
+                vel[i, k] += h * frc[i, k] * inv_mass[i]
+                omg[i, k] += h * trq[i, k] * inv_inertia[i]
+
+
+@njit(cache=True, inline="always")
+def _rolling(i, omg, nx, ny, nz, f_n, arm, mu_r, inv_inertia, dt):
+    """Constant rolling-friction torque on particle i at one contact (Eq. B8, capped)."""
+    wn = omg[i, 0] * nx + omg[i, 1] * ny + omg[i, 2] * nz
+    px = omg[i, 0] - wn * nx
+    py = omg[i, 1] - wn * ny
+    pz = omg[i, 2] - wn * nz
+    wp = math.sqrt(px * px + py * py + pz * pz)
+    if wp <= 0.0 or mu_r <= 0.0:
+        return 0.0, 0.0, 0.0
+    torque = mu_r * f_n * arm
+    cap = wp / (inv_inertia[i] * dt)
+    if torque > cap:
+        torque = cap
+    s = -torque / wp
+    return s * px, s * py, s * pz
+
+
+@njit(cache=True, parallel=True)
+def contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driven,
+                   keys, bucket_start, order, table_mask, origin, inv_size, periodic_cells,
+                   hid_old, hxi_old, hn_old, hid_new, hxi_new, hn_new, hfn, hft,
+                   planes, cylinders, wall_mu, wall_mur, wxi, wfn, wft, params, worst):
+    """Gravity, drag and every contact force and torque on each free particle.
+
+    Writes ``frc``, ``trq``, the new contact lists (``hid_new``, ``hxi_new``, ``hn_new``:
+    partner ids, tangential displacements, counts; ``hfn``, ``hft``: normal force magnitude
+    and tangential force per contact), the wall contact state and ``worst`` (largest
+    overlap / radius of each particle).
+    """
+    gx, gy, gz = params[GX], params[GY], params[GZ]
+    e_star, g_star, c_damp = params[E_STAR], params[G_STAR], params[C_DAMP]
+    mu_pp, mur_pp = params[MU_PP], params[MUR_PP]
+    period = params[Y_PERIOD]
+    half_period = 0.5 * period
+    drag = params[DRAG] > 0.0
+    air_rho, air_mu = params[AIR_RHO], params[AIR_MU]
+    n_planes = planes.shape[0]
+    n_cyl = cylinders.shape[0]
+    capacity_k = hid_new.shape[1]
+    for i in prange(n):
+        hn_new[i] = 0
+        worst[i] = 0.0
+        if driven[i] != 0:
+            for k in range(3):
+                frc[i, k] = 0.0
+                trq[i, k] = 0.0
+            continue
+        m_i = mass[i]
+        r_i = rad[i]
+        fx = m_i * gx
+        fy = m_i * gy
+        fz = m_i * gz
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        if drag:
+            speed = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
+            if speed > 0.0:
+                d = 2.0 * r_i
+                re = air_rho * speed * d / air_mu
+                if re < 1000.0:
+                    f_d = 3.0 * math.pi * air_mu * d * speed * (1.0 + 0.15 * re**0.687)
+                else:
+                    f_d = 0.5 * air_rho * 0.44 * 0.25 * math.pi * d * d * speed * speed
+                fx -= f_d * vel[i, 0] / speed
+                fy -= f_d * vel[i, 1] / speed
+                fz -= f_d * vel[i, 2] / speed
+        nc = 0
+        cx = cell_index(pos[i, 0], origin[0], inv_size[0])
+        cy = cell_index(pos[i, 1], origin[1], inv_size[1])
+        cz = cell_index(pos[i, 2], origin[2], inv_size[2])
+        for ox in range(-1, 2):
+            for oy in range(-1, 2):
+                ny_c = cy + oy
+                if periodic_cells > 0:
+                    ny_c = ny_c % periodic_cells
+                for oz in range(-1, 2):
+                    key = cell_key(cx + ox, ny_c, cz + oz)
+                    b = hash_key(key, table_mask)
+                    for idx in range(bucket_start[b], bucket_start[b + 1]):
+                        j = order[idx]
+                        if j == i or keys[j] != key:
+                            continue
+                        dx = pos[j, 0] - pos[i, 0]
+                        dy = pos[j, 1] - pos[i, 1]
+                        dz = pos[j, 2] - pos[i, 2]
+                        if period > 0.0:
+                            if dy > half_period:
+                                dy -= period
+                            elif dy < -half_period:
+                                dy += period
+                        reach = r_i + rad[j]
+                        dist2 = dx * dx + dy * dy + dz * dz
+                        if dist2 >= reach * reach or dist2 == 0.0:
+                            continue
+                        dist = math.sqrt(dist2)
+                        nx = dx / dist
+                        ny = dy / dist
+                        nz = dz / dist
+                        delta = reach - dist
+                        r_j = rad[j]
+                        ratio = delta / min(r_i, r_j)
+                        if ratio > worst[i]:
+                            worst[i] = ratio
+                        if nc >= capacity_k:
+                            nc += 1
+                            continue
+                        arm_i = r_i - 0.5 * delta
+                        arm_j = r_j - 0.5 * delta
+                        wx = arm_i * omg[i, 0] + arm_j * omg[j, 0]
+                        wy = arm_i * omg[i, 1] + arm_j * omg[j, 1]
+                        wz = arm_i * omg[i, 2] + arm_j * omg[j, 2]
+                        vx = vel[i, 0] - vel[j, 0] + (wy * nz - wz * ny)
+                        vy = vel[i, 1] - vel[j, 1] + (wz * nx - wx * nz)
+                        vz = vel[i, 2] - vel[j, 2] + (wx * ny - wy * nx)
+                        partner = pid[j]
+                        hxi_new[i, nc, 0] = 0.0
+                        hxi_new[i, nc, 1] = 0.0
+                        hxi_new[i, nc, 2] = 0.0
+                        for s in range(hn_old[i]):
+                            if hid_old[i, s] == partner:
+                                hxi_new[i, nc, 0] = hxi_old[i, s, 0]
+                                hxi_new[i, nc, 1] = hxi_old[i, s, 1]
+                                hxi_new[i, nc, 2] = hxi_old[i, s, 2]
+                                break
+                        m_j = mass[j]
+                        r_star = r_i * r_j / (r_i + r_j)
+                        m_star = m_i * m_j / (m_i + m_j)
+                        f_n, ftx, fty, ftz = contact_force(
+                            nx, ny, nz, delta, vx, vy, vz, r_star, m_star, e_star, g_star,
+                            c_damp, mu_pp, hxi_new, i, nc, dt)
+                        hid_new[i, nc] = partner
+                        hfn[i, nc] = f_n
+                        hft[i, nc, 0] = ftx
+                        hft[i, nc, 1] = fty
+                        hft[i, nc, 2] = ftz
+                        nc += 1
+                        fx += ftx - f_n * nx
+                        fy += fty - f_n * ny
+                        fz += ftz - f_n * nz
+                        tx += arm_i * (ny * ftz - nz * fty)
+                        ty += arm_i * (nz * ftx - nx * ftz)
+                        tz += arm_i * (nx * fty - ny * ftx)
+                        rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm_i, mur_pp,
+                                              inv_inertia, dt)
+                        tx += rx
+                        ty += ry
+                        tz += rz
+        hn_new[i] = nc
+        # walls: planes (normal into the particle side) and vertical cylinders
+        for w in range(n_planes + n_cyl):
+            if w < n_planes:
+                gap = (planes[w, 0] * pos[i, 0] + planes[w, 1] * pos[i, 1]
+                       + planes[w, 2] * pos[i, 2] - planes[w, 3])
+                nx = -planes[w, 0]
+                ny = -planes[w, 1]
+                nz = -planes[w, 2]
+                r_star = r_i
+            else:
+                q = w - n_planes
+                ex = pos[i, 0] - cylinders[q, 0]
+                ey = pos[i, 1] - cylinders[q, 1]
+                rho = math.sqrt(ex * ex + ey * ey)
+                gap = rho - cylinders[q, 2]
+                if rho > 0.0:
+                    nx = -ex / rho
+                    ny = -ey / rho
+                else:
+                    nx = 1.0
+                    ny = 0.0
+                nz = 0.0
+                r_star = r_i * cylinders[q, 2] / (r_i + cylinders[q, 2])
+            delta = r_i - gap
+            if delta <= 0.0:
+                wxi[i, w, 0] = 0.0
+                wxi[i, w, 1] = 0.0
+                wxi[i, w, 2] = 0.0
+                wfn[i, w] = 0.0
+                wft[i, w, 0] = 0.0
+                wft[i, w, 1] = 0.0
+                wft[i, w, 2] = 0.0
+                continue
+            ratio = delta / r_i
+            if ratio > worst[i]:
+                worst[i] = ratio
+            arm = r_i - delta
+            wx = arm * omg[i, 0]
+            wy = arm * omg[i, 1]
+            wz = arm * omg[i, 2]
+            vx = vel[i, 0] + (wy * nz - wz * ny)
+            vy = vel[i, 1] + (wz * nx - wx * nz)
+            vz = vel[i, 2] + (wx * ny - wy * nx)
+            f_n, ftx, fty, ftz = contact_force(
+                nx, ny, nz, delta, vx, vy, vz, r_star, m_i, e_star, g_star, c_damp,
+                wall_mu[w], wxi, i, w, dt)
+            wfn[i, w] = f_n
+            wft[i, w, 0] = ftx
+            wft[i, w, 1] = fty
+            wft[i, w, 2] = ftz
+            fx += ftx - f_n * nx
+            fy += fty - f_n * ny
+            fz += ftz - f_n * nz
+            tx += arm * (ny * ftz - nz * fty)
+            ty += arm * (nz * ftx - nx * ftz)
+            tz += arm * (nx * fty - ny * ftx)
+            rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm, wall_mur[w], inv_inertia, dt)
+            tx += rx
+            ty += ry
+            tz += rz
+        frc[i, 0] = fx
+        frc[i, 1] = fy
+        frc[i, 2] = fz
+        trq[i, 0] = tx
+        trq[i, 1] = ty
+        trq[i, 2] = tz
+
+
+@njit(cache=True)
+def spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc, row_y,
+               sites, rng, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
+               driven, in_domain, hn_cur, wxi, counters):
+    """Advance each inlet layer's conveyor by ``dt`` and append the rows that are due.
+
+    Layer k carries rows of ``row_y`` sites spaced ``IN_SPACING`` downslope at speed
+    ``layer_u[k]``; a row of ``layer_fill[k]`` x sites (fractions accumulate exactly in
+    ``layer_acc``) is appended each time the last one has moved one spacing. Sites are
+    picked and every coordinate jittered by at most ``IN_JITTER`` from ``rng``.
+    """
+    if inlet_params[IN_ON] == 0.0:
+        return
+    spacing = inlet_params[IN_SPACING]
+    jitter = inlet_params[IN_JITTER]
+    x_spawn = inlet_params[IN_X_SPAWN]
+    v0 = inlet_params[IN_V0]
+    d_lo, d_hi = inlet_params[IN_D_LO], inlet_params[IN_D_HI]
+    density = inlet_params[IN_DENSITY]
+    n_row = row_y.shape[0]
+    for k in range(layer_z.shape[0]):
+        layer_phase[k] += layer_u[k] * dt
+        while layer_phase[k] >= spacing:
+            layer_phase[k] -= spacing
+            x_row = x_spawn + layer_phase[k]
+            layer_acc[k] += layer_fill[k] * n_row
+            count = int(math.floor(layer_acc[k] + 1e-9))
+            if count > n_row:
+                count = n_row
+            layer_acc[k] -= count
+            for m in range(n_row):
+                sites[m] = m
+            for m in range(count):
+                r = m + int(_uniform(rng) * (n_row - m))
+                keep = sites[m]
+                sites[m] = sites[r]
+                sites[r] = keep
+            for m in range(count):
+                i = counters[N]
+                counters[N] += 1
+                d = d_lo + (d_hi - d_lo) * _uniform(rng) if d_hi > d_lo else d_lo
+                pos[i, 0] = x_row + jitter * (2.0 * _uniform(rng) - 1.0)
+                pos[i, 1] = row_y[sites[m]] + jitter * (2.0 * _uniform(rng) - 1.0)
+                pos[i, 2] = layer_z[k] + jitter * (2.0 * _uniform(rng) - 1.0)
+                vel[i, 0] = layer_u[k]
+                vel[i, 1] = v0
+                vel[i, 2] = 0.0
+                for c in range(3):
+                    omg[i, c] = 0.0
+                    frc[i, c] = 0.0
+                    trq[i, c] = 0.0
+                r_i = 0.5 * d
+                rad[i] = r_i
+                mass[i] = density * math.pi / 6.0 * d * d * d
+                inv_mass[i] = 1.0 / mass[i]
+                inv_inertia[i] = 1.0 / (0.4 * mass[i] * r_i * r_i)
+                pid[i] = counters[NEXT_ID]
+                counters[NEXT_ID] += 1
+                driven[i] = 1
+                in_domain[i] = 0
+                hn_cur[i] = 0
+                for w in range(wxi.shape[1]):
+                    for c in range(3):
+                        wxi[i, w, c] = 0.0
+                counters[N_INSERTED] += 1
+
+
+@njit(cache=True)
+def _move(src, dst, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid, driven,
+          in_domain, hid, hxi, hn, hfn, hft, wxi, wfn, wft):
+    """Copy particle ``src`` (all fields and its contact state) over particle ``dst``."""
+    for c in range(3):
+        pos[dst, c] = pos[src, c]
+        vel[dst, c] = vel[src, c]
+        omg[dst, c] = omg[src, c]
+        frc[dst, c] = frc[src, c]
+        trq[dst, c] = trq[src, c]
+    rad[dst] = rad[src]
+    mass[dst] = mass[src]
+    inv_mass[dst] = inv_mass[src]
+    inv_inertia[dst] = inv_inertia[src]
+    pid[dst] = pid[src]
+    driven[dst] = driven[src]
+    in_domain[dst] = in_domain[src]
+    hn[dst] = hn[src]
+    for s in range(min(hn[src], hid.shape[1])):
+        hid[dst, s] = hid[src, s]
+        hfn[dst, s] = hfn[src, s]
+        for c in range(3):
+            hxi[dst, s, c] = hxi[src, s, c]
+            hft[dst, s, c] = hft[src, s, c]
+    for w in range(wxi.shape[1]):
+        wfn[dst, w] = wfn[src, w]
+        for c in range(3):
+            wxi[dst, w, c] = wxi[src, w, c]
+            wft[dst, w, c] = wft[src, w, c]
+
+
+@njit(cache=True)
+def bookkeep(params, counters, masses, pos, vel, omg, frc, trq, rad, mass, inv_mass,
+             inv_inertia, pid, driven, in_domain, hid, hxi, hn, hfn, hft, wxi, wfn, wft):
+    """Release inlet particles at x_min, wrap periodic y, count domain entries and exits,
+    and remove particles outside the kept region (compacting the arrays)."""
+    period = params[Y_PERIOD]
+    y_origin = params[Y_ORIGIN]
+    i = 0
+    while i < counters[N]:
+        x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
+                and math.isfinite(vel[i, 0] + vel[i, 1] + vel[i, 2])):
+            counters[STATUS] = NOT_FINITE
+            counters[WHO] = i
+            return
+        if period > 0.0:
+            y = y_origin + (y - y_origin) % period
+            pos[i, 1] = y
+        if driven[i] != 0 and x >= params[X_RELEASE]:
+            driven[i] = 0
+        keep = (params[KEEP_X0] <= x <= params[KEEP_X1] and params[KEEP_Y0] <= y <= params[KEEP_Y1]
+                and params[KEEP_Z0] <= z <= params[KEEP_Z1])
+        inside = (keep and driven[i] == 0 and params[DOM_X0] <= x <= params[DOM_X1]
+                  and params[DOM_Y0] <= y <= params[DOM_Y1])
+        if inside and in_domain[i] == 0:
+            counters[N_ENTERED] += 1
+            masses[MASS_ENTERED] += mass[i]
+            in_domain[i] = 1
+        elif not inside and in_domain[i] != 0:
+            counters[N_LEFT] += 1
+            masses[MASS_LEFT] += mass[i]
+            in_domain[i] = 0
+        if not keep:
+            last = counters[N] - 1
+            if i != last:
+                _move(last, i, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
+                      driven, in_domain, hid, hxi, hn, hfn, hft, wxi, wfn, wft)
+            counters[N] -= 1
+            counters[N_REMOVED] += 1
+            continue
+        i += 1
+
+
+@njit(cache=True)
+def check_contacts(n, worst, hn_new, capacity_k, max_overlap, counters):
+    """Flag the first particle whose overlap or contact count exceeds the limits."""
+    for i in range(n):
+        if worst[i] > max_overlap:
+            counters[STATUS] = OVERLAP
+            counters[WHO] = i
+            return
+        if hn_new[i] > capacity_k:
+            counters[STATUS] = TOO_MANY_CONTACTS
+            counters[WHO] = i
+            return
+
+
+@njit(cache=True)
+def advance(n_steps, dt, max_spawn, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia,
+            pid, driven, in_domain, worst, hid_a, hxi_a, hn_a, hid_b, hxi_b, hn_b, hfn, hft,
+            current, planes, cylinders, wall_mu, wall_mur, wxi, wfn, wft, keys, bucket_start,
+            order, table_mask, origin, inv_size, periodic_cells, params, counters, masses,
+            inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc, row_y, sites,
+            rng):
+    """Take up to ``n_steps`` steps of ``dt`` s; stops early with a status in ``counters``.
+
+    ``current[0]`` says which contact-list buffer (a: 0, b: 1) holds the present contacts;
+    the other one receives the next step's lists.
+    """
+    capacity = pos.shape[0]
+    capacity_k = hid_a.shape[1]
+    counters[STATUS] = OK
+    for _ in range(n_steps):
+        if inlet_params[IN_ON] != 0.0 and counters[N] + max_spawn > capacity:
+            counters[STATUS] = NEED_CAPACITY
+            return
+        kick_drift(counters[N], dt, pos, vel, omg, frc, trq, inv_mass, inv_inertia, driven)
+        if current[0] == 0:
+            hid_c, hxi_c, hn_c, hid_n, hxi_n, hn_n = hid_a, hxi_a, hn_a, hid_b, hxi_b, hn_b
+        else:
+            hid_c, hxi_c, hn_c, hid_n, hxi_n, hn_n = hid_b, hxi_b, hn_b, hid_a, hxi_a, hn_a
+        spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc, row_y,
+                   sites, rng, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
+                   driven, in_domain, hn_c, wxi, counters)
+        bookkeep(params, counters, masses, pos, vel, omg, frc, trq, rad, mass, inv_mass,
+                 inv_inertia, pid, driven, in_domain, hid_c, hxi_c, hn_c, hfn, hft, wxi, wfn, wft)
+        if counters[STATUS] != OK:
+            return
+        n = counters[N]
+        build_cells(pos, n, origin, inv_size, periodic_cells, keys, bucket_start, order,
+                    table_mask)
+        contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driven,
+                       keys, bucket_start, order, table_mask, origin, inv_size, periodic_cells,
+                       hid_c, hxi_c, hn_c, hid_n, hxi_n, hn_n, hfn, hft, planes, cylinders,
+                       wall_mu, wall_mur, wxi, wfn, wft, params, worst)
+        current[0] = 1 - current[0]
+        check_contacts(n, worst, hn_n, capacity_k, params[MAX_OVERLAP], counters)
+        if counters[STATUS] != OK:
+            return
+        kick(n, dt, vel, omg, frc, trq, inv_mass, inv_inertia, driven)
+        counters[STEPS] += 1

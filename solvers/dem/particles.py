@@ -1,0 +1,409 @@
+"""``ParticleSystem``: soft spheres, walls and gravity advanced by the DEM kernels.
+
+The low-level granflow DEM: build it from explicit particles (positions, velocities,
+angular velocities, radii), a :class:`solvers.scene.Material`, walls and gravity, then
+``advance(duration)``. The scene solver (:mod:`solvers.dem.solver`) adds an inlet, an
+outflow and the domain bookkeeping through the optional arguments. Fields are arrays
+per quantity (SI units); the contact model is :mod:`solvers.dem.contact`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..errors import SolverDivergedError, StabilityLimitError
+from ..scene import Material
+from . import kernels as K
+from .config import DT_STABILITY_FRACTION
+from .contact import damping_coefficient, effective_moduli, rayleigh_time
+from .inlet import InletStream
+from .neighbours import CellGrid
+from .walls import CylinderWall, PlaneWall, wall_arrays
+
+__all__ = ["ParticleSystem", "Box"]
+
+Box = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
+"""((x0, x1), (y0, y1), (z0, z1)), m."""
+
+_UNBOUNDED_CELLS = 200_000.0
+"""Without a keep box, particles farther than this many cells from the start are removed."""
+
+_PER_PARTICLE_3 = ("pos", "vel", "omg", "frc", "trq")
+_PER_PARTICLE_1 = ("rad", "mass", "inv_mass", "inv_inertia", "pid", "driven", "in_domain",
+                   "worst", "hn_a", "hn_b")
+_PER_CONTACT = ("hid_a", "hid_b", "hxi_a", "hxi_b", "hfn", "hft", "wxi", "wfn", "wft")
+
+
+class ParticleSystem:
+    """Spheres with Hertz-Mindlin contacts, walls, gravity and optional inlet and drag.
+
+    Args:
+        positions, velocities, angular_velocities: (n, 3) arrays, m, m/s, rad/s (the
+            velocities default to rest); radii: (n,) m. n may be 0.
+        material: density, E, nu, restitution, friction and rolling friction (Table I
+            fields of :class:`solvers.scene.Material`; its diameter is not used here).
+        walls: planes and vertical cylinders (:mod:`solvers.dem.walls`).
+        gravity: (3,) m/s^2, may be zero.
+        dt: time step, s; default ``dt_fraction`` x the Rayleigh time of the smallest
+            sphere. A step above 0.5 Rayleigh times raises :class:`StabilityLimitError`.
+        periodic_y: (y0, y1): periodic cross-slope direction.
+        keep: box outside which particles are removed (counted in ``n_removed``).
+        domain: box whose entries and exits are counted (``n_entered``, ``n_left``).
+        inlet: an :class:`InletStream` feeding particles, on from the start.
+        drag: (air density kg/m^3, air viscosity Pa s) for still-air drag, or None.
+        max_overlap_fraction: overlap / radius at which ``advance`` raises.
+        max_particles: the arrays never grow beyond this many particles.
+        seed: seeds the inlet's generator.
+    """
+
+    def __init__(self, positions, radii, material: Material, *, velocities=None,
+                 angular_velocities=None,
+                 walls: Sequence[PlaneWall | CylinderWall] = (), gravity=(0.0, 0.0, 0.0),
+                 dt: float | None = None, dt_fraction: float = 0.2,
+                 periodic_y: tuple[float, float] | None = None, keep: Box | None = None,
+                 domain: Box | None = None, inlet: InletStream | None = None,
+                 drag: tuple[float, float] | None = None, max_overlap_fraction: float = 0.5,
+                 max_particles: int = 1_000_000, resort_interval: int = 50, seed: int = 0):
+        pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+        n = len(pos)
+        rad = np.asarray(radii, dtype=np.float64).reshape(-1)
+        if rad.shape != (n,):
+            raise ValueError(f"radii must have one entry per particle ({n}), got {rad.shape}")
+        if n and not (rad > 0).all():
+            raise ValueError("radii must all be > 0 m")
+        vel = np.zeros((n, 3)) if velocities is None else np.asarray(velocities, float).reshape(n, 3)
+        omg = (np.zeros((n, 3)) if angular_velocities is None
+               else np.asarray(angular_velocities, float).reshape(n, 3))
+        for name, arr in (("positions", pos), ("velocities", vel), ("angular_velocities", omg)):
+            if not np.isfinite(arr).all():
+                raise ValueError(f"{name} must be finite")
+        if n > max_particles:
+            raise ValueError(f"{n} particles exceed max_particles={max_particles}")
+        self.material = material
+        self.inlet = inlet
+        self.max_particles = int(max_particles)
+        self.resort_interval = int(resort_interval)
+        self.t = 0.0
+        radii_all = [rad] if n else []
+        if inlet is not None:
+            radii_all.append(np.array([0.5 * inlet.diameter * (1 - inlet.dispersity),
+                                       0.5 * inlet.diameter * (1 + inlet.dispersity)]))
+        if not radii_all:
+            raise ValueError("a ParticleSystem needs particles or an inlet")
+        all_r = np.concatenate(radii_all)
+        self.r_min, self.r_max = float(all_r.min()), float(all_r.max())
+        self.rayleigh_time = rayleigh_time(self.r_min, material.density, material.youngs_modulus,
+                                           material.poisson_ratio)
+        limit = DT_STABILITY_FRACTION * self.rayleigh_time
+        self.dt = dt_fraction * self.rayleigh_time if dt is None else float(dt)
+        if not (math.isfinite(self.dt) and 0.0 < self.dt <= limit):
+            raise StabilityLimitError(
+                f"time step dt={self.dt:.4g} s must be in (0, {limit:.4g}] s "
+                f"({DT_STABILITY_FRACTION} Rayleigh times of the smallest sphere, "
+                f"{self.rayleigh_time:.4g} s)"
+            )
+        e_star, g_star = effective_moduli(material.youngs_modulus, material.poisson_ratio)
+        self.e_star, self.g_star = e_star, g_star
+        self.c_damp = damping_coefficient(material.restitution)
+        self.walls = tuple(walls)
+        self.planes, self.cylinders, self.wall_mu, self.wall_mur = wall_arrays(
+            self.walls, material.friction_wall, material.rolling_friction)
+        cell = 2.0 * self.r_max * 1.0001
+        lo = pos.min(axis=0) if n else np.array([inlet.x_spawn, inlet.y_span[0], 0.0])
+        far = _UNBOUNDED_CELLS * cell
+        if keep is None:
+            keep = tuple((float(c - far), float(c + far)) for c in lo)
+        if domain is None:
+            domain = keep
+        period = None
+        origin = np.array([lo[0] - 2 * cell, lo[1] - 2 * cell, lo[2] - 2 * cell])
+        if periodic_y is not None:
+            y0, y1 = map(float, periodic_y)
+            if not y1 > y0:
+                raise ValueError(f"periodic_y {periodic_y} must be (y0, y1) with y1 > y0")
+            period = y1 - y0
+            origin[1] = y0
+            keep = (keep[0], (-math.inf, math.inf), keep[2])
+        self.periodic_y = periodic_y
+        self.cells = CellGrid(max(n, 16), cell, origin, period)
+        self.params = np.zeros(K.N_PARAMS)
+        p = self.params
+        p[K.GX:K.GZ + 1] = np.asarray(gravity, dtype=np.float64)
+        p[K.E_STAR], p[K.G_STAR], p[K.C_DAMP] = e_star, g_star, self.c_damp
+        p[K.MU_PP], p[K.MUR_PP] = material.friction_pp, material.rolling_friction
+        p[K.Y_PERIOD] = period or 0.0
+        p[K.Y_ORIGIN] = origin[1]
+        if drag is not None:
+            p[K.DRAG], p[K.AIR_RHO], p[K.AIR_MU] = 1.0, drag[0], drag[1]
+        p[K.MAX_OVERLAP] = max_overlap_fraction
+        p[K.X_RELEASE] = inlet.x_release if inlet is not None else -math.inf
+        p[K.DOM_X0], p[K.DOM_X1] = domain[0]
+        p[K.DOM_Y0], p[K.DOM_Y1] = domain[1]
+        p[K.KEEP_X0], p[K.KEEP_X1] = keep[0]
+        p[K.KEEP_Y0], p[K.KEEP_Y1] = keep[1]
+        p[K.KEEP_Z0], p[K.KEEP_Z1] = keep[2]
+        self.counters = np.zeros(K.N_COUNTERS, dtype=np.int64)
+        self.masses = np.zeros(2)
+        self.current = np.zeros(1, dtype=np.int64)
+        self.rng = np.array([np.uint64(seed) * np.uint64(0x2545F4914F6CDD1D) + np.uint64(1)],
+                            dtype=np.uint64)
+        self._inlet_on = inlet is not None
+        self._max_contacts = 16 if self.r_max <= 1.25 * self.r_min else 40
+        self._allocate(max(n, 16))
+        self.counters[K.N] = n
+        self.counters[K.NEXT_ID] = n
+        self.pos[:n], self.vel[:n], self.omg[:n], self.rad[:n] = pos, vel, omg, rad
+        self.mass[:n] = material.density * 4.0 / 3.0 * math.pi * rad**3
+        self.inv_mass[:n] = 1.0 / self.mass[:n]
+        self.inv_inertia[:n] = 1.0 / (0.4 * self.mass[:n] * rad**2)
+        self.pid[:n] = np.arange(n)
+        self._count_initial_domain()
+        self._compute_forces()
+
+    # -- storage ---------------------------------------------------------------
+
+    def _allocate(self, capacity: int) -> None:
+        c, k, w = capacity, self._max_contacts, len(self.wall_mu)
+        shapes = {"pos": (c, 3), "vel": (c, 3), "omg": (c, 3), "frc": (c, 3), "trq": (c, 3),
+                  "rad": (c,), "mass": (c,), "inv_mass": (c,), "inv_inertia": (c,),
+                  "pid": (c,), "driven": (c,), "in_domain": (c,), "worst": (c,),
+                  "hn_a": (c,), "hn_b": (c,), "hid_a": (c, k), "hid_b": (c, k),
+                  "hxi_a": (c, k, 3), "hxi_b": (c, k, 3), "hfn": (c, k), "hft": (c, k, 3),
+                  "wxi": (c, w, 3), "wfn": (c, w), "wft": (c, w, 3)}
+        dtypes = {"pid": np.int64, "hid_a": np.int64, "hid_b": np.int64, "hn_a": np.int64,
+                  "hn_b": np.int64, "driven": np.int8, "in_domain": np.int8}
+        n = int(self.counters[K.N]) if hasattr(self, "pos") else 0
+        for name, shape in shapes.items():
+            new = np.zeros(shape, dtype=dtypes.get(name, np.float64))
+            if n:
+                new[:n] = getattr(self, name)[:n]
+            setattr(self, name, new)
+        self.sites = np.zeros(len(self.inlet.row_y) if self.inlet else 1, dtype=np.int64)
+        self.cells.resize(capacity)
+
+    def _grow(self, needed: int) -> None:
+        if needed > self.max_particles:
+            raise SolverDivergedError(
+                f"the run needs more than max_particles={self.max_particles} particles; raise "
+                "max_particles or simulate fewer (particle_scale, lateral_width, fidelity)",
+                t=self.t, where=f"{self.n} particles simulated")
+        self._allocate(min(self.max_particles, max(needed, 2 * len(self.pos))))
+
+    def _resort(self) -> None:
+        """Reorder particles by cell so neighbours sit close in memory."""
+        n = self.n
+        if n < 2:
+            return
+        perm = np.argsort(self.cells.keys[:n], kind="stable")
+        for name in _PER_PARTICLE_3 + _PER_PARTICLE_1 + _PER_CONTACT:
+            arr = getattr(self, name)
+            arr[:n] = arr[:n][perm]
+
+    # -- stepping ----------------------------------------------------------------
+
+    def _inlet_arrays(self):
+        inlet = self.inlet
+        if inlet is None:
+            empty = np.zeros(0)
+            return (np.zeros(8), empty, empty, empty, np.zeros(0), np.zeros(0), np.zeros(1))
+        if not hasattr(self, "_layer_phase"):
+            self._layer_phase = np.zeros(len(inlet.layer_u))
+            self._layer_acc = np.zeros(len(inlet.layer_u))
+        return (inlet.kernel_params(self._inlet_on), inlet.layer_z, inlet.layer_u,
+                inlet.layer_fill, self._layer_phase, self._layer_acc, inlet.row_y)
+
+    def _run(self, n_steps: int, dt: float) -> int:
+        c = self.cells
+        inlet_params, lz, lu, lf, lp, la, ry = self._inlet_arrays()
+        max_spawn = self.inlet.max_rows_per_step(dt) if self.inlet else 0
+        self.counters[K.STEPS] = 0
+        K.advance(n_steps, dt, max_spawn, self.pos, self.vel, self.omg, self.frc, self.trq,
+                  self.rad, self.mass, self.inv_mass, self.inv_inertia, self.pid, self.driven,
+                  self.in_domain, self.worst, self.hid_a, self.hxi_a, self.hn_a, self.hid_b,
+                  self.hxi_b, self.hn_b, self.hfn, self.hft, self.current, self.planes,
+                  self.cylinders, self.wall_mu, self.wall_mur, self.wxi, self.wfn, self.wft,
+                  c.keys, c.bucket_start, c.order, c.table_mask, c.origin, c.inv_size,
+                  c.periodic_cells, self.params, self.counters, self.masses, inlet_params,
+                  lz, lu, lf, lp, la, ry, self.sites, self.rng)
+        done = int(self.counters[K.STEPS])
+        self.t += done * dt
+        status = int(self.counters[K.STATUS])
+        if status == K.NEED_CAPACITY:
+            self._grow(self.n + max_spawn + 1)
+        elif status != K.OK:
+            self._raise(status, int(self.counters[K.WHO]))
+        return done
+
+    def _raise(self, status: int, i: int) -> None:
+        x, y, z = self.pos[i]
+        where = f"particle id {int(self.pid[i])} at x={x:.5g} m, y={y:.5g} m, z={z:.5g} m"
+        if status == K.OVERLAP:
+            msg = (f"overlap of {self.worst[i]:.3g} radii exceeds max_overlap_fraction="
+                   f"{self.params[K.MAX_OVERLAP]:.3g} (contacts too soft for the impact speed: "
+                   "raise stiffness_scale or lower dt_fraction)")
+        elif status == K.TOO_MANY_CONTACTS:
+            msg = f"a particle has more than {self._max_contacts} simultaneous contacts"
+        else:
+            msg = "particle position or velocity became non-finite"
+        raise SolverDivergedError(msg, t=self.t, where=where)
+
+    def advance(self, duration: float) -> None:
+        """Advance ``duration`` s in equal steps no longer than ``dt``, landing exactly on it."""
+        if not (math.isfinite(duration) and duration >= 0.0):
+            raise ValueError(f"duration must be a finite number of seconds >= 0, got {duration!r}")
+        if duration == 0.0:
+            return
+        steps = max(1, math.ceil(duration / self.dt - 1e-9))
+        dt = duration / steps
+        t_end = self.t + duration
+        while steps > 0:
+            done = self._run(min(steps, self.resort_interval), dt)
+            steps -= done
+            self._resort()
+        self.t = t_end
+
+    def _compute_forces(self) -> None:
+        """Forces at the initial state (zero-length step), for the first half kick."""
+        c = self.cells
+        n = self.n
+        K.build_cells(self.pos, n, c.origin, c.inv_size, c.periodic_cells, c.keys,
+                      c.bucket_start, c.order, c.table_mask)
+        K.contact_forces(n, self.dt, self.pos, self.vel, self.omg, self.frc, self.trq, self.rad,
+                         self.mass, self.inv_inertia, self.pid, self.driven, c.keys,
+                         c.bucket_start, c.order, c.table_mask, c.origin, c.inv_size,
+                         c.periodic_cells, self.hid_a, self.hxi_a, self.hn_a, self.hid_b,
+                         self.hxi_b, self.hn_b, self.hfn, self.hft, self.planes, self.cylinders,
+                         self.wall_mu, self.wall_mur, self.wxi, self.wfn, self.wft, self.params,
+                         self.worst)
+        self.current[0] = 1
+        self.wxi[:n] = 0.0
+        self.hxi_b[:n] = 0.0
+
+    def _count_initial_domain(self) -> None:
+        p, n = self.params, self.n
+        x, y = self.pos[:n, 0], self.pos[:n, 1]
+        inside = ((p[K.DOM_X0] <= x) & (x <= p[K.DOM_X1]) & (p[K.DOM_Y0] <= y) & (y <= p[K.DOM_Y1]))
+        self.in_domain[:n] = inside
+
+    # -- inlet -------------------------------------------------------------------
+
+    @property
+    def inlet_on(self) -> bool:
+        return self._inlet_on
+
+    @inlet_on.setter
+    def inlet_on(self, on: bool) -> None:
+        """Switch the inlet; switching off deletes the particles still in the inlet zone
+        (they never entered the domain) and restarts the conveyor empty."""
+        on = bool(on) and self.inlet is not None
+        if on == self._inlet_on:
+            return
+        self._inlet_on = on
+        if not on:
+            n = self.n
+            keep = self.driven[:n] == 0
+            if not keep.all():
+                idx = np.nonzero(keep)[0]
+                m = len(idx)
+                for name in _PER_PARTICLE_3 + _PER_PARTICLE_1 + _PER_CONTACT:
+                    arr = getattr(self, name)
+                    arr[:m] = arr[idx]
+                self.counters[K.N_REMOVED] += n - m
+                self.counters[K.N] = m
+            self._layer_phase[:] = 0.0
+            self._layer_acc[:] = 0.0
+
+    # -- read access ----------------------------------------------------------------
+
+    @property
+    def n(self) -> int:
+        """Number of simulated particles (including those in the inlet zone)."""
+        return int(self.counters[K.N])
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self.pos[: self.n].copy()
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self.vel[: self.n].copy()
+
+    @property
+    def angular_velocities(self) -> np.ndarray:
+        return self.omg[: self.n].copy()
+
+    @property
+    def radii(self) -> np.ndarray:
+        return self.rad[: self.n].copy()
+
+    @property
+    def masses_kg(self) -> np.ndarray:
+        return self.mass[: self.n].copy()
+
+    @property
+    def ids(self) -> np.ndarray:
+        """Persistent particle ids (the initial particles are 0..n-1 in input order)."""
+        return self.pid[: self.n].copy()
+
+    @property
+    def free(self) -> np.ndarray:
+        """True for particles that move under forces (False in the inlet zone)."""
+        return self.driven[: self.n] == 0
+
+    @property
+    def in_domain_mask(self) -> np.ndarray:
+        return self.in_domain[: self.n] != 0
+
+    def counts(self) -> dict[str, int]:
+        """Bookkeeping counters: inserted, removed, entered and left the domain."""
+        c = self.counters
+        return {"n_inserted": int(c[K.N_INSERTED]), "n_removed": int(c[K.N_REMOVED]),
+                "n_entered": int(c[K.N_ENTERED]), "n_left": int(c[K.N_LEFT])}
+
+    def domain_mass_flows(self) -> tuple[float, float]:
+        """(mass that entered the domain, mass that left it) since the start, kg."""
+        return float(self.masses[K.MASS_ENTERED]), float(self.masses[K.MASS_LEFT])
+
+    def contacts(self) -> dict[str, np.ndarray]:
+        """Particle-particle contacts, each once (i < j by id): ``i``, ``j`` (ids),
+        ``normal_force`` (n, 3) on i (N), ``tangential_force`` (n, 3) on i (N)."""
+        n = self.n
+        hid = self.hid_a if self.current[0] == 0 else self.hid_b
+        hn = self.hn_a if self.current[0] == 0 else self.hn_b
+        index = {int(p): k for k, p in enumerate(self.pid[:n])}
+        rows = []
+        for a in range(n):
+            for s in range(min(int(hn[a]), hid.shape[1])):
+                b = index.get(int(hid[a, s]))
+                if b is None or self.pid[a] > self.pid[b]:
+                    continue
+                d = self.pos[b] - self.pos[a]
+                if self.periodic_y is not None:
+                    period = self.params[K.Y_PERIOD]
+                    d[1] -= period * np.round(d[1] / period)
+                normal = d / np.linalg.norm(d)
+                rows.append((self.pid[a], self.pid[b], -self.hfn[a, s] * normal, self.hft[a, s]))
+        if not rows:
+            z = np.zeros((0, 3))
+            return {"i": np.zeros(0, int), "j": np.zeros(0, int), "normal_force": z,
+                    "tangential_force": z}
+        i, j, fn, ft = zip(*rows, strict=True)
+        return {"i": np.array(i), "j": np.array(j), "normal_force": np.array(fn),
+                "tangential_force": np.array(ft)}
+
+    def wall_forces(self) -> dict[str, np.ndarray]:
+        """Per particle and wall: ``normal_force`` magnitude (n, n_walls), N, and
+        ``tangential_force`` (n, n_walls, 3), N; walls ordered planes first, then cylinders."""
+        n = self.n
+        return {"normal_force": self.wfn[:n].copy(), "tangential_force": self.wft[:n].copy()}
+
+    def kinetic_energy(self) -> float:
+        """Translational plus rotational kinetic energy of the free particles, J."""
+        n, free = self.n, self.free
+        m, r = self.mass[:n][free], self.rad[:n][free]
+        v2 = (self.vel[:n][free] ** 2).sum(axis=1)
+        w2 = (self.omg[:n][free] ** 2).sum(axis=1)
+        return float(0.5 * (m * v2).sum() + 0.5 * (0.4 * m * r * r * w2).sum())
