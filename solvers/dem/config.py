@@ -56,5 +56,8 @@ class DEMConfig(BaseModel):
     """Largest overlap / radius tolerated before the run stops with an error, in (0, 1]."""
     max_particles: Annotated[int, Field(ge=1, le=50_000_000)] = 200_000
     """Refuse configurations expected to hold more simulated particles than this."""
+    threads: Annotated[int, Field(ge=1, le=256)] | None = None
+    """numba threads for the particle loops; None: one below 4000 particles, else numba's
+    default. Trajectories are bit-identical whatever the thread count."""
     resort_interval: Annotated[int, Field(ge=1, le=100_000)] = 50
     """Steps between re-sorts of the particle arrays by cell (memory locality)."""

@@ -47,7 +47,8 @@ def effective_moduli(youngs_modulus: float, poisson_ratio: float) -> tuple[float
     return 1.0 / (2.0 * (1.0 - nu * nu) / e), 1.0 / (2.0 * (2.0 - nu) / g)
 
 
-def rayleigh_time(radius: float, density: float, youngs_modulus: float, poisson_ratio: float) -> float:
+def rayleigh_time(radius: float, density: float, youngs_modulus: float,
+                  poisson_ratio: float) -> float:
     """Rayleigh-wave time of a sphere, s: pi R sqrt(rho / G) / (0.1631 nu + 0.8766)."""
     g = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
     return math.pi * radius * math.sqrt(density / g) / (0.1631 * poisson_ratio + 0.8766)

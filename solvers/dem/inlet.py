@@ -94,7 +94,8 @@ class InletStream:
     @property
     def mass_flow(self) -> float:
         """Mean mass flow the lattice delivers while on, kg/s."""
-        return self.mean_mass * len(self.row_y) / self.spacing * float(self.layer_u @ self.layer_fill)
+        rows_per_metre = len(self.row_y) / self.spacing
+        return self.mean_mass * rows_per_metre * float(self.layer_u @ self.layer_fill)
 
     def _layers(self, n_row: int) -> None:
         a = self.spacing

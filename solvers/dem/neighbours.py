@@ -87,7 +87,8 @@ class CellGrid:
             if cells < 3:
                 raise ValueError(
                     f"a periodic width of {y_period:.4g} m holds fewer than 3 cells of "
-                    f"{self.cell_size:.4g} m; widen lateral_width to at least {3 * self.cell_size:.4g} m"
+                    f"{self.cell_size:.4g} m; widen lateral_width to at least "
+                    f"{3 * self.cell_size:.4g} m"
                 )
             self.periodic_cells = cells
             self.inv_size[1] = cells / y_period

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numba
 import numpy as np
 
 from ..errors import SolverDivergedError, StabilityLimitError
@@ -30,6 +31,9 @@ Box = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
 
 _UNBOUNDED_CELLS = 200_000.0
 """Without a keep box, particles farther than this many cells from the start are removed."""
+
+PARALLEL_MIN_PARTICLES = 4000
+"""Below this many particles one thread beats the cost of starting parallel loops."""
 
 _PER_PARTICLE_3 = ("pos", "vel", "omg", "frc", "trq")
 _PER_PARTICLE_1 = ("rad", "mass", "inv_mass", "inv_inertia", "pid", "driven", "in_domain",
@@ -56,7 +60,13 @@ class ParticleSystem:
         drag: (air density kg/m^3, air viscosity Pa s) for still-air drag, or None.
         max_overlap_fraction: overlap / radius at which ``advance`` raises.
         max_particles: the arrays never grow beyond this many particles.
+        resort_interval: steps between re-sorts of the arrays by cell.
         seed: seeds the inlet's generator.
+        fixed: (n,) bool, particles that move kinematically at their given velocity and
+            feel no force (e.g. a rough base of glued particles).
+        threads: numba threads for the force and integration loops; None uses one thread
+            below ``PARALLEL_MIN_PARTICLES`` particles and numba's default above. Results
+            do not depend on it.
     """
 
     def __init__(self, positions, radii, material: Material, *, velocities=None,
@@ -66,7 +76,8 @@ class ParticleSystem:
                  periodic_y: tuple[float, float] | None = None, keep: Box | None = None,
                  domain: Box | None = None, inlet: InletStream | None = None,
                  drag: tuple[float, float] | None = None, max_overlap_fraction: float = 0.5,
-                 max_particles: int = 1_000_000, resort_interval: int = 50, seed: int = 0):
+                 max_particles: int = 1_000_000, resort_interval: int = 50, seed: int = 0,
+                 fixed=None, threads: int | None = None):
         pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         n = len(pos)
         rad = np.asarray(radii, dtype=np.float64).reshape(-1)
@@ -74,7 +85,8 @@ class ParticleSystem:
             raise ValueError(f"radii must have one entry per particle ({n}), got {rad.shape}")
         if n and not (rad > 0).all():
             raise ValueError("radii must all be > 0 m")
-        vel = np.zeros((n, 3)) if velocities is None else np.asarray(velocities, float).reshape(n, 3)
+        vel = (np.zeros((n, 3)) if velocities is None
+               else np.asarray(velocities, float).reshape(n, 3))
         omg = (np.zeros((n, 3)) if angular_velocities is None
                else np.asarray(angular_velocities, float).reshape(n, 3))
         for name, arr in (("positions", pos), ("velocities", vel), ("angular_velocities", omg)):
@@ -139,7 +151,7 @@ class ParticleSystem:
         if drag is not None:
             p[K.DRAG], p[K.AIR_RHO], p[K.AIR_MU] = 1.0, drag[0], drag[1]
         p[K.MAX_OVERLAP] = max_overlap_fraction
-        p[K.X_RELEASE] = inlet.x_release if inlet is not None else -math.inf
+        p[K.X_RELEASE] = inlet.x_release if inlet is not None else math.inf
         p[K.DOM_X0], p[K.DOM_X1] = domain[0]
         p[K.DOM_Y0], p[K.DOM_Y1] = domain[1]
         p[K.KEEP_X0], p[K.KEEP_X1] = keep[0]
@@ -160,6 +172,12 @@ class ParticleSystem:
         self.inv_mass[:n] = 1.0 / self.mass[:n]
         self.inv_inertia[:n] = 1.0 / (0.4 * self.mass[:n] * rad**2)
         self.pid[:n] = np.arange(n)
+        if fixed is not None:
+            fixed = np.asarray(fixed, dtype=bool).reshape(-1)
+            if fixed.shape != (n,):
+                raise ValueError(f"fixed must have one entry per particle ({n}), got {fixed.shape}")
+            self.driven[:n] = fixed
+        self.threads = threads
         self._count_initial_domain()
         self._compute_forces()
 
@@ -216,18 +234,18 @@ class ParticleSystem:
                 inlet.layer_fill, self._layer_phase, self._layer_acc, inlet.row_y)
 
     def _run(self, n_steps: int, dt: float) -> int:
-        c = self.cells
         inlet_params, lz, lu, lf, lp, la, ry = self._inlet_arrays()
         max_spawn = self.inlet.max_rows_per_step(dt) if self.inlet else 0
         self.counters[K.STEPS] = 0
-        K.advance(n_steps, dt, max_spawn, self.pos, self.vel, self.omg, self.frc, self.trq,
-                  self.rad, self.mass, self.inv_mass, self.inv_inertia, self.pid, self.driven,
-                  self.in_domain, self.worst, self.hid_a, self.hxi_a, self.hn_a, self.hid_b,
-                  self.hxi_b, self.hn_b, self.hfn, self.hft, self.current, self.planes,
-                  self.cylinders, self.wall_mu, self.wall_mur, self.wxi, self.wfn, self.wft,
-                  c.keys, c.bucket_start, c.order, c.table_mask, c.origin, c.inv_size,
-                  c.periodic_cells, self.params, self.counters, self.masses, inlet_params,
-                  lz, lu, lf, lp, la, ry, self.sites, self.rng)
+        threads = self.threads
+        if threads is None:
+            threads = 1 if self.n < PARALLEL_MIN_PARTICLES else numba.config.NUMBA_NUM_THREADS
+        previous = numba.get_num_threads()
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        try:
+            self._kernel(n_steps, dt, max_spawn, inlet_params, lz, lu, lf, lp, la, ry)
+        finally:
+            numba.set_num_threads(previous)
         done = int(self.counters[K.STEPS])
         self.t += done * dt
         status = int(self.counters[K.STATUS])
@@ -236,6 +254,17 @@ class ParticleSystem:
         elif status != K.OK:
             self._raise(status, int(self.counters[K.WHO]))
         return done
+
+    def _kernel(self, n_steps, dt, max_spawn, inlet_params, lz, lu, lf, lp, la, ry) -> None:
+        c = self.cells
+        K.advance(n_steps, dt, max_spawn, self.pos, self.vel, self.omg, self.frc, self.trq,
+                  self.rad, self.mass, self.inv_mass, self.inv_inertia, self.pid, self.driven,
+                  self.in_domain, self.worst, self.hid_a, self.hxi_a, self.hn_a, self.hid_b,
+                  self.hxi_b, self.hn_b, self.hfn, self.hft, self.current, self.planes,
+                  self.cylinders, self.wall_mu, self.wall_mur, self.wxi, self.wfn, self.wft,
+                  c.keys, c.bucket_start, c.order, c.table_mask, c.origin, c.inv_size,
+                  c.periodic_cells, self.params, self.counters, self.masses, inlet_params,
+                  lz, lu, lf, lp, la, ry, self.sites, self.rng)
 
     def _raise(self, status: int, i: int) -> None:
         x, y, z = self.pos[i]

@@ -59,9 +59,10 @@ def wall_arrays(walls: Sequence[PlaneWall | CylinderWall], friction: float, roll
         if not w.radius > 0.0:
             raise ValueError(f"CylinderWall radius must be > 0 m, got {w.radius}")
     ordered = planes + cylinders
-    mu = np.array([friction if w.friction is None else w.friction for w in ordered], dtype=np.float64)
-    mu_r = np.array([rolling if w.rolling_friction is None else w.rolling_friction for w in ordered],
-                    dtype=np.float64)
+    mu = np.array([friction if w.friction is None else w.friction for w in ordered],
+                  dtype=np.float64)
+    mu_r = np.array([rolling if w.rolling_friction is None else w.rolling_friction
+                     for w in ordered], dtype=np.float64)
     return (
         np.array(plane_rows, dtype=np.float64).reshape(-1, 4),
         np.array([[*w.center, w.radius] for w in cylinders], dtype=np.float64).reshape(-1, 3),

@@ -1,0 +1,307 @@
+"""``DEMSolver``: the scene's chute flow as Hertz-Mindlin parcels behind the Solver interface.
+
+The scene becomes a :class:`~solvers.dem.particles.ParticleSystem`: a frictional flat base
+(the material's wall friction), every cylinder, lateral walls / periodic sides / open sides
+as the scene says, gravity g (sin zeta, 0, -cos zeta), an inlet stream upstream of x_min
+at the scene's mass flow rate (:mod:`solvers.dem.inlet`) and removal past x_max (and
+through open sides). Observations are coarse-grained on the scene's grid
+(:mod:`solvers.dem.coarse_grain`).
+
+Reductions (all reported by ``describe()``): parcels of diameter ``particle_scale`` x d
+with the scene's mass flow; Young's modulus x ``stiffness_scale``; with ``fidelity="auto"``
+the half domain beyond a frictionless mirror wall for mirror-symmetric scenes (fields,
+masses and V_pa are those of the whole scene); ``lateral_width`` simulates a strip about
+the centre line (periodic and standing for the whole width when the scene is
+one-dimensional). Particle counts in the diagnostics are simulated parcels.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..base import Solver
+from ..diagnostics import flow_diagnostics, mean_speeds, obstacle_mask
+from ..observation import Observation
+from ..scene import Scene
+from .coarse_grain import column_fields, side_view
+from .config import DEMConfig
+from .inlet import InletStream
+from .particles import ParticleSystem
+from .walls import CylinderWall, PlaneWall
+
+__all__ = ["DEMSolver", "FALLBACK_SOLID_FRACTION"]
+
+FALLBACK_SOLID_FRACTION = 0.55
+"""Bulk solid fraction used before any dense flow exists to measure it."""
+UPSTREAM_KEEP = 10.0
+"""Particles more than this many inlet spacings upstream of the inlet zone are removed."""
+
+
+@dataclass(frozen=True)
+class _Strip:
+    """The simulated cross-slope strip and how it stands for the scene."""
+
+    lo: float
+    hi: float
+    lo_side: str          # "wall" | "open" | "mirror" | "periodic"
+    hi_side: str
+    mirror_y: float | None
+    tiled: bool           # one-dimensional strip whose fields stand for the whole width
+    reasons: tuple[str, ...]
+
+    @property
+    def width(self) -> float:
+        return self.hi - self.lo
+
+
+def _plan_strip(scene: Scene, config: DEMConfig) -> _Strip:
+    c = scene.chute
+    lo, hi = c.y_min, c.y_max
+    lo_side = hi_side = c.lateral
+    tiled = False
+    reasons = []
+    if config.lateral_width is not None and config.lateral_width < c.width:
+        centre = 0.5 * (lo + hi)
+        lo, hi = centre - 0.5 * config.lateral_width, centre + 0.5 * config.lateral_width
+        if scene.is_one_dimensional():
+            lo_side = hi_side = "periodic"
+            tiled = True
+            reasons.append(f"lateral_width={config.lateral_width} m: periodic strip of a "
+                           "one-dimensional scene, fields stand for the whole width")
+        else:
+            reasons.append(f"lateral_width={config.lateral_width} m: strip about the centre "
+                           f"line with the scene's '{c.lateral}' sides moved in; cells outside "
+                           "the strip are empty")
+    mirror = scene.mirror_line() if config.fidelity == "auto" else None
+    if mirror is not None and lo < mirror < hi:
+        if lo_side == "periodic":
+            hi_side = "mirror"
+        lo, lo_side = mirror, "mirror"
+        reasons.append(f"scene mirror-symmetric about y={mirror} m: half domain behind a "
+                       "frictionless mirror wall")
+    else:
+        mirror = None
+    return _Strip(lo, hi, lo_side, hi_side, None if tiled else mirror, tiled, tuple(reasons))
+
+
+class DEMSolver(Solver):
+    """Hertz-Mindlin DEM of the scene (see the module docstring)."""
+
+    kind = "dem"
+
+    def __init__(self, scene: Scene, config: DEMConfig):
+        super().__init__(scene, config)
+        m = scene.material
+        self.parcel_diameter = m.diameter * config.particle_scale
+        self.parcel_material = m.model_copy(update={
+            "diameter": self.parcel_diameter,
+            "youngs_modulus": m.youngs_modulus * config.stiffness_scale,
+        })
+        self.strip = _plan_strip(scene, config)
+        c = scene.chute
+        span_lo, span_hi = scene.inlet_span()
+        span = (max(span_lo, self.strip.lo), min(span_hi, self.strip.hi))
+        if not span[1] > span[0]:
+            raise ValueError(f"the simulated strip y in [{self.strip.lo}, {self.strip.hi}] m "
+                             f"misses the inlet span {scene.inlet_span()}; widen lateral_width")
+        inlet = scene.inlet
+        self._stream = InletStream(
+            x_release=c.x_min, y_span=span, h0=inlet.h0, u0=inlet.u0, v0=inlet.v0,
+            profile=inlet.profile, basal_ratio=inlet.basal_velocity_ratio, density=m.density,
+            diameter=self.parcel_diameter, dispersity=m.size_dispersity)
+        self.expected_particles = self._expected_particles()
+        if self.expected_particles > config.max_particles:
+            raise ValueError(
+                f"the scene needs about {self.expected_particles} parcels in the domain "
+                f"(inlet mass flow x domain length / u0), more than max_particles="
+                f"{config.max_particles}; raise max_particles, particle_scale (now "
+                f"{config.particle_scale}) or narrow lateral_width"
+            )
+        self._x, self._y = scene.obs_axes()
+        self._solid = obstacle_mask(self._x, self._y, scene)
+        self._solid_fraction = FALLBACK_SOLID_FRACTION
+        self.system: ParticleSystem
+
+    def _expected_particles(self) -> int:
+        stream, u0 = self._stream, self.scene.inlet.u0
+        if u0 <= 0.0:
+            return 0
+        in_domain = stream.mass_flow * self.scene.chute.length / u0 / stream.mean_mass
+        return int(math.ceil(in_domain))
+
+    def _walls(self) -> list[PlaneWall | CylinderWall]:
+        s = self.strip
+        walls: list[PlaneWall | CylinderWall] = [PlaneWall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))]
+        for side, y, normal in ((s.lo_side, s.lo, 1.0), (s.hi_side, s.hi, -1.0)):
+            if side == "wall":
+                walls.append(PlaneWall((0.0, y, 0.0), (0.0, normal, 0.0)))
+            elif side == "mirror":
+                walls.append(PlaneWall((0.0, y, 0.0), (0.0, normal, 0.0), friction=0.0,
+                                       rolling_friction=0.0))
+        reach = self.parcel_diameter
+        for ob in self.scene.obstacles:
+            if ob.center[1] + ob.radius > s.lo - reach and ob.center[1] - ob.radius < s.hi + reach:
+                walls.append(CylinderWall(ob.center, ob.radius))
+        return walls
+
+    def _reset(self, seed: int | None) -> None:
+        c, s, cfg = self.scene.chute, self.strip, self.config
+        margin = 2.0 * self._stream.spacing
+        y_keep = (s.lo if s.lo_side == "open" else s.lo - margin,
+                  s.hi if s.hi_side == "open" else s.hi + margin)
+        keep = ((self._stream.x_spawn - UPSTREAM_KEEP * self._stream.spacing, c.x_max),
+                y_keep, (-margin, max(1.0, 2.0 * c.length)))
+        domain = ((c.x_min, c.x_max), (s.lo, s.hi), keep[2])
+        zeta = c.zeta
+        self.system = ParticleSystem(
+            np.zeros((0, 3)), np.zeros(0), self.parcel_material, walls=self._walls(),
+            gravity=(c.g * math.sin(zeta), 0.0, -c.g * math.cos(zeta)),
+            dt_fraction=cfg.dt_fraction,
+            periodic_y=(s.lo, s.hi) if s.lo_side == "periodic" else None,
+            keep=keep, domain=domain, inlet=self._stream,
+            drag=(cfg.air_density, cfg.air_viscosity) if cfg.air_drag else None,
+            max_overlap_fraction=cfg.max_overlap_fraction, max_particles=cfg.max_particles,
+            resort_interval=cfg.resort_interval, seed=0 if seed is None else int(seed),
+            threads=cfg.threads)
+        self.system.inlet_on = self._inlet_on
+        self._solid_fraction = FALLBACK_SOLID_FRACTION
+
+    def _advance_to(self, t_stop: float) -> None:
+        self.system.inlet_on = self._inlet_on
+        self.system.advance(t_stop - self.t)
+
+    # -- observation -------------------------------------------------------------
+
+    @property
+    def _scale(self) -> float:
+        """Scene mass represented by one simulated kilogram."""
+        s = self.strip
+        if s.tiled:
+            return self.scene.chute.width / s.width
+        return 2.0 if s.mirror_y is not None else 1.0
+
+    def _columns(self):
+        sys_, c = self.system, self.scene.chute
+        n = sys_.n
+        nx, ny = len(self._x), len(self._y)
+        x_edges = (c.x_min, c.length / nx, nx)
+        if self.strip.tiled:
+            y_edges = (self.strip.lo, self.strip.width, 1)
+        else:
+            y_edges = (c.y_min, c.width / ny, ny)
+        return column_fields(sys_.pos[:n], sys_.vel[:n], sys_.rad[:n], sys_.mass[:n],
+                             sys_.in_domain_mask, x_edges, y_edges, self.strip.mirror_y)
+
+    def _fields(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        cols = self._columns()
+        if self.config.bulk_solid_fraction is not None:
+            self._solid_fraction = self.config.bulk_solid_fraction
+        else:
+            measured = cols.bulk_solid_fraction(self.parcel_diameter)
+            if measured is not None:
+                self._solid_fraction = measured
+        if self.config.thickness == "free_surface":
+            h = cols.surface
+        else:
+            h = cols.thickness(self._solid_fraction)
+        shape = self._solid.shape
+        h, u, v = (np.broadcast_to(f, shape).copy() for f in (h, cols.u, cols.v))
+        for f in (h, u, v):
+            f[self._solid] = 0.0
+        return h, u, v
+
+    def particle_speed(self) -> float:
+        """V_pa: mean speed of the particles in the domain (Eq. 16 over N_p), m/s."""
+        sys_ = self.system
+        inside = sys_.in_domain_mask
+        if not inside.any():
+            return 0.0
+        return float(np.linalg.norm(sys_.vel[: sys_.n][inside], axis=1).mean())
+
+    def observe(self) -> Observation:
+        h, u, v = self._fields()
+        return Observation(t=self.t, h=h, u=u, v=v, V_pa=self.particle_speed(), x=self._x,
+                           y=self._y, solid=self._solid, inlet=self._inlet_on)
+
+    def diagnostics(self) -> dict[str, float]:
+        h, u, v = self._fields()
+        out = flow_diagnostics(h, u, v, self._x, self._y, self._solid, self.scene)
+        sys_ = self.system
+        n = sys_.n
+        inside = sys_.in_domain_mask
+        mass = float(sys_.mass[:n][inside].sum()) * self._scale
+        entered, left = (m * self._scale for m in sys_.domain_mass_flows())
+        counts = sys_.counts()
+        out.update(
+            V_pa=self.particle_speed(),
+            V_pa_wet=mean_speeds(h, u, v, self._solid)[1],
+            mass=mass,
+            mass_in=entered,
+            mass_out=left,
+            mass_balance=mass - entered + left,
+            n_particles=float(inside.sum()),
+            n_simulated=float(n),
+            solid_fraction=self._solid_fraction,
+            **{k: float(v) for k, v in counts.items()},
+        )
+        return out
+
+    def describe(self) -> dict[str, Any]:
+        s, cfg, sys_ = self.strip, self.config, self.system
+        return {
+            "model": "Hertz-Mindlin soft spheres with Mindlin tangential history, Coulomb limit "
+                     "and constant-torque rolling friction (paper Appendix B); velocity Verlet",
+            "rolling_resistance_radius": "R: distance from the particle centre to the contact "
+                                         "point (not R_eff)",
+            "parcel_diameter_m": self.parcel_diameter,
+            "particle_scale": cfg.particle_scale,
+            "youngs_modulus_Pa": self.parcel_material.youngs_modulus,
+            "stiffness_scale": cfg.stiffness_scale,
+            "dt_s": sys_.dt,
+            "rayleigh_time_s": sys_.rayleigh_time,
+            "damping_coefficient": sys_.c_damp,
+            "simulated_y_m": [s.lo, s.hi],
+            "sides": [s.lo_side, s.hi_side],
+            "reductions": list(s.reasons) or ["none: the full domain at the chosen parcel scale"],
+            "inlet_mass_flow_kg_s": self._stream.mass_flow * self._scale,
+            "scene_mass_flow_kg_s": self.scene.mass_flow_rate(),
+            "inlet_stream_depth_m": self._stream.depth,
+            "expected_particles": self.expected_particles,
+            "thickness": cfg.thickness,
+            "air_drag": cfg.air_drag,
+        }
+
+    # -- extras for plots and diagnostics ------------------------------------------
+
+    def particle_positions(self) -> dict[str, np.ndarray]:
+        """Positions (n, 3), velocities (n, 3) and radii (n,) of the simulated particles in
+        the domain, SI units (only the simulated half or strip when reduced)."""
+        sys_ = self.system
+        inside = sys_.in_domain_mask
+        return {"positions": sys_.positions[inside], "velocities": sys_.velocities[inside],
+                "radii": sys_.radii[inside]}
+
+    def side_view(self, dz: float | None = None) -> dict[str, np.ndarray]:
+        """Centre-line x-z view (Fig. 12): mass-weighted u and w (nz, nx) in a band one
+        observation cell wide about the primary obstacle's (else the domain's) centre line."""
+        sys_, scene = self.system, self.scene
+        n = sys_.n
+        c = scene.chute
+        y_c = scene.obstacles[0].center[1] if scene.obstacles else 0.5 * (c.y_min + c.y_max)
+        if self.strip.mirror_y is not None and y_c < self.strip.lo:
+            y_c = 2.0 * self.strip.mirror_y - y_c
+        if self.strip.tiled:
+            y_c = 0.5 * (self.strip.lo + self.strip.hi)
+        dz = dz or scene.obs_dx
+        top = float(sys_.pos[:n, 2].max()) + dz if n else dz
+        x_edges = np.linspace(c.x_min, c.x_max, len(self._x) + 1)
+        z_edges = np.arange(0.0, top + dz, dz)
+        band = max(scene.obs_dx, 2.0 * self.parcel_diameter)
+        u, w = side_view(sys_.pos[:n], sys_.vel[:n], sys_.mass[:n], sys_.in_domain_mask, y_c,
+                         band, x_edges, z_edges)
+        return {"x": 0.5 * (x_edges[1:] + x_edges[:-1]), "z": 0.5 * (z_edges[1:] + z_edges[:-1]),
+                "u": u, "w": w}
