@@ -31,6 +31,7 @@ __all__ = [
     "Inlet",
     "InletSwitch",
     "Material",
+    "MaterialBlock",
     "MuIbFriction",
     "Obstacle",
     "PouliquenFriction",
@@ -124,6 +125,29 @@ class Inlet(_Model):
     def _range(self) -> Inlet:
         if self.y_range is not None and not self.y_range[1] > self.y_range[0]:
             raise ValueError(f"inlet.y_range {self.y_range} must be (y_lo, y_hi) with y_hi > y_lo")
+        return self
+
+
+class MaterialBlock(_Model):
+    """A rectangle of material lying on the chute at t = 0 (a dam, a deposit, a filled chute)."""
+
+    x_range: tuple[float, float]
+    """Downslope extent (x_lo, x_hi), m."""
+    y_range: tuple[float, float] | None = None
+    """Cross-slope extent (y_lo, y_hi), m; None means the full width."""
+    h: Annotated[float, Field(gt=0.0, le=1.0)]
+    """Thickness, m, in (0, 1]."""
+    u: Annotated[float, Field(ge=-50.0, le=50.0)] = 0.0
+    """Depth-averaged downslope velocity, m/s."""
+    v: Annotated[float, Field(ge=-50.0, le=50.0)] = 0.0
+    """Depth-averaged cross-slope velocity, m/s."""
+
+    @model_validator(mode="after")
+    def _ranges(self) -> MaterialBlock:
+        for name in ("x_range", "y_range"):
+            r = getattr(self, name)
+            if r is not None and not r[1] > r[0]:
+                raise ValueError(f"initial block {name} {r} must be (lo, hi) with hi > lo")
         return self
 
 
@@ -225,6 +249,8 @@ class Scene(_Model):
     chute: Chute = Chute()
     obstacles: list[Obstacle] = []
     inlet: Inlet = Inlet()
+    initial: list[MaterialBlock] = []
+    """Material on the chute at t = 0; later blocks override earlier ones. Empty: an empty chute."""
     inlet_schedule: list[InletSwitch] = []
     """Inlet switches, sorted by time: this is how run-up and run-out are driven."""
     material: Material = Material()
@@ -268,6 +294,13 @@ class Scene(_Model):
                         f"obstacles[{k}] overlaps obstacles[{j}] (gap {gap:.4g} m); "
                         "obstacles must not touch or overlap"
                     )
+        for k, block in enumerate(self.initial):
+            (x0, x1), (y0, y1) = block.x_range, block.y_range or (c.y_min, c.y_max)
+            if x0 < c.x_min or x1 > c.x_max or y0 < c.y_min or y1 > c.y_max:
+                raise ValueError(
+                    f"initial[{k}] spans x {block.x_range}, y {block.y_range}: it must lie within "
+                    f"x in [{c.x_min}, {c.x_max}], y in [{c.y_min}, {c.y_max}]"
+                )
         if self.inlet.y_range is not None:
             lo, hi = self.inlet.y_range
             if lo < c.y_min or hi > c.y_max:
@@ -324,9 +357,9 @@ class Scene(_Model):
     def mirror_line(self) -> float | None:
         """The line y = const about which the scene is mirror-symmetric, or None.
 
-        A scene is symmetric about the domain's centre line when the inlet is
-        (its span centred and v0 = 0) and every obstacle lies on the line or has
-        a mirror twin.
+        A scene is symmetric about the domain's centre line when the inlet and the
+        initial blocks are (spans centred, no cross-slope velocity) and every obstacle
+        lies on the line or has a mirror twin.
         """
         c = self.chute
         ym = 0.5 * (c.y_min + c.y_max)
@@ -334,6 +367,10 @@ class Scene(_Model):
         lo, hi = self.inlet_span()
         if self.inlet.v0 != 0.0 or abs((lo + hi) - 2 * ym) > tol:
             return None
+        for block in self.initial:
+            y0, y1 = block.y_range or (c.y_min, c.y_max)
+            if block.v != 0.0 or abs((y0 + y1) - 2 * ym) > tol:
+                return None
         for ob in self.obstacles:
             x, y = ob.center
             twin = (x, 2 * ym - y)
@@ -347,7 +384,8 @@ class Scene(_Model):
         return ym
 
     def is_one_dimensional(self) -> bool:
-        """True when nothing varies across the slope: no obstacle, inlet over the full width, v0 = 0."""
+        """True when nothing varies across the slope: no obstacle, inlet and initial
+        blocks over the full width, no cross-slope velocity."""
         lo, hi = self.inlet_span()
         c = self.chute
         return (
@@ -355,6 +393,7 @@ class Scene(_Model):
             and self.inlet.v0 == 0.0
             and lo <= c.y_min
             and hi >= c.y_max
+            and all(b.y_range is None and b.v == 0.0 for b in self.initial)
         )
 
 

@@ -64,16 +64,13 @@ def _velocity(h, q, h_dry):
 
 
 @njit(cache=True, inline="always")
-def _face_flux(hl, pl, ql, hr, pr, qr, locked, g_n, h_dry):
-    """Central-upwind flux through a face with normal momentum p and transverse q.
+def _face_flux(hl, ul, vl, hr, ur, vr, locked, g_n):
+    """Central-upwind flux through a face from left/right states (h, u normal, v along).
 
-    Returns (F_h, F_p, F_q, local wave speed). ``locked`` faces pass no mass and only
-    the central momentum flux.
+    Returns (F_h, F_p, F_q, local wave speed) for the mass, normal-momentum and
+    transverse-momentum equations. ``locked`` faces pass no mass and only the central
+    momentum flux.
     """
-    ul = _velocity(hl, pl, h_dry)
-    vl = _velocity(hl, ql, h_dry)
-    ur = _velocity(hr, pr, h_dry)
-    vr = _velocity(hr, qr, h_dry)
     pl = hl * ul
     ql = hl * vl
     pr = hr * ur
@@ -89,67 +86,73 @@ def _face_flux(hl, pl, ql, hr, pr, qr, locked, g_n, h_dry):
     width = ap - am
     if width < 1e-14:
         return 0.0, 0.0, 0.0, 0.0
-    w = ap * am / width
-    fh = (ap * pl - am * pr) / width + w * (hr - hl)
-    fp = (ap * fpl - am * fpr) / width + w * (pr - pl)
-    fq = (ap * ql * ul - am * qr * ur) / width + w * (qr - ql)
+    inv = 1.0 / width
+    w = ap * am * inv
+    fh = (ap * pl - am * pr) * inv + w * (hr - hl)
+    fp = (ap * fpl - am * fpr) * inv + w * (pr - pl)
+    fq = (ap * ql * ul - am * qr * ur) * inv + w * (qr - ql)
     return fh, fp, fq, max(ap, -am)
 
 
 @njit(cache=True, inline="always")
-def _reconstruct(h, p, q, solid, j0, i0, dj, di, side, theta, h_dry):
-    """Face state (h, h u_p, h u_q) of cell (j0, i0) on its +side (side=+1) or -side (-1).
+def _reconstruct(h, up, uq, solid, j0, i0, dj, di, side, theta):
+    """Face state (h, u_p, u_q) of cell (j0, i0) on its +side (side=+1) or -side (-1).
 
     Thickness and the velocities (u_p normal to the face, u_q along it) are
     reconstructed, so face velocities stay within their neighbours' range; solid
     neighbours are replaced by the mirror image of the cell (h, -u_p, u_q).
     """
     h0 = h[j0, i0]
-    up0 = _velocity(h0, p[j0, i0], h_dry)
-    uq0 = _velocity(h0, q[j0, i0], h_dry)
+    up0 = up[j0, i0]
+    uq0 = uq[j0, i0]
     jm, im, jp, ip = j0 - dj, i0 - di, j0 + dj, i0 + di
     if solid[jm, im]:
         hm, upm, uqm = h0, -up0, uq0
     else:
-        hm = h[jm, im]
-        upm = _velocity(hm, p[jm, im], h_dry)
-        uqm = _velocity(hm, q[jm, im], h_dry)
+        hm, upm, uqm = h[jm, im], up[jm, im], uq[jm, im]
     if solid[jp, ip]:
         hp, upp, uqp = h0, -up0, uq0
     else:
-        hp = h[jp, ip]
-        upp = _velocity(hp, p[jp, ip], h_dry)
-        uqp = _velocity(hp, q[jp, ip], h_dry)
+        hp, upp, uqp = h[jp, ip], up[jp, ip], uq[jp, ip]
     s = 0.5 * side
-    hf = h0 + s * _slope(hm, h0, hp, theta)
     return (
-        hf,
-        hf * (up0 + s * _slope(upm, up0, upp, theta)),
-        hf * (uq0 + s * _slope(uqm, uq0, uqp, theta)),
+        h0 + s * _slope(hm, h0, hp, theta),
+        up0 + s * _slope(upm, up0, upp, theta),
+        uq0 + s * _slope(uqm, uq0, uqp, theta),
     )
 
 
 @njit(cache=True, inline="always")
-def _wall_or_face_flux(h, p, q, solid, rest, jl, il, jr, ir, dj, di, theta, g_n, h_dry):
+def _wall_or_face_flux(h, up, uq, solid, rest, jl, il, jr, ir, dj, di, theta, g_n):
     """Flux from cell (jl, il) to its neighbour (jr, ir) = (jl + dj, il + di)."""
     sl = solid[jl, il]
     sr = solid[jr, ir]
     if sl and sr:
         return 0.0, 0.0, 0.0, 0.0
     if sr:
-        hl, pl, ql = _reconstruct(h, p, q, solid, jl, il, dj, di, 1.0, theta, h_dry)
-        return _face_flux(hl, pl, ql, hl, -pl, ql, False, g_n, h_dry)
+        hl, ul, vl = _reconstruct(h, up, uq, solid, jl, il, dj, di, 1.0, theta)
+        return _face_flux(hl, ul, vl, hl, -ul, vl, False, g_n)
     if sl:
-        hr, pr, qr = _reconstruct(h, p, q, solid, jr, ir, dj, di, -1.0, theta, h_dry)
-        return _face_flux(hr, -pr, qr, hr, pr, qr, False, g_n, h_dry)
-    hl, pl, ql = _reconstruct(h, p, q, solid, jl, il, dj, di, 1.0, theta, h_dry)
-    hr, pr, qr = _reconstruct(h, p, q, solid, jr, ir, dj, di, -1.0, theta, h_dry)
+        hr, ur, vr = _reconstruct(h, up, uq, solid, jr, ir, dj, di, -1.0, theta)
+        return _face_flux(hr, -ur, vr, hr, ur, vr, False, g_n)
+    hl, ul, vl = _reconstruct(h, up, uq, solid, jl, il, dj, di, 1.0, theta)
+    hr, ur, vr = _reconstruct(h, up, uq, solid, jr, ir, dj, di, -1.0, theta)
     locked = rest[jl, il] and rest[jr, ir]
-    return _face_flux(hl, pl, ql, hr, pr, qr, locked, g_n, h_dry)
+    return _face_flux(hl, ul, vl, hr, ur, vr, locked, g_n)
 
 
 @njit(cache=True, parallel=True)
-def x_fluxes(h, m, n, solid, rest, lo, hi, theta, g_n, h_dry, fh, fm, fn, speed):
+def velocities(h, m, n, h_dry, u, v):
+    """Desingularised cell velocities u = m / h, v = n / h (m/s) on the whole grid."""
+    ny_tot, nx_tot = h.shape
+    for j in prange(ny_tot):
+        for i in range(nx_tot):
+            u[j, i] = _velocity(h[j, i], m[j, i], h_dry)
+            v[j, i] = _velocity(h[j, i], n[j, i], h_dry)
+
+
+@njit(cache=True, parallel=True)
+def x_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, fh, fm, fn, speed):
     """Fluxes through the x-faces of the active cells of every interior row.
 
     Face i of row j (stored at ``f*[j, i]``) separates cells i - 1 and i; row j's
@@ -161,8 +164,8 @@ def x_fluxes(h, m, n, solid, rest, lo, hi, theta, g_n, h_dry, fh, fm, fn, speed)
         smax = 0.0
         if lo[j] <= hi[j]:
             for i in range(lo[j], hi[j] + 2):
-                a, b, c, s = _wall_or_face_flux(h, m, n, solid, rest, j, i - 1, j, i, 0, 1,
-                                                theta, g_n, h_dry)
+                a, b, c, s = _wall_or_face_flux(h, u, v, solid, rest, j, i - 1, j, i, 0, 1,
+                                                theta, g_n)
                 fh[j, i] = a
                 fm[j, i] = b
                 fn[j, i] = c
@@ -171,7 +174,7 @@ def x_fluxes(h, m, n, solid, rest, lo, hi, theta, g_n, h_dry, fh, fm, fn, speed)
 
 
 @njit(cache=True, parallel=True)
-def y_fluxes(h, m, n, solid, rest, lo, hi, theta, g_n, h_dry, gh, gm, gn, speed):
+def y_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, gh, gm, gn, speed):
     """Fluxes through the y-faces: face j of column i (``g*[j, i]``) separates rows j - 1 and j.
 
     Computed for the union of the active ranges of the two rows; ``speed[j]`` gets
@@ -183,9 +186,9 @@ def y_fluxes(h, m, n, solid, rest, lo, hi, theta, g_n, h_dry, gh, gm, gn, speed)
         a_hi = max(hi[j - 1], hi[j])
         smax = 0.0
         for i in range(a_lo, a_hi + 1):
-            # the momentum normal to a y-face is n, the transverse one m
-            a, b, c, s = _wall_or_face_flux(h, n, m, solid, rest, j - 1, i, j, i, 1, 0,
-                                            theta, g_n, h_dry)
+            # the velocity normal to a y-face is v, the one along it u
+            a, b, c, s = _wall_or_face_flux(h, v, u, solid, rest, j - 1, i, j, i, 1, 0,
+                                            theta, g_n)
             gh[j, i] = a
             gn[j, i] = b
             gm[j, i] = c

@@ -66,6 +66,7 @@ class ContinuumSolver(Solver):
         self._U = [np.zeros(shape) for _ in range(3)]
         self._U1 = [np.zeros(shape) for _ in range(3)]
         self._U2 = [np.zeros(shape) for _ in range(3)]
+        self._vel = [np.zeros(shape) for _ in range(2)]
         ny_tot, nx_tot = shape
         self._fx = [np.zeros((ny_tot, nx_tot + 1)) for _ in range(3)]
         self._fy = [np.zeros((ny_tot + 1, nx_tot)) for _ in range(3)]
@@ -103,11 +104,26 @@ class ContinuumSolver(Solver):
     def _reset(self, seed: int | None) -> None:
         for arr in (*self._U, *self._U1, *self._U2):
             arr.fill(0.0)
+        self._place_initial_blocks()
+        self._mass0 = self.mass()
         self._volume_in = 0.0
         self._volume_out = 0.0
         self._cache_key = None
         self.steps = 0
         self.cell_updates = 0
+
+    def _place_initial_blocks(self) -> None:
+        """Cells whose centres lie in a block of ``scene.initial`` take its state."""
+        grid, c = self.grid, self.scene.chute
+        h, m, n = (a[grid.interior] for a in self._U)
+        fluid = ~grid.solid[grid.interior]
+        for block in self.scene.initial:
+            (x0, x1), (y0, y1) = block.x_range, block.y_range or (c.y_min, c.y_max)
+            inside = np.outer((grid.y >= y0) & (grid.y <= y1), (grid.x >= x0) & (grid.x <= x1))
+            inside &= fluid
+            h[inside] = block.h
+            m[inside] = block.h * block.u
+            n[inside] = block.h * block.v
 
     def _fill_ghosts(self, h: np.ndarray, m: np.ndarray, n: np.ndarray) -> None:
         """Boundary conditions as ghost-cell values around the interior."""
@@ -190,12 +206,14 @@ class ContinuumSolver(Solver):
         fh, fm, fn = self._fx
         gh, gm, gn = self._fy
         solid, lo, hi = grid.solid, self._lo, self._hi
-        K.x_fluxes(h, m, n, solid, rest, lo, hi, self._theta, self._g_n, self.config.h_dry,
-                   fh, fm, fn, self._speed_x)
+        u, v = self._vel
+        K.velocities(h, m, n, self.config.h_dry, u, v)
+        K.x_fluxes(h, u, v, solid, rest, lo, hi, self._theta, self._g_n, fh, fm, fn,
+                   self._speed_x)
         use_y = grid.mode != "1d"
         if use_y:
-            K.y_fluxes(h, m, n, solid, rest, lo, hi, self._theta, self._g_n, self.config.h_dry,
-                       gh, gm, gn, self._speed_y)
+            K.y_fluxes(h, u, v, solid, rest, lo, hi, self._theta, self._g_n, gh, gm, gn,
+                       self._speed_y)
         for s, d in zip(src, dst, strict=True):
             if d is not s:
                 d[:] = s
@@ -301,7 +319,7 @@ class ContinuumSolver(Solver):
         rho = self.scene.material.density
         mass = self.mass()
         out.update(mass=mass, mass_in=rho * self._volume_in, mass_out=rho * self._volume_out,
-                   mass_balance=mass - rho * (self._volume_in - self._volume_out))
+                   mass_balance=mass - self._mass0 - rho * (self._volume_in - self._volume_out))
         return out
 
     def describe(self) -> dict[str, Any]:

@@ -46,7 +46,7 @@ N_COUNTERS = 9
 MASS_ENTERED, MASS_LEFT = 0, 1
 
 # -- status codes ------------------------------------------------------------------
-OK, NEED_CAPACITY, OVERLAP, TOO_MANY_CONTACTS, NOT_FINITE = 0, 1, 2, 3, 4
+OK, NEED_CAPACITY, OVERLAP, TOO_MANY_CONTACTS, NOT_FINITE, TOO_FAST = 0, 1, 2, 3, 4, 5
 
 # -- inlet parameters (indices into ``inlet_params``) ---------------------------------
 IN_ON, IN_SPACING, IN_JITTER, IN_X_SPAWN, IN_V0, IN_D_LO, IN_D_HI, IN_DENSITY = range(8)
@@ -404,10 +404,12 @@ def _move(src, dst, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, p
 
 
 @njit(cache=True)
-def bookkeep(params, counters, masses, pos, vel, omg, frc, trq, rad, mass, inv_mass,
+def bookkeep(dt, params, counters, masses, pos, vel, omg, frc, trq, rad, mass, inv_mass,
              inv_inertia, pid, driven, in_domain, hid, hxi, hn, hfn, hft, wxi, wfn, wft):
     """Release inlet particles at x_min, wrap periodic y, count domain entries and exits,
-    and remove particles outside the kept region (compacting the arrays)."""
+    and remove particles outside the kept region (compacting the arrays). Flags a
+    non-finite state and any particle moving more than its radius per step (contacts
+    would be missed)."""
     period = params[Y_PERIOD]
     y_origin = params[Y_ORIGIN]
     i = 0
@@ -416,6 +418,10 @@ def bookkeep(params, counters, masses, pos, vel, omg, frc, trq, rad, mass, inv_m
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
                 and math.isfinite(vel[i, 0] + vel[i, 1] + vel[i, 2])):
             counters[STATUS] = NOT_FINITE
+            counters[WHO] = i
+            return
+        if (vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2) * dt * dt > rad[i] * rad[i]:
+            counters[STATUS] = TOO_FAST
             counters[WHO] = i
             return
         if period > 0.0:
@@ -487,7 +493,7 @@ def advance(n_steps, dt, max_spawn, pos, vel, omg, frc, trq, rad, mass, inv_mass
         spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc, row_y,
                    sites, rng, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
                    driven, in_domain, hn_c, wxi, counters)
-        bookkeep(params, counters, masses, pos, vel, omg, frc, trq, rad, mass, inv_mass,
+        bookkeep(dt, params, counters, masses, pos, vel, omg, frc, trq, rad, mass, inv_mass,
                  inv_inertia, pid, driven, in_domain, hid_c, hxi_c, hn_c, hfn, hft, wxi, wfn, wft)
         if counters[STATUS] != OK:
             return

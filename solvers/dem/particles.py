@@ -275,6 +275,10 @@ class ParticleSystem:
                    "raise stiffness_scale or lower dt_fraction)")
         elif status == K.TOO_MANY_CONTACTS:
             msg = f"a particle has more than {self._max_contacts} simultaneous contacts"
+        elif status == K.TOO_FAST:
+            speed = float(np.linalg.norm(self.vel[i]))
+            msg = (f"a particle at {speed:.3g} m/s moves more than its radius in one step of "
+                   f"{self.dt:.3g} s, so contacts would be missed: lower dt_fraction")
         else:
             msg = "particle position or velocity became non-finite"
         raise SolverDivergedError(msg, t=self.t, where=where)

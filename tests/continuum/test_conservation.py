@@ -1,0 +1,74 @@
+"""Mass balance, mirror symmetry and half-domain equivalence of the continuum solver."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from solvers import Chute, InletSwitch, Obstacle, Scene, make_solver, preset
+
+
+def small_scene(**update) -> Scene:
+    """A 120 x 60 mm stretch of the paper's chute with one 12 mm cylinder."""
+    base = Scene(
+        name="small",
+        chute=Chute(x_min=0.15, x_max=0.27, y_min=0.0, y_max=0.06),
+        obstacles=[Obstacle(center=(0.21, 0.03), diameter=0.012)],
+        inlet_schedule=[InletSwitch(t=0.12, on=False)],
+        t_end=0.2, output_interval=0.05, obs_dx=0.004,
+    )
+    return base.model_copy(update=update)
+
+
+@pytest.mark.parametrize(
+    "scene",
+    [
+        small_scene(),
+        small_scene(chute=Chute(x_min=0.15, x_max=0.27, y_min=0.0, y_max=0.06, lateral="open"),
+                    obstacles=[Obstacle(center=(0.2, 0.012), diameter=0.012),
+                               Obstacle(center=(0.23, 0.04), diameter=0.01)]),
+        small_scene(chute=Chute(x_min=0.15, x_max=0.27, y_min=0.0, y_max=0.06, lateral="periodic"),
+                    obstacles=[Obstacle(center=(0.2, 0.05), diameter=0.012)]),
+    ],
+    ids=["wall-symmetric", "open-two-obstacles", "periodic-offset"],
+)
+@pytest.mark.parametrize("fidelity", ["auto", "full"])
+def test_mass_balance_closes_to_round_off(scene, fidelity):
+    solver = make_solver("continuum", scene, {"dx": 2e-3, "fidelity": fidelity})
+    for _ in range(4):
+        solver.step(0.05)
+        d = solver.diagnostics()
+        assert abs(d["mass_balance"]) <= 1e-10 * max(d["mass_in"], 1e-12)
+        assert np.isfinite(solver.observe().h).all()
+        assert (solver.observe().h >= 0).all()
+    assert d["mass_in"] > 0 and d["mass_out"] > 0
+
+
+def test_paper_scene_is_mirror_symmetric_and_half_domain_agrees():
+    scene = preset("paper-2022").model_copy(update={"t_end": 0.3})
+    full = make_solver("continuum", scene, {"dx": 4e-3, "fidelity": "full"})
+    half = make_solver("continuum", scene, {"dx": 4e-3})
+    assert half.describe()["mode"] == "half" and full.describe()["mode"] == "full"
+    full.step(0.3)
+    half.step(0.3)
+    hf, mf, nf = full._full_fields()
+    scale = hf.max()
+    assert np.max(np.abs(hf - hf[::-1])) <= 1e-8 * scale
+    assert np.max(np.abs(nf + nf[::-1])) <= 1e-8 * np.abs(mf).max()
+    hh, mh, nh = half._full_fields()
+    assert np.max(np.abs(hh - hf)) <= 1e-6 * scale
+    assert np.max(np.abs(mh - mf)) <= 1e-6 * np.abs(mf).max()
+    dh, df = half.diagnostics(), full.diagnostics()
+    assert abs(dh["mass"] - df["mass"]) <= 1e-6 * df["mass"]
+
+
+def test_skipping_dry_cells_does_not_change_the_solution():
+    scene = small_scene(chute=Chute(x_min=0.15, x_max=0.27, y_min=0.0, y_max=0.06),
+                        obstacles=[Obstacle(center=(0.21, 0.02), diameter=0.012)])
+    auto = make_solver("continuum", scene, {"dx": 2e-3})
+    full = make_solver("continuum", scene, {"dx": 2e-3, "fidelity": "full"})
+    assert auto.describe()["mode"] == full.describe()["mode"] == "full"
+    auto.step(0.06)
+    full.step(0.06)
+    assert auto.cell_updates < full.cell_updates
+    np.testing.assert_array_equal(auto._full_fields()[0], full._full_fields()[0])

@@ -1,0 +1,128 @@
+"""granflow/ObstaclePlacement-v0: conformance, admissible actions and the design objectives."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from env_cases import SOLVER_KINDS
+from gymnasium.utils.env_checker import check_env
+
+import granflow_env
+from granflow_env import placement
+from solvers import SolverDivergedError
+
+ACTION_SCALE_WARNING = "symmetric and normalized space"
+"""check_env's advice for Box actions; placements are in metres on purpose."""
+
+WIDE_REGION = (0.16, 0.19, 0.005, 0.035)
+"""Admissible centres (m) reaching close to the side wall y = 0 of the tiny chute."""
+ZONE = (0.195, 0.21, 0.015, 0.025)
+"""Protected rectangle (m): the last 15 mm of the tiny chute, 10 mm wide on its centre line."""
+
+
+def make(env_kwargs, kind="continuum", **extra):
+    return gym.make(granflow_env.PLACEMENT_ID, **env_kwargs(kind, **extra))
+
+
+@pytest.mark.parametrize("kind", SOLVER_KINDS)
+def test_check_env_passes(kind, env_kwargs, tiny_scene):
+    short = tiny_scene.model_copy(update={"t_end": 0.1})
+    env = make(env_kwargs, kind, scene=short, report_timing=False, render_mode="rgb_array")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    gym_warnings = [str(w.message) for w in caught if "gymnasium" in w.filename]
+    assert all(ACTION_SCALE_WARNING in w for w in gym_warnings), gym_warnings
+    env.close()
+
+
+def test_action_space_is_the_admissible_region(env_kwargs):
+    env = make(env_kwargs, region=WIDE_REGION, n_obstacles=2, diameter_range=(0.004, 0.012))
+    space = env.action_space
+    assert space.dtype == np.float32 and space.shape == (6,)
+    np.testing.assert_allclose(space.low, np.float32([0.16, 0.005, 0.004] * 2))
+    np.testing.assert_allclose(space.high, np.float32([0.19, 0.035, 0.012] * 2))
+
+
+def test_actions_outside_the_region_are_clipped(env_kwargs):
+    env = make(env_kwargs, region=WIDE_REGION)
+    env.reset(seed=0)
+    obs_out, reward_out, terminated, truncated, info = env.step(np.float32([0.30, -0.02]))
+    assert terminated and not truncated
+    assert info["clipped"]
+    (x, y, d), = info["placement"]
+    assert (x, y) == pytest.approx((0.19, 0.005), abs=1e-7) and d == 0.01
+    env.reset(seed=0)
+    corner = np.array([env.action_space.high[0], env.action_space.low[1]])
+    obs_in, reward_in, *_, info_in = env.step(corner)
+    assert not info_in["clipped"]
+    assert reward_in == reward_out
+    np.testing.assert_array_equal(obs_in["h"], obs_out["h"])
+
+
+def test_invalid_placements_are_rejected(env_kwargs):
+    env = make(env_kwargs, n_obstacles=2)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="overlaps"):
+        env.step(np.float32([0.17, 0.02, 0.175, 0.02]))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="finite array of shape"):
+        env.step(np.float32([0.17, np.nan, 0.17, 0.02]))
+    with pytest.raises(ValueError, match="region"):
+        make(env_kwargs, region=(0.1, 0.2, 0.0, 0.04))
+
+
+def _objective(env_kwargs, action, **extra):
+    env = make(env_kwargs, region=WIDE_REGION, **extra)
+    env.reset(seed=0)
+    _, reward, terminated, _, info = env.step(np.float32(action))
+    assert terminated and "termination" not in info
+    env.close()
+    return reward, info
+
+
+def test_protect_zone_prefers_an_obstacle_right_upstream_of_the_zone(env_kwargs):
+    kwargs = {"reward": "protect_zone", "reward_kwargs": {"zone": ZONE}}
+    upstream, _ = _objective(env_kwargs, [0.175, 0.020], **kwargs)
+    aside, _ = _objective(env_kwargs, [0.175, 0.006], **kwargs)
+    assert upstream < 0.0 or aside < 0.0, "material reaches the zone in at least one design"
+    assert upstream > aside, (upstream, aside)
+    assert -upstream < 0.5 * -aside, "the shelter at least halves the mass in the zone"
+
+
+def test_a_larger_cylinder_shelters_a_larger_vacuum(env_kwargs):
+    kwargs = {"reward": "largest_vacuum_area", "diameter_range": (0.004, 0.012)}
+    small, _ = _objective(env_kwargs, [0.175, 0.02, 0.005], **kwargs)
+    large, _ = _objective(env_kwargs, [0.175, 0.02, 0.012], **kwargs)
+    assert large > small > 0.0
+
+
+def test_peak_thickness_objective_is_minus_the_load_near_the_obstacle(env_kwargs):
+    """The bow shock piles the h0 = 6 mm, Fr ~ 4.7 inflow several times higher."""
+    reward, info = _objective(env_kwargs, [0.175, 0.02], reward="least_peak_thickness")
+    assert -reward > 2.0 * 0.006
+    assert -reward > 0.5 * info["diagnostics"]["h2"], "same shock as the (finer) solver grid sees"
+
+
+def test_runs_stop_at_steady_state(env_kwargs, tiny_scene):
+    long = tiny_scene.model_copy(update={"t_end": 1.0})
+    reward, info = _objective(env_kwargs, [0.175, 0.02], scene=long)
+    assert info["steady"] and info["t"] < 0.6, info["t"]
+
+
+def test_a_diverging_run_gets_the_failure_reward(env_kwargs, monkeypatch):
+    def diverge(solver, check_interval, steady_tol):
+        raise SolverDivergedError("negative thickness", t=0.05, where="cell (i=1, j=2)")
+
+    monkeypatch.setattr(placement, "run_to_steady", diverge)
+    env = make(env_kwargs, failure_reward=-1.0)
+    env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert reward == -1.0 and terminated and not truncated
+    assert "t=0.05 s" in info["termination"]
+    assert env.observation_space.contains(obs)
+    assert make(env_kwargs).unwrapped.failure_reward == -math.inf, "default: worst design"
