@@ -1,0 +1,109 @@
+"""The FastAPI application: ``create_app(settings)`` wires the store, the workers and the routes."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from typing import Any
+
+from fastapi import Depends, FastAPI
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import HTMLResponse
+
+from solvers.runfile import granflow_version
+
+from .auth import require_token
+from .deps import Services
+from .dispatcher import Dispatcher
+from .routers import jobs, scenes, sessions, sweeps
+from .runfiles import RunReaders
+from .sessions import SessionManager
+from .settings import Settings
+from .store import JobStore
+from .workers import make_backend
+
+__all__ = ["create_app"]
+
+log = logging.getLogger("granflow.server")
+
+_REAP_PERIOD = 5.0
+"""Seconds between sweeps for idle sessions."""
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """The granflow service for ``settings`` (default: from ``GRANFLOW_*`` environment variables).
+
+    The job store is opened (and jobs a crash left running are settled) here; the
+    dispatcher starts with the app's lifespan and stops with it.
+    """
+    settings = settings or Settings()
+    store = JobStore(settings.store_path)
+    readers = RunReaders()
+    dispatcher = Dispatcher(store, make_backend(settings), settings.runs_dir, readers)
+    settled = store.recover(requeue=settings.requeue_interrupted)
+    for job_id in settled if not settings.requeue_interrupted else []:
+        # the writer died mid-run: its last frame may be partial, keep the ones before it
+        frames, t = readers.frames_on_disk(dispatcher.run_path(job_id), writer_active=True)
+        store.record_frames(job_id, t, frames)
+    if settled:
+        log.warning("%d job(s) were running when the server last stopped: %s", len(settled),
+                    "re-queued" if settings.requeue_interrupted else "marked interrupted")
+    services = Services(
+        settings=settings,
+        store=store,
+        dispatcher=dispatcher,
+        sessions=SessionManager(settings.max_sessions, settings.session_idle_timeout),
+        readers=readers,
+    )
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI):
+        dispatcher.start()
+        reaper = asyncio.create_task(_reap_sessions(services.sessions))
+        try:
+            yield
+        finally:
+            reaper.cancel()
+            services.sessions.close_all()
+            dispatcher.stop()
+            store.close()
+
+    protected = [Depends(require_token)]
+    app = FastAPI(
+        title="granflow",
+        version=granflow_version(),
+        lifespan=lifespan,
+        description="Granular chute flow simulations over HTTP: jobs, live frame streams, "
+        "Gymnasium sessions and sweeps. SI units throughout.",
+        openapi_url=None,
+        docs_url=None,
+        redoc_url=None,
+    )
+    app.state.settings = settings
+    app.state.services = services
+    for module in (jobs, sweeps, sessions, scenes):
+        app.include_router(module.router, dependencies=protected)
+
+    @app.get("/healthz", tags=["service"])
+    def healthz() -> dict[str, str]:
+        """Liveness probe; never needs a token."""
+        return {"status": "ok"}
+
+    @app.get("/openapi.json", include_in_schema=False, dependencies=protected)
+    def openapi() -> dict[str, Any]:
+        return app.openapi()
+
+    @app.get("/docs", include_in_schema=False, dependencies=protected)
+    def docs() -> HTMLResponse:
+        return get_swagger_ui_html(openapi_url="/openapi.json", title="granflow API")
+
+    return app
+
+
+async def _reap_sessions(manager: SessionManager) -> None:
+    while True:
+        await asyncio.sleep(_REAP_PERIOD)
+        closed = await asyncio.to_thread(manager.reap)
+        if closed:
+            log.info("closed %d idle session(s)", closed)

@@ -1,0 +1,143 @@
+"""The dispatcher: moves queued jobs from the store onto a backend and records what happens.
+
+One thread claims the oldest queued job whenever a backend slot is free, refreshes
+the progress of running jobs from their run files twice a second, and forwards
+cancel requests. Outcomes arrive through the backend futures.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import logging
+import threading
+import time
+from pathlib import Path
+
+from .runfiles import RunReaders
+from .store import JobRecord, JobStore
+from .workers import Backend
+
+__all__ = ["Dispatcher"]
+
+log = logging.getLogger("granflow.server")
+
+_PROGRESS_PERIOD = 0.5
+
+
+class Dispatcher:
+    """Runs the jobs of ``store`` on ``backend``, writing run files to ``runs_dir/<id>.h5``."""
+
+    def __init__(self, store: JobStore, backend: Backend, runs_dir: Path, readers: RunReaders):
+        self.store = store
+        self.readers = readers
+        self.backend = backend
+        self.runs_dir = runs_dir
+        self.runs_dir.mkdir(parents=True, exist_ok=True)
+        self._running: dict[str, cf.Future] = {}
+        self._lock = threading.Lock()
+        self._wake = threading.Event()
+        self._stopping = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="granflow-dispatcher", daemon=True)
+
+    def run_path(self, job_id: str) -> Path:
+        """The run file of a job; ``job_id`` must come from the store."""
+        return self.runs_dir / f"{job_id}.h5"
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self, grace: float = 5.0) -> None:
+        """Stop taking jobs; running ones stop after their current frame (recorded as
+        ``interrupted``, frames kept), waiting at most ``grace`` s before the workers go."""
+        self._stopping.set()
+        self._wake.set()
+        self._thread.join(timeout=grace)
+        with self._lock:
+            running = dict(self._running)
+        for job_id in running:
+            self.backend.cancel(job_id)
+        cf.wait(running.values(), timeout=grace)
+        self.backend.close()
+
+    def wake(self) -> None:
+        """Look at the queue now (a job was submitted or cancelled)."""
+        self._wake.set()
+
+    def cancel(self, job_id: str) -> None:
+        with self._lock:
+            running = job_id in self._running
+        if running:
+            self.backend.cancel(job_id)
+
+    def _loop(self) -> None:
+        last_progress = 0.0
+        while not self._stopping.is_set():
+            self._wake.clear()
+            try:
+                self._fill_slots()
+                if time.monotonic() - last_progress >= _PROGRESS_PERIOD:
+                    last_progress = time.monotonic()
+                    self._refresh_progress()
+            except Exception:  # the loop must survive anything a job or the disk throws at it
+                log.exception("dispatcher iteration failed")
+            self._wake.wait(0.1)
+
+    def _fill_slots(self) -> None:
+        while True:
+            with self._lock:
+                if len(self._running) >= self.backend.slots:
+                    return
+            job = self.store.claim_next()
+            if job is None:
+                return
+            self._start(job)
+
+    def _start(self, job: JobRecord) -> None:
+        path = self.run_path(job.id)
+        path.unlink(missing_ok=True)
+        try:
+            future = self.backend.submit(job.id, job.spec, path)
+        except Exception as exc:
+            self.store.finish(job.id, "failed", t=0.0, frames=0, error=f"could not start: {exc}")
+            return
+        with self._lock:
+            self._running[job.id] = future
+        log.info("job %s started (%s, %s)", job.id, job.spec.solver, job.spec.scene.name)
+        future.add_done_callback(lambda f, job_id=job.id: self._finished(job_id, f))
+
+    def _refresh_progress(self) -> None:
+        with self._lock:
+            running = list(self._running)
+        for job_id in running:
+            frames, t = self.readers.frames_on_disk(self.run_path(job_id), writer_active=True)
+            self.store.set_progress(job_id, t, frames)
+            job = self.store.get(job_id)
+            if job is not None and job.cancel_requested:
+                self.backend.cancel(job_id)
+
+    def _finished(self, job_id: str, future: cf.Future) -> None:
+        frames, t = self.readers.frames_on_disk(self.run_path(job_id), writer_active=False)
+        job = self.store.get(job_id)
+        try:
+            result = future.result()
+        except Exception as exc:
+            self.store.finish(
+                job_id, "failed", t=t, frames=frames, error=f"{type(exc).__name__}: {exc}"
+            )
+            log.info("job %s failed: %s", job_id, exc)
+        else:
+            stopped_early = result["t"] < (job.spec.scene.t_end if job else 0.0) - 1e-9
+            if not stopped_early:
+                outcome = "done"
+            elif job is not None and job.cancel_requested:
+                outcome = "cancelled"
+            else:
+                outcome = "interrupted"
+            self.store.finish(job_id, outcome, t=result["t"], frames=result["frames"],
+                              summary=result["summary"],
+                              error="the server shut down" if outcome == "interrupted" else None)
+            log.info("job %s %s after %d frames", job_id, outcome, result["frames"])
+        with self._lock:
+            self._running.pop(job_id, None)
+        self.backend.forget(job_id)
+        self._wake.set()

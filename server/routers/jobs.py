@@ -1,0 +1,213 @@
+"""``/v1/jobs``: submit, list, status, cancel, stream and download simulation jobs."""
+
+from __future__ import annotations
+
+import time
+from typing import Annotated
+
+from fastapi import APIRouter, Header, HTTPException, Query, Request, status
+from fastapi.responses import FileResponse, StreamingResponse
+
+from ..deps import ERROR_RESPONSES, JobDep, ServicesDep, unprocessable
+from ..limits import check_job_limits
+from ..schemas import (
+    TERMINAL_STATES,
+    FieldName,
+    Grid,
+    JobList,
+    JobRequest,
+    JobSpec,
+    JobState,
+    JobStatus,
+)
+from ..store import JobRecord
+from ..streaming import NDJSON, SSE, follow_frames, ndjson_lines, sse_events
+
+__all__ = ["job_status", "queue_jobs", "router", "validated_spec"]
+
+router = APIRouter(prefix="/v1/jobs", tags=["jobs"], responses=ERROR_RESPONSES)
+
+HDF5 = "application/x-hdf5"
+
+
+def job_status(job: JobRecord) -> JobStatus:
+    """The public view of a stored job."""
+    t_end = job.spec.scene.t_end
+    wall = None
+    if job.started_at is not None:
+        wall = (job.finished_at or time.time()) - job.started_at
+    return JobStatus(
+        id=job.id,
+        status=job.status,
+        solver=job.spec.solver,
+        scene=job.spec.scene.name,
+        sweep_id=job.sweep_id,
+        created_at=job.created_at,
+        t=job.t,
+        t_end=t_end,
+        progress=min(1.0, max(0.0, job.t / t_end)),
+        frames=job.frames,
+        wall_time=wall,
+        error=job.error,
+        summary=job.summary,
+    )
+
+
+def queue_jobs(services, specs: list[JobSpec], **kwargs) -> list[str]:
+    """Check the queue limit, store ``specs`` as queued jobs and wake the dispatcher."""
+    limit = services.settings.max_queued_jobs
+    queued = services.store.count("queued")
+    if queued + len(specs) > limit:
+        raise HTTPException(
+            status.HTTP_429_TOO_MANY_REQUESTS,
+            f"{queued} jobs are queued; the server limit max_queued_jobs is {limit}",
+        )
+    ids = services.store.add_jobs(specs, **kwargs)
+    services.dispatcher.wake()
+    return ids
+
+
+def validated_spec(request: JobRequest, services) -> JobSpec:
+    """Resolve a job request and check it against the server limits (422 otherwise)."""
+    try:
+        spec = request.resolve()
+        check_job_limits(spec, services.settings)
+    except ValueError as exc:
+        raise unprocessable(exc) from None
+    return spec
+
+
+@router.post("", status_code=status.HTTP_201_CREATED, response_model=JobStatus)
+def submit_job(body: JobRequest, services: ServicesDep) -> JobStatus:
+    """Queue a simulation; answers 201 with the new job's status (``id`` names the job)."""
+    spec = validated_spec(body, services)
+    (job_id,) = queue_jobs(services, [spec])
+    return job_status(services.store.get(job_id))
+
+
+@router.get("", response_model=JobList)
+def list_jobs(
+    services: ServicesDep,
+    status: JobState | None = None,
+    limit: Annotated[int, Query(ge=1, le=10000)] = 1000,
+) -> JobList:
+    """Jobs in submission order, optionally only those in one ``status``."""
+    return JobList(jobs=[job_status(j) for j in services.store.list(status=status, limit=limit)])
+
+
+@router.get("/{job_id}", response_model=JobStatus)
+def get_job_status(job: JobDep) -> JobStatus:
+    """Status, progress (simulated time over t_end), wall time and error of one job."""
+    return job_status(job)
+
+
+@router.post("/{job_id}/cancel", response_model=JobStatus)
+def cancel_job(job: JobDep, services: ServicesDep) -> JobStatus:
+    """Cancel a job: a queued one at once, a running one after its current frame (frames are kept).
+
+    Cancelling a finished job changes nothing.
+    """
+    if services.store.request_cancel(job.id) == "running":
+        services.dispatcher.cancel(job.id)
+    return job_status(services.store.get(job.id))
+
+
+@router.get(
+    "/{job_id}/result",
+    response_class=FileResponse,
+    responses={
+        200: {
+            "content": {HDF5: {"schema": {"type": "string", "format": "binary"}}},
+            "description": "the run file (HDF5, granflow-run format 1)",
+        }
+    },
+)
+def download_result(job: JobDep, services: ServicesDep) -> FileResponse:
+    """The job's run file; available once the job is over (done, failed, cancelled, interrupted)."""
+    path = services.dispatcher.run_path(job.id)
+    if job.status not in TERMINAL_STATES:
+        raise HTTPException(
+            status.HTTP_409_CONFLICT,
+            f"job {job.id} is {job.status}; the run file "
+            "is available once it is over (stream it meanwhile)",
+        )
+    if not path.is_file():
+        raise HTTPException(
+            status.HTTP_409_CONFLICT, f"job {job.id} ended ({job.status}) without a run file"
+        )
+    return FileResponse(path, media_type=HDF5, filename=f"{job.spec.scene.name}-{job.id}.h5")
+
+
+@router.get("/{job_id}/grid", response_model=Grid)
+def get_grid(job: JobDep, services: ServicesDep) -> Grid:
+    """x (nx), y (ny) in m and the solid mask (ny, nx) of the run; 409 before the job starts."""
+    with services.readers.open(services.dispatcher.run_path(job.id)) as run:
+        if run is None:
+            raise HTTPException(
+                status.HTTP_409_CONFLICT, f"job {job.id} ({job.status}) has no run file yet"
+            )
+        return Grid(**run.grid())
+
+
+def _resume_index(last_event_id: str | None, every: int) -> int:
+    if last_event_id is None or last_event_id == "":
+        return 0
+    try:
+        last = int(last_event_id)
+    except ValueError:
+        last = -2
+    if last < -1:
+        raise HTTPException(
+            status.HTTP_422_UNPROCESSABLE_CONTENT,
+            f"Last-Event-ID must be a frame index (an integer >= -1), got {last_event_id!r}",
+        )
+    return (last // every + 1) * every
+
+
+@router.get(
+    "/{job_id}/stream",
+    response_class=StreamingResponse,
+    responses={
+        200: {
+            "description": "frames (FrameEvent) then an end event (StreamEnd)",
+            "content": {
+                SSE: {"schema": {"type": "string"}},
+                NDJSON: {"schema": {"type": "string"}},
+            },
+        }
+    },
+)
+def stream_job(
+    job: JobDep,
+    services: ServicesDep,
+    request: Request,
+    fields: Annotated[
+        list[FieldName] | None, Query(description="fields to send (default: the job's)")
+    ] = None,
+    every: Annotated[int, Query(ge=1, le=100000, description="send every n-th frame")] = 1,
+    last_event_id: Annotated[str | None, Header(max_length=20)] = None,
+) -> StreamingResponse:
+    """The job's frames: those on disk, then live ones, then an end event.
+
+    Server-Sent Events by default (``event: frame``, ``id`` = frame index, data a
+    FrameEvent; finally ``event: end`` with a StreamEnd); ``Accept: application/x-ndjson``
+    gives one FrameEvent per line and a last line ``{"end": StreamEnd}``. Reconnect with
+    ``Last-Event-ID: <index>`` to continue after that frame.
+    """
+    start = _resume_index(last_event_id, every)
+    chosen = list(dict.fromkeys(fields or job.spec.fields))
+    store = services.store
+
+    def status_now() -> tuple[str, str | None, int]:
+        current = store.get(job.id)
+        return current.status, current.error, current.frames
+
+    path = services.dispatcher.run_path(job.id)
+    frames = follow_frames(services.readers, path, status_now, chosen, every, start)
+    if NDJSON in request.headers.get("accept", ""):
+        return StreamingResponse(ndjson_lines(frames), media_type=NDJSON)
+    return StreamingResponse(
+        sse_events(frames),
+        media_type=SSE,
+        headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
+    )

@@ -1,0 +1,80 @@
+"""``/v1/sessions``: step a granflow Gymnasium env living in the server."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, HTTPException, Path, Response, status
+
+from ..deps import ERROR_RESPONSES, ID_PATTERN, ServicesDep
+from ..schemas import (
+    ResetRequest,
+    ResetResponse,
+    SessionCreate,
+    SessionInfo,
+    StepRequest,
+    StepResponse,
+)
+from ..sessions import Session, SessionLimitError
+
+__all__ = ["router"]
+
+router = APIRouter(prefix="/v1/sessions", tags=["sessions"], responses=ERROR_RESPONSES)
+
+
+def get_session(
+    session_id: Annotated[str, Path(pattern=ID_PATTERN, description="session id")],
+    services: ServicesDep,
+) -> Session:
+    session = services.sessions.get(session_id)
+    if session is None:
+        raise HTTPException(
+            status.HTTP_404_NOT_FOUND,
+            f"no open session with id {session_id} (it may have expired after being idle)",
+        )
+    return session
+
+
+SessionDep = Annotated[Session, Depends(get_session)]
+
+
+@router.post("", status_code=status.HTTP_201_CREATED, response_model=SessionInfo)
+def create_session(body: SessionCreate, services: ServicesDep) -> SessionInfo:
+    """``gymnasium.make(env_id, **kwargs)``; answers with the session id and the spaces."""
+    try:
+        session = services.sessions.create(body.env_id, body.kwargs)
+    except SessionLimitError as exc:
+        raise HTTPException(status.HTTP_429_TOO_MANY_REQUESTS, str(exc)) from None
+    except ValueError as exc:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(exc)) from None
+    return SessionInfo(**services.sessions.describe(session))
+
+
+@router.get("/{session_id}", response_model=SessionInfo)
+def get_session_info(session: SessionDep, services: ServicesDep) -> SessionInfo:
+    return SessionInfo(**services.sessions.describe(session))
+
+
+@router.post("/{session_id}/reset", response_model=ResetResponse)
+def reset_session(body: ResetRequest, session: SessionDep, services: ServicesDep) -> ResetResponse:
+    """``env.reset(seed=, options=)``: the first observation and info."""
+    try:
+        return ResetResponse(**services.sessions.reset(session, body.seed, body.options))
+    except (TypeError, ValueError) as exc:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"reset failed: {exc}") from None
+
+
+@router.post("/{session_id}/step", response_model=StepResponse)
+def step_session(body: StepRequest, session: SessionDep, services: ServicesDep) -> StepResponse:
+    """``env.step(action)``; the action as a number, a list or an encoded array."""
+    try:
+        return StepResponse(**services.sessions.step(session, body.action))
+    except ValueError as exc:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(exc)) from None
+
+
+@router.delete("/{session_id}", status_code=status.HTTP_204_NO_CONTENT, response_class=Response)
+def close_session(session: SessionDep, services: ServicesDep) -> Response:
+    """Close the env and forget the session."""
+    services.sessions.close(session.id)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -1,0 +1,115 @@
+"""Reading run files while their worker is still appending frames (HDF5 SWMR).
+
+HDF5 shares one file structure, metadata and chunk caches among all handles a
+process opens on the same file; with several handles refreshing at once a reader
+can get a stale chunk (measured: frame 0's data returned for frame 39). So the
+server reads each run file through a single shared handle, :class:`LiveRun`, handed
+out by :class:`RunReaders` and used under its lock.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import h5py
+
+from .encoding import encode_array, finite_or_none
+
+__all__ = ["LiveRun", "RunReaders"]
+
+_PER_FRAME = ("t", "inlet", "V_pa", "h", "u", "v")
+
+
+class LiveRun:
+    """A run file opened for reading in SWMR mode; every method takes the handle's lock."""
+
+    def __init__(self, path: Path):
+        self.lock = threading.Lock()
+        self.file = h5py.File(path, "r", swmr=True)
+        self._datasets = [self.file[name] for name in _PER_FRAME]
+        self._datasets += list(self.file["diagnostics"].values())
+
+    def refresh(self, writer_active: bool = True) -> int:
+        """Number of frames that are complete on disk.
+
+        While a writer is appending, a dataset's new extent can become visible before
+        the frame's data, so only frames followed by a started frame count (the
+        writer resizes for frame k + 1 only after flushing frame k). Once the
+        writer has closed the file, every frame counts.
+        """
+        with self.lock:
+            for ds in self._datasets:
+                ds.refresh()
+            n = min(ds.shape[0] for ds in self._datasets)
+        return max(0, n - 1) if writer_active else n
+
+    def last_time(self, n: int) -> float:
+        """Simulated time of frame ``n - 1`` (0 when there is none), s."""
+        with self.lock:
+            return float(self.file["t"][n - 1]) if n else 0.0
+
+    def frame(self, k: int, fields: Sequence[str]) -> dict[str, Any]:
+        """Frame ``k`` as a JSON-ready :class:`~server.schemas.FrameEvent` dict."""
+        with self.lock:
+            f = self.file
+            return {
+                "index": k,
+                "t": float(f["t"][k]),
+                "V_pa": finite_or_none(f["V_pa"][k]),
+                "inlet": bool(f["inlet"][k]),
+                "diagnostics": {
+                    name: finite_or_none(ds[k]) for name, ds in f["diagnostics"].items()
+                },
+                "fields": {name: encode_array(f[name][k]) for name in fields},
+            }
+
+    def grid(self) -> dict[str, Any]:
+        """x, y and solid as encoded arrays."""
+        with self.lock:
+            return {name: encode_array(self.file[name][:]) for name in ("x", "y", "solid")}
+
+    def close(self) -> None:
+        with self.lock:
+            self.file.close()
+
+
+class RunReaders:
+    """The shared :class:`LiveRun` of each run file in use, opened on demand, closed when unused."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._open: dict[Path, list] = {}
+
+    @contextmanager
+    def open(self, path: Path) -> Iterator[LiveRun | None]:
+        """The run file's shared reader, or None while no worker has created it in SWMR mode."""
+        with self._lock:
+            entry = self._open.get(path)
+            if entry is None:
+                try:
+                    entry = self._open[path] = [LiveRun(path), 0]
+                except (OSError, KeyError):
+                    entry = None
+            if entry is not None:
+                entry[1] += 1
+        try:
+            yield entry[0] if entry else None
+        finally:
+            if entry is not None:
+                with self._lock:
+                    entry[1] -= 1
+                    if entry[1] == 0:
+                        del self._open[path]
+                        entry[0].close()
+
+    def frames_on_disk(self, path: Path, writer_active: bool) -> tuple[int, float]:
+        """(complete frames, simulated time of the last one); (0, 0.0) if not readable yet."""
+        with self.open(path) as run:
+            if run is None:
+                return 0, 0.0
+            n = run.refresh(writer_active)
+            return n, run.last_time(n)

@@ -1,0 +1,65 @@
+"""Service settings, read from ``GRANFLOW_*`` environment variables or given in Python."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+from pydantic import Field, SecretStr
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+__all__ = ["Settings"]
+
+
+class Settings(BaseSettings):
+    """Where the service listens, where it keeps runs, who runs jobs and what it accepts.
+
+    Every field can be set from the environment with the ``GRANFLOW_`` prefix, e.g.
+    ``GRANFLOW_DATA_DIR``, ``GRANFLOW_WORKERS``, ``GRANFLOW_DASK_SCHEDULER``,
+    ``GRANFLOW_API_TOKEN``.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="GRANFLOW_", extra="forbid", frozen=True)
+
+    host: str = "127.0.0.1"
+    """Interface uvicorn binds to."""
+    port: Annotated[int, Field(ge=0, le=65535)] = 8000
+    """TCP port uvicorn listens on."""
+    data_dir: Path = Path("granflow-data")
+    """Directory holding the job store (``jobs.sqlite``) and run files (``runs/<id>.h5``)."""
+    workers: Annotated[int, Field(ge=1, le=256)] = 2
+    """Local worker processes (ignored when a Dask scheduler is given)."""
+    dask_scheduler: str | None = None
+    """Address of a Dask distributed scheduler, e.g. ``tcp://10.0.0.5:8786``; jobs then
+    run on its workers, which must see ``data_dir`` at the same path."""
+    dask_slots: Annotated[int, Field(ge=1, le=4096)] | None = None
+    """Jobs running at once on the Dask cluster (default: its total worker threads)."""
+    api_token: SecretStr | None = None
+    """When set, every endpoint except ``/healthz`` requires ``Authorization: Bearer <token>``."""
+    requeue_interrupted: bool = False
+    """On start-up, put jobs a crash left ``running`` back in the queue instead of marking
+    them ``interrupted`` (their run file is then rewritten from t = 0)."""
+    session_idle_timeout: Annotated[float, Field(gt=0.0)] = 600.0
+    """Seconds after which an unused session is closed."""
+    max_cells: Annotated[int, Field(ge=1)] = 4_000_000
+    """Largest continuum compute grid (cells) and observation grid a job may ask for."""
+    max_particles: Annotated[int, Field(ge=1)] = 2_000_000
+    """Largest estimated DEM particle count a job may ask for."""
+    max_t_end: Annotated[float, Field(gt=0.0)] = 20.0
+    """Longest simulated time a job may ask for, s."""
+    max_frames: Annotated[int, Field(ge=1)] = 20_000
+    """Most frames (t_end / output_interval) a job may ask for."""
+    max_queued_jobs: Annotated[int, Field(ge=1)] = 1000
+    """Most jobs waiting in the queue; further submissions get 429."""
+    max_sessions: Annotated[int, Field(ge=1)] = 16
+    """Most open sessions; further creations get 429."""
+    max_sweep_points: Annotated[int, Field(ge=1)] = 1000
+    """Most points one sweep may expand to."""
+
+    @property
+    def store_path(self) -> Path:
+        return self.data_dir / "jobs.sqlite"
+
+    @property
+    def runs_dir(self) -> Path:
+        return self.data_dir / "runs"
