@@ -85,12 +85,12 @@ class ObservationAdapter:
         self.speed_max = float(speed_max)
         self._block = (grid_shape[0] // shape[0], grid_shape[1] // shape[1])
         self._coarse = shape != self.grid_shape
-        vel = {"low": -self.speed_max, "high": self.speed_max, "shape": shape, "dtype": np.float32}
+        self._bounds = {"h": (0.0, self.h_max), "u": (-self.speed_max, self.speed_max),
+                        "v": (-self.speed_max, self.speed_max), "V_pa": (0.0, self.speed_max)}
+        shapes = {"h": shape, "u": shape, "v": shape, "V_pa": (1,)}
         self.space = spaces.Dict({
-            "h": spaces.Box(0.0, self.h_max, shape=shape, dtype=np.float32),
-            "u": spaces.Box(**vel),
-            "v": spaces.Box(**vel),
-            "V_pa": spaces.Box(0.0, self.speed_max, shape=(1,), dtype=np.float32),
+            name: spaces.Box(*self._bounds[name], shape=shapes[name], dtype=np.float32)
+            for name in shapes
         })
 
     def _block_mean(self, field: np.ndarray) -> np.ndarray:
@@ -115,14 +115,16 @@ class ObservationAdapter:
         """
         h, u, v = self._fields(obs)
         raw = {"h": h, "u": u, "v": v, "V_pa": np.array([obs.V_pa])}
-        for name, field in raw.items():
-            if not np.isfinite(field).all():
-                j, i = np.argwhere(~np.isfinite(np.atleast_2d(field)))[0]
-                raise SolverDivergedError(f"non-finite {name} in the observation", t=obs.t,
-                                          where=f"observation cell (row {j}, column {i})")
         out, clipped = {}, 0
-        for name, box in self.space.items():
-            value = raw[name]
-            clipped += int(np.count_nonzero((value < box.low) | (value > box.high)))
-            out[name] = np.clip(value, box.low, box.high).astype(np.float32)
+        for name, value in raw.items():
+            low, high = self._bounds[name]
+            if not (value.min() >= low and value.max() <= high):  # also catches NaN
+                bad = ~np.isfinite(np.atleast_2d(value))
+                if bad.any():
+                    j, i = np.argwhere(bad)[0]
+                    raise SolverDivergedError(f"non-finite {name} in the observation", t=obs.t,
+                                              where=f"observation cell (row {j}, column {i})")
+                clipped += int(np.count_nonzero((value < low) | (value > high)))
+                value = np.clip(value, low, high)
+            out[name] = value.astype(np.float32)
         return out, clipped

@@ -79,6 +79,9 @@ class ObstaclePlacementEnv(SolverEnv):
     ``clipped_cells``, ``placement`` (list of (x, y, diameter), m), ``clipped``,
     ``steady`` and, with ``report_timing``, ``wall_time`` (s). Other keywords:
     :class:`SolverEnv`.
+
+    ``last_outcome`` keeps the :class:`~granflow_env.rewards.StepOutcome` of the last
+    finished run, so other objectives of the same run can be evaluated without rerunning.
     """
 
     def __init__(self, scene: Scene | str | Path = "paper-2022", solver: str = "continuum",
@@ -122,6 +125,7 @@ class ObstaclePlacementEnv(SolverEnv):
                                        dtype=np.float32)
         self._seed = 0
         self._ended = True
+        self.last_outcome: StepOutcome | None = None
 
     def _check_region(self) -> None:
         c = self.base_scene.chute
@@ -180,7 +184,7 @@ class ObstaclePlacementEnv(SolverEnv):
             info["termination"] = str(err)
             return observation, self.failure_reward, True, False, info
         self._obs, self._diagnostics = obs, diagnostics
-        reward = float(self._reward(StepOutcome(obs, diagnostics, previous_obs,
-                                                previous_diagnostics, scene)))
+        self.last_outcome = StepOutcome(obs, diagnostics, previous_obs, previous_diagnostics, scene)
+        reward = float(self._reward(self.last_outcome))
         info = self._info(obs, diagnostics, clipped, {"wall_time": time.perf_counter() - start})
         return observation, reward, True, False, info | extra
