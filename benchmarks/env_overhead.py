@@ -1,0 +1,151 @@
+"""How much of a Gymnasium step is spent outside the solver, and the env step throughput.
+
+Steps ``granflow/Chute-v0`` (made with ``gym.make``, so with Gymnasium's checker,
+order-enforcing and time-limit wrappers) on small scenes with the inlet on, and times
+every ``env.step`` from outside. The solver's share is the time inside its ``step`` and
+``diagnostics`` (``info["solver_wall_time"]``); the rest is env overhead: observation
+conversion and checks, reward, info and the wrappers. The issue asks for at most 10 %
+on a tiny continuum scene.
+
+Prints a table and writes it to the ``## Gymnasium environments`` section of
+``docs/performance.md`` (other sections are left as they are)::
+
+    python benchmarks/env_overhead.py            # continuum, and DEM when it is installed
+    python benchmarks/env_overhead.py --steps 200 --solvers continuum
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import re
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import granflow_env
+from solvers import Chute, CoulombFriction, Inlet, Obstacle, Scene
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "performance.md"
+SECTION = "## Gymnasium environments"
+OVERHEAD_LIMIT = 0.10
+
+SCENES = {
+    "tiny (60 x 40 mm, obs 4 mm)": Scene(
+        name="tiny-chute",
+        chute=Chute(x_min=0.15, x_max=0.21, y_min=0.0, y_max=0.04),
+        obstacles=[Obstacle(center=(0.18, 0.02), diameter=0.01)],
+        inlet=Inlet(h0=0.006, u0=1.0), friction=CoulombFriction(delta_deg=18.0),
+        t_end=10.0, output_interval=0.01, obs_dx=0.004,
+    ),
+    "paper-2022 domain (330 x 200 mm, obs 2 mm)": Scene(
+        name="paper-2022-long",
+        obstacles=[Obstacle(center=(0.300, 0.100), diameter=0.028)],
+        t_end=10.0,
+    ),
+}
+"""Scenes with a long t_end so the measured steps never hit truncation."""
+
+CONFIGS = {
+    "continuum": {"tiny (60 x 40 mm, obs 4 mm)": {"dx": 0.002},
+                  "paper-2022 domain (330 x 200 mm, obs 2 mm)": {"dx": 0.004}},
+    "dem": {"tiny (60 x 40 mm, obs 4 mm)": {},
+            "paper-2022 domain (330 x 200 mm, obs 2 mm)": None},
+}
+"""Solver settings per scene; None skips the pair (too slow for a benchmark run)."""
+
+
+def measure(kind: str, scene: Scene, config: dict, steps: int, warmup: int) -> dict[str, float]:
+    """Time ``steps`` env steps after ``warmup`` (compilation, run-up) ones."""
+    env = gym.make(granflow_env.CHUTE_ID, scene=scene, solver=kind, config=config,
+                   control_dt=0.01, max_episode_steps=-1)
+    env.reset(seed=0)
+    for _ in range(warmup):
+        env.step(1)
+    total, inside = [], []
+    for _ in range(steps):
+        start = time.perf_counter()
+        _, _, terminated, truncated, info = env.step(1)
+        total.append(time.perf_counter() - start)
+        inside.append(info["solver_wall_time"])
+        assert not (terminated or truncated), info
+    env.close()
+    total_s, inside_s = float(np.sum(total)), float(np.sum(inside))
+    return {"steps_per_s": steps / total_s, "step_ms": 1e3 * total_s / steps,
+            "solver_ms": 1e3 * inside_s / steps, "overhead": 1.0 - inside_s / total_s}
+
+
+def table(rows: list[tuple[str, str, dict[str, float]]]) -> str:
+    lines = ["| solver | scene | env steps/s | ms per step | ms in solver | outside solver |",
+             "|---|---|---:|---:|---:|---:|"]
+    for kind, scene, r in rows:
+        lines.append(f"| {kind} | {scene} | {r['steps_per_s']:.1f} | {r['step_ms']:.2f} | "
+                     f"{r['solver_ms']:.2f} | {100 * r['overhead']:.1f} % |")
+    return "\n".join(lines)
+
+
+def write_section(body: str) -> None:
+    """Replace (or append) this benchmark's section of docs/performance.md."""
+    text = DOC.read_text() if DOC.exists() else "# granflow performance\n"
+    section = f"{SECTION}\n\n{body.strip()}\n"
+    pattern = re.compile(rf"^{re.escape(SECTION)}\n.*?(?=^## |\Z)", re.S | re.M)
+    if pattern.search(text):
+        text = pattern.sub(lambda _: section + "\n", text).rstrip() + "\n"
+    else:
+        text = text.rstrip() + "\n\n" + section
+    DOC.parent.mkdir(parents=True, exist_ok=True)
+    DOC.write_text(text)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=100, help="timed steps per case")
+    parser.add_argument("--warmup", type=int, default=20, help="untimed steps first")
+    parser.add_argument("--solvers", nargs="+", default=["continuum", "dem"],
+                        choices=["continuum", "dem"])
+    parser.add_argument("--no-write", action="store_true", help="print only")
+    args = parser.parse_args()
+    rows = []
+    for kind in args.solvers:
+        if kind == "dem" and not (Path(__file__).resolve().parents[1] / "solvers" / "dem"
+                                  / "solver.py").exists():
+            print("dem: solvers/dem/solver.py not present, skipped")
+            continue
+        for name, scene in SCENES.items():
+            config = CONFIGS[kind][name]
+            if config is None:
+                continue
+            result = measure(kind, scene, config, args.steps, args.warmup)
+            rows.append((f"{kind} {config}", name, result))
+            print(f"{kind} {name}: {result['steps_per_s']:.1f} steps/s, "
+                  f"{100 * result['overhead']:.1f} % outside the solver", flush=True)
+    tiny = [r for k, s, r in rows if k.startswith("continuum") and s.startswith("tiny")]
+    verdict = ""
+    if tiny:
+        ok = tiny[0]["overhead"] <= OVERHEAD_LIMIT
+        verdict = (f"Tiny continuum scene: {100 * tiny[0]['overhead']:.1f} % of the step outside "
+                   f"the solver ({'within' if ok else 'ABOVE'} the 10 % target).")
+    body = "\n\n".join([
+        "`python benchmarks/env_overhead.py` steps `granflow/Chute-v0` (through `gym.make`, "
+        f"so with Gymnasium's wrappers) with control_dt = 0.01 s and the inlet on: "
+        f"{args.warmup} untimed steps, then {args.steps} timed ones. \"In solver\" is the time "
+        "inside the solver's `step` and `diagnostics`; the rest is observation conversion, "
+        "reward, info and wrappers.",
+        table(rows),
+        verdict,
+        f"Measured on {platform.machine()} with {platform.python_implementation()} "
+        f"{platform.python_version()}, {time.strftime('%Y-%m-%d', time.gmtime())}, on a "
+        "machine shared with other jobs (2 cores): absolute times are indicative.",
+    ])
+    print()
+    print(table(rows))
+    print(verdict)
+    if not args.no_write:
+        write_section(body)
+        print(f"written to {DOC}")
+
+
+if __name__ == "__main__":
+    main()
