@@ -6,6 +6,7 @@ import argparse
 import functools
 import json
 import math
+import os
 import sys
 
 __all__ = ["add_commands"]
@@ -41,6 +42,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         "requeue_interrupted": True if args.requeue_interrupted else None,
     }
     settings = Settings(**{k: v for k, v in given.items() if v is not None})
+    # sessions run numba kernels in this process too: no more threads than cores per worker
+    os.environ.setdefault("NUMBA_NUM_THREADS", str(settings.numba_threads))
     backend = (
         f"Dask scheduler {settings.dask_scheduler}"
         if settings.dask_scheduler

@@ -49,7 +49,8 @@ def run_to_file(solver: Solver, path: str | Path, *, t_end: float | None = None,
         if on_frame:
             on_frame(0, obs, diag)
         bar = tqdm(total=round(t_end - solver.t, 6), unit="sim s", disable=not progress,
-                   desc=f"{solver.kind} {scene.name}", bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
+                   desc=f"{solver.kind} {scene.name}",
+                   bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s simulated [{elapsed}<{remaining}]{postfix}")
         with bar:
             t0 = solver.t
             for k in range(1, n_frames + 1):

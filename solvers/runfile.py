@@ -79,6 +79,8 @@ class RunWriter:
         for name in diagnostic_names:
             group.create_dataset(name, shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(256,))
         self._nt = 0
+        self._series = {name: f[name] for name in ("t", "inlet", "V_pa", *FIELDS)}
+        self._diagnostics = dict(group.items())
         self._file.swmr_mode = True
 
     @property
@@ -88,24 +90,22 @@ class RunWriter:
 
     def append(self, obs: Observation, diagnostics: Mapping[str, float]) -> None:
         """Write one frame and flush it to disk."""
-        f, k = self._file, self._nt
-        unknown = diagnostics.keys() - set(f["diagnostics"])
+        k, series = self._nt, self._series
+        unknown = diagnostics.keys() - self._diagnostics.keys()
         if unknown:
             raise ValueError(f"diagnostics {sorted(unknown)} were not declared when the file was opened")
-        for name in ("t", "inlet", "V_pa"):
-            f[name].resize((k + 1,))
-        f["t"][k] = obs.t
-        f["inlet"][k] = obs.inlet
-        f["V_pa"][k] = obs.V_pa
+        for name, value in (("t", obs.t), ("inlet", obs.inlet), ("V_pa", obs.V_pa)):
+            series[name].resize((k + 1,))
+            series[name][k] = value
         for name in FIELDS:
-            ds = f[name]
+            ds = series[name]
             ds.resize((k + 1, *ds.shape[1:]))
             ds[k] = getattr(obs, name).astype(np.float32)
-        for name, ds in f["diagnostics"].items():
+        for name, ds in self._diagnostics.items():
             ds.resize((k + 1,))
             ds[k] = float(diagnostics.get(name, math.nan))
         self._nt = k + 1
-        f.flush()
+        self._file.flush()
 
     def close(self) -> None:
         if self._file.id.valid:

@@ -327,3 +327,48 @@ def active_ranges(h, reach, lateral_wrap, lo, hi):
             b = max(b, last[kk])
         lo[j] = max(a - reach, GHOST)
         hi[j] = min(b + reach, nx_tot - GHOST - 1)
+
+
+MIRROR, COPY, WRAP = 0, 1, 2
+"""Ghost-cell rules for :func:`fill_ghosts`: slip wall, zero gradient, periodic."""
+
+
+@njit(cache=True)
+def fill_ghosts(h, m, n, inlet_rows, h_in, m_in, n_in, south, north):
+    """Boundary conditions as ghost-cell values around the interior.
+
+    West (x_min): rows with ``inlet_rows`` take the inlet state (h_in, m_in, n_in), the
+    others are a closed gate (mirror); east (x_max): zero gradient; south (y_min) and
+    north (y_max): MIRROR, COPY or WRAP (periodic).
+    """
+    ny_tot, nx_tot = h.shape
+    nx = nx_tot - 2 * GHOST
+    ny = ny_tot - 2 * GHOST
+    for j in range(ny_tot):
+        for k in range(GHOST):
+            src, dst = GHOST + k, GHOST - 1 - k
+            if inlet_rows[j]:
+                h[j, dst] = h_in
+                m[j, dst] = m_in
+                n[j, dst] = n_in
+            else:
+                h[j, dst] = h[j, src]
+                m[j, dst] = -m[j, src]
+                n[j, dst] = n[j, src]
+            edge, dst = GHOST + nx - 1, GHOST + nx + k
+            h[j, dst] = h[j, edge]
+            m[j, dst] = m[j, edge]
+            n[j, dst] = n[j, edge]
+    for k in range(GHOST):
+        for side in range(2):
+            rule = south if side == 0 else north
+            if side == 0:
+                ghost, mirror, edge, wrap = GHOST - 1 - k, GHOST + k, GHOST, GHOST + ny - 1 - k
+            else:
+                ghost, mirror, edge, wrap = GHOST + ny + k, GHOST + ny - 1 - k, GHOST + ny - 1, GHOST + k
+            src = mirror if rule == MIRROR else (edge if rule == COPY else wrap)
+            sign = -1.0 if rule == MIRROR else 1.0
+            for i in range(nx_tot):
+                h[ghost, i] = h[src, i]
+                m[ghost, i] = m[src, i]
+                n[ghost, i] = sign * n[src, i]

@@ -19,6 +19,7 @@ import math
 from typing import Any
 
 import numpy as np
+from scipy import sparse
 
 from ..base import Solver
 from ..diagnostics import flow_diagnostics, mean_speeds, obstacle_mask
@@ -82,6 +83,8 @@ class ContinuumSolver(Solver):
         rows = np.zeros(ny_tot, dtype=bool)
         rows[g:g + grid.ny] = (grid.y >= lo) & (grid.y <= hi) if grid.mode != "1d" else True
         self._inlet_rows = rows
+        self._no_rows = np.zeros_like(rows)
+        self._ghost_rules = self._lateral_rules()
         self._fluid_full = ~grid.expand(grid.solid[grid.interior])
         self._fluid_cells = float(self._fluid_full.sum())
         # observation grid and the conservative remap onto it
@@ -90,8 +93,10 @@ class ContinuumSolver(Solver):
         x_edges = np.linspace(c.x_min, c.x_max, grid.nx + 1)
         y_edges = np.linspace(c.y_min, c.y_max, grid.ny_full + 1)
         ny_o, nx_o = scene.obs_shape()
-        self._Rx = overlap_matrix(x_edges, np.linspace(c.x_min, c.x_max, nx_o + 1))
-        self._Ry = overlap_matrix(y_edges, np.linspace(c.y_min, c.y_max, ny_o + 1))
+        self._Rx_T = sparse.csr_matrix(
+            overlap_matrix(x_edges, np.linspace(c.x_min, c.x_max, nx_o + 1)).T)
+        self._Ry = sparse.csr_matrix(
+            overlap_matrix(y_edges, np.linspace(c.y_min, c.y_max, ny_o + 1)))
         self._solid_obs = obstacle_mask(self._x_obs, self._y_obs, scene)
         self._frac_obs = self._remap(self._fluid_full.astype(float))
         self.steps = 0
@@ -125,39 +130,23 @@ class ContinuumSolver(Solver):
             m[inside] = block.h * block.u
             n[inside] = block.h * block.v
 
+    def _lateral_rules(self) -> tuple[int, int]:
+        """Ghost rules (south, north) for the scene's sides and the computed region."""
+        lateral, mode = self.scene.chute.lateral, self.grid.mode
+        if mode == "1d":
+            return K.COPY, K.COPY
+        rule = {"wall": K.MIRROR, "open": K.COPY, "periodic": K.WRAP}[lateral]
+        if mode == "half":
+            # the top of the lower half is the symmetry plane; a symmetric periodic
+            # scene is mirror-symmetric about y_min as well
+            return (K.MIRROR if lateral == "periodic" else rule), K.MIRROR
+        return rule, rule
+
     def _fill_ghosts(self, h: np.ndarray, m: np.ndarray, n: np.ndarray) -> None:
-        """Boundary conditions as ghost-cell values around the interior."""
-        g, grid = K.GHOST, self.grid
-        ny, nx = grid.ny, grid.nx
         inlet = self.scene.inlet
-        rows = self._inlet_rows if self._inlet_on else np.zeros_like(self._inlet_rows)
-        for k in range(g):
-            src, dst = g + k, g - 1 - k
-            h[:, dst], m[:, dst], n[:, dst] = h[:, src], -m[:, src], n[:, src]
-            h[rows, dst] = inlet.h0
-            m[rows, dst] = inlet.h0 * inlet.u0
-            n[rows, dst] = inlet.h0 * inlet.v0
-            src, dst = g + nx - 1, g + nx + k
-            h[:, dst], m[:, dst], n[:, dst] = h[:, src], m[:, src], n[:, src]
-        lateral = self.scene.chute.lateral
-        south = "copy" if grid.mode == "1d" else ("mirror" if lateral == "wall" else lateral)
-        north = "mirror" if grid.mode == "half" else south
-        if grid.mode == "half" and lateral == "periodic":
-            south = "mirror"  # symmetric and periodic: mirror-symmetric about y_min too
-        for k in range(g):
-            for side, interior_row, ghost_row, wrap_row in (
-                (south, g + k, g - 1 - k, g + ny - 1 - k),
-                (north, g + ny - 1 - k, g + ny + k, g + k),
-            ):
-                if side == "mirror":
-                    h[ghost_row], m[ghost_row], n[ghost_row] = (
-                        h[interior_row], m[interior_row], -n[interior_row])
-                elif side == "periodic":
-                    h[ghost_row], m[ghost_row], n[ghost_row] = (
-                        h[wrap_row], m[wrap_row], n[wrap_row])
-                else:  # open / 1d: zero gradient
-                    edge = g if ghost_row < g else g + ny - 1
-                    h[ghost_row], m[ghost_row], n[ghost_row] = h[edge], m[edge], n[edge]
+        rows = self._inlet_rows if self._inlet_on else self._no_rows
+        K.fill_ghosts(h, m, n, rows, inlet.h0, inlet.h0 * inlet.u0, inlet.h0 * inlet.v0,
+                      *self._ghost_rules)
 
     # -- time loop -----------------------------------------------------------
 
@@ -272,16 +261,15 @@ class ContinuumSolver(Solver):
         return self._full
 
     def _remap(self, field: np.ndarray) -> np.ndarray:
-        return self._Ry @ field @ self._Rx.T
+        """Conservative average of a compute-grid field (ny, nx) onto the observation grid."""
+        return np.asarray((self._Ry @ field) @ self._Rx_T)
 
     def observe(self) -> Observation:
         h, m, n = self._full_fields()
         fluid = self._fluid_full
         frac = self._frac_obs
         safe = np.where(frac > 0.0, frac, 1.0)
-        h_o = self._remap(h) / safe
-        m_o = self._remap(m) / safe
-        n_o = self._remap(n) / safe
+        h_o, m_o, n_o = (self._remap(f) / safe for f in (h, m, n))
         wet = (h_o > self.config.h_dry) & ~self._solid_obs & (frac > 0.0)
         u_o = np.where(wet, m_o / np.where(wet, h_o, 1.0), 0.0)
         v_o = np.where(wet, n_o / np.where(wet, h_o, 1.0), 0.0)

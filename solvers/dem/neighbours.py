@@ -1,102 +1,119 @@
-"""Linked-cell neighbour search with a hashed cell table (O(N), no per-step allocation).
+"""Linked-cell neighbour search on a dense grid over the particles' bounding box (O(N)).
 
-Space is cut into cubic cells no smaller than the largest contact distance, so every
-contact partner of a particle lies in its own or one of the 26 adjacent cells. Cells are
-hashed into a table of ``2^k >= 2 N`` buckets and the particles counting-sorted by bucket,
-which keeps memory proportional to the particle count whatever the size of the chute.
-Each particle's exact cell key is stored too, so a bucket shared by two cells never yields
-a particle twice. A periodic cross-slope direction wraps cell indices; it needs at least
-three cells across.
+Every step the particles are counting-sorted into cubic cells no smaller than the largest
+contact distance, so each contact partner of a particle lies in its own or one of the 26
+adjacent cells. Cells are numbered x fastest, so the three cells adjacent along x are one
+contiguous run of the sorted order: a particle scans 9 runs. The grid spans the bounding
+box of the particles; should it need more than ``max_cells`` cells (a particle flung far
+away) the cells are enlarged until it fits, which stays exact and only costs speed. A
+periodic cross-slope direction wraps the y index; with fewer than three cells across it
+uses a single cell column (every particle within the period is a candidate).
+
+Layout of the small state arrays: ``grid_f = (x0, y0, z0, 1/size_x, 1/size_y, 1/size_z)``
+and ``grid_i = (nx, ny, nz)``.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
-__all__ = ["CellGrid", "build_cells", "cell_key", "hash_key"]
+__all__ = ["CellGrid", "build_cells"]
 
-_OFFSET = 1 << 20
-_MASK21 = (1 << 21) - 1
-
-
-@njit(cache=True, inline="always")
-def cell_key(cx, cy, cz):
-    """One int64 per cell from its integer indices (each in (-2^20, 2^20))."""
-    return ((cx + _OFFSET) << 42) | ((cy + _OFFSET) << 21) | (cz + _OFFSET)
-
-
-@njit(cache=True, inline="always")
-def hash_key(key, table_mask):
-    """Bucket of a cell key in a table of ``table_mask + 1`` buckets."""
-    h = (key * 0x9E3779B97F4A7C15) & 0x7FFFFFFFFFFFFFFF
-    return (h >> 17) & table_mask
-
-
-@njit(cache=True, inline="always")
-def cell_index(value, origin, inv_size):
-    return int(math.floor((value - origin) * inv_size))
+GROWTH = 1.26
+"""Factor on the cell size when the grid would exceed ``max_cells`` (about 2^(1/3))."""
 
 
 @njit(cache=True)
-def build_cells(pos, n, origin, inv_size, periodic_cells, keys, bucket_start, order,
-                table_mask):
-    """Sort particles 0..n-1 into hashed cells.
+def build_cells(pos, n, base_size, period, y_origin, grid_f, grid_i, cell_of, cell_start,
+                order):
+    """Choose the grid for particles 0..n-1 and sort them into it.
 
-    ``origin`` (3,) and ``inv_size`` (3,) map positions to integer cell indices; when
-    ``periodic_cells`` > 0 the y index wraps modulo that many cells. Fills ``keys`` (cell
-    key per particle), ``bucket_start`` (table_mask + 2,) and ``order`` (particles by bucket).
+    ``base_size`` is the smallest allowed cell size (m), ``period`` the periodic width in y
+    (0 for none) starting at ``y_origin``. Fills ``grid_f``, ``grid_i``, ``cell_of`` (cell
+    of each particle), ``cell_start`` (start of each cell in ``order``, one past the end
+    last) and ``order`` (particles by cell, in index order within a cell).
     """
-    nb = table_mask + 1
-    for b in range(nb + 1):
-        bucket_start[b] = 0
+    max_cells = cell_start.shape[0] - 1
+    x_lo = x_hi = y_lo = y_hi = z_lo = z_hi = 0.0
+    if n > 0:
+        x_lo = x_hi = pos[0, 0]
+        y_lo = y_hi = pos[0, 1]
+        z_lo = z_hi = pos[0, 2]
+        for i in range(1, n):
+            x_lo = min(x_lo, pos[i, 0])
+            x_hi = max(x_hi, pos[i, 0])
+            y_lo = min(y_lo, pos[i, 1])
+            y_hi = max(y_hi, pos[i, 1])
+            z_lo = min(z_lo, pos[i, 2])
+            z_hi = max(z_hi, pos[i, 2])
+    size = base_size
+    while True:
+        nx = int((x_hi - x_lo) / size) + 1
+        nz = int((z_hi - z_lo) / size) + 1
+        if period > 0.0:
+            ny = int(period / size)
+            if ny < 3:
+                ny = 1
+            size_y = period / ny
+        else:
+            ny = int((y_hi - y_lo) / size) + 1
+            size_y = size
+        if nx * ny * nz <= max_cells:
+            break
+        size *= GROWTH
+    grid_f[0] = x_lo
+    grid_f[1] = y_origin if period > 0.0 else y_lo
+    grid_f[2] = z_lo
+    grid_f[3] = 1.0 / size
+    grid_f[4] = 1.0 / size_y
+    grid_f[5] = 1.0 / size
+    grid_i[0] = nx
+    grid_i[1] = ny
+    grid_i[2] = nz
+    n_cells = nx * ny * nz
+    for c in range(n_cells + 1):
+        cell_start[c] = 0
     for i in range(n):
-        cx = cell_index(pos[i, 0], origin[0], inv_size[0])
-        cy = cell_index(pos[i, 1], origin[1], inv_size[1])
-        if periodic_cells > 0:
-            cy = cy % periodic_cells
-        cz = cell_index(pos[i, 2], origin[2], inv_size[2])
-        k = cell_key(cx, cy, cz)
-        keys[i] = k
-        bucket_start[hash_key(k, table_mask) + 1] += 1
-    for b in range(nb):
-        bucket_start[b + 1] += bucket_start[b]
-    # fill from the back of each bucket so each bucket lists particles in index order
+        cx = min(nx - 1, max(0, int((pos[i, 0] - grid_f[0]) * grid_f[3])))
+        cy = min(ny - 1, max(0, int((pos[i, 1] - grid_f[1]) * grid_f[4])))
+        cz = min(nz - 1, max(0, int((pos[i, 2] - grid_f[2]) * grid_f[5])))
+        c = cx + nx * (cy + ny * cz)
+        cell_of[i] = c
+        cell_start[c + 1] += 1
+    for c in range(n_cells):
+        cell_start[c + 1] += cell_start[c]
+    # fill from the back so each cell lists its particles in index order, then shift
     for i in range(n - 1, -1, -1):
-        b = hash_key(keys[i], table_mask)
-        bucket_start[b + 1] -= 1
-        order[bucket_start[b + 1]] = i
-    # bucket_start[b + 1] now holds the start of bucket b: shift down by one slot
-    for b in range(nb):
-        bucket_start[b] = bucket_start[b + 1]
-    bucket_start[nb] = n
+        c = cell_of[i]
+        cell_start[c + 1] -= 1
+        order[cell_start[c + 1]] = i
+    for c in range(n_cells):
+        cell_start[c] = cell_start[c + 1]
+    cell_start[n_cells] = n
+
 
 class CellGrid:
-    """Scratch arrays and geometry of the hashed cell grid for up to ``capacity`` particles."""
+    """Scratch arrays of the cell grid for up to ``capacity`` particles.
 
-    def __init__(self, capacity: int, cell_size: float, origin, y_period: float | None):
+    ``cell_size`` (m) is the largest contact distance; ``y_period`` the periodic width.
+    """
+
+    def __init__(self, capacity: int, cell_size: float, y_period: float | None,
+                 y_origin: float = 0.0):
         self.cell_size = float(cell_size)
-        self.origin = np.asarray(origin, dtype=np.float64)
-        inv = 1.0 / self.cell_size
-        self.periodic_cells = 0
-        self.inv_size = np.array([inv, inv, inv])
-        if y_period is not None:
-            cells = int(y_period / self.cell_size)
-            if cells < 3:
-                raise ValueError(
-                    f"a periodic width of {y_period:.4g} m holds fewer than 3 cells of "
-                    f"{self.cell_size:.4g} m; widen lateral_width to at least "
-                    f"{3 * self.cell_size:.4g} m"
-                )
-            self.periodic_cells = cells
-            self.inv_size[1] = cells / y_period
+        self.period = float(y_period or 0.0)
+        self.y_origin = float(y_origin)
+        self.grid_f = np.zeros(6)
+        self.grid_i = np.ones(3, dtype=np.int64)
         self.resize(capacity)
 
     def resize(self, capacity: int) -> None:
-        nb = 1 << max(4, math.ceil(math.log2(2 * max(capacity, 1))))
-        self.table_mask = nb - 1
-        self.keys = np.zeros(capacity, dtype=np.int64)
+        self.cell_of = np.zeros(capacity, dtype=np.int64)
         self.order = np.zeros(capacity, dtype=np.int64)
-        self.bucket_start = np.zeros(nb + 1, dtype=np.int64)
+        self.cell_start = np.zeros(8 * capacity + 4097, dtype=np.int64)
+
+    def build(self, pos: np.ndarray, n: int) -> None:
+        build_cells(pos, n, self.cell_size, self.period, self.y_origin, self.grid_f,
+                    self.grid_i, self.cell_of, self.cell_start, self.order)
+

@@ -1,0 +1,103 @@
+"""Pictures of run files in the style of the paper's figures (matplotlib, no screen needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Circle  # noqa: E402
+
+from .diagnostics import VACUUM_THICKNESS  # noqa: E402
+from .observation import Observation  # noqa: E402
+from .runfile import read_run  # noqa: E402
+from .scene import Scene  # noqa: E402
+
+__all__ = ["draw_overhead", "plot_run"]
+
+
+def draw_overhead(ax, obs: Observation, scene: Scene, *, vmax: float | None = None,
+                  particles: np.ndarray | None = None):
+    """Overhead map of h (mm) with the obstacles and the h = 1 mm vacuum boundary."""
+    mm = 1e3
+    h = np.ma.masked_where(obs.solid, obs.h * mm)
+    extent = (obs.x[0] * mm, obs.x[-1] * mm, obs.y[0] * mm, obs.y[-1] * mm)
+    dx = (obs.x[1] - obs.x[0]) * mm if len(obs.x) > 1 else 0.0
+    dy = (obs.y[1] - obs.y[0]) * mm if len(obs.y) > 1 else 0.0
+    extent = (extent[0] - dx / 2, extent[1] + dx / 2, extent[2] - dy / 2, extent[3] + dy / 2)
+    image = ax.imshow(h, origin="lower", extent=extent, cmap="viridis", aspect="equal",
+                      vmin=0.0, vmax=vmax or max(float(h.max()), 1.0), interpolation="nearest")
+    if len(obs.x) > 1 and len(obs.y) > 1 and (obs.h < VACUUM_THICKNESS).any():
+        ax.contour(obs.x * mm, obs.y * mm, np.where(obs.solid, np.inf, obs.h * mm),
+                   levels=[VACUUM_THICKNESS * mm], colors="white", linewidths=1.0)
+    for ob in scene.obstacles:
+        ax.add_patch(Circle((ob.center[0] * mm, ob.center[1] * mm), ob.radius * mm,
+                            facecolor="0.6", edgecolor="black"))
+    if particles is not None and len(particles):
+        ax.scatter(particles[:, 0] * mm, particles[:, 1] * mm, s=0.2, c="white", alpha=0.3)
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    return image
+
+
+def plot_run(path: str | Path, out: str | Path | None = None, *, t: float | None = None,
+             particles: bool = False) -> Path:
+    """Write a PNG of a run file: overhead h map, centre-line thickness, V_pa history.
+
+    ``t`` picks the snapshot (default: the last frame); ``particles`` overlays the
+    particle positions stored by DEM runs (group ``/particles``), if present.
+    """
+    run = read_run(path)
+    out = Path(out) if out else Path(path).with_suffix(".png")
+    k = len(run) - 1 if t is None else run.index_at(t)
+    obs = run.frame(k)
+    scene = run.scene
+    positions = _stored_particles(run.path, k) if particles else None
+
+    fig = plt.figure(figsize=(12, 7.5), layout="constrained")
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.6, 1), height_ratios=(1.4, 1))
+    ax_map = fig.add_subplot(grid[0, :])
+    image = draw_overhead(ax_map, obs, scene, particles=positions)
+    fig.colorbar(image, ax=ax_map, label="h (mm)", shrink=0.8)
+    ax_map.set_title(f"{scene.name} ({run.solver}): thickness at t = {obs.t:.3f} s, "
+                     "white: h = 1 mm vacuum boundary")
+
+    ax_prof = fig.add_subplot(grid[1, 0])
+    yc = scene.obstacles[0].center[1] if scene.obstacles else 0.5 * (scene.chute.y_min + scene.chute.y_max)
+    j = int(np.argmin(np.abs(obs.y - yc)))
+    ax_prof.plot(obs.x * 1e3, obs.h[j] * 1e3, color="C0")
+    for ob in scene.obstacles:
+        if abs(ob.center[1] - obs.y[j]) < ob.radius:
+            ax_prof.axvspan((ob.center[0] - ob.radius) * 1e3, (ob.center[0] + ob.radius) * 1e3,
+                            color="0.7", label="cylinder")
+    ax_prof.set_xlabel("x (mm)")
+    ax_prof.set_ylabel("h (mm)")
+    ax_prof.set_title(f"centre-line thickness at y = {obs.y[j] * 1e3:.0f} mm")
+
+    ax_v = fig.add_subplot(grid[1, 1])
+    ax_v.plot(run.t, run.V_pa, color="C1")
+    off = np.nonzero(~run.inlet)[0]
+    if off.size:
+        ax_v.axvline(run.t[off[0]], color="0.5", linestyle="--", label="inlet off")
+        ax_v.legend(loc="best")
+    ax_v.axvline(obs.t, color="C0", linewidth=0.8)
+    ax_v.set_xlabel("t (s)")
+    ax_v.set_ylabel("V_pa (m/s)")
+    ax_v.set_title("average particle speed (run-up, steady state, run-out)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def _stored_particles(path: Path, k: int) -> np.ndarray | None:
+    import h5py
+
+    with h5py.File(path, "r", swmr=True) as f:
+        group = f.get("particles")
+        if group is None or str(k) not in group:
+            return None
+        return group[str(k)][:]
