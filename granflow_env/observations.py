@@ -28,32 +28,37 @@ BOUND_MARGIN = 2.0
 """Factor between the physical speed estimate and the declared velocity bound."""
 
 
+def _sources(scene: Scene) -> list[tuple[float, float]]:
+    """(thickness m, speed m/s) of every source of material: the inlet and initial blocks."""
+    inlet = scene.inlet
+    return [(inlet.h0, math.hypot(inlet.u0, inlet.v0))] + [
+        (block.h, math.hypot(block.u, block.v)) for block in scene.initial]
+
+
 def speed_bound(scene: Scene) -> float:
     """Largest depth-averaged speed the scene can produce, m/s (with margin ``BOUND_MARGIN``).
 
-    Sum of the inlet speed |(u0, v0)|, the largest speed gain of a collapsing inlet
-    layer 2 sqrt(g cos(zeta) h0) (the dam-break front), and the frictionless free-fall
-    gain over the domain length sqrt(2 g sin(zeta) L); basal friction and shocks only
-    take energy away.
+    For the fastest source of material (the inlet, or an initial block): its speed, plus
+    the largest gain of a collapsing layer of its thickness h, 2 sqrt(g cos(zeta) h) (the
+    dam-break front), plus the frictionless free-fall gain over the domain length
+    sqrt(2 g sin(zeta) L); basal friction and shocks only take energy away.
     """
-    c, inlet = scene.chute, scene.inlet
+    c = scene.chute
     g_normal = c.g * math.cos(c.zeta)
-    estimate = (
-        math.hypot(inlet.u0, inlet.v0)
-        + 2.0 * math.sqrt(g_normal * inlet.h0)
-        + math.sqrt(2.0 * c.g * math.sin(c.zeta) * c.length)
-    )
-    return BOUND_MARGIN * estimate
+    free_fall = math.sqrt(2.0 * c.g * math.sin(c.zeta) * c.length)
+    fastest = max(speed + 2.0 * math.sqrt(g_normal * h) for h, speed in _sources(scene))
+    return BOUND_MARGIN * (fastest + free_fall)
 
 
 def thickness_bound(scene: Scene, speed_max: float) -> float:
-    """Largest thickness, m: the inlet layer plus the stagnation head speed_max^2 / (2 g cos zeta).
+    """Largest thickness, m: the thickest source plus the head speed_max^2 / (2 g cos zeta).
 
     This is the height a flow reaches when all its kinetic energy is spent piling up in
-    front of an obstacle or a deposit.
+    front of an obstacle or a deposit (stagnation).
     """
     c = scene.chute
-    return scene.inlet.h0 + speed_max**2 / (2.0 * c.g * math.cos(c.zeta))
+    thickest = max(h for h, _ in _sources(scene))
+    return thickest + speed_max**2 / (2.0 * c.g * math.cos(c.zeta))
 
 
 def _divisors(n: int) -> list[int]:

@@ -116,9 +116,9 @@ class SolverEnv(gym.Env):
         return info
 
     def _particles(self) -> np.ndarray | None:
-        """Particle centres (n, 2) for the render, when the solver has particles."""
-        positions = getattr(self._solver, "particle_positions", None)
-        return None if positions is None else np.asarray(positions())[:, :2]
+        """Particle centres (x, y), (n, 2) m, for the render when the solver has particles."""
+        particles = getattr(self._solver, "particle_positions", None)
+        return None if particles is None else np.asarray(particles()["positions"])[:, :2]
 
     def render(self) -> np.ndarray | None:
         """RGB array of the current thickness map (render_mode="rgb_array"), else None."""

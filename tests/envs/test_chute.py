@@ -35,16 +35,16 @@ def test_same_seed_same_actions_give_identical_rollouts(kind, env_kwargs):
     actions = np.random.default_rng(7).integers(0, 2, size=50)
     actions[:10] = 1  # material enters before the policy starts switching
 
-    def rollout(seed):
+    def rollout(seed, steps=50):
         env = gym.make(granflow_env.CHUTE_ID, **env_kwargs(kind, control_dt=0.004))
         obs, _ = env.reset(seed=seed)
         frames, rewards = [obs], []
-        for a in actions:
+        for a in actions[:steps]:
             obs, reward, terminated, truncated, _ = env.step(int(a))
             assert not terminated
             frames.append(obs)
             rewards.append(reward)
-        assert truncated, "50 steps of 4 ms end the 0.2 s episode"
+        assert truncated == (steps == 50), "50 steps of 4 ms end the 0.2 s episode"
         env.close()
         return frames, rewards
 
@@ -55,6 +55,9 @@ def test_same_seed_same_actions_give_identical_rollouts(kind, env_kwargs):
             np.testing.assert_array_equal(a[key], b[key])
     assert rewards_a == rewards_b
     assert frames_a[-1]["h"].max() > 1e-3, "the rollout must carry material to be a real check"
+    if kind == "dem":
+        other, _ = rollout(seed=43, steps=10)
+        assert not np.array_equal(other[-1]["u"], frames_a[10]["u"]), "the seed drives the DEM"
 
 
 @pytest.mark.parametrize("mode", ["sync", "async"])

@@ -129,6 +129,14 @@ def test_paper_bounds_are_physical_estimates():
     estimate = 1.1521 + 2 * math.sqrt(g_n * 0.015) + free_fall
     assert speed_bound(paper) == pytest.approx(2.0 * estimate)
     assert thickness_bound(paper, 1.0) == pytest.approx(0.015 + 1.0 / (2 * g_n))
+    dam = paper.model_validate({**paper.model_dump(),
+                                "initial": [{"x_range": [0.15, 0.2], "h": 0.05}]})
+    assert thickness_bound(dam, 1.0) == pytest.approx(0.05 + 1.0 / (2 * g_n)), "thickest source"
+    fast_dam = dam.model_validate({**dam.model_dump(),
+                                   "initial": [{"x_range": [0.15, 0.2], "h": 0.05, "u": 2.0}]})
+    assert speed_bound(dam) == speed_bound(paper), "the inlet is the faster source"
+    dam_speed = 2.0 + 2 * math.sqrt(g_n * 0.05)
+    assert speed_bound(fast_dam) == pytest.approx(2.0 * (dam_speed + free_fall))
 
 
 def test_overrides_merge_and_validate():
