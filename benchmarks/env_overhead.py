@@ -10,7 +10,7 @@ on a tiny continuum scene.
 Prints a table and writes it to the ``## Gymnasium environments`` section of
 ``docs/performance.md`` (other sections are left as they are)::
 
-    python benchmarks/env_overhead.py            # continuum, and DEM when it is installed
+    python benchmarks/env_overhead.py            # continuum and DEM, about 5 minutes
     python benchmarks/env_overhead.py --steps 200 --solvers continuum
 """
 
@@ -32,29 +32,24 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "performance.md"
 SECTION = "## Gymnasium environments"
 OVERHEAD_LIMIT = 0.10
 
-SCENES = {
-    "tiny (60 x 40 mm, obs 4 mm)": Scene(
-        name="tiny-chute",
-        chute=Chute(x_min=0.15, x_max=0.21, y_min=0.0, y_max=0.04),
-        obstacles=[Obstacle(center=(0.18, 0.02), diameter=0.01)],
-        inlet=Inlet(h0=0.006, u0=1.0), friction=CoulombFriction(delta_deg=18.0),
-        t_end=10.0, output_interval=0.01, obs_dx=0.004,
-    ),
-    "paper-2022 domain (330 x 200 mm, obs 2 mm)": Scene(
-        name="paper-2022-long",
-        obstacles=[Obstacle(center=(0.300, 0.100), diameter=0.028)],
-        t_end=10.0,
-    ),
-}
-"""Scenes with a long t_end so the measured steps never hit truncation."""
+TINY = Scene(
+    name="tiny-chute",
+    chute=Chute(x_min=0.15, x_max=0.21, y_min=0.0, y_max=0.04),
+    obstacles=[Obstacle(center=(0.18, 0.02), diameter=0.01)],
+    inlet=Inlet(h0=0.006, u0=1.0), friction=CoulombFriction(delta_deg=18.0),
+    t_end=10.0, output_interval=0.01, obs_dx=0.004,
+)
+"""The env tests' 60 x 40 mm chute with its 10 mm cylinder (t_end long: no truncation)."""
+PAPER = Scene(name="paper-2022-long", obstacles=[Obstacle(center=(0.300, 0.100), diameter=0.028)],
+              t_end=10.0)
+"""The paper's 330 x 200 mm domain and 28 mm cylinder, inlet always on."""
 
-CONFIGS = {
-    "continuum": {"tiny (60 x 40 mm, obs 4 mm)": {"dx": 0.002},
-                  "paper-2022 domain (330 x 200 mm, obs 2 mm)": {"dx": 0.004}},
-    "dem": {"tiny (60 x 40 mm, obs 4 mm)": {},
-            "paper-2022 domain (330 x 200 mm, obs 2 mm)": None},
-}
-"""Solver settings per scene; None skips the pair (too slow for a benchmark run)."""
+CASES = [
+    # solver, scene label, scene, config, share of --steps timed
+    ("continuum", "tiny, 60 x 40 mm, obs 4 mm", TINY, {"dx": 0.002}, 1.0),
+    ("continuum", "paper-2022 domain, obs 2 mm", PAPER, {"dx": 0.004}, 0.2),
+    ("dem", "tiny, 60 x 40 mm, obs 4 mm", TINY, {}, 0.5),
+]
 
 
 def measure(kind: str, scene: Scene, config: dict, steps: int, warmup: int) -> dict[str, float]:
@@ -73,16 +68,19 @@ def measure(kind: str, scene: Scene, config: dict, steps: int, warmup: int) -> d
         assert not (terminated or truncated), info
     env.close()
     total_s, inside_s = float(np.sum(total)), float(np.sum(inside))
-    return {"steps_per_s": steps / total_s, "step_ms": 1e3 * total_s / steps,
+    return {"steps": steps, "steps_per_s": steps / total_s, "step_ms": 1e3 * total_s / steps,
             "solver_ms": 1e3 * inside_s / steps, "overhead": 1.0 - inside_s / total_s}
 
 
 def table(rows: list[tuple[str, str, dict[str, float]]]) -> str:
-    lines = ["| solver | scene | env steps/s | ms per step | ms in solver | outside solver |",
-             "|---|---|---:|---:|---:|---:|"]
+    lines = ["| solver (config) | scene | timed steps | env steps/s | ms per step | ms in solver "
+             "| ms outside | share outside |",
+             "|---|---|---:|---:|---:|---:|---:|---:|"]
     for kind, scene, r in rows:
-        lines.append(f"| {kind} | {scene} | {r['steps_per_s']:.1f} | {r['step_ms']:.2f} | "
-                     f"{r['solver_ms']:.2f} | {100 * r['overhead']:.1f} % |")
+        outside = r["step_ms"] - r["solver_ms"]
+        lines.append(f"| {kind} | {scene} | {r['steps']} | {r['steps_per_s']:.1f} | "
+                     f"{r['step_ms']:.2f} | {r['solver_ms']:.2f} | {outside:.3f} | "
+                     f"{100 * r['overhead']:.2f} % |")
     return "\n".join(lines)
 
 
@@ -108,29 +106,25 @@ def main() -> None:
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args()
     rows = []
-    for kind in args.solvers:
-        if kind == "dem" and not (Path(__file__).resolve().parents[1] / "solvers" / "dem"
-                                  / "solver.py").exists():
-            print("dem: solvers/dem/solver.py not present, skipped")
+    for kind, name, scene, config, share in CASES:
+        if kind not in args.solvers:
             continue
-        for name, scene in SCENES.items():
-            config = CONFIGS[kind][name]
-            if config is None:
-                continue
-            result = measure(kind, scene, config, args.steps, args.warmup)
-            rows.append((f"{kind} {config}", name, result))
-            print(f"{kind} {name}: {result['steps_per_s']:.1f} steps/s, "
-                  f"{100 * result['overhead']:.1f} % outside the solver", flush=True)
+        result = measure(kind, scene, config, max(5, round(share * args.steps)), args.warmup)
+        rows.append((f"{kind} {config}", name, result))
+        print(f"{kind} {name}: {result['steps_per_s']:.1f} steps/s, "
+              f"{100 * result['overhead']:.2f} % outside the solver", flush=True)
     tiny = [r for k, s, r in rows if k.startswith("continuum") and s.startswith("tiny")]
     verdict = ""
     if tiny:
         ok = tiny[0]["overhead"] <= OVERHEAD_LIMIT
-        verdict = (f"Tiny continuum scene: {100 * tiny[0]['overhead']:.1f} % of the step outside "
-                   f"the solver ({'within' if ok else 'ABOVE'} the 10 % target).")
+        outside = tiny[0]["step_ms"] - tiny[0]["solver_ms"]
+        verdict = (f"Tiny continuum scene: {100 * tiny[0]['overhead']:.2f} % of the step "
+                   f"({outside:.3f} ms) outside the solver ({'within' if ok else 'ABOVE'} the "
+                   "10 % target).")
     body = "\n\n".join([
         "`python benchmarks/env_overhead.py` steps `granflow/Chute-v0` (through `gym.make`, "
         f"so with Gymnasium's wrappers) with control_dt = 0.01 s and the inlet on: "
-        f"{args.warmup} untimed steps, then {args.steps} timed ones. \"In solver\" is the time "
+        f"{args.warmup} untimed steps, then the timed ones. \"In solver\" is the time "
         "inside the solver's `step` and `diagnostics`; the rest is observation conversion, "
         "reward, info and wrappers.",
         table(rows),

@@ -12,7 +12,7 @@ The env's reward is the first objective; the others are the same pure functions 
 to ``env.unwrapped.last_outcome`` (the finished run), so every placement is simulated
 once. Prints the best placement per objective and saves the objective landscape::
 
-    python examples/obstacle_search.py                         # 12 placements, ~2 minutes
+    python examples/obstacle_search.py                         # 10 placements, ~3 minutes
     python examples/obstacle_search.py --candidates 40 --out landscape.png
 """
 
@@ -30,7 +30,8 @@ from granflow_env.rewards import PLACEMENT_REWARDS, default_zone
 from solvers import Scene, load_scene
 
 OBJECTIVES = ("protect_zone", "least_peak_thickness", "largest_vacuum_area")
-UNITS = {"protect_zone": "-kg in zone", "least_peak_thickness": "-m", "largest_vacuum_area": "m^2"}
+UNITS = {"protect_zone": "-(mass in zone), kg", "least_peak_thickness": "-(peak h), m",
+         "largest_vacuum_area": "vacuum area, m^2"}
 
 
 def main() -> None:
@@ -40,7 +41,7 @@ def main() -> None:
     parser.add_argument("--dx", type=float, default=0.005, help="continuum grid spacing, m")
     parser.add_argument("--t-end", type=float, default=0.8,
                         help="longest run per placement, s (runs stop earlier when steady)")
-    parser.add_argument("--candidates", type=int, default=12)
+    parser.add_argument("--candidates", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="obstacle_search.png", help="landscape plot (PNG)")
     args = parser.parse_args()
@@ -85,12 +86,14 @@ def main() -> None:
         ax.plot(candidates[best, 0] * 1e3, candidates[best, 1] * 1e3, "r*", ms=16)
         ax.add_patch(Rectangle((zone[0] * 1e3, zone[2] * 1e3), (zone[1] - zone[0]) * 1e3,
                                (zone[3] - zone[2]) * 1e3, fill=False, ec="red", ls="--"))
+        ax.add_patch(Rectangle((low[0] * 1e3, low[1] * 1e3), (high[0] - low[0]) * 1e3,
+                               (high[1] - low[1]) * 1e3, fill=False, ec="0.5", ls=":"))
         ax.set_xlim(c.x_min * 1e3, c.x_max * 1e3)
         ax.set_ylim(c.y_min * 1e3, c.y_max * 1e3)
         ax.set_aspect("equal")
         ax.set_xlabel("cylinder x (mm)")
         ax.set_ylabel("cylinder y (mm)")
-        ax.set_title(name)
+        ax.set_title(f"{name} (dotted: admissible, dashed: zone)", fontsize=9)
         fig.colorbar(points, ax=ax, label=UNITS[name], shrink=0.8)
     fig.savefig(args.out, dpi=110)
     print(f"objective landscape saved to {args.out}")
