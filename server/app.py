@@ -7,9 +7,10 @@ import contextlib
 import logging
 from typing import Any
 
-from fastapi import Depends, FastAPI
+from fastapi import Depends, FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_swagger_ui_html
-from fastapi.responses import HTMLResponse
+from fastapi.responses import HTMLResponse, JSONResponse
 
 from solvers.runfile import granflow_version
 
@@ -47,8 +48,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         frames, t = readers.frames_on_disk(dispatcher.run_path(job_id), writer_active=True)
         store.record_frames(job_id, t, frames)
     if settled:
-        log.warning("%d job(s) were running when the server last stopped: %s", len(settled),
-                    "re-queued" if settings.requeue_interrupted else "marked interrupted")
+        log.warning(
+            "%d job(s) were running when the server last stopped: %s",
+            len(settled),
+            "re-queued" if settings.requeue_interrupted else "marked interrupted",
+        )
     services = Services(
         settings=settings,
         store=store,
@@ -69,7 +73,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             dispatcher.stop()
             store.close()
 
-    protected = [Depends(require_token)]
+    # only a server with a token documents (and enforces) bearer security
+    protected = [Depends(require_token)] if settings.api_token is not None else []
     app = FastAPI(
         title="granflow",
         version=granflow_version(),
@@ -82,6 +87,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.services = services
+    app.add_exception_handler(RequestValidationError, _invalid_request)
     for module in (jobs, sweeps, sessions, scenes):
         app.include_router(module.router, dependencies=protected)
 
@@ -99,6 +105,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return get_swagger_ui_html(openapi_url="/openapi.json", title="granflow API")
 
     return app
+
+
+async def _invalid_request(request: Request, exc: RequestValidationError) -> JSONResponse:
+    """422 naming each invalid field; the offending input is not echoed (it may hold NaN)."""
+    detail = [{"loc": list(e["loc"]), "msg": e["msg"], "type": e["type"]} for e in exc.errors()]
+    return JSONResponse({"detail": detail}, status_code=422)
 
 
 async def _reap_sessions(manager: SessionManager) -> None:

@@ -19,8 +19,6 @@ def require_token(
 ) -> None:
     """401 unless the request carries the configured token (compared in constant time)."""
     token = request.app.state.settings.api_token
-    if token is None:
-        return
     given = credentials.credentials if credentials is not None else ""
     if not secrets.compare_digest(given.encode(), token.get_secret_value().encode()):
         raise HTTPException(

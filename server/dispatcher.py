@@ -37,6 +37,7 @@ class Dispatcher:
         self._lock = threading.Lock()
         self._wake = threading.Event()
         self._stopping = threading.Event()
+        self._exit = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="granflow-dispatcher", daemon=True)
 
     def run_path(self, job_id: str) -> Path:
@@ -47,17 +48,22 @@ class Dispatcher:
         self._thread.start()
 
     def stop(self, grace: float = 5.0) -> None:
-        """Stop taking jobs; running ones stop after their current frame (recorded as
-        ``interrupted``, frames kept), waiting at most ``grace`` s before the workers go."""
+        """Stop taking jobs; running ones stop after their current solver step (recorded as
+        ``interrupted``, frames kept), waiting at most ``grace`` s before the workers go.
+
+        The dispatcher thread outlives the workers: local workers are spawned from it and
+        die with it (parent-death signal).
+        """
         self._stopping.set()
-        self._wake.set()
-        self._thread.join(timeout=grace)
         with self._lock:
             running = dict(self._running)
         for job_id in running:
             self.backend.cancel(job_id)
         cf.wait(running.values(), timeout=grace)
         self.backend.close()
+        self._exit.set()
+        self._wake.set()
+        self._thread.join(timeout=grace)
 
     def wake(self) -> None:
         """Look at the queue now (a job was submitted or cancelled)."""
@@ -71,10 +77,11 @@ class Dispatcher:
 
     def _loop(self) -> None:
         last_progress = 0.0
-        while not self._stopping.is_set():
+        while not self._exit.is_set():
             self._wake.clear()
             try:
-                self._fill_slots()
+                if not self._stopping.is_set():
+                    self._fill_slots()
                 if time.monotonic() - last_progress >= _PROGRESS_PERIOD:
                     last_progress = time.monotonic()
                     self._refresh_progress()
@@ -121,9 +128,7 @@ class Dispatcher:
         try:
             result = future.result()
         except Exception as exc:
-            self.store.finish(
-                job_id, "failed", t=t, frames=frames, error=f"{type(exc).__name__}: {exc}"
-            )
+            self.store.finish(job_id, "failed", t=t, frames=frames, error=f"{type(exc).__name__}: {exc}")
             log.info("job %s failed: %s", job_id, exc)
         else:
             stopped_early = result["t"] < (job.spec.scene.t_end if job else 0.0) - 1e-9
@@ -133,9 +138,14 @@ class Dispatcher:
                 outcome = "cancelled"
             else:
                 outcome = "interrupted"
-            self.store.finish(job_id, outcome, t=result["t"], frames=result["frames"],
-                              summary=result["summary"],
-                              error="the server shut down" if outcome == "interrupted" else None)
+            self.store.finish(
+                job_id,
+                outcome,
+                t=result["t"],
+                frames=result["frames"],
+                summary=result["summary"],
+                error="the server shut down" if outcome == "interrupted" else None,
+            )
             log.info("job %s %s after %d frames", job_id, outcome, result["frames"])
         with self._lock:
             self._running.pop(job_id, None)

@@ -33,10 +33,7 @@ def decode_array(obj: Mapping[str, Any]) -> np.ndarray:
     if not isinstance(obj, Mapping) or set(obj) != _ARRAY_KEYS:
         raise ValueError("an encoded array is an object with exactly the keys shape, dtype, data")
     shape, dtype, data = obj["shape"], obj["dtype"], obj["data"]
-    if not (
-        isinstance(shape, list)
-        and all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape)
-    ):
+    if not (isinstance(shape, list) and all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape)):
         raise ValueError(f"shape must be a list of non-negative integers, got {shape!r}")
     try:
         dt = np.dtype(dtype) if isinstance(dtype, str) else None
@@ -54,9 +51,7 @@ def decode_array(obj: Mapping[str, Any]) -> np.ndarray:
         raise ValueError("data is not valid base64")
     count = math.prod(shape)
     if len(raw) != count * dt.itemsize:
-        raise ValueError(
-            f"data holds {len(raw)} bytes but shape {shape} of {dt.str} needs {count * dt.itemsize}"
-        )
+        raise ValueError(f"data holds {len(raw)} bytes but shape {shape} of {dt.str} needs {count * dt.itemsize}")
     return np.frombuffer(raw, dtype=dt).reshape(shape).astype(dt.newbyteorder("="))
 
 

@@ -61,9 +61,7 @@ class LiveRun:
                 "t": float(f["t"][k]),
                 "V_pa": finite_or_none(f["V_pa"][k]),
                 "inlet": bool(f["inlet"][k]),
-                "diagnostics": {
-                    name: finite_or_none(ds[k]) for name, ds in f["diagnostics"].items()
-                },
+                "diagnostics": {name: finite_or_none(ds[k]) for name, ds in f["diagnostics"].items()},
                 "fields": {name: encode_array(f[name][k]) for name in fields},
             }
 

@@ -82,9 +82,7 @@ class JobRequest(_Body):
         if (self.scene is None) == (self.preset is None):
             raise ValueError("give exactly one of 'scene' (a Scene object) or 'preset' (a name)")
         if self.preset is not None and self.preset not in PRESETS:
-            raise ValueError(
-                f"unknown preset {self.preset!r}; known presets: {', '.join(sorted(PRESETS))}"
-            )
+            raise ValueError(f"unknown preset {self.preset!r}; known presets: {', '.join(sorted(PRESETS))}")
         return self
 
     def resolve(self) -> JobSpec:
@@ -97,8 +95,7 @@ class JobRequest(_Body):
         }
         if overrides:
             data = scene.model_dump() | {
-                k: (v if k != "inlet_schedule" else [s.model_dump() for s in v])
-                for k, v in overrides.items()
+                k: (v if k != "inlet_schedule" else [s.model_dump() for s in v]) for k, v in overrides.items()
             }
             scene = Scene.model_validate(data)
         try:
@@ -139,9 +136,7 @@ class JobStatus(BaseModel):
     t_end: float = Field(description="simulated end time, s")
     progress: float = Field(ge=0.0, le=1.0, description="t / t_end")
     frames: int = Field(ge=0, description="frames on disk")
-    wall_time: float | None = Field(
-        default=None, description="seconds since the job started running"
-    )
+    wall_time: float | None = Field(default=None, description="seconds since the job started running")
     error: str | None = None
     summary: dict[str, float | None] | None = Field(
         default=None, description="V_pa and diagnostics of the last frame (null where undefined)"
@@ -193,12 +188,8 @@ class StreamEnd(BaseModel):
 
 
 class SessionCreate(_Body):
-    env_id: str = Field(
-        description="a registered granflow env, e.g. granflow/Chute-v0", max_length=200
-    )
-    kwargs: dict[str, Any] = Field(
-        default_factory=dict, description="keyword arguments of gymnasium.make"
-    )
+    env_id: str = Field(description="a registered granflow env, e.g. granflow/Chute-v0", max_length=200)
+    kwargs: dict[str, Any] = Field(default_factory=dict, description="keyword arguments of gymnasium.make")
 
 
 class SessionInfo(BaseModel):

@@ -79,9 +79,7 @@ class SessionManager:
         """Make the env; ValueError for an unknown env or bad kwargs, SessionLimitError if full."""
         known = granflow_env_ids()
         if env_id not in known:
-            raise ValueError(
-                f"env_id {env_id!r} is not a granflow env; known: {', '.join(known) or 'none'}"
-            )
+            raise ValueError(f"env_id {env_id!r} is not a granflow env; known: {', '.join(known) or 'none'}")
         kwargs = _safe_kwargs(kwargs)
         self.reap()
         with self._lock:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Annotated
 
@@ -29,6 +30,8 @@ class Settings(BaseSettings):
     """Directory holding the job store (``jobs.sqlite``) and run files (``runs/<id>.h5``)."""
     workers: Annotated[int, Field(ge=1, le=256)] = 2
     """Local worker processes (ignored when a Dask scheduler is given)."""
+    worker_threads: Annotated[int, Field(ge=1, le=256)] | None = None
+    """numba threads per local worker (default: cores / workers, at least 1)."""
     dask_scheduler: str | None = None
     """Address of a Dask distributed scheduler, e.g. ``tcp://10.0.0.5:8786``; jobs then
     run on its workers, which must see ``data_dir`` at the same path."""
@@ -55,6 +58,11 @@ class Settings(BaseSettings):
     """Most open sessions; further creations get 429."""
     max_sweep_points: Annotated[int, Field(ge=1)] = 1000
     """Most points one sweep may expand to."""
+
+    @property
+    def numba_threads(self) -> int:
+        """numba threads per worker: ``worker_threads``, or cores / workers (at least 1)."""
+        return self.worker_threads or max(1, (os.cpu_count() or 1) // self.workers)
 
     @property
     def store_path(self) -> Path:

@@ -71,22 +71,21 @@ def action_from_json(space: spaces.Space, value: Any) -> Any:
             raise ValueError(f"action must be a list of {len(space.spaces)} items")
         return tuple(action_from_json(s, v) for s, v in zip(space.spaces, value, strict=True))
     if isinstance(value, dict):
-        action = decode_array(value)
+        raw = decode_array(value)
     elif isinstance(value, bool) or not isinstance(value, int | float | list):
         raise ValueError("action must be a number, a list of numbers or an encoded array")
     else:
         try:
-            action = np.asarray(value, dtype=space.dtype)
+            raw = np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError):
-            raise ValueError(f"action {value!r} is not convertible to {space.dtype}") from None
+            raise ValueError(f"action {value!r} is not a number or a regular list") from None
+    if isinstance(space, spaces.Discrete) and np.ndim(raw) != 0:
+        raise ValueError(f"action must be one integer in [{space.start}, {space.start + space.n})")
+    action = raw.astype(space.dtype)
+    if not np.array_equal(action.astype(np.float64), raw.astype(np.float64)):
+        raise ValueError(f"action {value!r} does not fit the action dtype {np.dtype(space.dtype)}")
     if isinstance(space, spaces.Discrete):
-        if np.ndim(action) != 0 or not float(action).is_integer():
-            raise ValueError(
-                f"action must be one integer in [{space.start}, {space.start + space.n})"
-            )
         action = np.int64(action)
-    else:
-        action = np.asarray(action).astype(space.dtype, copy=False)
     if not space.contains(action):
         raise ValueError(f"action is outside the action space {space}")
     return action

@@ -133,9 +133,7 @@ class JobStore:
         rows = self._run("SELECT * FROM jobs WHERE id = ?", (job_id,))
         return _record(rows[0]) if rows else None
 
-    def list(
-        self, status: str | None = None, sweep_id: str | None = None, limit: int = 1000
-    ) -> list[JobRecord]:
+    def list(self, status: str | None = None, sweep_id: str | None = None, limit: int = 1000) -> list[JobRecord]:
         sql, args = "SELECT * FROM jobs WHERE 1=1", []
         if status is not None:
             sql += " AND status = ?"
@@ -217,8 +215,7 @@ class JobStore:
         rows = self._run("SELECT id FROM jobs WHERE status = 'running'")
         if requeue:
             self._run(
-                "UPDATE jobs SET status = 'queued', started_at = NULL, t = 0, frames = 0"
-                " WHERE status = 'running'"
+                "UPDATE jobs SET status = 'queued', started_at = NULL, t = 0, frames = 0 WHERE status = 'running'"
             )
         else:
             self._run(

@@ -84,13 +84,12 @@ class _StoppableSolver:
 
 def _raise_in_thread(thread_id: int, exc_type: type[BaseException] | None) -> None:
     """Raise ``exc_type`` in thread ``thread_id`` at its next bytecode (None clears it)."""
-    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(thread_id),
-                                               ctypes.py_object(exc_type) if exc_type else None)
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(
+        ctypes.c_ulong(thread_id), ctypes.py_object(exc_type) if exc_type else None
+    )
 
 
-def execute_job(
-    spec: dict[str, Any], run_path: str, should_stop: Callable[[], bool]
-) -> dict[str, Any]:
+def execute_job(spec: dict[str, Any], run_path: str, should_stop: Callable[[], bool]) -> dict[str, Any]:
     """Run one job into its run file; returns the frames written, t and last-frame diagnostics.
 
     When ``should_stop()`` turns true the job stops within about 0.1 s plus one solver
@@ -146,23 +145,21 @@ class Backend(abc.ABC):
 # -- local processes ---------------------------------------------------------------
 
 
-def _die_with_parent() -> None:
-    """Worker initializer: on Linux, get SIGKILLed when the server dies (no orphan writers)."""
-    if hasattr(signal, "pthread_sigmask"):
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _init_worker(numba_threads: int) -> None:
+    """Worker start-up: die with the server (Linux), ignore Ctrl-C, size numba's thread pool."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        import ctypes
-
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
         pr_set_pdeathsig = 1
         libc.prctl(pr_set_pdeathsig, signal.SIGKILL)
     except OSError:
         pass
+    import numba
+
+    numba.set_num_threads(min(numba_threads, numba.config.NUMBA_NUM_THREADS))
 
 
-def _execute_local(
-    spec: dict[str, Any], run_path: str, stop_flag: str, parent: int
-) -> dict[str, Any]:
+def _execute_local(spec: dict[str, Any], run_path: str, stop_flag: str, parent: int) -> dict[str, Any]:
     def should_stop() -> bool:
         return os.path.exists(stop_flag) or os.getppid() != parent
 
@@ -170,16 +167,21 @@ def _execute_local(
 
 
 class LocalBackend(Backend):
-    """A pool of ``workers`` spawned processes on this machine; stop flags are files."""
+    """A pool of ``workers`` spawned processes on this machine; stop flags are files.
 
-    def __init__(self, workers: int, flags_dir: Path):
+    Each worker runs numba kernels on ``numba_threads`` threads: more threads than
+    cores makes small grids many times slower (measured 10x on 2 busy cores).
+    """
+
+    def __init__(self, workers: int, flags_dir: Path, numba_threads: int):
         self.slots = workers
         self._flags = flags_dir
         self._flags.mkdir(parents=True, exist_ok=True)
         self._pool = cf.ProcessPoolExecutor(
             max_workers=workers,
             mp_context=multiprocessing.get_context("spawn"),
-            initializer=_die_with_parent,
+            initializer=_init_worker,
+            initargs=(numba_threads,),
         )
 
     def _flag(self, job_id: str) -> Path:
@@ -230,9 +232,7 @@ class DaskBackend(Backend):
         from distributed import Client
 
         self._client = Client(address, set_as_default=False)
-        threads = sum(
-            w.get("nthreads", 1) for w in self._client.scheduler_info()["workers"].values()
-        )
+        threads = sum(w.get("nthreads", 1) for w in self._client.scheduler_info()["workers"].values())
         self.slots = slots or max(1, threads)
 
     def submit(self, job_id: str, spec: JobSpec, run_path: Path) -> cf.Future:
@@ -275,4 +275,4 @@ def make_backend(settings) -> Backend:
     """The Dask backend when a scheduler address is configured, else local processes."""
     if settings.dask_scheduler:
         return DaskBackend(settings.dask_scheduler, settings.dask_slots)
-    return LocalBackend(settings.workers, settings.data_dir / "stop-flags")
+    return LocalBackend(settings.workers, settings.data_dir / "stop-flags", settings.numba_threads)

@@ -8,7 +8,7 @@ from typing import Annotated
 from fastapi import APIRouter, Header, HTTPException, Query, Request, status
 from fastapi.responses import FileResponse, StreamingResponse
 
-from ..deps import ERROR_RESPONSES, JobDep, ServicesDep, unprocessable
+from ..deps import ERROR_RESPONSES, JobDep, ServicesDep, strict_body, unprocessable
 from ..limits import check_job_limits
 from ..schemas import (
     TERMINAL_STATES,
@@ -77,7 +77,12 @@ def validated_spec(request: JobRequest, services) -> JobSpec:
     return spec
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, response_model=JobStatus)
+@router.post(
+    "",
+    status_code=status.HTTP_201_CREATED,
+    response_model=JobStatus,
+    dependencies=[strict_body(JobRequest)],
+)
 def submit_job(body: JobRequest, services: ServicesDep) -> JobStatus:
     """Queue a simulation; answers 201 with the new job's status (``id`` names the job)."""
     spec = validated_spec(body, services)
@@ -128,13 +133,10 @@ def download_result(job: JobDep, services: ServicesDep) -> FileResponse:
     if job.status not in TERMINAL_STATES:
         raise HTTPException(
             status.HTTP_409_CONFLICT,
-            f"job {job.id} is {job.status}; the run file "
-            "is available once it is over (stream it meanwhile)",
+            f"job {job.id} is {job.status}; the run file is available once it is over (stream it meanwhile)",
         )
     if not path.is_file():
-        raise HTTPException(
-            status.HTTP_409_CONFLICT, f"job {job.id} ended ({job.status}) without a run file"
-        )
+        raise HTTPException(status.HTTP_409_CONFLICT, f"job {job.id} ended ({job.status}) without a run file")
     return FileResponse(path, media_type=HDF5, filename=f"{job.spec.scene.name}-{job.id}.h5")
 
 
@@ -143,9 +145,7 @@ def get_grid(job: JobDep, services: ServicesDep) -> Grid:
     """x (nx), y (ny) in m and the solid mask (ny, nx) of the run; 409 before the job starts."""
     with services.readers.open(services.dispatcher.run_path(job.id)) as run:
         if run is None:
-            raise HTTPException(
-                status.HTTP_409_CONFLICT, f"job {job.id} ({job.status}) has no run file yet"
-            )
+            raise HTTPException(status.HTTP_409_CONFLICT, f"job {job.id} ({job.status}) has no run file yet")
         return Grid(**run.grid())
 
 
@@ -181,9 +181,7 @@ def stream_job(
     job: JobDep,
     services: ServicesDep,
     request: Request,
-    fields: Annotated[
-        list[FieldName] | None, Query(description="fields to send (default: the job's)")
-    ] = None,
+    fields: Annotated[list[FieldName] | None, Query(description="fields to send (default: the job's)")] = None,
     every: Annotated[int, Query(ge=1, le=100000, description="send every n-th frame")] = 1,
     last_event_id: Annotated[str | None, Header(max_length=20)] = None,
 ) -> StreamingResponse:

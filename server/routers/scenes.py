@@ -7,7 +7,8 @@ from pydantic import BaseModel
 
 from solvers import PRESETS, Scene, preset
 
-from ..deps import ERROR_RESPONSES
+from ..deps import ERROR_RESPONSES, ServicesDep, strict_body, unprocessable
+from ..limits import LimitError, check_scene_limits
 
 __all__ = ["router"]
 
@@ -48,9 +49,13 @@ def get_preset(name: str) -> Scene:
     return preset(name)
 
 
-@router.post("/validate", response_model=SceneReport)
-def validate_scene(scene: Scene) -> SceneReport:
-    """Check a scene (422 naming the field if not) and report grid, mass flow and symmetry."""
+@router.post("/validate", response_model=SceneReport, dependencies=[strict_body(Scene)])
+def validate_scene(scene: Scene, services: ServicesDep) -> SceneReport:
+    """Check a scene (422 naming the field or server limit) and report grid, mass flow, symmetry."""
+    try:
+        check_scene_limits(scene, services.settings)
+    except LimitError as exc:
+        raise unprocessable(exc) from None
     return SceneReport(
         scene=scene,
         obs_shape=scene.obs_shape(),

@@ -6,7 +6,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Response, status
 
-from ..deps import ERROR_RESPONSES, ID_PATTERN, ServicesDep
+from ..deps import ERROR_RESPONSES, ID_PATTERN, ServicesDep, strict_body
 from ..schemas import (
     ResetRequest,
     ResetResponse,
@@ -38,7 +38,12 @@ def get_session(
 SessionDep = Annotated[Session, Depends(get_session)]
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, response_model=SessionInfo)
+@router.post(
+    "",
+    status_code=status.HTTP_201_CREATED,
+    response_model=SessionInfo,
+    dependencies=[strict_body(SessionCreate)],
+)
 def create_session(body: SessionCreate, services: ServicesDep) -> SessionInfo:
     """``gymnasium.make(env_id, **kwargs)``; answers with the session id and the spaces."""
     try:
@@ -55,7 +60,7 @@ def get_session_info(session: SessionDep, services: ServicesDep) -> SessionInfo:
     return SessionInfo(**services.sessions.describe(session))
 
 
-@router.post("/{session_id}/reset", response_model=ResetResponse)
+@router.post("/{session_id}/reset", response_model=ResetResponse, dependencies=[strict_body(ResetRequest)])
 def reset_session(body: ResetRequest, session: SessionDep, services: ServicesDep) -> ResetResponse:
     """``env.reset(seed=, options=)``: the first observation and info."""
     try:
@@ -64,7 +69,7 @@ def reset_session(body: ResetRequest, session: SessionDep, services: ServicesDep
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"reset failed: {exc}") from None
 
 
-@router.post("/{session_id}/step", response_model=StepResponse)
+@router.post("/{session_id}/step", response_model=StepResponse, dependencies=[strict_body(StepRequest)])
 def step_session(body: StepRequest, session: SessionDep, services: ServicesDep) -> StepResponse:
     """``env.step(action)``; the action as a number, a list or an encoded array."""
     try:

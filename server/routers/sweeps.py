@@ -11,7 +11,7 @@ from pydantic import ValidationError
 
 from solvers import Scene
 
-from ..deps import ERROR_RESPONSES, ID_PATTERN, ServicesDep, unprocessable
+from ..deps import ERROR_RESPONSES, ID_PATTERN, ServicesDep, strict_body, unprocessable
 from ..limits import check_job_limits
 from ..schemas import JobSpec, SweepRequest, SweepRow, SweepStatus
 from .jobs import queue_jobs, validated_spec
@@ -26,9 +26,7 @@ def expand_points(body: SweepRequest) -> list[dict[str, Any]]:
     if body.points is not None:
         return body.points
     keys = list(body.grid)
-    return [
-        dict(zip(keys, values, strict=True)) for values in itertools.product(*body.grid.values())
-    ]
+    return [dict(zip(keys, values, strict=True)) for values in itertools.product(*body.grid.values())]
 
 
 def set_path(data: dict[str, Any], dotted: str, value: Any) -> None:
@@ -39,9 +37,7 @@ def set_path(data: dict[str, Any], dotted: str, value: Any) -> None:
         last = depth == len(keys) - 1
         if isinstance(node, list):
             if not (key.isdigit() and int(key) < len(node)):
-                raise KeyError(
-                    f"{'.'.join(keys[: depth + 1])!r}: no item {key} in a list of {len(node)}"
-                )
+                raise KeyError(f"{'.'.join(keys[: depth + 1])!r}: no item {key} in a list of {len(node)}")
             key = int(key)
         elif not (isinstance(node, dict) and key in node):
             raise KeyError(f"{'.'.join(keys[: depth + 1])!r} is not a scene field")
@@ -59,15 +55,11 @@ def point_spec(base: JobSpec, point: dict[str, Any], index: int, services) -> Jo
         spec = base.model_copy(update={"scene": Scene.model_validate(data)})
         check_job_limits(spec, services.settings)
     except KeyError as exc:
-        raise HTTPException(
-            status.HTTP_422_UNPROCESSABLE_CONTENT, f"point {index}: {exc.args[0]}"
-        ) from None
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"point {index}: {exc.args[0]}") from None
     except ValidationError as exc:
         raise unprocessable(exc) from None
     except ValueError as exc:
-        raise HTTPException(
-            status.HTTP_422_UNPROCESSABLE_CONTENT, f"point {index}: {exc}"
-        ) from None
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"point {index}: {exc}") from None
     return spec
 
 
@@ -87,12 +79,15 @@ def sweep_status(sweep_id: str, services) -> SweepStatus:
         )
         for j in jobs
     ]
-    return SweepStatus(
-        id=sweep_id, objective=objective, counts=dict(Counter(j.status for j in jobs)), rows=rows
-    )
+    return SweepStatus(id=sweep_id, objective=objective, counts=dict(Counter(j.status for j in jobs)), rows=rows)
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, response_model=SweepStatus)
+@router.post(
+    "",
+    status_code=status.HTTP_201_CREATED,
+    response_model=SweepStatus,
+    dependencies=[strict_body(SweepRequest)],
+)
 def create_sweep(body: SweepRequest, services: ServicesDep) -> SweepStatus:
     """Queue one job per point; 422 names the point and field that does not make a valid scene."""
     points = expand_points(body)

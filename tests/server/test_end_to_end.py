@@ -11,12 +11,11 @@ import h5py
 import httpx
 import numpy as np
 import pytest
+from service_cases import TINY_CONFIG, TINY_SCENE, wait_until
 
 from clients.client import Client
 from clients.errors import ConflictError, NotFoundError
 from server.encoding import decode_array
-
-from .conftest import TINY_CONFIG, TINY_SCENE, wait_until
 
 FIELDS = ("h", "u", "v")
 
@@ -66,8 +65,10 @@ def test_continuum_job_stream_equals_run_file(live_server, tmp_path):
     run_and_compare(live_server, tmp_path, {"scene": TINY_SCENE, "config": TINY_CONFIG})
 
 
-@pytest.mark.skipif(importlib.util.find_spec("solvers.dem.solver") is None,
-                    reason="the DEM solver (solvers/dem/solver.py) has not landed")
+@pytest.mark.skipif(
+    importlib.util.find_spec("solvers.dem.solver") is None,
+    reason="the DEM solver (solvers/dem/solver.py) has not landed",
+)
 def test_dem_job_stream_equals_run_file(live_server, tmp_path):
     scene = TINY_SCENE | {"t_end": 0.04, "output_interval": 0.01}
     run_and_compare(live_server, tmp_path, {"scene": scene, "solver": "dem"})
@@ -96,8 +97,9 @@ def test_sse_and_ndjson_carry_the_same_frames_and_resume(live_server):
     lines = httpx.get(url, headers={"Accept": "application/x-ndjson"}, timeout=30).text.splitlines()
     assert [json.loads(e["data"]) for e in sse[:-1]] == [json.loads(x) for x in lines[:-1]]
     # fields and thinning: every third frame, only h; resume after frame 3 -> 6, 9
-    thinned = parse_sse(httpx.get(url, params={"every": 3, "fields": "h"},
-                                  headers={"Last-Event-ID": "3"}, timeout=30).text)
+    thinned = parse_sse(
+        httpx.get(url, params={"every": 3, "fields": "h"}, headers={"Last-Event-ID": "3"}, timeout=30).text
+    )
     assert [e.get("id") for e in thinned] == ["6", "9", None]
     frame = json.loads(thinned[0]["data"])
     assert set(frame["fields"]) == {"h"} and frame["fields"]["h"]["dtype"] == "<f4"
@@ -127,8 +129,11 @@ def test_cancel_stops_a_running_job_within_a_second_and_keeps_its_frames(live_se
         wait_until(lambda: client.status(job.id).frames >= 3, 120, what="3 frames on disk")
         t0 = time.monotonic()
         client.cancel(job.id)
-        final = wait_until(lambda: (s := client.status(job.id)).status == "cancelled" and s, 5,
-                           what="cancelled status")
+        final = wait_until(
+            lambda: (s := client.status(job.id)).status == "cancelled" and s,
+            5,
+            what="cancelled status",
+        )
         elapsed = time.monotonic() - t0
         assert elapsed < 1.0, f"cancel took {elapsed:.2f} s"
         path = client.download(job.id, tmp_path / "cancelled.h5")

@@ -1,0 +1,128 @@
+"""Helpers of the service tests: a tiny chute scene and real uvicorn servers on 127.0.0.1.
+
+The scene is a 60 mm x 40 mm chute window with a 10 mm cylinder: 15 x 10 observation
+cells, a 30 x 20 continuum grid, 0.2 s of flow in 11 frames; a warm job takes well
+under a second of compute.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+
+TINY_SCENE = {
+    "name": "tiny-chute",
+    "chute": {"x_min": 0.15, "x_max": 0.21, "y_min": 0.0, "y_max": 0.04},
+    "obstacles": [{"center": [0.19, 0.02], "diameter": 0.01}],
+    "t_end": 0.2,
+    "output_interval": 0.02,
+    "obs_dx": 0.004,
+}
+TINY_CONFIG = {"dx": 0.002}
+TINY_JOB = {"scene": TINY_SCENE, "config": TINY_CONFIG}
+
+REPO = Path(__file__).resolve().parents[2]
+STARTUP_TIMEOUT = 60.0
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class ServerProcess:
+    """A ``granflow serve`` subprocess; its combined output goes to ``log_path``."""
+
+    url: str
+    data_dir: Path
+    process: subprocess.Popen
+    log_path: Path
+
+    def log(self) -> str:
+        return self.log_path.read_text(errors="replace")
+
+
+@contextmanager
+def serve(
+    data_dir: Path,
+    *,
+    workers: int = 2,
+    env: dict[str, str] | None = None,
+    args: tuple[str, ...] = (),
+) -> Iterator[ServerProcess]:
+    """Run ``granflow serve`` on a free 127.0.0.1 port until the block ends (SIGTERM, then SIGKILL)."""
+    port = free_port()
+    log_path = data_dir.with_name(data_dir.name + f"-server-{port}.log")
+    data_dir.mkdir(parents=True, exist_ok=True)
+    full_env = {k: v for k, v in os.environ.items() if not k.startswith("GRANFLOW_")}
+    full_env |= env or {}
+    with log_path.open("w") as log:
+        process = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "clients.cli",
+                "serve",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(port),
+                "--data-dir",
+                str(data_dir),
+                "--workers",
+                str(workers),
+                *args,
+            ],
+            cwd=REPO,
+            env=full_env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
+    server = ServerProcess(f"http://127.0.0.1:{port}", data_dir, process, log_path)
+    try:
+        wait_healthy(server)
+        yield server
+    finally:
+        if process.poll() is None:
+            process.terminate()
+            try:
+                process.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+
+
+def wait_healthy(server: ServerProcess) -> None:
+    deadline = time.monotonic() + STARTUP_TIMEOUT
+    while time.monotonic() < deadline:
+        if server.process.poll() is not None:
+            raise RuntimeError(f"granflow serve exited early:\n{server.log()}")
+        try:
+            if httpx.get(server.url + "/healthz", timeout=1.0).status_code == 200:
+                return
+        except httpx.TransportError:
+            pass
+        time.sleep(0.1)
+    raise RuntimeError(f"granflow serve did not answer within {STARTUP_TIMEOUT} s:\n{server.log()}")
+
+
+def wait_until(predicate, timeout: float, period: float = 0.05, what: str = "condition"):
+    """Poll ``predicate()`` until it returns a truthy value (returned) or ``timeout`` s pass."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(period)
+    raise AssertionError(f"{what} not reached within {timeout} s")

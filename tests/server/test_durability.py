@@ -1,0 +1,62 @@
+"""Durability: SIGKILL the server mid-job, restart it; nothing is lost or duplicated."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import h5py
+from service_cases import TINY_CONFIG, TINY_SCENE, serve, wait_until
+
+from clients.client import Client
+
+
+def test_kill_9_mid_job_then_restart(tmp_path):
+    data = tmp_path / "data"
+    long_scene = TINY_SCENE | {"t_end": 5.0, "output_interval": 0.01}
+    short_scene = TINY_SCENE | {"t_end": 0.06, "output_interval": 0.02}
+    with serve(data, workers=1) as server, Client(server.url) as client:
+        running = client.submit(long_scene, config=TINY_CONFIG).id
+        queued = [client.submit(short_scene, config=TINY_CONFIG).id for _ in range(2)]
+        wait_until(lambda: client.status(running).frames >= 3, 120, what="3 frames of the long job")
+        frames_seen = client.status(running).frames
+        assert [client.status(q).status for q in queued] == ["queued", "queued"]
+        os.kill(server.process.pid, signal.SIGKILL)
+        server.process.wait(timeout=10)
+    run_file = data / "runs" / f"{running}.h5"
+    with serve(data, workers=1) as server, Client(server.url) as client:
+        job = client.status(running)
+        assert job.status == "interrupted"
+        assert "server stopped" in job.error
+        assert job.frames >= frames_seen
+        # its frames so far are readable, through the service and from the file
+        streamed = list(client.frames(running, fields=["h"]))
+        assert [f.index for f in streamed] == list(range(job.frames))
+        with h5py.File(run_file, "r") as f:
+            for frame in streamed:
+                assert frame.observation.h.tobytes() == f["h"][frame.index].tobytes()
+        # queued jobs still run; every job is listed exactly once
+        for q in queued:
+            assert client.wait(q, progress=False, timeout=120).status == "done"
+        ids = [j.id for j in client.jobs()]
+        assert sorted(ids) == sorted([running, *queued])
+    # no worker of the killed server outlived it to keep writing
+    with h5py.File(run_file, "r") as f:
+        assert f["t"].shape[0] <= job.frames + 1
+
+
+def test_requeue_interrupted_reruns_the_job(tmp_path):
+    data = tmp_path / "data"
+    scene = TINY_SCENE | {"t_end": 0.3, "output_interval": 0.01}
+    with serve(data, workers=1) as server, Client(server.url) as client:
+        job_id = client.submit(scene, config=TINY_CONFIG).id
+        wait_until(lambda: client.status(job_id).frames >= 2, 120, what="2 frames")
+        os.kill(server.process.pid, signal.SIGKILL)
+        server.process.wait(timeout=10)
+    with (
+        serve(data, workers=1, args=("--requeue-interrupted",)) as server,
+        Client(server.url) as client,
+    ):
+        job = client.wait(job_id, progress=False, timeout=120)
+        assert job.status == "done" and job.frames == 31
+        assert [j.id for j in client.jobs()] == [job_id]
