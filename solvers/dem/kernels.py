@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit, prange
 
 from .contact import contact_force
-from .neighbours import build_cells, cell_index, cell_key, hash_key
+from .neighbours import build_cells
 
 # -- scalar parameters (indices into ``params``) --------------------------------
 GX, GY, GZ = 0, 1, 2
@@ -107,7 +107,7 @@ def _rolling(i, omg, nx, ny, nz, f_n, arm, mu_r, inv_inertia, dt):
 
 @njit(cache=True)
 def _forces_on(i, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driven,
-               keys, bucket_start, order, table_mask, origin, inv_size, periodic_cells,
+               cell_of, cell_start, order, grid_f, grid_i,
                hid_old, hxi_old, hn_old, hid_new, hxi_new, hn_new, hfn, hft,
                planes, cylinders, wall_mu, wall_mur, wxi, wfn, wft, params, worst):
     """Forces and torques on particle i (the body of :func:`contact_forces`)."""
@@ -149,86 +149,94 @@ def _forces_on(i, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driv
             fy -= f_d * vel[i, 1] / speed
             fz -= f_d * vel[i, 2] / speed
     nc = 0
-    cx = cell_index(pos[i, 0], origin[0], inv_size[0])
-    cy = cell_index(pos[i, 1], origin[1], inv_size[1])
-    cz = cell_index(pos[i, 2], origin[2], inv_size[2])
-    for ox in range(-1, 2):
-        for oy in range(-1, 2):
-            ny_c = cy + oy
-            if periodic_cells > 0:
-                ny_c = ny_c % periodic_cells
-            for oz in range(-1, 2):
-                key = cell_key(cx + ox, ny_c, cz + oz)
-                b = hash_key(key, table_mask)
-                for idx in range(bucket_start[b], bucket_start[b + 1]):
-                    j = order[idx]
-                    if j == i or keys[j] != key:
-                        continue
-                    dx = pos[j, 0] - pos[i, 0]
-                    dy = pos[j, 1] - pos[i, 1]
-                    dz = pos[j, 2] - pos[i, 2]
-                    if period > 0.0:
-                        if dy > half_period:
-                            dy -= period
-                        elif dy < -half_period:
-                            dy += period
-                    reach = r_i + rad[j]
-                    dist2 = dx * dx + dy * dy + dz * dz
-                    if dist2 >= reach * reach or dist2 == 0.0:
-                        continue
-                    dist = math.sqrt(dist2)
-                    nx = dx / dist
-                    ny = dy / dist
-                    nz = dz / dist
-                    delta = reach - dist
-                    r_j = rad[j]
-                    ratio = delta / min(r_i, r_j)
-                    if ratio > worst[i]:
-                        worst[i] = ratio
-                    if nc >= capacity_k:
-                        nc += 1
-                        continue
-                    arm_i = r_i - 0.5 * delta
-                    arm_j = r_j - 0.5 * delta
-                    wx = arm_i * omg[i, 0] + arm_j * omg[j, 0]
-                    wy = arm_i * omg[i, 1] + arm_j * omg[j, 1]
-                    wz = arm_i * omg[i, 2] + arm_j * omg[j, 2]
-                    vx = vel[i, 0] - vel[j, 0] + (wy * nz - wz * ny)
-                    vy = vel[i, 1] - vel[j, 1] + (wz * nx - wx * nz)
-                    vz = vel[i, 2] - vel[j, 2] + (wx * ny - wy * nx)
-                    partner = pid[j]
-                    hxi_new[i, nc, 0] = 0.0
-                    hxi_new[i, nc, 1] = 0.0
-                    hxi_new[i, nc, 2] = 0.0
-                    for s in range(hn_old[i]):
-                        if hid_old[i, s] == partner:
-                            hxi_new[i, nc, 0] = hxi_old[i, s, 0]
-                            hxi_new[i, nc, 1] = hxi_old[i, s, 1]
-                            hxi_new[i, nc, 2] = hxi_old[i, s, 2]
-                            break
-                    m_j = mass[j]
-                    r_star = r_i * r_j / (r_i + r_j)
-                    m_star = m_i * m_j / (m_i + m_j)
-                    f_n, ftx, fty, ftz = contact_force(
-                        nx, ny, nz, delta, vx, vy, vz, r_star, m_star, e_star, g_star,
-                        c_damp, mu_pp, hxi_new, i, nc, dt)
-                    hid_new[i, nc] = partner
-                    hfn[i, nc] = f_n
-                    hft[i, nc, 0] = ftx
-                    hft[i, nc, 1] = fty
-                    hft[i, nc, 2] = ftz
+    nxc, nyc, nzc = grid_i[0], grid_i[1], grid_i[2]
+    c = cell_of[i]
+    cx = c % nxc
+    cy = (c // nxc) % nyc
+    cz = c // (nxc * nyc)
+    x_first = max(cx - 1, 0)
+    x_last = min(cx + 1, nxc - 1)
+    y_reach = 0 if nyc == 1 else 1
+    for oz in range(-1, 2):
+        kz = cz + oz
+        if kz < 0 or kz >= nzc:
+            continue
+        for oy in range(-y_reach, y_reach + 1):
+            ky = cy + oy
+            if period > 0.0:
+                ky = ky % nyc
+            elif ky < 0 or ky >= nyc:
+                continue
+            row = nxc * (ky + nyc * kz)
+            for idx in range(cell_start[row + x_first], cell_start[row + x_last + 1]):
+                j = order[idx]
+                if j == i:
+                    continue
+                dx = pos[j, 0] - pos[i, 0]
+                dy = pos[j, 1] - pos[i, 1]
+                dz = pos[j, 2] - pos[i, 2]
+                if period > 0.0:
+                    if dy > half_period:
+                        dy -= period
+                    elif dy < -half_period:
+                        dy += period
+                reach = r_i + rad[j]
+                dist2 = dx * dx + dy * dy + dz * dz
+                if dist2 >= reach * reach or dist2 == 0.0:
+                    continue
+                dist = math.sqrt(dist2)
+                nx = dx / dist
+                ny = dy / dist
+                nz = dz / dist
+                delta = reach - dist
+                r_j = rad[j]
+                ratio = delta / min(r_i, r_j)
+                if ratio > worst[i]:
+                    worst[i] = ratio
+                if nc >= capacity_k:
                     nc += 1
-                    fx += ftx - f_n * nx
-                    fy += fty - f_n * ny
-                    fz += ftz - f_n * nz
-                    tx += arm_i * (ny * ftz - nz * fty)
-                    ty += arm_i * (nz * ftx - nx * ftz)
-                    tz += arm_i * (nx * fty - ny * ftx)
-                    rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm_i, mur_pp,
-                                          inv_inertia, dt)
-                    tx += rx
-                    ty += ry
-                    tz += rz
+                    continue
+                arm_i = r_i - 0.5 * delta
+                arm_j = r_j - 0.5 * delta
+                wx = arm_i * omg[i, 0] + arm_j * omg[j, 0]
+                wy = arm_i * omg[i, 1] + arm_j * omg[j, 1]
+                wz = arm_i * omg[i, 2] + arm_j * omg[j, 2]
+                vx = vel[i, 0] - vel[j, 0] + (wy * nz - wz * ny)
+                vy = vel[i, 1] - vel[j, 1] + (wz * nx - wx * nz)
+                vz = vel[i, 2] - vel[j, 2] + (wx * ny - wy * nx)
+                partner = pid[j]
+                hxi_new[i, nc, 0] = 0.0
+                hxi_new[i, nc, 1] = 0.0
+                hxi_new[i, nc, 2] = 0.0
+                for s in range(hn_old[i]):
+                    if hid_old[i, s] == partner:
+                        hxi_new[i, nc, 0] = hxi_old[i, s, 0]
+                        hxi_new[i, nc, 1] = hxi_old[i, s, 1]
+                        hxi_new[i, nc, 2] = hxi_old[i, s, 2]
+                        break
+                m_j = mass[j]
+                r_star = r_i * r_j / (r_i + r_j)
+                m_star = m_i * m_j / (m_i + m_j)
+                f_n, ftx, fty, ftz = contact_force(
+                    nx, ny, nz, delta, vx, vy, vz, r_star, m_star, e_star, g_star,
+                    c_damp, mu_pp, hxi_new, i, nc, dt)
+                hid_new[i, nc] = partner
+                hfn[i, nc] = f_n
+                hft[i, nc, 0] = ftx
+                hft[i, nc, 1] = fty
+                hft[i, nc, 2] = ftz
+                nc += 1
+                fx += ftx - f_n * nx
+                fy += fty - f_n * ny
+                fz += ftz - f_n * nz
+                tx += arm_i * (ny * ftz - nz * fty)
+                ty += arm_i * (nz * ftx - nx * ftz)
+                tz += arm_i * (nx * fty - ny * ftx)
+                rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm_i, mur_pp,
+                                      inv_inertia, dt)
+                tx += rx
+                ty += ry
+                tz += rz
     hn_new[i] = nc
     # walls: planes (normal into the particle side) and vertical cylinders
     for w in range(n_planes + n_cyl):
@@ -300,7 +308,7 @@ def _forces_on(i, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driv
 
 @njit(cache=True, parallel=True)
 def contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driven,
-                   keys, bucket_start, order, table_mask, origin, inv_size, periodic_cells,
+                   cell_of, cell_start, order, grid_f, grid_i,
                    hid_old, hxi_old, hn_old, hid_new, hxi_new, hn_new, hfn, hft,
                    planes, cylinders, wall_mu, wall_mur, wxi, wfn, wft, params, worst):
     """Gravity, drag and every contact force and torque on each free particle.
@@ -311,10 +319,10 @@ def contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, 
     overlap / radius of each particle).
     """
     for i in prange(n):
-        _forces_on(i, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driven, keys,
-                   bucket_start, order, table_mask, origin, inv_size, periodic_cells, hid_old,
-                   hxi_old, hn_old, hid_new, hxi_new, hn_new, hfn, hft, planes, cylinders,
-                   wall_mu, wall_mur, wxi, wfn, wft, params, worst)
+        _forces_on(i, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driven,
+                   cell_of, cell_start, order, grid_f, grid_i, hid_old, hxi_old, hn_old,
+                   hid_new, hxi_new, hn_new, hfn, hft, planes, cylinders, wall_mu, wall_mur,
+                   wxi, wfn, wft, params, worst)
 
 
 @njit(cache=True)
@@ -481,8 +489,8 @@ def check_contacts(n, worst, hn_new, capacity_k, max_overlap, counters):
 @njit(cache=True)
 def advance(n_steps, dt, max_spawn, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia,
             pid, driven, in_domain, worst, hid_a, hxi_a, hn_a, hid_b, hxi_b, hn_b, hfn, hft,
-            current, planes, cylinders, wall_mu, wall_mur, wxi, wfn, wft, keys, bucket_start,
-            order, table_mask, origin, inv_size, periodic_cells, params, counters, masses,
+            current, planes, cylinders, wall_mu, wall_mur, wxi, wfn, wft, cell_size, cell_of,
+            cell_start, order, grid_f, grid_i, params, counters, masses,
             inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc, row_y, sites,
             rng):
     """Take up to ``n_steps`` steps of ``dt`` s; stops early with a status in ``counters``.
@@ -510,12 +518,12 @@ def advance(n_steps, dt, max_spawn, pos, vel, omg, frc, trq, rad, mass, inv_mass
         if counters[STATUS] != OK:
             return
         n = counters[N]
-        build_cells(pos, n, origin, inv_size, periodic_cells, keys, bucket_start, order,
-                    table_mask)
+        build_cells(pos, n, cell_size, params[Y_PERIOD], params[Y_ORIGIN], grid_f, grid_i,
+                    cell_of, cell_start, order)
         contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driven,
-                       keys, bucket_start, order, table_mask, origin, inv_size, periodic_cells,
-                       hid_c, hxi_c, hn_c, hid_n, hxi_n, hn_n, hfn, hft, planes, cylinders,
-                       wall_mu, wall_mur, wxi, wfn, wft, params, worst)
+                       cell_of, cell_start, order, grid_f, grid_i, hid_c, hxi_c, hn_c, hid_n,
+                       hxi_n, hn_n, hfn, hft, planes, cylinders, wall_mu, wall_mur, wxi, wfn,
+                       wft, params, worst)
         current[0] = 1 - current[0]
         check_contacts(n, worst, hn_n, capacity_k, params[MAX_OVERLAP], counters)
         if counters[STATUS] != OK:

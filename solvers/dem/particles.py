@@ -130,24 +130,22 @@ class ParticleSystem:
             keep = tuple((float(c - far), float(c + far)) for c in lo)
         if domain is None:
             domain = keep
-        period = None
-        origin = np.array([lo[0] - 2 * cell, lo[1] - 2 * cell, lo[2] - 2 * cell])
+        period, y_origin = None, 0.0
         if periodic_y is not None:
-            y0, y1 = map(float, periodic_y)
-            if not y1 > y0:
+            y_origin, y1 = map(float, periodic_y)
+            if not y1 > y_origin:
                 raise ValueError(f"periodic_y {periodic_y} must be (y0, y1) with y1 > y0")
-            period = y1 - y0
-            origin[1] = y0
+            period = y1 - y_origin
             keep = (keep[0], (-math.inf, math.inf), keep[2])
         self.periodic_y = periodic_y
-        self.cells = CellGrid(max(n, 16), cell, origin, period)
+        self.cells = CellGrid(max(n, 16), cell, period, y_origin)
         self.params = np.zeros(K.N_PARAMS)
         p = self.params
         p[K.GX:K.GZ + 1] = np.asarray(gravity, dtype=np.float64)
         p[K.E_STAR], p[K.G_STAR], p[K.C_DAMP] = e_star, g_star, self.c_damp
         p[K.MU_PP], p[K.MUR_PP] = material.friction_pp, material.rolling_friction
         p[K.Y_PERIOD] = period or 0.0
-        p[K.Y_ORIGIN] = origin[1]
+        p[K.Y_ORIGIN] = y_origin
         if drag is not None:
             p[K.DRAG], p[K.AIR_RHO], p[K.AIR_MU] = 1.0, drag[0], drag[1]
         p[K.MAX_OVERLAP] = max_overlap_fraction
@@ -215,7 +213,7 @@ class ParticleSystem:
         n = self.n
         if n < 2:
             return
-        perm = np.argsort(self.cells.keys[:n], kind="stable")
+        perm = np.argsort(self.cells.cell_of[:n], kind="stable")
         for name in _PER_PARTICLE_3 + _PER_PARTICLE_1 + _PER_CONTACT:
             arr = getattr(self, name)
             arr[:n] = arr[:n][perm]
@@ -262,8 +260,8 @@ class ParticleSystem:
                   self.in_domain, self.worst, self.hid_a, self.hxi_a, self.hn_a, self.hid_b,
                   self.hxi_b, self.hn_b, self.hfn, self.hft, self.current, self.planes,
                   self.cylinders, self.wall_mu, self.wall_mur, self.wxi, self.wfn, self.wft,
-                  c.keys, c.bucket_start, c.order, c.table_mask, c.origin, c.inv_size,
-                  c.periodic_cells, self.params, self.counters, self.masses, inlet_params,
+                  c.cell_size, c.cell_of, c.cell_start, c.order, c.grid_f, c.grid_i,
+                  self.params, self.counters, self.masses, inlet_params,
                   lz, lu, lf, lp, la, ry, self.sites, self.rng)
 
     def _raise(self, status: int, i: int) -> None:
@@ -302,12 +300,10 @@ class ParticleSystem:
         """Forces at the initial state (zero-length step), for the first half kick."""
         c = self.cells
         n = self.n
-        K.build_cells(self.pos, n, c.origin, c.inv_size, c.periodic_cells, c.keys,
-                      c.bucket_start, c.order, c.table_mask)
+        c.build(self.pos, n)
         K.contact_forces(n, self.dt, self.pos, self.vel, self.omg, self.frc, self.trq, self.rad,
-                         self.mass, self.inv_inertia, self.pid, self.driven, c.keys,
-                         c.bucket_start, c.order, c.table_mask, c.origin, c.inv_size,
-                         c.periodic_cells, self.hid_a, self.hxi_a, self.hn_a, self.hid_b,
+                         self.mass, self.inv_inertia, self.pid, self.driven, c.cell_of,
+                         c.cell_start, c.order, c.grid_f, c.grid_i, self.hid_a, self.hxi_a, self.hn_a, self.hid_b,
                          self.hxi_b, self.hn_b, self.hfn, self.hft, self.planes, self.cylinders,
                          self.wall_mu, self.wall_mur, self.wxi, self.wfn, self.wft, self.params,
                          self.worst)
