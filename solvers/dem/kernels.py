@@ -105,207 +105,6 @@ def _rolling(i, omg, nx, ny, nz, f_n, arm, mu_r, inv_inertia, dt):
     return s * px, s * py, s * pz
 
 
-@njit(cache=True)
-def _forces_on(i, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driven,
-               cell_of, cell_start, order, grid_f, grid_i,
-               hid_old, hxi_old, hn_old, hid_new, hxi_new, hn_new, hfn, hft,
-               planes, cylinders, wall_mu, wall_mur, wxi, wfn, wft, params, worst):
-    """Forces and torques on particle i (the body of :func:`contact_forces`)."""
-    gx, gy, gz = params[GX], params[GY], params[GZ]
-    e_star, g_star, c_damp = params[E_STAR], params[G_STAR], params[C_DAMP]
-    mu_pp, mur_pp = params[MU_PP], params[MUR_PP]
-    period = params[Y_PERIOD]
-    half_period = 0.5 * period
-    drag = params[DRAG] > 0.0
-    air_rho, air_mu = params[AIR_RHO], params[AIR_MU]
-    n_planes = planes.shape[0]
-    n_cyl = cylinders.shape[0]
-    capacity_k = hid_new.shape[1]
-    hn_new[i] = 0
-    worst[i] = 0.0
-    if driven[i] != 0:
-        for k in range(3):
-            frc[i, k] = 0.0
-            trq[i, k] = 0.0
-        return
-    m_i = mass[i]
-    r_i = rad[i]
-    fx = m_i * gx
-    fy = m_i * gy
-    fz = m_i * gz
-    tx = 0.0
-    ty = 0.0
-    tz = 0.0
-    if drag:
-        speed = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
-        if speed > 0.0:
-            d = 2.0 * r_i
-            re = air_rho * speed * d / air_mu
-            if re < 1000.0:
-                f_d = 3.0 * math.pi * air_mu * d * speed * (1.0 + 0.15 * re**0.687)
-            else:
-                f_d = 0.5 * air_rho * 0.44 * 0.25 * math.pi * d * d * speed * speed
-            fx -= f_d * vel[i, 0] / speed
-            fy -= f_d * vel[i, 1] / speed
-            fz -= f_d * vel[i, 2] / speed
-    nc = 0
-    nxc, nyc, nzc = grid_i[0], grid_i[1], grid_i[2]
-    c = cell_of[i]
-    cx = c % nxc
-    cy = (c // nxc) % nyc
-    cz = c // (nxc * nyc)
-    x_first = max(cx - 1, 0)
-    x_last = min(cx + 1, nxc - 1)
-    y_reach = 0 if nyc == 1 else 1
-    for oz in range(-1, 2):
-        kz = cz + oz
-        if kz < 0 or kz >= nzc:
-            continue
-        for oy in range(-y_reach, y_reach + 1):
-            ky = cy + oy
-            if period > 0.0:
-                ky = ky % nyc
-            elif ky < 0 or ky >= nyc:
-                continue
-            row = nxc * (ky + nyc * kz)
-            for idx in range(cell_start[row + x_first], cell_start[row + x_last + 1]):
-                j = order[idx]
-                if j == i:
-                    continue
-                dx = pos[j, 0] - pos[i, 0]
-                dy = pos[j, 1] - pos[i, 1]
-                dz = pos[j, 2] - pos[i, 2]
-                if period > 0.0:
-                    if dy > half_period:
-                        dy -= period
-                    elif dy < -half_period:
-                        dy += period
-                reach = r_i + rad[j]
-                dist2 = dx * dx + dy * dy + dz * dz
-                if dist2 >= reach * reach or dist2 == 0.0:
-                    continue
-                dist = math.sqrt(dist2)
-                nx = dx / dist
-                ny = dy / dist
-                nz = dz / dist
-                delta = reach - dist
-                r_j = rad[j]
-                ratio = delta / min(r_i, r_j)
-                if ratio > worst[i]:
-                    worst[i] = ratio
-                if nc >= capacity_k:
-                    nc += 1
-                    continue
-                arm_i = r_i - 0.5 * delta
-                arm_j = r_j - 0.5 * delta
-                wx = arm_i * omg[i, 0] + arm_j * omg[j, 0]
-                wy = arm_i * omg[i, 1] + arm_j * omg[j, 1]
-                wz = arm_i * omg[i, 2] + arm_j * omg[j, 2]
-                vx = vel[i, 0] - vel[j, 0] + (wy * nz - wz * ny)
-                vy = vel[i, 1] - vel[j, 1] + (wz * nx - wx * nz)
-                vz = vel[i, 2] - vel[j, 2] + (wx * ny - wy * nx)
-                partner = pid[j]
-                hxi_new[i, nc, 0] = 0.0
-                hxi_new[i, nc, 1] = 0.0
-                hxi_new[i, nc, 2] = 0.0
-                for s in range(hn_old[i]):
-                    if hid_old[i, s] == partner:
-                        hxi_new[i, nc, 0] = hxi_old[i, s, 0]
-                        hxi_new[i, nc, 1] = hxi_old[i, s, 1]
-                        hxi_new[i, nc, 2] = hxi_old[i, s, 2]
-                        break
-                m_j = mass[j]
-                r_star = r_i * r_j / (r_i + r_j)
-                m_star = m_i * m_j / (m_i + m_j)
-                f_n, ftx, fty, ftz = contact_force(
-                    nx, ny, nz, delta, vx, vy, vz, r_star, m_star, e_star, g_star,
-                    c_damp, mu_pp, hxi_new, i, nc, dt)
-                hid_new[i, nc] = partner
-                hfn[i, nc] = f_n
-                hft[i, nc, 0] = ftx
-                hft[i, nc, 1] = fty
-                hft[i, nc, 2] = ftz
-                nc += 1
-                fx += ftx - f_n * nx
-                fy += fty - f_n * ny
-                fz += ftz - f_n * nz
-                tx += arm_i * (ny * ftz - nz * fty)
-                ty += arm_i * (nz * ftx - nx * ftz)
-                tz += arm_i * (nx * fty - ny * ftx)
-                rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm_i, mur_pp,
-                                      inv_inertia, dt)
-                tx += rx
-                ty += ry
-                tz += rz
-    hn_new[i] = nc
-    # walls: planes (normal into the particle side) and vertical cylinders
-    for w in range(n_planes + n_cyl):
-        if w < n_planes:
-            gap = (planes[w, 0] * pos[i, 0] + planes[w, 1] * pos[i, 1]
-                   + planes[w, 2] * pos[i, 2] - planes[w, 3])
-            nx = -planes[w, 0]
-            ny = -planes[w, 1]
-            nz = -planes[w, 2]
-            r_star = r_i
-        else:
-            q = w - n_planes
-            ex = pos[i, 0] - cylinders[q, 0]
-            ey = pos[i, 1] - cylinders[q, 1]
-            rho = math.sqrt(ex * ex + ey * ey)
-            gap = rho - cylinders[q, 2]
-            if rho > 0.0:
-                nx = -ex / rho
-                ny = -ey / rho
-            else:
-                nx = 1.0
-                ny = 0.0
-            nz = 0.0
-            r_star = r_i * cylinders[q, 2] / (r_i + cylinders[q, 2])
-        delta = r_i - gap
-        if delta <= 0.0:
-            wxi[i, w, 0] = 0.0
-            wxi[i, w, 1] = 0.0
-            wxi[i, w, 2] = 0.0
-            wfn[i, w] = 0.0
-            wft[i, w, 0] = 0.0
-            wft[i, w, 1] = 0.0
-            wft[i, w, 2] = 0.0
-            continue
-        ratio = delta / r_i
-        if ratio > worst[i]:
-            worst[i] = ratio
-        arm = r_i - delta
-        wx = arm * omg[i, 0]
-        wy = arm * omg[i, 1]
-        wz = arm * omg[i, 2]
-        vx = vel[i, 0] + (wy * nz - wz * ny)
-        vy = vel[i, 1] + (wz * nx - wx * nz)
-        vz = vel[i, 2] + (wx * ny - wy * nx)
-        f_n, ftx, fty, ftz = contact_force(
-            nx, ny, nz, delta, vx, vy, vz, r_star, m_i, e_star, g_star, c_damp,
-            wall_mu[w], wxi, i, w, dt)
-        wfn[i, w] = f_n
-        wft[i, w, 0] = ftx
-        wft[i, w, 1] = fty
-        wft[i, w, 2] = ftz
-        fx += ftx - f_n * nx
-        fy += fty - f_n * ny
-        fz += ftz - f_n * nz
-        tx += arm * (ny * ftz - nz * fty)
-        ty += arm * (nz * ftx - nx * ftz)
-        tz += arm * (nx * fty - ny * ftx)
-        rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm, wall_mur[w], inv_inertia, dt)
-        tx += rx
-        ty += ry
-        tz += rz
-    frc[i, 0] = fx
-    frc[i, 1] = fy
-    frc[i, 2] = fz
-    trq[i, 0] = tx
-    trq[i, 1] = ty
-    trq[i, 2] = tz
-
-
 @njit(cache=True, parallel=True)
 def contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driven,
                    cell_of, cell_start, order, grid_f, grid_i,
@@ -319,10 +118,199 @@ def contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, 
     overlap / radius of each particle).
     """
     for i in prange(n):
-        _forces_on(i, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driven,
-                   cell_of, cell_start, order, grid_f, grid_i, hid_old, hxi_old, hn_old,
-                   hid_new, hxi_new, hn_new, hfn, hft, planes, cylinders, wall_mu, wall_mur,
-                   wxi, wfn, wft, params, worst)
+        gx, gy, gz = params[GX], params[GY], params[GZ]
+        e_star, g_star, c_damp = params[E_STAR], params[G_STAR], params[C_DAMP]
+        mu_pp, mur_pp = params[MU_PP], params[MUR_PP]
+        period = params[Y_PERIOD]
+        half_period = 0.5 * period
+        drag = params[DRAG] > 0.0
+        air_rho, air_mu = params[AIR_RHO], params[AIR_MU]
+        n_planes = planes.shape[0]
+        n_cyl = cylinders.shape[0]
+        capacity_k = hid_new.shape[1]
+        hn_new[i] = 0
+        worst[i] = 0.0
+        if driven[i] != 0:
+            for k in range(3):
+                frc[i, k] = 0.0
+                trq[i, k] = 0.0
+            continue
+        m_i = mass[i]
+        r_i = rad[i]
+        fx = m_i * gx
+        fy = m_i * gy
+        fz = m_i * gz
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        if drag:
+            speed = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
+            if speed > 0.0:
+                d = 2.0 * r_i
+                re = air_rho * speed * d / air_mu
+                if re < 1000.0:
+                    f_d = 3.0 * math.pi * air_mu * d * speed * (1.0 + 0.15 * re**0.687)
+                else:
+                    f_d = 0.5 * air_rho * 0.44 * 0.25 * math.pi * d * d * speed * speed
+                fx -= f_d * vel[i, 0] / speed
+                fy -= f_d * vel[i, 1] / speed
+                fz -= f_d * vel[i, 2] / speed
+        nc = 0
+        nxc, nyc, nzc = grid_i[0], grid_i[1], grid_i[2]
+        c = cell_of[i]
+        cx = c % nxc
+        cy = (c // nxc) % nyc
+        cz = c // (nxc * nyc)
+        x_first = max(cx - 1, 0)
+        x_last = min(cx + 1, nxc - 1)
+        y_reach = 0 if nyc == 1 else 1
+        for oz in range(-1, 2):
+            kz = cz + oz
+            if kz < 0 or kz >= nzc:
+                continue
+            for oy in range(-y_reach, y_reach + 1):
+                ky = cy + oy
+                if period > 0.0:
+                    ky = ky % nyc
+                elif ky < 0 or ky >= nyc:
+                    continue
+                row = nxc * (ky + nyc * kz)
+                for idx in range(cell_start[row + x_first], cell_start[row + x_last + 1]):
+                    j = order[idx]
+                    if j == i:
+                        continue
+                    dx = pos[j, 0] - pos[i, 0]
+                    dy = pos[j, 1] - pos[i, 1]
+                    dz = pos[j, 2] - pos[i, 2]
+                    if period > 0.0:
+                        if dy > half_period:
+                            dy -= period
+                        elif dy < -half_period:
+                            dy += period
+                    reach = r_i + rad[j]
+                    dist2 = dx * dx + dy * dy + dz * dz
+                    if dist2 >= reach * reach or dist2 == 0.0:
+                        continue
+                    dist = math.sqrt(dist2)
+                    nx = dx / dist
+                    ny = dy / dist
+                    nz = dz / dist
+                    delta = reach - dist
+                    r_j = rad[j]
+                    ratio = delta / min(r_i, r_j)
+                    if ratio > worst[i]:
+                        worst[i] = ratio
+                    if nc >= capacity_k:
+                        nc += 1
+                        continue
+                    arm_i = r_i - 0.5 * delta
+                    arm_j = r_j - 0.5 * delta
+                    wx = arm_i * omg[i, 0] + arm_j * omg[j, 0]
+                    wy = arm_i * omg[i, 1] + arm_j * omg[j, 1]
+                    wz = arm_i * omg[i, 2] + arm_j * omg[j, 2]
+                    vx = vel[i, 0] - vel[j, 0] + (wy * nz - wz * ny)
+                    vy = vel[i, 1] - vel[j, 1] + (wz * nx - wx * nz)
+                    vz = vel[i, 2] - vel[j, 2] + (wx * ny - wy * nx)
+                    partner = pid[j]
+                    hxi_new[i, nc, 0] = 0.0
+                    hxi_new[i, nc, 1] = 0.0
+                    hxi_new[i, nc, 2] = 0.0
+                    for s in range(hn_old[i]):
+                        if hid_old[i, s] == partner:
+                            hxi_new[i, nc, 0] = hxi_old[i, s, 0]
+                            hxi_new[i, nc, 1] = hxi_old[i, s, 1]
+                            hxi_new[i, nc, 2] = hxi_old[i, s, 2]
+                            break
+                    m_j = mass[j]
+                    r_star = r_i * r_j / (r_i + r_j)
+                    m_star = m_i * m_j / (m_i + m_j)
+                    f_n, ftx, fty, ftz = contact_force(
+                        nx, ny, nz, delta, vx, vy, vz, r_star, m_star, e_star, g_star,
+                        c_damp, mu_pp, hxi_new, i, nc, dt)
+                    hid_new[i, nc] = partner
+                    hfn[i, nc] = f_n
+                    hft[i, nc, 0] = ftx
+                    hft[i, nc, 1] = fty
+                    hft[i, nc, 2] = ftz
+                    nc += 1
+                    fx += ftx - f_n * nx
+                    fy += fty - f_n * ny
+                    fz += ftz - f_n * nz
+                    tx += arm_i * (ny * ftz - nz * fty)
+                    ty += arm_i * (nz * ftx - nx * ftz)
+                    tz += arm_i * (nx * fty - ny * ftx)
+                    rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm_i, mur_pp,
+                                          inv_inertia, dt)
+                    tx += rx
+                    ty += ry
+                    tz += rz
+        hn_new[i] = nc
+        # walls: planes (normal into the particle side) and vertical cylinders
+        for w in range(n_planes + n_cyl):
+            if w < n_planes:
+                gap = (planes[w, 0] * pos[i, 0] + planes[w, 1] * pos[i, 1]
+                       + planes[w, 2] * pos[i, 2] - planes[w, 3])
+                nx = -planes[w, 0]
+                ny = -planes[w, 1]
+                nz = -planes[w, 2]
+                r_star = r_i
+            else:
+                q = w - n_planes
+                ex = pos[i, 0] - cylinders[q, 0]
+                ey = pos[i, 1] - cylinders[q, 1]
+                rho = math.sqrt(ex * ex + ey * ey)
+                gap = rho - cylinders[q, 2]
+                if rho > 0.0:
+                    nx = -ex / rho
+                    ny = -ey / rho
+                else:
+                    nx = 1.0
+                    ny = 0.0
+                nz = 0.0
+                r_star = r_i * cylinders[q, 2] / (r_i + cylinders[q, 2])
+            delta = r_i - gap
+            if delta <= 0.0:
+                wxi[i, w, 0] = 0.0
+                wxi[i, w, 1] = 0.0
+                wxi[i, w, 2] = 0.0
+                wfn[i, w] = 0.0
+                wft[i, w, 0] = 0.0
+                wft[i, w, 1] = 0.0
+                wft[i, w, 2] = 0.0
+                continue
+            ratio = delta / r_i
+            if ratio > worst[i]:
+                worst[i] = ratio
+            arm = r_i - delta
+            wx = arm * omg[i, 0]
+            wy = arm * omg[i, 1]
+            wz = arm * omg[i, 2]
+            vx = vel[i, 0] + (wy * nz - wz * ny)
+            vy = vel[i, 1] + (wz * nx - wx * nz)
+            vz = vel[i, 2] + (wx * ny - wy * nx)
+            f_n, ftx, fty, ftz = contact_force(
+                nx, ny, nz, delta, vx, vy, vz, r_star, m_i, e_star, g_star, c_damp,
+                wall_mu[w], wxi, i, w, dt)
+            wfn[i, w] = f_n
+            wft[i, w, 0] = ftx
+            wft[i, w, 1] = fty
+            wft[i, w, 2] = ftz
+            fx += ftx - f_n * nx
+            fy += fty - f_n * ny
+            fz += ftz - f_n * nz
+            tx += arm * (ny * ftz - nz * fty)
+            ty += arm * (nz * ftx - nx * ftz)
+            tz += arm * (nx * fty - ny * ftx)
+            rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm, wall_mur[w], inv_inertia, dt)
+            tx += rx
+            ty += ry
+            tz += rz
+        frc[i, 0] = fx
+        frc[i, 1] = fy
+        frc[i, 2] = fz
+        trq[i, 0] = tx
+        trq[i, 1] = ty
+        trq[i, 2] = tz
 
 
 @njit(cache=True)
