@@ -92,7 +92,7 @@ class ChuteEnv(SolverEnv):
         self._start_episode(seed, options)
         self._steps = 0
         self._ended = False
-        observation, clipped = self._observation(self._obs)
+        observation, clipped = self._adapter(self._obs)
         return observation, self._info(self._obs, self._diagnostics, clipped)
 
     def step(self, action):
@@ -108,10 +108,10 @@ class ChuteEnv(SolverEnv):
             obs = self._solver.step(t_target - previous_obs.t, inlet=bool(action))
             diagnostics = self._solver.diagnostics()
             solver_wall_time = time.perf_counter() - start
-            observation, clipped = self._observation(obs)
+            observation, clipped = self._adapter(obs)
         except SolverDivergedError as err:
             self._ended = True
-            observation, clipped = self._observation(previous_obs)
+            observation, clipped = self._adapter(previous_obs)
             info = self._info(previous_obs, previous_diagnostics, clipped)
             info["termination"] = str(err)
             return observation, 0.0, True, False, info

@@ -159,7 +159,7 @@ class ObstaclePlacementEnv(SolverEnv):
         """Empty chute at t = 0 of the base scene (``options`` override its fields)."""
         self._seed = self._start_episode(seed, options)
         self._ended = False
-        observation, clipped = self._observation(self._obs)
+        observation, clipped = self._adapter(self._obs)
         return observation, self._info(self._obs, self._diagnostics, clipped)
 
     def step(self, action):
@@ -177,9 +177,9 @@ class ObstaclePlacementEnv(SolverEnv):
             self._solver.reset(seed=self._seed)
             obs, extra["steady"] = run_to_steady(self._solver, self.check_interval, self.steady_tol)
             diagnostics = self._solver.diagnostics()
-            observation, clipped = self._observation(obs)
+            observation, clipped = self._adapter(obs)
         except SolverDivergedError as err:
-            observation, clipped = self._observation(previous_obs)
+            observation, clipped = self._adapter(previous_obs)
             info = self._info(previous_obs, previous_diagnostics, clipped) | extra
             info["termination"] = str(err)
             return observation, self.failure_reward, True, False, info

@@ -38,7 +38,8 @@ class SolverEnv(gym.Env):
       mapping of its fields (None: defaults);
     * ``obs_shape``: (ny, nx) to block-average the observation grid onto (None: the
       scene's grid); ``h_max`` (m) and ``speed_max`` (m/s): observation bounds (None: the
-      physical estimates of :mod:`granflow_env.observations`);
+      physical estimates of :mod:`granflow_env.observations` for the scene given here;
+      raise them when ``reset(options=...)`` makes the flow thicker or faster);
     * ``report_timing``: put the step's wall times (s) in ``info``; they differ from run
       to run, so Gymnasium's determinism checks need it off;
     * ``render_mode``: None or "rgb_array".
@@ -98,9 +99,6 @@ class SolverEnv(gym.Env):
         self._obs = self._solver.reset(seed=solver_seed)
         self._diagnostics = self._solver.diagnostics()
         return solver_seed
-
-    def _observation(self, obs: Observation) -> tuple[dict[str, np.ndarray], int]:
-        return self._adapter(obs)
 
     def _info(self, obs: Observation, diagnostics: Mapping[str, float], clipped: int,
               timing: Mapping[str, float] | None = None) -> dict[str, Any]:
