@@ -18,7 +18,7 @@ from .auth import require_token
 from .deps import Services
 from .dispatcher import Dispatcher
 from .routers import jobs, scenes, sessions, sweeps
-from .runfiles import RunReaders
+from .runfiles import RunReaders, seal
 from .sessions import SessionManager
 from .settings import Settings
 from .store import JobStore
@@ -45,7 +45,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     settled = store.recover(requeue=settings.requeue_interrupted)
     for job_id in settled if not settings.requeue_interrupted else []:
         # the writer died mid-run: its last frame may be partial, keep the ones before it
-        frames, t = readers.frames_on_disk(dispatcher.run_path(job_id), writer_active=True)
+        path = dispatcher.run_path(job_id)
+        frames, t = readers.frames_on_disk(path, writer_active=True)
+        if path.is_file():
+            seal(path, frames)
         store.record_frames(job_id, t, frames)
     if settled:
         log.warning(

@@ -9,6 +9,7 @@ out by :class:`RunReaders` and used under its lock.
 
 from __future__ import annotations
 
+import os
 import threading
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -19,7 +20,7 @@ import h5py
 
 from .encoding import encode_array, finite_or_none
 
-__all__ = ["LiveRun", "RunReaders"]
+__all__ = ["LiveRun", "RunReaders", "seal"]
 
 _PER_FRAME = ("t", "inlet", "V_pa", "h", "u", "v")
 
@@ -73,6 +74,20 @@ class LiveRun:
     def close(self) -> None:
         with self.lock:
             self.file.close()
+
+
+def seal(path: Path, frames: int) -> None:
+    """Rewrite the run file of a writer that died: its first ``frames`` frames, in a file any
+    HDF5 reader opens (a killed SWMR writer leaves the file marked as open for writing)."""
+    sealing = path.with_name(path.name + ".sealing")
+    with h5py.File(path, "r", swmr=True) as src, h5py.File(sealing, "w", libver="latest") as dst:
+        dst.attrs.update(src.attrs)
+        for name in src:
+            src.copy(src[name], dst, name=name)
+        per_frame = [dst[name] for name in _PER_FRAME] + list(dst["diagnostics"].values())
+        for ds in per_frame:
+            ds.resize(frames, axis=0)
+    os.replace(sealing, path)
 
 
 class RunReaders:

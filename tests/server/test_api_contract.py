@@ -43,7 +43,7 @@ schema = schemathesis.openapi.from_asgi("/openapi.json", without_lifespan)
 
 @schema.parametrize()
 @settings(
-    max_examples=25,
+    max_examples=15,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
 )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gymnasium
+import numba
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -40,6 +41,8 @@ def test_remote_env_passes_check_env(live_server):
 
 def test_remote_rollout_equals_local_rollout(live_server):
     actions = [1, 1, 1, 0, 0, 1, 0, 1]
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)  # the server's envs share the two cores with this one
     local = local_env()
     with Client(live_server.url) as client:
         remote = RemoteEnv(ENV_ID, client=client, **ENV_KWARGS)
@@ -60,6 +63,7 @@ def test_remote_rollout_equals_local_rollout(live_server):
         finally:
             remote.close()
             local.close()
+            numba.set_num_threads(threads)
     assert lr > 0.0  # mass was delivered: the comparison is not between two empty chutes
 
 
