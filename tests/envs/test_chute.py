@@ -256,3 +256,20 @@ def test_bad_keywords_fail_clearly(tiny_scene):
     with pytest.raises(ValueError, match="action must be 0"):
         env.step(2)
     assert math.isclose(env.control_dt, 0.01)
+
+
+def test_a_user_callable_is_the_reward(env_kwargs):
+    """Any fn(outcome, **reward_kwargs) -> float: here the inflow (kg) of the step."""
+
+    def inflow(outcome, scale):
+        d, before = outcome.diagnostics, outcome.previous_diagnostics
+        return scale * (d["mass_in"] - before["mass_in"])
+
+    env = gym.make(granflow_env.CHUTE_ID, **env_kwargs(
+        "continuum", reward=inflow, reward_kwargs={"scale": 1000.0}))
+    env.reset(seed=0)
+    _, on, *_ = env.step(1)
+    _, off, *_ = env.step(0)
+    m_dot = env.unwrapped.scene.mass_flow_rate()
+    assert on == pytest.approx(1000.0 * m_dot * 0.01, rel=0.05) and off == 0.0
+    env.close()
