@@ -1,0 +1,32 @@
+"""The env examples run end to end (on coarse grids and short runs, to stay cheap)."""
+
+from __future__ import annotations
+
+import runpy
+import sys
+
+from env_cases import ROOT
+
+
+def run_example(name: str, *args: str, monkeypatch) -> None:
+    monkeypatch.setattr(sys, "argv", [name, *args])
+    runpy.run_path(str(ROOT / "examples" / name), run_name="__main__")
+
+
+def test_chute_policy_prints_the_v_pa_history(monkeypatch, capsys):
+    run_example("chute_policy.py", "--dx", "0.01", "--t-end", "0.1", "--t-off", "0.05",
+                monkeypatch=monkeypatch)
+    lines = capsys.readouterr().out.splitlines()
+    rows = [line.split() for line in lines[2:]]
+    assert [r[1] for r in rows] == ["on", "off"], "rows every 5 steps: inlet on, then off"
+    assert all(float(r[2]) > 0.0 for r in rows), "V_pa of a moving flow"
+
+
+def test_obstacle_search_reports_the_best_placements(monkeypatch, capsys, tmp_path):
+    out = tmp_path / "landscape.png"
+    run_example("obstacle_search.py", "--dx", "0.01", "--t-end", "0.1", "--candidates", "2",
+                "--out", str(out), monkeypatch=monkeypatch)
+    text = capsys.readouterr().out
+    for objective in ("protect_zone", "least_peak_thickness", "largest_vacuum_area"):
+        assert f"  {objective}" in text
+    assert out.stat().st_size > 10_000
