@@ -82,7 +82,7 @@ def machine() -> str:
         pass
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
     return (f"{cpu}, {os.cpu_count()} logical cores, numba {numba.__version__} "
-            f"({numba.threading_layer()} threads), load average {load:.1f} at the start")
+            f"({numba.threading_layer()} threads), load average {load:.1f} after the bed runs")
 
 
 def write_section(text: str) -> None:
@@ -105,13 +105,13 @@ def main() -> None:
                         help="simulated time of the paper-scene run, s")
     parser.add_argument("--no-write", action="store_true", help="do not edit docs/performance.md")
     args = parser.parse_args()
-    where = machine()
     rows = []
     for n in args.sizes:
         for threads in args.threads:
             count, contacts, rate = bed_throughput(n, threads, args.steps)
             rows.append(f"| {count} | {contacts:.1f} | {threads} | {rate / 1e6:.2f} |")
             print(rows[-1], flush=True)
+    where = machine()  # after the first parallel loop has started numba's threads
     per_s, n_dom, desc = paper_scene(args.scene_t)
     table = "\n".join(["| particles | contacts / particle | threads | M particle-steps / s |",
                        "|---:|---:|---:|---:|", *rows])

@@ -106,29 +106,31 @@ def contact_force(nx, ny, nz, delta, vx, vy, vz, r_star, m_star, e_star, g_star,
     tz = vz - vn * nz
     root = math.sqrt(r_star * delta)
     s_n = 2.0 * e_star * root
-    f_n = (2.0 / 3.0) * s_n * delta + c_damp * math.sqrt(m_star * s_n) * vn
+    eta_n = c_damp * math.sqrt(m_star * s_n)
+    f_n = (2.0 / 3.0) * s_n * delta + eta_n * vn
     if f_n < 0.0:
         f_n = 0.0
     # carry the tangential displacement onto the current tangent plane, keeping its length
-    a0 = xi[i, s, 0]
-    a1 = xi[i, s, 1]
-    a2 = xi[i, s, 2]
-    old = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-    xn = a0 * nx + a1 * ny + a2 * nz
-    x0 = a0 - xn * nx
-    x1 = a1 - xn * ny
-    x2 = a2 - xn * nz
-    new = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
-    if new > 0.0:
-        scale = old / new
-        x0 *= scale
-        x1 *= scale
-        x2 *= scale
+    x0 = xi[i, s, 0]
+    x1 = xi[i, s, 1]
+    x2 = xi[i, s, 2]
+    xn = x0 * nx + x1 * ny + x2 * nz
+    if xn != 0.0:
+        old = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+        x0 -= xn * nx
+        x1 -= xn * ny
+        x2 -= xn * nz
+        new = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+        if new > 0.0:
+            scale = old / new
+            x0 *= scale
+            x1 *= scale
+            x2 *= scale
     x0 += tx * dt
     x1 += ty * dt
     x2 += tz * dt
     s_t = 8.0 * g_star * root
-    eta_t = c_damp * math.sqrt(m_star * s_t)
+    eta_t = eta_n * math.sqrt(4.0 * g_star / e_star)  # = c_damp sqrt(m* S_t)
     fx = -s_t * x0 - eta_t * tx
     fy = -s_t * x1 - eta_t * ty
     fz = -s_t * x2 - eta_t * tz
