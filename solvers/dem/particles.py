@@ -161,6 +161,9 @@ class ParticleSystem:
         self.rng = np.array([np.uint64(seed) * np.uint64(0x2545F4914F6CDD1D) + np.uint64(1)],
                             dtype=np.uint64)
         self._inlet_on = inlet is not None
+        layers = len(inlet.layer_u) if inlet is not None else 0
+        self._layer_phase = np.zeros(layers)
+        self._layer_acc = np.zeros(layers)
         self._max_contacts = 16 if self.r_max <= 1.25 * self.r_min else 40
         self._allocate(max(n, 16))
         self.counters[K.N] = n
@@ -225,9 +228,6 @@ class ParticleSystem:
         if inlet is None:
             empty = np.zeros(0)
             return (np.zeros(8), empty, empty, empty, np.zeros(0), np.zeros(0), np.zeros(1))
-        if not hasattr(self, "_layer_phase"):
-            self._layer_phase = np.zeros(len(inlet.layer_u))
-            self._layer_acc = np.zeros(len(inlet.layer_u))
         return (inlet.kernel_params(self._inlet_on), inlet.layer_z, inlet.layer_u,
                 inlet.layer_fill, self._layer_phase, self._layer_acc, inlet.row_y)
 

@@ -133,6 +133,16 @@ def test_a_narrow_periodic_strip_stands_for_the_whole_width():
                                          rel=1e-9)
 
 
+def test_an_inlet_that_starts_off_delivers_nothing_until_switched_on():
+    scene = STRIP.model_copy(update={"inlet": STRIP.inlet.model_copy(update={"on_at_start": False}),
+                                     "inlet_schedule": []})
+    solver = make_solver("dem", scene, PAPER_MATERIAL)
+    solver.step(0.02)
+    assert solver.diagnostics()["n_inserted"] == 0
+    solver.step(0.02, inlet=True)
+    assert solver.diagnostics()["n_entered"] > 0
+
+
 def test_refuses_configurations_beyond_max_particles():
     with pytest.raises(ValueError, match="max_particles"):
         make_solver("dem", "paper-2022", {"particle_scale": 1.0, "stiffness_scale": 1.0})
