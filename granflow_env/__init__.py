@@ -11,6 +11,10 @@ Scene, preset name or scene file)::
     import gymnasium as gym
     import granflow_env  # noqa: F401  (registers the ids)
     env = gym.make("granflow/Chute-v0", scene="paper-2022", config={"dx": 0.004})
+
+``gym.make_vec(..., vectorization_mode="async")`` forks its workers by default. Once a
+process has run a solver's parallel numba code, numba's OpenMP threading layer is no
+longer fork-safe: then pass ``vector_kwargs={"context": "spawn"}`` (or "forkserver").
 """
 
 from gymnasium.envs.registration import register
