@@ -169,3 +169,32 @@ def test_a_step_that_would_tunnel_through_contacts_raises():
                             velocities=[[5.0, 0, 0], [-5.0, 0, 0]])
     with pytest.raises(SolverDivergedError, match="lower dt_fraction"):
         system.advance(1e-3)
+
+
+def test_still_air_drag_gives_the_schiller_naumann_terminal_velocity():
+    from scipy.optimize import brentq
+
+    material = Material()
+    r, rho_air, mu_air = 5e-4, 1.204, 1.81e-5
+    mass = material.density * 4 / 3 * math.pi * r**3
+    system = ParticleSystem([[0, 0, 0]], [r], material, gravity=(0, 0, -9.8),
+                            drag=(rho_air, mu_air), dt_fraction=0.5)
+    system.advance(3.0)
+
+    def excess(v):
+        re = rho_air * v * 2 * r / mu_air
+        return 3 * math.pi * mu_air * 2 * r * v * (1 + 0.15 * re**0.687) - mass * 9.8
+
+    v_terminal = brentq(excess, 1e-3, 50.0)
+    assert -system.velocities[0, 2] == pytest.approx(v_terminal, rel=0.01)
+
+
+def test_size_dispersity_inserts_parcels_across_the_diameter_range():
+    scene = STRIP.model_copy(update={"material": Material(size_dispersity=0.2)})
+    solver = make_solver("dem", scene, PAPER_MATERIAL)
+    solver.step(0.03)
+    d = 2 * solver.system.radii / solver.parcel_diameter
+    assert d.min() >= 0.8 and d.max() <= 1.2
+    assert d.max() - d.min() > 0.3
+    assert solver.describe()["inlet_mass_flow_kg_s"] == pytest.approx(scene.mass_flow_rate(),
+                                                                      rel=1e-9)
