@@ -6,8 +6,9 @@ take the user's own callable of the same signature.
 
 Chute (inlet control, per step):
 
-* ``mass_delivered``: kg of material that left through the outflow edge x = x_max
-  during the step.
+* ``mass_delivered``: kg of material that left the domain during the step, through the
+  outflow edge x = x_max (and the sides when ``chute.lateral`` is "open"): the solver's
+  ``mass_out`` difference.
 * ``shock_height_penalty(limit)``: minus the relative excess (h2 - limit) / limit of the
   shock height h2 at the primary obstacle over ``limit`` (m, default twice the inlet
   thickness h0); 0 while h2 <= limit or without a shock.
@@ -83,7 +84,7 @@ RewardFn = Callable[..., float]
 
 
 def mass_delivered(o: StepOutcome) -> float:
-    """Mass that left through x = x_max during the step, kg."""
+    """Mass that left the domain (x = x_max, open sides) during the step, kg."""
     return o.diagnostics["mass_out"] - o.previous_diagnostics["mass_out"]
 
 
