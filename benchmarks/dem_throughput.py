@@ -124,8 +124,8 @@ timed steps after a warm-up:
 
 {table}
 
-Reduced paper scene (`granflow run --preset paper-2022 --solver dem` defaults: parcels
-{desc['parcel_diameter_m'] * 1e3:g} mm, E x {desc['stiffness_scale']}, {desc['reductions'][0]}):
+Reduced paper scene (`granflow run --preset paper-2022 --solver dem` defaults:
+{'; '.join(desc['reductions'])}):
 {per_s:.0f} wall s per simulated s over 0-{args.scene_t} s of run-up
 ({n_dom} parcels in the half domain at {args.scene_t} s; the count keeps rising to the
 steady state, so later seconds cost more).

@@ -266,7 +266,7 @@ class DEMSolver(Solver):
             "damping_coefficient": sys_.c_damp,
             "simulated_y_m": [s.lo, s.hi],
             "sides": [s.lo_side, s.hi_side],
-            "reductions": list(s.reasons) or ["none: the full domain at the chosen parcel scale"],
+            "reductions": self._reductions(),
             "inlet_mass_flow_kg_s": self._stream.mass_flow * self._scale,
             "scene_mass_flow_kg_s": self.scene.mass_flow_rate(),
             "inlet_stream_depth_m": self._stream.depth,
@@ -274,6 +274,18 @@ class DEMSolver(Solver):
             "thickness": cfg.thickness,
             "air_drag": cfg.air_drag,
         }
+
+    def _reductions(self) -> list[str]:
+        cfg, out = self.config, list(self.strip.reasons)
+        if cfg.particle_scale != 1.0:
+            out.append(f"particle_scale={cfg.particle_scale}: parcels of "
+                       f"{self.parcel_diameter * 1e3:.3g} mm at the scene's mass flow "
+                       f"({cfg.particle_scale ** 3:.3g} times fewer particles)")
+        if cfg.stiffness_scale != 1.0:
+            out.append(f"stiffness_scale={cfg.stiffness_scale}: E = "
+                       f"{self.parcel_material.youngs_modulus:.3g} Pa, time step "
+                       f"{1.0 / cfg.stiffness_scale ** 0.5:.3g} times larger")
+        return out or ["none: the paper's particles, stiffness and full domain"]
 
     # -- extras for plots and diagnostics ------------------------------------------
 
