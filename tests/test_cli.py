@@ -1,0 +1,50 @@
+"""The granflow command line: run, diagnose, plot."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from clients.cli import main
+from solvers import read_run
+
+
+@pytest.fixture
+def scene_file(tmp_path):
+    path = tmp_path / "tiny.toml"
+    path.write_text(
+        'name = "tiny"\nt_end = 0.06\noutput_interval = 0.02\nobs_dx = 0.004\n'
+        '[chute]\nx_min = 0.15\nx_max = 0.23\ny_min = 0.0\ny_max = 0.04\n'
+        '[[obstacles]]\ncenter = [0.2, 0.02]\ndiameter = 0.01\n'
+    )
+    return path
+
+
+def test_run_diagnose_plot(tmp_path, scene_file, capsys):
+    out = tmp_path / "tiny.h5"
+    assert main(["run", str(scene_file), "--dx", "0.002", "--out", str(out), "--plot", "--quiet"]) == 0
+    assert out.exists() and out.with_suffix(".png").stat().st_size > 10_000
+    assert len(read_run(out)) == 4
+    capsys.readouterr()
+    assert main(["diagnose", str(out), "--json", "--t", "0.04"]) == 0
+    diag = json.loads(capsys.readouterr().out)
+    assert diag["t"] == pytest.approx(0.04) and diag["mass"] > 0
+    png = tmp_path / "snap.png"
+    assert main(["plot", str(out), "--out", str(png), "--t", "0.02"]) == 0 and png.exists()
+
+
+def test_bad_input_is_a_clear_error(tmp_path, scene_file, capsys):
+    assert main(["run", "--preset", "nope", "--out", str(tmp_path / "x.h5")]) == 2
+    assert "paper-2022" in capsys.readouterr().err
+    assert main(["run", str(scene_file), "--fidelity", "full", "--dx", "-1",
+                 "--out", str(tmp_path / "y.h5"), "--quiet"]) == 2
+    assert "dx" in capsys.readouterr().err
+
+
+def test_help_lists_the_commands(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = capsys.readouterr().out
+    for command in ("run", "plot", "diagnose"):
+        assert command in text
