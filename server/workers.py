@@ -215,9 +215,10 @@ def _stop_event_name(job_id: str) -> str:
 
 
 def _execute_dask(spec: dict[str, Any], run_path: str, job_id: str) -> dict[str, Any]:
-    from distributed import Event
+    from distributed import Event, get_client
 
-    stop = Event(_stop_event_name(job_id))
+    # bound to the worker's client explicitly: the stop watcher polls it from its own thread
+    stop = Event(_stop_event_name(job_id), client=get_client())
     return execute_job(spec, run_path, stop.is_set)
 
 
@@ -236,6 +237,7 @@ class DaskBackend(Backend):
         self.slots = slots or max(1, threads)
 
     def submit(self, job_id: str, spec: JobSpec, run_path: Path) -> cf.Future:
+        self.forget(job_id)
         dask_future = self._client.submit(
             _execute_dask,
             spec.model_dump(mode="json"),

@@ -59,19 +59,19 @@ def test_sweep_runs_on_the_cluster(api):
 
 
 def test_progress_and_cancel_on_the_cluster(api):
+    """As for local workers: a frame takes longer than the 1 s allowed for stopping."""
     client, _ = api
-    scene = TINY_SCENE | {"t_end": 5.0, "output_interval": 0.01}
+    scene = TINY_SCENE | {"t_end": 5.0, "output_interval": 1.0}
     job_id = client.post("/v1/jobs", json={"scene": scene, "config": TINY_CONFIG}).json()["id"]
-    running = wait_until(
-        lambda: (s := client.get(f"/v1/jobs/{job_id}").json())["frames"] >= 3 and s,
-        120,
-        what="3 frames of a cluster job",
-    )
-    assert running["status"] == "running" and 0.0 < running["progress"] < 1.0
+
+    def status():
+        return client.get(f"/v1/jobs/{job_id}").json()
+
+    running = wait_until(lambda: (s := status())["frames"] >= 2 and s, 120, what="two frames")
+    assert running["status"] == "running" and running["t"] >= 1.0
+    assert running["progress"] == running["t"] / 5.0
     t0 = time.monotonic()
     assert client.post(f"/v1/jobs/{job_id}/cancel").status_code == 200
-    final = wait_until(
-        lambda: (s := client.get(f"/v1/jobs/{job_id}").json())["status"] == "cancelled" and s, 10, what="cancelled"
-    )
-    assert time.monotonic() - t0 < 2.0
-    assert final["frames"] >= running["frames"] and final["t"] < 5.0
+    final = wait_until(lambda: (s := status())["status"] == "cancelled" and s, 10, what="cancel")
+    assert time.monotonic() - t0 < 1.0
+    assert running["frames"] <= final["frames"] < 6 and final["t"] == final["frames"] - 1.0

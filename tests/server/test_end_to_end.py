@@ -123,25 +123,24 @@ def test_reconnect_to_running_job_has_no_gaps_or_duplicates(live_server):
 
 
 def test_cancel_stops_a_running_job_within_a_second_and_keeps_its_frames(live_server, tmp_path):
-    scene = TINY_SCENE | {"t_end": 5.0, "output_interval": 0.01}
+    """Frames of 1 s of flow take longer than a second to compute: only a stop inside the
+    solver's step loop (not at the next frame) meets the deadline."""
+    scene = TINY_SCENE | {"t_end": 5.0, "output_interval": 1.0}
     with Client(live_server.url) as client:
         job = client.submit(scene, config=TINY_CONFIG)
-        wait_until(lambda: client.status(job.id).frames >= 3, 120, what="3 frames on disk")
+        wait_until(lambda: client.status(job.id).frames >= 1, 120, what="a frame on disk")
         t0 = time.monotonic()
         client.cancel(job.id)
-        final = wait_until(
-            lambda: (s := client.status(job.id)).status == "cancelled" and s,
-            5,
-            what="cancelled status",
-        )
+        final = wait_until(lambda: (s := client.status(job.id)).status == "cancelled" and s, 5, what="cancelled")
         elapsed = time.monotonic() - t0
         assert elapsed < 1.0, f"cancel took {elapsed:.2f} s"
         path = client.download(job.id, tmp_path / "cancelled.h5")
         assert client.cancel(job.id).status == "cancelled"  # idempotent on a finished job
     with h5py.File(path, "r") as f:
         nt = f["t"].shape[0]
-    assert 3 <= nt < 501 and nt == final.frames
-    assert final.t == pytest.approx((nt - 1) * 0.01)
+        assert list(f["t"][:]) == [float(k) for k in range(nt)]
+    assert 2 <= nt < 6 and nt == final.frames
+    assert final.t == nt - 1.0
 
 
 def test_result_of_unfinished_and_unknown_jobs(live_server):
