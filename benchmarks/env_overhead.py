@@ -10,7 +10,8 @@ on a tiny continuum scene.
 Prints a table and writes it to the ``## Gymnasium environments`` section of
 ``docs/performance.md`` (other sections are left as they are)::
 
-    python benchmarks/env_overhead.py            # continuum and DEM, about 5 minutes
+    python benchmarks/env_overhead.py                 # continuum and DEM, a minute or two
+    python benchmarks/env_overhead.py --threads 2 1   # also with one numba thread
     python benchmarks/env_overhead.py --steps 200 --solvers continuum
 """
 
@@ -23,6 +24,7 @@ import time
 from pathlib import Path
 
 import gymnasium as gym
+import numba
 import numpy as np
 
 import granflow_env
@@ -73,12 +75,13 @@ def measure(kind: str, scene: Scene, config: dict, steps: int, warmup: int) -> d
 
 
 def table(rows: list[tuple[str, str, dict[str, float]]]) -> str:
-    lines = ["| solver (config) | scene | timed steps | env steps/s | ms per step | ms in solver "
-             "| ms outside | share outside |",
-             "|---|---|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| solver (config) | scene | numba threads | timed steps | env steps/s | ms per step "
+             "| ms in solver | ms outside | share outside |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     for kind, scene, r in rows:
         outside = r["step_ms"] - r["solver_ms"]
-        lines.append(f"| {kind} | {scene} | {r['steps']} | {r['steps_per_s']:.1f} | "
+        lines.append(f"| {kind} | {scene} | {r['threads']} | {r['steps']} | "
+                     f"{r['steps_per_s']:.1f} | "
                      f"{r['step_ms']:.2f} | {r['solver_ms']:.2f} | {outside:.3f} | "
                      f"{100 * r['overhead']:.2f} % |")
     return "\n".join(lines)
@@ -103,24 +106,42 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=20, help="untimed steps first")
     parser.add_argument("--solvers", nargs="+", default=["continuum", "dem"],
                         choices=["continuum", "dem"])
+    parser.add_argument("--threads", type=int, nargs="+",
+                        default=[numba.config.NUMBA_NUM_THREADS],
+                        help="numba thread counts to run every case with (default: numba's)")
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args()
     rows = []
-    for kind, name, scene, config, share in CASES:
-        if kind not in args.solvers:
-            continue
-        result = measure(kind, scene, config, max(5, round(share * args.steps)), args.warmup)
-        rows.append((f"{kind} {config}", name, result))
-        print(f"{kind} {name}: {result['steps_per_s']:.1f} steps/s, "
-              f"{100 * result['overhead']:.2f} % outside the solver", flush=True)
+    for threads in args.threads:
+        numba.set_num_threads(threads)
+        for kind, name, scene, config, share in CASES:
+            if kind not in args.solvers:
+                continue
+            steps = max(5, round(share * args.steps))
+            result = measure(kind, scene, config, steps, args.warmup) | {"threads": threads}
+            rows.append((f"{kind} {config}", name, result))
+            print(f"{kind} {name}, {threads} thread(s): {result['steps_per_s']:.1f} steps/s, "
+                  f"{100 * result['overhead']:.2f} % outside the solver", flush=True)
     tiny = [r for k, s, r in rows if k.startswith("continuum") and s.startswith("tiny")]
     verdict = ""
     if tiny:
-        ok = tiny[0]["overhead"] <= OVERHEAD_LIMIT
-        outside = tiny[0]["step_ms"] - tiny[0]["solver_ms"]
-        verdict = (f"Tiny continuum scene: {100 * tiny[0]['overhead']:.2f} % of the step "
+        worst = max(tiny, key=lambda r: r["overhead"])
+        ok = worst["overhead"] <= OVERHEAD_LIMIT
+        outside = worst["step_ms"] - worst["solver_ms"]
+        verdict = (f"Tiny continuum scene: at most {100 * worst['overhead']:.2f} % of the step "
                    f"({outside:.3f} ms) outside the solver ({'within' if ok else 'ABOVE'} the "
                    "10 % target).")
+    by_case: dict[tuple[str, str], dict[int, float]] = {}
+    for kind, scene, r in rows:
+        by_case.setdefault((kind, scene), {})[r["threads"]] = r["step_ms"]
+    contrasts = [
+        f"{kind}, {scene}: a step takes {times[max(times)] / times[min(times)]:.2g} times as "
+        f"long with {max(times)} numba threads as with {min(times)}"
+        for (kind, scene), times in by_case.items() if len(times) > 1
+    ]
+    threads_note = ("Thread counts: " + "; ".join(contrasts) + ". Parallel loops on these "
+                    "small grids pay for thread start-up and barriers, worst on a loaded "
+                    "machine.") if contrasts else ""
     body = "\n\n".join([
         "`python benchmarks/env_overhead.py` steps `granflow/Chute-v0` (through `gym.make`, "
         f"so with Gymnasium's wrappers) with control_dt = 0.01 s and the inlet on: "
@@ -129,6 +150,7 @@ def main() -> None:
         "reward, info and wrappers.",
         table(rows),
         verdict,
+        threads_note,
         f"Measured on {platform.machine()} with {platform.python_implementation()} "
         f"{platform.python_version()}, {time.strftime('%Y-%m-%d', time.gmtime())}, on a "
         "machine shared with other jobs (2 cores): absolute times are indicative.",
