@@ -273,3 +273,18 @@ def test_a_user_callable_is_the_reward(env_kwargs):
     m_dot = env.unwrapped.scene.mass_flow_rate()
     assert on == pytest.approx(1000.0 * m_dot * 0.01, rel=0.05) and off == 0.0
     env.close()
+
+
+def test_coarse_observations_keep_the_volume(env_kwargs, tiny_scene):
+    """obs_shape=(5, 5) averages 2 x 3 blocks of the 10 x 15 grid; volume is unchanged."""
+    env = gym.make(granflow_env.CHUTE_ID, **env_kwargs("continuum", obs_shape=(5, 5)))
+    env.reset(seed=0)
+    for _ in range(8):
+        obs, *_ = env.step(1)
+    assert obs["h"].shape == (5, 5) and env.observation_space.contains(obs)
+    fine = env.unwrapped.solver.observe().h
+    c = tiny_scene.chute
+    coarse_volume = float(obs["h"].astype(float).sum()) * c.length * c.width / 25
+    fine_volume = float(fine.sum()) * c.length * c.width / fine.size
+    assert coarse_volume == pytest.approx(fine_volume, rel=1e-6)
+    env.close()
