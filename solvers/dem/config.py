@@ -1,9 +1,11 @@
 """Numerical settings (the speed knobs) of the granflow DEM solver.
 
 The defaults are a *reduced* model of the paper's scene that runs the 1.3 s
-``paper-2022`` preset in minutes on two cores: parcels three times the particle
-diameter (``particle_scale = 3``), a Young's modulus ten times softer
-(``stiffness_scale = 0.1``) and the half domain for mirror-symmetric scenes. Set
+``paper-2022`` preset in a few minutes on two cores: parcels four times the particle
+diameter (``particle_scale = 4``, about 12 500 parcels at steady state), a Young's
+modulus ten times softer (``stiffness_scale = 0.1``) and the half domain for
+mirror-symmetric scenes. The cost goes as particle_scale^-4 (count s^-3, time step s):
+``particle_scale = 3`` took 9.7 min (5.6 CPU min) on a shared two-core machine. Set
 ``particle_scale = 1``, ``stiffness_scale = 1`` and ``fidelity = "full"`` for the
 paper's model itself (458 300 particles at 1 s: a cluster-sized job).
 """
@@ -25,7 +27,7 @@ class DEMConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
-    particle_scale: Annotated[float, Field(ge=1.0, le=10.0)] = 3.0
+    particle_scale: Annotated[float, Field(ge=1.0, le=10.0)] = 4.0
     """Parcel diameter / particle diameter s, in [1, 10]: parcels of diameter s*d and the
     scene's density, inserted at the scene's mass flow rate (so s^3 times fewer)."""
     stiffness_scale: Annotated[float, Field(gt=0.0, le=1.0)] = 0.1
@@ -57,7 +59,7 @@ class DEMConfig(BaseModel):
     max_particles: Annotated[int, Field(ge=1, le=50_000_000)] = 200_000
     """Refuse configurations expected to hold more simulated particles than this."""
     threads: Annotated[int, Field(ge=1, le=256)] | None = None
-    """numba threads for the particle loops; None: one below 4000 particles, else numba's
-    default. Trajectories are bit-identical whatever the thread count."""
+    """numba threads for the particle loops; None: one below 4000 particles, else the cores
+    left idle by the machine's load. Trajectories are bit-identical whatever the count."""
     resort_interval: Annotated[int, Field(ge=1, le=100_000)] = 50
     """Steps between re-sorts of the particle arrays by cell (memory locality)."""

@@ -10,6 +10,7 @@ per quantity (SI units); the contact model is :mod:`solvers.dem.contact`.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 
 import numba
@@ -34,6 +35,18 @@ _UNBOUNDED_CELLS = 200_000.0
 
 PARALLEL_MIN_PARTICLES = 4000
 """Below this many particles one thread beats the cost of starting parallel loops."""
+
+
+def idle_threads() -> int:
+    """numba threads worth using now: the cores the 1-minute load average leaves idle,
+    counting one for this process, between 1 and numba's thread count. Parallel loops wait
+    for their slowest thread, so oversubscribed cores make them slower than one thread."""
+    most = numba.config.NUMBA_NUM_THREADS
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        return most
+    return max(1, min(most, int(round((os.cpu_count() or 1) - load + 1.0))))
 
 _PER_PARTICLE_3 = ("pos", "vel", "omg", "frc", "trq")
 _PER_PARTICLE_1 = ("rad", "mass", "inv_mass", "inv_inertia", "pid", "driven", "in_domain",
@@ -65,8 +78,8 @@ class ParticleSystem:
         fixed: (n,) bool, particles that move kinematically at their given velocity and
             feel no force (e.g. a rough base of glued particles).
         threads: numba threads for the force and integration loops; None uses one thread
-            below ``PARALLEL_MIN_PARTICLES`` particles and numba's default above. Results
-            do not depend on it.
+            below ``PARALLEL_MIN_PARTICLES`` particles and otherwise the idle cores at each
+            ``advance`` (:func:`idle_threads`). Results do not depend on it.
     """
 
     def __init__(self, positions, radii, material: Material, *, velocities=None,
@@ -179,6 +192,7 @@ class ParticleSystem:
                 raise ValueError(f"fixed must have one entry per particle ({n}), got {fixed.shape}")
             self.driven[:n] = fixed
         self.threads = threads
+        self._auto_threads = 1
         self._count_initial_domain()
         self._compute_forces()
 
@@ -237,7 +251,7 @@ class ParticleSystem:
         self.counters[K.STEPS] = 0
         threads = self.threads
         if threads is None:
-            threads = 1 if self.n < PARALLEL_MIN_PARTICLES else numba.config.NUMBA_NUM_THREADS
+            threads = 1 if self.n < PARALLEL_MIN_PARTICLES else self._auto_threads
         previous = numba.get_num_threads()
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
         try:
@@ -289,6 +303,7 @@ class ParticleSystem:
             return
         steps = max(1, math.ceil(duration / self.dt - 1e-9))
         dt = duration / steps
+        self._auto_threads = idle_threads()
         t_end = self.t + duration
         while steps > 0:
             done = self._run(min(steps, self.resort_interval), dt)
