@@ -101,12 +101,14 @@ class JobStore:
         self,
         specs: list[JobSpec],
         *,
-        sweep_id: str | None = None,
+        sweep_objective: str | None = None,
         params: list[dict[str, Any]] | None = None,
-    ) -> list[str]:
-        """Queue ``specs`` in one transaction; returns their new ids."""
+    ) -> tuple[list[str], str | None]:
+        """Queue ``specs`` in one transaction, as a new sweep when ``sweep_objective`` is
+        given (``params`` are its points); returns the job ids and the sweep id."""
         now = time.time()
         ids = [new_id() for _ in specs]
+        sweep_id = new_id() if sweep_objective is not None else None
         rows = [
             (
                 job_id,
@@ -120,6 +122,10 @@ class JobStore:
         ]
         with self._lock:
             self._db.execute("BEGIN IMMEDIATE")
+            if sweep_id is not None:
+                self._db.execute(
+                    "INSERT INTO sweeps (id, objective, created_at) VALUES (?, ?, ?)", (sweep_id, sweep_objective, now)
+                )
             self._db.executemany(
                 "INSERT INTO jobs"
                 " (id, status, spec, sweep_id, sweep_index, sweep_params, created_at)"
@@ -127,7 +133,7 @@ class JobStore:
                 rows,
             )
             self._db.execute("COMMIT")
-        return ids
+        return ids, sweep_id
 
     def get(self, job_id: str) -> JobRecord | None:
         rows = self._run("SELECT * FROM jobs WHERE id = ?", (job_id,))
@@ -227,14 +233,6 @@ class JobStore:
         return [r["id"] for r in rows]
 
     # -- sweeps -------------------------------------------------------------------
-
-    def add_sweep(self, objective: str) -> str:
-        sweep_id = new_id()
-        self._run(
-            "INSERT INTO sweeps (id, objective, created_at) VALUES (?, ?, ?)",
-            (sweep_id, objective, time.time()),
-        )
-        return sweep_id
 
     def sweep_objective(self, sweep_id: str) -> str | None:
         rows = self._run("SELECT objective FROM sweeps WHERE id = ?", (sweep_id,))

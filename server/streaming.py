@@ -46,7 +46,7 @@ async def follow_frames(
     while True:
         with readers.open(path) as run:
             while True:
-                status, error, recorded = job_status()
+                status, error, recorded = await anyio.to_thread.run_sync(job_status)
                 over = status in TERMINAL_STATES
                 n = 0 if run is None else await anyio.to_thread.run_sync(run.refresh, not over)
                 if over:

@@ -53,8 +53,9 @@ def job_status(job: JobRecord) -> JobStatus:
     )
 
 
-def queue_jobs(services, specs: list[JobSpec], **kwargs) -> list[str]:
-    """Check the queue limit, store ``specs`` as queued jobs and wake the dispatcher."""
+def queue_jobs(services, specs: list[JobSpec], **kwargs) -> tuple[list[str], str | None]:
+    """Check the queue limit, store ``specs`` as queued jobs (``kwargs``: a sweep, see
+    :meth:`JobStore.add_jobs`) and wake the dispatcher."""
     limit = services.settings.max_queued_jobs
     queued = services.store.count("queued")
     if queued + len(specs) > limit:
@@ -86,7 +87,7 @@ def validated_spec(request: JobRequest, services) -> JobSpec:
 def submit_job(body: JobRequest, services: ServicesDep) -> JobStatus:
     """Queue a simulation; answers 201 with the new job's status (``id`` names the job)."""
     spec = validated_spec(body, services)
-    (job_id,) = queue_jobs(services, [spec])
+    (job_id,), _ = queue_jobs(services, [spec])
     return job_status(services.store.get(job_id))
 
 

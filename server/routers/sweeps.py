@@ -57,7 +57,9 @@ def point_spec(base: JobSpec, point: dict[str, Any], index: int, services) -> Jo
     except KeyError as exc:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"point {index}: {exc.args[0]}") from None
     except ValidationError as exc:
-        raise unprocessable(exc) from None
+        error = unprocessable(exc)
+        error.detail = [dict(e, loc=["point", index, *e["loc"]]) for e in error.detail]
+        raise error from None
     except ValueError as exc:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"point {index}: {exc}") from None
     return spec
@@ -99,8 +101,7 @@ def create_sweep(body: SweepRequest, services: ServicesDep) -> SweepStatus:
         )
     base = validated_spec(body.base, services)
     specs = [point_spec(base, point, k, services) for k, point in enumerate(points)]
-    sweep_id = services.store.add_sweep(body.objective)
-    queue_jobs(services, specs, sweep_id=sweep_id, params=points)
+    _, sweep_id = queue_jobs(services, specs, sweep_objective=body.objective, params=points)
     return sweep_status(sweep_id, services)
 
 

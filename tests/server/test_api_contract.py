@@ -150,8 +150,13 @@ def test_bad_sweeps(api):
     assert response.status_code == 422 and "'inlet.h1' is not a scene field" in detail_text(response)
     response = api.post("/v1/sweeps", json={"base": base, "points": [{"obstacles.3.center": [0.2, 0.02]}]})
     assert response.status_code == 422 and "no item 3" in detail_text(response)
-    response = api.post("/v1/sweeps", json={"base": base, "points": [{"inlet.h0": -1.0}]})
-    assert response.status_code == 422 and "h0" in detail_text(response)
+    response = api.post("/v1/sweeps", json={"base": base, "points": [{}, {"inlet.h0": -1.0}]})
+    assert response.status_code == 422
+    assert response.json()["detail"][0]["loc"] == ["point", 1, "inlet", "h0"]
+    jobs_before = len(api.get("/v1/jobs").json()["jobs"])
+    response = api.post("/v1/sweeps", json={"base": base, "points": [{}] * 4})
+    assert response.status_code == 429 and "max_queued_jobs" in detail_text(response)
+    assert len(api.get("/v1/jobs").json()["jobs"]) == jobs_before  # nothing half-created
     response = api.post("/v1/sweeps", json={"base": base})
     assert response.status_code == 422 and "exactly one of 'grid' or 'points'" in detail_text(response)
 

@@ -42,12 +42,9 @@ def test_token_required_everywhere_but_healthz(tmp_path):
         assert info.value.response.status_code == 401 and info.value.request.url.path == "/v1/jobs"
         with Client(url, token=TOKEN) as client:
             job = client.submit(TINY_SCENE, config=TINY_CONFIG)
-            assert client.wait(job.id, progress=False, timeout=120).status == "done"
-            r = httpx.post(
-                f"{url}/v1/jobs",
-                json={"preset": "nope"},
-                headers={"Authorization": f"Bearer {TOKEN}"},
-            )
+            assert client.status(job.id).id == job.id
+            assert client.cancel(job.id).id == job.id
+            r = httpx.post(f"{url}/v1/jobs", json={"preset": "nope"}, headers={"Authorization": f"Bearer {TOKEN}"})
             assert r.status_code == 422
             bodies.append(r.text)
         server.process.terminate()
