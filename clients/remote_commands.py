@@ -117,7 +117,7 @@ def _cmd_watch(args: argparse.Namespace) -> int:
             total=round(job.t_end, 6),
             unit="sim s",
             desc=f"{job.solver} {job.scene}",
-            bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s {postfix}",
+            bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s{postfix}",
         ) as bar:
             for frame in client.frames(args.id, fields=["h"], every=args.every):
                 obs = frame.observation

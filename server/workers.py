@@ -1,9 +1,10 @@
 """Where jobs run: local worker processes or a Dask distributed cluster, behind one interface.
 
 A backend takes ``submit(job_id, spec, run_path)`` and returns a future whose result
-is the job's summary; ``cancel(job_id)`` raises the job's stop flag, which the step
-loop polls between frames (a running task is never killed, so the run file keeps
-every frame it made). Both backends run :func:`execute_job`.
+is the job's summary; ``cancel(job_id)`` raises the job's stop flag (a file for local
+processes, a ``distributed.Event`` on Dask). Both backends run :func:`execute_job`,
+which watches the flag and stops the solver between two of its time steps: the
+worker is never killed, and the run file keeps every frame it finished.
 """
 
 from __future__ import annotations
@@ -131,7 +132,7 @@ class Backend(abc.ABC):
 
     @abc.abstractmethod
     def cancel(self, job_id: str) -> None:
-        """Ask a running job to stop after its current frame."""
+        """Ask a running job to stop (within about 0.1 s plus one solver time step)."""
 
     @abc.abstractmethod
     def forget(self, job_id: str) -> None:
