@@ -47,10 +47,10 @@ def test_kill_9_mid_job_then_restart(tmp_path):
 
 def test_requeue_interrupted_reruns_the_job(tmp_path):
     data = tmp_path / "data"
-    scene = TINY_SCENE | {"t_end": 0.2, "output_interval": 0.01}
+    scene = TINY_SCENE | {"t_end": 2.0, "output_interval": 0.2}  # about 3 s of compute
     with serve(data, workers=1) as server, Client(server.url) as client:
         job_id = client.submit(scene, config=TINY_CONFIG).id
-        wait_until(lambda: client.status(job_id).frames >= 2, 120, what="2 frames")
+        wait_until(lambda: client.status(job_id).frames >= 1, 120, what="a frame")
         os.kill(server.process.pid, signal.SIGKILL)
         server.process.wait(timeout=10)
     with (
@@ -58,5 +58,5 @@ def test_requeue_interrupted_reruns_the_job(tmp_path):
         Client(server.url) as client,
     ):
         job = client.wait(job_id, progress=False, timeout=120)
-        assert job.status == "done" and job.frames == 21
+        assert job.status == "done" and job.frames == 11
         assert [j.id for j in client.jobs()] == [job_id]
