@@ -152,3 +152,16 @@ def test_result_of_unfinished_and_unknown_jobs(live_server):
         client.cancel(job.id)
         with pytest.raises(NotFoundError, match="no job with id"):
             client.status("0" * 32)
+
+
+def test_inlet_schedule_override_reaches_the_solver(live_server):
+    """Inlet off at 0.1 s: the streamed inlet flags switch there, and the mass that came in
+    is the inlet's m_dot = h0 W u0 rho_s (Eq. 15) times 0.1 s, then stays constant."""
+    with Client(live_server.url) as client:
+        job = client.submit(TINY_SCENE, config=TINY_CONFIG, inlet_schedule=[{"t": 0.1, "on": False}])
+        frames = list(client.frames(job.id, fields=["h"]))
+    assert [f.observation.inlet for f in frames] == [True] * 5 + [False] * 6
+    m_dot = 0.015 * 0.04 * 1.1521 * 811.54
+    mass_in = [f.diagnostics["mass_in"] for f in frames]
+    assert mass_in[5] == pytest.approx(m_dot * 0.1, rel=0.01)
+    assert mass_in[-1] == pytest.approx(mass_in[5], rel=1e-9)
