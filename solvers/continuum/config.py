@@ -6,7 +6,10 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-__all__ = ["ContinuumConfig"]
+__all__ = ["ContinuumConfig", "SERIAL_CELLS"]
+
+SERIAL_CELLS = 20_000
+"""Grids with fewer computed cells run on one thread unless ``threads`` says otherwise."""
 
 
 class ContinuumConfig(BaseModel):
@@ -25,3 +28,6 @@ class ContinuumConfig(BaseModel):
     scenes and skip cells far from any material; full: the whole 2D grid, every cell."""
     h_dry: Annotated[float, Field(gt=0.0, le=1e-3)] = 1.0e-6
     """Dry threshold, m: cells thinner than this carry no momentum."""
+    threads: Annotated[int, Field(ge=1, le=1024)] | None = None
+    """numba threads for the kernels; None: one thread below ``SERIAL_CELLS`` computed
+    cells (where starting threads costs more than it saves), else all available."""

@@ -43,11 +43,9 @@ COULOMB, MU_IB, POULIQUEN = 0, 1, 2
 
 @njit(cache=True, inline="always")
 def _minmod(a, b, c):
-    if a > 0.0 and b > 0.0 and c > 0.0:
-        return min(a, b, c)
-    if a < 0.0 and b < 0.0 and c < 0.0:
-        return max(a, b, c)
-    return 0.0
+    """The argument of least magnitude if all three share a sign, else 0 (branch-free)."""
+    s = math.copysign(1.0, a)
+    return s * max(0.0, min(s * a, s * b, s * c))
 
 
 @njit(cache=True, inline="always")

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numba
 import numpy as np
 from scipy import sparse
 
@@ -27,7 +28,7 @@ from ..errors import SolverDivergedError
 from ..observation import Observation
 from ..scene import CoulombFriction, MuIbFriction, Scene
 from . import kernels as K
-from .config import ContinuumConfig
+from .config import SERIAL_CELLS, ContinuumConfig
 from .grid import build_grid, overlap_matrix
 
 __all__ = ["ContinuumSolver"]
@@ -63,6 +64,11 @@ class ContinuumSolver(Solver):
         self._theta = THETA[config.limiter]
         self._law, self._law_params = _friction_params(scene)
         self._skip_dry = config.fidelity == "auto"
+        if config.threads is not None:
+            self._threads = min(config.threads, numba.config.NUMBA_NUM_THREADS)
+        else:
+            cells = grid.nx * grid.ny
+            self._threads = 1 if cells < SERIAL_CELLS else numba.config.NUMBA_NUM_THREADS
         shape = grid.shape
         self._U = [np.zeros(shape) for _ in range(3)]
         self._U1 = [np.zeros(shape) for _ in range(3)]
@@ -151,6 +157,16 @@ class ContinuumSolver(Solver):
     # -- time loop -----------------------------------------------------------
 
     def _advance_to(self, t_stop: float) -> None:
+        previous = numba.get_num_threads()
+        numba.set_num_threads(self._threads)
+        try:
+            self._march(t_stop)
+        finally:
+            numba.set_num_threads(previous)
+        self._cache_key = None
+
+    def _march(self, t_stop: float) -> None:
+        """The time loop: CFL step, SSP-RK2 stages, until ``t_stop``."""
         cfl = self.config.cfl
         dx, dy = self.grid.dx, self.grid.dy
         use_y = self.grid.mode != "1d"
@@ -172,7 +188,6 @@ class ContinuumSolver(Solver):
             t = t + dt if t_stop - t > dt else t_stop
             self._t = t
             self.steps += 1
-        self._cache_key = None
 
     def _update_active(self, h: np.ndarray) -> None:
         if self._skip_dry:
@@ -325,6 +340,7 @@ class ContinuumSolver(Solver):
             "grid": {"nx": grid.nx, "ny": grid.ny, "dx": grid.dx, "dy": grid.dy,
                      "ny_full_width": grid.ny_full},
             "skip_dry_cells": self._skip_dry,
+            "threads": self._threads,
             "dry_threshold_m": self.config.h_dry,
             "friction": law.model_dump(),
             "obstacles": "slip walls on the staircase of cells whose centres lie inside a cylinder",
