@@ -66,9 +66,7 @@ class Client:
         token = token if token is not None else os.environ.get("GRANFLOW_API_TOKEN")
         headers = {"Authorization": f"Bearer {token}"} if token else {}
         self.timeout = timeout
-        self._http = httpx.Client(
-            base_url=base_url, headers=headers, timeout=timeout, transport=transport
-        )
+        self._http = httpx.Client(base_url=base_url, headers=headers, timeout=timeout, transport=transport)
 
     # -- plumbing -------------------------------------------------------------------
 
@@ -113,9 +111,7 @@ class Client:
         if isinstance(scene, str) and scene in PRESETS and preset is None:
             scene, preset = None, scene
         if scene is not None:
-            scene = (
-                scene if isinstance(scene, Mapping) else load_scene(scene).model_dump(mode="json")
-            )
+            scene = scene if isinstance(scene, Mapping) else load_scene(scene).model_dump(mode="json")
             body["scene"] = dict(scene)
         if preset is not None:
             body["preset"] = preset
@@ -174,9 +170,7 @@ class Client:
                 time.sleep(poll)
                 job = self.status(job_id)
         if check and job.status != "done":
-            raise JobFailedError(
-                f"job {job_id} ended {job.status}: {job.error or 'no error text'}", status=job
-            )
+            raise JobFailedError(f"job {job_id} ended {job.status}: {job.error or 'no error text'}", status=job)
         return job
 
     def grid(self, job_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -233,13 +227,9 @@ class Client:
             except (httpx.RemoteProtocolError, httpx.ReadError) as exc:
                 retries += 1
                 if retries > reconnects:
-                    raise GranflowConnectionError(
-                        f"stream of job {job_id} broke: {exc}", request=exc.request
-                    ) from exc
+                    raise GranflowConnectionError(f"stream of job {job_id} broke: {exc}", request=exc.request) from exc
             except httpx.TransportError as exc:
-                raise GranflowConnectionError(
-                    f"stream of job {job_id}: {exc}", request=exc.request
-                ) from exc
+                raise GranflowConnectionError(f"stream of job {job_id}: {exc}", request=exc.request) from exc
 
     def stream(
         self,
@@ -266,9 +256,7 @@ class Client:
                     for chunk in response.iter_bytes(1 << 20):
                         out.write(chunk)
         except httpx.TransportError as exc:
-            raise GranflowConnectionError(
-                f"download of job {job_id}: {exc}", request=exc.request
-            ) from exc
+            raise GranflowConnectionError(f"download of job {job_id}: {exc}", request=exc.request) from exc
         return path
 
     # -- sweeps ---------------------------------------------------------------------

@@ -41,9 +41,7 @@ class GranflowConnectionError(ClientError):
 class ApiError(ClientError):
     """The server answered with an error status; ``status_code`` and ``detail`` say why."""
 
-    def __init__(
-        self, message: str, *, request: httpx.Request, response: httpx.Response, detail=None
-    ):
+    def __init__(self, message: str, *, request: httpx.Request, response: httpx.Response, detail=None):
         super().__init__(message, request=request, response=response)
         self.status_code = response.status_code
         self.detail = detail
@@ -97,10 +95,6 @@ def error_for_response(response: httpx.Response) -> ApiError:
         detail = response.json().get("detail")
     except (ValueError, AttributeError):
         detail = response.text[:500]
-    cls = _BY_STATUS.get(
-        response.status_code, ServerError if response.status_code >= 500 else ApiError
-    )
-    message = (
-        f"{response.request.method} {response.request.url.path} -> {response.status_code}: {detail}"
-    )
+    cls = _BY_STATUS.get(response.status_code, ServerError if response.status_code >= 500 else ApiError)
+    message = f"{response.request.method} {response.request.url.path} -> {response.status_code}: {detail}"
     return cls(message, request=response.request, response=response, detail=detail)

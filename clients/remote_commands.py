@@ -54,9 +54,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         f"{backend}, token {'required' if settings.api_token else 'not required'}",
         file=sys.stderr,
     )
-    uvicorn.run(
-        create_app(settings), host=settings.host, port=settings.port, log_level=args.log_level
-    )
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level=args.log_level)
     return 0
 
 
@@ -83,10 +81,7 @@ def _cmd_submit(args: argparse.Namespace) -> int:
         print(job.id)
         if args.wait:
             job = client.wait(job.id, progress=not args.quiet, check=False)
-            print(
-                f"{job.id} {job.status} after {job.wall_time or 0.0:.1f} s wall, "
-                f"{job.frames} frames"
-            )
+            print(f"{job.id} {job.status} after {job.wall_time or 0.0:.1f} s wall, {job.frames} frames")
             return 0 if job.status == "done" else 1
     return 0
 
@@ -101,9 +96,7 @@ def _cmd_jobs(args: argparse.Namespace) -> int:
     print(f"{'id':<32}  {'status':<11} {'progress':>8} {'wall s':>8}  solver     scene")
     for j in jobs:
         wall = f"{j.wall_time:8.1f}" if j.wall_time is not None else f"{'-':>8}"
-        print(
-            f"{j.id:<32}  {j.status:<11} {100 * j.progress:7.1f}% {wall}  {j.solver:<10} {j.scene}"
-        )
+        print(f"{j.id:<32}  {j.status:<11} {100 * j.progress:7.1f}% {wall}  {j.solver:<10} {j.scene}")
     return 0
 
 
@@ -147,18 +140,14 @@ def _cmd_cancel(args: argparse.Namespace) -> int:
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register the server and client subcommands on the ``granflow`` parser."""
-    p = sub.add_parser(
-        "serve", help="run the HTTP service (uvicorn; jobs on local processes or Dask)"
-    )
+    p = sub.add_parser("serve", help="run the HTTP service (uvicorn; jobs on local processes or Dask)")
     p.add_argument("--host", help="interface to bind (default 127.0.0.1, env GRANFLOW_HOST)")
     p.add_argument("--port", type=int, help="TCP port (default 8000, env GRANFLOW_PORT)")
     p.add_argument(
         "--data-dir",
         help="job store and run files (default ./granflow-data, env GRANFLOW_DATA_DIR)",
     )
-    p.add_argument(
-        "--workers", type=int, help="local worker processes (default 2, env GRANFLOW_WORKERS)"
-    )
+    p.add_argument("--workers", type=int, help="local worker processes (default 2, env GRANFLOW_WORKERS)")
     p.add_argument(
         "--dask-scheduler",
         metavar="tcp://HOST:PORT",
@@ -169,9 +158,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="re-run jobs a crash interrupted instead of marking them interrupted",
     )
-    p.add_argument(
-        "--log-level", default="info", choices=("critical", "error", "warning", "info", "debug")
-    )
+    p.add_argument("--log-level", default="info", choices=("critical", "error", "warning", "info", "debug"))
     p.set_defaults(func=_cmd_serve)
 
     remote = argparse.ArgumentParser(add_help=False)
@@ -181,9 +168,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("submit", parents=[remote], help="submit a job to a server; prints its id")
     src = p.add_mutually_exclusive_group()
     src.add_argument("scene", nargs="?", help="scene file (.toml or .json) or preset name")
-    src.add_argument(
-        "--preset", default="paper-2022", help="preset scene name (default paper-2022)"
-    )
+    src.add_argument("--preset", default="paper-2022", help="preset scene name (default paper-2022)")
     p.add_argument("--solver", choices=("continuum", "dem"), default="continuum")
     p.add_argument("--t-end", type=float, help="end time, s")
     p.add_argument("--output-interval", type=float, help="time between frames, s")
@@ -194,9 +179,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_submit)
 
     p = sub.add_parser("jobs", parents=[remote], help="list the server's jobs")
-    p.add_argument(
-        "--status", choices=("queued", "running", "done", "failed", "cancelled", "interrupted")
-    )
+    p.add_argument("--status", choices=("queued", "running", "done", "failed", "cancelled", "interrupted"))
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_jobs)
 

@@ -140,16 +140,13 @@ class JobStore:
         return _record(rows[0]) if rows else None
 
     def list(self, status: str | None = None, sweep_id: str | None = None, limit: int = 1000) -> list[JobRecord]:
+        """Jobs in submission order (a sweep's in point order), optionally of one status."""
         sql, args = "SELECT * FROM jobs WHERE 1=1", []
         if status is not None:
-            sql += " AND status = ?"
-            args.append(status)
+            sql, args = sql + " AND status = ?", [*args, status]
         if sweep_id is not None:
-            sql += " AND sweep_id = ? ORDER BY sweep_index"
-        else:
-            sql += " ORDER BY seq"
-        if sweep_id is not None:
-            args.append(sweep_id)
+            sql, args = sql + " AND sweep_id = ?", [*args, sweep_id]
+        sql += " ORDER BY sweep_index, seq" if sweep_id is not None else " ORDER BY seq"
         return [_record(r) for r in self._run(sql + " LIMIT ?", (*args, limit))]
 
     def count(self, status: str) -> int:
