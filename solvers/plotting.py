@@ -57,15 +57,15 @@ def plot_run(path: str | Path, out: str | Path | None = None, *, t: float | None
     scene = run.scene
     positions = _stored_particles(run.path, k) if particles else None
 
-    fig = plt.figure(figsize=(12, 7.5), layout="constrained")
-    grid = fig.add_gridspec(2, 2, width_ratios=(1.6, 1), height_ratios=(1.4, 1))
-    ax_map = fig.add_subplot(grid[0, :])
+    fig = plt.figure(figsize=(11, 8.5), layout="constrained")
+    top, bottom = fig.subfigures(2, 1, height_ratios=(1.3, 1))
+    ax_map = top.subplots()
     image = draw_overhead(ax_map, obs, scene, particles=positions)
-    fig.colorbar(image, ax=ax_map, label="h (mm)", shrink=0.8)
+    top.colorbar(image, ax=ax_map, label="h (mm)", fraction=0.03)
     ax_map.set_title(f"{scene.name} ({run.solver}): thickness at t = {obs.t:.3f} s, "
                      "white: h = 1 mm vacuum boundary")
 
-    ax_prof = fig.add_subplot(grid[1, 0])
+    ax_prof, ax_v = bottom.subplots(1, 2)
     yc = scene.obstacles[0].center[1] if scene.obstacles else 0.5 * (scene.chute.y_min + scene.chute.y_max)
     j = int(np.argmin(np.abs(obs.y - yc)))
     ax_prof.plot(obs.x * 1e3, obs.h[j] * 1e3, color="C0")
@@ -77,7 +77,6 @@ def plot_run(path: str | Path, out: str | Path | None = None, *, t: float | None
     ax_prof.set_ylabel("h (mm)")
     ax_prof.set_title(f"centre-line thickness at y = {obs.y[j] * 1e3:.0f} mm")
 
-    ax_v = fig.add_subplot(grid[1, 1])
     ax_v.plot(run.t, run.V_pa, color="C1")
     off = np.nonzero(~run.inlet)[0]
     if off.size:
