@@ -25,7 +25,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from server.encoding import decode_array, encode_value
-from server.schemas import TERMINAL_STATES, JobStatus, SessionInfo, SweepStatus
+from server.schemas import TERMINAL_STATES, FrameEvent, JobStatus, SessionInfo, StreamEnd, SweepStatus
 from solvers import PRESETS, Observation, Scene, load_scene
 
 from .errors import ClientError, GranflowConnectionError, JobFailedError, error_for_response
@@ -219,11 +219,13 @@ class Client:
                             continue
                         item = json.loads(line)
                         if "end" in item:
+                            StreamEnd.model_validate(item["end"])
                             return
+                        frame = FrameEvent.model_validate(item)
                         if grid is None:
                             grid = self.grid(job_id)
-                        last = item["index"]
-                        yield _frame(item, grid)
+                        last = frame.index
+                        yield _frame(frame, grid)
             except (httpx.RemoteProtocolError, httpx.ReadError) as exc:
                 retries += 1
                 if retries > reconnects:
@@ -322,20 +324,19 @@ class Client:
         self._request("DELETE", f"/v1/sessions/{session_id}")
 
 
-def _frame(item: Mapping[str, Any], grid: tuple[np.ndarray, np.ndarray, np.ndarray]) -> Frame:
+def _frame(event: FrameEvent, grid: tuple[np.ndarray, np.ndarray, np.ndarray]) -> Frame:
     x, y, solid = grid
-    fields = {name: decode_array(value) for name, value in item["fields"].items()}
-    v_pa = item["V_pa"]
+    fields = {name: decode_array(value.model_dump()) for name, value in event.fields.items()}
     obs = Observation(
-        t=item["t"],
+        t=event.t,
         h=fields.get("h"),
         u=fields.get("u"),
         v=fields.get("v"),
-        V_pa=float("nan") if v_pa is None else v_pa,
+        V_pa=float("nan") if event.V_pa is None else event.V_pa,
         x=x,
         y=y,
         solid=solid.astype(bool),
-        inlet=item["inlet"],
+        inlet=event.inlet,
     )
-    diagnostics = {k: float("nan") if v is None else v for k, v in item["diagnostics"].items()}
-    return Frame(index=item["index"], observation=obs, diagnostics=diagnostics)
+    diagnostics = {k: float("nan") if v is None else v for k, v in event.diagnostics.items()}
+    return Frame(index=event.index, observation=obs, diagnostics=diagnostics)

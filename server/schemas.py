@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -11,7 +10,6 @@ from solvers import PRESETS, InletSwitch, Scene, config_model, preset
 
 __all__ = [
     "FIELD_NAMES",
-    "JOB_STATES",
     "TERMINAL_STATES",
     "EncodedArray",
     "ErrorBody",
@@ -34,7 +32,6 @@ __all__ = [
 ]
 
 FIELD_NAMES = ("h", "u", "v")
-JOB_STATES = ("queued", "running", "done", "failed", "cancelled", "interrupted")
 TERMINAL_STATES = frozenset({"done", "failed", "cancelled", "interrupted"})
 
 FieldName = Literal["h", "u", "v"]
@@ -118,9 +115,6 @@ class JobSpec(BaseModel):
     scene: Scene
     config: dict[str, Any]
     fields: list[FieldName]
-
-    def n_frames(self) -> int:
-        return math.ceil(self.scene.t_end / self.scene.output_interval - 1e-9) + 1
 
 
 class JobStatus(BaseModel):
