@@ -60,3 +60,19 @@ def test_requeue_interrupted_reruns_the_job(tmp_path):
         job = client.wait(job_id, progress=False, timeout=120)
         assert job.status == "done" and job.frames == 11
         assert [j.id for j in client.jobs()] == [job_id]
+
+
+def test_sigterm_stops_running_jobs_and_records_them_interrupted(tmp_path):
+    from server.store import JobStore
+
+    data = tmp_path / "data"
+    scene = TINY_SCENE | {"t_end": 5.0, "output_interval": 0.01}
+    with serve(data, workers=1) as server, Client(server.url) as client:
+        job_id = client.submit(scene, config=TINY_CONFIG).id
+        wait_until(lambda: client.status(job_id).frames >= 2, 120, what="2 frames")
+        server.process.terminate()  # uvicorn shuts down gracefully, then re-raises SIGTERM
+        server.process.wait(timeout=15)
+    job = JobStore(data / "jobs.sqlite").get(job_id)
+    assert job.status == "interrupted" and job.error == "the server shut down"
+    with h5py.File(data / "runs" / f"{job_id}.h5", "r") as f:  # closed cleanly: no sealing needed
+        assert f["t"].shape[0] == job.frames >= 2
