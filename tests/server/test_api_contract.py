@@ -168,3 +168,16 @@ def test_scenes(api):
     # Eq. 15: m_dot = h0 W u0 rho_s = 0.015 * 0.04 * 1.1521 * 811.54 kg/s
     assert report["mass_flow_rate"] == pytest.approx(0.015 * 0.04 * 1.1521 * 811.54, rel=1e-12)
     assert api.get("/v1/scenes/paper-2022").json()["obstacles"][0]["center"] == [0.3, 0.1]
+
+
+def test_open_session_limit_answers_429_naming_it():
+    pytest.importorskip("granflow_env")
+    app = create_app(Settings(data_dir=_DATA / "sessions", max_sessions=1))
+    client = TestClient(app)
+    body = {"env_id": "granflow/Chute-v0", "kwargs": {"scene": TINY_SCENE, "config": TINY_CONFIG}}
+    first = client.post("/v1/sessions", json=body)
+    assert first.status_code == 201
+    response = client.post("/v1/sessions", json=body)
+    assert response.status_code == 429 and "max_sessions (1)" in detail_text(response)
+    assert client.delete(f"/v1/sessions/{first.json()['id']}").status_code == 204
+    assert client.post("/v1/sessions", json=body).status_code == 201
