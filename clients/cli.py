@@ -33,12 +33,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         config["fidelity"] = args.fidelity
     solver = make_solver(args.solver, scene, config)
     out = Path(args.out or f"runs/{scene.name}-{args.solver}.h5")
-    frames = run_to_file(solver, out, progress=not args.quiet)
+    frames = run_to_file(solver, out, progress=not args.quiet, particles=args.particles)
     print(f"wrote {frames} frames to {out}")
     if args.plot:
         from solvers.plotting import plot_run
 
-        png = plot_run(out, args.plot if args.plot != "auto" else out.with_suffix(".png"))
+        png = plot_run(out, args.plot if args.plot != "auto" else out.with_suffix(".png"),
+                       particles=args.particles)
         print(f"wrote {png}")
     return 0
 
@@ -85,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", help="solver config as JSON, e.g. '{\"cfl\": 0.4}'")
     p.add_argument("--out", help="run file path (default runs/<scene>-<solver>.h5)")
     p.add_argument("--plot", nargs="?", const="auto", help="also write a PNG (optional path)")
+    p.add_argument("--particles", action="store_true", help="DEM: store particle positions per frame")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_run)
 

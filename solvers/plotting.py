@@ -48,14 +48,14 @@ def plot_run(path: str | Path, out: str | Path | None = None, *, t: float | None
     """Write a PNG of a run file: overhead h map, centre-line thickness, V_pa history.
 
     ``t`` picks the snapshot (default: the last frame); ``particles`` overlays the
-    particle positions stored by DEM runs (group ``/particles``), if present.
+    particle positions stored by DEM runs (``granflow run --particles``), if present.
     """
     run = read_run(path)
     out = Path(out) if out else Path(path).with_suffix(".png")
     k = len(run) - 1 if t is None else run.index_at(t)
     obs = run.frame(k)
     scene = run.scene
-    positions = _stored_particles(run.path, k) if particles else None
+    positions = run.particles(k) if particles else None
 
     fig = plt.figure(figsize=(11, 8.5), layout="constrained")
     top, bottom = fig.subfigures(2, 1, height_ratios=(1.3, 1))
@@ -90,13 +90,3 @@ def plot_run(path: str | Path, out: str | Path | None = None, *, t: float | None
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
-
-
-def _stored_particles(path: Path, k: int) -> np.ndarray | None:
-    import h5py
-
-    with h5py.File(path, "r", swmr=True) as f:
-        group = f.get("particles")
-        if group is None or str(k) not in group:
-            return None
-        return group[str(k)][:]

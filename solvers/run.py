@@ -24,12 +24,14 @@ FrameCallback = Callable[[int, Observation, dict[str, float]], None]
 def run_to_file(solver: Solver, path: str | Path, *, t_end: float | None = None,
                 output_interval: float | None = None, progress: bool = True,
                 on_frame: FrameCallback | None = None,
-                should_stop: Callable[[], bool] | None = None) -> int:
+                should_stop: Callable[[], bool] | None = None, particles: bool = False) -> int:
     """Run ``solver`` from its current state to ``t_end`` writing a frame every ``output_interval``.
 
     Defaults come from the scene. Frame 0 is the current state. ``on_frame(k, obs,
     diagnostics)`` is called after each frame is on disk; ``should_stop()`` is polled
     between frames and ends the run early (the file keeps every finished frame).
+    ``particles`` also stores particle positions per frame (solvers with
+    ``particle_positions()``, i.e. the DEM).
     Returns the number of frames written.
     """
     scene = solver.scene
@@ -40,12 +42,18 @@ def run_to_file(solver: Solver, path: str | Path, *, t_end: float | None = None,
     if not (math.isfinite(interval) and interval > 0):
         raise ValueError(f"output_interval must be a finite number of seconds > 0, got {interval}")
     n_frames = math.ceil((t_end - solver.t) / interval - 1e-9)
+    if particles and not hasattr(solver, "particle_positions"):
+        raise ValueError(f"the {solver.kind} solver has no particles to store")
+
+    def positions():
+        return solver.particle_positions()["positions"] if particles else None
+
     obs = solver.observe()
     diag = solver.diagnostics()
     with RunWriter(path, solver_kind=solver.kind, scene=scene, config=solver.config,
                    x=obs.x, y=obs.y, solid=obs.solid, diagnostic_names=list(diag),
-                   describe=solver.describe()) as writer:
-        writer.append(obs, diag)
+                   describe=solver.describe(), particles=particles) as writer:
+        writer.append(obs, diag, positions())
         if on_frame:
             on_frame(0, obs, diag)
         bar = tqdm(total=round(t_end - solver.t, 6), unit="sim s", disable=not progress,
@@ -59,7 +67,7 @@ def run_to_file(solver: Solver, path: str | Path, *, t_end: float | None = None,
                 target = min(t_end, t0 + k * interval)
                 obs = solver.step(target - solver.t)
                 diag = solver.diagnostics()
-                writer.append(obs, diag)
+                writer.append(obs, diag, positions())
                 bar.update(round(obs.t - t0, 6) - bar.n)
                 bar.set_postfix(V_pa=f"{obs.V_pa:.3f}", inlet="on" if obs.inlet else "off")
                 if on_frame:

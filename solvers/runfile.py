@@ -8,6 +8,7 @@ Layout (format "granflow-run", version 1)::
     /t (nt), /inlet (nt), /V_pa (nt)
     /h, /u, /v (nt, ny, nx) float32, chunked by frame, gzip-compressed
     /diagnostics/<name> (nt)
+    /particles/positions (sum of n_k, 3) float32, /particles/start (nt + 1)   [optional, DEM]
 
 Every appended frame is flushed, so a run killed midway leaves a readable file with
 every finished frame. :func:`read_run` opens a file as a :class:`Run`.
@@ -46,14 +47,16 @@ def granflow_version() -> str:
 class RunWriter:
     """Append frames of one run to an HDF5 file; use as a context manager.
 
-    ``diagnostic_names`` declares the per-frame diagnostics; ``describe`` is stored as
+    ``diagnostic_names`` declares the per-frame diagnostics; ``particles`` adds the
+    optional ``/particles`` group (frame k's positions are rows start[k]:start[k+1]); ``describe`` is stored as
     JSON in the root attributes (what the solver chose and why). The file is in SWMR
     mode, so readers may open it (``swmr=True``) while frames are being appended.
     """
 
     def __init__(self, path: str | Path, *, solver_kind: str, scene: Scene, config: Any,
                  x: np.ndarray, y: np.ndarray, solid: np.ndarray,
-                 diagnostic_names: list[str], describe: Mapping[str, Any] | None = None):
+                 diagnostic_names: list[str], describe: Mapping[str, Any] | None = None,
+                 particles: bool = False):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = h5py.File(self.path, "w", libver="latest")
@@ -78,6 +81,13 @@ class RunWriter:
         group = f.create_group("diagnostics")
         for name in diagnostic_names:
             group.create_dataset(name, shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(256,))
+        if particles:
+            part = f.create_group("particles")
+            part.create_dataset("positions", shape=(0, 3), maxshape=(None, 3), dtype=np.float32,
+                                chunks=(16384, 3), compression="gzip", compression_opts=1)
+            part.create_dataset("start", data=np.zeros(1, dtype=np.int64), maxshape=(None,),
+                                chunks=(256,))
+        self._particles = particles
         self._nt = 0
         self._series = {name: f[name] for name in ("t", "inlet", "V_pa", *FIELDS)}
         self._diagnostics = dict(group.items())
@@ -88,8 +98,9 @@ class RunWriter:
         """Number of frames written."""
         return self._nt
 
-    def append(self, obs: Observation, diagnostics: Mapping[str, float]) -> None:
-        """Write one frame and flush it to disk."""
+    def append(self, obs: Observation, diagnostics: Mapping[str, float],
+               positions: np.ndarray | None = None) -> None:
+        """Write one frame (and, in a file with particles, their positions (n, 3), m) and flush."""
         k, series = self._nt, self._series
         unknown = diagnostics.keys() - self._diagnostics.keys()
         if unknown:
@@ -104,6 +115,15 @@ class RunWriter:
         for name, ds in self._diagnostics.items():
             ds.resize((k + 1,))
             ds[k] = float(diagnostics.get(name, math.nan))
+        if self._particles:
+            if positions is None:
+                raise ValueError("this run file stores particles: pass positions with every frame")
+            pos, start = self._file["particles/positions"], self._file["particles/start"]
+            first = int(start[k])
+            pos.resize((first + len(positions), 3))
+            pos[first:] = np.asarray(positions, dtype=np.float32)
+            start.resize((k + 2,))
+            start[k + 1] = first + len(positions)
         self._nt = k + 1
         self._file.flush()
 
@@ -150,6 +170,15 @@ class Run:
         """Every frame in time order."""
         for k in range(len(self)):
             yield self.frame(k)
+
+    def particles(self, k: int) -> np.ndarray | None:
+        """Particle positions (n, 3) of frame ``k``, m, or None when the run stored none."""
+        k = range(len(self))[k]
+        with h5py.File(self.path, "r", swmr=True) as f:
+            if "particles" not in f or f["particles/start"].shape[0] < k + 2:
+                return None
+            a, b = f["particles/start"][k:k + 2]
+            return f["particles/positions"][a:b].astype(np.float64)
 
     def index_at(self, t: float) -> int:
         """Index of the frame nearest to time t (s)."""
