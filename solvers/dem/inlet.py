@@ -8,7 +8,10 @@ u_k at its mid-height, and a new row of sites spaced a_y >= a across the inlet s
 appended at the zone's upstream end every time the previous row has moved a. Positions are
 jittered by less than (a - d_max) / 2 per axis, so inserted particles never overlap, and
 sites and diameters are drawn from a seeded generator. Particles become free when they
-cross x_min.
+cross x_min, or earlier when a free particle touches them: a jam that backs up into the
+zone (an obstacle close to the inlet) is then not rammed by the conveyor, and a layer
+whose entry free particles occupy skips its rows, so a choked inlet delivers less than
+m_dot (the particle counts stay exact).
 
 The layer count L (the top layer partly filled) is set so the number flux
 (n_row / a) sum_k f_k u_k times the mean parcel mass equals the scene's

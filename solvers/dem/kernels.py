@@ -45,6 +45,10 @@ N_COUNTERS = 9
 # -- float accumulators ------------------------------------------------------------
 MASS_ENTERED, MASS_LEFT = 0, 1
 
+# -- ``driven`` codes: 0 free; kinematic particles ------------------------------------
+INLET, TOUCHED, FIXED = 1, 2, 3
+"""In the inlet zone; inlet particle a free one touched (released next step); glued."""
+
 # -- status codes ------------------------------------------------------------------
 OK, NEED_CAPACITY, OVERLAP, TOO_MANY_CONTACTS, NOT_FINITE, TOO_FAST = 0, 1, 2, 3, 4, 5
 
@@ -211,6 +215,8 @@ def contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, 
                     vx = vel[i, 0] - vel[j, 0] + (wy * nz - wz * ny)
                     vy = vel[i, 1] - vel[j, 1] + (wz * nx - wx * nz)
                     vz = vel[i, 2] - vel[j, 2] + (wx * ny - wy * nx)
+                    if driven[j] == INLET:
+                        driven[j] = TOUCHED  # released next step
                     partner = pid[j]
                     hxi_new[i, nc, 0] = 0.0
                     hxi_new[i, nc, 1] = 0.0
@@ -314,15 +320,16 @@ def contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, 
 
 
 @njit(cache=True)
-def spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc, row_y,
-               sites, rng, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
+def spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc,
+               layer_blocked, row_y, sites, rng, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
                driven, in_domain, hn_cur, wxi, counters):
     """Advance each inlet layer's conveyor by ``dt`` and append the rows that are due.
 
     Layer k carries rows of ``row_y`` sites spaced ``IN_SPACING`` downslope at speed
     ``layer_u[k]``; a row of ``layer_fill[k]`` x sites (fractions accumulate exactly in
     ``layer_acc``) is appended each time the last one has moved one spacing. Sites are
-    picked and every coordinate jittered by at most ``IN_JITTER`` from ``rng``.
+    picked and every coordinate jittered by at most ``IN_JITTER`` from ``rng``. Rows of
+    layers marked in ``layer_blocked`` are skipped (the inlet is choked there).
     """
     if inlet_params[IN_ON] == 0.0:
         return
@@ -337,6 +344,8 @@ def spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, laye
         layer_phase[k] += layer_u[k] * dt
         while layer_phase[k] >= spacing:
             layer_phase[k] -= spacing
+            if layer_blocked[k] != 0:
+                continue
             x_row = x_spawn + layer_phase[k]
             layer_acc[k] += layer_fill[k] * n_row
             count = int(math.floor(layer_acc[k] + 1e-9))
@@ -371,7 +380,7 @@ def spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, laye
                 inv_inertia[i] = 1.0 / (0.4 * mass[i] * r_i * r_i)
                 pid[i] = counters[NEXT_ID]
                 counters[NEXT_ID] += 1
-                driven[i] = 1
+                driven[i] = INLET
                 in_domain[i] = 0
                 hn_cur[i] = 0
                 for w in range(wxi.shape[1]):
@@ -413,13 +422,21 @@ def _move(src, dst, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, p
 
 @njit(cache=True)
 def bookkeep(dt, params, counters, masses, pos, vel, omg, frc, trq, rad, mass, inv_mass,
-             inv_inertia, pid, driven, in_domain, hid, hxi, hn, hfn, hft, wxi, wfn, wft):
-    """Release inlet particles at x_min, wrap periodic y, count domain entries and exits,
-    and remove particles outside the kept region (compacting the arrays). Flags a
-    non-finite state and any particle moving more than its radius per step (contacts
-    would be missed)."""
+             inv_inertia, pid, driven, in_domain, hid, hxi, hn, hfn, hft, wxi, wfn, wft,
+             inlet_params, layer_blocked):
+    """Release inlet particles at x_min or once a free particle touched them (so a jam
+    backing up into the inlet zone is not rammed), mark inlet layers whose entry free
+    particles occupy (``layer_blocked``: their rows are skipped), wrap periodic y, count
+    domain entries and exits, and remove particles outside the kept region (compacting
+    the arrays). Flags a non-finite state and any particle moving more than its radius per
+    step (contacts would be missed)."""
     period = params[Y_PERIOD]
     y_origin = params[Y_ORIGIN]
+    spacing = inlet_params[IN_SPACING]
+    entry = inlet_params[IN_X_SPAWN] + 1.5 * spacing
+    n_layers = layer_blocked.shape[0]
+    for k in range(n_layers):
+        layer_blocked[k] = 0
     i = 0
     while i < counters[N]:
         x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
@@ -435,8 +452,12 @@ def bookkeep(dt, params, counters, masses, pos, vel, omg, frc, trq, rad, mass, i
         if period > 0.0:
             y = y_origin + (y - y_origin) % period
             pos[i, 1] = y
-        if driven[i] != 0 and x >= params[X_RELEASE]:
+        if driven[i] == TOUCHED or (driven[i] == INLET and x >= params[X_RELEASE]):
             driven[i] = 0
+        if driven[i] == 0 and n_layers > 0 and x < entry:
+            k = int(z / spacing)
+            for kk in range(max(k - 1, 0), min(k + 2, n_layers)):
+                layer_blocked[kk] = 1
         keep = (params[KEEP_X0] <= x <= params[KEEP_X1] and params[KEEP_Y0] <= y <= params[KEEP_Y1]
                 and params[KEEP_Z0] <= z <= params[KEEP_Z1])
         inside = (keep and driven[i] == 0 and params[DOM_X0] <= x <= params[DOM_X1]
@@ -479,8 +500,8 @@ def advance(n_steps, dt, max_spawn, pos, vel, omg, frc, trq, rad, mass, inv_mass
             pid, driven, in_domain, worst, hid_a, hxi_a, hn_a, hid_b, hxi_b, hn_b, hfn, hft,
             current, planes, cylinders, wall_mu, wall_mur, wxi, wfn, wft, cell_size, cell_of,
             cell_start, order, grid_f, grid_i, params, counters, masses,
-            inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc, row_y, sites,
-            rng):
+            inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc, layer_blocked,
+            row_y, sites, rng):
     """Take up to ``n_steps`` steps of ``dt`` s; stops early with a status in ``counters``.
 
     ``current[0]`` says which contact-list buffer (a: 0, b: 1) holds the present contacts;
@@ -498,11 +519,12 @@ def advance(n_steps, dt, max_spawn, pos, vel, omg, frc, trq, rad, mass, inv_mass
             hid_c, hxi_c, hn_c, hid_n, hxi_n, hn_n = hid_a, hxi_a, hn_a, hid_b, hxi_b, hn_b
         else:
             hid_c, hxi_c, hn_c, hid_n, hxi_n, hn_n = hid_b, hxi_b, hn_b, hid_a, hxi_a, hn_a
-        spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc, row_y,
-                   sites, rng, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
+        spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc,
+                   layer_blocked, row_y, sites, rng, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
                    driven, in_domain, hn_c, wxi, counters)
         bookkeep(dt, params, counters, masses, pos, vel, omg, frc, trq, rad, mass, inv_mass,
-                 inv_inertia, pid, driven, in_domain, hid_c, hxi_c, hn_c, hfn, hft, wxi, wfn, wft)
+                 inv_inertia, pid, driven, in_domain, hid_c, hxi_c, hn_c, hfn, hft, wxi, wfn, wft,
+                 inlet_params, layer_blocked)
         if counters[STATUS] != OK:
             return
         n = counters[N]

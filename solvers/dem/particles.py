@@ -177,6 +177,7 @@ class ParticleSystem:
         layers = len(inlet.layer_u) if inlet is not None else 0
         self._layer_phase = np.zeros(layers)
         self._layer_acc = np.zeros(layers)
+        self._layer_blocked = np.zeros(layers, dtype=np.int8)
         self._max_contacts = 16 if self.r_max <= 1.25 * self.r_min else 40
         self._allocate(max(n, 16))
         self.counters[K.N] = n
@@ -190,7 +191,7 @@ class ParticleSystem:
             fixed = np.asarray(fixed, dtype=bool).reshape(-1)
             if fixed.shape != (n,):
                 raise ValueError(f"fixed must have one entry per particle ({n}), got {fixed.shape}")
-            self.driven[:n] = fixed
+            self.driven[:n] = np.where(fixed, K.FIXED, 0)
         self.threads = threads
         self._auto_threads = 1
         self._count_initial_domain()
@@ -241,7 +242,7 @@ class ParticleSystem:
         inlet = self.inlet
         if inlet is None:
             empty = np.zeros(0)
-            return (np.zeros(8), empty, empty, empty, np.zeros(0), np.zeros(0), np.zeros(1))
+            return (np.zeros(8), empty, empty, empty, empty, empty, np.zeros(1))
         return (inlet.kernel_params(self._inlet_on), inlet.layer_z, inlet.layer_u,
                 inlet.layer_fill, self._layer_phase, self._layer_acc, inlet.row_y)
 
@@ -276,7 +277,7 @@ class ParticleSystem:
                   self.cylinders, self.wall_mu, self.wall_mur, self.wxi, self.wfn, self.wft,
                   c.cell_size, c.cell_of, c.cell_start, c.order, c.grid_f, c.grid_i,
                   self.params, self.counters, self.masses, inlet_params,
-                  lz, lu, lf, lp, la, ry, self.sites, self.rng)
+                  lz, lu, lf, lp, la, self._layer_blocked, ry, self.sites, self.rng)
 
     def _raise(self, status: int, i: int) -> None:
         x, y, z = self.pos[i]
@@ -348,7 +349,7 @@ class ParticleSystem:
         self._inlet_on = on
         if not on:
             n = self.n
-            keep = self.driven[:n] == 0
+            keep = ~np.isin(self.driven[:n], (K.INLET, K.TOUCHED))
             if not keep.all():
                 idx = np.nonzero(keep)[0]
                 m = len(idx)
@@ -359,6 +360,7 @@ class ParticleSystem:
                 self.counters[K.N] = m
             self._layer_phase[:] = 0.0
             self._layer_acc[:] = 0.0
+            self._layer_blocked[:] = 0
 
     # -- read access ----------------------------------------------------------------
 

@@ -198,3 +198,16 @@ def test_size_dispersity_inserts_parcels_across_the_diameter_range():
     assert d.max() - d.min() > 0.3
     assert solver.describe()["inlet_mass_flow_kg_s"] == pytest.approx(scene.mass_flow_rate(),
                                                                       rel=1e-9)
+
+
+def test_a_jam_backing_up_into_the_inlet_chokes_it_without_blowing_up():
+    """A cylinder 6 mm downstream of x_min: the jam reaches the inlet zone, whose particles
+    are released on touch instead of ramming it; the counts stay exact."""
+    scene = OBSTACLE.model_copy(update={
+        "obstacles": [Obstacle(center=(0.011, 0.015), diameter=0.01)], "t_end": 0.1})
+    solver = make_solver("dem", scene, PAPER_MATERIAL)
+    solver.step(0.1)
+    d = solver.diagnostics()
+    assert d["n_particles"] == d["n_entered"] - d["n_left"]
+    assert d["n_simulated"] == d["n_inserted"] - d["n_removed"]
+    assert d["mass_out"] < 0.9 * scene.mass_flow_rate() * 0.1
