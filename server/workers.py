@@ -178,18 +178,26 @@ class LocalBackend(Backend):
         self.slots = workers
         self._flags = flags_dir
         self._flags.mkdir(parents=True, exist_ok=True)
-        self._pool = cf.ProcessPoolExecutor(
-            max_workers=workers,
+        self._numba_threads = numba_threads
+        self._pool = self._new_pool()
+
+    def _new_pool(self) -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(
+            max_workers=self.slots,
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_init_worker,
-            initargs=(numba_threads,),
+            initargs=(self._numba_threads,),
         )
 
     def _flag(self, job_id: str) -> Path:
         return self._flags / f"{job_id}.stop"
 
     def submit(self, job_id: str, spec: JobSpec, run_path: Path) -> cf.Future:
+        """Start a job; a pool broken by a worker that died (its jobs failed) is replaced."""
         self._flag(job_id).unlink(missing_ok=True)
+        if self._pool._broken:
+            self._pool.shutdown(wait=False)
+            self._pool = self._new_pool()
         return self._pool.submit(
             _execute_local,
             spec.model_dump(mode="json"),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
 
 import h5py
 from service_cases import TINY_CONFIG, TINY_SCENE, serve, wait_until
@@ -76,3 +77,28 @@ def test_sigterm_stops_running_jobs_and_records_them_interrupted(tmp_path):
     assert job.status == "interrupted" and job.error == "the server shut down"
     with h5py.File(data / "runs" / f"{job_id}.h5", "r") as f:  # closed cleanly: no sealing needed
         assert f["t"].shape[0] == job.frames >= 2
+
+
+def test_a_worker_killed_mid_job_fails_that_job_and_the_next_one_runs(tmp_path):
+    scene = TINY_SCENE | {"t_end": 5.0, "output_interval": 0.01}
+    with serve(tmp_path / "data", workers=1) as server, Client(server.url) as client:
+        doomed = client.submit(scene, config=TINY_CONFIG).id
+        wait_until(lambda: client.status(doomed).frames >= 2, 120, what="2 frames")
+        children = subprocess.run(
+            ["ps", "-ww", "-o", "pid=,args=", "--ppid", str(server.process.pid)],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.splitlines()
+        workers = [int(line.split()[0]) for line in children if "multiprocessing.spawn" in line]
+        assert len(workers) == 1, children
+        (worker,) = workers
+        os.kill(worker, signal.SIGKILL)
+        failed = wait_until(
+            lambda: (s := client.status(doomed)).status == "failed" and s,
+            30,
+            what="the job of the killed worker failed",
+        )
+        assert "BrokenProcessPool" in failed.error and failed.frames >= 2
+        after = client.submit(TINY_SCENE, config=TINY_CONFIG).id
+        assert client.wait(after, progress=False, timeout=120).status == "done"
