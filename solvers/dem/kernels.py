@@ -4,8 +4,9 @@ One step (kick-drift-kick velocity Verlet for translation and rotation):
 
 1. half kick of free particles with last step's forces and torques, drift of all
    particles (inlet-zone particles move kinematically at their inlet velocity);
-2. inlet rows spawned (:mod:`solvers.dem.inlet`), inlet particles released at x_min,
-   domain entries/exits counted and particles past the outflow removed;
+2. inlet rows spawned (:mod:`solvers.dem.inlet`), inlet particles released at x_min (or
+   once a free particle touched them), domain entries/exits counted and particles past the
+   outflow removed;
 3. linked cells rebuilt (:mod:`solvers.dem.neighbours`) and contact forces evaluated per
    particle in parallel: each particle visits all its contacts itself (each pair is computed
    twice, bit-exactly antisymmetric), so no atomics are needed and the result does not

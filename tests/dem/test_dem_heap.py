@@ -3,7 +3,9 @@
 A quasi-two-dimensional ridge: a column of 2 mm spheres poured in a slot five diameters
 wide (periodic across) onto a rough base of glued spheres, settled, and its flanks fitted.
 Contacts are softened (E = 0.1 MPa) to keep the test short; the angle of a settled heap
-hardly depends on stiffness.
+hardly depends on stiffness. Pours are chaotic: over four jitter seeds the angles were
+(mu_pp, mu_r) = (0.1, 0.1): 9.6 +- 0.8 deg, (0.5, 0.1): 23.4 +- 1.0, (0.5, 0.0): 12.2 +- 2.3,
+(0.5, 0.2): 36.7 +- 0.5, so the compared cases are several standard deviations apart.
 """
 
 from __future__ import annotations
@@ -57,7 +59,7 @@ def repose_angle(friction_pp: float, rolling: float) -> float:
 
 @pytest.fixture(scope="module")
 def angles():
-    cases = {(0.1, 0.05): None, (0.5, 0.05): None, (0.5, 0.0): None, (0.5, 0.2): None}
+    cases = ((0.1, 0.1), (0.5, 0.1), (0.5, 0.0), (0.5, 0.2))
     out = {case: repose_angle(*case) for case in cases}
     print("repose angles (mu_pp, mu_r) -> deg:",
           {k: round(v, 1) for k, v in out.items()})
@@ -65,11 +67,11 @@ def angles():
 
 
 def test_repose_angle_increases_with_sliding_friction(angles):
-    assert angles[(0.1, 0.05)] < angles[(0.5, 0.05)]
+    assert angles[(0.1, 0.1)] < angles[(0.5, 0.1)]
 
 
 def test_repose_angle_increases_with_rolling_friction(angles):
-    assert angles[(0.5, 0.0)] < angles[(0.5, 0.05)] < angles[(0.5, 0.2)]
+    assert angles[(0.5, 0.0)] < angles[(0.5, 0.1)] < angles[(0.5, 0.2)]
 
 
 def test_repose_angles_are_those_of_granular_heaps(angles):
