@@ -13,9 +13,9 @@ import threading
 import time
 from pathlib import Path
 
-from .runfiles import RunReaders
+from .runfiles import RunReaders, seal
 from .store import JobRecord, JobStore
-from .workers import Backend
+from .workers import Backend, JobError
 
 __all__ = ["Dispatcher"]
 
@@ -123,11 +123,19 @@ class Dispatcher:
                 self.backend.cancel(job_id)
 
     def _finished(self, job_id: str, future: cf.Future) -> None:
-        frames, t = self.readers.frames_on_disk(self.run_path(job_id), writer_active=False)
+        path = self.run_path(job_id)
         job = self.store.get(job_id)
         try:
             result = future.result()
+        except JobError as exc:
+            frames, t = self.readers.frames_on_disk(path, writer_active=False)
+            self.store.finish(job_id, "failed", t=t, frames=frames, error=str(exc))
+            log.info("job %s failed: %s", job_id, exc)
         except Exception as exc:
+            # the worker died: its last frame may be unfinished and the file marked open
+            frames, t = self.readers.frames_on_disk(path, writer_active=True)
+            if path.is_file():
+                seal(path, frames)
             self.store.finish(job_id, "failed", t=t, frames=frames, error=f"{type(exc).__name__}: {exc}")
             log.info("job %s failed: %s", job_id, exc)
         else:

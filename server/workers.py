@@ -23,11 +23,18 @@ from typing import Any
 
 from .schemas import JobSpec
 
-__all__ = ["Backend", "DaskBackend", "LocalBackend", "execute_job", "make_backend"]
+__all__ = ["Backend", "DaskBackend", "JobError", "LocalBackend", "execute_job", "make_backend"]
 
 
 class JobStopped(Exception):
     """Raised inside a job's solver step when its stop flag goes up."""
+
+
+class JobError(Exception):
+    """The job itself failed (bad input, a diverged solver): its run file was closed cleanly.
+
+    Any other exception from a backend future means the worker died mid-write.
+    """
 
 
 _STOP_POLL = 0.1
@@ -100,7 +107,10 @@ def execute_job(spec: dict[str, Any], run_path: str, should_stop: Callable[[], b
     from solvers.run import run_to_file
 
     job = JobSpec.model_validate(spec)
-    solver = _StoppableSolver(make_solver(job.solver, job.scene, job.config), should_stop)
+    try:
+        solver = _StoppableSolver(make_solver(job.solver, job.scene, job.config), should_stop)
+    except Exception as exc:
+        raise JobError(f"{type(exc).__name__}: {exc}") from None
     last: dict[str, float | None] = {}
     frames, t = 0, solver.t
 
@@ -115,6 +125,8 @@ def execute_job(spec: dict[str, Any], run_path: str, should_stop: Callable[[], b
         run_to_file(solver, run_path, progress=False, on_frame=on_frame, should_stop=should_stop)
     except JobStopped:
         pass
+    except Exception as exc:
+        raise JobError(f"{type(exc).__name__}: {exc}") from None
     finally:
         solver.close()
     summary = {k: None if v is None or not math.isfinite(v) else float(v) for k, v in last.items()}
