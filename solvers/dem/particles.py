@@ -171,8 +171,7 @@ class ParticleSystem:
         self.counters = np.zeros(K.N_COUNTERS, dtype=np.int64)
         self.masses = np.zeros(2)
         self.current = np.zeros(1, dtype=np.int64)
-        self.rng = np.array([np.uint64(seed) * np.uint64(0x2545F4914F6CDD1D) + np.uint64(1)],
-                            dtype=np.uint64)
+        self.rng = np.array([(int(seed) * 0x2545F4914F6CDD1D + 1) % 2**64], dtype=np.uint64)
         self._inlet_on = inlet is not None
         layers = len(inlet.layer_u) if inlet is not None else 0
         self._layer_phase = np.zeros(layers)
