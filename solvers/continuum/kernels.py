@@ -93,12 +93,13 @@ def _face_flux(hl, ul, vl, hr, ur, vr, locked, g_n):
 
 
 @njit(cache=True, inline="always")
-def _reconstruct(h, up, uq, solid, j0, i0, dj, di, side, theta):
-    """Face state (h, u_p, u_q) of cell (j0, i0) on its +side (side=+1) or -side (-1).
+def _cell_faces(h, up, uq, solid, j0, i0, dj, di, theta):
+    """States (h, u_p, u_q) on the -side and +side faces of cell (j0, i0) along (dj, di).
 
-    Thickness and the velocities (u_p normal to the face, u_q along it) are
-    reconstructed, so face velocities stay within their neighbours' range; solid
-    neighbours are replaced by the mirror image of the cell (h, -u_p, u_q).
+    Thickness and the velocities (u_p normal to the faces, u_q along them) are
+    reconstructed from one three-cell stencil, so face velocities stay within their
+    neighbours' range; solid neighbours are replaced by the mirror image of the cell
+    (h, -u_p, u_q). Returns (h-, up-, uq-, h+, up+, uq+).
     """
     h0 = h[j0, i0]
     up0 = up[j0, i0]
@@ -112,30 +113,25 @@ def _reconstruct(h, up, uq, solid, j0, i0, dj, di, side, theta):
         hp, upp, uqp = h0, -up0, uq0
     else:
         hp, upp, uqp = h[jp, ip], up[jp, ip], uq[jp, ip]
-    s = 0.5 * side
-    return (
-        h0 + s * _slope(hm, h0, hp, theta),
-        up0 + s * _slope(upm, up0, upp, theta),
-        uq0 + s * _slope(uqm, uq0, uqp, theta),
-    )
+    sh = 0.5 * _slope(hm, h0, hp, theta)
+    sp = 0.5 * _slope(upm, up0, upp, theta)
+    sq = 0.5 * _slope(uqm, uq0, uqp, theta)
+    return h0 - sh, up0 - sp, uq0 - sq, h0 + sh, up0 + sp, uq0 + sq
 
 
 @njit(cache=True, inline="always")
-def _wall_or_face_flux(h, up, uq, solid, rest, jl, il, jr, ir, dj, di, theta, g_n):
-    """Flux from cell (jl, il) to its neighbour (jr, ir) = (jl + dj, il + di)."""
-    sl = solid[jl, il]
-    sr = solid[jr, ir]
-    if sl and sr:
+def _pair_flux(solid_l, solid_r, locked, hl, ul, vl, hr, ur, vr, g_n):
+    """Flux through a face from the left cell's +side state to the right cell's -side state.
+
+    A solid cell on one side makes the face a slip wall: the state beyond it is the
+    mirror (h, -u, v) of the fluid side's, so no mass crosses.
+    """
+    if solid_l and solid_r:
         return 0.0, 0.0, 0.0, 0.0
-    if sr:
-        hl, ul, vl = _reconstruct(h, up, uq, solid, jl, il, dj, di, 1.0, theta)
+    if solid_r:
         return _face_flux(hl, ul, vl, hl, -ul, vl, False, g_n)
-    if sl:
-        hr, ur, vr = _reconstruct(h, up, uq, solid, jr, ir, dj, di, -1.0, theta)
+    if solid_l:
         return _face_flux(hr, -ur, vr, hr, ur, vr, False, g_n)
-    hl, ul, vl = _reconstruct(h, up, uq, solid, jl, il, dj, di, 1.0, theta)
-    hr, ur, vr = _reconstruct(h, up, uq, solid, jr, ir, dj, di, -1.0, theta)
-    locked = rest[jl, il] and rest[jr, ir]
     return _face_flux(hl, ul, vl, hr, ur, vr, locked, g_n)
 
 
@@ -154,44 +150,81 @@ def x_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, fh, fm, fn, speed):
     """Fluxes through the x-faces of the active cells of every interior row.
 
     Face i of row j (stored at ``f*[j, i]``) separates cells i - 1 and i; row j's
-    active cells are ``lo[j] <= i <= hi[j]`` (none when lo > hi). ``speed[j]``
+    active cells are ``lo[j] <= i <= hi[j]`` (none when lo > hi). Each cell is
+    reconstructed once, its +side state carried to the next face. ``speed[j]``
     receives the row's largest wave speed, m/s.
     """
     ny_tot = h.shape[0]
     for j in prange(GHOST, ny_tot - GHOST):
         smax = 0.0
         if lo[j] <= hi[j]:
+            _, _, _, eh, eu, ev = _cell_faces(h, u, v, solid, j, lo[j] - 1, 0, 1, theta)
             for i in range(lo[j], hi[j] + 2):
-                a, b, c, s = _wall_or_face_flux(h, u, v, solid, rest, j, i - 1, j, i, 0, 1,
-                                                theta, g_n)
+                wh, wu, wv, nh, nu, nv = _cell_faces(h, u, v, solid, j, i, 0, 1, theta)
+                a, b, c, s = _pair_flux(solid[j, i - 1], solid[j, i], rest[j, i - 1] and rest[j, i],
+                                        eh, eu, ev, wh, wu, wv, g_n)
                 fh[j, i] = a
                 fm[j, i] = b
                 fn[j, i] = c
                 smax = max(smax, s)
+                eh, eu, ev = nh, nu, nv
         speed[j] = smax
+
+
+@njit(cache=True, inline="always")
+def _row_faces(h, u, v, solid, j, lo, hi, theta, out):
+    """South (-y) and north (+y) face states of the cells lo..hi of row j into out[0:6]."""
+    for i in range(lo, hi + 1):
+        # along y the normal velocity is v and the tangential one u
+        sh, sv, su, nh, nv, nu = _cell_faces(h, v, u, solid, j, i, 1, 0, theta)
+        out[0, i] = sh
+        out[1, i] = sv
+        out[2, i] = su
+        out[3, i] = nh
+        out[4, i] = nv
+        out[5, i] = nu
 
 
 @njit(cache=True, parallel=True)
-def y_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, gh, gm, gn, speed):
+def y_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, gh, gm, gn, speed, rows):
     """Fluxes through the y-faces: face j of column i (``g*[j, i]``) separates rows j - 1 and j.
 
     Computed for the union of the active ranges of the two rows; ``speed[j]`` gets
-    the largest wave speed over face row j, m/s.
+    the largest wave speed over face row j, m/s. Face rows are split into
+    ``rows.shape[0]`` blocks; each block reconstructs every row once into its two
+    row buffers ``rows[block]`` (shape (2, 6, NX)).
     """
     ny_tot = h.shape[0]
-    for j in prange(GHOST, ny_tot - GHOST + 1):
-        a_lo = min(lo[j - 1], lo[j])
-        a_hi = max(hi[j - 1], hi[j])
-        smax = 0.0
-        for i in range(a_lo, a_hi + 1):
-            # the velocity normal to a y-face is v, the one along it u
-            a, b, c, s = _wall_or_face_flux(h, v, u, solid, rest, j - 1, i, j, i, 1, 0,
-                                            theta, g_n)
-            gh[j, i] = a
-            gn[j, i] = b
-            gm[j, i] = c
-            smax = max(smax, s)
-        speed[j] = smax
+    first, last = GHOST, ny_tot - GHOST
+    n_blocks = rows.shape[0]
+    per = (last - first + n_blocks) // n_blocks
+    for block in prange(n_blocks):
+        j0 = first + block * per
+        j1 = min(j0 + per, last + 1)
+        if j0 >= j1:
+            continue
+        below, above = rows[block, 0], rows[block, 1]
+        r_lo = min(lo[j0 - 1], lo[j0], lo[min(j0 + 1, ny_tot - 1)])
+        r_hi = max(hi[j0 - 1], hi[j0], hi[min(j0 + 1, ny_tot - 1)])
+        _row_faces(h, u, v, solid, j0 - 1, max(r_lo, GHOST), r_hi, theta, below)
+        for j in range(j0, j1):
+            jn = min(j + 1, ny_tot - 1)
+            r_lo = max(min(lo[j - 1], lo[j], lo[jn]), GHOST)
+            r_hi = max(hi[j - 1], hi[j], hi[jn])
+            _row_faces(h, u, v, solid, j, r_lo, r_hi, theta, above)
+            a_lo = min(lo[j - 1], lo[j])
+            a_hi = max(hi[j - 1], hi[j])
+            smax = 0.0
+            for i in range(a_lo, a_hi + 1):
+                a, b, c, s = _pair_flux(solid[j - 1, i], solid[j, i], rest[j - 1, i] and rest[j, i],
+                                        below[3, i], below[4, i], below[5, i],
+                                        above[0, i], above[1, i], above[2, i], g_n)
+                gh[j, i] = a
+                gn[j, i] = b
+                gm[j, i] = c
+                smax = max(smax, s)
+            speed[j] = smax
+            below, above = above, below
 
 
 @njit(cache=True, inline="always")

@@ -74,6 +74,7 @@ class ContinuumSolver(Solver):
         self._U1 = [np.zeros(shape) for _ in range(3)]
         self._U2 = [np.zeros(shape) for _ in range(3)]
         self._vel = [np.zeros(shape) for _ in range(2)]
+        self._row_buffers = np.zeros((min(4 * numba.config.NUMBA_NUM_THREADS, shape[0]), 2, 6, shape[1]))
         ny_tot, nx_tot = shape
         self._fx = [np.zeros((ny_tot, nx_tot + 1)) for _ in range(3)]
         self._fy = [np.zeros((ny_tot + 1, nx_tot)) for _ in range(3)]
@@ -217,7 +218,7 @@ class ContinuumSolver(Solver):
         use_y = grid.mode != "1d"
         if use_y:
             K.y_fluxes(h, u, v, solid, rest, lo, hi, self._theta, self._g_n, gh, gm, gn,
-                       self._speed_y)
+                       self._speed_y, self._row_buffers)
         for s, d in zip(src, dst, strict=True):
             if d is not s:
                 d[:] = s
