@@ -1,0 +1,505 @@
+"""Speed against accuracy of both granflow solvers on the paper scene (``paper-2022``).
+
+Every case runs the paper's 1.3 s (run-up, steady state, inlet off at 1.0 s, run-out)
+in its own process (clean peak memory, kernels compiled by a warm-up run first) and
+caches its result as JSON under ``benchmarks/results/speed_accuracy/``, so an
+interrupted study resumes where it stopped. The report, ``docs/speed-accuracy.md``,
+and its figures under ``docs/figures/`` are written from whatever is cached.
+
+    python benchmarks/speed_accuracy.py                      # run missing cases, write the report
+    python benchmarks/speed_accuracy.py --cases 'continuum-*' # only the matching cases
+    python benchmarks/speed_accuracy.py --report-only        # rewrite the report from the cache
+
+Continuum: dx in {4, 2, 1, 0.5} mm x limiter {minmod, mc} x fidelity {auto, full}
+(0.5 mm only with auto). DEM: particle_scale, stiffness_scale and dt_fraction varied
+one at a time from the default reduced model, and the half domain against the full one.
+
+The steady diagnostics (h1, u1, Fr1, h2, SSD/D, vacuum length) are the mean over the
+frames in [0.9, 1.0] s (every 0.01 s; the DEM is noisy, the continuum steady); the
+V_pa history is compared frame by frame over the whole 1.3 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+import math
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results" / "speed_accuracy"
+DOC = ROOT / "docs" / "speed-accuracy.md"
+FIGURES = ROOT / "docs" / "figures"
+PAPER = json.loads((ROOT / "tests" / "data" / "paper_2022.json").read_text())
+
+FRAME = 0.01
+"""Simulated seconds between recorded frames."""
+STEADY = (0.9, 1.0)
+"""Window (s) over which the steady diagnostics are averaged."""
+T_END = 1.3
+QUANTITIES = ("h1", "u1", "Fr1", "h2", "ssd_over_d", "vacuum_length")
+TABLE_II_KEYS = {"h1": ("h1_mm", 1e-3), "u1": ("u1_m_per_s", 1.0), "Fr1": ("Fr1", 1.0),
+                 "h2": ("h2_mm", 1e-3), "ssd_over_d": ("ssd_over_diameter", 1.0)}
+DEM_BASELINE = {"particle_scale": 4.0, "stiffness_scale": 0.1, "dt_fraction": 0.2, "fidelity": "auto"}
+
+
+def _continuum_cases() -> dict[str, dict]:
+    cases = {}
+    for dx_mm in (4.0, 2.0, 1.0, 0.5):
+        for limiter in ("minmod", "mc"):
+            for fidelity in ("auto", "full"):
+                if dx_mm == 0.5 and fidelity == "full":
+                    continue
+                cases[f"continuum-dx{dx_mm:g}-{limiter}-{fidelity}"] = {
+                    "solver": "continuum",
+                    "config": {"dx": dx_mm * 1e-3, "limiter": limiter, "fidelity": fidelity}}
+    return cases
+
+
+def _dem_cases() -> dict[str, dict]:
+    cases = {"dem-baseline": {"solver": "dem", "config": dict(DEM_BASELINE)}}
+    for knob, values in (("particle_scale", (6.0, 3.0)), ("stiffness_scale", (0.03, 0.3)),
+                         ("dt_fraction", (0.4, 0.5)), ("fidelity", ("full",))):
+        for value in values:
+            cases[f"dem-{knob}-{value:g}" if knob != "fidelity" else "dem-fidelity-full"] = {
+                "solver": "dem", "config": {**DEM_BASELINE, knob: value}}
+    return cases
+
+
+CASES = {**_continuum_cases(), **_dem_cases()}
+"""Case id -> solver kind and config, in the order they run (cheap and coarse first; the
+0.5 mm continuum runs go last)."""
+ORDER = sorted(CASES, key=lambda c: (c.startswith("continuum-dx0.5"), not c.startswith("continuum")))
+DEM_REFERENCE = "dem-particle_scale-3"
+"""The finest DEM affordable here (parcels of 3 mm; the paper's particles are 1 mm)."""
+
+
+# -- one case (in its own process) ------------------------------------------------------
+
+def run_case(case_id: str) -> dict:
+    """Run one case from t = 0 to T_END, recording diagnostics every FRAME seconds."""
+    from solvers import make_solver
+
+    case = CASES[case_id]
+    kind, config = case["solver"], case["config"]
+    warm = dict(config, dx=8e-3) if kind == "continuum" else dict(config, particle_scale=10.0)
+    make_solver(kind, "paper-2022", warm).step(0.02)  # compile (or load) the kernels
+    load_before = os.getloadavg()
+    wall = cpu = 0.0
+    start, cpu_start = time.perf_counter(), time.process_time()
+    solver = make_solver(kind, "paper-2022", config)
+    wall += time.perf_counter() - start
+    cpu += time.process_time() - cpu_start
+    frames: list[dict] = []
+    n_frames = round(T_END / FRAME)
+    for k in range(1, n_frames + 1):
+        start, cpu_start = time.perf_counter(), time.process_time()
+        solver.step(k * FRAME - solver.t)
+        wall += time.perf_counter() - start
+        cpu += time.process_time() - cpu_start
+        diag = solver.diagnostics()
+        frames.append({"t": round(solver.t, 6), **{key: float(val) for key, val in diag.items()}})
+    work = {"steps": solver.steps, "cell_updates": solver.cell_updates} if kind == "continuum" else {
+        "steps": round(T_END / solver.system.dt),
+        "particle_steps": float(sum(f["n_simulated"] for f in frames) / len(frames)
+                                * T_END / solver.system.dt)}
+    return {
+        "case": case_id, "solver": kind, "config": config, "wall_s": wall, "cpu_s": cpu,
+        "simulated_s": T_END, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "load_average_before": load_before, "load_average_after": os.getloadavg(),
+        "describe": json.loads(json.dumps(solver.describe(), default=str)), "frames": frames,
+        "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"), **work,
+    }
+
+
+def run_missing(pattern: str, timeout_s: float) -> None:
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    for case_id in ORDER:
+        path = RESULTS / f"{case_id}.json"
+        if path.exists() or not fnmatch.fnmatch(case_id, pattern):
+            continue
+        print(f"running {case_id} ...", flush=True)
+        try:
+            out = subprocess.run([sys.executable, __file__, "--case", case_id], check=True,
+                                 capture_output=True, text=True, timeout=timeout_s).stdout
+        except subprocess.CalledProcessError as err:
+            print(f"  {case_id} failed:\n{err.stderr[-2000:]}", flush=True)
+            continue
+        except subprocess.TimeoutExpired:
+            print(f"  {case_id} took longer than {timeout_s:.0f} s; skipped", flush=True)
+            continue
+        result = json.loads(out.strip().splitlines()[-1])
+        path.write_text(json.dumps(result))
+        print(f"  {result['wall_s']:.1f} s wall, {result['cpu_s']:.1f} s CPU", flush=True)
+
+
+# -- analysis ----------------------------------------------------------------------------
+
+def load_results() -> dict[str, dict]:
+    out = {}
+    for case_id in ORDER:
+        path = RESULTS / f"{case_id}.json"
+        if path.exists():
+            out[case_id] = json.loads(path.read_text())
+    return out
+
+
+def steady(result: dict) -> dict[str, float]:
+    """Mean of each diagnostic over the steady window (NaN frames left out)."""
+    rows = [f for f in result["frames"] if STEADY[0] - 1e-9 <= f["t"] <= STEADY[1] + 1e-9]
+    out = {}
+    for key in (*QUANTITIES, "h2_theory", "mass_balance", "mass_in"):
+        vals = np.array([r.get(key, math.nan) for r in rows], dtype=float)
+        out[key] = float(np.nanmean(vals)) if np.isfinite(vals).any() else math.nan
+    return out
+
+
+def v_pa(result: dict) -> np.ndarray:
+    return np.array([f["V_pa"] for f in result["frames"]])
+
+
+def rel_err(a: float, ref: float) -> float:
+    if not (math.isfinite(a) and math.isfinite(ref)) or ref == 0.0:
+        return math.nan
+    return abs(a - ref) / abs(ref)
+
+
+def errors_against(result: dict, ref: dict) -> dict[str, float]:
+    """Relative errors of the steady quantities and of the V_pa history (RMS over the mean)."""
+    a, b = steady(result), steady(ref)
+    out = {q: rel_err(a[q], b[q]) for q in QUANTITIES}
+    va, vb = v_pa(result), v_pa(ref)
+    out["V_pa_history"] = float(np.sqrt(np.mean((va - vb) ** 2)) / np.mean(vb))
+    return out
+
+
+def paper_errors(result: dict) -> dict[str, float]:
+    column = "continuum" if result["solver"] == "continuum" else "dem"
+    col = PAPER["table_II"]["columns"].index(column)
+    a = steady(result)
+    return {q: rel_err(a[q], PAPER["table_II"][key][col] * scale)
+            for q, (key, scale) in TABLE_II_KEYS.items()}
+
+
+def headline(errors: dict[str, float], keys=("h1", "u1", "Fr1", "h2", "V_pa_history")) -> float:
+    """The largest relative error over the given quantities (the Pareto ordinate)."""
+    vals = [errors[k] for k in keys if k in errors and math.isfinite(errors[k])]
+    return max(vals) if vals else math.nan
+
+
+def observed_order(coarse: float, mid: float, fine: float) -> float:
+    """p = log2(|q_coarse - q_mid| / |q_mid - q_fine|) for a grid ratio of 2."""
+    d1, d2 = abs(coarse - mid), abs(mid - fine)
+    if not (math.isfinite(d1) and math.isfinite(d2)) or d1 == 0.0 or d2 == 0.0:
+        return math.nan
+    return math.log2(d1 / d2)
+
+
+def continuum_reference(results: dict[str, dict]) -> str | None:
+    for dx in ("0.5", "1", "2", "4"):
+        if f"continuum-dx{dx}-minmod-auto" in results:
+            return f"continuum-dx{dx}-minmod-auto"
+    return None
+
+
+def _fmt(x: float, digits: int = 3) -> str:
+    if x is None or not math.isfinite(x):
+        return "-"
+    return f"{x:.{digits}g}"
+
+
+def _pct(x: float) -> str:
+    return "-" if x is None or not math.isfinite(x) else f"{100 * x:.2g} %"
+
+
+# -- report --------------------------------------------------------------------------------
+
+def _speed(result: dict) -> str:
+    if result["solver"] == "continuum":
+        return f"{result['cell_updates'] / result['wall_s'] / 1e6:.2f} M cell-updates/s"
+    return f"{result['particle_steps'] / result['wall_s'] / 1e6:.2f} M particle-steps/s"
+
+
+def continuum_section(results: dict[str, dict]) -> list[str]:
+    cont = {k: v for k, v in results.items() if k.startswith("continuum")}
+    if not cont:
+        return ["No continuum case has finished yet."]
+    ref_id = continuum_reference(results)
+    ref = results[ref_id]
+    lines = [
+        f"Reference: `{ref_id}` (the finest run). Errors are relative: |q - q_ref| / |q_ref| for "
+        "the steady quantities (mean over 0.9-1.0 s), RMS(V_pa - V_pa_ref) / mean(V_pa_ref) "
+        "over the 131 frames of 0-1.3 s for the V_pa history. Cell updates count the cells "
+        "actually computed (auto skips dry cells and computes the half domain).", "",
+        "| case | mode | wall s | CPU s | M cell-updates/s | peak RSS MB | h1 mm | u1 m/s | Fr1 | h2 mm "
+        "| SSD/D | vacuum mm | err h1 | err u1 | err Fr1 | err h2 | err SSD | err vacuum | err V_pa(t) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for case_id, r in cont.items():
+        s, e = steady(r), errors_against(r, ref)
+        lines.append(
+            f"| {case_id} | {r['describe']['mode']} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | "
+            f"{r['cell_updates'] / r['wall_s'] / 1e6:.2f} | {r['peak_rss_mb']:.0f} | "
+            f"{s['h1'] * 1e3:.2f} | {s['u1']:.3f} | {s['Fr1']:.2f} | {s['h2'] * 1e3:.1f} | "
+            f"{s['ssd_over_d']:.3f} | {s['vacuum_length'] * 1e3:.1f} | "
+            + " | ".join("ref" if case_id == ref_id else _pct(e[q])
+                         for q in (*QUANTITIES, "V_pa_history")) + " |")
+    lines += ["", "### Observed order of convergence", "",
+              "p = log2(|q(2 dx) - q(dx)| / |q(dx) - q(dx/2)|) from three grids (fidelity auto). "
+              "A jump captured on a grid converges at first order at best; values far from "
+              "1-2 or negative mean the differences are not yet in the asymptotic range "
+              "(or are at the round-off of a diagnostic read on cell centres).", "",
+              "| limiter | grids (mm) | " + " | ".join(QUANTITIES) + " |",
+              "|---|---|" + "---:|" * len(QUANTITIES)]
+    for limiter in ("minmod", "mc"):
+        for grids in (("4", "2", "1"), ("2", "1", "0.5")):
+            ids = [f"continuum-dx{g}-{limiter}-auto" for g in grids]
+            if not all(i in results for i in ids):
+                continue
+            vals = [steady(results[i]) for i in ids]
+            lines.append(f"| {limiter} | {', '.join(grids)} | " + " | ".join(
+                _fmt(observed_order(*(v[q] for v in vals)), 2) for q in QUANTITIES) + " |")
+    lines += ["", "### Against the paper's Table II (continuum column)", "",
+              "| case | h1 | u1 | Fr1 | h2 | SSD/D |", "|---|---:|---:|---:|---:|---:|"]
+    for case_id, r in cont.items():
+        e = paper_errors(r)
+        lines.append(f"| {case_id} | " + " | ".join(_pct(e[q]) for q in TABLE_II_KEYS) + " |")
+    return lines
+
+
+def fidelity_section(results: dict[str, dict]) -> list[str]:
+    lines = ["| dx mm | limiter | wall s auto | wall s full | speed-up | cell updates auto / full "
+             "| largest diagnostic difference | which |", "|---:|---|---:|---:|---:|---:|---:|---|"]
+    pairs = 0
+    for dx in ("4", "2", "1", "0.5"):
+        for limiter in ("minmod", "mc"):
+            a, f = (results.get(f"continuum-dx{dx}-{limiter}-{fid}") for fid in ("auto", "full"))
+            if not (a and f):
+                continue
+            pairs += 1
+            diffs = errors_against(a, f)
+            worst = max((k for k in diffs if math.isfinite(diffs[k])), key=lambda k: diffs[k])
+            lines.append(f"| {dx} | {limiter} | {a['wall_s']:.1f} | {f['wall_s']:.1f} | "
+                         f"{f['wall_s'] / a['wall_s']:.2f}x | {a['cell_updates'] / f['cell_updates']:.2f} | "
+                         f"{_pct(diffs[worst])} | {worst} |")
+    return lines if pairs else ["No auto/full pair has finished yet."]
+
+
+def dem_section(results: dict[str, dict]) -> list[str]:
+    dem = {k: v for k, v in results.items() if k.startswith("dem")}
+    if not dem:
+        return ["No DEM case has finished yet."]
+    ref_id = DEM_REFERENCE if DEM_REFERENCE in results else "dem-baseline"
+    ref = results.get(ref_id)
+    lines = [
+        f"Baseline: {DEM_BASELINE} (the DEM's defaults). Reference: `{ref_id}` (the finest DEM "
+        "affordable here). Steady quantities are the mean over the 11 frames of 0.9-1.0 s "
+        "(the paper averaged 10 DEM solutions at 1.0 s); frames without a detectable shock "
+        "are left out.", "",
+        "| case | parcels at 1 s | wall s per simulated s | CPU s | M particle-steps/s | peak RSS MB "
+        "| h1 mm | u1 m/s | Fr1 | h2 mm | SSD/D | err h1 | err u1 | err Fr1 | err h2 | err SSD | "
+        "err V_pa(t) | paper err h1 | paper err u1 | paper err h2 |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for case_id, r in dem.items():
+        s = steady(r)
+        e = errors_against(r, ref) if ref else {}
+        p = paper_errors(r)
+        n1 = next((f["n_particles"] for f in r["frames"] if abs(f["t"] - 1.0) < 1e-6), math.nan)
+        lines.append(
+            f"| {case_id} | {n1:.0f} | {r['wall_s'] / r['simulated_s']:.1f} | {r['cpu_s']:.0f} | "
+            f"{r['particle_steps'] / r['wall_s'] / 1e6:.2f} | {r['peak_rss_mb']:.0f} | "
+            f"{s['h1'] * 1e3:.2f} | {s['u1']:.3f} | {s['Fr1']:.2f} | {s['h2'] * 1e3:.1f} | "
+            f"{_fmt(s['ssd_over_d'])} | "
+            + " | ".join("ref" if case_id == ref_id else _pct(e.get(q, math.nan))
+                         for q in ("h1", "u1", "Fr1", "h2", "ssd_over_d", "V_pa_history"))
+            + f" | {_pct(p['h1'])} | {_pct(p['u1'])} | {_pct(p['h2'])} |")
+    return lines
+
+
+def pareto_points(results: dict[str, dict]) -> list[tuple[str, str, float, float, float]]:
+    """(case, solver, wall s, error against the solver's reference, error against the paper)."""
+    ref_c = continuum_reference(results)
+    ref_d = DEM_REFERENCE if DEM_REFERENCE in results else None
+    points = []
+    for case_id, r in results.items():
+        ref_id = ref_c if r["solver"] == "continuum" else ref_d
+        own = headline(errors_against(r, results[ref_id])) if ref_id and ref_id != case_id else math.nan
+        paper = headline(paper_errors(r), keys=("h1", "u1", "Fr1", "h2"))
+        points.append((case_id, r["solver"], r["wall_s"], own, paper))
+    return points
+
+
+def pareto_plot(results: dict[str, dict]) -> Path | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    points = pareto_points(results)
+    if not points:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    for ax, col, title in ((axes[0], 3, "against the solver's finest run"),
+                           (axes[1], 4, "against the paper's Table II column")):
+        for solver, marker, colour in (("continuum", "o", "tab:blue"), ("dem", "s", "tab:red")):
+            pts = [(p[0], p[2], p[col]) for p in points if p[1] == solver and math.isfinite(p[col])]
+            if not pts:
+                continue
+            ax.scatter([p[1] for p in pts], [max(p[2], 1e-4) for p in pts], marker=marker,
+                       color=colour, label=solver)
+            for name, w, e in pts:
+                ax.annotate(name.replace("continuum-", "").replace("dem-", ""), (w, max(e, 1e-4)),
+                            fontsize=6, xytext=(3, 2), textcoords="offset points")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("wall time for 1.3 simulated s (shared 2-core machine), s")
+        ax.set_ylabel("largest relative error of h1, u1, Fr1, h2" + (", V_pa(t)" if col == 3 else ""))
+        ax.set_title(title, fontsize=10)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    path = FIGURES / "speed_accuracy_pareto.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def v_pa_plot(results: dict[str, dict]) -> Path | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    chosen = [k for k in results if k.endswith("-minmod-auto") or k in ("dem-baseline", DEM_REFERENCE,
+                                                                       "dem-particle_scale-6")]
+    if not chosen:
+        return None
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for case_id in chosen:
+        r = results[case_id]
+        t = [f["t"] for f in r["frames"]]
+        ax.plot(t, v_pa(r), label=case_id, lw=1.2, ls="-" if r["solver"] == "continuum" else "--")
+    ax.axvline(1.0, color="k", lw=0.8, ls=":")
+    ax.set_xlabel("t, s")
+    ax.set_ylabel("V_pa, m/s")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = FIGURES / "speed_accuracy_v_pa.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def recommendations(results: dict[str, dict]) -> list[str]:
+    """Pick, per question, the cheapest measured case within the stated error."""
+    points = {p[0]: p for p in pareto_points(results)}
+
+    def cheapest(prefix: str, limit: float, col: int) -> str:
+        ok = [p for p in points.values() if p[0].startswith(prefix) and math.isfinite(p[col])
+              and p[col] <= limit]
+        if not ok:
+            return "none measured within it"
+        best = min(ok, key=lambda p: p[2])
+        return f"`{best[0]}` ({best[2]:.0f} s wall, error {_pct(best[col])})"
+
+    return [
+        "| question | tolerance | use |", "|---|---|---|",
+        f"| shock height and Froude number, quick look | 5 % of the finest continuum | "
+        f"{cheapest('continuum', 0.05, 3)} |",
+        f"| shock, vacuum and V_pa history, converged | 1 % of the finest continuum | "
+        f"{cheapest('continuum', 0.01, 3)} |",
+        f"| continuum numbers next to the paper's continuum column | 10 % | {cheapest('continuum', 0.10, 4)} |",
+        f"| particle-scale physics (DEM), trends only | 15 % of the finest DEM | {cheapest('dem', 0.15, 3)} |",
+        f"| DEM next to the paper's DEM column | 25 % | {cheapest('dem', 0.25, 4)} |",
+    ]
+
+
+def machine_line(results: dict[str, dict]) -> str:
+    loads = [r["load_average_before"][0] for r in results.values()] + [
+        r["load_average_after"][0] for r in results.values()]
+    dates = sorted(r["finished_utc"] for r in results.values())
+    import numba
+
+    return (f"Measured on {platform.machine()} ({platform.processor() or 'cpu'}), {os.cpu_count()} logical cores, "
+            f"CPython {platform.python_version()}, numba {numba.__version__}, between {dates[0]} and "
+            f"{dates[-1]} UTC. **The machine was shared** with three other developers' jobs: the "
+            f"1-minute load average ranged from {min(loads):.1f} to {max(loads):.1f} on 2 cores, so "
+            "wall times are inflated and noisy (CPU time is the process's own, all threads); compare "
+            "cases with each other rather than with another machine.")
+
+
+def write_report(results: dict[str, dict]) -> None:
+    pareto = pareto_plot(results)
+    vpa = v_pa_plot(results)
+    lines = [
+        "# granflow: speed against accuracy", "",
+        "Generated by `python benchmarks/speed_accuracy.py` (resumable; raw results in the "
+        "git-ignored `benchmarks/results/speed_accuracy/`). Every case is the `paper-2022` "
+        "preset run for 1.3 simulated s (inlet off at 1.0 s); wall and CPU time cover the "
+        "solver's construction and stepping, not the diagnostics or the numba compile.", "",
+        machine_line(results) if results else "No case has run yet.", "",
+        "## Continuum", "", *continuum_section(results), "",
+        "## Fidelity auto against full (continuum, paper scene)", "",
+        "`fidelity=\"auto\"` (the default) computes the half domain of this mirror-symmetric "
+        "scene and skips the cells further than four cells from any material; `full` computes "
+        "every cell of the whole width. The issue asks for at most 1 % difference in the "
+        "diagnostics and at least 2x speed-up.", "",
+        *fidelity_section(results), "",
+        "## DEM", "", *dem_section(results), "",
+        "## Pareto front", "",
+    ]
+    if pareto:
+        lines += [f"![Pareto](figures/{pareto.name})", "",
+                  "Left: error against each solver's own finest run (not a statement about "
+                  "the physics: a DEM and a continuum model of the same flow differ by far more "
+                  "than their discretisation errors). Right: against the paper's Table II "
+                  "column of the same method.", ""]
+    if vpa:
+        lines += [f"![V_pa history](figures/{vpa.name})", ""]
+    lines += ["## Recommendations", "", *recommendations(results), ""]
+    DOC.parent.mkdir(parents=True, exist_ok=True)
+    DOC.write_text("\n".join(lines) + "\n")
+    print(f"wrote {DOC.relative_to(ROOT)}")
+
+
+def print_table(results: dict[str, dict]) -> None:
+    for case_id, wall, own, paper in ((p[0], p[2], p[3], p[4]) for p in pareto_points(results)):
+        print(f"{case_id:36s} {wall:9.1f} s  err(own ref) {_pct(own):>8s}  err(paper) {_pct(paper):>8s}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", default="*", help="glob of case ids to run (default all)")
+    parser.add_argument("--report-only", action="store_true", help="only rewrite the report")
+    parser.add_argument("--timeout", type=float, default=3600.0, help="seconds allowed per case")
+    parser.add_argument("--list", action="store_true", help="list the case ids and exit")
+    parser.add_argument("--case", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.case:
+        print(json.dumps(run_case(args.case)))
+        return
+    if args.list:
+        print("\n".join(ORDER))
+        return
+    if not args.report_only:
+        run_missing(args.cases, args.timeout)
+    results = load_results()
+    print_table(results)
+    write_report(results)
+
+
+if __name__ == "__main__":
+    main()
