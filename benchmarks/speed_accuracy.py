@@ -118,8 +118,18 @@ def run_case(case_id: str) -> dict:
         "simulated_s": T_END, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "load_average_before": load_before, "load_average_after": os.getloadavg(),
         "describe": json.loads(json.dumps(solver.describe(), default=str)), "frames": frames,
-        "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"), **work,
+        "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"), "commit": source_commit(),
+        **work,
     }
+
+
+def source_commit() -> str:
+    """The git commit the solvers ran at, with "+modified" when solvers/ had local changes."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+
+    head = git("rev-parse", "--short", "HEAD") or "unknown"
+    return head + ("+modified" if git("status", "--porcelain", "solvers") else "")
 
 
 def run_missing(pattern: str, timeout_s: float) -> None:
