@@ -11,20 +11,20 @@ Prints a table and writes it to the ``## Gymnasium environments`` section of
 ``docs/performance.md`` (other sections are left as they are)::
 
     python benchmarks/env_overhead.py                 # continuum and DEM, a minute or two
-    python benchmarks/env_overhead.py --threads 2 1   # also with one numba thread
+    python benchmarks/env_overhead.py --threads 0 2   # solvers' own thread choice, and 2
     python benchmarks/env_overhead.py --steps 200 --solvers continuum
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import re
 import time
 from pathlib import Path
 
 import gymnasium as gym
-import numba
 import numpy as np
 
 import granflow_env
@@ -68,9 +68,12 @@ def measure(kind: str, scene: Scene, config: dict, steps: int, warmup: int) -> d
         total.append(time.perf_counter() - start)
         inside.append(info["solver_wall_time"])
         assert not (terminated or truncated), info
+    threads = env.unwrapped.solver.describe().get(
+        "threads", config.get("threads", "solver's choice"))
     env.close()
     total_s, inside_s = float(np.sum(total)), float(np.sum(inside))
-    return {"steps": steps, "steps_per_s": steps / total_s, "step_ms": 1e3 * total_s / steps,
+    return {"threads": threads, "steps": steps, "steps_per_s": steps / total_s,
+            "step_ms": 1e3 * total_s / steps,
             "solver_ms": 1e3 * inside_s / steps, "overhead": 1.0 - inside_s / total_s}
 
 
@@ -106,20 +109,21 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=20, help="untimed steps first")
     parser.add_argument("--solvers", nargs="+", default=["continuum", "dem"],
                         choices=["continuum", "dem"])
-    parser.add_argument("--threads", type=int, nargs="+",
-                        default=[numba.config.NUMBA_NUM_THREADS],
-                        help="numba thread counts to run every case with (default: numba's)")
+    parser.add_argument("--threads", type=int, nargs="+", default=[0],
+                        help="numba threads (the solver configs' `threads`) to run every case "
+                             "with; 0: each solver's own choice for the grid or particle count")
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args()
+    load_start = os.getloadavg()[0]
     rows = []
     for threads in args.threads:
-        numba.set_num_threads(threads)
         for kind, name, scene, config, share in CASES:
             if kind not in args.solvers:
                 continue
             steps = max(5, round(share * args.steps))
-            result = measure(kind, scene, config, steps, args.warmup) | {"threads": threads}
-            rows.append((f"{kind} {config}", name, result))
+            run_config = {**config, "threads": threads} if threads else config
+            result = measure(kind, scene, run_config, steps, args.warmup)
+            rows.append((f"{kind} {run_config}", name, result))
             print(f"{kind} {name}, {threads} thread(s): {result['steps_per_s']:.1f} steps/s, "
                   f"{100 * result['overhead']:.2f} % outside the solver", flush=True)
     tiny = [r for k, s, r in rows if k.startswith("continuum") and s.startswith("tiny")]
@@ -131,17 +135,16 @@ def main() -> None:
         verdict = (f"Tiny continuum scene: at most {100 * worst['overhead']:.2f} % of the step "
                    f"({outside:.3f} ms) outside the solver ({'within' if ok else 'ABOVE'} the "
                    "10 % target).")
-    by_case: dict[tuple[str, str], dict[int, float]] = {}
+    by_case: dict[tuple[str, str], dict[str, float]] = {}
     for kind, scene, r in rows:
-        by_case.setdefault((kind, scene), {})[r["threads"]] = r["step_ms"]
+        solver = kind.split()[0]
+        by_case.setdefault((solver, scene), {})[str(r["threads"])] = r["step_ms"]
     contrasts = [
-        f"{kind}, {scene}: a step takes {times[max(times)] / times[min(times)]:.2g} times as "
-        f"long with {max(times)} numba threads as with {min(times)}"
+        f"{kind}, {scene}: " + ", ".join(f"{ms:.1f} ms per step with {n} thread(s)"
+                                         for n, ms in times.items())
         for (kind, scene), times in by_case.items() if len(times) > 1
     ]
-    threads_note = ("Thread counts: " + "; ".join(contrasts) + ". Parallel loops on these "
-                    "small grids pay for thread start-up and barriers, worst on a loaded "
-                    "machine.") if contrasts else ""
+    threads_note = ("Thread counts compared: " + "; ".join(contrasts) + ".") if contrasts else ""
     body = "\n\n".join([
         "`python benchmarks/env_overhead.py` steps `granflow/Chute-v0` (through `gym.make`, "
         f"so with Gymnasium's wrappers) with control_dt = 0.01 s and the inlet on: "
@@ -153,7 +156,9 @@ def main() -> None:
         threads_note,
         f"Measured on {platform.machine()} with {platform.python_implementation()} "
         f"{platform.python_version()}, {time.strftime('%Y-%m-%d', time.gmtime())}, on a "
-        "machine shared with other jobs (2 cores): absolute times are indicative.",
+        f"machine shared with other jobs ({os.cpu_count()} cores, load average "
+        f"{load_start:.1f} at the start and {os.getloadavg()[0]:.1f} at the end): absolute "
+        "times are indicative, the share outside the solver is the figure to read.",
     ])
     print()
     print(table(rows))
