@@ -2,12 +2,12 @@
 
 The fixed schedule is the paper's (Cui et al. 2022, Fig. 8): inlet on until 1.0 s, then
 off, so the history shows the run-up, the steady state and the run-out of the flow past
-the 28 mm cylinder. The default runs the continuum solver on a 4 mm grid so it finishes
-in about two minutes (on a shared 2-core machine, compilation included)::
+the 28 mm cylinder. The default runs the continuum solver on a 4 mm grid: seconds once
+its kernels are compiled (the first run of a fresh install compiles them first)::
 
     python examples/chute_policy.py
     python examples/chute_policy.py --policy random --seed 3
-    python examples/chute_policy.py --solver dem --t-end 0.3     # run-up only, ~4 minutes
+    python examples/chute_policy.py --solver dem --t-end 0.3     # DEM run-up, minutes
 """
 
 from __future__ import annotations

@@ -12,8 +12,11 @@ The env's reward is the first objective; the others are the same pure functions 
 to ``env.unwrapped.last_outcome`` (the finished run), so every placement is simulated
 once. Prints the best placement per objective and saves the objective landscape::
 
-    python examples/obstacle_search.py                         # 10 placements, ~3 minutes
-    python examples/obstacle_search.py --candidates 40 --out landscape.png
+    python examples/obstacle_search.py                         # 40 placements
+    python examples/obstacle_search.py --candidates 100 --out landscape.png
+
+The default takes well under a minute once the continuum kernels are compiled (the first
+run of a fresh install compiles them first).
 """
 
 from __future__ import annotations
@@ -30,8 +33,9 @@ from granflow_env.rewards import PLACEMENT_REWARDS, default_zone
 from solvers import Scene, load_scene
 
 OBJECTIVES = ("protect_zone", "least_peak_thickness", "largest_vacuum_area")
-UNITS = {"protect_zone": "-(mass in zone), kg", "least_peak_thickness": "-(peak h), m",
-         "largest_vacuum_area": "vacuum area, m^2"}
+UNITS = {"protect_zone": "kg (minus the mass in the zone)",
+         "least_peak_thickness": "m (minus the peak thickness)",
+         "largest_vacuum_area": "m^2 (sheltered vacuum area)"}
 
 
 def main() -> None:
@@ -41,7 +45,7 @@ def main() -> None:
     parser.add_argument("--dx", type=float, default=0.005, help="continuum grid spacing, m")
     parser.add_argument("--t-end", type=float, default=0.8,
                         help="longest run per placement, s (runs stop earlier when steady)")
-    parser.add_argument("--candidates", type=int, default=10)
+    parser.add_argument("--candidates", type=int, default=40)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="obstacle_search.png", help="landscape plot (PNG)")
     args = parser.parse_args()
@@ -74,8 +78,8 @@ def main() -> None:
     print("\nbest placement per objective:")
     for j, name in enumerate(OBJECTIVES):
         best = int(np.argmax(scores[:, j]))
-        print(f"  {name:22s} x = {candidates[best, 0]:.4f} m, y = {candidates[best, 1]:.4f} m "
-              f"({scores[best, j]:.5g} {UNITS[name]})")
+        print(f"  {name:22s} x = {candidates[best, 0]:.4f} m, y = {candidates[best, 1]:.4f} m: "
+              f"{scores[best, j]:.5g} {UNITS[name]}")
 
     c = scene.chute
     fig = Figure(figsize=(15, 4.2), layout="constrained")
@@ -93,8 +97,10 @@ def main() -> None:
         ax.set_aspect("equal")
         ax.set_xlabel("cylinder x (mm)")
         ax.set_ylabel("cylinder y (mm)")
-        ax.set_title(f"{name} (dotted: admissible, dashed: zone)", fontsize=9)
+        ax.set_title(name)
         fig.colorbar(points, ax=ax, label=UNITS[name], shrink=0.8)
+    fig.suptitle(f"{scene.name}: objective per cylinder centre (star: best; dotted: admissible "
+                 "region; dashed: protected zone)")
     fig.savefig(args.out, dpi=110)
     print(f"objective landscape saved to {args.out}")
 
