@@ -1,0 +1,382 @@
+"""granflow next to the paper (Cui et al. 2022): writes ``docs/validation.md`` and its figures.
+
+Runs (cached as granflow run files under the git-ignored ``benchmarks/results/validation/``;
+a finished file is reused, so the script resumes):
+
+* ``continuum``: ``paper-2022`` with the continuum defaults (dx = 1 mm, minmod, auto
+  fidelity), 0-1.3 s, a frame every 2 ms;
+* ``dem``: ``paper-2022`` with the DEM defaults (4 mm parcels, E / 10, half domain),
+  0-1.3 s, a frame every 5 ms;
+* ``mu-ib`` and ``tan-21.5``: the Fig. 22 pair (``paper-2022-mu-ib``,
+  ``paper-2022-tan-21.5``), continuum at dx = 2 mm, 0-1.0 s.
+
+    python benchmarks/validation.py              # run what is missing, write the report
+    python benchmarks/validation.py --only continuum,mu-ib,tan-21.5
+
+Steady values are the mean over 0.9-1.0 s (the DEM is noisy; the paper averaged ten DEM
+solutions at 1.0 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from solvers import make_solver, preset, read_run  # noqa: E402
+from solvers.diagnostics import VACUUM_THICKNESS, normal_shock_ratio  # noqa: E402
+from solvers.plotting import draw_overhead  # noqa: E402
+from solvers.run import run_to_file  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results" / "validation"
+DOC = ROOT / "docs" / "validation.md"
+FIGURES = ROOT / "docs" / "figures"
+PAPER = json.loads((ROOT / "tests" / "data" / "paper_2022.json").read_text())
+
+RUNS = {
+    "continuum": ("continuum", "paper-2022", {}, 1.3, 0.002),
+    "dem": ("dem", "paper-2022", {}, 1.3, 0.005),
+    "mu-ib": ("continuum", "paper-2022-mu-ib", {"dx": 2e-3}, 1.0, 0.05),
+    "tan-21.5": ("continuum", "paper-2022-tan-21.5", {"dx": 2e-3}, 1.0, 0.05),
+}
+"""name -> (solver, preset, config, t_end s, output interval s)."""
+STEADY = (0.9, 1.0)
+DEPOSIT_SPEED = 0.05
+"""A centre-line cell in front of the cylinder counts as deposited below this speed, m/s."""
+
+
+def run_path(name: str) -> Path:
+    return RESULTS / f"{name}.h5"
+
+
+def ensure_run(name: str) -> None:
+    """Compute run ``name`` unless a complete run file exists; time it in a side file."""
+    kind, scene_name, config, t_end, interval = RUNS[name]
+    path, timing = run_path(name), RESULTS / f"{name}.json"
+    expected = round(t_end / interval) + 1
+    if path.exists() and timing.exists() and len(read_run(path)) == expected:
+        return
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    print(f"running {name}: {kind} {scene_name} {config} to {t_end} s", flush=True)
+    solver = make_solver(kind, scene_name, config)
+    start, cpu = time.perf_counter(), time.process_time()
+    run_to_file(solver, path, t_end=t_end, output_interval=interval, progress=False)
+    timing.write_text(json.dumps({
+        "wall_s": time.perf_counter() - start, "cpu_s": time.process_time() - cpu,
+        "load_average_after": os.getloadavg(), "describe": solver.describe(),
+        "finished_utc": datetime.now(UTC).isoformat(timespec="seconds")}, default=str))
+
+
+def steady(run, key: str) -> float:
+    sel = (run.t >= STEADY[0] - 1e-9) & (run.t <= STEADY[1] + 1e-9)
+    vals = run.diagnostics[key][sel]
+    return float(np.nanmean(vals)) if np.isfinite(vals).any() else math.nan
+
+
+def frame_at(run, t: float):
+    return run.frame(int(np.argmin(np.abs(run.t - t))))
+
+
+# -- timeline ------------------------------------------------------------------------------
+
+def front_arrival(run, scene) -> float:
+    """First frame time at which material thicker than 1 mm reaches the cylinder's face, s."""
+    ob = scene.obstacles[0]
+    reached = np.nonzero(run.diagnostics["front_x"] >= ob.center[0] - ob.radius)[0]
+    return float(run.t[reached[0]]) if reached.size else math.nan
+
+
+def front_face_state(run, scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, mean h, mean speed) of the centre-line cells within one diameter upstream of the
+    cylinder's forward face, over the frames after the inlet stops."""
+    ob = scene.obstacles[0]
+    x_face = ob.center[0] - ob.radius
+    cols = (run.x < x_face) & (run.x >= x_face - ob.diameter)
+    rows = np.argsort(np.abs(run.y - ob.center[1]))[:2]
+    ts, hs, ss = [], [], []
+    for k in np.nonzero(run.t >= 1.0 - 1e-9)[0]:
+        obs = run.frame(int(k))
+        h = obs.h[np.ix_(rows, np.nonzero(cols)[0])]
+        s = np.hypot(obs.u, obs.v)[np.ix_(rows, np.nonzero(cols)[0])]
+        wet = h >= VACUUM_THICKNESS
+        ts.append(obs.t)
+        hs.append(float(h.mean()))
+        ss.append(float(s[wet].mean()) if wet.any() else 0.0)
+    return np.array(ts), np.array(hs), np.array(ss)
+
+
+def deposit_time(run, scene) -> float:
+    """First time after the inlet stops at which the material held in front of the cylinder
+    (centre line, one diameter upstream) is at rest (mean speed < DEPOSIT_SPEED) with h >= 1 mm."""
+    t, h, s = front_face_state(run, scene)
+    rest = np.nonzero((s < DEPOSIT_SPEED) & (h >= VACUUM_THICKNESS) & (t > 1.0))[0]
+    return float(t[rest[0]]) if rest.size else math.nan
+
+
+# -- figures -------------------------------------------------------------------------------
+
+def fig_v_pa(runs) -> str:
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, style in (("continuum", "-"), ("dem", "--")):
+        if name in runs:
+            ax.plot(runs[name].t, runs[name].V_pa, style, label=f"granflow {name}")
+    ax.axvline(1.0, color="k", lw=0.8, ls=":", label="inlet off (1.0 s)")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("V_pa (m/s)")
+    ax.set_title("Mean particle speed in the domain (paper Fig. 8)", fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return save(fig, "validation_v_pa.png")
+
+
+def fig_overhead(runs, scene) -> str:
+    names = [n for n in ("continuum", "dem") if n in runs]
+    fig, axes = plt.subplots(1, len(names) + 1, figsize=(5.2 * (len(names) + 1), 3.8))
+    frames = {n: frame_at(runs[n], 1.0) for n in names}
+    vmax = max(float(f.h.max()) for f in frames.values()) * 1e3
+    for ax, name in zip(axes, names, strict=False):
+        image = draw_overhead(ax, frames[name], scene, vmax=vmax)
+        ax.set_title(f"granflow {name}, t = {frames[name].t:.2f} s", fontsize=9)
+    fig.colorbar(image, ax=axes[: len(names)], label="h (mm)", shrink=0.8)
+    ax = axes[-1]
+    for name, colour in zip(names, ("tab:blue", "tab:red"), strict=False):
+        f = frames[name]
+        ax.contour(f.x * 1e3, f.y * 1e3, np.where(f.solid, np.inf, f.h * 1e3), levels=[1.0],
+                   colors=colour, linewidths=1.2)
+        ax.plot([], [], color=colour, label=f"{name}: h = 1 mm")
+    ob = scene.obstacles[0]
+    ax.add_patch(plt.Circle((ob.center[0] * 1e3, ob.center[1] * 1e3), ob.radius * 1e3, color="0.6"))
+    ax.set_aspect("equal")
+    ax.set_xlim(scene.chute.x_min * 1e3, scene.chute.x_max * 1e3)
+    ax.set_ylim(scene.chute.y_min * 1e3, scene.chute.y_max * 1e3)
+    ax.set_title("vacuum boundaries overlaid (paper Fig. 16)", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left")
+    ax.set_xlabel("x (mm)")
+    return save(fig, "validation_overhead.png")
+
+
+def fig_centre_line(runs, scene) -> str:
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
+    snapshots = PAPER["timeline_s"]["snapshots"]
+    yc = scene.obstacles[0].center[1]
+    for ax, name in zip(axes, ("continuum", "dem"), strict=True):
+        if name not in runs:
+            ax.set_title(f"{name}: not run")
+            continue
+        run = runs[name]
+        rows = np.argsort(np.abs(run.y - yc))[:2]
+        for t in snapshots:
+            f = frame_at(run, t)
+            ax.plot(f.x * 1e3, f.h[rows].mean(axis=0) * 1e3, label=f"t = {f.t:.3f} s")
+        ob = scene.obstacles[0]
+        ax.axvspan((ob.center[0] - ob.radius) * 1e3, (ob.center[0] + ob.radius) * 1e3, color="0.85")
+        ax.set_title(f"granflow {name}: centre-line thickness (paper Fig. 14)", fontsize=9)
+        ax.set_xlabel("x (mm)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("h at y = 100 mm (mm)")
+    axes[0].legend(fontsize=7)
+    return save(fig, "validation_centre_line.png")
+
+
+def fig_mu_ib(runs) -> str:
+    names = [n for n in ("tan-21.5", "mu-ib") if n in runs]
+    fig, axes = plt.subplots(1, len(names), figsize=(5.2 * len(names), 3.8), squeeze=False)
+    for ax, name in zip(axes[0], names, strict=True):
+        scene = preset(RUNS[name][1])
+        f = frame_at(runs[name], 1.0)
+        draw_overhead(ax, f, scene, vmax=60.0)
+        ax.set_title(f"{scene.name}, t = {f.t:.2f} s", fontsize=9)
+    return save(fig, "validation_mu_ib.png")
+
+
+def fig_run_out(runs, scene) -> str:
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    for name, colour in (("continuum", "tab:blue"), ("dem", "tab:red")):
+        if name in runs:
+            t, h, s = front_face_state(runs[name], scene)
+            ax.plot(t, s, color=colour, label=f"{name}: speed")
+            ax.plot(t, h * 10, color=colour, ls=":", label=f"{name}: h x 10 (m)")
+    for label, t in PAPER["timeline_s"]["upstream_deposit_at_cylinder_front"].items():
+        ax.axvline(t, color="k", lw=0.7, ls="--")
+        ax.annotate(f"paper {label}", (t, 0.02), fontsize=6, rotation=90)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("m/s")
+    ax.set_title("Run-out: material on the centre line within 1 D in front of the cylinder", fontsize=9)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    return save(fig, "validation_run_out.png")
+
+
+def save(fig, name: str) -> str:
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(FIGURES / name, dpi=100)
+    plt.close(fig)
+    return name
+
+
+# -- report --------------------------------------------------------------------------------
+
+def fmt(x: float, scale: float = 1.0, digits: int = 3) -> str:
+    return "-" if x is None or not math.isfinite(x) else f"{x * scale:.{digits}g}"
+
+
+def table_ii(runs) -> list[str]:
+    t2 = PAPER["table_II"]
+    cols = t2["columns"]
+    mine = {}
+    for name in ("continuum", "dem"):
+        if name in runs:
+            r = runs[name]
+            h1, fr1 = steady(r, "h1"), steady(r, "Fr1")
+            mine[name] = {"h1": h1, "u1": steady(r, "u1"), "Fr1": fr1, "h2": steady(r, "h2"),
+                          "ssd": steady(r, "ssd_over_d"),
+                          "h2_theory": h1 * normal_shock_ratio(fr1) if math.isfinite(fr1) else math.nan}
+    head = ["granflow continuum", "theory (Eq. 19) from granflow continuum", "granflow DEM",
+            "theory from granflow DEM", *(f"paper {c.replace('_', ' ')}" for c in cols)]
+    lines = ["| quantity | " + " | ".join(head) + " |", "|---|" + "---:|" * len(head)]
+
+    def row(label, key, paper_key, scale, theory_key=None):
+        c, d = mine.get("continuum", {}), mine.get("dem", {})
+        theory_c = c.get(theory_key, math.nan) if theory_key else math.nan
+        theory_d = d.get(theory_key, math.nan) if theory_key else math.nan
+        vals = [fmt(c.get(key, math.nan), scale), fmt(theory_c, scale), fmt(d.get(key, math.nan), scale),
+                fmt(theory_d, scale), *(fmt(v) if v is not None else "-" for v in t2[paper_key])]
+        return f"| {label} | " + " | ".join(vals) + " |"
+
+    lines += [row("h1 (mm)", "h1", "h1_mm", 1e3), row("u1 (m/s)", "u1", "u1_m_per_s", 1.0),
+              row("Fr1", "Fr1", "Fr1", 1.0), row("h2 (mm)", "h2", "h2_mm", 1e3, "h2_theory"),
+              row("SSD / D", "ssd", "ssd_over_diameter", 1.0)]
+    lines += ["", "The theory columns carry only h2 = h1 (sqrt(1 + 8 Fr1^2) - 1) / 2 (Eq. 19) from the "
+              "same solver's h1 and Fr1; the other rows of a theory column repeat its inputs."]
+    return lines
+
+
+def machine() -> str:
+    import numba
+
+    return (f"{platform.machine()} ({platform.processor() or 'cpu'}), {os.cpu_count()} logical cores, "
+            f"CPython {platform.python_version()}, numba {numba.__version__}")
+
+
+def write_report(runs, timings) -> None:
+    scene = preset("paper-2022")
+    figs = {}
+    if "continuum" in runs or "dem" in runs:
+        figs = {"v_pa": fig_v_pa(runs), "overhead": fig_overhead(runs, scene),
+                "centre": fig_centre_line(runs, scene), "run_out": fig_run_out(runs, scene)}
+    if "mu-ib" in runs or "tan-21.5" in runs:
+        figs["mu_ib"] = fig_mu_ib(runs)
+    paper_t = PAPER["timeline_s"]
+    lines = [
+        "# granflow against the paper (Cui et al. 2022)", "",
+        "Generated by `python benchmarks/validation.py` (run files cached in the git-ignored "
+        "`benchmarks/results/validation/`).", "",
+        f"Machine: {machine()}; **shared** with three other developers' jobs (load averages after "
+        "each run below). Dates: " + ", ".join(
+            f"{n} {t['finished_utc']}" for n, t in timings.items()) + ".", "",
+        "| run | solver, preset, config | wall s | CPU s | load average after | reductions |",
+        "|---|---|---:|---:|---:|---|",
+    ]
+    for name, t in timings.items():
+        kind, pre, cfg, _, _ = RUNS[name]
+        d = t["describe"]
+        red = d.get("reasons") or d.get("reductions") or []
+        red = red if isinstance(red, list) else [str(red)]
+        lines.append(f"| {name} | {kind}, `{pre}`, {cfg or 'defaults'} | {t['wall_s']:.0f} | "
+                     f"{t['cpu_s']:.0f} | {t['load_average_after'][0]:.1f} | {'; '.join(map(str, red))} |")
+    lines += ["", "## Table II: the shock at t = 1.0 s", "", *table_ii(runs), ""]
+    lines += ["## Timeline", "", "| event | granflow continuum | granflow DEM | paper |", "|---|---:|---:|---|"]
+    arrival = {n: front_arrival(runs[n], scene) for n in ("continuum", "dem") if n in runs}
+    deposit = {n: deposit_time(runs[n], scene) for n in ("continuum", "dem") if n in runs}
+    lines.append(f"| front (h >= 1 mm) reaches the cylinder's face x = 286 mm (s) | "
+                 f"{fmt(arrival.get('continuum'), 1, 4)} | {fmt(arrival.get('dem'), 1, 4)} | "
+                 f"{paper_t['front_reaches_cylinder']} |")
+    dep = paper_t["upstream_deposit_at_cylinder_front"]
+    lines.append(f"| deposit at rest in front of the cylinder after the inlet stops at 1.0 s (s) | "
+                 f"{fmt(deposit.get('continuum'), 1, 4)} | {fmt(deposit.get('dem'), 1, 4)} | "
+                 f"continuum {dep['continuum']}, DEM and experiment {dep['dem_and_experiment']} |")
+    lines += ["", f"Deposit: the first frame after 1.0 s at which the centre-line cells within one "
+              f"diameter upstream of the forward face hold h >= 1 mm with mean speed below "
+              f"{DEPOSIT_SPEED} m/s (the paper reads it from its snapshots; granflow's frames are "
+              "2 ms apart for the continuum, 5 ms for the DEM). '-' means it never happened within 1.3 s.", ""]
+    if "run_out" in figs:
+        lines += [f"![run-out](figures/{figs['run_out']})", "",
+                  "## V_pa: run-up, steady state, run-out (Fig. 8)", "", f"![V_pa](figures/{figs['v_pa']})", "",
+                  "## Overhead thickness and the h = 1 mm vacuum boundary at t = 1.0 s (Fig. 16)", "",
+                  f"![overhead](figures/{figs['overhead']})", "",
+                  "## Centre-line thickness at the paper's snapshot times (Fig. 14)", "",
+                  f"![centre line](figures/{figs['centre']})", ""]
+    if "mu_ib" in figs:
+        lines += ["## mu(I_b) against constant tan(21.5 deg): the granular vacuum (Fig. 22)", "",
+                  "| preset | vacuum area (cm^2) | vacuum length (mm) | vacuum open to the outflow | h2 (mm) |",
+                  "|---|---:|---:|---:|---:|"]
+        for name in ("tan-21.5", "mu-ib"):
+            if name in runs:
+                r = runs[name]
+                lines.append(f"| `{RUNS[name][1]}` | {fmt(r.diagnostics['vacuum_area'][-1], 1e4)} | "
+                             f"{fmt(r.diagnostics['vacuum_length'][-1], 1e3)} | "
+                             f"{fmt(r.diagnostics['vacuum_open'][-1], 1, 1)} | "
+                             f"{fmt(r.diagnostics['h2'][-1], 1e3)} |")
+        lines += ["", f"![mu(I_b)](figures/{figs['mu_ib']})", ""]
+    lines += ["## Where granflow differs from the paper, and why", "", *DIFFERENCES, ""]
+    DOC.write_text("\n".join(lines) + "\n")
+    print(f"wrote {DOC.relative_to(ROOT)}")
+
+
+DIFFERENCES = [
+    "- **DEM is a reduced model.** The paper's DEM has 458 300 particles of 1 mm at 1 s with "
+    "E = 5.17 MPa (and CFD-coupled air); granflow's default DEM uses 4 mm parcels at the same mass "
+    "flow (64 times fewer), E / 10 and the half domain behind a mirror wall, in still air. The "
+    "parcels are four times the paper's particles, so the incoming layer (about 15 mm) is only "
+    "three to four parcels deep: h1 and the shock foot are resolved to a parcel and the thickness "
+    "is a coarse-grained solid volume over an assumed bulk solid fraction. Expect the DEM column to "
+    "differ from the paper's DEM column by tens of percent in h1 and h2; the speed-accuracy study "
+    "(`docs/speed-accuracy.md`) shows how the numbers move with particle_scale.",
+    "- **Continuum: same equations, different scheme and grid.** granflow solves the paper's "
+    "depth-averaged Eqs. (2)-(6) with a Kurganov-Petrova central-upwind scheme on a Cartesian grid "
+    "with the cylinder as a staircase of cells, not the paper's NOC scheme on its grid. The "
+    "shock is captured over two to three cells, and h1, h2 and the standoff distance are read on "
+    "that captured profile by granflow's own rules (`solvers/diagnostics.py`: h2 is the peak "
+    "thickness within 2 D in front of the face, h1 the thickness at the foot of the jump), which "
+    "need not be the paper's reading of its figures.",
+    "- **Inlet and timing.** The inlet imposes (h0, h0 u0) uniformly at x = 150 mm from t = 0 on an "
+    "empty chute; the paper's DEM inserts particles upstream, and its experiment starts from a "
+    "gate, so front arrival and the run-out timings depend on how the flow starts and stops.",
+    "- **Vacuum and contours** are taken at h = 1 mm on the 2 mm observation grid for both solvers "
+    "(the DEM thickness from coarse-grained parcels), so the DEM boundary is ragged where the "
+    "layer is one parcel thick.",
+]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", default=",".join(RUNS), help="comma-separated runs to compute")
+    parser.add_argument("--report-only", action="store_true", help="do not compute missing runs")
+    args = parser.parse_args()
+    if not args.report_only:
+        for name in args.only.split(","):
+            ensure_run(name.strip())
+    runs, timings = {}, {}
+    for name in RUNS:
+        path, timing = run_path(name), RESULTS / f"{name}.json"
+        if path.exists() and timing.exists():
+            runs[name] = read_run(path)
+            timings[name] = json.loads(timing.read_text())
+    write_report(runs, timings)
+
+
+if __name__ == "__main__":
+    main()
