@@ -11,8 +11,9 @@ and its figures under ``docs/figures/`` are written from whatever is cached.
     python benchmarks/speed_accuracy.py --report-only        # rewrite the report from the cache
 
 Continuum: dx in {4, 2, 1, 0.5} mm x limiter {minmod, mc} x fidelity {auto, full}
-(0.5 mm only with auto). DEM: particle_scale, stiffness_scale and dt_fraction varied
-one at a time from the default reduced model, and the half domain against the full one.
+(0.5 mm only with auto), all on one numba thread (see ``THREADS``). DEM: particle_scale,
+stiffness_scale and dt_fraction varied one at a time from the default reduced model, and the
+half domain against the full one.
 
 The steady diagnostics (h1, u1, Fr1, h2, SSD/D, vacuum length) are the mean over the
 frames in [0.9, 1.0] s (every 0.01 s; the DEM is noisy, the continuum steady); the
@@ -50,7 +51,11 @@ T_END = 1.3
 QUANTITIES = ("h1", "u1", "Fr1", "h2", "ssd_over_d", "vacuum_length")
 TABLE_II_KEYS = {"h1": ("h1_mm", 1e-3), "u1": ("u1_m_per_s", 1.0), "Fr1": ("Fr1", 1.0),
                  "h2": ("h2_mm", 1e-3), "ssd_over_d": ("ssd_over_diameter", 1.0)}
-DEM_BASELINE = {"particle_scale": 4.0, "stiffness_scale": 0.1, "dt_fraction": 0.2, "fidelity": "auto"}
+THREADS = 1
+"""numba threads of every case: on a shared two-core machine parallel loops wait for their
+slowest thread, so one thread gives the steadiest and most comparable timings."""
+DEM_BASELINE = {"particle_scale": 4.0, "stiffness_scale": 0.1, "dt_fraction": 0.2, "fidelity": "auto",
+                "threads": THREADS}
 
 
 def _continuum_cases() -> dict[str, dict]:
@@ -62,7 +67,8 @@ def _continuum_cases() -> dict[str, dict]:
                     continue
                 cases[f"continuum-dx{dx_mm:g}-{limiter}-{fidelity}"] = {
                     "solver": "continuum",
-                    "config": {"dx": dx_mm * 1e-3, "limiter": limiter, "fidelity": fidelity}}
+                    "config": {"dx": dx_mm * 1e-3, "limiter": limiter, "fidelity": fidelity,
+                               "threads": THREADS}}
     return cases
 
 

@@ -46,12 +46,13 @@ FIGURES = ROOT / "docs" / "figures"
 PAPER = json.loads((ROOT / "tests" / "data" / "paper_2022.json").read_text())
 
 RUNS = {
-    "continuum": ("continuum", "paper-2022", {}, 1.3, 0.002),
-    "dem": ("dem", "paper-2022", {}, 1.3, 0.005),
-    "mu-ib": ("continuum", "paper-2022-mu-ib", {"dx": 2e-3}, 1.0, 0.05),
-    "tan-21.5": ("continuum", "paper-2022-tan-21.5", {"dx": 2e-3}, 1.0, 0.05),
+    "continuum": ("continuum", "paper-2022", {"threads": 1}, 1.3, 0.002),
+    "dem": ("dem", "paper-2022", {"threads": 1}, 1.3, 0.005),
+    "mu-ib": ("continuum", "paper-2022-mu-ib", {"dx": 2e-3, "threads": 1}, 1.0, 0.05),
+    "tan-21.5": ("continuum", "paper-2022-tan-21.5", {"dx": 2e-3, "threads": 1}, 1.0, 0.05),
 }
-"""name -> (solver, preset, config, t_end s, output interval s)."""
+"""name -> (solver, preset, config, t_end s, output interval s); one numba thread each (the
+machine is shared: parallel loops would wait for their slowest thread)."""
 STEADY = (0.9, 1.0)
 DEPOSIT_SPEED = 0.05
 """A centre-line cell in front of the cylinder counts as deposited below this speed, m/s."""
