@@ -1,5 +1,13 @@
 """granflow solvers: the scene schema, the continuum and DEM solvers, diagnostics and run files."""
 
+import os
+
+# numba's parallel kernels run on GNU OpenMP, whose idle threads spin between parallel
+# regions; on shared cores that spinning stalls every kernel launch (measured here: 15x
+# slower on 2 threads). Threads that sleep when idle cost microseconds per launch
+# instead. Set before the OpenMP runtime starts; a value the user set wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 from .base import SOLVER_KINDS, Solver, config_model, make_solver
 from .errors import GranflowError, SolverDivergedError, StabilityLimitError
 from .observation import Observation
