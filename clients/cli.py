@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from . import remote_commands
+from .arguments import scene_arguments
 
 __all__ = ["main", "build_parser"]
 
@@ -73,17 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="granflow", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("run", help="run a scene and write a run file (HDF5)")
-    src = p.add_mutually_exclusive_group()
-    src.add_argument("scene", nargs="?", help="scene file (.toml or .json)")
-    src.add_argument("--preset", default="paper-2022", help="preset scene name (default paper-2022)")
-    p.add_argument("--solver", choices=("continuum", "dem"), default="continuum")
-    p.add_argument("--t-end", type=float, help="end time, s (default: the scene's)")
-    p.add_argument("--output-interval", type=float, help="time between frames, s")
-    p.add_argument("--dx", type=float, help="continuum grid spacing, m")
+    p = sub.add_parser("run", parents=[scene_arguments()], help="run a scene and write a run file (HDF5)")
     p.add_argument("--fidelity", choices=("auto", "full"),
                    help="auto: reduce to what the scene needs (default); full: no reductions")
-    p.add_argument("--config", help="solver config as JSON, e.g. '{\"cfl\": 0.4}'")
     p.add_argument("--out", help="run file path (default runs/<scene>-<solver>.h5)")
     p.add_argument("--plot", nargs="?", const="auto", help="also write a PNG (optional path)")
     p.add_argument("--particles", action="store_true", help="DEM: store particle positions per frame")

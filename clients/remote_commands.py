@@ -9,6 +9,8 @@ import math
 import os
 import sys
 
+from .arguments import scene_arguments
+
 __all__ = ["add_commands"]
 
 
@@ -165,15 +167,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     remote.add_argument("--url", help="server URL (default $GRANFLOW_URL or http://127.0.0.1:8000)")
     remote.add_argument("--token", help="API token (default $GRANFLOW_API_TOKEN)")
 
-    p = sub.add_parser("submit", parents=[remote], help="submit a job to a server; prints its id")
-    src = p.add_mutually_exclusive_group()
-    src.add_argument("scene", nargs="?", help="scene file (.toml or .json) or preset name")
-    src.add_argument("--preset", default="paper-2022", help="preset scene name (default paper-2022)")
-    p.add_argument("--solver", choices=("continuum", "dem"), default="continuum")
-    p.add_argument("--t-end", type=float, help="end time, s")
-    p.add_argument("--output-interval", type=float, help="time between frames, s")
-    p.add_argument("--dx", type=float, help="continuum grid spacing, m")
-    p.add_argument("--config", help="solver config as JSON")
+    p = sub.add_parser("submit", parents=[remote, scene_arguments()],
+                       help="submit a job to a server; prints its id")
     p.add_argument("--wait", action="store_true", help="wait for the job with a progress bar")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_submit)
