@@ -443,6 +443,46 @@ def recommendations(results: dict[str, dict]) -> list[str]:
     ]
 
 
+def headlines(results: dict[str, dict]) -> list[str]:
+    """The closing note: cost and error per continuum grid, the fidelity verdict, the DEM."""
+    out = []
+    ref_c = continuum_reference(results)
+    for dx in ("4", "2", "1", "0.5"):
+        r = results.get(f"continuum-dx{dx}-minmod-auto")
+        if r is None:
+            continue
+        own = headline(errors_against(r, results[ref_c])) if ref_c and ref_c != r["case"] else math.nan
+        paper = headline(paper_errors(r), keys=("h1", "u1", "Fr1", "h2"))
+        out.append(f"- Continuum dx = {dx} mm (minmod, auto): {r['wall_s']:.0f} s wall / {r['cpu_s']:.0f} s CPU "
+                   f"for the 1.3 s paper run; largest error {_pct(own) if ref_c != r['case'] else '(reference)'} "
+                   f"against `{ref_c}`, {_pct(paper)} against the paper's continuum column.")
+    pairs = []
+    for dx in ("4", "2", "1"):
+        for limiter in ("minmod", "mc"):
+            a, f = (results.get(f"continuum-dx{dx}-{limiter}-{fid}") for fid in ("auto", "full"))
+            if a and f:
+                diffs = [v for v in errors_against(a, f).values() if math.isfinite(v)]
+                pairs.append((dx, limiter, f["wall_s"] / a["wall_s"], max(diffs)))
+    if pairs:
+        speedups = [p[2] for p in pairs]
+        worst = max(p[3] for p in pairs)
+        failing = [name for name, bad in (("speed-up >= 2x", min(speedups) < 2.0),
+                                          ("difference <= 1 %", worst > 0.01)) if bad]
+        verdict = "met" if not failing else "not met on every pair: " + ", ".join(failing)
+        out.append(f"- Fidelity auto against full: {min(speedups):.2f}x to {max(speedups):.2f}x faster in wall "
+                   f"time over {len(pairs)} pairs, largest diagnostic difference {_pct(worst)}; the issue's "
+                   f"targets (>= 2x, <= 1 %): {verdict}.")
+    base = results.get("dem-baseline")
+    if base:
+        ref_d = results.get(DEM_REFERENCE)
+        own = headline(errors_against(base, ref_d)) if ref_d else math.nan
+        out.append(f"- DEM defaults (4 mm parcels, E / 10, half domain): {base['wall_s'] / base['simulated_s']:.0f} s "
+                   f"wall per simulated s; largest error {_pct(own)} against `{DEM_REFERENCE}`, "
+                   f"{_pct(headline(paper_errors(base), keys=('h1', 'u1', 'Fr1', 'h2')))} against the paper's "
+                   "DEM column.")
+    return out or ["No case has finished yet."]
+
+
 def machine_line(results: dict[str, dict]) -> str:
     loads = [r["load_average_before"][0] for r in results.values()] + [
         r["load_average_after"][0] for r in results.values()]
@@ -486,6 +526,7 @@ def write_report(results: dict[str, dict]) -> None:
     if vpa:
         lines += [f"![V_pa history](figures/{vpa.name})", ""]
     lines += ["## Recommendations", "", *recommendations(results), ""]
+    lines += ["## Headline figures", "", *headlines(results), ""]
     DOC.parent.mkdir(parents=True, exist_ok=True)
     DOC.write_text("\n".join(lines) + "\n")
     print(f"wrote {DOC.relative_to(ROOT)}")
