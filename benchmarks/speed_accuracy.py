@@ -483,14 +483,25 @@ def headlines(results: dict[str, dict]) -> list[str]:
     return out or ["No case has finished yet."]
 
 
+def machine_description() -> str:
+    """CPU model, core count, Python and numba versions of this machine."""
+    import numba
+
+    cpu = platform.processor() or "cpu"
+    try:
+        cpu = next(line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                   if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return (f"{platform.machine()} {cpu}, {os.cpu_count()} logical cores, CPython {platform.python_version()}, "
+            f"numba {numba.__version__}")
+
+
 def machine_line(results: dict[str, dict]) -> str:
     loads = [r["load_average_before"][0] for r in results.values()] + [
         r["load_average_after"][0] for r in results.values()]
     dates = sorted(r["finished_utc"] for r in results.values())
-    import numba
-
-    return (f"Measured on {platform.machine()} ({platform.processor() or 'cpu'}), {os.cpu_count()} logical cores, "
-            f"CPython {platform.python_version()}, numba {numba.__version__}, between {dates[0]} and "
+    return (f"Measured on {machine_description()}, between {dates[0]} and "
             f"{dates[-1]} UTC. **The machine was shared** with three other developers' jobs: the "
             f"1-minute load average ranged from {min(loads):.1f} to {max(loads):.1f} on 2 cores, so "
             "wall times are inflated and noisy (CPU time is the process's own, all threads); compare "

@@ -23,7 +23,6 @@ import argparse
 import json
 import math
 import os
-import platform
 import time
 from datetime import UTC, datetime
 from pathlib import Path
@@ -33,9 +32,10 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from speed_accuracy import machine_description  # noqa: E402  (same directory)
 
-from solvers import make_solver, preset, read_run  # noqa: E402
-from solvers.diagnostics import VACUUM_THICKNESS, normal_shock_ratio  # noqa: E402
+from solvers import Observation, make_solver, preset, read_run  # noqa: E402
+from solvers.diagnostics import VACUUM_THICKNESS, flow_diagnostics, normal_shock_ratio  # noqa: E402
 from solvers.plotting import draw_overhead  # noqa: E402
 from solvers.run import run_to_file  # noqa: E402
 
@@ -88,6 +88,30 @@ def steady(run, key: str) -> float:
 
 def frame_at(run, t: float):
     return run.frame(int(np.argmin(np.abs(run.t - t))))
+
+
+def mean_frame(run, t0: float, t1: float) -> Observation:
+    """Thickness and mass-weighted velocities averaged over the frames in [t0, t1] s.
+
+    The DEM's 4 mm parcels on the 2 mm observation grid leave most cells empty or full in
+    any one frame; like the paper's average of ten DEM solutions, a time average shows
+    the mean flow. For a steady continuum run it changes nothing."""
+    ks = np.nonzero((run.t >= t0 - 1e-9) & (run.t <= t1 + 1e-9))[0]
+    h = m = n = 0.0
+    for k in ks:
+        obs = run.frame(int(k))
+        h, m, n = h + obs.h, m + obs.h * obs.u, n + obs.h * obs.v
+    h, m, n = h / len(ks), m / len(ks), n / len(ks)
+    safe = np.where(h > 0.0, h, 1.0)
+    return Observation(t=float(run.t[ks].mean()), h=h, u=np.where(h > 0.0, m / safe, 0.0),
+                       v=np.where(h > 0.0, n / safe, 0.0), V_pa=float(run.V_pa[ks].mean()),
+                       x=run.x, y=run.y, solid=run.solid, inlet=bool(run.inlet[ks[-1]]))
+
+
+def mean_field_diagnostics(run, scene) -> dict[str, float]:
+    """Shock and vacuum diagnostics of the 0.9-1.0 s mean field (see ``mean_frame``)."""
+    f = mean_frame(run, *STEADY)
+    return flow_diagnostics(f.h, f.u, f.v, f.x, f.y, f.solid, scene)
 
 
 # -- timeline ------------------------------------------------------------------------------
@@ -145,12 +169,12 @@ def fig_v_pa(runs) -> str:
 def fig_overhead(runs, scene) -> str:
     names = [n for n in ("continuum", "dem") if n in runs]
     fig, axes = plt.subplots(1, len(names) + 1, figsize=(5.2 * (len(names) + 1), 3.8))
-    frames = {n: frame_at(runs[n], 1.0) for n in names}
+    frames = {n: mean_frame(runs[n], *STEADY) for n in names}
     vmax = max(float(f.h.max()) for f in frames.values()) * 1e3
     for ax, name in zip(axes, names, strict=False):
         image = draw_overhead(ax, frames[name], scene, vmax=vmax)
-        ax.set_title(f"granflow {name}, t = {frames[name].t:.2f} s", fontsize=9)
-    fig.colorbar(image, ax=axes[: len(names)], label="h (mm)", shrink=0.8)
+        ax.set_title(f"granflow {name}, mean over {STEADY[0]}-{STEADY[1]} s", fontsize=9)
+    fig.colorbar(image, ax=axes[len(names) - 1], label="h (mm)", shrink=0.8)
     ax = axes[-1]
     for name, colour in zip(names, ("tab:blue", "tab:red"), strict=False):
         f = frames[name]
@@ -179,11 +203,12 @@ def fig_centre_line(runs, scene) -> str:
         run = runs[name]
         rows = np.argsort(np.abs(run.y - yc))[:2]
         for t in snapshots:
-            f = frame_at(run, t)
+            f = mean_frame(run, t - 0.01, t + 0.01) if name == "dem" else frame_at(run, t)
             ax.plot(f.x * 1e3, f.h[rows].mean(axis=0) * 1e3, label=f"t = {f.t:.3f} s")
         ob = scene.obstacles[0]
         ax.axvspan((ob.center[0] - ob.radius) * 1e3, (ob.center[0] + ob.radius) * 1e3, color="0.85")
-        ax.set_title(f"granflow {name}: centre-line thickness (paper Fig. 14)", fontsize=9)
+        ax.set_title(f"granflow {name}: centre-line thickness (paper Fig. 14)"
+                     + (", mean over t +- 10 ms" if name == "dem" else ""), fontsize=9)
         ax.set_xlabel("x (mm)")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("h at y = 100 mm (mm)")
@@ -234,42 +259,48 @@ def fmt(x: float, scale: float = 1.0, digits: int = 3) -> str:
     return "-" if x is None or not math.isfinite(x) else f"{x * scale:.{digits}g}"
 
 
-def table_ii(runs) -> list[str]:
-    t2 = PAPER["table_II"]
-    cols = t2["columns"]
-    mine = {}
+def _shock_values(d: dict[str, float]) -> dict[str, float]:
+    h1, fr1 = d["h1"], d["Fr1"]
+    theory = h1 * normal_shock_ratio(fr1) if math.isfinite(fr1) else math.nan
+    return {"h1": h1, "u1": d["u1"], "Fr1": fr1, "h2": d["h2"], "ssd_over_d": d["ssd_over_d"],
+            "h2_theory": theory}
+
+
+def granflow_columns(runs, scene) -> dict[str, dict[str, float]]:
+    """Column label -> steady shock values of each granflow run."""
+    cols = {}
     for name in ("continuum", "dem"):
-        if name in runs:
-            r = runs[name]
-            h1, fr1 = steady(r, "h1"), steady(r, "Fr1")
-            mine[name] = {"h1": h1, "u1": steady(r, "u1"), "Fr1": fr1, "h2": steady(r, "h2"),
-                          "ssd": steady(r, "ssd_over_d"),
-                          "h2_theory": h1 * normal_shock_ratio(fr1) if math.isfinite(fr1) else math.nan}
-    head = ["granflow continuum", "theory (Eq. 19) from granflow continuum", "granflow DEM",
-            "theory from granflow DEM", *(f"paper {c.replace('_', ' ')}" for c in cols)]
+        if name not in runs:
+            continue
+        r = runs[name]
+        frames = {k: steady(r, k) for k in ("h1", "u1", "Fr1", "h2", "ssd_over_d")}
+        cols[f"granflow {name} (mean of the frames' diagnostics)"] = _shock_values(frames)
+        if name == "dem":
+            cols["granflow dem (diagnostics of the mean field)"] = _shock_values(
+                mean_field_diagnostics(r, scene))
+    return cols
+
+
+def table_ii(runs, scene) -> list[str]:
+    t2 = PAPER["table_II"]
+    mine = granflow_columns(runs, scene)
+    head, values = [], []
+    for label, vals in mine.items():
+        head += [label, "theory (Eq. 19) from it"]
+        values += [vals, {**vals, "h2": vals["h2_theory"], "ssd_over_d": math.nan}]
+    head += [f"paper {c.replace('_', ' ')}" for c in t2["columns"]]
     lines = ["| quantity | " + " | ".join(head) + " |", "|---|" + "---:|" * len(head)]
-
-    def row(label, key, paper_key, scale, theory_key=None):
-        c, d = mine.get("continuum", {}), mine.get("dem", {})
-        theory_c = c.get(theory_key, math.nan) if theory_key else math.nan
-        theory_d = d.get(theory_key, math.nan) if theory_key else math.nan
-        vals = [fmt(c.get(key, math.nan), scale), fmt(theory_c, scale), fmt(d.get(key, math.nan), scale),
-                fmt(theory_d, scale), *(fmt(v) if v is not None else "-" for v in t2[paper_key])]
-        return f"| {label} | " + " | ".join(vals) + " |"
-
-    lines += [row("h1 (mm)", "h1", "h1_mm", 1e3), row("u1 (m/s)", "u1", "u1_m_per_s", 1.0),
-              row("Fr1", "Fr1", "Fr1", 1.0), row("h2 (mm)", "h2", "h2_mm", 1e3, "h2_theory"),
-              row("SSD / D", "ssd", "ssd_over_diameter", 1.0)]
-    lines += ["", "The theory columns carry only h2 = h1 (sqrt(1 + 8 Fr1^2) - 1) / 2 (Eq. 19) from the "
-              "same solver's h1 and Fr1; the other rows of a theory column repeat its inputs."]
+    for label, key, paper_key, scale in (("h1 (mm)", "h1", "h1_mm", 1e3), ("u1 (m/s)", "u1", "u1_m_per_s", 1.0),
+                                         ("Fr1", "Fr1", "Fr1", 1.0), ("h2 (mm)", "h2", "h2_mm", 1e3),
+                                         ("SSD / D", "ssd_over_d", "ssd_over_diameter", 1.0)):
+        cells = [fmt(v[key], scale) for v in values] + [fmt(v) if v is not None else "-" for v in t2[paper_key]]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", "A theory column is the normal-shock relation h2 = h1 (sqrt(1 + 8 Fr1^2) - 1) / 2 "
+              "(Eq. 19) applied to the h1 and Fr1 of the column before it (which it repeats, as the "
+              "paper's Table II does). Steady values: the mean over the frames of 0.9-1.0 s of each "
+              "frame's diagnostics, and for the DEM also the diagnostics of the time-averaged field "
+              "(its single frames are too grainy for a shock foot: 4 mm parcels on a 2 mm grid)."]
     return lines
-
-
-def machine() -> str:
-    import numba
-
-    return (f"{platform.machine()} ({platform.processor() or 'cpu'}), {os.cpu_count()} logical cores, "
-            f"CPython {platform.python_version()}, numba {numba.__version__}")
 
 
 def write_report(runs, timings) -> None:
@@ -285,7 +316,7 @@ def write_report(runs, timings) -> None:
         "# granflow against the paper (Cui et al. 2022)", "",
         "Generated by `python benchmarks/validation.py` (run files cached in the git-ignored "
         "`benchmarks/results/validation/`).", "",
-        f"Machine: {machine()}; **shared** with three other developers' jobs (load averages after "
+        f"Machine: {machine_description()}; **shared** with three other developers' jobs (load averages after "
         "each run below). Dates: " + ", ".join(
             f"{n} {t['finished_utc']}" for n, t in timings.items()) + ".", "",
         "| run | solver, preset, config | wall s | CPU s | load average after | reductions |",
@@ -298,7 +329,7 @@ def write_report(runs, timings) -> None:
         red = red if isinstance(red, list) else [str(red)]
         lines.append(f"| {name} | {kind}, `{pre}`, {cfg or 'defaults'} | {t['wall_s']:.0f} | "
                      f"{t['cpu_s']:.0f} | {t['load_average_after'][0]:.1f} | {'; '.join(map(str, red))} |")
-    lines += ["", "## Table II: the shock at t = 1.0 s", "", *table_ii(runs), ""]
+    lines += ["", "## Table II: the shock at t = 1.0 s", "", *table_ii(runs, scene), ""]
     lines += ["## Timeline", "", "| event | granflow continuum | granflow DEM | paper |", "|---|---:|---:|---|"]
     arrival = {n: front_arrival(runs[n], scene) for n in ("continuum", "dem") if n in runs}
     deposit = {n: deposit_time(runs[n], scene) for n in ("continuum", "dem") if n in runs}
