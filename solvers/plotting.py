@@ -1,20 +1,21 @@
-"""Pictures of run files in the style of the paper's figures (matplotlib, no screen needed)."""
+"""Pictures of run files in the style of the paper's figures.
+
+Uses matplotlib's object-oriented ``Figure`` (no pyplot), so it needs no screen and
+never switches the user's backend.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
-
-from .diagnostics import VACUUM_THICKNESS  # noqa: E402
-from .observation import Observation  # noqa: E402
-from .runfile import read_run  # noqa: E402
-from .scene import Scene  # noqa: E402
+from .diagnostics import VACUUM_THICKNESS
+from .observation import Observation
+from .runfile import read_run
+from .scene import Scene
 
 __all__ = ["draw_overhead", "plot_run"]
 
@@ -57,7 +58,7 @@ def plot_run(path: str | Path, out: str | Path | None = None, *, t: float | None
     scene = run.scene
     positions = run.particles(k) if particles else None
 
-    fig = plt.figure(figsize=(11, 8.5), layout="constrained")
+    fig = Figure(figsize=(11, 8.5), layout="constrained")
     top, bottom = fig.subfigures(2, 1, height_ratios=(1.3, 1))
     ax_map = top.subplots()
     image = draw_overhead(ax_map, obs, scene, particles=positions)
@@ -88,5 +89,4 @@ def plot_run(path: str | Path, out: str | Path | None = None, *, t: float | None
     ax_v.set_title("average particle speed (run-up, steady state, run-out)")
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
-    plt.close(fig)
     return out
