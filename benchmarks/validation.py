@@ -363,9 +363,38 @@ def write_report(runs, timings) -> None:
                              f"{fmt(r.diagnostics['vacuum_open'][-1], 1, 1)} | "
                              f"{fmt(r.diagnostics['h2'][-1], 1e3)} |")
         lines += ["", f"![mu(I_b)](figures/{figs['mu_ib']})", ""]
-    lines += ["## Where granflow differs from the paper, and why", "", *DIFFERENCES, ""]
+    lines += ["## Where granflow differs from the paper, and why", "", *findings(runs, scene, arrival, deposit),
+              "", "Why:", "", *DIFFERENCES, ""]
     DOC.write_text("\n".join(lines) + "\n")
     print(f"wrote {DOC.relative_to(ROOT)}")
+
+
+def findings(runs, scene, arrival, deposit) -> list[str]:
+    """The measured differences, one line per comparison."""
+    t2, cols = PAPER["table_II"], PAPER["table_II"]["columns"]
+    keys = (("h1", "h1_mm", 1e-3), ("u1", "u1_m_per_s", 1.0), ("Fr1", "Fr1", 1.0), ("h2", "h2_mm", 1e-3),
+            ("ssd_over_d", "ssd_over_diameter", 1.0))
+    out = []
+    for label, vals in granflow_columns(runs, scene).items():
+        col = cols.index("continuum" if "continuum" in label else "dem")
+        parts = [f"{k} {100 * (vals[k] / (t2[pk][col] * sc) - 1):+.0f} %" for k, pk, sc in keys
+                 if math.isfinite(vals[k])]
+        out.append(f"- {label} against the paper's {cols[col]} column: " + ", ".join(parts) + ".")
+    timeline = PAPER["timeline_s"]
+    for name in arrival:
+        paper_dep = timeline["upstream_deposit_at_cylinder_front"][
+            "continuum" if name == "continuum" else "dem_and_experiment"]
+        out.append(f"- {name}: the front reaches the cylinder at {fmt(arrival[name], 1, 4)} s "
+                   f"(paper {timeline['front_reaches_cylinder']} s); the deposit in front of it is at rest "
+                   f"at {fmt(deposit[name], 1, 4)} s (paper {paper_dep} s).")
+    if "mu-ib" in runs and "tan-21.5" in runs:
+        a, b = (runs[n].diagnostics["vacuum_area"][-1] for n in ("mu-ib", "tan-21.5"))
+        out.append(f"- mu(I_b) against tan(21.5 deg) at 1.0 s: vacuum area {a * 1e4:.2f} against "
+                   f"{b * 1e4:.2f} cm^2 ({100 * (a / b - 1):+.1f} %) on the 2 mm grid: the direction of "
+                   "the paper's Fig. 22 (mu(I_b) widens the vacuum), a small effect here because mu "
+                   "drops only where I_b = sqrt(2) (d / h) Fr exceeds 1, i.e. in the thin layer at the "
+                   "vacuum's edge.")
+    return out
 
 
 DIFFERENCES = [
@@ -374,9 +403,14 @@ DIFFERENCES = [
     "flow (64 times fewer), E / 10 and the half domain behind a mirror wall, in still air. The "
     "parcels are four times the paper's particles, so the incoming layer (about 15 mm) is only "
     "three to four parcels deep: h1 and the shock foot are resolved to a parcel and the thickness "
-    "is a coarse-grained solid volume over an assumed bulk solid fraction. Expect the DEM column to "
-    "differ from the paper's DEM column by tens of percent in h1 and h2; the speed-accuracy study "
-    "(`docs/speed-accuracy.md`) shows how the numbers move with particle_scale.",
+    "is a coarse-grained solid volume over a measured bulk solid fraction. The shock "
+    "diagnostics are read on the centre line, which for the half-domain DEM is the mirror wall; "
+    "in the 0.9-1.0 s mean field of the 2026-12-14 run the layer there was thinner and slower "
+    "(about 9-14 mm and 1.0-1.1 m/s at x = 200-240 mm) than 20-40 mm off it (about 24 mm and "
+    "1.2 m/s), which lowers u1 and Fr1 and moves the detected foot upstream (large SSD): a "
+    "coarse-graining or mirror-wall effect to investigate in the DEM, not a property of the "
+    "flow. The speed-accuracy study (`docs/speed-accuracy.md`) shows how the numbers move with "
+    "particle_scale, stiffness_scale and the full domain.",
     "- **Continuum: same equations, different scheme and grid.** granflow solves the paper's "
     "depth-averaged Eqs. (2)-(6) with a Kurganov-Petrova central-upwind scheme on a Cartesian grid "
     "with the cylinder as a staircase of cells, not the paper's NOC scheme on its grid. The "
@@ -384,9 +418,11 @@ DIFFERENCES = [
     "that captured profile by granflow's own rules (`solvers/diagnostics.py`: h2 is the peak "
     "thickness within 2 D in front of the face, h1 the thickness at the foot of the jump), which "
     "need not be the paper's reading of its figures.",
-    "- **Inlet and timing.** The inlet imposes (h0, h0 u0) uniformly at x = 150 mm from t = 0 on an "
-    "empty chute; the paper's DEM inserts particles upstream, and its experiment starts from a "
-    "gate, so front arrival and the run-out timings depend on how the flow starts and stops.",
+    "- **Inlet and timing.** The continuum inlet imposes (h0, h0 u0) uniformly at x = 150 mm from "
+    "t = 0 on an empty chute, and its thin front runs ahead at about u + 2 sqrt(g h cos zeta), so "
+    "the 1 mm front reaches the cylinder a little early; granflow's DEM inserts parcels at the "
+    "inlet; the paper's experiment starts from a gate. Run-out timings depend on how the flow "
+    "stops as much as on the model, and granflow's deposit criterion (speed < 0.05 m/s) is its own.",
     "- **Vacuum and contours** are taken at h = 1 mm on the 2 mm observation grid for both solvers "
     "(the DEM thickness from coarse-grained parcels), so the DEM boundary is ragged where the "
     "layer is one parcel thick.",
