@@ -95,6 +95,7 @@ DEM_REFERENCE = "dem-particle_scale-3"
 def run_case(case_id: str) -> dict:
     """Run one case from t = 0 to T_END, recording diagnostics every FRAME seconds."""
     from solvers import make_solver
+    from solvers.diagnostics import flow_diagnostics
 
     case = CASES[case_id]
     kind, config = case["solver"], case["config"]
@@ -107,14 +108,23 @@ def run_case(case_id: str) -> dict:
     wall += time.perf_counter() - start
     cpu += time.process_time() - cpu_start
     frames: list[dict] = []
+    sums = 0.0  # running sum of (h, h u, h v) over the steady window
+    n_steady = 0
     n_frames = round(T_END / FRAME)
     for k in range(1, n_frames + 1):
         start, cpu_start = time.perf_counter(), time.process_time()
-        solver.step(k * FRAME - solver.t)
+        obs = solver.step(k * FRAME - solver.t)
         wall += time.perf_counter() - start
         cpu += time.process_time() - cpu_start
         diag = solver.diagnostics()
         frames.append({"t": round(solver.t, 6), **{key: float(val) for key, val in diag.items()}})
+        if STEADY[0] - 1e-9 <= obs.t <= STEADY[1] + 1e-9:
+            sums = sums + np.stack([obs.h, obs.h * obs.u, obs.h * obs.v])
+            n_steady += 1
+    h, m, n = sums / n_steady
+    safe = np.where(h > 0.0, h, 1.0)
+    mean_field = flow_diagnostics(h, np.where(h > 0.0, m / safe, 0.0), np.where(h > 0.0, n / safe, 0.0),
+                                  obs.x, obs.y, obs.solid, solver.scene)
     work = {"steps": solver.steps, "cell_updates": solver.cell_updates} if kind == "continuum" else {
         "steps": round(T_END / solver.system.dt),
         "particle_steps": float(sum(f["n_simulated"] for f in frames) / len(frames)
@@ -124,6 +134,7 @@ def run_case(case_id: str) -> dict:
         "simulated_s": T_END, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "load_average_before": load_before, "load_average_after": os.getloadavg(),
         "describe": json.loads(json.dumps(solver.describe(), default=str)), "frames": frames,
+        "mean_field": {key: float(val) for key, val in mean_field.items()},
         "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"), "commit": source_commit(),
         **work,
     }
@@ -171,13 +182,25 @@ def load_results() -> dict[str, dict]:
 
 
 def steady(result: dict) -> dict[str, float]:
-    """Mean of each diagnostic over the steady window (NaN frames left out)."""
+    """Steady diagnostics: for the DEM those of the field averaged over the steady window
+    (single DEM frames rarely show a shock foot: parcels of 4 mm on a 2 mm grid), for the
+    continuum the mean of the frames' diagnostics (NaN frames left out)."""
     rows = [f for f in result["frames"] if STEADY[0] - 1e-9 <= f["t"] <= STEADY[1] + 1e-9]
+    if result["solver"] == "dem" and "mean_field" in result:
+        out = {key: result["mean_field"][key] for key in (*QUANTITIES, "h2_theory")}
+        out.update({key: float(np.mean([r[key] for r in rows])) for key in ("mass_balance", "mass_in")})
+        return out
     out = {}
     for key in (*QUANTITIES, "h2_theory", "mass_balance", "mass_in"):
         vals = np.array([r.get(key, math.nan) for r in rows], dtype=float)
         out[key] = float(np.nanmean(vals)) if np.isfinite(vals).any() else math.nan
     return out
+
+
+def frames_with_foot(result: dict) -> str:
+    """How many frames of the steady window had a detectable shock foot (finite h1)."""
+    rows = [f for f in result["frames"] if STEADY[0] - 1e-9 <= f["t"] <= STEADY[1] + 1e-9]
+    return f"{sum(math.isfinite(r['h1']) for r in rows)}/{len(rows)}"
 
 
 def v_pa(result: dict) -> np.ndarray:
@@ -307,7 +330,7 @@ def fidelity_section(results: dict[str, dict]) -> list[str]:
             worst = max((k for k in diffs if math.isfinite(diffs[k])), key=lambda k: diffs[k])
             lines.append(f"| {dx} | {limiter} | {a['wall_s']:.1f} | {f['wall_s']:.1f} | "
                          f"{f['wall_s'] / a['wall_s']:.2f}x | {a['cell_updates'] / f['cell_updates']:.2f} | "
-                         f"{_pct(diffs[worst])} | {worst} |")
+                         f"{_pct(diffs[worst])} | {worst if diffs[worst] > 0 else 'all identical'} |")
     return lines if pairs else ["No auto/full pair has finished yet."]
 
 
@@ -319,13 +342,15 @@ def dem_section(results: dict[str, dict]) -> list[str]:
     ref = results.get(ref_id)
     lines = [
         f"Baseline: {DEM_BASELINE} (the DEM's defaults). Reference: `{ref_id}` (the finest DEM "
-        "affordable here). Steady quantities are the mean over the 11 frames of 0.9-1.0 s "
-        "(the paper averaged 10 DEM solutions at 1.0 s); frames without a detectable shock "
-        "are left out.", "",
-        "| case | parcels at 1 s | wall s per simulated s | CPU s | M particle-steps/s | peak RSS MB "
+        "affordable here). Steady quantities are the diagnostics of the field (h, h u, h v) "
+        "averaged over the 11 frames of 0.9-1.0 s (the paper averaged 10 DEM solutions at "
+        "1.0 s); the column 'frames with a shock foot' says how rarely a single DEM frame has one. "
+        "Cases without a cached mean field fall back to the mean of the frames' diagnostics.", "",
+        "| case | frames with a shock foot | parcels at 1 s | wall s per simulated s | CPU s "
+        "| M particle-steps/s | peak RSS MB "
         "| h1 mm | u1 m/s | Fr1 | h2 mm | SSD/D | err h1 | err u1 | err Fr1 | err h2 | err SSD | "
         "err V_pa(t) | paper err h1 | paper err u1 | paper err h2 |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for case_id, r in dem.items():
         s = steady(r)
@@ -333,7 +358,8 @@ def dem_section(results: dict[str, dict]) -> list[str]:
         p = paper_errors(r)
         n1 = next((f["n_particles"] for f in r["frames"] if abs(f["t"] - 1.0) < 1e-6), math.nan)
         lines.append(
-            f"| {case_id} | {n1:.0f} | {r['wall_s'] / r['simulated_s']:.1f} | {r['cpu_s']:.0f} | "
+            f"| {case_id} | {frames_with_foot(r)} | {n1:.0f} | {r['wall_s'] / r['simulated_s']:.1f} | "
+            f"{r['cpu_s']:.0f} | "
             f"{r['particle_steps'] / r['wall_s'] / 1e6:.2f} | {r['peak_rss_mb']:.0f} | "
             f"{s['h1'] * 1e3:.2f} | {s['u1']:.3f} | {s['Fr1']:.2f} | {s['h2'] * 1e3:.1f} | "
             f"{_fmt(s['ssd_over_d'])} | "
