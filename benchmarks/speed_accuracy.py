@@ -376,7 +376,9 @@ def pareto_points(results: dict[str, dict]) -> list[tuple[str, str, float, float
     points = []
     for case_id, r in results.items():
         ref_id = ref_c if r["solver"] == "continuum" else ref_d
-        own = headline(errors_against(r, results[ref_id])) if ref_id and ref_id != case_id else math.nan
+        # twins of the reference at its resolution have no discretisation error estimate
+        known = ref_id is not None and _resolution(r) != _resolution(results[ref_id])
+        own = headline(errors_against(r, results[ref_id])) if known else math.nan
         paper = headline(paper_errors(r), keys=("h1", "u1", "Fr1", "h2"))
         points.append((case_id, r["solver"], r["wall_s"], own, paper))
     return points
@@ -445,27 +447,51 @@ def v_pa_plot(results: dict[str, dict]) -> Path | None:
     return path
 
 
+def _resolution(result: dict) -> float:
+    """Grid spacing (continuum) or parcel scale (DEM) of a case."""
+    cfg = result["config"]
+    return cfg["dx"] if result["solver"] == "continuum" else cfg["particle_scale"]
+
+
 def recommendations(results: dict[str, dict]) -> list[str]:
     """Pick, per question, the cheapest measured case within the stated error."""
-    points = {p[0]: p for p in pareto_points(results)}
+    refs = {"continuum": continuum_reference(results),
+            "dem": DEM_REFERENCE if DEM_REFERENCE in results else None}
+    shock = ("h1", "u1", "Fr1", "h2")
+    everything = (*QUANTITIES, "V_pa_history")
 
-    def cheapest(prefix: str, limit: float, col: int) -> str:
-        ok = [p for p in points.values() if p[0].startswith(prefix) and math.isfinite(p[col])
-              and p[col] <= limit]
+    def cheapest(solver: str, limit: float, keys: tuple[str, ...], paper: bool) -> str:
+        ref_id = refs[solver]
+        ok = []
+        for case_id, r in results.items():
+            if r["solver"] != solver:
+                continue
+            if paper:
+                err = headline(paper_errors(r), keys=keys)
+            elif ref_id is None or _resolution(r) == _resolution(results[ref_id]):
+                continue  # a twin of the reference at its resolution says nothing about its error
+            else:
+                err = headline(errors_against(r, results[ref_id]), keys=keys)
+            if math.isfinite(err) and err <= limit:
+                ok.append((r["wall_s"], case_id, err))
         if not ok:
             return "none measured within it"
-        best = min(ok, key=lambda p: p[2])
-        return f"`{best[0]}` ({best[2]:.0f} s wall, error {_pct(best[col])})"
+        wall, case_id, err = min(ok)
+        return f"`{case_id}` ({wall:.0f} s wall, error {_pct(err)})"
 
     return [
-        "| question | tolerance | use |", "|---|---|---|",
-        f"| shock height and Froude number, quick look | 5 % of the finest continuum | "
-        f"{cheapest('continuum', 0.05, 3)} |",
-        f"| shock, vacuum and V_pa history, converged | 1 % of the finest continuum | "
-        f"{cheapest('continuum', 0.01, 3)} |",
-        f"| continuum numbers next to the paper's continuum column | 10 % | {cheapest('continuum', 0.10, 4)} |",
-        f"| particle-scale physics (DEM), trends only | 15 % of the finest DEM | {cheapest('dem', 0.15, 3)} |",
-        f"| DEM next to the paper's DEM column | 25 % | {cheapest('dem', 0.25, 4)} |",
+        "| question | tolerance (largest relative error) | use |", "|---|---|---|",
+        f"| shock height, speed and Froude number, quick look | 5 % of the finest continuum (h1, u1, Fr1, h2) "
+        f"| {cheapest('continuum', 0.05, shock, False)} |",
+        f"| shock, standoff, vacuum and V_pa history | 15 % of the finest continuum (all) "
+        f"| {cheapest('continuum', 0.15, everything, False)} |",
+        f"| the same, converged | 1 % of the finest continuum (all) "
+        f"| {cheapest('continuum', 0.01, everything, False)} |",
+        f"| continuum next to the paper's continuum column | 10 % (h1, u1, Fr1, h2) "
+        f"| {cheapest('continuum', 0.10, shock, True)} |",
+        f"| DEM trends (particle-scale physics) | 15 % of the finest DEM (h1, u1, Fr1, h2) "
+        f"| {cheapest('dem', 0.15, shock, False)} |",
+        f"| DEM next to the paper's DEM column | 25 % (h1, u1, Fr1, h2) | {cheapest('dem', 0.25, shock, True)} |",
     ]
 
 
@@ -480,8 +506,9 @@ def headlines(results: dict[str, dict]) -> list[str]:
         own = headline(errors_against(r, results[ref_c])) if ref_c and ref_c != r["case"] else math.nan
         paper = headline(paper_errors(r), keys=("h1", "u1", "Fr1", "h2"))
         out.append(f"- Continuum dx = {dx} mm (minmod, auto): {r['wall_s']:.0f} s wall / {r['cpu_s']:.0f} s CPU "
-                   f"for the 1.3 s paper run; largest error {_pct(own) if ref_c != r['case'] else '(reference)'} "
-                   f"against `{ref_c}`, {_pct(paper)} against the paper's continuum column.")
+                   "for the 1.3 s paper run; "
+                   + (f"largest error {_pct(own)} against `{ref_c}`" if ref_c != r["case"] else "the study's reference")
+                   + f", {_pct(paper)} against the paper's continuum column.")
     pairs = []
     for dx in ("4", "2", "1"):
         for limiter in ("minmod", "mc"):
