@@ -308,6 +308,10 @@ def continuum_section(results: dict[str, dict]) -> list[str]:
             vals = [steady(results[i]) for i in ids]
             lines.append(f"| {limiter} | {', '.join(grids)} | " + " | ".join(
                 _fmt(observed_order(*(v[q] for v in vals)), 2) for q in QUANTITIES) + " |")
+    lines += ["", "h1, u1 and Fr1 are read at the foot of the jump, where the incoming flow is smooth and "
+              "nearly grid-independent (their differences between grids are fractions of a percent, so "
+              "their observed orders are noise); h2, the standoff distance and the vacuum length carry "
+              "the grid error, each read to about one cell.", ""]
     lines += ["", "### Against the paper's Table II (continuum column)", "",
               "| case | h1 | u1 | Fr1 | h2 | SSD/D |", "|---|---:|---:|---:|---:|---:|"]
     for case_id, r in cont.items():
