@@ -403,3 +403,93 @@ def fill_ghosts(h, m, n, inlet_rows, h_in, m_in, n_in, south, north):
                 h[ghost, i] = h[src, i]
                 m[ghost, i] = m[src, i]
                 n[ghost, i] = sign * n[src, i]
+
+
+@njit(cache=True)
+def _set_active(h, skip_dry, reach, wrap, lo, hi):
+    """Active column ranges per row (all interior cells unless ``skip_dry``); ghost rows copy
+    their neighbouring interior row."""
+    ny_tot, nx_tot = h.shape
+    if skip_dry:
+        active_ranges(h, reach, wrap, lo, hi)
+    else:
+        for j in range(ny_tot):
+            lo[j] = GHOST
+            hi[j] = nx_tot - GHOST - 1
+    for k in range(GHOST):
+        lo[k] = lo[GHOST]
+        hi[k] = hi[GHOST]
+        lo[ny_tot - 1 - k] = lo[ny_tot - GHOST - 1]
+        hi[ny_tot - 1 - k] = hi[ny_tot - GHOST - 1]
+
+
+@njit(cache=True)
+def ssprk2_step(U, U1, U2, vel, fx, fy, rest, solid, inlet_rows, lo, hi, ax, ay, speed_x,
+                speed_y, rows, bad, fparams, iparams, law_params, dt_max, out):
+    """One SSP-RK2 (Heun) time step of the whole solver, friction inside each stage.
+
+    ``U``, ``U1``, ``U2`` are (3, NY, NX) stacks of (h, m, n): the state, the first stage
+    and the result; ``fparams`` = (theta, g_n, g_x, h_dry, cfl, dx, dy, h_in, m_in, n_in)
+    and ``iparams`` = (south rule, north rule, use_y, skip_dry, reach, wrap, law). The
+    step is dt = min(cfl / (max(|u|+c)/dx + max(|v|+c)/dy), dt_max). Returns dt (0 when
+    nothing moves and nothing flows in; then nothing changed), or -1 when a stage
+    produced a non-finite or negative thickness (``bad`` holds the cells, ``out[3]`` the
+    stage). ``out[0]``, ``out[1]``: inflow and outflow volume over the step per unit
+    area factor (m^3); ``out[2]``: cells computed.
+    """
+    theta, g_n, g_x, h_dry, cfl = fparams[0], fparams[1], fparams[2], fparams[3], fparams[4]
+    dx, dy, h_in, m_in, n_in = fparams[5], fparams[6], fparams[7], fparams[8], fparams[9]
+    south, north, use_y, skip_dry = iparams[0], iparams[1], iparams[2] != 0, iparams[3] != 0
+    reach, wrap, law = iparams[4], iparams[5] != 0, iparams[6]
+    ny_tot, nx_tot = U.shape[1], U.shape[2]
+    g = GHOST
+    ny, nx = ny_tot - 2 * g, nx_tot - 2 * g
+    h, m, n = U[0], U[1], U[2]
+    fill_ghosts(h, m, n, inlet_rows, h_in, m_in, n_in, south, north)
+    _set_active(h, skip_dry, reach, wrap, lo, hi)
+    wave_speeds(h, m, n, lo, hi, h_dry, g_n, ax, ay)
+    rate = ax.max() / dx
+    if use_y:
+        rate += ay.max() / dy
+    if rate == 0.0:
+        return 0.0
+    dt = min(cfl / rate, dt_max)
+    for j in range(ny_tot):
+        for i in range(nx_tot):
+            rest[j, i] = m[j, i] == 0.0 and n[j, i] == 0.0
+    inflow = 0.0
+    outflow = 0.0
+    for stage in range(2):
+        src = U if stage == 0 else U1
+        dst = U1 if stage == 0 else U2
+        a0 = 0.0 if stage == 0 else 0.5
+        bs = 1.0 if stage == 0 else 0.5
+        hs, ms, ns = src[0], src[1], src[2]
+        if stage == 1:
+            fill_ghosts(hs, ms, ns, inlet_rows, h_in, m_in, n_in, south, north)
+        velocities(hs, ms, ns, h_dry, vel[0], vel[1])
+        x_fluxes(hs, vel[0], vel[1], solid, rest, lo, hi, theta, g_n, fx[0], fx[1], fx[2], speed_x)
+        if use_y:
+            y_fluxes(hs, vel[0], vel[1], solid, rest, lo, hi, theta, g_n, fy[0], fy[1], fy[2],
+                     speed_y, rows)
+        dst[:] = src
+        rk_update(h, m, n, hs, ms, ns, fx[0], fx[1], fx[2], fy[0], fy[1], fy[2], lo, hi, solid,
+                  a0, bs, dt, dx, dy, g_x, g_n, h_dry, use_y, law, law_params,
+                  dst[0], dst[1], dst[2], bad)
+        if bad.max() >= 0:
+            out[3] = stage
+            return -1.0
+        for j in range(g, g + ny):
+            inflow += fx[0, j, g] * dy
+            outflow += fx[0, j, g + nx] * dy
+        if use_y:
+            for i in range(g, g + nx):
+                outflow += (fy[0, g + ny, i] - fy[0, g, i]) * dx
+    out[0] = 0.5 * dt * inflow
+    out[1] = 0.5 * dt * outflow
+    cells = 0
+    for j in range(g, g + ny):
+        if hi[j] >= lo[j]:
+            cells += hi[j] - lo[j] + 1
+    out[2] = cells
+    return dt

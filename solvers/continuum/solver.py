@@ -70,14 +70,16 @@ class ContinuumSolver(Solver):
             cells = grid.nx * grid.ny
             self._threads = 1 if cells < SERIAL_CELLS else numba.config.NUMBA_NUM_THREADS
         shape = grid.shape
-        self._U = [np.zeros(shape) for _ in range(3)]
-        self._U1 = [np.zeros(shape) for _ in range(3)]
-        self._U2 = [np.zeros(shape) for _ in range(3)]
-        self._vel = [np.zeros(shape) for _ in range(2)]
+        self._U = np.zeros((3, *shape))
+        self._U1 = np.zeros((3, *shape))
+        self._U2 = np.zeros((3, *shape))
+        self._vel = np.zeros((2, *shape))
+        self._rest = np.zeros(shape, dtype=np.bool_)
         self._row_buffers = np.zeros((min(4 * numba.config.NUMBA_NUM_THREADS, shape[0]), 2, 6, shape[1]))
         ny_tot, nx_tot = shape
-        self._fx = [np.zeros((ny_tot, nx_tot + 1)) for _ in range(3)]
-        self._fy = [np.zeros((ny_tot + 1, nx_tot)) for _ in range(3)]
+        self._fx = np.zeros((3, ny_tot, nx_tot + 1))
+        self._fy = np.zeros((3, ny_tot + 1, nx_tot))
+        self._step_out = np.zeros(4)
         self._lo = np.zeros(ny_tot, dtype=np.int64)
         self._hi = np.zeros(ny_tot, dtype=np.int64)
         self._speed_x = np.zeros(ny_tot)
@@ -114,7 +116,7 @@ class ContinuumSolver(Solver):
     # -- state --------------------------------------------------------------
 
     def _reset(self, seed: int | None) -> None:
-        for arr in (*self._U, *self._U1, *self._U2):
+        for arr in (self._U, self._U1, self._U2):
             arr.fill(0.0)
         self._place_initial_blocks()
         self._mass0 = self.mass()
@@ -149,12 +151,6 @@ class ContinuumSolver(Solver):
             return (K.MIRROR if lateral == "periodic" else rule), K.MIRROR
         return rule, rule
 
-    def _fill_ghosts(self, h: np.ndarray, m: np.ndarray, n: np.ndarray) -> None:
-        inlet = self.scene.inlet
-        rows = self._inlet_rows if self._inlet_on else self._no_rows
-        K.fill_ghosts(h, m, n, rows, inlet.h0, inlet.h0 * inlet.u0, inlet.h0 * inlet.v0,
-                      *self._ghost_rules)
-
     # -- time loop -----------------------------------------------------------
 
     def _advance_to(self, t_stop: float) -> None:
@@ -167,89 +163,37 @@ class ContinuumSolver(Solver):
         self._cache_key = None
 
     def _march(self, t_stop: float) -> None:
-        """The time loop: CFL step, SSP-RK2 stages, until ``t_stop``."""
-        cfl = self.config.cfl
-        dx, dy = self.grid.dx, self.grid.dy
-        use_y = self.grid.mode != "1d"
+        """The time loop: one fused SSP-RK2 step (CFL-limited) after another until ``t_stop``."""
+        grid, inlet, cfg = self.grid, self.scene.inlet, self.config
+        fparams = np.array([self._theta, self._g_n, self._g_x, cfg.h_dry, cfg.cfl, grid.dx, grid.dy,
+                            inlet.h0, inlet.h0 * inlet.u0, inlet.h0 * inlet.v0])
+        wrap = self.scene.chute.lateral == "periodic" and grid.mode == "full"
+        iparams = np.array([*self._ghost_rules, grid.mode != "1d", self._skip_dry, _REACH, wrap,
+                            self._law], dtype=np.int64)
+        rows = self._inlet_rows if self._inlet_on else self._no_rows
+        out = self._step_out
         t = self._t
         while t < t_stop:
-            h, m, n = self._U
-            self._fill_ghosts(h, m, n)
-            self._update_active(h)
-            K.wave_speeds(h, m, n, self._lo, self._hi, self.config.h_dry, self._g_n,
-                          self._ax, self._ay)
-            rate = self._ax.max() / dx + (self._ay.max() / dy if use_y else 0.0)
-            if rate == 0.0:  # nothing moves and nothing comes in
+            dt = K.ssprk2_step(self._U, self._U1, self._U2, self._vel, self._fx, self._fy,
+                               self._rest, grid.solid, rows, self._lo, self._hi, self._ax, self._ay,
+                               self._speed_x, self._speed_y, self._row_buffers, self._bad,
+                               fparams, iparams, self._law_params, t_stop - t, out)
+            if dt == 0.0:  # nothing moves and nothing comes in
                 break
-            dt = min(cfl / rate, t_stop - t)
+            if dt < 0.0:
+                j = int(np.argmax(self._bad >= 0))
+                raise SolverDivergedError("non-finite or negative thickness", t=t,
+                                          where=self._cell_text(j, int(self._bad[j])))
             if dt < 1e-12 * max(1.0, t):
                 raise SolverDivergedError("time step collapsed (dt < 1e-12 s)", t=t,
                                           where=self._where_fastest())
-            self._rk2_step(dt, t)
+            self._U, self._U2 = self._U2, self._U
+            self._volume_in += out[0] * grid.area_factor
+            self._volume_out += out[1] * grid.area_factor
+            self.cell_updates += int(out[2])
             t = t + dt if t_stop - t > dt else t_stop
             self._t = t
             self.steps += 1
-
-    def _update_active(self, h: np.ndarray) -> None:
-        if self._skip_dry:
-            K.active_ranges(h, _REACH, self.scene.chute.lateral == "periodic" and
-                            self.grid.mode == "full", self._lo, self._hi)
-        else:
-            self._lo.fill(K.GHOST)
-            self._hi.fill(K.GHOST + self.grid.nx - 1)
-        self._lo[: K.GHOST] = self._lo[K.GHOST]
-        self._hi[: K.GHOST] = self._hi[K.GHOST]
-        top = K.GHOST + self.grid.ny
-        self._lo[top:] = self._lo[top - 1]
-        self._hi[top:] = self._hi[top - 1]
-
-    def _stage(self, src, dst, a0: float, bs: float, dt: float, rest: np.ndarray, t: float) -> tuple[float, float]:
-        """dst = a0 * U + bs * (src + dt L(src)); returns (inflow, outflow) volume rates, m^3/s."""
-        g, grid = K.GHOST, self.grid
-        h, m, n = src
-        self._fill_ghosts(h, m, n)
-        fh, fm, fn = self._fx
-        gh, gm, gn = self._fy
-        solid, lo, hi = grid.solid, self._lo, self._hi
-        u, v = self._vel
-        K.velocities(h, m, n, self.config.h_dry, u, v)
-        K.x_fluxes(h, u, v, solid, rest, lo, hi, self._theta, self._g_n, fh, fm, fn,
-                   self._speed_x)
-        use_y = grid.mode != "1d"
-        if use_y:
-            K.y_fluxes(h, u, v, solid, rest, lo, hi, self._theta, self._g_n, gh, gm, gn,
-                       self._speed_y, self._row_buffers)
-        for s, d in zip(src, dst, strict=True):
-            if d is not s:
-                d[:] = s
-        h0, m0, n0 = self._U
-        K.rk_update(h0, m0, n0, h, m, n, fh, fm, fn, gh, gm, gn, lo, hi, solid, a0, bs, dt,
-                    grid.dx, grid.dy, self._g_x, self._g_n, self.config.h_dry, use_y,
-                    self._law, self._law_params, *dst, self._bad)
-        if self._bad.max() >= 0:
-            j = int(np.argmax(self._bad >= 0))
-            raise SolverDivergedError("non-finite or negative thickness", t=t,
-                                      where=self._cell_text(j, int(self._bad[j])))
-        rows = slice(g, g + grid.ny)
-        inflow = fh[rows, g].sum() * grid.dy
-        outflow = fh[rows, g + grid.nx].sum() * grid.dy
-        if use_y:
-            cols = slice(g, g + grid.nx)
-            outflow += (gh[g + grid.ny, cols].sum() - gh[g, cols].sum()) * grid.dx
-        return inflow, outflow
-
-    def _rk2_step(self, dt: float, t: float) -> None:
-        """One SSP-RK2 (Heun) step of dt seconds, friction inside each stage."""
-        h, m, n = self._U
-        rest = (m == 0.0) & (n == 0.0)
-        in1, out1 = self._stage(self._U, self._U1, 0.0, 1.0, dt, rest, t)
-        in2, out2 = self._stage(self._U1, self._U2, 0.5, 0.5, dt, rest, t)
-        scale = 0.5 * dt * self.grid.area_factor
-        self._volume_in += scale * (in1 + in2)
-        self._volume_out += scale * (out1 + out2)
-        self._U, self._U2 = self._U2, self._U
-        self.cell_updates += int(np.clip(self._hi - self._lo + 1, 0, None)[
-            K.GHOST:K.GHOST + self.grid.ny].sum())
 
     def _cell_text(self, j: int, i: int) -> str:
         g = K.GHOST
