@@ -380,6 +380,14 @@ def dem_section(results: dict[str, dict]) -> list[str]:
                   "'errors' bound the noise rather than measure each knob. Parcels of 6 mm resolve no "
                   "shock foot at all. Use the DEM for V_pa, mass flow and deposit timing; use the continuum "
                   "for shock numbers."]
+    full, half = results.get("dem-fidelity-full"), results.get("dem-baseline")
+    if full and half:
+        lines += ["", f"The half domain is not neutral for the DEM's centre-line diagnostics: the full-domain "
+                  f"case detects a shock foot in {frames_with_foot(full)} frames (half domain: "
+                  f"{frames_with_foot(half)}) and reads h2 = {steady(full)['h2'] * 1e3:.1f} mm against "
+                  f"{steady(half)['h2'] * 1e3:.1f} mm (paper DEM: {PAPER['table_II']['h2_mm'][1]:g} mm), at "
+                  f"{full['wall_s'] / half['wall_s']:.1f}x the cost. The mirror wall sits on the line the "
+                  "shock is read on; for shock numbers from the DEM use fidelity='full'."]
     return lines
 
 

@@ -409,8 +409,10 @@ DIFFERENCES = [
     "(about 9-14 mm and 1.0-1.1 m/s at x = 200-240 mm) than 20-40 mm off it (about 24 mm and "
     "1.2 m/s), which lowers u1 and Fr1 and moves the detected foot upstream (large SSD): a "
     "coarse-graining or mirror-wall effect to investigate in the DEM, not a property of the "
-    "flow. The speed-accuracy study (`docs/speed-accuracy.md`) shows how the numbers move with "
-    "particle_scale, stiffness_scale and the full domain.",
+    "flow: the speed-accuracy study's full-domain DEM case (no mirror wall) finds a shock foot "
+    "in every frame and an h2 close to the paper's DEM value. The speed-accuracy study "
+    "(`docs/speed-accuracy.md`) shows how the numbers move with particle_scale, stiffness_scale "
+    "and the full domain.",
     "- **Continuum: same equations, different scheme and grid.** granflow solves the paper's "
     "depth-averaged Eqs. (2)-(6) with a Kurganov-Petrova central-upwind scheme on a Cartesian grid "
     "with the cylinder as a staircase of cells, not the paper's NOC scheme on its grid. The "
