@@ -1,11 +1,13 @@
 """Throughput of the continuum solver on the paper scene (prints a Markdown table).
 
-Each case runs in its own process (clean peak memory, its own numba thread count):
-the paper scene (``paper-2022``) with ``fidelity="full"`` (every cell of the whole 2D
-grid) for ``--window`` simulated seconds after a warm-up step that compiles the
-kernels, at dx = 4, 2, 1, 0.5 mm on 1 and 2 threads; then the whole paper run (1.0 s
-run-up and steady state, 0.3 s run-out) at dx = 1 mm with the fidelity the scene
-needs (``auto``: half domain, dry cells skipped).
+Each case runs in its own process (clean peak memory, its own numba thread count).
+Throughput: the paper scene (``paper-2022``) with the chute filled at t = 0 by a layer in
+the inlet state (h0, u0) so that every cell is wet and moving, ``fidelity="full"``
+(every cell of the whole 2D grid), for ``--window`` simulated seconds after a warm-up
+step that compiles the kernels, at dx = 4, 2, 1, 0.5 mm on 1 and 2 threads (an empty
+chute would flatter the numbers: dry cells are cheap). Then the whole paper run (1.0 s
+run-up and steady state, 0.3 s run-out, empty chute at t = 0) at dx = 1 mm with the
+fidelity the scene needs (``auto``: half domain, dry cells skipped).
 
     python benchmarks/continuum_throughput.py            # the table
     python benchmarks/continuum_throughput.py --quick    # dx = 4, 2 mm only
@@ -25,9 +27,14 @@ import time
 
 
 def run_case(dx: float, threads: int, fidelity: str, window: float, t_end: float | None) -> dict:
-    from solvers import make_solver
+    from solvers import MaterialBlock, make_solver, preset
 
-    solver = make_solver("continuum", "paper-2022", {"dx": dx, "fidelity": fidelity, "threads": threads})
+    scene = preset("paper-2022")
+    if t_end is None:
+        c, inlet = scene.chute, scene.inlet
+        layer = MaterialBlock(x_range=(c.x_min, c.x_max), h=inlet.h0, u=inlet.u0)
+        scene = scene.model_copy(update={"initial": [layer]})
+    solver = make_solver("continuum", scene, {"dx": dx, "fidelity": fidelity, "threads": threads})
     solver.step(1e-4)  # compile and warm up
     cells = solver.grid.nx * solver.grid.ny
     steps0, updates0 = solver.steps, solver.cell_updates
