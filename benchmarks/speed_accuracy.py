@@ -580,7 +580,16 @@ def machine_line(results: dict[str, dict]) -> str:
             f"{dates[-1]} UTC. **The machine was shared** with three other developers' jobs: the "
             f"1-minute load average ranged from {min(loads):.1f} to {max(loads):.1f} on 2 cores, so "
             "wall times are inflated and noisy (CPU time is the process's own, all threads); compare "
-            "cases with each other rather than with another machine.")
+            "cases with each other rather than with another machine. Solver commits (git HEAD when "
+            "each case ran; the solvers keep getting faster, so rerun a case after deleting its JSON "
+            "to time the current code): " + commits_line(results) + ".")
+
+
+def commits_line(results: dict[str, dict]) -> str:
+    by_commit: dict[str, list[str]] = {}
+    for case_id, r in results.items():
+        by_commit.setdefault(r.get("commit", "not recorded"), []).append(case_id)
+    return "; ".join(f"`{c}`: {len(ids)} case{'s' if len(ids) > 1 else ''}" for c, ids in by_commit.items())
 
 
 def write_report(results: dict[str, dict]) -> None:
