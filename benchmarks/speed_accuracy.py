@@ -371,11 +371,13 @@ def dem_section(results: dict[str, dict]) -> list[str]:
                          for q in ("h1", "u1", "Fr1", "h2", "ssd_over_d", "V_pa_history"))
             + f" | {_pct(p['h1'])} | {_pct(p['u1'])} | {_pct(p['h2'])} |")
     u1 = [steady(r)["u1"] for r in dem.values() if math.isfinite(steady(r)["u1"])]
-    v_err = [errors_against(r, ref)["V_pa_history"] for k, r in dem.items() if ref and k != ref_id]
+    base = dem.get("dem-baseline")
+    v_err = [errors_against(r, base)["V_pa_history"] for k, r in dem.items()
+             if base and k != "dem-baseline" and "particle_scale" not in k]
     if u1 and v_err:
-        lines += ["", f"Reading the DEM rows: the V_pa histories of all cases agree within {_pct(max(v_err))} "
-                  f"of the reference, while u1 ranges from {min(u1):.2f} to {max(u1):.2f} m/s across cases that "
-                  "barely change the flow: the shock diagnostics of a reduced DEM read on the centre line "
+        lines += ["", "Reading the DEM rows: at the baseline's parcel size the V_pa histories of the other "
+                  f"knobs agree with the baseline's within {_pct(max(v_err))}, while u1 ranges from "
+                  f"{min(u1):.2f} to {max(u1):.2f} m/s across the cases: the shock diagnostics of a reduced DEM read on the centre line "
                   "(the mirror wall of the half domain) over 0.1 s are dominated by parcel noise, so their "
                   "'errors' bound the noise rather than measure each knob. Parcels of 6 mm resolve no "
                   "shock foot at all. Use the DEM for V_pa, mass flow and deposit timing; use the continuum "
