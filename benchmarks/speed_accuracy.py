@@ -377,7 +377,8 @@ def dem_section(results: dict[str, dict]) -> list[str]:
     if u1 and v_err:
         lines += ["", "Reading the DEM rows: at the baseline's parcel size the V_pa histories of the other "
                   f"knobs agree with the baseline's within {_pct(max(v_err))}, while u1 ranges from "
-                  f"{min(u1):.2f} to {max(u1):.2f} m/s across the cases: the shock diagnostics of a reduced DEM read on the centre line "
+                  f"{min(u1):.2f} to {max(u1):.2f} m/s across the cases: the shock diagnostics of a "
+                  "reduced DEM read on the centre line "
                   "(the mirror wall of the half domain) over 0.1 s are dominated by parcel noise, so their "
                   "'errors' bound the noise rather than measure each knob. Parcels of 6 mm resolve no "
                   "shock foot at all. Use the DEM for V_pa, mass flow and deposit timing; use the continuum "
