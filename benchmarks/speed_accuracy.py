@@ -208,6 +208,9 @@ def v_pa(result: dict) -> np.ndarray:
 
 
 def rel_err(a: float, ref: float) -> float:
+    """|a - ref| / |ref|; a quantity the reference has but ``a`` misses (no shock found) is 100 %."""
+    if math.isfinite(ref) and ref != 0.0 and not math.isfinite(a):
+        return 1.0
     if not (math.isfinite(a) and math.isfinite(ref)) or ref == 0.0:
         return math.nan
     return abs(a - ref) / abs(ref)
@@ -620,7 +623,8 @@ def write_report(results: dict[str, dict]) -> None:
                   "Left: error against each solver's own finest run (not a statement about "
                   "the physics: a DEM and a continuum model of the same flow differ by far more "
                   "than their discretisation errors). Right: against the paper's Table II "
-                  "column of the same method.", ""]
+                  "column of the same method. A diagnostic the case misses (no shock foot found) counts as "
+                  "a 100 % error.", ""]
     if vpa:
         lines += [f"![V_pa history](figures/{vpa.name})", ""]
     lines += ["## Recommendations", "", *recommendations(results), ""]
