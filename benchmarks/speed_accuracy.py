@@ -261,7 +261,9 @@ def _fmt(x: float, digits: int = 3) -> str:
 
 
 def _pct(x: float) -> str:
-    return "-" if x is None or not math.isfinite(x) else f"{100 * x:.2g} %"
+    if x is None or not math.isfinite(x):
+        return "-"
+    return f"{100 * x:.0f} %" if x >= 0.1 else f"{100 * x:.2g} %"
 
 
 # -- report --------------------------------------------------------------------------------
