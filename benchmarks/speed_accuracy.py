@@ -539,6 +539,10 @@ def headlines(results: dict[str, dict]) -> list[str]:
                    "for the 1.3 s paper run; "
                    + (f"largest error {_pct(own)} against `{ref_c}`" if ref_c != r["case"] else "the study's reference")
                    + f", {_pct(paper)} against the paper's continuum column.")
+    missing = [c for c in ORDER if c.startswith("continuum") and c not in results]
+    if missing:
+        out.append(f"- Not run yet: {', '.join(f'`{c}`' for c in missing)} (the 0.5 mm half-domain run costs "
+                   "about 8x the 1 mm one); `python benchmarks/speed_accuracy.py` adds them to this report.")
     pairs = []
     for dx in ("4", "2", "1"):
         for limiter in ("minmod", "mc"):
