@@ -1,15 +1,18 @@
 """Coarse-graining DEM particles onto the scene's observation grid and a side view.
 
-Per column (cell of the x-y observation grid) the particles whose centres lie in it give:
+Each particle is shared among the columns (cells of the x-y observation grid) its sphere
+overlaps, in proportion to its volume in each (separable sphere-cap weights, see
+``_deposit``): a column only as wide as a particle, or next to a wall or the mirror line of
+a half domain, still reads the material over it. Per column:
 
-* ``volume`` (m^3): their solid volume, ``mass`` (kg) and mass-weighted depth-averaged
+* ``volume`` (m^3): the solid volume, ``mass`` (kg) and mass-weighted depth-averaged
   velocities ``u``, ``v`` (m/s; 0 where the column is empty);
 * the **solid-volume thickness** h = volume / (cell area x phi_b), phi_b the bulk solid
   fraction: the depth of a dense layer holding the column's material, comparable with a
   flow depth. (volume / cell area alone is the solid-equivalent thickness, phi = 1, the
   convention of the paper's inlet m_dot = h0 W u0 rho_s.)
 * the **free-surface height** h_fs = 2 z_bar, z_bar the solid-volume-weighted mean height of
-  the column's particle centres above the bed (exact for a uniform layer, insensitive to a
+  particle centres over the column above the bed (exact for a uniform layer, insensitive to a
   few saltating particles, unlike the highest particle).
 
 phi_b is measured in the dense flow: the total solid volume over the total volume under the
@@ -31,33 +34,73 @@ DENSE_DEPTH = 3.0
 """Free-surface height, in parcel diameters, from which a column counts as dense flow."""
 
 
+@njit(cache=True, inline="always")
+def _below(s, r):
+    """Fraction of a sphere's volume (radius r) below a plane at signed offset s from its centre."""
+    if s <= -r:
+        return 0.0
+    if s >= r:
+        return 1.0
+    t = s / r
+    return 0.25 * (1.0 + t) ** 2 * (2.0 - t)
+
+
+@njit(cache=True, inline="always")
+def _footprint(c, r, start, step, count, weights):
+    """Fractions of a sphere (centre c, radius r) over the slabs of a 1D grid into ``weights``.
+
+    The first and last slab extend to infinity, so the fractions always sum to one.
+    Returns the first slab index and the number of slabs touched.
+    """
+    k0 = max(0, min(count - 1, int(math.floor((c - r - start) / step))))
+    k1 = max(0, min(count - 1, int(math.floor((c + r - start) / step))))
+    below = 0.0
+    for k in range(k0, k1 + 1):
+        upper = 1.0 if k == count - 1 else _below(start + (k + 1) * step - c, r)
+        weights[k - k0] = upper - below
+        below = upper
+    return k0, k1 - k0 + 1
+
+
 @njit(cache=True)
 def _deposit(pos, vel, rad, mass, select, x0, dx, nx, y0, dy, ny, mirror_y, out):
     """Accumulate volume, mass, x- and y-momentum and volume x height per column.
 
-    ``out`` (5, ny, nx) is zeroed first. ``mirror_y`` (NaN for none) adds each particle's
-    image about y = mirror_y.
+    Each particle is spread over the columns its sphere overlaps, with the separable
+    weights f_x f_y of its volume fractions per slab along x and along y (sphere caps),
+    so a column holds the parts of the spheres inside it rather than the spheres whose
+    centres it contains; particles overhanging the grid's edges count in the edge
+    columns. ``out`` (5, ny, nx) is zeroed first. ``mirror_y`` (NaN for none) adds each
+    particle's image about y = mirror_y. Particles whose centres lie outside the x
+    range are left out.
     """
     out[:] = 0.0
     images = 1 if math.isnan(mirror_y) else 2
+    r_max = rad.max() if rad.shape[0] > 0 else 0.0
+    wx = np.empty(min(nx, int(2.0 * r_max / dx) + 2))
+    wy = np.empty(min(ny, int(2.0 * r_max / dy) + 2))
+    x_end = x0 + dx * nx
     for p in range(pos.shape[0]):
-        if not select[p]:
+        if not select[p] or pos[p, 0] < x0 or pos[p, 0] >= x_end:
             continue
-        vol = 4.0 / 3.0 * math.pi * rad[p] ** 3
-        i = int(math.floor((pos[p, 0] - x0) / dx))
-        if i < 0 or i >= nx:
-            continue
+        r = rad[p]
+        vol = 4.0 / 3.0 * math.pi * r**3
+        i0, ni = _footprint(pos[p, 0], r, x0, dx, nx, wx)
         for image in range(images):
             y = pos[p, 1] if image == 0 else 2.0 * mirror_y - pos[p, 1]
             vy = vel[p, 1] if image == 0 else -vel[p, 1]
-            j = int(math.floor((y - y0) / dy))
-            if j < 0 or j >= ny:
-                continue
-            out[0, j, i] += vol
-            out[1, j, i] += mass[p]
-            out[2, j, i] += mass[p] * vel[p, 0]
-            out[3, j, i] += mass[p] * vy
-            out[4, j, i] += vol * pos[p, 2]
+            j0, nj = _footprint(y, r, y0, dy, ny, wy)
+            for b in range(nj):
+                for a in range(ni):
+                    w = wx[a] * wy[b]
+                    if w == 0.0:
+                        continue
+                    j, i = j0 + b, i0 + a
+                    out[0, j, i] += w * vol
+                    out[1, j, i] += w * mass[p]
+                    out[2, j, i] += w * mass[p] * vel[p, 0]
+                    out[3, j, i] += w * mass[p] * vy
+                    out[4, j, i] += w * vol * pos[p, 2]
 
 
 @dataclass(frozen=True)
