@@ -75,7 +75,8 @@ class ContinuumSolver(Solver):
         self._U2 = np.zeros((3, *shape))
         self._vel = np.zeros((2, *shape))
         self._rest = np.zeros(shape, dtype=np.bool_)
-        self._row_buffers = np.zeros((min(4 * numba.config.NUMBA_NUM_THREADS, shape[0]), 2, 6, shape[1]))
+        # one block of y-face rows per thread: each block reconstructs one row twice
+        self._row_buffers = np.zeros((min(self._threads, shape[0]), 2, 6, shape[1]))
         ny_tot, nx_tot = shape
         self._fx = np.zeros((3, ny_tot, nx_tot + 1))
         self._fy = np.zeros((3, ny_tot + 1, nx_tot))
