@@ -90,7 +90,8 @@ def build_grid(scene: Scene, config: ContinuumConfig) -> ComputeGrid:
         mode = "full"
         reasons.append("scene is not mirror-symmetric and varies across the slope: whole 2D grid")
     if config.fidelity == "auto":
-        reasons.append("cells more than 4 cells from any material are skipped")
+        reasons.append("cells more than 4 cells from material at least h_dry thick are skipped "
+                       "(a film thinner than h_dry there is held in place)")
     ny = {"1d": 1, "half": ny_full // 2, "full": ny_full}[mode]
     y = full_y[:ny] if mode != "1d" else np.array([0.5 * (c.y_min + c.y_max)])
     solid = np.zeros((ny + 2 * GHOST, nx + 2 * GHOST), dtype=np.bool_)

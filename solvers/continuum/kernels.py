@@ -154,15 +154,20 @@ def x_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, fh, fm, fn, speed):
     reconstructed once, its +side state carried to the next face. ``speed[j]``
     receives the row's largest wave speed, m/s.
     """
-    ny_tot = h.shape[0]
+    ny_tot, nx_tot = h.shape
     for j in prange(GHOST, ny_tot - GHOST):
         smax = 0.0
         if lo[j] <= hi[j]:
+            # the range's ends inside the domain border held cells: walls
+            west = lo[j] if lo[j] > GHOST else -1
+            east = hi[j] + 1 if hi[j] < nx_tot - GHOST - 1 else -1
             _, _, _, eh, eu, ev = _cell_faces(h, u, v, solid, j, lo[j] - 1, 0, 1, theta)
             for i in range(lo[j], hi[j] + 2):
                 wh, wu, wv, nh, nu, nv = _cell_faces(h, u, v, solid, j, i, 0, 1, theta)
                 a, b, c, s = _pair_flux(solid[j, i - 1], solid[j, i], rest[j, i - 1] and rest[j, i],
                                         eh, eu, ev, wh, wu, wv, g_n)
+                if i == west or i == east:
+                    a, b, c = 0.0, 0.0, 0.0
                 fh[j, i] = a
                 fm[j, i] = b
                 fn[j, i] = c
@@ -215,10 +220,14 @@ def y_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, gh, gm, gn, speed, rows):
             a_lo = min(lo[j - 1], lo[j])
             a_hi = max(hi[j - 1], hi[j])
             smax = 0.0
+            b_lo = max(lo[j - 1], lo[j])
+            b_hi = min(hi[j - 1], hi[j])
             for i in range(a_lo, a_hi + 1):
                 a, b, c, s = _pair_flux(solid[j - 1, i], solid[j, i], rest[j - 1, i] and rest[j, i],
                                         below[3, i], below[4, i], below[5, i],
                                         above[0, i], above[1, i], above[2, i], g_n)
+                if i < b_lo or i > b_hi:  # one side is a held cell: a wall
+                    a, b, c = 0.0, 0.0, 0.0
                 gh[j, i] = a
                 gn[j, i] = b
                 gm[j, i] = c
@@ -326,22 +335,24 @@ def wave_speeds(h, m, n, lo, hi, h_dry, g_n, ax, ay):
 
 
 @njit(cache=True)
-def active_ranges(h, reach, lateral_wrap, lo, hi):
-    """Per row, the interior columns within ``reach`` cells (in x and y) of any material.
+def active_ranges(h, h_wet, reach, lateral_wrap, lo, hi):
+    """Per row, the interior columns within ``reach`` cells (in x and y) of wet material.
 
-    Cells farther than ``reach`` from every cell with h > 0 (ghosts included) cannot
-    change within a step and are skipped. Rows with nothing active get lo > hi.
+    Cells farther than ``reach`` from every cell with h >= ``h_wet`` (ghosts included)
+    are skipped: dry cells there cannot change within a step, and a film thinner than
+    h_wet there is *held* (the faces between it and the computed cells are walls, so mass
+    is conserved exactly). Rows with nothing active get lo > hi.
     """
     ny_tot, nx_tot = h.shape
     first = np.full(ny_tot, nx_tot, dtype=np.int64)
     last = np.full(ny_tot, -1, dtype=np.int64)
     for j in range(ny_tot):
         for i in range(nx_tot):
-            if h[j, i] > 0.0:
+            if h[j, i] >= h_wet:
                 first[j] = i
                 break
         for i in range(nx_tot - 1, -1, -1):
-            if h[j, i] > 0.0:
+            if h[j, i] >= h_wet:
                 last[j] = i
                 break
     ny = ny_tot - 2 * GHOST
@@ -362,6 +373,17 @@ def active_ranges(h, reach, lateral_wrap, lo, hi):
 
 MIRROR, COPY, WRAP = 0, 1, 2
 """Ghost-cell rules for :func:`fill_ghosts`: slip wall, zero gradient, periodic."""
+
+
+@njit(cache=True, inline="always")
+def _ghost_source(rule, side, k, ny):
+    """(ghost row, interior row it copies) for ghost layer k of the south (side 0) or north
+    (side 1) border of ``ny`` interior rows under ``rule``."""
+    if side == 0:
+        ghost, mirror, edge, wrapped = GHOST - 1 - k, GHOST + k, GHOST, GHOST + ny - 1 - k
+    else:
+        ghost, mirror, edge, wrapped = GHOST + ny + k, GHOST + ny - 1 - k, GHOST + ny - 1, GHOST + k
+    return ghost, (mirror if rule == MIRROR else (edge if rule == COPY else wrapped))
 
 
 @njit(cache=True)
@@ -393,11 +415,7 @@ def fill_ghosts(h, m, n, inlet_rows, h_in, m_in, n_in, south, north):
     for k in range(GHOST):
         for side in range(2):
             rule = south if side == 0 else north
-            if side == 0:
-                ghost, mirror, edge, wrap = GHOST - 1 - k, GHOST + k, GHOST, GHOST + ny - 1 - k
-            else:
-                ghost, mirror, edge, wrap = GHOST + ny + k, GHOST + ny - 1 - k, GHOST + ny - 1, GHOST + k
-            src = mirror if rule == MIRROR else (edge if rule == COPY else wrap)
+            ghost, src = _ghost_source(rule, side, k, ny)
             sign = -1.0 if rule == MIRROR else 1.0
             for i in range(nx_tot):
                 h[ghost, i] = h[src, i]
@@ -406,21 +424,24 @@ def fill_ghosts(h, m, n, inlet_rows, h_in, m_in, n_in, south, north):
 
 
 @njit(cache=True)
-def _set_active(h, skip_dry, reach, wrap, lo, hi):
-    """Active column ranges per row (all interior cells unless ``skip_dry``); ghost rows copy
-    their neighbouring interior row."""
+def _set_active(h, skip_dry, h_wet, reach, wrap, south, north, lo, hi):
+    """Active column ranges per row (all interior cells unless ``skip_dry``, see
+    :func:`active_ranges`); a ghost row takes the range of the row its values come from
+    under the ``south`` / ``north`` rule, so a boundary face is a wall exactly where the
+    face it stands for is one."""
     ny_tot, nx_tot = h.shape
+    ny = ny_tot - 2 * GHOST
     if skip_dry:
-        active_ranges(h, reach, wrap, lo, hi)
+        active_ranges(h, h_wet, reach, wrap, lo, hi)
     else:
         for j in range(ny_tot):
             lo[j] = GHOST
             hi[j] = nx_tot - GHOST - 1
     for k in range(GHOST):
-        lo[k] = lo[GHOST]
-        hi[k] = hi[GHOST]
-        lo[ny_tot - 1 - k] = lo[ny_tot - GHOST - 1]
-        hi[ny_tot - 1 - k] = hi[ny_tot - GHOST - 1]
+        for side in range(2):
+            ghost, src = _ghost_source(south if side == 0 else north, side, k, ny)
+            lo[ghost] = lo[src]
+            hi[ghost] = hi[src]
 
 
 @njit(cache=True)
@@ -446,7 +467,7 @@ def ssprk2_step(U, U1, U2, vel, fx, fy, rest, solid, inlet_rows, lo, hi, ax, ay,
     ny, nx = ny_tot - 2 * g, nx_tot - 2 * g
     h, m, n = U[0], U[1], U[2]
     fill_ghosts(h, m, n, inlet_rows, h_in, m_in, n_in, south, north)
-    _set_active(h, skip_dry, reach, wrap, lo, hi)
+    _set_active(h, skip_dry, h_dry, reach, wrap, south, north, lo, hi)
     wave_speeds(h, m, n, lo, hi, h_dry, g_n, ax, ay)
     rate = ax.max() / dx
     if use_y:
@@ -479,12 +500,18 @@ def ssprk2_step(U, U1, U2, vel, fx, fy, rest, solid, inlet_rows, lo, hi, ax, ay,
         if bad.max() >= 0:
             out[3] = stage
             return -1.0
+        # boundary fluxes, only where this step computed them
         for j in range(g, g + ny):
-            inflow += fx[0, j, g] * dy
-            outflow += fx[0, j, g + nx] * dy
+            if lo[j] <= hi[j]:
+                if lo[j] == g:
+                    inflow += fx[0, j, g] * dy
+                if hi[j] == g + nx - 1:
+                    outflow += fx[0, j, g + nx] * dy
         if use_y:
-            for i in range(g, g + nx):
-                outflow += (fy[0, g + ny, i] - fy[0, g, i]) * dx
+            for face in (g, g + ny):
+                sign = 1.0 if face == g + ny else -1.0
+                for i in range(max(lo[face - 1], lo[face]), min(hi[face - 1], hi[face]) + 1):
+                    outflow += sign * fy[0, face, i] * dx
     out[0] = 0.5 * dt * inflow
     out[1] = 0.5 * dt * outflow
     cells = 0

@@ -72,3 +72,23 @@ def test_skipping_dry_cells_does_not_change_the_solution():
     full.step(0.06)
     assert auto.cell_updates < full.cell_updates
     np.testing.assert_array_equal(auto._full_fields()[0], full._full_fields()[0])
+
+
+def test_a_drained_film_thinner_than_h_dry_is_held_and_not_computed():
+    """During run-out the chute drains to a film below h_dry (1e-6 m); ``auto`` stops
+    computing it (its faces to the computed cells are walls) without losing mass and
+    without changing the thickness beyond 1e-3 h_dry."""
+    scene = small_scene(obstacles=[Obstacle(center=(0.21, 0.02), diameter=0.012)], t_end=0.6)
+    runs = {}
+    for fidelity in ("auto", "full"):
+        solver = make_solver("continuum", scene, {"dx": 2e-3, "fidelity": fidelity})
+        solver.step(0.5)
+        updates, steps = solver.cell_updates, solver.steps
+        solver.step(0.1)
+        active = (solver.cell_updates - updates) / (solver.steps - steps) / (solver.grid.nx * solver.grid.ny)
+        runs[fidelity] = (solver, solver.diagnostics(), active)
+    (auto, d_auto, active), (full, d_full, _) = runs["auto"], runs["full"]
+    assert active < 0.7
+    assert abs(d_auto["mass_balance"]) <= 1e-12 * d_auto["mass_in"]
+    np.testing.assert_allclose(auto._full_fields()[0], full._full_fields()[0], rtol=0, atol=1e-9)
+    assert d_auto["mass"] == pytest.approx(d_full["mass"], rel=1e-6)
