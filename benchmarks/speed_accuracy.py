@@ -10,8 +10,8 @@ and its figures under ``docs/figures/`` are written from whatever is cached.
     python benchmarks/speed_accuracy.py --cases 'continuum-*' # only the matching cases
     python benchmarks/speed_accuracy.py --report-only        # rewrite the report from the cache
 
-Continuum: dx in {4, 2, 1, 0.5} mm x limiter {minmod, mc} x fidelity {auto, full}
-(0.5 mm only with auto), all on one numba thread (see ``THREADS``). DEM: particle_scale,
+Continuum: dx in {4, 2, 1, 0.5} mm x limiter {minmod, mc} x fidelity {auto, full},
+all on one numba thread (see ``THREADS``). DEM: particle_scale,
 stiffness_scale and dt_fraction varied one at a time from the default reduced model, and the
 half domain against the full one.
 
@@ -63,8 +63,6 @@ def _continuum_cases() -> dict[str, dict]:
     for dx_mm in (4.0, 2.0, 1.0, 0.5):
         for limiter in ("minmod", "mc"):
             for fidelity in ("auto", "full"):
-                if dx_mm == 0.5 and fidelity == "full":
-                    continue
                 cases[f"continuum-dx{dx_mm:g}-{limiter}-{fidelity}"] = {
                     "solver": "continuum",
                     "config": {"dx": dx_mm * 1e-3, "limiter": limiter, "fidelity": fidelity,
@@ -326,8 +324,9 @@ def continuum_section(results: dict[str, dict]) -> list[str]:
 
 
 def fidelity_section(results: dict[str, dict]) -> list[str]:
-    lines = ["| dx mm | limiter | wall s auto | wall s full | speed-up | cell updates auto / full "
-             "| largest diagnostic difference | which |", "|---:|---|---:|---:|---:|---:|---:|---|"]
+    lines = ["| dx mm | limiter | CPU s auto | CPU s full | speed-up (CPU) | speed-up (wall) "
+             "| cell updates auto / full | largest diagnostic difference | which |",
+             "|---:|---|---:|---:|---:|---:|---:|---:|---|"]
     pairs = 0
     for dx in ("4", "2", "1", "0.5"):
         for limiter in ("minmod", "mc"):
@@ -337,8 +336,9 @@ def fidelity_section(results: dict[str, dict]) -> list[str]:
             pairs += 1
             diffs = errors_against(a, f)
             worst = max((k for k in diffs if math.isfinite(diffs[k])), key=lambda k: diffs[k])
-            lines.append(f"| {dx} | {limiter} | {a['wall_s']:.1f} | {f['wall_s']:.1f} | "
-                         f"{f['wall_s'] / a['wall_s']:.2f}x | {a['cell_updates'] / f['cell_updates']:.2f} | "
+            lines.append(f"| {dx} | {limiter} | {a['cpu_s']:.1f} | {f['cpu_s']:.1f} | "
+                         f"{f['cpu_s'] / a['cpu_s']:.2f}x | {f['wall_s'] / a['wall_s']:.2f}x | "
+                         f"{a['cell_updates'] / f['cell_updates']:.2f} | "
                          f"{_pct(diffs[worst])} | {worst if diffs[worst] > 0 else 'all identical'} |")
     return lines if pairs else ["No auto/full pair has finished yet."]
 
@@ -541,23 +541,24 @@ def headlines(results: dict[str, dict]) -> list[str]:
                    + f", {_pct(paper)} against the paper's continuum column.")
     missing = [c for c in ORDER if c.startswith("continuum") and c not in results]
     if missing:
-        out.append(f"- Not run yet: {', '.join(f'`{c}`' for c in missing)} (the 0.5 mm half-domain run costs "
-                   "about 8x the 1 mm one); `python benchmarks/speed_accuracy.py` adds them to this report.")
+        out.append(f"- Not run yet: {', '.join(f'`{c}`' for c in missing)} (a 0.5 mm run costs about 8x "
+                   "the 1 mm one); `python benchmarks/speed_accuracy.py` adds them to this report.")
     pairs = []
-    for dx in ("4", "2", "1"):
+    for dx in ("4", "2", "1", "0.5"):
         for limiter in ("minmod", "mc"):
             a, f = (results.get(f"continuum-dx{dx}-{limiter}-{fid}") for fid in ("auto", "full"))
             if a and f:
                 diffs = [v for v in errors_against(a, f).values() if math.isfinite(v)]
-                pairs.append((dx, limiter, f["wall_s"] / a["wall_s"], max(diffs)))
+                pairs.append((dx, limiter, f["cpu_s"] / a["cpu_s"], max(diffs)))
     if pairs:
         speedups = [p[2] for p in pairs]
         worst = max(p[3] for p in pairs)
         failing = [name for name, bad in (("speed-up >= 2x", min(speedups) < 2.0),
                                           ("difference <= 1 %", worst > 0.01)) if bad]
         verdict = "met" if not failing else "not met on every pair: " + ", ".join(failing)
-        out.append(f"- Fidelity auto against full: {min(speedups):.2f}x to {max(speedups):.2f}x faster in wall "
-                   f"time over {len(pairs)} pairs, largest diagnostic difference {_pct(worst)}; the issue's "
+        out.append(f"- Fidelity auto against full: {min(speedups):.2f}x to {max(speedups):.2f}x faster in CPU "
+                   f"time (process time, steadier than wall time on the shared machine) over {len(pairs)} pairs, "
+                   f"largest diagnostic difference {_pct(worst)}; the issue's "
                    f"targets (>= 2x, <= 1 %): {verdict}.")
     base = results.get("dem-baseline")
     if base:
@@ -617,9 +618,10 @@ def write_report(results: dict[str, dict]) -> None:
         "## Continuum", "", *continuum_section(results), "",
         "## Fidelity auto against full (continuum, paper scene)", "",
         "`fidelity=\"auto\"` (the default) computes the half domain of this mirror-symmetric "
-        "scene and skips the cells further than four cells from any material; `full` computes "
-        "every cell of the whole width. The issue asks for at most 1 % difference in the "
-        "diagnostics and at least 2x speed-up.", "",
+        "scene and skips the cells further than four cells from material at least h_dry thick; "
+        "`full` computes every cell of the whole width. The issue asks for at most 1 % difference "
+        "in the diagnostics and at least 2x speed-up; the speed-up is judged on CPU (process) time, "
+        "which other processes on the shared machine disturb far less than wall time.", "",
         *fidelity_section(results), "",
         "## DEM", "", *dem_section(results), "",
         "## Pareto front", "",
