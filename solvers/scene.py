@@ -30,6 +30,7 @@ __all__ = [
     "FrictionLaw",
     "Inlet",
     "InletSwitch",
+    "MAX_OBS_CELLS",
     "Material",
     "MaterialBlock",
     "MuIbFriction",
@@ -38,6 +39,9 @@ __all__ = [
     "Scene",
     "load_scene",
 ]
+
+MAX_OBS_CELLS = 1.0e7
+"""Largest observation grid (cells): 80 MB per float64 field, 0.1 mm over the paper's chute."""
 
 
 class _Model(BaseModel):
@@ -311,6 +315,13 @@ class Scene(_Model):
             raise ValueError(
                 f"obs_dx ({self.obs_dx}) must be at most half the smaller domain extent "
                 f"({0.5 * min(c.length, c.width)} m)"
+            )
+        cells = (c.length / self.obs_dx) * (c.width / self.obs_dx)
+        if not cells <= MAX_OBS_CELLS:
+            raise ValueError(
+                f"obs_dx ({self.obs_dx}) gives a {c.length} x {c.width} m observation grid of "
+                f"{cells:.3g} cells, more than {MAX_OBS_CELLS:.0e}; obs_dx must be at least "
+                f"{math.sqrt(c.length * c.width / MAX_OBS_CELLS):.3g} m"
             )
         if self.output_interval > self.t_end:
             raise ValueError(

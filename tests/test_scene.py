@@ -64,6 +64,8 @@ def test_toml_and_json_scene_files_load_into_the_same_model(tmp_path):
         ({"friction": {"law": "viscous"}}, "friction", "coulomb"),
         ({"chute": {"x_min": 0.5, "x_max": 0.4}}, "chute.x_max", "greater than"),
         ({"gravity": 9.8}, "gravity", "Extra inputs are not permitted"),
+        ({"obs_dx": 5e-324}, "obs_dx", "must be at least"),
+        ({"obs_dx": 1e-5}, "obs_dx", "more than 1e+07"),
     ],
 )
 def test_invalid_scenes_name_the_field_and_range(update, field, words):

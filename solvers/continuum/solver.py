@@ -103,12 +103,15 @@ class ContinuumSolver(Solver):
         x_edges = np.linspace(c.x_min, c.x_max, grid.nx + 1)
         y_edges = np.linspace(c.y_min, c.y_max, grid.ny_full + 1)
         ny_o, nx_o = scene.obs_shape()
-        self._Rx_T = sparse.csr_matrix(
-            overlap_matrix(x_edges, np.linspace(c.x_min, c.x_max, nx_o + 1)).T)
+        self._Rx = sparse.csr_matrix(overlap_matrix(x_edges, np.linspace(c.x_min, c.x_max, nx_o + 1)))
         self._Ry = sparse.csr_matrix(
             overlap_matrix(y_edges, np.linspace(c.y_min, c.y_max, ny_o + 1)))
         self._solid_obs = obstacle_mask(self._x_obs, self._y_obs, scene)
-        self._frac_obs = self._remap(self._fluid_full.astype(float))
+        frac = self._remap(self._fluid_full.astype(float))
+        self._obs_scale = np.where(self._solid_obs | (frac == 0.0), 0.0, 1.0 / np.where(frac > 0.0, frac, 1.0))
+        """Observation-cell factor turning a remapped field into the average over its fluid part
+        (0 in obstacles and in cells without fluid)."""
+        self._fluid_computed = ~grid.solid[grid.interior]
         self.steps = 0
         """Time steps taken since reset."""
         self.cell_updates = 0
@@ -131,7 +134,7 @@ class ContinuumSolver(Solver):
         """Cells whose centres lie in a block of ``scene.initial`` take its state."""
         grid, c = self.grid, self.scene.chute
         h, m, n = (a[grid.interior] for a in self._U)
-        fluid = ~grid.solid[grid.interior]
+        fluid = self._fluid_computed
         for block in self.scene.initial:
             (x0, x1), (y0, y1) = block.x_range, block.y_range or (c.y_min, c.y_max)
             inside = np.outer((grid.y >= y0) & (grid.y <= y1), (grid.x >= x0) & (grid.x <= x1))
@@ -223,30 +226,26 @@ class ContinuumSolver(Solver):
 
     def _remap(self, field: np.ndarray) -> np.ndarray:
         """Conservative average of a compute-grid field (ny, nx) onto the observation grid."""
-        return np.asarray((self._Ry @ field) @ self._Rx_T)
+        return np.ascontiguousarray((self._Rx @ (self._Ry @ field).T).T)
 
     def observe(self) -> Observation:
-        h, m, n = self._full_fields()
-        fluid = self._fluid_full
-        frac = self._frac_obs
-        safe = np.where(frac > 0.0, frac, 1.0)
-        h_o, m_o, n_o = (self._remap(f) / safe for f in (h, m, n))
-        wet = (h_o > self.config.h_dry) & ~self._solid_obs & (frac > 0.0)
-        u_o = np.where(wet, m_o / np.where(wet, h_o, 1.0), 0.0)
-        v_o = np.where(wet, n_o / np.where(wet, h_o, 1.0), 0.0)
-        h_o = np.where(self._solid_obs | (frac == 0.0), 0.0, h_o)
-        v_pa, _ = self._speeds(h, m, n, fluid)
-        return Observation(t=self._t, h=h_o, u=u_o, v=v_o, V_pa=v_pa, x=self._x_obs,
-                           y=self._y_obs, solid=self._solid_obs, inlet=self._inlet_on)
+        h_o, m_o, n_o = (self._remap(f) * self._obs_scale for f in self._full_fields())
+        wet = h_o > self.config.h_dry
+        inverse = np.divide(1.0, h_o, out=np.zeros_like(h_o), where=wet)
+        return Observation(t=self._t, h=h_o, u=m_o * inverse, v=n_o * inverse, V_pa=self._mean_speed(),
+                           x=self._x_obs, y=self._y_obs, solid=self._solid_obs, inlet=self._inlet_on)
+
+    def _mean_speed(self) -> float:
+        """V_pa over the computed cells (equal to the whole width's: the reductions mirror or
+        broadcast them), m/s."""
+        h, m, n = (a[self.grid.interior] for a in self._U)
+        u, v = self._velocities(h, m, n)
+        return mean_speeds(h, u, v, ~self._fluid_computed)[0]
 
     def _velocities(self, h, m, n):
         wet = h > self.config.h_dry
         safe = np.where(wet, h, 1.0)
         return np.where(wet, m / safe, 0.0), np.where(wet, n / safe, 0.0)
-
-    def _speeds(self, h, m, n, fluid) -> tuple[float, float]:
-        u, v = self._velocities(h, m, n)
-        return mean_speeds(h, u, v, ~fluid)
 
     def mass(self) -> float:
         """Mass in the domain, kg."""
