@@ -86,7 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plot", help="draw a run file: overhead h map, centre-line profile, V_pa history")
     p.add_argument("run", help="run file (.h5)")
     p.add_argument("--out", help="PNG path (default: beside the run file)")
-    p.add_argument("--t", type=float, help="time of the snapshot, s (default: last frame)")
+    p.add_argument("--t", type=float,
+                   help="time of the snapshot, s (default: the last frame with the inlet open)")
     p.add_argument("--particles", action="store_true", help="DEM runs: overlay stored particles")
     p.set_defaults(func=_cmd_plot)
 

@@ -44,16 +44,24 @@ def draw_overhead(ax, obs: Observation, scene: Scene, *, vmax: float | None = No
     return image
 
 
+def default_snapshot(inlet: np.ndarray) -> int:
+    """Index of the last frame with the inlet open (the last frame if none is)."""
+    open_frames = np.flatnonzero(np.asarray(inlet, dtype=bool))
+    return int(open_frames[-1]) if open_frames.size else len(inlet) - 1
+
+
 def plot_run(path: str | Path, out: str | Path | None = None, *, t: float | None = None,
              particles: bool = False) -> Path:
     """Write a PNG of a run file: overhead h map, centre-line thickness, V_pa history.
 
-    ``t`` picks the snapshot (default: the last frame); ``particles`` overlays the
-    particle positions stored by DEM runs (``granflow run --particles``), if present.
+    ``t`` picks the snapshot (default: the last frame with the inlet open, i.e. the
+    steady state of a run that ends in run-out; the last frame if the inlet never was
+    open); ``particles`` overlays the particle positions stored by DEM runs
+    (``granflow run --particles``), if present.
     """
     run = read_run(path)
     out = Path(out) if out else Path(path).with_suffix(".png")
-    k = len(run) - 1 if t is None else run.index_at(t)
+    k = default_snapshot(run.inlet) if t is None else run.index_at(t)
     obs = run.frame(k)
     scene = run.scene
     positions = run.particles(k) if particles else None

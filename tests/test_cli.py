@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from clients.cli import main
@@ -48,3 +49,11 @@ def test_help_lists_the_commands(capsys):
     text = capsys.readouterr().out
     for command in ("run", "plot", "diagnose"):
         assert command in text
+
+
+@pytest.mark.parametrize(("inlet", "index"), [([True, True, False, False], 1), ([True, True], 1),
+                                              ([False, False, False], 2), ([False, True, True, False], 2)])
+def test_plots_default_to_the_last_frame_with_the_inlet_open(inlet, index):
+    from solvers.plotting import default_snapshot
+
+    assert default_snapshot(np.array(inlet)) == index
