@@ -75,8 +75,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("run", parents=[scene_arguments()], help="run a scene and write a run file (HDF5)")
-    p.add_argument("--fidelity", choices=("auto", "full"),
-                   help="auto: reduce to what the scene needs (default); full: no reductions")
+    p.add_argument("--fidelity", choices=("auto", "half", "full"),
+                   help="auto: reduce to what the scene needs (default); full: no reductions; "
+                        "half (DEM): the half domain of a mirror-symmetric scene even with an "
+                        "obstacle on the mirror line")
     p.add_argument("--out", help="run file path (default runs/<scene>-<solver>.h5)")
     p.add_argument("--plot", nargs="?", const="auto", help="also write a PNG (optional path)")
     p.add_argument("--particles", action="store_true", help="DEM: store particle positions per frame")

@@ -35,9 +35,11 @@ class DEMConfig(BaseModel):
     larger by 1/sqrt(stiffness_scale) but overlap more (overlap ~ E^(-2/5))."""
     dt_fraction: Annotated[float, Field(gt=0.0, le=DT_STABILITY_FRACTION)] = 0.2
     """Time step as a fraction of the Rayleigh time of the smallest parcel, in (0, 0.5]."""
-    fidelity: Literal["auto", "full"] = "auto"
-    """auto: simulate the half domain behind a frictionless mirror wall when the scene is
-    mirror-symmetric (``Scene.mirror_line()``); full: always the whole domain."""
+    fidelity: Literal["auto", "half", "full"] = "auto"
+    """half: simulate the half domain behind a frictionless mirror wall whenever the scene
+    is mirror-symmetric (``Scene.mirror_line()``); auto: the same, except when an obstacle
+    lies on the mirror line (the wall would exclude a parcel-radius layer from the centre
+    line the obstacle's shock is read on); full: always the whole domain."""
     lateral_width: Annotated[float, Field(gt=0.0, le=10.0)] | None = None
     """Simulate only a cross-slope strip of this width (m) centred on the domain's centre
     line; None for the full width. For one-dimensional scenes the strip is periodic and its

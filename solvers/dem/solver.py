@@ -8,9 +8,13 @@ through open sides). Observations are coarse-grained on the scene's grid
 (:mod:`solvers.dem.coarse_grain`).
 
 Reductions (all reported by ``describe()``): parcels of diameter ``particle_scale`` x d
-with the scene's mass flow; Young's modulus x ``stiffness_scale``; with ``fidelity="auto"``
-the half domain beyond a frictionless mirror wall for mirror-symmetric scenes (fields,
-masses and V_pa are those of the whole scene); ``lateral_width`` simulates a strip about
+with the scene's mass flow; Young's modulus x ``stiffness_scale``; the half domain beyond
+a frictionless mirror wall for mirror-symmetric scenes (fields, masses and V_pa are those
+of the whole scene) with ``fidelity="half"``, and with ``"auto"`` unless an obstacle lies
+on the mirror line: parcels cannot come closer to the wall than their radius, so the
+columns along the line read a thinner layer than the full domain's, and the shock in front
+of such an obstacle is read on that line (paper preset, 4 mm parcels: h2 24 % low,
+V_pa within 0.2 %; ``docs/speed-accuracy.md``); ``lateral_width`` simulates a strip about
 the centre line (periodic and standing for the whole width when the scene is
 one-dimensional). Particle counts in the diagnostics are simulated parcels.
 """
@@ -76,7 +80,15 @@ def _plan_strip(scene: Scene, config: DEMConfig) -> _Strip:
             reasons.append(f"lateral_width={config.lateral_width} m: strip about the centre "
                            f"line with the scene's '{c.lateral}' sides moved in; cells outside "
                            "the strip are empty")
-    mirror = scene.mirror_line() if config.fidelity == "auto" else None
+    mirror = scene.mirror_line() if config.fidelity != "full" else None
+    reach = 0.5 * scene.material.diameter * config.particle_scale
+    on_line = [k for k, ob in enumerate(scene.obstacles)
+               if mirror is not None and abs(ob.center[1] - mirror) < ob.radius + reach]
+    if config.fidelity == "auto" and on_line:
+        reasons.append(f"scene mirror-symmetric about y={mirror} m, but obstacle {on_line[0]} lies on "
+                       "the mirror line: a mirror wall would thin the centre-line layer its shock is "
+                       "read on, so the whole width is simulated (fidelity='half' forces the half domain)")
+        mirror = None
     if mirror is not None and lo < mirror < hi:
         if lo_side == "periodic":
             hi_side = "mirror"

@@ -81,8 +81,17 @@ OBSTACLE = Scene(
 )
 
 
+def test_auto_keeps_the_whole_width_when_an_obstacle_sits_on_the_mirror_line():
+    auto = make_solver("dem", OBSTACLE, PAPER_MATERIAL)
+    assert auto.describe()["sides"] == ["wall", "wall"]
+    assert any("lies on the mirror line" in r for r in auto.describe()["reductions"])
+    pair = OBSTACLE.model_copy(update={"obstacles": [Obstacle(center=(0.03, 0.007), diameter=0.006),
+                                                     Obstacle(center=(0.03, 0.023), diameter=0.006)]})
+    assert make_solver("dem", pair, PAPER_MATERIAL).describe()["sides"] == ["mirror", "wall"]
+
+
 def test_observation_contract_with_an_obstacle_on_the_half_domain():
-    solver = make_solver("dem", OBSTACLE, PAPER_MATERIAL)
+    solver = make_solver("dem", OBSTACLE, {**PAPER_MATERIAL, "fidelity": "half"})
     first = solver.diagnostics()
     obs = solver.step(0.05)
     d = solver.diagnostics()
