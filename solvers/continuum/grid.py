@@ -1,5 +1,4 @@
-"""The continuum solver's compute grid, the reductions chosen for a scene, and the
-conservative remap from the compute grid to the scene's observation grid."""
+"""The continuum solver's compute grid and the reductions chosen for a scene."""
 
 from __future__ import annotations
 
@@ -12,7 +11,7 @@ from ..scene import Scene
 from .config import ContinuumConfig
 from .kernels import GHOST
 
-__all__ = ["ComputeGrid", "build_grid", "overlap_matrix"]
+__all__ = ["ComputeGrid", "build_grid"]
 
 
 @dataclass(frozen=True)
@@ -100,12 +99,3 @@ def build_grid(scene: Scene, config: ContinuumConfig) -> ComputeGrid:
     return ComputeGrid(mode=mode, reasons=tuple(reasons), nx=nx, ny=ny, ny_full=ny_full,
                        dx=dx, dy=dy, x=x, y=y, full_y=full_y, solid=solid)
 
-
-def overlap_matrix(src_edges: np.ndarray, dst_edges: np.ndarray) -> np.ndarray:
-    """R[k, i] = length of overlap of source cell i with destination cell k / width of k.
-
-    ``R @ f`` is the conservative (interval-average) remap of a cell field f.
-    """
-    lo = np.maximum(dst_edges[:-1, None], src_edges[None, :-1])
-    hi = np.minimum(dst_edges[1:, None], src_edges[None, 1:])
-    return np.clip(hi - lo, 0.0, None) / np.diff(dst_edges)[:, None]

@@ -20,16 +20,16 @@ from typing import Any
 
 import numba
 import numpy as np
-from scipy import sparse
 
 from ..base import Solver
-from ..diagnostics import flow_diagnostics, mean_speeds, obstacle_mask
+from ..diagnostics import flow_diagnostics, mean_speeds
 from ..errors import SolverDivergedError
 from ..observation import Observation
 from ..scene import CoulombFriction, MuIbFriction, Scene
 from . import kernels as K
 from .config import SERIAL_CELLS, ContinuumConfig
-from .grid import build_grid, overlap_matrix
+from .grid import build_grid
+from .remap import build_remap
 
 __all__ = ["ContinuumSolver"]
 
@@ -97,20 +97,8 @@ class ContinuumSolver(Solver):
         self._ghost_rules = self._lateral_rules()
         self._fluid_full = ~grid.expand(grid.solid[grid.interior])
         self._fluid_cells = float(self._fluid_full.sum())
-        # observation grid and the conservative remap onto it
         self._x_obs, self._y_obs = scene.obs_axes()
-        c = scene.chute
-        x_edges = np.linspace(c.x_min, c.x_max, grid.nx + 1)
-        y_edges = np.linspace(c.y_min, c.y_max, grid.ny_full + 1)
-        ny_o, nx_o = scene.obs_shape()
-        self._Rx = sparse.csr_matrix(overlap_matrix(x_edges, np.linspace(c.x_min, c.x_max, nx_o + 1)))
-        self._Ry = sparse.csr_matrix(
-            overlap_matrix(y_edges, np.linspace(c.y_min, c.y_max, ny_o + 1)))
-        self._solid_obs = obstacle_mask(self._x_obs, self._y_obs, scene)
-        frac = self._remap(self._fluid_full.astype(float))
-        self._obs_scale = np.where(self._solid_obs | (frac == 0.0), 0.0, 1.0 / np.where(frac > 0.0, frac, 1.0))
-        """Observation-cell factor turning a remapped field into the average over its fluid part
-        (0 in obstacles and in cells without fluid)."""
+        self._remap = build_remap(grid, scene)
         self._fluid_computed = ~grid.solid[grid.interior]
         self.steps = 0
         """Time steps taken since reset."""
@@ -224,16 +212,10 @@ class ContinuumSolver(Solver):
             self._cache_key = key
         return self._full
 
-    def _remap(self, field: np.ndarray) -> np.ndarray:
-        """Conservative average of a compute-grid field (ny, nx) onto the observation grid."""
-        return np.ascontiguousarray((self._Rx @ (self._Ry @ field).T).T)
-
     def observe(self) -> Observation:
-        h_o, m_o, n_o = (self._remap(f) * self._obs_scale for f in self._full_fields())
-        wet = h_o > self.config.h_dry
-        inverse = np.divide(1.0, h_o, out=np.zeros_like(h_o), where=wet)
-        return Observation(t=self._t, h=h_o, u=m_o * inverse, v=n_o * inverse, V_pa=self._mean_speed(),
-                           x=self._x_obs, y=self._y_obs, solid=self._solid_obs, inlet=self._inlet_on)
+        h, u, v = self._remap.fields(self._U, self.config.h_dry)
+        return Observation(t=self._t, h=h, u=u, v=v, V_pa=self._mean_speed(), x=self._x_obs,
+                           y=self._y_obs, solid=self._remap.solid, inlet=self._inlet_on)
 
     def _mean_speed(self) -> float:
         """V_pa over the computed cells (equal to the whole width's: the reductions mirror or
