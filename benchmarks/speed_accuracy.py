@@ -11,9 +11,9 @@ and its figures under ``docs/figures/`` are written from whatever is cached.
     python benchmarks/speed_accuracy.py --report-only        # rewrite the report from the cache
 
 Continuum: dx in {4, 2, 1, 0.5} mm x limiter {minmod, mc} x fidelity {auto, full},
-all on one numba thread (see ``THREADS``). DEM: particle_scale,
-stiffness_scale and dt_fraction varied one at a time from the default reduced model, and the
-half domain against the full one.
+all on one numba thread (see ``THREADS``). DEM: particle_scale, stiffness_scale and
+dt_fraction varied one at a time from a half-domain baseline (the cheapest reduced model),
+and the whole width (what the default fidelity="auto" runs on this scene) against it.
 
 The steady diagnostics (h1, u1, Fr1, h2, SSD/D, vacuum length) are the mean over the
 frames in [0.9, 1.0] s (every 0.01 s; the DEM is noisy, the continuum steady); the
@@ -54,8 +54,10 @@ TABLE_II_KEYS = {"h1": ("h1_mm", 1e-3), "u1": ("u1_m_per_s", 1.0), "Fr1": ("Fr1"
 THREADS = 1
 """numba threads of every case: on a shared two-core machine parallel loops wait for their
 slowest thread, so one thread gives the steadiest and most comparable timings."""
-DEM_BASELINE = {"particle_scale": 4.0, "stiffness_scale": 0.1, "dt_fraction": 0.2, "fidelity": "auto",
+DEM_BASELINE = {"particle_scale": 4.0, "stiffness_scale": 0.1, "dt_fraction": 0.2, "fidelity": "half",
                 "threads": THREADS}
+"""The DEM defaults except the half domain (``fidelity="half"``): the knobs are compared on the
+cheapest model; ``dem-fidelity-full`` is the whole width the default ``"auto"`` runs here."""
 
 
 def _continuum_cases() -> dict[str, dict]:
@@ -350,7 +352,7 @@ def dem_section(results: dict[str, dict]) -> list[str]:
     ref_id = DEM_REFERENCE if DEM_REFERENCE in results else "dem-baseline"
     ref = results.get(ref_id)
     lines = [
-        f"Baseline: {DEM_BASELINE} (the DEM's defaults). Reference: `{ref_id}` (the finest DEM "
+        f"Baseline: {DEM_BASELINE} (the DEM's defaults but for the half domain). Reference: `{ref_id}` (the finest DEM "
         "affordable here). Steady quantities are the diagnostics of the field (h, h u, h v) "
         "averaged over the 11 frames of 0.9-1.0 s (the paper averaged 10 DEM solutions at "
         "1.0 s); the column 'frames with a shock foot' says how rarely a single DEM frame has one. "
@@ -385,17 +387,25 @@ def dem_section(results: dict[str, dict]) -> list[str]:
                   f"{min(u1):.2f} to {max(u1):.2f} m/s across the cases: the shock diagnostics of a "
                   "reduced DEM read on the centre line "
                   "(the mirror wall of the half domain) over 0.1 s are dominated by parcel noise, so their "
-                  "'errors' bound the noise rather than measure each knob. Parcels of 6 mm resolve no "
-                  "shock foot at all. Use the DEM for V_pa, mass flow and deposit timing; use the continuum "
-                  "for shock numbers."]
+                  "'errors' bound the noise rather than measure each knob. Use the DEM for V_pa, mass flow "
+                  "and deposit timing; use the continuum for shock numbers."]
     full, half = results.get("dem-fidelity-full"), results.get("dem-baseline")
     if full and half:
-        lines += ["", f"The half domain is not neutral for the DEM's centre-line diagnostics: the full-domain "
-                  f"case detects a shock foot in {frames_with_foot(full)} frames (half domain: "
-                  f"{frames_with_foot(half)}) and reads h2 = {steady(full)['h2'] * 1e3:.1f} mm against "
-                  f"{steady(half)['h2'] * 1e3:.1f} mm (paper DEM: {PAPER['table_II']['h2_mm'][1]:g} mm), at "
-                  f"{full['wall_s'] / half['wall_s']:.1f}x the cost. The mirror wall sits on the line the "
-                  "shock is read on; for shock numbers from the DEM use fidelity='full'."]
+        d_half, d_full = steady(half), steady(full)
+        lines += ["", f"The half domain costs {half['cpu_s'] / full['cpu_s']:.2f} of the whole width's CPU time "
+                  f"and keeps V_pa(t) within {_pct(errors_against(half, full)['V_pa_history'])}, but not the "
+                  f"centre-line shock: h2 = {d_half['h2'] * 1e3:.1f} mm and h1 = {d_half['h1'] * 1e3:.1f} mm on the "
+                  f"half domain against {d_full['h2'] * 1e3:.1f} mm and {d_full['h1'] * 1e3:.1f} mm on the whole "
+                  f"width (paper DEM: {PAPER['table_II']['h2_mm'][1]:g} and {PAPER['table_II']['h1_mm'][1]:g} mm). "
+                  "Parcels cannot come closer to the frictionless mirror wall than their radius, so the "
+                  "columns along the mirror line read a thinner layer, and the shock in front of the "
+                  "cylinder is read on that line. The default `fidelity=\"auto\"` therefore simulates the "
+                  "whole width when an obstacle sits on the mirror line, as here; `fidelity=\"half\"` "
+                  "keeps the cheap model for V_pa, mass flow and timing."]
+    if any(r["config"].get("fidelity") == "auto" for k, r in dem.items() if k != "dem-fidelity-full"):
+        lines += ["", "The half-domain cases above ran as `fidelity=\"auto\"` before auto kept the whole "
+                  "width for an obstacle on the mirror line; at their commit auto took the same code path "
+                  "that `fidelity=\"half\"` names now."]
     return lines
 
 
@@ -560,13 +570,18 @@ def headlines(results: dict[str, dict]) -> list[str]:
                    f"time (process time, steadier than wall time on the shared machine) over {len(pairs)} pairs, "
                    f"largest diagnostic difference {_pct(worst)}; the issue's "
                    f"targets (>= 2x, <= 1 %): {verdict}.")
-    base = results.get("dem-baseline")
+    base, default = results.get("dem-baseline"), results.get("dem-fidelity-full")
     if base:
         ref_d = results.get(DEM_REFERENCE)
         own = headline(errors_against(base, ref_d)) if ref_d else math.nan
-        out.append(f"- DEM defaults (4 mm parcels, E / 10, half domain): {base['wall_s'] / base['simulated_s']:.0f} s "
-                   f"wall per simulated s; largest error {_pct(own)} against `{DEM_REFERENCE}`, "
+        out.append(f"- DEM half domain (4 mm parcels, E / 10): {base['cpu_s'] / base['simulated_s']:.0f} s "
+                   f"CPU per simulated s; largest error {_pct(own)} against `{DEM_REFERENCE}`, "
                    f"{_pct(headline(paper_errors(base), keys=('h1', 'u1', 'Fr1', 'h2')))} against the paper's "
+                   "DEM column.")
+    if default:
+        out.append(f"- DEM defaults on this scene (whole width): {default['cpu_s'] / default['simulated_s']:.0f} s "
+                   f"CPU per simulated s; "
+                   f"{_pct(headline(paper_errors(default), keys=('h1', 'u1', 'Fr1', 'h2')))} against the paper's "
                    "DEM column.")
     return out or ["No case has finished yet."]
 
