@@ -605,9 +605,10 @@ def machine_line(results: dict[str, dict]) -> str:
         r["load_average_after"][0] for r in results.values()]
     dates = sorted(r["finished_utc"] for r in results.values())
     return (f"Measured on {machine_description()}, between {dates[0]} and "
-            f"{dates[-1]} UTC. **The machine was shared** with three other developers' jobs: the "
-            f"1-minute load average ranged from {min(loads):.1f} to {max(loads):.1f} on 2 cores, so "
-            "wall times are inflated and noisy (CPU time is the process's own, all threads); compare "
+            f"{dates[-1]} UTC. **The machine was shared** (two cases usually ran side by side, "
+            f"beside other work): the 1-minute load average ranged from {min(loads):.1f} to {max(loads):.1f} "
+            "on 2 cores, so wall times are inflated and noisy (CPU time is the process's own, all "
+            "threads, and still rises when the other hardware thread of the core is busy); compare "
             "cases with each other rather than with another machine. Solver commits (git HEAD when "
             "each case ran; the solvers keep getting faster, so rerun a case after deleting its JSON "
             "to time the current code): " + commits_line(results) + ".")
