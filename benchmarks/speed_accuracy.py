@@ -326,6 +326,15 @@ def continuum_section(results: dict[str, dict]) -> list[str]:
               "nearly grid-independent (their differences between grids are fractions of a percent, so "
               "their observed orders are noise); h2, the standoff distance and the vacuum length carry "
               "the grid error, each read to about one cell.", ""]
+    others = [steady(r)["h1"] for k, r in cont.items() if k != ref_id]
+    h1_ref = steady(ref)["h1"]
+    if others and not min(others) * 0.99 <= h1_ref <= max(others) * 1.01:
+        lines += [f"The reference reads h1 = {h1_ref * 1e3:.2f} mm against {min(others) * 1e3:.2f}-"
+                  f"{max(others) * 1e3:.2f} mm on every other case: its foot, found by the per-cell rule "
+                  "of `solvers/diagnostics.py`, sits a step inside the captured jump. The h1, u1 and Fr1 "
+                  "errors above are therefore those of the foot reading on the reference, not of the "
+                  "incoming flow, which agrees between the other grids to "
+                  f"{_pct(max(others) / min(others) - 1.0)}.", ""]
     lines += ["", "### Against the paper's Table II (continuum column)", "",
               "| case | h1 | u1 | Fr1 | h2 | SSD/D |", "|---|---:|---:|---:|---:|---:|"]
     for case_id, r in cont.items():
