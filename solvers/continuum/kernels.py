@@ -455,8 +455,8 @@ def ssprk2_step(U, U1, U2, vel, fx, fy, rest, solid, inlet_rows, lo, hi, ax, ay,
     step is dt = min(cfl / (max(|u|+c)/dx + max(|v|+c)/dy), dt_max). Returns dt (0 when
     nothing moves and nothing flows in; then nothing changed), or -1 when a stage
     produced a non-finite or negative thickness (``bad`` holds the cells, ``out[3]`` the
-    stage). ``out[0]``, ``out[1]``: inflow and outflow volume over the step per unit
-    area factor (m^3); ``out[2]``: cells computed.
+    stage). The step adds its inflow and outflow volume per unit area factor (m^3) to
+    ``out[0]`` and ``out[1]`` and the cells it computed to ``out[2]``.
     """
     theta, g_n, g_x, h_dry, cfl = fparams[0], fparams[1], fparams[2], fparams[3], fparams[4]
     dx, dy, h_in, m_in, n_in = fparams[5], fparams[6], fparams[7], fparams[8], fparams[9]
@@ -512,11 +512,11 @@ def ssprk2_step(U, U1, U2, vel, fx, fy, rest, solid, inlet_rows, lo, hi, ax, ay,
                 sign = 1.0 if face == g + ny else -1.0
                 for i in range(max(lo[face - 1], lo[face]), min(hi[face - 1], hi[face]) + 1):
                     outflow += sign * fy[0, face, i] * dx
-    out[0] = 0.5 * dt * inflow
-    out[1] = 0.5 * dt * outflow
+    out[0] += 0.5 * dt * inflow
+    out[1] += 0.5 * dt * outflow
     cells = 0
     for j in range(g, g + ny):
         if hi[j] >= lo[j]:
             cells += hi[j] - lo[j] + 1
-    out[2] = cells
+    out[2] += cells
     return dt

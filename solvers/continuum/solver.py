@@ -164,28 +164,33 @@ class ContinuumSolver(Solver):
                             self._law], dtype=np.int64)
         rows = self._inlet_rows if self._inlet_on else self._no_rows
         out = self._step_out
-        t = self._t
-        while t < t_stop:
-            dt = K.ssprk2_step(self._U, self._U1, self._U2, self._vel, self._fx, self._fy,
-                               self._rest, grid.solid, rows, self._lo, self._hi, self._ax, self._ay,
-                               self._speed_x, self._speed_y, self._row_buffers, self._bad,
-                               fparams, iparams, self._law_params, t_stop - t, out)
-            if dt == 0.0:  # nothing moves and nothing comes in
-                break
-            if dt < 0.0:
-                j = int(np.argmax(self._bad >= 0))
-                raise SolverDivergedError("non-finite or negative thickness", t=t,
-                                          where=self._cell_text(j, int(self._bad[j])))
-            if dt < 1e-12 * max(1.0, t):
-                raise SolverDivergedError("time step collapsed (dt < 1e-12 s)", t=t,
-                                          where=self._where_fastest())
-            self._U, self._U2 = self._U2, self._U
-            self._volume_in += out[0] * grid.area_factor
-            self._volume_out += out[1] * grid.area_factor
-            self.cell_updates += int(out[2])
-            t = t + dt if t_stop - t > dt else t_stop
+        out[:3] = 0.0  # the kernel accumulates inflow, outflow and cells computed over the steps
+        t, steps = self._t, 0
+        try:
+            while t < t_stop:
+                dt = K.ssprk2_step(self._U, self._U1, self._U2, self._vel, self._fx, self._fy,
+                                   self._rest, grid.solid, rows, self._lo, self._hi, self._ax, self._ay,
+                                   self._speed_x, self._speed_y, self._row_buffers, self._bad,
+                                   fparams, iparams, self._law_params, t_stop - t, out)
+                if dt == 0.0:  # nothing moves and nothing comes in
+                    break
+                if dt < 0.0:
+                    j = int(np.argmax(self._bad >= 0))
+                    raise SolverDivergedError("non-finite or negative thickness", t=t,
+                                              where=self._cell_text(j, int(self._bad[j])))
+                if dt < 1e-12 * (t if t > 1.0 else 1.0):
+                    raise SolverDivergedError("time step collapsed (dt < 1e-12 s)", t=t,
+                                              where=self._where_fastest())
+                self._U, self._U2 = self._U2, self._U
+                t = t + dt if t_stop - t > dt else t_stop
+                steps += 1
+        finally:
+            area = grid.area_factor
             self._t = t
-            self.steps += 1
+            self.steps += steps
+            self._volume_in += out[0] * area
+            self._volume_out += out[1] * area
+            self.cell_updates += int(out[2])
 
     def _cell_text(self, j: int, i: int) -> str:
         g = K.GHOST
