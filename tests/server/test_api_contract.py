@@ -82,7 +82,7 @@ def detail_text(response) -> str:
         ({"preset": "paper-2022", "t_end": "long"}, "t_end"),
         ({"preset": "paper-2022", "t_end": -1.0}, "greater than 0"),
         ({"scene": TINY_SCENE | {"t_end": "NaN"}}, "t_end"),
-        ({"scene": TINY_SCENE | {"obs_dx": 1e-5}}, "max_cells"),
+        ({"scene": TINY_SCENE | {"obs_dx": 2e-4}}, "max_cells"),
         ({"scene": TINY_SCENE, "config": {"dx": 1e-5}}, "max_cells"),
         ({"scene": TINY_SCENE, "config": {"dx": 0.002, "cfl": 0.9}}, "cfl"),
         ({"scene": TINY_SCENE, "config": {"grid": "fine"}}, "grid"),
