@@ -95,7 +95,15 @@ def _reduction_cases() -> dict[str, dict]:
         for fidelity in ("auto", "full")}
 
 
-CASES = {**_continuum_cases(), **_dem_cases(), **_reduction_cases()}
+def _pair_cases() -> dict[str, dict]:
+    """auto and full timed side by side in one process (the cheap grids), for the speed-up."""
+    return {f"pair-dx{dx_mm:g}-{limiter}": {
+        "solver": "continuum", "pair": True,
+        "config": {"dx": dx_mm * 1e-3, "limiter": limiter, "threads": THREADS}}
+        for dx_mm in (4.0, 2.0) for limiter in ("minmod", "mc")}
+
+
+CASES = {**_continuum_cases(), **_dem_cases(), **_reduction_cases(), **_pair_cases()}
 """Case id -> solver kind and config, in the order they run (cheap and coarse first; the
 0.5 mm continuum runs go last)."""
 ORDER = sorted(CASES, key=lambda c: (c.startswith("continuum-dx0.5"), not c.startswith("continuum")))
@@ -112,6 +120,8 @@ def run_case(case_id: str) -> dict:
 
     case = CASES[case_id]
     kind, config, scene = case["solver"], case["config"], case.get("scene", "paper-2022")
+    if case.get("pair"):
+        return run_pair(case_id, scene, config)
     warm = dict(config, dx=8e-3) if kind == "continuum" else dict(config, particle_scale=10.0)
     make_solver(kind, scene, warm).step(0.02)  # compile (or load) the kernels
     load_before = os.getloadavg()
@@ -156,6 +166,22 @@ def run_case(case_id: str) -> dict:
         "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"), "commit": source_commit(),
         **work,
     }
+
+
+def run_pair(case_id: str, scene: str, config: dict) -> dict:
+    """CPU s of fidelity auto and full, alternating, CHEAP_REPEATS times each, frame by frame."""
+    from solvers import make_solver
+
+    make_solver("continuum", scene, dict(config, dx=8e-3)).step(0.02)  # compile (or load)
+    load_before = os.getloadavg()
+    cpu: dict[str, list[float]] = {"auto": [], "full": []}
+    for rep in range(CHEAP_REPEATS):
+        for fidelity in ("auto", "full") if rep % 2 == 0 else ("full", "auto"):
+            cpu[fidelity].append(_timed_rerun("continuum", scene, dict(config, fidelity=fidelity))[0])
+    return {"case": case_id, "solver": "continuum", "config": config, "cpu_auto": cpu["auto"],
+            "cpu_full": cpu["full"], "load_average_before": load_before,
+            "load_average_after": os.getloadavg(),
+            "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"), "commit": source_commit()}
 
 
 def _timed_rerun(kind: str, scene: str, config: dict) -> tuple[float, float]:
@@ -366,10 +392,10 @@ def continuum_section(results: dict[str, dict]) -> list[str]:
     return lines
 
 
-def fidelity_section(results: dict[str, dict]) -> list[str]:
+def fidelity_section(results: dict[str, dict], all_results: dict[str, dict]) -> list[str]:
     lines = ["| dx mm | limiter | CPU s auto | CPU s full | speed-up (CPU) | speed-up (wall) "
-             "| cell updates auto / full | largest diagnostic difference | which |",
-             "|---:|---|---:|---:|---:|---:|---:|---:|---|"]
+             "| speed-up side by side (CPU) | cell updates auto / full | largest diagnostic difference | which |",
+             "|---:|---|---:|---:|---:|---:|---:|---:|---:|---|"]
     pairs = 0
     for dx in ("4", "2", "1", "0.5"):
         for limiter in ("minmod", "mc"):
@@ -381,6 +407,8 @@ def fidelity_section(results: dict[str, dict]) -> list[str]:
             worst = max((k for k in diffs if math.isfinite(diffs[k])), key=lambda k: diffs[k])
             lines.append(f"| {dx} | {limiter} | {a['cpu_s']:.1f} | {f['cpu_s']:.1f} | "
                          f"{f['cpu_s'] / a['cpu_s']:.2f}x | {f['wall_s'] / a['wall_s']:.2f}x | "
+                         f"{_fmt(side_by_side(all_results, dx, limiter))}"
+                         f"{'x' if side_by_side(all_results, dx, limiter) else ''} | "
                          f"{a['cell_updates'] / f['cell_updates']:.2f} | "
                          f"{_pct(diffs[worst])} | {worst if diffs[worst] > 0 else 'all identical'} |")
     return lines if pairs else ["No auto/full pair has finished yet."]
@@ -576,7 +604,7 @@ def recommendations(results: dict[str, dict]) -> list[str]:
     ]
 
 
-def headlines(results: dict[str, dict]) -> list[str]:
+def headlines(results: dict[str, dict], all_results: dict[str, dict]) -> list[str]:
     """The closing note: cost and error per continuum grid, the fidelity verdict, the DEM."""
     out = []
     ref_c = continuum_reference(results)
@@ -600,7 +628,8 @@ def headlines(results: dict[str, dict]) -> list[str]:
             a, f = (results.get(f"continuum-dx{dx}-{limiter}-{fid}") for fid in ("auto", "full"))
             if a and f:
                 diffs = [v for v in errors_against(a, f).values() if math.isfinite(v)]
-                pairs.append((dx, limiter, f["cpu_s"] / a["cpu_s"], max(diffs)))
+                speedup = side_by_side(all_results, dx, limiter) or f["cpu_s"] / a["cpu_s"]
+                pairs.append((dx, limiter, speedup, max(diffs)))
     if pairs:
         speedups = [p[2] for p in pairs]
         worst = max(p[3] for p in pairs)
@@ -608,7 +637,7 @@ def headlines(results: dict[str, dict]) -> list[str]:
                                           ("difference <= 1 %", worst > 0.01)) if bad]
         verdict = "met" if not failing else "not met on every pair: " + ", ".join(failing)
         out.append(f"- Fidelity auto against full: {min(speedups):.2f}x to {max(speedups):.2f}x faster in CPU "
-                   f"time (process time, steadier than wall time on the shared machine) over {len(pairs)} pairs, "
+                   f"time (side by side where timed, else the single runs) over {len(pairs)} pairs, "
                    f"largest diagnostic difference {_pct(worst)}; the issue's "
                    f"targets (>= 2x, <= 1 %): {verdict}.")
     base, default = results.get("dem-baseline"), results.get("dem-fidelity-full")
@@ -679,8 +708,15 @@ def reduction_section(reductions: dict[str, dict]) -> list[str]:
 
 
 def paper_scene_cases(all_results: dict[str, dict]) -> dict[str, dict]:
-    """The cases on the paper scene (all but the 1D-reduction pair)."""
-    return {k: v for k, v in all_results.items() if not k.startswith("reduction-")}
+    """The single runs on the paper scene (not the 1D-reduction pair, not the side-by-side timings)."""
+    return {k: v for k, v in all_results.items() if not k.startswith(("reduction-", "pair-"))}
+
+
+def side_by_side(all_results: dict[str, dict], dx: str, limiter: str) -> float | None:
+    """Speed-up of auto over full from the interleaved timings of one process (ratio of the
+    fastest runs), or None when that pair was not timed."""
+    r = all_results.get(f"pair-dx{dx}-{limiter}")
+    return min(r["cpu_full"]) / min(r["cpu_auto"]) if r else None
 
 
 def write_report(all_results: dict[str, dict]) -> None:
@@ -703,7 +739,10 @@ def write_report(all_results: dict[str, dict]) -> None:
         "`full` computes every cell of the whole width. The issue asks for at most 1 % difference "
         "in the diagnostics and at least 2x speed-up; the speed-up is judged on CPU (process) time, "
         "which other processes on the shared machine disturb far less than wall time.", "",
-        *fidelity_section(results), "",
+        *fidelity_section(results, all_results), "",
+        "'Side by side': auto and full alternately in one process, three times each, stepping frame "
+        "by frame as the study does (ratio of the fastest runs); the single runs of the other columns "
+        "ran in separate processes, minutes apart, where the host's own load varies by 10-20 %.", "",
         "### The 1D reduction", "", *reduction_section(reductions), "",
         "## DEM", "", *dem_section(results), "",
         "## Pareto front", "",
@@ -718,7 +757,7 @@ def write_report(all_results: dict[str, dict]) -> None:
     if vpa:
         lines += [f"![V_pa history](figures/{vpa.name})", ""]
     lines += ["## Recommendations", "", *recommendations(results), ""]
-    lines += ["## Headline figures", "", *headlines(results), ""]
+    lines += ["## Headline figures", "", *headlines(results, all_results), ""]
     DOC.parent.mkdir(parents=True, exist_ok=True)
     DOC.write_text("\n".join(lines) + "\n")
     print(f"wrote {DOC.relative_to(ROOT)}")
