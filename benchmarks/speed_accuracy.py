@@ -222,7 +222,8 @@ def run_missing(pattern: str, timeout_s: float) -> None:
             continue
         result = json.loads(out.strip().splitlines()[-1])
         path.write_text(json.dumps(result))
-        print(f"  {result['wall_s']:.1f} s wall, {result['cpu_s']:.1f} s CPU", flush=True)
+        cpu = result.get("cpu_s", sum(result.get("cpu_auto", [])) + sum(result.get("cpu_full", [])))
+        print(f"  {cpu:.1f} s CPU", flush=True)
 
 
 # -- analysis ----------------------------------------------------------------------------
