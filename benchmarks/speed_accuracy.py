@@ -406,10 +406,10 @@ def fidelity_section(results: dict[str, dict], all_results: dict[str, dict]) -> 
             pairs += 1
             diffs = errors_against(a, f)
             worst = max((k for k in diffs if math.isfinite(diffs[k])), key=lambda k: diffs[k])
+            paired = side_by_side(all_results, dx, limiter)
             lines.append(f"| {dx} | {limiter} | {a['cpu_s']:.1f} | {f['cpu_s']:.1f} | "
                          f"{f['cpu_s'] / a['cpu_s']:.2f}x | {f['wall_s'] / a['wall_s']:.2f}x | "
-                         f"{_fmt(side_by_side(all_results, dx, limiter))}"
-                         f"{'x' if side_by_side(all_results, dx, limiter) else ''} | "
+                         f"{f'{paired:.2f}x' if paired else '-'} | "
                          f"{a['cell_updates'] / f['cell_updates']:.2f} | "
                          f"{_pct(diffs[worst])} | {worst if diffs[worst] > 0 else 'all identical'} |")
     return lines if pairs else ["No auto/full pair has finished yet."]

@@ -95,11 +95,10 @@ class ContinuumSolver(Solver):
         self._inlet_rows = rows
         self._no_rows = np.zeros_like(rows)
         self._ghost_rules = self._lateral_rules()
-        self._fluid_full = ~grid.expand(grid.solid[grid.interior])
-        self._fluid_cells = float(self._fluid_full.sum())
+        self._fluid_computed = ~grid.solid[grid.interior]
+        self._fluid_full = grid.expand(self._fluid_computed)
         self._x_obs, self._y_obs = scene.obs_axes()
         self._remap = build_remap(grid, scene)
-        self._fluid_computed = ~grid.solid[grid.interior]
         self.steps = 0
         """Time steps taken since reset."""
         self.cell_updates = 0
