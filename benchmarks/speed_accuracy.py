@@ -373,18 +373,6 @@ def continuum_section(results: dict[str, dict]) -> list[str]:
               "nearly grid-independent (their differences between grids are fractions of a percent, so "
               "their observed orders are noise); h2, the standoff distance and the vacuum length carry "
               "the grid error, each read to about one cell.", ""]
-    others = [steady(r)["h1"] for k, r in cont.items() if k != ref_id]
-    h1_ref = steady(ref)["h1"]
-    if others and not min(others) * 0.99 <= h1_ref <= max(others) * 1.01:
-        lines += [f"The reference reads h1 = {h1_ref * 1e3:.2f} mm against {min(others) * 1e3:.2f}-"
-                  f"{max(others) * 1e3:.2f} mm on every other case: its foot, found by the per-cell rule "
-                  "of `solvers/diagnostics.py`, sits a step inside the captured jump. The h1, u1 and Fr1 "
-                  "errors above are therefore those of the foot reading on the reference, not of the "
-                  "incoming flow, which agrees between the other grids to "
-                  f"{_pct(max(others) / min(others) - 1.0)}. (Checked on 2026-12-14 for the 0.5 mm minmod "
-                  "reference: at 0.95-1.0 s its centre-line thickness at x = 220-260 mm equals the 1 mm run's "
-                  "to 0.01 mm, and its foot is the first 0.5 mm cell of the jump, 11.2 -> 11.76 -> 58.8 mm, "
-                  "which rises by less than the rule's 5 % per cell.)", ""]
     lines += ["", "### Against the paper's Table II (continuum column)", "",
               "| case | h1 | u1 | Fr1 | h2 | SSD/D |", "|---|---:|---:|---:|---:|---:|"]
     for case_id, r in cont.items():

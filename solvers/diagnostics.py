@@ -11,9 +11,12 @@ Shock diagnostics are read on the centre line y = y_c of the *primary* obstacle
   forward face x_f = x_c - D/2 (the shock height at the obstacle's front).
 * the shock foot: scanning upstream from the position of ``h2`` past the first cell
   thinner than h2 / 2 (inside the jump), the first cell at which the thickness stops
-  falling by more than ``FOOT_DROP`` (5 %) per cell, i.e. the upstream edge of the
-  captured jump. ``h1`` (m) and ``u1`` (m/s, the speed
-  |u|) are read there; ``Fr1 = u1 / sqrt(g h1 cos zeta)``.
+  falling faster than one part in ``FOOT_SCALE`` (0.1 m) per metre, i.e. by more than
+  dx / FOOT_SCALE of itself per cell: the upstream edge of the captured jump. A
+  gradient, not a drop per cell, so the foot is the same on every grid (the paper's
+  incoming flow thins by about 0.2 % per mm, a captured jump rises by 5 % or more per
+  cell down to dx = 0.5 mm). ``h1`` (m) and ``u1`` (m/s, the speed |u|) are read
+  there; ``Fr1 = u1 / sqrt(g h1 cos zeta)``.
 * the shock position x_s: where the thickness crosses (h1 + h2) / 2 between the foot
   and the peak (linear interpolation); ``ssd_over_d = (x_f - x_s) / D``.
 * ``h2_theory`` (m): the normal-shock prediction of Eq. (19) from h1 and Fr1.
@@ -40,7 +43,7 @@ from scipy import ndimage
 from .scene import Scene
 
 __all__ = [
-    "FOOT_DROP",
+    "FOOT_SCALE",
     "VACUUM_THICKNESS",
     "DIAGNOSTIC_NAMES",
     "flow_diagnostics",
@@ -51,8 +54,9 @@ __all__ = [
 
 VACUUM_THICKNESS = 1.0e-3
 """Thickness below which a cell counts as granular vacuum, m (the paper's contour)."""
-FOOT_DROP = 0.05
-"""Relative drop per cell that still counts as inside the shock (see module doc)."""
+FOOT_SCALE = 0.1
+"""Length, m: the thickness varying over a shorter scale h / |dh/dx| counts as inside the
+shock (see the module docstring)."""
 
 DIAGNOSTIC_NAMES = (
     "h1",
@@ -125,7 +129,8 @@ def _shock(h: np.ndarray, u: np.ndarray, v: np.ndarray, x: np.ndarray, y: np.nda
     while i_s > 0 and hc[i_s] >= 0.5 * h2:
         i_s -= 1
     i1 = i_s
-    while i1 > 0 and hc[i1 - 1] < hc[i1] * (1.0 - FOOT_DROP):
+    drop = (x[1] - x[0]) / FOOT_SCALE if len(x) > 1 else 0.0
+    while i1 > 0 and hc[i1 - 1] < hc[i1] * (1.0 - drop):
         i1 -= 1
     h1 = float(hc[i1])
     out = dict(nan, h2=h2)
