@@ -145,6 +145,20 @@ def velocities(h, m, n, h_dry, u, v):
             v[j, i] = _velocity(h[j, i], n[j, i], h_dry)
 
 
+@njit(cache=True)
+def mean_speed(h, m, n, fluid, h_dry):
+    """Mean speed |(m, n)| / h over the ``fluid`` cells, 0 where h <= h_dry (V_pa), m/s."""
+    total = 0.0
+    count = 0
+    for j in range(h.shape[0]):
+        for i in range(h.shape[1]):
+            if fluid[j, i]:
+                count += 1
+                if h[j, i] > h_dry:
+                    total += math.sqrt(m[j, i] ** 2 + n[j, i] ** 2) / h[j, i]
+    return total / count if count else 0.0
+
+
 @njit(cache=True, parallel=True)
 def x_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, fh, fm, fn, speed):
     """Fluxes through the x-faces of the active cells of every interior row.

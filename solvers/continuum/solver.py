@@ -225,8 +225,7 @@ class ContinuumSolver(Solver):
         """V_pa over the computed cells (equal to the whole width's: the reductions mirror or
         broadcast them), m/s."""
         h, m, n = (a[self.grid.interior] for a in self._U)
-        u, v = self._velocities(h, m, n)
-        return mean_speeds(h, u, v, ~self._fluid_computed)[0]
+        return K.mean_speed(h, m, n, self._fluid_computed, self.config.h_dry)
 
     def _velocities(self, h, m, n):
         wet = h > self.config.h_dry
