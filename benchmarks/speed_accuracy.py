@@ -59,6 +59,8 @@ CHEAP_DX = 2e-3
 CHEAP_REPEATS = 3
 """Continuum cases with dx >= CHEAP_DX (seconds each) are timed CHEAP_REPEATS times and keep the
 fastest (CPU time): single runs of a second or two vary by about 10 % on the shared machine."""
+PAIR_REPEATS = 5
+"""Runs of each fidelity in a side-by-side ``pair-*`` case (alternating; the fastest of each kept)."""
 DEM_BASELINE = {"particle_scale": 4.0, "stiffness_scale": 0.1, "dt_fraction": 0.2, "fidelity": "half",
                 "threads": THREADS}
 """The DEM defaults except the half domain (``fidelity="half"``): the knobs are compared on the
@@ -169,13 +171,13 @@ def run_case(case_id: str) -> dict:
 
 
 def run_pair(case_id: str, scene: str, config: dict) -> dict:
-    """CPU s of fidelity auto and full, alternating, CHEAP_REPEATS times each, frame by frame."""
+    """CPU s of fidelity auto and full, alternating, PAIR_REPEATS times each, frame by frame."""
     from solvers import make_solver
 
     make_solver("continuum", scene, dict(config, dx=8e-3)).step(0.02)  # compile (or load)
     load_before = os.getloadavg()
     cpu: dict[str, list[float]] = {"auto": [], "full": []}
-    for rep in range(CHEAP_REPEATS):
+    for rep in range(PAIR_REPEATS):
         for fidelity in ("auto", "full") if rep % 2 == 0 else ("full", "auto"):
             cpu[fidelity].append(_timed_rerun("continuum", scene, dict(config, fidelity=fidelity))[0])
     return {"case": case_id, "solver": "continuum", "config": config, "cpu_auto": cpu["auto"],
@@ -729,7 +731,7 @@ def write_report(all_results: dict[str, dict]) -> None:
         "in the diagnostics and at least 2x speed-up; the speed-up is judged on CPU (process) time, "
         "which other processes on the shared machine disturb far less than wall time.", "",
         *fidelity_section(results, all_results), "",
-        "'Side by side': auto and full alternately in one process, three times each, stepping frame "
+        f"'Side by side': auto and full alternately in one process, {PAIR_REPEATS} times each, stepping frame "
         "by frame as the study does (ratio of the fastest runs); the single runs of the other columns "
         "ran in separate processes, minutes apart, where the host's own load varies by 10-20 %.", "",
         "### The 1D reduction", "", *reduction_section(reductions), "",
