@@ -25,6 +25,12 @@ the face exactly zero.
 
 Basal friction is a projection inside every Runge-Kutta stage (see
 :func:`rk_update`): it opposes the momentum and at most stops it, never reverses it.
+
+Where every row holds the same state with no cross-slope momentum (the uniform inflow
+upstream of the obstacles) the y-fluxes cancel exactly, so each step computes those
+columns on one *representative* row and copies them to the others (see
+:func:`uniform_columns`); "the same" allows a relative difference of 1e-12, the level
+of the round-off that the reconstruction carries upstream from the obstacles.
 """
 
 from __future__ import annotations
@@ -160,20 +166,21 @@ def mean_speed(h, m, n, fluid, h_dry):
 
 
 @njit(cache=True, parallel=True)
-def x_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, fh, fm, fn, speed):
+def x_fluxes(h, u, v, solid, rest, lo, hi, copied, theta, g_n, fh, fm, fn, speed):
     """Fluxes through the x-faces of the active cells of every interior row.
 
     Face i of row j (stored at ``f*[j, i]``) separates cells i - 1 and i; row j's
     active cells are ``lo[j] <= i <= hi[j]`` (none when lo > hi). Each cell is
     reconstructed once, its +side state carried to the next face. ``speed[j]``
-    receives the row's largest wave speed, m/s.
+    receives the row's largest wave speed, m/s. A range's ends inside the domain
+    border held cells (walls), except the west end of a row whose cells west of it are
+    ``copied`` from the representative row (an ordinary face).
     """
     ny_tot, nx_tot = h.shape
     for j in prange(GHOST, ny_tot - GHOST):
         smax = 0.0
         if lo[j] <= hi[j]:
-            # the range's ends inside the domain border held cells: walls
-            west = lo[j] if lo[j] > GHOST else -1
+            west = lo[j] if lo[j] > GHOST and not copied[j] else -1
             east = hi[j] + 1 if hi[j] < nx_tot - GHOST - 1 else -1
             _, _, _, eh, eu, ev = _cell_faces(h, u, v, solid, j, lo[j] - 1, 0, 1, theta)
             for i in range(lo[j], hi[j] + 2):
@@ -385,6 +392,29 @@ def active_ranges(h, h_wet, reach, lateral_wrap, lo, hi):
         hi[j] = min(b + reach, nx_tot - GHOST - 1)
 
 
+@njit(cache=True)
+def uniform_columns(h, m, n, solid, rep, tol):
+    """The first interior column, counted from the inlet, where some interior row differs
+    from row ``rep`` in h or m by more than ``tol`` relative, has |n| > tol |m|, or holds
+    a solid cell (NX - GHOST if none).
+
+    West of it every row evolves like ``rep``: identical rows with n = 0 make every
+    y-face carry the same flux (zero mass and along-slope momentum, the pressure
+    0.5 g_n h^2 across), so the y-flux differences vanish in floating point, under any
+    of the lateral ghost rules.
+    """
+    ny_tot, nx_tot = h.shape
+    for i in range(GHOST, nx_tot - GHOST):
+        h_tol = tol * h[rep, i]
+        m_tol = tol * abs(m[rep, i])
+        for j in range(GHOST, ny_tot - GHOST):
+            alike = (abs(n[j, i]) <= m_tol and abs(h[j, i] - h[rep, i]) <= h_tol
+                     and abs(m[j, i] - m[rep, i]) <= m_tol)  # False for NaN: never copied over
+            if solid[j, i] or not alike:
+                return i
+    return nx_tot - GHOST
+
+
 MIRROR, COPY, WRAP = 0, 1, 2
 """Ghost-cell rules for :func:`fill_ghosts`: slip wall, zero gradient, periodic."""
 
@@ -438,11 +468,14 @@ def fill_ghosts(h, m, n, inlet_rows, h_in, m_in, n_in, south, north):
 
 
 @njit(cache=True)
-def _set_active(h, skip_dry, h_wet, reach, wrap, south, north, lo, hi):
+def _set_active(h, m, n, solid, skip_dry, h_wet, reach, wrap, south, north, rep, tol, lo, hi, copied):
     """Active column ranges per row (all interior cells unless ``skip_dry``, see
-    :func:`active_ranges`); a ghost row takes the range of the row its values come from
-    under the ``south`` / ``north`` rule, so a boundary face is a wall exactly where the
-    face it stands for is one."""
+    :func:`active_ranges`), and the uniform block: with ``rep`` >= 0, the interior rows
+    other than ``rep`` start ``reach`` cells west of :func:`uniform_columns` (``tol``; their
+    cells further west are ``copied`` from ``rep`` after each stage; the two stages of a
+    step see ``reach`` cells). A ghost row takes the range of the row its values come
+    from under the ``south`` / ``north`` rule, so a boundary face is a wall exactly where
+    the face it stands for is one. Returns the block's end column (GHOST when none)."""
     ny_tot, nx_tot = h.shape
     ny = ny_tot - 2 * GHOST
     if skip_dry:
@@ -451,21 +484,32 @@ def _set_active(h, skip_dry, h_wet, reach, wrap, south, north, lo, hi):
         for j in range(ny_tot):
             lo[j] = GHOST
             hi[j] = nx_tot - GHOST - 1
+    copied[:] = False
+    block_end = GHOST
+    if rep >= 0:
+        block_end = max(uniform_columns(h, m, n, solid, rep, tol) - reach, GHOST)
+        for j in range(GHOST, GHOST + ny):
+            if j != rep and lo[j] < block_end:
+                lo[j] = block_end
+                copied[j] = True
     for k in range(GHOST):
         for side in range(2):
             ghost, src = _ghost_source(south if side == 0 else north, side, k, ny)
             lo[ghost] = lo[src]
             hi[ghost] = hi[src]
+    return block_end
 
 
 @njit(cache=True)
-def ssprk2_step(U, U1, U2, vel, fx, fy, rest, solid, inlet_rows, lo, hi, ax, ay, speed_x,
+def ssprk2_step(U, U1, U2, vel, fx, fy, rest, solid, inlet_rows, lo, hi, copied, ax, ay, speed_x,
                 speed_y, rows, bad, fparams, iparams, law_params, dt_max, out):
     """One SSP-RK2 (Heun) time step of the whole solver, friction inside each stage.
 
     ``U``, ``U1``, ``U2`` are (3, NY, NX) stacks of (h, m, n): the state, the first stage
-    and the result; ``fparams`` = (theta, g_n, g_x, h_dry, cfl, dx, dy, h_in, m_in, n_in)
-    and ``iparams`` = (south rule, north rule, use_y, skip_dry, reach, wrap, law). The
+    and the result; ``fparams`` = (theta, g_n, g_x, h_dry, cfl, dx, dy, h_in, m_in, n_in,
+    the uniform block's tolerance)
+    and ``iparams`` = (south rule, north rule, use_y, skip_dry, reach, wrap, law, the
+    representative row of the uniform block or -1 for none). The
     step is dt = min(cfl / (max(|u|+c)/dx + max(|v|+c)/dy), dt_max). Returns dt (0 when
     nothing moves and nothing flows in; then nothing changed), or -1 when a stage
     produced a non-finite or negative thickness (``bad`` holds the cells, ``out[3]`` the
@@ -473,15 +517,16 @@ def ssprk2_step(U, U1, U2, vel, fx, fy, rest, solid, inlet_rows, lo, hi, ax, ay,
     ``out[0]`` and ``out[1]`` and the cells it computed to ``out[2]``.
     """
     theta, g_n, g_x, h_dry, cfl = fparams[0], fparams[1], fparams[2], fparams[3], fparams[4]
-    dx, dy, h_in, m_in, n_in = fparams[5], fparams[6], fparams[7], fparams[8], fparams[9]
+    dx, dy, h_in, m_in, n_in, tol = fparams[5], fparams[6], fparams[7], fparams[8], fparams[9], fparams[10]
     south, north, use_y, skip_dry = iparams[0], iparams[1], iparams[2] != 0, iparams[3] != 0
-    reach, wrap, law = iparams[4], iparams[5] != 0, iparams[6]
+    reach, wrap, law, rep = iparams[4], iparams[5] != 0, iparams[6], iparams[7]
     ny_tot, nx_tot = U.shape[1], U.shape[2]
     g = GHOST
     ny, nx = ny_tot - 2 * g, nx_tot - 2 * g
     h, m, n = U[0], U[1], U[2]
     fill_ghosts(h, m, n, inlet_rows, h_in, m_in, n_in, south, north)
-    _set_active(h, skip_dry, h_dry, reach, wrap, south, north, lo, hi)
+    block_end = _set_active(h, m, n, solid, skip_dry, h_dry, reach, wrap, south, north, rep, tol,
+                            lo, hi, copied)
     wave_speeds(h, m, n, lo, hi, h_dry, g_n, ax, ay)
     rate = ax.max() / dx
     if use_y:
@@ -503,7 +548,7 @@ def ssprk2_step(U, U1, U2, vel, fx, fy, rest, solid, inlet_rows, lo, hi, ax, ay,
         if stage == 1:
             fill_ghosts(hs, ms, ns, inlet_rows, h_in, m_in, n_in, south, north)
         velocities(hs, ms, ns, h_dry, vel[0], vel[1])
-        x_fluxes(hs, vel[0], vel[1], solid, rest, lo, hi, theta, g_n, fx[0], fx[1], fx[2], speed_x)
+        x_fluxes(hs, vel[0], vel[1], solid, rest, lo, hi, copied, theta, g_n, fx[0], fx[1], fx[2], speed_x)
         if use_y:
             y_fluxes(hs, vel[0], vel[1], solid, rest, lo, hi, theta, g_n, fy[0], fy[1], fy[2],
                      speed_y, rows)
@@ -514,8 +559,13 @@ def ssprk2_step(U, U1, U2, vel, fx, fy, rest, solid, inlet_rows, lo, hi, ax, ay,
         if bad.max() >= 0:
             out[3] = stage
             return -1.0
-        # boundary fluxes, only where this step computed them
         for j in range(g, g + ny):
+            if copied[j]:
+                dst[:, j, g:block_end] = dst[:, rep, g:block_end]
+        # boundary fluxes, only where this step computed them (a copied row's are rep's)
+        for j in range(g, g + ny):
+            if copied[j]:
+                inflow += fx[0, rep, g] * dy
             if lo[j] <= hi[j]:
                 if lo[j] == g:
                     inflow += fx[0, j, g] * dy

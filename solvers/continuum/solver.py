@@ -38,6 +38,10 @@ THETA = {"minmod": 1.3, "mc": 2.0}
 
 _REACH = 4
 """Cells a disturbance can travel in one SSP-RK2 step (two stages x stencil of 2)."""
+UNIFORM_TOL = 1e-12
+"""Relative difference under which rows count as alike for the uniform block (see
+:func:`solvers.continuum.kernels.uniform_columns`): far above round-off (1e-16), far below
+any discretisation error."""
 
 
 def _friction_params(scene: Scene) -> tuple[int, np.ndarray]:
@@ -83,6 +87,7 @@ class ContinuumSolver(Solver):
         self._step_out = np.zeros(4)
         self._lo = np.zeros(ny_tot, dtype=np.int64)
         self._hi = np.zeros(ny_tot, dtype=np.int64)
+        self._copied = np.zeros(ny_tot, dtype=np.bool_)
         self._speed_x = np.zeros(ny_tot)
         self._speed_y = np.zeros(ny_tot + 1)
         self._ax = np.zeros(ny_tot)
@@ -93,6 +98,10 @@ class ContinuumSolver(Solver):
         rows = np.zeros(ny_tot, dtype=bool)
         rows[g:g + grid.ny] = (grid.y >= lo) & (grid.y <= hi) if grid.mode != "1d" else True
         self._inlet_rows = rows
+        # the uniform block needs rows that can all be alike: the inlet on all or none of them
+        inlet_alike = rows[g:g + grid.ny].all() or not rows.any()
+        self._uniform_rep = (g + grid.ny // 2 if self._skip_dry and grid.mode != "1d" and grid.ny >= 5
+                             and inlet_alike else -1)
         self._no_rows = np.zeros_like(rows)
         self._ghost_rules = self._lateral_rules()
         self._fluid_computed = ~grid.solid[grid.interior]
@@ -157,10 +166,10 @@ class ContinuumSolver(Solver):
         """The time loop: one fused SSP-RK2 step (CFL-limited) after another until ``t_stop``."""
         grid, inlet, cfg = self.grid, self.scene.inlet, self.config
         fparams = np.array([self._theta, self._g_n, self._g_x, cfg.h_dry, cfg.cfl, grid.dx, grid.dy,
-                            inlet.h0, inlet.h0 * inlet.u0, inlet.h0 * inlet.v0])
+                            inlet.h0, inlet.h0 * inlet.u0, inlet.h0 * inlet.v0, UNIFORM_TOL])
         wrap = self.scene.chute.lateral == "periodic" and grid.mode == "full"
         iparams = np.array([*self._ghost_rules, grid.mode != "1d", self._skip_dry, _REACH, wrap,
-                            self._law], dtype=np.int64)
+                            self._law, self._uniform_rep], dtype=np.int64)
         rows = self._inlet_rows if self._inlet_on else self._no_rows
         out = self._step_out
         out[:3] = 0.0  # the kernel accumulates inflow, outflow and cells computed over the steps
@@ -168,7 +177,8 @@ class ContinuumSolver(Solver):
         try:
             while t < t_stop:
                 dt = K.ssprk2_step(self._U, self._U1, self._U2, self._vel, self._fx, self._fy,
-                                   self._rest, grid.solid, rows, self._lo, self._hi, self._ax, self._ay,
+                                   self._rest, grid.solid, rows, self._lo, self._hi, self._copied,
+                                   self._ax, self._ay,
                                    self._speed_x, self._speed_y, self._row_buffers, self._bad,
                                    fparams, iparams, self._law_params, t_stop - t, out)
                 if dt == 0.0:  # nothing moves and nothing comes in
@@ -266,7 +276,11 @@ class ContinuumSolver(Solver):
             "limiter": self.config.limiter,
             "cfl": self.config.cfl,
             "mode": grid.mode,
-            "reasons": list(grid.reasons),
+            "reasons": list(grid.reasons) + ([
+                "columns where every row holds the same state with v = 0 (the uniform inflow) "
+                "are computed on one row and copied to the others (their y-fluxes cancel; rows "
+                f"alike to {UNIFORM_TOL:g} relative)"]
+                if self._uniform_rep >= 0 else []),
             "grid": {"nx": grid.nx, "ny": grid.ny, "dx": grid.dx, "dy": grid.dy,
                      "ny_full_width": grid.ny_full},
             "skip_dry_cells": self._skip_dry,

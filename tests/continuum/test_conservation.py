@@ -62,7 +62,7 @@ def test_paper_scene_is_mirror_symmetric_and_half_domain_agrees():
     assert abs(dh["mass"] - df["mass"]) <= 1e-6 * df["mass"]
 
 
-def test_skipping_dry_cells_does_not_change_the_solution():
+def test_skipping_dry_cells_and_copying_uniform_rows_do_not_change_the_solution():
     scene = small_scene(chute=Chute(x_min=0.15, x_max=0.27, y_min=0.0, y_max=0.06),
                         obstacles=[Obstacle(center=(0.21, 0.02), diameter=0.012)])
     auto = make_solver("continuum", scene, {"dx": 2e-3})
@@ -71,7 +71,37 @@ def test_skipping_dry_cells_does_not_change_the_solution():
     auto.step(0.06)
     full.step(0.06)
     assert auto.cell_updates < full.cell_updates
-    np.testing.assert_array_equal(auto._full_fields()[0], full._full_fields()[0])
+    h = full._full_fields()[0]
+    np.testing.assert_allclose(auto._full_fields()[0], h, rtol=0, atol=1e-12 * h.max())
+
+
+def _copied_rows(solver) -> str:
+    return " ".join(solver.describe()["reasons"])
+
+
+def test_uniform_inflow_columns_are_computed_on_one_row():
+    """Upstream of the paper's cylinder every row holds the same inflow: auto computes those
+    columns once (a third fewer cell updates than the half domain alone), with the fields,
+    the inflow and the mass balance of the full computation to round-off."""
+    runs = {}
+    for fidelity in ("auto", "full"):
+        solver = make_solver("continuum", "paper-2022", {"dx": 4e-3, "fidelity": fidelity})
+        solver.step(0.6)
+        runs[fidelity] = solver
+    auto, full = runs["auto"], runs["full"]
+    assert "computed on one row" in _copied_rows(auto)
+    # the half domain alone computes 0.47 of the full grid's cell updates here
+    assert auto.cell_updates < 0.42 * full.cell_updates
+    h = full._full_fields()[0]
+    np.testing.assert_allclose(auto._full_fields()[0], h, rtol=0, atol=1e-12 * h.max())
+    da, df = auto.diagnostics(), full.diagnostics()
+    assert da["mass_in"] == pytest.approx(df["mass_in"], rel=1e-12)
+    assert abs(da["mass_balance"]) <= 1e-12 * da["mass_in"]
+
+
+def test_an_inlet_across_part_of_the_width_leaves_no_uniform_rows():
+    scene = small_scene(inlet=preset("paper-2022").inlet.model_copy(update={"y_range": (0.0, 0.03)}))
+    assert "computed on one row" not in _copied_rows(make_solver("continuum", scene, {"dx": 4e-3}))
 
 
 def test_a_drained_film_thinner_than_h_dry_is_held_and_not_computed():
