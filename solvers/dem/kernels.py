@@ -110,6 +110,19 @@ def _rolling(i, omg, nx, ny, nz, f_n, arm, mu_r, inv_inertia, dt):
     return s * px, s * py, s * pz
 
 
+@njit(cache=True, inline="always")
+def _add_contact(fx, fy, fz, tx, ty, tz, nx, ny, nz, f_n, ftx, fty, ftz, arm, rx, ry, rz):
+    """Accumulated force and torque on a particle plus one contact's: the normal force f_n
+    along -n, the tangential force ft at lever ``arm`` along n, and the rolling torque r."""
+    fx += ftx - f_n * nx
+    fy += fty - f_n * ny
+    fz += ftz - f_n * nz
+    tx += arm * (ny * ftz - nz * fty)
+    ty += arm * (nz * ftx - nx * ftz)
+    tz += arm * (nx * fty - ny * ftx)
+    return fx, fy, fz, tx + rx, ty + ry, tz + rz
+
+
 @njit(cache=True, parallel=True)
 def contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driven,
                    cell_of, cell_start, order, grid_f, grid_i,
@@ -240,17 +253,10 @@ def contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, 
                     hft[i, nc, 1] = fty
                     hft[i, nc, 2] = ftz
                     nc += 1
-                    fx += ftx - f_n * nx
-                    fy += fty - f_n * ny
-                    fz += ftz - f_n * nz
-                    tx += arm_i * (ny * ftz - nz * fty)
-                    ty += arm_i * (nz * ftx - nx * ftz)
-                    tz += arm_i * (nx * fty - ny * ftx)
                     rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm_i, mur_pp,
                                           inv_inertia, dt)
-                    tx += rx
-                    ty += ry
-                    tz += rz
+                    fx, fy, fz, tx, ty, tz = _add_contact(fx, fy, fz, tx, ty, tz, nx, ny, nz, f_n,
+                                                          ftx, fty, ftz, arm_i, rx, ry, rz)
         hn_new[i] = nc
         # walls: planes (normal into the particle side) and vertical cylinders
         for w in range(n_planes + n_cyl):
@@ -302,16 +308,9 @@ def contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, 
             wft[i, w, 0] = ftx
             wft[i, w, 1] = fty
             wft[i, w, 2] = ftz
-            fx += ftx - f_n * nx
-            fy += fty - f_n * ny
-            fz += ftz - f_n * nz
-            tx += arm * (ny * ftz - nz * fty)
-            ty += arm * (nz * ftx - nx * ftz)
-            tz += arm * (nx * fty - ny * ftx)
             rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm, wall_mur[w], inv_inertia, dt)
-            tx += rx
-            ty += ry
-            tz += rz
+            fx, fy, fz, tx, ty, tz = _add_contact(fx, fy, fz, tx, ty, tz, nx, ny, nz, f_n,
+                                                  ftx, fty, ftz, arm, rx, ry, rz)
         frc[i, 0] = fx
         frc[i, 1] = fy
         frc[i, 2] = fz
