@@ -325,7 +325,7 @@ def write_report(runs, timings) -> None:
     for name, t in timings.items():
         kind, pre, cfg, _, _ = RUNS[name]
         d = t["describe"]
-        red = d.get("reasons") or d.get("reductions") or []
+        red = d.get("reductions", [])
         red = red if isinstance(red, list) else [str(red)]
         lines.append(f"| {name} | {kind}, `{pre}`, {cfg or 'defaults'} | {t['wall_s']:.0f} | "
                      f"{t['cpu_s']:.0f} | {t['load_average_after'][0]:.1f} | {'; '.join(map(str, red))} |")

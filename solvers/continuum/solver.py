@@ -276,7 +276,7 @@ class ContinuumSolver(Solver):
             "limiter": self.config.limiter,
             "cfl": self.config.cfl,
             "mode": grid.mode,
-            "reasons": list(grid.reasons) + ([
+            "reductions": list(grid.reasons) + ([
                 "columns where every row holds the same state with v = 0 (the uniform inflow) "
                 "are computed on one row and copied to the others (their y-fluxes cancel; rows "
                 f"alike to {UNIFORM_TOL:g} relative)"]

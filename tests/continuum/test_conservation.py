@@ -76,7 +76,7 @@ def test_skipping_dry_cells_and_copying_uniform_rows_do_not_change_the_solution(
 
 
 def _copied_rows(solver) -> str:
-    return " ".join(solver.describe()["reasons"])
+    return " ".join(solver.describe()["reductions"])
 
 
 def test_uniform_inflow_columns_are_computed_on_one_row():

@@ -33,7 +33,7 @@ def test_auto_fidelity_picks_the_reduction_and_keeps_the_diagnostics(mode):
     auto = make_solver("continuum", scene, {"dx": 2e-3})
     full = make_solver("continuum", scene, {"dx": 2e-3, "fidelity": "full"})
     described = auto.describe()
-    assert described["mode"] == mode and described["reasons"]
+    assert described["mode"] == mode and described["reductions"]
     assert full.describe()["mode"] == "full"
     auto.step(0.15)
     full.step(0.15)
