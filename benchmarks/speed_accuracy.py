@@ -342,7 +342,8 @@ def continuum_section(results: dict[str, dict]) -> list[str]:
         f"Reference: `{ref_id}` (the finest run). Errors are relative: |q - q_ref| / |q_ref| for "
         "the steady quantities (mean over 0.9-1.0 s), RMS(V_pa - V_pa_ref) / mean(V_pa_ref) "
         "over the 131 frames of 0-1.3 s for the V_pa history. Cell updates count the cells "
-        "actually computed (auto skips dry cells and computes the half domain).", "",
+        "actually computed (auto computes the half domain, skips dry cells and computes the "
+        "uniform inflow on one row).", "",
         "| case | mode | wall s | CPU s | M cell-updates/s | peak RSS MB | h1 mm | u1 m/s | Fr1 | h2 mm "
         "| SSD/D | vacuum mm | err h1 | err u1 | err Fr1 | err h2 | err SSD | err vacuum | err V_pa(t) |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
@@ -726,8 +727,9 @@ def write_report(all_results: dict[str, dict]) -> None:
         "## Continuum", "", *continuum_section(results), "",
         "## Fidelity auto against full (continuum, paper scene)", "",
         "`fidelity=\"auto\"` (the default) computes the half domain of this mirror-symmetric "
-        "scene and skips the cells further than four cells from material at least h_dry thick; "
-        "`full` computes every cell of the whole width. The issue asks for at most 1 % difference "
+        "scene, skips the cells further than four cells from material at least h_dry thick and "
+        "computes the columns where every row holds the same inflow on one row (copied to the "
+        "others); `full` computes every cell of the whole width. The issue asks for at most 1 % difference "
         "in the diagnostics and at least 2x speed-up; the speed-up is judged on CPU (process) time, "
         "which other processes on the shared machine disturb far less than wall time.", "",
         *fidelity_section(results, all_results), "",
