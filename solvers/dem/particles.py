@@ -284,7 +284,8 @@ class ParticleSystem:
         if status == K.OVERLAP:
             msg = (f"overlap of {self.worst[i]:.3g} radii exceeds max_overlap_fraction="
                    f"{self.params[K.MAX_OVERLAP]:.3g} (contacts too soft for the impact speed: "
-                   "raise stiffness_scale or lower dt_fraction)")
+                   "raise stiffness_scale or the material's youngs_modulus, or allow more "
+                   "with max_overlap_fraction)")
         elif status == K.TOO_MANY_CONTACTS:
             msg = f"a particle has more than {self._max_contacts} simultaneous contacts"
         elif status == K.TOO_FAST:
