@@ -5,7 +5,8 @@ parameter space on purpose, one sweep at a time from the paper's setting, and ta
 for every point whether the run stayed sane or stopped with a clear error:
 
 * continuum, on a 120 x 60 mm chute with a 14 mm cylinder (dx = 2 mm unless swept), the
-  inlet on for 0.2 s and then off, run out to complete rest or 2 s: inclination 0-85 deg,
+  inlet on for 0.2 s and then off, run out to complete rest or 2 s (below the friction
+  angle, until the deceleration must have stopped it): inclination 0-85 deg,
   inlet thickness 1-50 mm x speed 0.1-5 m/s (inflow Froude numbers 0.1-50), basal
   friction angle 0-40 deg, dx 0.25-5 mm, mu(I_b) with I_b1 = I_b2 (a step change),
   obstacles touching a side or the inlet and rows of cylinders with narrow gaps;
@@ -59,7 +60,8 @@ DOC = ROOT / "docs" / "stability.md"
 INLET_OPEN = 0.2
 """Seconds the continuum inlet delivers before it closes, s."""
 T_MAX = 2.0
-"""Longest continuum run, s (the run stops earlier once everything is at rest)."""
+"""Longest continuum run, s (the run stops earlier once everything is at rest), unless the
+material must stop and needs longer (see :func:`stopping_time`)."""
 FRAME = 0.02
 """Seconds between the checks of a continuum run."""
 MASS_TOLERANCE = 1e-9
@@ -91,19 +93,30 @@ def speed_bound(scene: Scene) -> float:
     return math.sqrt(front**2 + 2.0 * c.g * math.sin(c.zeta) * (c.x_max - c.x_min))
 
 
+def stopping_time(scene: Scene) -> float | None:
+    """When material below the Coulomb friction angle must be at rest, s: the inlet's closing
+    plus 1.5 x the time the net deceleration g (mu cos(zeta) - sin(zeta)) takes to stop the
+    fastest material (:func:`speed_bound`); None when the slope is not below the friction angle."""
+    c, friction = scene.chute, scene.friction
+    if not isinstance(friction, CoulombFriction) or c.inclination_deg >= friction.delta_deg:
+        return None
+    decel = c.g * (friction.mu * math.cos(c.zeta) - math.sin(c.zeta))
+    return INLET_OPEN + 1.5 * speed_bound(scene) / decel
+
+
 def continuum_point(params: dict[str, object], scene: Scene, dx: float = 2e-3) -> Outcome:
-    """Run ``scene`` frame by frame to rest or T_MAX, checking the invariants at each frame."""
+    """Run ``scene`` frame by frame to rest or T_MAX (longer when it must stop), checking the
+    invariants at each frame."""
     out = Outcome(params)
-    c = scene.chute
-    friction_angle = getattr(scene.friction, "delta_deg", None)
-    must_stop = friction_angle is not None and c.inclination_deg < friction_angle
+    t_stop = stopping_time(scene)
+    t_max = T_MAX if t_stop is None else max(T_MAX, t_stop)
     bound = speed_bound(scene)
     start = time.process_time()
     try:
         solver = make_solver("continuum", scene, {"dx": dx, "threads": 1})
         worst_balance = peak_speed = 0.0
         t_rest = None
-        while solver.t < T_MAX - 1e-9:
+        while solver.t < t_max - 1e-9:
             obs = solver.step(FRAME)
             d = solver.diagnostics()
             if not (np.isfinite(obs.h).all() and np.isfinite(obs.u).all() and np.isfinite(obs.v).all()):
@@ -128,7 +141,7 @@ def continuum_point(params: dict[str, object], scene: Scene, dx: float = 2e-3) -
         out.verdict = "FAIL: mass balance"
     elif peak_speed > bound:
         out.verdict = "FAIL: speed above the energy bound"
-    elif must_stop and t_rest is None:
+    elif t_stop is not None and t_rest is None:
         out.verdict = "FAIL: still moving below the friction angle"
     return out
 
