@@ -96,7 +96,9 @@ def build_remap(grid: ComputeGrid, scene: Scene) -> ObservationRemap:
     pattern = (even != 0.0) | (odd != 0.0)
     row_pointers, row_index, _ = _csr(pattern.astype(float))
     fluid = ~grid.solid[grid.interior]
-    fraction = (Ry @ grid.expand(fluid).astype(float)) @ Rx.T
+    # einsum, not @: a BLAS matrix product leaves OpenBLAS's worker threads spinning for
+    # ~0.1 s of CPU after every solver construction
+    fraction = np.einsum("ij,jk->ik", np.einsum("ij,jk->ik", Ry, grid.expand(fluid).astype(float)), Rx.T)
     solid = obstacle_mask(*scene.obs_axes(), scene)
     scale = np.where(solid | (fraction <= 0.0), 0.0, 1.0 / np.where(fraction > 0.0, fraction, 1.0))
     col_pointers, col_index, col_weight = _csr(Rx)
