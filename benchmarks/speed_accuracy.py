@@ -318,6 +318,11 @@ def _fmt(x: float, digits: int = 3) -> str:
     return f"{x:.{digits}g}"
 
 
+def _seconds(x: float) -> str:
+    """A duration in s: two significant digits below 10 s, whole seconds above."""
+    return f"{x:.2g}" if x < 10.0 else f"{x:.0f}"
+
+
 def _pct(x: float) -> str:
     if x is None or not math.isfinite(x):
         return "-"
@@ -578,7 +583,7 @@ def recommendations(results: dict[str, dict]) -> list[str]:
         if not ok:
             return "none measured within it"
         wall, case_id, err = min(ok)
-        return f"`{case_id}` ({wall:.0f} s wall, error {_pct(err)})"
+        return f"`{case_id}` ({_seconds(wall)} s wall, error {_pct(err)})"
 
     return [
         "| question | tolerance (largest relative error) | use |", "|---|---|---|",
@@ -606,7 +611,8 @@ def headlines(results: dict[str, dict], all_results: dict[str, dict]) -> list[st
             continue
         own = headline(errors_against(r, results[ref_c])) if ref_c and ref_c != r["case"] else math.nan
         paper = headline(paper_errors(r), keys=("h1", "u1", "Fr1", "h2"))
-        out.append(f"- Continuum dx = {dx} mm (minmod, auto): {r['wall_s']:.0f} s wall / {r['cpu_s']:.0f} s CPU "
+        out.append(f"- Continuum dx = {dx} mm (minmod, auto): {_seconds(r['wall_s'])} s wall / "
+                   f"{_seconds(r['cpu_s'])} s CPU "
                    "for the 1.3 s paper run; "
                    + (f"largest error {_pct(own)} against `{ref_c}`" if ref_c != r["case"] else "the study's reference")
                    + f", {_pct(paper)} against the paper's continuum column.")
