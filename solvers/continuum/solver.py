@@ -258,7 +258,8 @@ class ContinuumSolver(Solver):
         u, v = self._velocities(h, m, n)
         out = flow_diagnostics(h, u, v, self.grid.x, self.grid.full_y, ~self._fluid_full,
                                self.scene)
-        out["V_pa"], out["V_pa_wet"] = mean_speeds(h, u, v, ~self._fluid_full)
+        out["V_pa"] = self._mean_speed()  # the observation's, bit for bit
+        out["V_pa_wet"] = mean_speeds(h, u, v, ~self._fluid_full)[1]
         rho = self.scene.material.density
         mass = self.mass()
         out.update(mass=mass, mass_in=rho * self._volume_in, mass_out=rho * self._volume_out,

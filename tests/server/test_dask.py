@@ -59,10 +59,12 @@ def test_sweep_runs_on_the_cluster(api):
 
 
 def test_progress_and_cancel_on_the_cluster(api):
-    """As for local workers: a frame takes longer than the 1 s allowed for stopping."""
+    """As for local workers: a frame (1 s of flow at dx = 0.5 mm) takes longer than the 1 s
+    allowed for stopping."""
     client, _ = api
     scene = TINY_SCENE | {"t_end": 5.0, "output_interval": 1.0}
-    job_id = client.post("/v1/jobs", json={"scene": scene, "config": TINY_CONFIG}).json()["id"]
+    config = TINY_CONFIG | {"dx": 0.0005}
+    job_id = client.post("/v1/jobs", json={"scene": scene, "config": config}).json()["id"]
 
     def status():
         return client.get(f"/v1/jobs/{job_id}").json()

@@ -123,11 +123,11 @@ def test_reconnect_to_running_job_has_no_gaps_or_duplicates(live_server):
 
 
 def test_cancel_stops_a_running_job_within_a_second_and_keeps_its_frames(live_server, tmp_path):
-    """Frames of 1 s of flow take longer than a second to compute: only a stop inside the
+    """Frames of 1 s of flow at dx = 0.5 mm take seconds to compute: only a stop inside the
     solver's step loop (not at the next frame) meets the deadline."""
     scene = TINY_SCENE | {"t_end": 5.0, "output_interval": 1.0}
     with Client(live_server.url) as client:
-        job = client.submit(scene, config=TINY_CONFIG)
+        job = client.submit(scene, config=TINY_CONFIG | {"dx": 0.0005})
         wait_until(lambda: client.status(job.id).frames >= 1, 120, what="a frame on disk")
         t0 = time.monotonic()
         client.cancel(job.id)
