@@ -127,11 +127,11 @@ timed steps after a warm-up:
 Reduced paper scene (`granflow run --preset paper-2022 --solver dem` defaults:
 {'; '.join(desc['reductions'])}):
 {per_s:.0f} wall s per simulated s over 0-{args.scene_t} s of run-up
-({n_dom} parcels in the half domain at {args.scene_t} s; the count keeps rising to the
+({n_dom} parcels in the simulated domain at {args.scene_t} s; the count keeps rising to the
 steady state, so later seconds cost more).
 
-The machine was shared with other developers' jobs while this ran; two-thread numbers
-suffer most from that (parallel loops wait for the slowest thread).
+Two-thread numbers suffer most when other jobs share the machine (parallel loops wait for
+the slowest thread): compare them at the load average given above.
 """
     print(text)
     if not args.no_write:
