@@ -559,12 +559,11 @@ def ssprk2_step(U, U1, U2, vel, fx, fy, rest, solid, inlet_rows, lo, hi, copied,
         if bad.max() >= 0:
             out[3] = stage
             return -1.0
+        # copied rows take rep's cells; boundary fluxes only where this step computed them
+        # (a copied row's inflow is rep's)
         for j in range(g, g + ny):
             if copied[j]:
                 dst[:, j, g:block_end] = dst[:, rep, g:block_end]
-        # boundary fluxes, only where this step computed them (a copied row's are rep's)
-        for j in range(g, g + ny):
-            if copied[j]:
                 inflow += fx[0, rep, g] * dy
             if lo[j] <= hi[j]:
                 if lo[j] == g:
