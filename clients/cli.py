@@ -9,7 +9,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import remote_commands
+from . import remote_commands, view_commands
 from .arguments import scene_arguments
 
 __all__ = ["main", "build_parser"]
@@ -99,6 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_diagnose)
 
+    view_commands.add_commands(sub)
     remote_commands.add_commands(sub)
     return parser
 

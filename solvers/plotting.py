@@ -17,7 +17,8 @@ from .observation import Observation
 from .runfile import read_run
 from .scene import Scene
 
-__all__ = ["draw_overhead", "plot_run"]
+__all__ = ["centre_line_index", "draw_obstacles", "draw_overhead", "draw_v_pa_history",
+           "draw_vacuum_boundary", "mark_obstacles_on_line", "plot_run"]
 
 
 def draw_overhead(ax, obs: Observation, scene: Scene, *, vmax: float | None = None,
@@ -31,17 +32,54 @@ def draw_overhead(ax, obs: Observation, scene: Scene, *, vmax: float | None = No
     extent = (extent[0] - dx / 2, extent[1] + dx / 2, extent[2] - dy / 2, extent[3] + dy / 2)
     image = ax.imshow(h, origin="lower", extent=extent, cmap="viridis", aspect="equal",
                       vmin=0.0, vmax=vmax or max(float(h.max()), 1.0), interpolation="nearest")
-    if len(obs.x) > 1 and len(obs.y) > 1 and (obs.h < VACUUM_THICKNESS).any():
-        ax.contour(obs.x * mm, obs.y * mm, np.where(obs.solid, np.inf, obs.h * mm),
-                   levels=[VACUUM_THICKNESS * mm], colors="white", linewidths=1.0)
-    for ob in scene.obstacles:
-        ax.add_patch(Circle((ob.center[0] * mm, ob.center[1] * mm), ob.radius * mm,
-                            facecolor="0.6", edgecolor="black"))
+    draw_vacuum_boundary(ax, obs)
+    draw_obstacles(ax, scene)
     if particles is not None and len(particles):
         ax.scatter(particles[:, 0] * mm, particles[:, 1] * mm, s=0.2, c="white", alpha=0.3)
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     return image
+
+
+def draw_vacuum_boundary(ax, obs: Observation):
+    """The h = 1 mm contour (white) of ``obs`` on an overhead map in mm; None if there is none."""
+    if len(obs.x) > 1 and len(obs.y) > 1 and (obs.h < VACUUM_THICKNESS).any():
+        return ax.contour(obs.x * 1e3, obs.y * 1e3, np.where(obs.solid, np.inf, obs.h * 1e3),
+                          levels=[VACUUM_THICKNESS * 1e3], colors="white", linewidths=1.0)
+    return None
+
+
+def draw_obstacles(ax, scene: Scene) -> None:
+    """The scene's cylinders as grey discs on an overhead map in mm."""
+    for ob in scene.obstacles:
+        ax.add_patch(Circle((ob.center[0] * 1e3, ob.center[1] * 1e3), ob.radius * 1e3,
+                            facecolor="0.6", edgecolor="black"))
+
+
+def centre_line_index(y: np.ndarray, scene: Scene) -> int:
+    """Row of the observation grid nearest the primary obstacle's centre line (else the chute's)."""
+    c = scene.chute
+    yc = scene.obstacles[0].center[1] if scene.obstacles else 0.5 * (c.y_min + c.y_max)
+    return int(np.argmin(np.abs(y - yc)))
+
+
+def mark_obstacles_on_line(ax, scene: Scene, y_line: float) -> None:
+    """Shade the x extent (mm) of the cylinders cut by the line y = ``y_line`` (m)."""
+    for ob in scene.obstacles:
+        if abs(ob.center[1] - y_line) < ob.radius:
+            ax.axvspan((ob.center[0] - ob.radius) * 1e3, (ob.center[0] + ob.radius) * 1e3,
+                       color="0.7", label="cylinder")
+
+
+def draw_v_pa_history(ax, t: np.ndarray, v_pa: np.ndarray, inlet: np.ndarray) -> None:
+    """V_pa (m/s) against t (s), with a dashed line where the inlet first turns off."""
+    ax.plot(t, v_pa, color="C1")
+    off = np.nonzero(~np.asarray(inlet, dtype=bool))[0]
+    if off.size:
+        ax.axvline(t[off[0]], color="0.5", linestyle="--", label="inlet off")
+        ax.legend(loc="best")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("V_pa (m/s)")
 
 
 def default_snapshot(inlet: np.ndarray) -> int:
@@ -75,25 +113,15 @@ def plot_run(path: str | Path, out: str | Path | None = None, *, t: float | None
                      "white: h = 1 mm vacuum boundary")
 
     ax_prof, ax_v = bottom.subplots(1, 2)
-    yc = scene.obstacles[0].center[1] if scene.obstacles else 0.5 * (scene.chute.y_min + scene.chute.y_max)
-    j = int(np.argmin(np.abs(obs.y - yc)))
+    j = centre_line_index(obs.y, scene)
     ax_prof.plot(obs.x * 1e3, obs.h[j] * 1e3, color="C0")
-    for ob in scene.obstacles:
-        if abs(ob.center[1] - obs.y[j]) < ob.radius:
-            ax_prof.axvspan((ob.center[0] - ob.radius) * 1e3, (ob.center[0] + ob.radius) * 1e3,
-                            color="0.7", label="cylinder")
+    mark_obstacles_on_line(ax_prof, scene, obs.y[j])
     ax_prof.set_xlabel("x (mm)")
     ax_prof.set_ylabel("h (mm)")
     ax_prof.set_title(f"centre-line thickness at y = {obs.y[j] * 1e3:.0f} mm")
 
-    ax_v.plot(run.t, run.V_pa, color="C1")
-    off = np.nonzero(~run.inlet)[0]
-    if off.size:
-        ax_v.axvline(run.t[off[0]], color="0.5", linestyle="--", label="inlet off")
-        ax_v.legend(loc="best")
+    draw_v_pa_history(ax_v, run.t, run.V_pa, run.inlet)
     ax_v.axvline(obs.t, color="C0", linewidth=0.8)
-    ax_v.set_xlabel("t (s)")
-    ax_v.set_ylabel("V_pa (m/s)")
     ax_v.set_title("average particle speed (run-up, steady state, run-out)")
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)

@@ -30,7 +30,7 @@ def run_to_file(solver: Solver, path: str | Path, *, t_end: float | None = None,
     Defaults come from the scene. Frame 0 is the current state. ``on_frame(k, obs,
     diagnostics)`` is called after each frame is on disk; ``should_stop()`` is polled
     between frames and ends the run early (the file keeps every finished frame).
-    ``particles`` also stores particle positions per frame (solvers with
+    ``particles`` also stores particle positions, velocities and radii per frame (solvers with
     ``particle_positions()``, i.e. the DEM).
     Returns the number of frames written.
     """
@@ -45,15 +45,15 @@ def run_to_file(solver: Solver, path: str | Path, *, t_end: float | None = None,
     if particles and not hasattr(solver, "particle_positions"):
         raise ValueError(f"the {solver.kind} solver has no particles to store")
 
-    def positions():
-        return solver.particle_positions()["positions"] if particles else None
+    def particle_arrays():
+        return solver.particle_positions() if particles else {}
 
     obs = solver.observe()
     diag = solver.diagnostics()
     with RunWriter(path, solver_kind=solver.kind, scene=scene, config=solver.config,
                    x=obs.x, y=obs.y, solid=obs.solid, diagnostic_names=list(diag),
                    describe=solver.describe(), particles=particles) as writer:
-        writer.append(obs, diag, positions())
+        writer.append(obs, diag, **particle_arrays())
         if on_frame:
             on_frame(0, obs, diag)
         bar = tqdm(total=round(t_end - solver.t, 6), unit="sim s", disable=not progress,
@@ -67,7 +67,7 @@ def run_to_file(solver: Solver, path: str | Path, *, t_end: float | None = None,
                 target = min(t_end, t0 + k * interval)
                 obs = solver.step(target - solver.t)
                 diag = solver.diagnostics()
-                writer.append(obs, diag, positions())
+                writer.append(obs, diag, **particle_arrays())
                 bar.update(round(obs.t - t0, 6) - bar.n)
                 bar.set_postfix(V_pa=f"{obs.V_pa:.3f}", inlet="on" if obs.inlet else "off")
                 if on_frame:

@@ -8,7 +8,8 @@ Layout (format "granflow-run", version 1)::
     /t (nt), /inlet (nt), /V_pa (nt)
     /h, /u, /v (nt, ny, nx) float32, chunked by frame, gzip-compressed
     /diagnostics/<name> (nt)
-    /particles/positions (sum of n_k, 3) float32, /particles/start (nt + 1)   [optional, DEM]
+    /particles/positions, /particles/velocities (sum of n_k, 3) float32, /particles/radii
+        (sum of n_k) float32, /particles/start (nt + 1)   [optional, DEM]
 
 Every appended frame is flushed, so a run killed midway leaves a readable file with
 every finished frame. :func:`read_run` opens a file as a :class:`Run`.
@@ -35,6 +36,8 @@ __all__ = ["FORMAT", "FORMAT_VERSION", "Run", "RunWriter", "read_run", "granflow
 FORMAT = "granflow-run"
 FORMAT_VERSION = 1
 FIELDS = ("h", "u", "v")
+PARTICLE_ARRAYS = {"positions": 3, "velocities": 3, "radii": 0}
+"""Per-particle datasets of ``/particles`` and their row width (0: one value per particle)."""
 
 
 def granflow_version() -> str:
@@ -83,8 +86,10 @@ class RunWriter:
             group.create_dataset(name, shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(256,))
         if particles:
             part = f.create_group("particles")
-            part.create_dataset("positions", shape=(0, 3), maxshape=(None, 3), dtype=np.float32,
-                                chunks=(16384, 3), compression="gzip", compression_opts=1)
+            for name, width in PARTICLE_ARRAYS.items():
+                shape = (0, width) if width else (0,)
+                part.create_dataset(name, shape=shape, maxshape=(None, *shape[1:]), dtype=np.float32,
+                                    chunks=(16384, *shape[1:]), compression="gzip", compression_opts=1)
             part.create_dataset("start", data=np.zeros(1, dtype=np.int64), maxshape=(None,),
                                 chunks=(256,))
         self._particles = particles
@@ -99,8 +104,10 @@ class RunWriter:
         return self._nt
 
     def append(self, obs: Observation, diagnostics: Mapping[str, float],
-               positions: np.ndarray | None = None) -> None:
-        """Write one frame (and, in a file with particles, their positions (n, 3), m) and flush."""
+               positions: np.ndarray | None = None, velocities: np.ndarray | None = None,
+               radii: np.ndarray | None = None) -> None:
+        """Write one frame and flush; a file with particles also takes their positions (n, 3), m,
+        velocities (n, 3), m/s, and radii (n,), m."""
         k, series = self._nt, self._series
         unknown = diagnostics.keys() - self._diagnostics.keys()
         if unknown:
@@ -116,12 +123,18 @@ class RunWriter:
             ds.resize((k + 1,))
             ds[k] = float(diagnostics.get(name, math.nan))
         if self._particles:
-            if positions is None:
-                raise ValueError("this run file stores particles: pass positions with every frame")
-            pos, start = self._file["particles/positions"], self._file["particles/start"]
+            arrays = {"positions": positions, "velocities": velocities, "radii": radii}
+            missing = [name for name, a in arrays.items() if a is None]
+            if missing:
+                raise ValueError(f"this run file stores particles: pass {', '.join(missing)} with every frame")
+            if {len(a) for a in arrays.values()} != {len(positions)}:
+                raise ValueError("positions, velocities and radii must hold the same particles")
+            start = self._file["particles/start"]
             first = int(start[k])
-            pos.resize((first + len(positions), 3))
-            pos[first:] = np.asarray(positions, dtype=np.float32)
+            for name, a in arrays.items():
+                ds = self._file["particles"][name]
+                ds.resize((first + len(a), *ds.shape[1:]))
+                ds[first:] = np.asarray(a, dtype=np.float32)
             start.resize((k + 2,))
             start[k + 1] = first + len(positions)
         self._nt = k + 1
@@ -173,12 +186,36 @@ class Run:
 
     def particles(self, k: int) -> np.ndarray | None:
         """Particle positions (n, 3) of frame ``k``, m, or None when the run stored none."""
+        snapshot = self.particle_snapshot(k)
+        return None if snapshot is None else snapshot["positions"]
+
+    def particle_snapshot(self, k: int) -> dict[str, np.ndarray] | None:
+        """Frame ``k``'s particles: positions (n, 3), m, and, in files that store them,
+        velocities (n, 3), m/s, and radii (n,), m; None when the run stored no particles."""
         k = range(len(self))[k]
         with h5py.File(self.path, "r", swmr=True) as f:
             if "particles" not in f or f["particles/start"].shape[0] < k + 2:
                 return None
             a, b = f["particles/start"][k:k + 2]
-            return f["particles/positions"][a:b].astype(np.float64)
+            return {name: f["particles"][name][a:b].astype(np.float64)
+                    for name in PARTICLE_ARRAYS if name in f["particles"]}
+
+    @property
+    def has_particles(self) -> bool:
+        """Whether the run stored particles (``granflow run --particles``)."""
+        with h5py.File(self.path, "r", swmr=True) as f:
+            return "particles" in f
+
+    def to_xarray(self):
+        """The run as an :class:`xarray.Dataset` with CF-style names, units and coordinates.
+
+        Coordinates x, y (m, cell centres) and t (s); variables h, u, v (t, y, x), V_pa and
+        inlet (t), every diagnostic (t), the solid mask (y, x); the scene, solver and config
+        in the attributes. Loaded into memory. See :mod:`solvers.export`.
+        """
+        from .export import run_dataset
+
+        return run_dataset(self)
 
     def index_at(self, t: float) -> int:
         """Index of the frame nearest to time t (s)."""

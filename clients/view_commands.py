@@ -1,0 +1,56 @@
+"""Command-line commands that turn run files into what other programs show: animate, export."""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["EXPORT_CHOICES", "add_commands"]
+
+EXPORT_CHOICES = ("netcdf", "xdmf")
+"""The formats of ``solvers.export.EXPORT_FORMATS`` (listed here so the parser does not import solvers)."""
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from solvers.animation import animate_run
+
+    particles = True if args.particles else (False if args.no_particles else None)
+    out = animate_run(args.run, args.out, fps=args.fps, dpi=args.dpi, particles=particles,
+                      progress=not args.quiet)
+    print(f"wrote {out}")
+    return 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from solvers.export import export_run
+
+    particles = True if args.particles else (False if args.no_particles else None)
+    for path in export_run(args.run, args.to, args.out, particles=particles):
+        print(f"wrote {path}")
+    return 0
+
+
+def _particle_flags(p: argparse.ArgumentParser, what: str) -> None:
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--particles", action="store_true",
+                       help=f"{what} the stored DEM particles (an error if the run has none; default: if it has)")
+    group.add_argument("--no-particles", action="store_true", help="leave the stored particles out")
+
+
+def add_commands(sub) -> None:
+    """Add ``animate`` and ``export`` to the ``granflow`` subcommand parser ``sub``."""
+    p = sub.add_parser("animate", help="animate a run file (MP4 or GIF): overhead h map, side view, V_pa history")
+    p.add_argument("run", help="run file (.h5)")
+    p.add_argument("--out", help="animation path, .mp4 or .gif (default: beside the run file, .mp4)")
+    p.add_argument("--fps", type=float, default=10.0, help="video frames per second (default 10)")
+    p.add_argument("--dpi", type=float, default=100.0, help="resolution of the 12.8 x 7.2 in frame (default 100)")
+    _particle_flags(p, "overlay")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_animate)
+
+    p = sub.add_parser("export", help="export a run file for xarray/ParaView (netCDF, XDMF) and OVITO (particles)")
+    p.add_argument("run", help="run file (.h5)")
+    p.add_argument("--to", required=True, choices=EXPORT_CHOICES,
+                   help="netcdf: CF-style netCDF-4 (xarray, ParaView); xdmf: XDMF + HDF5 (ParaView)")
+    p.add_argument("--out", help="output path (default: RUN.nc or RUN.fields.xdmf beside the run file)")
+    _particle_flags(p, "also write RUN.particles.xyz (extended XYZ, for OVITO) from")
+    p.set_defaults(func=_cmd_export)

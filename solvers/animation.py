@@ -1,0 +1,160 @@
+"""Animations of run files: overhead h map, centre-line side view and V_pa history over time.
+
+matplotlib draws each frame (the object-oriented ``Figure``, no screen needed) and
+imageio encodes them: MP4 (H.264) through the ffmpeg binary that the imageio-ffmpeg wheel
+ships, GIF through Pillow. One video frame per run frame, so the animation's frame count
+is the run's.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
+from tqdm.auto import tqdm
+
+from .plotting import (
+    centre_line_index,
+    draw_obstacles,
+    draw_v_pa_history,
+    draw_vacuum_boundary,
+    mark_obstacles_on_line,
+)
+from .runfile import Run, read_run
+
+__all__ = ["ANIMATION_FORMATS", "animate_run"]
+
+ANIMATION_FORMATS = (".mp4", ".gif")
+FIGURE_INCHES = (12.8, 7.2)
+"""Figure size, in; at the default 100 dpi a 1280 x 720 video (a multiple of the 16-pixel
+macroblocks of H.264)."""
+
+
+def _max_thickness(run: Run) -> float:
+    """Largest h of the run, m (frame by frame, so long runs never sit in memory at once)."""
+    with h5py.File(run.path, "r", swmr=True) as f:
+        return max((float(f["h"][k].max()) for k in range(len(run))), default=0.0)
+
+
+def _frame_writer(out: Path, fps: float):
+    import imageio.v2 as imageio
+
+    if out.suffix == ".mp4":
+        return imageio.get_writer(out, format="FFMPEG", fps=fps, codec="libx264", quality=7,
+                                  macro_block_size=16, pixelformat="yuv420p")
+    return imageio.get_writer(out, format="GIF-PIL", mode="I", duration=1000.0 / fps, loop=0)
+
+
+class _Frames:
+    """The animation's figure and the artists that change from one run frame to the next."""
+
+    def __init__(self, run: Run, dpi: float, particles: bool):
+        scene = run.scene
+        mm = 1e3
+        self.run, self.scene = run, scene
+        self.particles = particles
+        self.j = centre_line_index(run.y, scene)
+        hmax_mm = max(_max_thickness(run) * mm, 1.0)
+        ny, nx = run.solid.shape
+        dx = (run.x[1] - run.x[0]) * mm if nx > 1 else 1.0
+        dy = (run.y[1] - run.y[0]) * mm if ny > 1 else 1.0
+        extent = (run.x[0] * mm - dx / 2, run.x[-1] * mm + dx / 2, run.y[0] * mm - dy / 2, run.y[-1] * mm + dy / 2)
+
+        self.fig = fig = Figure(figsize=FIGURE_INCHES, dpi=dpi, layout="constrained")
+        self.canvas = FigureCanvasAgg(fig)
+        left, right = fig.subfigures(1, 2, width_ratios=(1.45, 1))
+        self.ax_map = left.subplots()
+        self.image = self.ax_map.imshow(np.ma.masked_all((ny, nx)), origin="lower", extent=extent,
+                                        cmap="viridis", aspect="equal", vmin=0.0, vmax=hmax_mm,
+                                        interpolation="nearest")
+        draw_obstacles(self.ax_map, scene)
+        left.colorbar(self.image, ax=self.ax_map, label="h (mm)", location="bottom", fraction=0.05, shrink=0.6)
+        self.ax_map.set_xlabel("x (mm)")
+        self.ax_map.set_ylabel("y (mm)")
+        self.scatter_map = self.ax_map.scatter([], [], s=0.3, c="white", alpha=0.4) if particles else None
+        self.contour = None
+
+        self.ax_side, self.ax_v = right.subplots(2, 1)
+        x_mm = run.x * mm
+        self.side = Polygon(np.zeros((2 * nx, 2)), closed=True, facecolor="C0", alpha=0.35, edgecolor="none")
+        self.ax_side.add_patch(self.side)
+        (self.surface,) = self.ax_side.plot(x_mm, np.zeros(nx), color="C0", label="free surface (h)")
+        mark_obstacles_on_line(self.ax_side, scene, run.y[self.j])
+        self.scatter_side = (self.ax_side.scatter([], [], s=1.0, c="k", alpha=0.5, label="particles")
+                             if particles else None)
+        self.ax_side.set_xlim(extent[0], extent[1])
+        self.ax_side.set_ylim(0.0, 1.15 * hmax_mm)
+        self.ax_side.set_xlabel("x (mm)")
+        self.ax_side.set_ylabel("z (mm)")
+        self.ax_side.set_title(f"side view on the centre line y = {run.y[self.j] * mm:.0f} mm")
+        self.ax_side.legend(loc="upper right")
+
+        draw_v_pa_history(self.ax_v, run.t, run.V_pa, run.inlet)
+        self.ax_v.set_title("average particle speed V_pa")
+        self.time_line = self.ax_v.axvline(run.t[0], color="C0", linewidth=1.0)
+        (self.time_dot,) = self.ax_v.plot([run.t[0]], [run.V_pa[0]], "o", color="C0")
+        self._x_mm = x_mm
+
+    def draw(self, k: int) -> np.ndarray:
+        """Render run frame ``k``; returns the RGB picture (height, width, 3) uint8."""
+        mm = 1e3
+        run = self.run
+        obs = run.frame(k)
+        self.image.set_data(np.ma.masked_where(obs.solid, obs.h * mm))
+        if self.contour is not None:
+            self.contour.remove()
+        self.contour = draw_vacuum_boundary(self.ax_map, obs)
+        self.ax_map.set_title(f"{self.scene.name} ({run.solver}): t = {obs.t:.3f} s, inlet "
+                              f"{'on' if obs.inlet else 'off'}\nthickness h; white: h = 1 mm vacuum boundary")
+        profile = np.where(obs.solid[self.j], 0.0, obs.h[self.j]) * mm
+        self.surface.set_ydata(profile)
+        self.side.set_xy(np.column_stack([np.concatenate([self._x_mm, self._x_mm[::-1]]),
+                                          np.concatenate([profile, np.zeros_like(profile)])]))
+        if self.particles:
+            snapshot = run.particle_snapshot(k)
+            pos = snapshot["positions"] if snapshot is not None else np.zeros((0, 3))
+            self.scatter_map.set_offsets(pos[:, :2] * mm)
+            band = max(abs(run.y[1] - run.y[0]) if len(run.y) > 1 else 0.0, 2e-3)
+            near = np.abs(pos[:, 1] - run.y[self.j]) < band
+            self.scatter_side.set_offsets(pos[near][:, [0, 2]] * mm)
+        self.time_line.set_xdata([obs.t, obs.t])
+        self.time_dot.set_data([obs.t], [obs.V_pa])
+        self.canvas.draw()
+        self.fig.set_layout_engine("none")  # the layout of the first frame holds for all
+        return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
+
+
+def animate_run(path: str | Path, out: str | Path | None = None, *, fps: float = 10.0,
+                dpi: float = 100.0, particles: bool | None = None, progress: bool = True) -> Path:
+    """Write an animation (``.mp4`` or ``.gif``) of a run file, one video frame per run frame.
+
+    Each frame: the overhead h map (mm) with the obstacles and the h = 1 mm vacuum
+    boundary, a side view along the primary obstacle's centre line (the free surface
+    z = h(x) of the depth-averaged field, and for DEM runs stored with ``--particles`` the
+    particles within one observation cell or 2 mm of that line), and the V_pa history
+    with a marker at the frame's time. ``fps`` frames per second of video; ``dpi`` scales
+    the 12.8 x 7.2 in figure; ``particles`` overlays stored particles (None: when the
+    run has them; True on a run without raises ValueError). Returns the path written.
+    """
+    run = read_run(path)
+    out = Path(out) if out else Path(path).with_suffix(".mp4")
+    if out.suffix not in ANIMATION_FORMATS:
+        raise ValueError(f"animation file must end in one of {ANIMATION_FORMATS}, got {out.name!r}")
+    if not (np.isfinite(fps) and 0 < fps <= 240):
+        raise ValueError(f"fps must be in (0, 240] frames per second, got {fps}")
+    if not (np.isfinite(dpi) and 10 <= dpi <= 600):
+        raise ValueError(f"dpi must be in [10, 600], got {dpi}")
+    if len(run) == 0:
+        raise ValueError(f"{path} holds no frames")
+    if particles and not run.has_particles:
+        raise ValueError(f"{path} stores no particles (run the DEM with granflow run --particles)")
+    frames = _Frames(run, dpi, run.has_particles if particles is None else particles)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with _frame_writer(out, fps) as writer:
+        for k in tqdm(range(len(run)), unit="frame", desc=f"animating {Path(path).name}", disable=not progress):
+            writer.append_data(frames.draw(k))
+    return out

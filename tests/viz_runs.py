@@ -1,0 +1,36 @@
+"""Tiny run files for the animation and export tests: a continuum run and a DEM run with particles.
+
+Both use a 60 mm x 40 mm window of the paper's chute with a 10 mm cylinder, 4 mm
+observation cells (15 x 10), the inlet switched off before the end.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from solvers import Chute, InletSwitch, Obstacle, Scene, make_solver
+from solvers.run import run_to_file
+
+SCENE = Scene(
+    name="viz-window",
+    chute=Chute(x_min=0.15, x_max=0.21, y_min=0.0, y_max=0.04),
+    obstacles=[Obstacle(center=(0.19, 0.02), diameter=0.01)],
+    inlet_schedule=[InletSwitch(t=0.08, on=False)],
+    t_end=0.1, output_interval=0.01, obs_dx=0.004,
+)
+DEM_SCENE = SCENE.model_copy(update={"name": "viz-window-dem", "t_end": 0.04,
+                                      "inlet_schedule": [InletSwitch(t=0.03, on=False)]})
+
+
+def continuum_run(path: Path) -> Path:
+    """11 frames of the continuum solver (dx = 2 mm)."""
+    run_to_file(make_solver("continuum", SCENE, {"dx": 2e-3}), path, progress=False)
+    return path
+
+
+def dem_run(path: Path):
+    """5 frames of the DEM (3 mm parcels) with particle positions, velocities and radii;
+    returns the path and the solver (at the last frame)."""
+    solver = make_solver("dem", DEM_SCENE, {"particle_scale": 3.0, "threads": 1})
+    run_to_file(solver, path, progress=False, particles=True)
+    return path, solver
