@@ -5,12 +5,14 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+from pathlib import Path
 from typing import Any
 
 from fastapi import Depends, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_swagger_ui_html
-from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
 
 from solvers.runfile import granflow_version
 
@@ -27,6 +29,9 @@ from .workers import make_backend
 __all__ = ["create_app"]
 
 log = logging.getLogger("granflow.server")
+
+_STATIC = Path(__file__).parent / "static"
+"""The live page's HTML, JavaScript and CSS (served at ``/`` and ``/static``)."""
 
 _REAP_PERIOD = 5.0
 """Seconds between sweeps for idle sessions."""
@@ -96,6 +101,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_exception_handler(RequestValidationError, _invalid_request)
     for module in (jobs, sweeps, sessions, scenes):
         app.include_router(module.router, dependencies=protected)
+
+    # the live page: static files, no token (its API calls carry the token the user enters)
+    app.mount("/static", StaticFiles(directory=_STATIC), name="static")
+
+    @app.get("/", include_in_schema=False)
+    def live_page() -> FileResponse:
+        return FileResponse(_STATIC / "index.html", media_type="text/html")
 
     @app.get("/healthz", tags=["service"])
     def healthz() -> dict[str, str]:

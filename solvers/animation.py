@@ -75,6 +75,9 @@ class _Frames:
         left.colorbar(self.image, ax=self.ax_map, label="h (mm)", location="bottom", fraction=0.05, shrink=0.6)
         self.ax_map.set_xlabel("x (mm)")
         self.ax_map.set_ylabel("y (mm)")
+        self.ax_map.set_title(f"{scene.name} ({run.solver}): thickness h, white: h = 1 mm vacuum boundary")
+        self.clock = self.ax_map.text(0.01, 0.98, "", transform=self.ax_map.transAxes, ha="left", va="top",
+                                      bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"})
         self.scatter_map = self.ax_map.scatter([], [], s=0.3, c="white", alpha=0.4) if particles else None
         self.contour = None
 
@@ -98,6 +101,15 @@ class _Frames:
         self.time_line = self.ax_v.axvline(run.t[0], color="C0", linewidth=1.0)
         (self.time_dot,) = self.ax_v.plot([run.t[0]], [run.V_pa[0]], "o", color="C0")
         self._x_mm = x_mm
+        # blitting: everything else is drawn once, these are drawn over it frame by frame
+        self._moving = [self.image, *self.ax_map.patches, self.scatter_map, self.clock, self.side,
+                        self.surface, self.scatter_side, self.time_line, self.time_dot]
+        self._moving = [artist for artist in self._moving if artist is not None]
+        for artist in self._moving:
+            artist.set_animated(True)
+        self.canvas.draw()
+        fig.set_layout_engine("none")  # the layout drawn without the moving artists holds for all frames
+        self._background = self.canvas.copy_from_bbox(fig.bbox)
 
     def draw(self, k: int) -> np.ndarray:
         """Render run frame ``k``; returns the RGB picture (height, width, 3) uint8."""
@@ -108,8 +120,7 @@ class _Frames:
         if self.contour is not None:
             self.contour.remove()
         self.contour = draw_vacuum_boundary(self.ax_map, obs)
-        self.ax_map.set_title(f"{self.scene.name} ({run.solver}): t = {obs.t:.3f} s, inlet "
-                              f"{'on' if obs.inlet else 'off'}\nthickness h; white: h = 1 mm vacuum boundary")
+        self.clock.set_text(f"t = {obs.t:.3f} s, inlet {'on' if obs.inlet else 'off'}")
         profile = np.where(obs.solid[self.j], 0.0, obs.h[self.j]) * mm
         self.surface.set_ydata(profile)
         self.side.set_xy(np.column_stack([np.concatenate([self._x_mm, self._x_mm[::-1]]),
@@ -123,8 +134,10 @@ class _Frames:
             self.scatter_side.set_offsets(pos[near][:, [0, 2]] * mm)
         self.time_line.set_xdata([obs.t, obs.t])
         self.time_dot.set_data([obs.t], [obs.V_pa])
-        self.canvas.draw()
-        self.fig.set_layout_engine("none")  # the layout of the first frame holds for all
+        self.canvas.restore_region(self._background)
+        moving = self._moving[:1] + ([self.contour] if self.contour is not None else []) + self._moving[1:]
+        for artist in moving:
+            self.fig.draw_artist(artist)
         return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
 
 
