@@ -72,14 +72,12 @@ def live_page_figures(data_dir: Path, figures: Path | None) -> dict:
             wait_until(lambda: driver.find_elements(By.CSS_SELECTOR, f'tr[data-job-id="{job_id}"]'), 30,
                        what="job row")[0].click()
             stats = "return window.granflowLive.stats"
+            # the live page in the steady state (t >= 0.6 s), while the job runs
+            wait_until(lambda: driver.execute_script(stats)["frames"] >= 61, 600, period=0.1, what="61 frames")
+            if figures:
+                driver.save_screenshot(str(figures / "live_page.png"))
             wait_until(lambda: driver.execute_script(stats)["ended"], 600, period=0.5, what="end of the job")
             streamed = driver.execute_script(stats)
-            if figures:
-                # the live page at the steady state: select the job again and stop at t = 0.6 s
-                driver.execute_script(f"window.granflowLive.select('{job_id}')")
-                wait_until(lambda: driver.execute_script(stats)["frames"] >= 61, 60, what="61 frames")
-                driver.execute_script("window.granflowLive.stop()")
-                driver.save_screenshot(str(figures / "live_page.png"))
             synthetic = driver.execute_script("return window.granflowLive.benchmarkRender(165, 100, 100)")
     finally:
         driver.quit()

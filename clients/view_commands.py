@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import functools
+import sys
 
 __all__ = ["EXPORT_CHOICES", "add_commands"]
 
@@ -10,6 +12,22 @@ EXPORT_CHOICES = ("netcdf", "xdmf")
 """The formats of ``solvers.export.EXPORT_FORMATS`` (listed here so the parser does not import solvers)."""
 
 
+def _needing_viz_extra(command):
+    """Turn a missing optional library into a one-line error naming the ``viz`` extra."""
+
+    @functools.wraps(command)
+    def run(args: argparse.Namespace) -> int:
+        try:
+            return command(args)
+        except ModuleNotFoundError as exc:
+            print(f"granflow {args.command}: error: {exc.name} is not installed; "
+                  "install granflow's viz extra: pip install 'granflow[viz]'", file=sys.stderr)
+            return 2
+
+    return run
+
+
+@_needing_viz_extra
 def _cmd_animate(args: argparse.Namespace) -> int:
     from solvers.animation import animate_run
 
@@ -20,6 +38,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
+@_needing_viz_extra
 def _cmd_export(args: argparse.Namespace) -> int:
     from solvers.export import export_run
 

@@ -156,7 +156,9 @@ def write_particles_xyz(run: Run, path: str | Path) -> Path:
     with path.open("w") as out:
         for k in range(len(run)):
             snap = run.particle_snapshot(k)
-            if snap is None or not {"velocities", "radii"} <= snap.keys():
+            if snap is None:
+                raise ValueError(f"{run.path} holds frame {k} but not its particles (a run cut short?)")
+            if not {"velocities", "radii"} <= snap.keys():
                 raise ValueError(f"{run.path} frame {k} has no particle velocities and radii "
                                  "(written before they were stored): re-run with --particles")
             pos = snap["positions"]

@@ -3,6 +3,8 @@ particles overlaid for DEM runs, clear errors for bad requests."""
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import pytest
 import viz_runs
@@ -58,8 +60,10 @@ def test_frames_show_the_run_frame_they_are_drawn_from(continuum_path):
         1e3 * np.where(run.solid[frames.j], 0, run.frame(-1).h[frames.j]).max())
 
 
-def test_dem_particles_are_overlaid(dem_path):
+def test_dem_particles_are_overlaid(dem_path, tmp_path):
     run = read_run(dem_path)
+    out = animate_run(dem_path, tmp_path / "dem.mp4", dpi=40, progress=False)  # particles by default
+    assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == len(run)
     k = len(run) - 2
     n = len(run.particle_snapshot(k)["positions"])
     assert n > 100
@@ -85,3 +89,10 @@ def test_cli_animate(continuum_path, tmp_path, capsys):
     assert main(["animate", str(continuum_path), "--out", str(out), "--quiet", "--dpi", "40"]) == 0
     assert f"wrote {out}" in capsys.readouterr().out
     assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == len(read_run(continuum_path))
+
+
+def test_cli_names_the_viz_extra_when_a_library_is_missing(continuum_path, tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "imageio", None)
+    monkeypatch.setitem(sys.modules, "imageio.v2", None)
+    assert main(["animate", str(continuum_path), "--out", str(tmp_path / "x.mp4"), "--quiet"]) == 2
+    assert "granflow[viz]" in capsys.readouterr().err

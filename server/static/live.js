@@ -94,23 +94,39 @@
     }
   }
 
+  // Rows are kept per job and updated in place (a click never lands on a replaced row).
+  const rows = new Map();
+
   function renderJobs() {
     const body = document.querySelector("#jobs tbody");
-    body.replaceChildren(...state.jobs.slice().reverse().map((job) => {
-      const row = document.createElement("tr");
-      row.dataset.jobId = job.id;
-      if (job.id === state.selected) row.className = "selected";
-      const cells = [job.id.slice(0, 8), job.scene, job.solver, job.status, `${Math.round(100 * job.progress)} %`];
-      for (const text of cells) {
-        const cell = document.createElement("td");
-        cell.textContent = text;
-        row.append(cell);
+    const order = state.jobs.slice().reverse().map((job) => {
+      let row = rows.get(job.id);
+      if (!row) {
+        row = document.createElement("tr");
+        row.dataset.jobId = job.id;
+        for (let c = 0; c < 5; c++) row.append(document.createElement("td"));
+        row.children[0].title = job.id;
+        row.addEventListener("click", () => select(job.id));
+        rows.set(job.id, row);
       }
-      row.children[0].title = job.id;
+      const texts = [job.id.slice(0, 8), job.scene, job.solver, job.status, `${Math.round(100 * job.progress)} %`];
+      texts.forEach((text, c) => {
+        if (row.children[c].textContent !== text) row.children[c].textContent = text;
+      });
       row.children[3].className = `status-${job.status}`;
-      row.addEventListener("click", () => select(job.id));
+      row.className = job.id === state.selected ? "selected" : "";
       return row;
-    }));
+    });
+    const listed = new Set(state.jobs.map((job) => job.id));
+    for (const [id, row] of rows) {
+      if (!listed.has(id)) {
+        row.remove();
+        rows.delete(id);
+      }
+    }
+    order.forEach((row, i) => {
+      if (body.children[i] !== row) body.insertBefore(row, body.children[i] || null);
+    });
   }
 
   // -- following one job ---------------------------------------------------------------------
@@ -386,10 +402,6 @@
     select,
     benchmarkRender,
     dropStream: () => state.controller && state.controller.abort(),
-    stop: () => {  // stop following (the picture stays)
-      state.session += 1;
-      if (state.controller) state.controller.abort();
-    },
   };
 
   drawScale(1.0);
