@@ -2,8 +2,8 @@
 
 A backend takes ``submit(job_id, spec, run_path)`` and returns a future whose result
 is the job's summary; ``cancel(job_id)`` raises the job's stop flag (a file for local
-processes, a ``distributed.Event`` on Dask). Both backends run :func:`execute_job`,
-which watches the flag and stops the solver between two of its time steps: the
+processes, a ``distributed.Variable`` on Dask). Both backends run :func:`execute_job`,
+whose solver polls the flag between two of its time steps and stops there: the
 worker is never killed, and the run file keeps every frame it finished.
 """
 
@@ -14,9 +14,15 @@ import concurrent.futures as cf
 import ctypes
 import math
 import multiprocessing
+import multiprocessing.context
+import multiprocessing.popen_spawn_posix
 import os
 import signal
+import sys
 import threading
+import time
+import types
+import uuid
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -24,10 +30,6 @@ from typing import Any
 from .schemas import JobSpec
 
 __all__ = ["Backend", "DaskBackend", "JobError", "LocalBackend", "execute_job", "make_backend"]
-
-
-class JobStopped(Exception):
-    """Raised inside a job's solver step when its stop flag goes up."""
 
 
 class JobError(Exception):
@@ -41,74 +43,40 @@ _STOP_POLL = 0.1
 """Seconds between looks at a running job's stop flag."""
 
 
-class _StoppableSolver:
-    """A solver whose ``step`` is aborted (JobStopped) when ``should_stop()`` turns true.
+class _StopCheck:
+    """A job's ``should_stop`` as the solver's time loop polls it (between two time steps).
 
-    A watcher thread polls the flag and raises JobStopped asynchronously in the thread
-    running the job, but only while it is inside ``step`` (a bytecode boundary between
-    two solver time steps), never while a frame is being written; the run file then
-    keeps every finished frame. Everything else is the wrapped solver's.
+    ``flag()`` may be slow (a file, a round trip to the Dask scheduler), so it is asked at
+    most every ``period`` s; once it has said stop, the answer stays stop.
     """
 
-    def __init__(self, solver, should_stop: Callable[[], bool]):
-        self._solver = solver
-        self._should_stop = should_stop
-        self._thread_id = threading.get_ident()
-        self._lock = threading.Lock()
-        self._in_step = False
-        self._fired = False
-        self._done = threading.Event()
-        self._watcher = threading.Thread(target=self._watch, daemon=True, name="granflow-stop")
-        self._watcher.start()
+    def __init__(self, flag: Callable[[], bool], period: float = _STOP_POLL):
+        self._flag = flag
+        self._period = period
+        self._next_look = 0.0
+        self._stop = False
 
-    def __getattr__(self, name: str):
-        return getattr(self._solver, name)
-
-    def step(self, duration: float, inlet: bool | None = None):
-        with self._lock:
-            if self._fired:
-                raise JobStopped
-            self._in_step = True
-        try:
-            return self._solver.step(duration, inlet)
-        finally:
-            with self._lock:
-                self._in_step = False
-                _raise_in_thread(self._thread_id, None)  # drop a stop that came too late
-
-    def _watch(self) -> None:
-        while not self._done.wait(_STOP_POLL):
-            if self._should_stop():
-                with self._lock:
-                    self._fired = True
-                    if self._in_step:
-                        _raise_in_thread(self._thread_id, JobStopped)
-                return
-
-    def close(self) -> None:
-        self._done.set()
-        self._watcher.join()
-
-
-def _raise_in_thread(thread_id: int, exc_type: type[BaseException] | None) -> None:
-    """Raise ``exc_type`` in thread ``thread_id`` at its next bytecode (None clears it)."""
-    ctypes.pythonapi.PyThreadState_SetAsyncExc(
-        ctypes.c_ulong(thread_id), ctypes.py_object(exc_type) if exc_type else None
-    )
+    def __call__(self) -> bool:
+        if not self._stop:
+            now = time.monotonic()
+            if now >= self._next_look:
+                self._next_look = now + self._period
+                self._stop = bool(self._flag())
+        return self._stop
 
 
 def execute_job(spec: dict[str, Any], run_path: str, should_stop: Callable[[], bool]) -> dict[str, Any]:
     """Run one job into its run file; returns the frames written, t and last-frame diagnostics.
 
     When ``should_stop()`` turns true the job stops within about 0.1 s plus one solver
-    time step, keeping the frames it finished.
+    time step (the solver checks between its time steps), keeping the frames it finished.
     """
     from solvers import make_solver
     from solvers.run import run_to_file
 
     job = JobSpec.model_validate(spec)
     try:
-        solver = _StoppableSolver(make_solver(job.solver, job.scene, job.config), should_stop)
+        solver = make_solver(job.solver, job.scene, job.config)
     except Exception as exc:
         raise JobError(f"{type(exc).__name__}: {exc}") from None
     last: dict[str, float | None] = {}
@@ -122,13 +90,9 @@ def execute_job(spec: dict[str, Any], run_path: str, should_stop: Callable[[], b
         last.update(diagnostics)
 
     try:
-        run_to_file(solver, run_path, progress=False, on_frame=on_frame, should_stop=should_stop)
-    except JobStopped:
-        pass
+        run_to_file(solver, run_path, progress=False, on_frame=on_frame, should_stop=_StopCheck(should_stop))
     except Exception as exc:
         raise JobError(f"{type(exc).__name__}: {exc}") from None
-    finally:
-        solver.close()
     summary = {k: None if v is None or not math.isfinite(v) else float(v) for k, v in last.items()}
     return {"frames": frames, "t": t, "summary": summary}
 
@@ -172,6 +136,40 @@ def _init_worker(numba_threads: int) -> None:
     numba.set_num_threads(min(numba_threads, numba.config.NUMBA_NUM_THREADS))
 
 
+_SPAWNING = threading.Lock()
+
+
+class _WorkerPopen(multiprocessing.popen_spawn_posix.Popen):
+    """Spawns a worker without the parent's ``__main__``.
+
+    A spawned child normally re-runs the parent's main script (as ``__mp_main__``), so a
+    script calling ``uvicorn.run(create_app(...))`` without a ``__name__`` guard would
+    start a second server in every worker. Workers need granflow's modules only: while
+    the child's start-up data is taken, ``__main__`` is a bare module (no file, no spec).
+    """
+
+    def _launch(self, process_obj):
+        with _SPAWNING:
+            main = sys.modules["__main__"]
+            sys.modules["__main__"] = types.ModuleType("__main__")
+            try:
+                super()._launch(process_obj)
+            finally:
+                sys.modules["__main__"] = main
+
+
+class _WorkerProcess(multiprocessing.context.SpawnProcess):
+    @staticmethod
+    def _Popen(process_obj):
+        return _WorkerPopen(process_obj)
+
+
+class _WorkerContext(multiprocessing.context.SpawnContext):
+    """The spawn start method, with workers that never import the user's main script."""
+
+    Process = _WorkerProcess
+
+
 def _execute_local(spec: dict[str, Any], run_path: str, stop_flag: str, parent: int) -> dict[str, Any]:
     def should_stop() -> bool:
         return os.path.exists(stop_flag) or os.getppid() != parent
@@ -196,7 +194,7 @@ class LocalBackend(Backend):
     def _new_pool(self) -> cf.ProcessPoolExecutor:
         return cf.ProcessPoolExecutor(
             max_workers=self.slots,
-            mp_context=multiprocessing.get_context("spawn"),
+            mp_context=_WorkerContext(),
             initializer=_init_worker,
             initargs=(self._numba_threads,),
         )
@@ -231,23 +229,41 @@ class LocalBackend(Backend):
 # -- Dask distributed --------------------------------------------------------------
 
 
-def _stop_event_name(job_id: str) -> str:
-    return f"granflow-stop-{job_id}"
+def _run_owner(job_id: str) -> str:
+    """Name of the ``distributed.Variable`` holding the token of the run allowed to go on."""
+    return f"granflow-run-{job_id}"
 
 
-def _execute_dask(spec: dict[str, Any], run_path: str, job_id: str) -> dict[str, Any]:
-    from distributed import Event, get_client
+def _execute_dask(spec: dict[str, Any], run_path: str, job_id: str, token: str) -> dict[str, Any]:
+    """One run of a job on a Dask worker: it goes on while the job's owner variable holds
+    ``token``; a re-run of the job (a new token) first waits for this one to end."""
+    from distributed import Lock, Variable, get_client
 
-    # bound to the worker's client explicitly: the stop watcher polls it from its own thread
-    stop = Event(_stop_event_name(job_id), client=get_client())
-    return execute_job(spec, run_path, stop.is_set)
+    # bound to the worker's client explicitly: they are used from the job's thread
+    client = get_client()
+    owner = Variable(_run_owner(job_id), client=client)
+
+    def superseded() -> bool:
+        return owner.get(timeout=_DASK_TIMEOUT) != token
+
+    with Lock(f"granflow-job-{job_id}", client=client):
+        return execute_job(spec, run_path, superseded)
+
+
+_DASK_TIMEOUT = 30.0
+"""Seconds a stop check or a cancel may wait for the Dask scheduler."""
 
 
 class DaskBackend(Backend):
-    """Jobs as tasks on a Dask distributed cluster; stop flags are ``distributed.Event``s.
+    """Jobs as tasks on a Dask distributed cluster.
 
     The workers write run files straight into the server's data directory, so it must
-    be mounted at the same path on every worker.
+    be mounted at the same path on every worker. Each run of a job gets a fresh token,
+    kept in the ``distributed.Variable`` ``granflow-run-<job id>``: a run stops between
+    two solver time steps once the variable holds anything else (a cancel clears it, a
+    re-run replaces it), and holds the ``distributed.Lock`` ``granflow-job-<job id>``
+    while it runs, so a job re-queued after a server crash never runs twice at once,
+    even while the task of the dead server is still stopping.
     """
 
     def __init__(self, address: str, slots: int | None = None):
@@ -257,14 +273,21 @@ class DaskBackend(Backend):
         threads = sum(w.get("nthreads", 1) for w in self._client.scheduler_info()["workers"].values())
         self.slots = slots or max(1, threads)
 
+    def _owner(self, job_id: str):
+        from distributed import Variable
+
+        return Variable(_run_owner(job_id), client=self._client)
+
     def submit(self, job_id: str, spec: JobSpec, run_path: Path) -> cf.Future:
-        self.forget(job_id)
+        token = uuid.uuid4().hex
+        self._owner(job_id).set(token, timeout=_DASK_TIMEOUT)
         dask_future = self._client.submit(
             _execute_dask,
             spec.model_dump(mode="json"),
             str(run_path),
             job_id,
-            key=f"granflow-job-{job_id}",
+            token,
+            key=f"granflow-job-{job_id}-{token}",
             pure=False,
             retries=0,
         )
@@ -281,14 +304,11 @@ class DaskBackend(Backend):
         return future
 
     def cancel(self, job_id: str) -> None:
-        from distributed import Event
-
-        Event(_stop_event_name(job_id), client=self._client).set()
+        self._owner(job_id).set("", timeout=_DASK_TIMEOUT)
 
     def forget(self, job_id: str) -> None:
-        from distributed import Event
-
-        Event(_stop_event_name(job_id), client=self._client).clear()
+        # the run that ended held the job's lock, so no earlier run is left to look at it
+        self._owner(job_id).delete()
 
     def close(self) -> None:
         self._client.close()

@@ -9,7 +9,7 @@ import os
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from .base import SOLVER_KINDS, Solver, config_model, make_solver
-from .errors import GranflowError, SolverDivergedError, StabilityLimitError
+from .errors import GranflowError, SolverDivergedError, SolverStopped, StabilityLimitError
 from .observation import Observation
 from .presets import PRESETS, preset
 from .runfile import Run, RunWriter, read_run
@@ -46,6 +46,7 @@ __all__ = [
     "Scene",
     "Solver",
     "SolverDivergedError",
+    "SolverStopped",
     "StabilityLimitError",
     "config_model",
     "load_scene",

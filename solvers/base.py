@@ -17,11 +17,12 @@ from __future__ import annotations
 
 import abc
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
 from pydantic import BaseModel
 
+from .errors import SolverStopped
 from .observation import Observation
 from .scene import Scene, load_scene
 
@@ -42,6 +43,7 @@ class Solver(abc.ABC):
         self.config = config
         self._t = 0.0
         self._inlet_on = scene.inlet_on_at(0.0)
+        self._should_stop: Callable[[], bool] | None = None
 
     @property
     def t(self) -> float:
@@ -76,6 +78,20 @@ class Solver(abc.ABC):
             self._advance_to(t_stop)
         self._t = t_stop
         return self.observe()
+
+    def stop_when(self, should_stop: Callable[[], bool] | None) -> None:
+        """Make ``step`` end early once ``should_stop()`` is true (None: never).
+
+        It is polled between two solver time steps, so it must be cheap; the step then
+        raises :class:`SolverStopped` with the solver at that time step.
+        """
+        self._should_stop = should_stop
+
+    def _stop_point(self, t: float) -> None:
+        """Called by subclasses between two time steps, at simulated time ``t`` (s)."""
+        if self._should_stop is not None and self._should_stop():
+            self._t = t
+            raise SolverStopped(t)
 
     @abc.abstractmethod
     def _reset(self, seed: int | None) -> None:

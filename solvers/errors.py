@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["GranflowError", "SolverDivergedError", "StabilityLimitError"]
+__all__ = ["GranflowError", "SolverDivergedError", "SolverStopped", "StabilityLimitError"]
 
 
 class GranflowError(Exception):
@@ -24,3 +24,15 @@ class SolverDivergedError(GranflowError):
 
 class StabilityLimitError(GranflowError, ValueError):
     """A requested numerical setting exceeds the solver's stability limit."""
+
+
+class SolverStopped(Exception):
+    """A step ended early because its stop check (``Solver.stop_when``) asked it to.
+
+    Not a failure: the solver holds a valid state at time ``t`` (s), between two of its
+    time steps.
+    """
+
+    def __init__(self, t: float):
+        super().__init__(f"stopped on request at t={t:.6g} s")
+        self.t = t

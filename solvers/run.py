@@ -13,6 +13,7 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from .base import Solver
+from .errors import SolverStopped
 from .observation import Observation
 from .runfile import RunWriter
 
@@ -29,7 +30,8 @@ def run_to_file(solver: Solver, path: str | Path, *, t_end: float | None = None,
 
     Defaults come from the scene. Frame 0 is the current state. ``on_frame(k, obs,
     diagnostics)`` is called after each frame is on disk; ``should_stop()`` is polled
-    between frames and ends the run early (the file keeps every finished frame).
+    between two solver time steps and ends the run early (the file keeps every finished
+    frame; the one being computed is dropped), so it must be cheap.
     ``particles`` also stores particle positions per frame (solvers with
     ``particle_positions()``, i.e. the DEM).
     Returns the number of frames written.
@@ -59,17 +61,22 @@ def run_to_file(solver: Solver, path: str | Path, *, t_end: float | None = None,
         bar = tqdm(total=round(t_end - solver.t, 6), unit="sim s", disable=not progress,
                    desc=f"{solver.kind} {scene.name}",
                    bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s simulated [{elapsed}<{remaining}]{postfix}")
-        with bar:
-            t0 = solver.t
-            for k in range(1, n_frames + 1):
-                if should_stop is not None and should_stop():
-                    break
-                target = min(t_end, t0 + k * interval)
-                obs = solver.step(target - solver.t)
-                diag = solver.diagnostics()
-                writer.append(obs, diag, positions())
-                bar.update(round(obs.t - t0, 6) - bar.n)
-                bar.set_postfix(V_pa=f"{obs.V_pa:.3f}", inlet="on" if obs.inlet else "off")
-                if on_frame:
-                    on_frame(k, obs, diag)
+        solver.stop_when(should_stop)
+        try:
+            with bar:
+                t0 = solver.t
+                for k in range(1, n_frames + 1):
+                    target = min(t_end, t0 + k * interval)
+                    try:
+                        obs = solver.step(target - solver.t)
+                    except SolverStopped:
+                        break
+                    diag = solver.diagnostics()
+                    writer.append(obs, diag, positions())
+                    bar.update(round(obs.t - t0, 6) - bar.n)
+                    bar.set_postfix(V_pa=f"{obs.V_pa:.3f}", inlet="on" if obs.inlet else "off")
+                    if on_frame:
+                        on_frame(k, obs, diag)
+        finally:
+            solver.stop_when(None)
         return writer.frames

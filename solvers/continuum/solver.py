@@ -176,6 +176,7 @@ class ContinuumSolver(Solver):
         t, steps = self._t, 0
         try:
             while t < t_stop:
+                self._stop_point(t)
                 dt = K.ssprk2_step(self._U, self._U1, self._U2, self._vel, self._fx, self._fy,
                                    self._rest, grid.solid, rows, self._lo, self._hi, self._copied,
                                    self._ax, self._ay,

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numba
 import numpy as np
@@ -296,8 +296,11 @@ class ParticleSystem:
             msg = "particle position or velocity became non-finite"
         raise SolverDivergedError(msg, t=self.t, where=where)
 
-    def advance(self, duration: float) -> None:
-        """Advance ``duration`` s in equal steps no longer than ``dt``, landing exactly on it."""
+    def advance(self, duration: float, between: Callable[[float], None] | None = None) -> None:
+        """Advance ``duration`` s in equal steps no longer than ``dt``, landing exactly on it.
+
+        ``between(t)`` is called before each batch of ``resort_interval`` steps (a stop check).
+        """
         if not (math.isfinite(duration) and duration >= 0.0):
             raise ValueError(f"duration must be a finite number of seconds >= 0, got {duration!r}")
         if duration == 0.0:
@@ -307,6 +310,8 @@ class ParticleSystem:
         self._auto_threads = idle_threads()
         t_end = self.t + duration
         while steps > 0:
+            if between is not None:
+                between(self.t)
             done = self._run(min(steps, self.resort_interval), dt)
             steps -= done
             self._resort()

@@ -184,7 +184,7 @@ class DEMSolver(Solver):
 
     def _advance_to(self, t_stop: float) -> None:
         self.system.inlet_on = self._inlet_on
-        self.system.advance(t_stop - self.t)
+        self.system.advance(t_stop - self.t, between=self._stop_point)
 
     # -- observation -------------------------------------------------------------
 
