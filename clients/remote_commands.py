@@ -34,6 +34,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from server import Settings, create_app
+    from server.datadir import DataDirInUseError
 
     given = {
         "host": args.host,
@@ -56,7 +57,12 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         f"{backend}, token {'required' if settings.api_token else 'not required'}",
         file=sys.stderr,
     )
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level=args.log_level)
+    try:
+        app = create_app(settings)
+    except DataDirInUseError as exc:
+        print(f"granflow serve: error: {exc}", file=sys.stderr)
+        return 2
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level)
     return 0
 
 

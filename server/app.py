@@ -15,12 +15,14 @@ from fastapi.responses import HTMLResponse, JSONResponse
 from solvers.runfile import granflow_version
 
 from .auth import require_token
+from .datadir import DataDirLock
 from .deps import Services
 from .dispatcher import Dispatcher
 from .routers import jobs, scenes, sessions, sweeps
 from .runfiles import RunReaders, seal
 from .sessions import SessionManager
 from .settings import Settings
+from .shutdown import on_exit_signals
 from .store import JobStore
 from .workers import make_backend
 
@@ -35,10 +37,13 @@ _REAP_PERIOD = 5.0
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The granflow service for ``settings`` (default: from ``GRANFLOW_*`` environment variables).
 
-    The job store is opened (and jobs a crash left running are settled) here; the
-    dispatcher starts with the app's lifespan and stops with it.
+    The data directory is locked (DataDirInUseError if another server holds it) and the
+    job store opened (jobs a crash left running are settled) here; the dispatcher starts
+    with the app's lifespan and stops with it, and a SIGINT/SIGTERM ends streams and
+    stops jobs at once.
     """
     settings = settings or Settings()
+    data_lock = DataDirLock(settings.data_dir)
     store = JobStore(settings.store_path)
     readers = RunReaders()
     dispatcher = Dispatcher(store, make_backend(settings), settings.runs_dir, readers)
@@ -72,12 +77,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         dispatcher.start()
         reaper = asyncio.create_task(_reap_sessions(services.sessions))
         try:
-            yield
+            with on_exit_signals(lambda: (readers.closing.set(), dispatcher.shutting_down())):
+                yield
         finally:
             reaper.cancel()
             services.sessions.close_all()
             dispatcher.stop()
             store.close()
+            data_lock.release()
 
     # only a server with a token documents (and enforces) bearer security
     protected = [Depends(require_token)] if settings.api_token is not None else []

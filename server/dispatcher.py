@@ -65,6 +65,12 @@ class Dispatcher:
         self._wake.set()
         self._thread.join(timeout=grace)
 
+    def shutting_down(self) -> None:
+        """Stop taking jobs and stop the running ones now (safe from a signal handler: it only
+        raises flags; the dispatcher thread does the rest within 0.1 s)."""
+        self._stopping.set()
+        self._wake.set()
+
     def wake(self) -> None:
         """Look at the queue now (a job was submitted or cancelled)."""
         self._wake.set()
@@ -77,11 +83,18 @@ class Dispatcher:
 
     def _loop(self) -> None:
         last_progress = 0.0
+        cancelled_all = False
         while not self._exit.is_set():
             self._wake.clear()
             try:
                 if not self._stopping.is_set():
                     self._fill_slots()
+                elif not cancelled_all:
+                    cancelled_all = True
+                    with self._lock:
+                        running = list(self._running)
+                    for job_id in running:
+                        self.backend.cancel(job_id)
                 if time.monotonic() - last_progress >= _PROGRESS_PERIOD:
                     last_progress = time.monotonic()
                     self._refresh_progress()
@@ -139,23 +152,36 @@ class Dispatcher:
             self.store.finish(job_id, "failed", t=t, frames=frames, error=f"{type(exc).__name__}: {exc}")
             log.info("job %s failed: %s", job_id, exc)
         else:
-            stopped_early = result["t"] < (job.spec.scene.t_end if job else 0.0) - 1e-9
-            if not stopped_early:
-                outcome = "done"
-            elif job is not None and job.cancel_requested:
-                outcome = "cancelled"
-            else:
-                outcome = "interrupted"
-            self.store.finish(
-                job_id,
-                outcome,
-                t=result["t"],
-                frames=result["frames"],
-                summary=result["summary"],
-                error="the server shut down" if outcome == "interrupted" else None,
-            )
-            log.info("job %s %s after %d frames", job_id, outcome, result["frames"])
+            self._record_result(job_id, job, path, result)
         with self._lock:
             self._running.pop(job_id, None)
         self.backend.forget(job_id)
         self._wake.set()
+
+    def _record_result(self, job_id: str, job: JobRecord | None, path: Path, result: dict) -> None:
+        """The outcome of a job whose worker returned: done, cancelled or interrupted, or
+        failed when the run file it reports is not where the store points."""
+        if not path.is_file():
+            error = (
+                f"the worker reported {result['frames']} frames, but the run file {path} does not exist "
+                "(do the workers see the data directory at the same absolute path?)"
+            )
+            self.store.finish(job_id, "failed", t=result["t"], frames=0, error=error)
+            log.error("job %s failed: %s", job_id, error)
+            return
+        stopped_early = result["t"] < (job.spec.scene.t_end if job else 0.0) - 1e-9
+        if not stopped_early:
+            outcome = "done"
+        elif job is not None and job.cancel_requested:
+            outcome = "cancelled"
+        else:
+            outcome = "interrupted"
+        self.store.finish(
+            job_id,
+            outcome,
+            t=result["t"],
+            frames=result["frames"],
+            summary=result["summary"],
+            error="the server shut down" if outcome == "interrupted" else None,
+        )
+        log.info("job %s %s after %d frames", job_id, outcome, result["frames"])

@@ -96,6 +96,8 @@ class RunReaders:
     def __init__(self):
         self._lock = threading.Lock()
         self._open: dict[Path, list] = {}
+        self.closing = threading.Event()
+        """Set when the server shuts down: streams following run files end at once."""
 
     @contextmanager
     def open(self, path: Path) -> Iterator[LiveRun | None]:

@@ -6,7 +6,7 @@ import os
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import Field, SecretStr
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 __all__ = ["Settings"]
@@ -27,7 +27,9 @@ class Settings(BaseSettings):
     port: Annotated[int, Field(ge=0, le=65535)] = 8000
     """TCP port uvicorn listens on."""
     data_dir: Path = Path("granflow-data")
-    """Directory holding the job store (``jobs.sqlite``) and run files (``runs/<id>.h5``)."""
+    """Directory holding the job store (``jobs.sqlite``) and run files (``runs/<id>.h5``);
+    made absolute (from the working directory) when the settings are created, so every
+    worker writes where the server reads."""
     workers: Annotated[int, Field(ge=1, le=256)] = 2
     """Local worker processes (ignored when a Dask scheduler is given)."""
     worker_threads: Annotated[int, Field(ge=1, le=256)] | None = None
@@ -58,6 +60,11 @@ class Settings(BaseSettings):
     """Most open sessions; further creations get 429."""
     max_sweep_points: Annotated[int, Field(ge=1)] = 1000
     """Most points one sweep may expand to."""
+
+    @field_validator("data_dir", mode="after")
+    @classmethod
+    def _absolute(cls, data_dir: Path) -> Path:
+        return data_dir.expanduser().resolve()
 
     @property
     def numba_threads(self) -> int:

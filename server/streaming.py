@@ -41,6 +41,8 @@ async def follow_frames(
 
     ``job_status()`` returns the job's (status, error, frames) from the store; once the
     job is over the stream sends the ``frames`` the store recorded as complete, then ends.
+    When the server shuts down (``readers.closing``) the stream ends without an end
+    event; a client resumes it with ``Last-Event-ID`` once the server is back.
     """
     k = start
     while True:
@@ -51,9 +53,11 @@ async def follow_frames(
                 n = 0 if run is None else await anyio.to_thread.run_sync(run.refresh, not over)
                 if over:
                     n = min(n, recorded)
-                while k < n:
+                while k < n and not readers.closing.is_set():
                     yield await anyio.to_thread.run_sync(run.frame, k, fields)
                     k += every
+                if readers.closing.is_set():
+                    return
                 if over:
                     yield {"end": {"status": status, "frames": n, "error": error}}
                     return

@@ -239,14 +239,14 @@ def _execute_dask(spec: dict[str, Any], run_path: str, job_id: str, token: str) 
     ``token``; a re-run of the job (a new token) first waits for this one to end."""
     from distributed import Lock, Variable, get_client
 
-    # bound to the worker's client explicitly: they are used from the job's thread
+    # the variable is bound to the worker's client explicitly: it is read from the job's thread
     client = get_client()
     owner = Variable(_run_owner(job_id), client=client)
 
     def superseded() -> bool:
         return owner.get(timeout=_DASK_TIMEOUT) != token
 
-    with Lock(f"granflow-job-{job_id}", client=client):
+    with Lock(f"granflow-job-{job_id}"):
         return execute_job(spec, run_path, superseded)
 
 
