@@ -14,6 +14,7 @@ __all__ = [
     "LimitExceededError",
     "NotFoundError",
     "ServerError",
+    "SessionStateUnknownError",
     "UnauthorizedError",
     "error_for_response",
 ]
@@ -77,6 +78,11 @@ class JobFailedError(ClientError):
     def __init__(self, message: str, *, status, request=None, response=None):
         super().__init__(message, request=request, response=response)
         self.status = status
+
+
+class SessionStateUnknownError(ClientError):
+    """A session step got no answer (timeout, lost connection) even when retried: the
+    server may have taken it, so the env's state is unknown until it is reset."""
 
 
 _BY_STATUS = {

@@ -66,6 +66,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text}")
+    return value
+
+
 def _client(args: argparse.Namespace):
     from .client import Client
 
@@ -97,7 +104,7 @@ def _cmd_submit(args: argparse.Namespace) -> int:
 @_reporting_client_errors
 def _cmd_jobs(args: argparse.Namespace) -> int:
     with _client(args) as client:
-        jobs = client.jobs(status=args.status)
+        jobs = client.jobs(status=args.status, limit=args.limit)
     if args.json:
         print(json.dumps([j.model_dump(mode="json") for j in jobs], indent=2))
         return 0
@@ -179,8 +186,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_submit)
 
-    p = sub.add_parser("jobs", parents=[remote], help="list the server's jobs")
+    p = sub.add_parser("jobs", parents=[remote], help="list the server's jobs, newest first")
     p.add_argument("--status", choices=("queued", "running", "done", "failed", "cancelled", "interrupted"))
+    p.add_argument("--limit", type=_positive_int, help="only the newest N jobs (default: all, paged from the server)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_jobs)
 

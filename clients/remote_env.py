@@ -7,11 +7,14 @@ The same agent code runs locally or remotely::
                     client=Client("http://workstation:8000"))                 # remote
 
 Spaces and metadata are those of the server's env, rebuilt exactly; observations
-arrive as numpy arrays of the space's dtype.
+arrive as numpy arrays of the space's dtype. Each step carries a step id, so a step
+retried after a timeout is taken once; a step that gets no answer at all leaves the
+env refusing to step until it is reset.
 """
 
 from __future__ import annotations
 
+import uuid
 from typing import Any
 
 import gymnasium
@@ -21,6 +24,7 @@ from server.encoding import decode_value
 from server.spaces import space_from_json
 
 from .client import Client
+from .errors import GranflowConnectionError, SessionStateUnknownError
 
 __all__ = ["RemoteEnv"]
 
@@ -28,11 +32,15 @@ __all__ = ["RemoteEnv"]
 class RemoteEnv(gymnasium.Env):
     """Proxy of ``gymnasium.make(env_id, **kwargs)`` living in a server session.
 
-    ``client`` defaults to ``Client()`` (``$GRANFLOW_URL``). The session is closed by
-    :meth:`close`; the server also closes it after its idle timeout.
+    ``client`` defaults to ``Client()`` (``$GRANFLOW_URL``). A step that times out or
+    loses its connection is sent again with the same step id up to ``step_retries``
+    times (the server answers a repeated id with the step's answer, never stepping
+    twice); after that the env raises SessionStateUnknownError until :meth:`reset`.
+    The session is closed by :meth:`close`; the server also closes it after its idle
+    timeout.
     """
 
-    def __init__(self, env_id: str, *, client: Client | None = None, **kwargs: Any):
+    def __init__(self, env_id: str, *, client: Client | None = None, step_retries: int = 2, **kwargs: Any):
         self._own_client = client is None
         self.client = client or Client()
         info = self.client.create_session(env_id, **kwargs)
@@ -42,15 +50,32 @@ class RemoteEnv(gymnasium.Env):
         self.action_space = space_from_json(info.action_space)
         self.metadata = {**info.metadata, "render_modes": []}
         self.render_mode = None
+        self.step_retries = step_retries
+        self._unknown_state: str | None = None
         self._closed = False
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         data = self.client.reset_session(self.session_id, seed=seed, options=options)
+        self._unknown_state = None
         return self._observation(data["observation"]), decode_value(data["info"])
 
     def step(self, action):
-        data = self.client.step_session(self.session_id, np.asarray(action))
+        if self._unknown_state is not None:
+            raise SessionStateUnknownError(self._unknown_state)
+        step_id = uuid.uuid4().hex
+        for _ in range(self.step_retries + 1):
+            try:
+                data = self.client.step_session(self.session_id, np.asarray(action), step_id=step_id)
+                break
+            except GranflowConnectionError as exc:
+                failure = exc
+        else:
+            self._unknown_state = (
+                f"step {step_id} of session {self.session_id} got no answer in {self.step_retries + 1} attempts "
+                f"({failure}); the server may have taken it, so reset() the env before stepping again"
+            )
+            raise SessionStateUnknownError(self._unknown_state, request=failure.request) from failure
         reward = data["reward"]
         return (
             self._observation(data["observation"]),

@@ -37,6 +37,8 @@ class Session:
     lock: threading.Lock = field(default_factory=threading.Lock)
     last_used: float = field(default_factory=time.monotonic)
     has_reset: bool = False
+    last_step: tuple[str, dict[str, Any]] | None = None
+    """(step id, answer) of the last step that carried an id: a retry gets the same answer."""
 
 
 def granflow_env_ids() -> list[str]:
@@ -119,24 +121,35 @@ class SessionManager:
         with session.lock:
             obs, info = session.env.reset(seed=seed, options=options)
             session.has_reset = True
+            session.last_step = None
             session.last_used = time.monotonic()
         return {"observation": encode_value(obs), "info": encode_value(info)}
 
-    def step(self, session: Session, action_json: Any) -> dict[str, Any]:
-        """One env step; ValueError for a malformed action or a step before reset."""
+    def step(self, session: Session, action_json: Any, step_id: str | None = None) -> dict[str, Any]:
+        """One env step; ValueError for a malformed action or a step before reset.
+
+        A step with the ``step_id`` of the last step is not taken again: its answer is
+        returned (a client retrying after a timeout, while or after the step ran).
+        """
         with session.lock:
+            if step_id is not None and session.last_step is not None and session.last_step[0] == step_id:
+                session.last_used = time.monotonic()
+                return session.last_step[1]
             if not session.has_reset:
                 raise ValueError("reset the session before stepping it")
             action = action_from_json(session.env.action_space, action_json)
             obs, reward, terminated, truncated, info = session.env.step(action)
             session.last_used = time.monotonic()
-        return {
-            "observation": encode_value(obs),
-            "reward": encode_value(float(reward)),
-            "terminated": bool(terminated),
-            "truncated": bool(truncated),
-            "info": encode_value(info),
-        }
+            answer = {
+                "observation": encode_value(obs),
+                "reward": encode_value(float(reward)),
+                "terminated": bool(terminated),
+                "truncated": bool(truncated),
+                "info": encode_value(info),
+            }
+            if step_id is not None:
+                session.last_step = (step_id, answer)
+        return answer
 
     def close(self, session_id: str) -> bool:
         with self._lock:

@@ -139,14 +139,23 @@ class JobStore:
         rows = self._run("SELECT * FROM jobs WHERE id = ?", (job_id,))
         return _record(rows[0]) if rows else None
 
-    def list(self, status: str | None = None, sweep_id: str | None = None, limit: int = 1000) -> list[JobRecord]:
-        """Jobs in submission order (a sweep's in point order), optionally of one status."""
+    def list(
+        self,
+        status: str | None = None,
+        sweep_id: str | None = None,
+        limit: int = 1000,
+        before: str | None = None,
+    ) -> list[JobRecord]:
+        """Jobs newest first, optionally of one status, only those submitted before job
+        ``before`` (a page cursor); a sweep's jobs (``sweep_id``) come in point order."""
         sql, args = "SELECT * FROM jobs WHERE 1=1", []
         if status is not None:
             sql, args = sql + " AND status = ?", [*args, status]
         if sweep_id is not None:
             sql, args = sql + " AND sweep_id = ?", [*args, sweep_id]
-        sql += " ORDER BY sweep_index, seq" if sweep_id is not None else " ORDER BY seq"
+        if before is not None:
+            sql, args = sql + " AND seq < (SELECT seq FROM jobs WHERE id = ?)", [*args, before]
+        sql += " ORDER BY sweep_index, seq" if sweep_id is not None else " ORDER BY seq DESC"
         return [_record(r) for r in self._run(sql + " LIMIT ?", (*args, limit))]
 
     def count(self, status: str) -> int:

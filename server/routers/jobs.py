@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import time
 from typing import Annotated
+from urllib.parse import urlencode
 
-from fastapi import APIRouter, Header, HTTPException, Query, Request, status
+from fastapi import APIRouter, Header, HTTPException, Query, Request, Response, status
 from fastapi.responses import FileResponse, StreamingResponse
 
-from ..deps import ERROR_RESPONSES, JobDep, ServicesDep, strict_body, unprocessable
+from ..deps import ERROR_RESPONSES, ID_PATTERN, JobDep, ServicesDep, strict_body, unprocessable
 from ..limits import check_job_limits
 from ..schemas import (
     TERMINAL_STATES,
@@ -91,14 +92,33 @@ def submit_job(body: JobRequest, services: ServicesDep) -> JobStatus:
     return job_status(services.store.get(job_id))
 
 
-@router.get("", response_model=JobList)
+@router.get(
+    "",
+    response_model=JobList,
+    responses={200: {"headers": {"Link": {"description": 'the next page: `<...?before=ID>; rel="next"`',
+                                          "schema": {"type": "string"}}}}},
+)
 def list_jobs(
     services: ServicesDep,
-    status: JobState | None = None,
-    limit: Annotated[int, Query(ge=1, le=10000)] = 1000,
+    response: Response,
+    state: Annotated[JobState | None, Query(alias="status")] = None,
+    limit: Annotated[int, Query(ge=1, le=1000, description="jobs per page")] = 100,
+    before: Annotated[
+        str | None,
+        Query(pattern=ID_PATTERN, description="only jobs submitted before this job (the last id of a page)"),
+    ] = None,
 ) -> JobList:
-    """Jobs in submission order, optionally only those in one ``status``."""
-    return JobList(jobs=[job_status(j) for j in services.store.list(status=status, limit=limit)])
+    """Jobs newest first, optionally only those in one ``status``, ``limit`` per page.
+
+    A full page has a ``Link`` header to the next one (``before`` = its last job's id).
+    """
+    if before is not None and services.store.get(before) is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"before: no job with id {before}")
+    page = services.store.list(status=state, limit=limit, before=before)
+    if len(page) == limit:
+        query = {"limit": limit, "before": page[-1].id} | ({"status": state} if state else {})
+        response.headers["Link"] = f'</v1/jobs?{urlencode(query)}>; rel="next"'
+    return JobList(jobs=[job_status(j) for j in page])
 
 
 @router.get("/{job_id}", response_model=JobStatus)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, HTTPException, Path, Response, status
+from fastapi import APIRouter, Depends, Header, HTTPException, Path, Response, status
 
 from ..deps import ERROR_RESPONSES, ID_PATTERN, ServicesDep, strict_body
 from ..schemas import (
@@ -70,10 +70,24 @@ def reset_session(body: ResetRequest, session: SessionDep, services: ServicesDep
 
 
 @router.post("/{session_id}/step", response_model=StepResponse, dependencies=[strict_body(StepRequest)])
-def step_session(body: StepRequest, session: SessionDep, services: ServicesDep) -> StepResponse:
-    """``env.step(action)``; the action as a number, a list or an encoded array."""
+def step_session(
+    body: StepRequest,
+    session: SessionDep,
+    services: ServicesDep,
+    idempotency_key: Annotated[
+        str | None,
+        Header(
+            pattern=r"^[A-Za-z0-9_-]{1,64}$",
+            description="a step id: repeating the last step's id returns its answer instead of stepping again",
+        ),
+    ] = None,
+) -> StepResponse:
+    """``env.step(action)``; the action as a number, a list or an encoded array.
+
+    With ``Idempotency-Key`` a retried step (e.g. after a client timeout) is taken once.
+    """
     try:
-        return StepResponse(**services.sessions.step(session, body.action))
+        return StepResponse(**services.sessions.step(session, body.action, idempotency_key))
     except ValueError as exc:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(exc)) from None
 
