@@ -11,6 +11,7 @@ The machine is shared: run it alone, and read the figures as orders of magnitude
 from __future__ import annotations
 
 import argparse
+import asyncio
 import json
 import os
 import platform
@@ -27,7 +28,7 @@ sys.path.insert(0, str(REPO / "tests" / "server"))
 
 from service_cases import TINY_CONFIG, TINY_SCENE, serve  # noqa: E402
 
-from clients.client import Client  # noqa: E402
+from clients.client import AsyncClient, Client  # noqa: E402
 from clients.remote_env import RemoteEnv  # noqa: E402
 
 PAPER_JOB = {"preset": "paper-2022", "config": {"dx": 0.004}, "t_end": 0.3, "output_interval": 0.005}
@@ -35,21 +36,32 @@ PAPER_JOB = {"preset": "paper-2022", "config": {"dx": 0.004}, "t_end": 0.3, "out
 
 
 def stream_rate(client: Client, repeats: int = 3) -> dict:
-    """Frames per second replayed to one reader (decoded to numpy by the client)."""
+    """Frames per second replayed to one reader, decoded to numpy: Client and AsyncClient
+    alternately on the same finished job."""
     job = client.submit(**PAPER_JOB)
     client.wait(job.id, progress=False)
-    rates = []
+
+    async def read_async() -> int:
+        async with AsyncClient(client.base_url) as reader:
+            return sum([1 async for _ in reader.frames(job.id)])
+
+    def read_sync() -> int:
+        return sum(1 for _ in client.frames(job.id))
+
+    rates: dict[str, list[float]] = {"sync": [], "async": []}
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        frames = sum(1 for _ in client.frames(job.id))
-        rates.append(frames / (time.perf_counter() - t0))
+        for name, read in (("sync", read_sync), ("async", lambda: asyncio.run(read_async()))):
+            t0 = time.perf_counter()
+            frames = read()
+            rates[name].append(frames / (time.perf_counter() - t0))
     ny, nx = 100, 165
     return {
         "frames": frames,
         "cells": nx * ny,
         "fields": 3,
-        "frames_per_s_median": statistics.median(rates),
-        "MB_per_s_median": statistics.median(rates) * 3 * nx * ny * 4 / 1e6,
+        "frames_per_s_median": statistics.median(rates["sync"]),
+        "MB_per_s_median": statistics.median(rates["sync"]) * 3 * nx * ny * 4 / 1e6,
+        "async_frames_per_s_median": statistics.median(rates["async"]),
     }
 
 
@@ -114,6 +126,7 @@ def main() -> None:
     results: dict = {
         "machine": f"{platform.node()} {os.cpu_count()} cores (shared, loaded)",
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "load_average_start": os.getloadavg(),
     }
     with tempfile.TemporaryDirectory() as tmp:
         with serve(Path(tmp) / "local", workers=2) as server, Client(server.url) as client:
@@ -130,11 +143,16 @@ def main() -> None:
                 Client(server.url) as client,
             ):
                 results["sweep_dask"] = sweep_time(client, args.points)
+    results["load_average_end"] = os.getloadavg()
     s, ss = results["stream"], results["session"]
     print(f"machine: {results['machine']}, {results['date']}")
+    load = ", ".join(f"{a:.1f}" for a in results["load_average_start"])
+    print(f"load average (1, 5, 15 min) at start: {load}; at end: "
+          + ", ".join(f"{a:.1f}" for a in results["load_average_end"]))
     print(f"{'figure':<52} {'value':>12}")
     print(f"{'stream to one reader, frames/s (165x100, h u v)':<52} {s['frames_per_s_median']:12.1f}")
     print(f"{'stream to one reader, MB/s of float32 payload':<52} {s['MB_per_s_median']:12.2f}")
+    print(f"{'the same through AsyncClient, frames/s':<52} {s['async_frames_per_s_median']:12.1f}")
     print(f"{'session step, local env, median ms':<52} {ss['local_step_ms_median']:12.2f}")
     print(f"{'session step, RemoteEnv, median ms':<52} {ss['remote_step_ms_median']:12.2f}")
     print(f"{'session step overhead, median ms':<52} {ss['overhead_ms_median']:12.2f}")

@@ -49,7 +49,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     dispatcher = Dispatcher(store, make_backend(settings), settings.runs_dir, readers)
     settled = store.recover(requeue=settings.requeue_interrupted)
     for job_id in settled if settings.dask_scheduler else []:
-        # a Dask task outlives the server: raise its stop flag (cleared again on re-submit)
+        # a Dask task outlives the server: tell it to stop (a re-run waits for it to end)
         dispatcher.backend.cancel(job_id)
     for job_id in settled if not settings.requeue_interrupted else []:
         # the writer died mid-run: its last frame may be partial, keep the ones before it
