@@ -200,9 +200,10 @@ class _SweepWait:
 class _FrameFollower:
     """The state of following one job's frame stream across reconnections.
 
-    It resumes after the last frame received (``Last-Event-ID``) and, while the server
-    cannot be reached or the stream breaks (a restart), retries with a delay doubling
-    from 0.1 s to 5 s, for at most ``reconnect_for`` s since the last frame arrived.
+    It resumes after the last frame received (``Last-Event-ID``) and, once the stream
+    has been open, while the server cannot be reached or the stream breaks (a restart),
+    retries with a delay doubling from 0.1 s to 5 s, for at most ``reconnect_for`` s
+    since the last frame arrived. A server never reached fails at once.
     """
 
     def __init__(
@@ -214,6 +215,7 @@ class _FrameFollower:
         self.last = after
         self.grid: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.reconnect_for = reconnect_for
+        self.opened = False
         self._failing_since: float | None = None
         self._delay = _FIRST_BACKOFF
 
@@ -243,6 +245,8 @@ class _FrameFollower:
     def backoff(self, exc: Exception | None) -> float:
         """Seconds to wait before reconnecting after ``exc`` (None: the stream ended without
         an end event); GranflowConnectionError once ``reconnect_for`` s went by without a frame."""
+        if not self.opened:
+            raise _connection_error(f"stream of job {self.job_id}", exc) from exc
         now = time.monotonic()
         if self._failing_since is None:
             self._failing_since = now
@@ -250,7 +254,7 @@ class _FrameFollower:
             why = f"{type(exc).__name__}: {exc}" if exc is not None else "the stream kept ending without its end event"
             raise GranflowConnectionError(
                 f"stream of job {self.job_id}: no frame for {self.reconnect_for} s of reconnecting ({why})",
-                request=getattr(exc, "request", None) if isinstance(exc, httpx.TransportError) else None,
+                request=_request_of(exc),
             ) from exc
         delay, self._delay = self._delay, min(2 * self._delay, _MAX_BACKOFF)
         return delay
@@ -281,8 +285,16 @@ class _PartFile:
             self._part.unlink(missing_ok=True)
 
 
+def _request_of(exc: Exception | None) -> httpx.Request | None:
+    """The request an httpx error carries (httpx raises RuntimeError when it has none)."""
+    try:
+        return exc.request if isinstance(exc, httpx.RequestError) else None
+    except RuntimeError:
+        return None
+
+
 def _connection_error(what: str, exc: httpx.TransportError) -> GranflowConnectionError:
-    return GranflowConnectionError(f"{what}: {type(exc).__name__}: {exc}", request=exc.request)
+    return GranflowConnectionError(f"{what}: {type(exc).__name__}: {exc}", request=_request_of(exc))
 
 
 class Client(_BaseClient):
@@ -409,6 +421,7 @@ class Client(_BaseClient):
                     if response.status_code >= 400:
                         response.read()
                         raise error_for_response(response)
+                    follow.opened = True
                     for line in response.iter_lines():
                         event = follow.parse(line)
                         if isinstance(event, StreamEnd):
@@ -612,6 +625,7 @@ class AsyncClient(_BaseClient):
                     if response.status_code >= 400:
                         await response.aread()
                         raise error_for_response(response)
+                    follow.opened = True
                     async for line in response.aiter_lines():
                         event = follow.parse(line)
                         if isinstance(event, StreamEnd):

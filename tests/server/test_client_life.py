@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 
 import httpx
 import pytest
@@ -199,12 +200,30 @@ def test_frames_follow_a_job_across_a_server_restart(tmp_path):
 
 
 def test_frames_give_up_after_reconnect_for_seconds_without_a_server():
+    calls = {"stream": 0}
+
+    def opens_once_then_refuses(request):
+        calls["stream"] += 1
+        if calls["stream"] == 1:  # the stream opens, then ends without its end event (shutdown)
+            return httpx.Response(200, content=b"", headers={"Content-Type": "application/x-ndjson"})
+        raise httpx.ConnectError("connection refused", request=request)
+
+    with Client("http://granflow.test", transport=httpx.MockTransport(opens_once_then_refuses)) as client:
+        t0 = time.monotonic()
+        with pytest.raises(GranflowConnectionError, match="no frame for 0.5 s of reconnecting"):
+            list(client.frames("0" * 32, reconnect_for=0.5))
+    assert 0.5 < time.monotonic() - t0 < 2.0 and 3 <= calls["stream"] <= 6  # backoff 0.1, 0.2, 0.4 s
+
+
+def test_frames_of_a_server_never_reached_fail_at_once():
     def refuse(request):
         raise httpx.ConnectError("connection refused", request=request)
 
     with Client("http://granflow.test", transport=httpx.MockTransport(refuse)) as client:
-        with pytest.raises(GranflowConnectionError, match="no frame for 0.5 s of reconnecting"):
-            list(client.frames("0" * 32, reconnect_for=0.5))
+        t0 = time.monotonic()
+        with pytest.raises(GranflowConnectionError, match="stream of job"):
+            list(client.frames("0" * 32))
+    assert time.monotonic() - t0 < 1.0
 
 
 def test_a_broken_download_leaves_no_partial_file(tmp_path):
