@@ -9,7 +9,7 @@ import os
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from .base import SOLVER_KINDS, Solver, config_model, make_solver
-from .errors import GranflowError, SolverDivergedError, StabilityLimitError
+from .errors import GranflowError, SceneNotSupportedError, SolverDivergedError, StabilityLimitError
 from .observation import Observation
 from .presets import PRESETS, preset
 from .runfile import Run, RunWriter, read_run
@@ -44,6 +44,7 @@ __all__ = [
     "Run",
     "RunWriter",
     "Scene",
+    "SceneNotSupportedError",
     "Solver",
     "SolverDivergedError",
     "StabilityLimitError",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["GranflowError", "SolverDivergedError", "StabilityLimitError"]
+__all__ = ["GranflowError", "SceneNotSupportedError", "SolverDivergedError", "StabilityLimitError"]
 
 
 class GranflowError(Exception):
@@ -24,3 +24,11 @@ class SolverDivergedError(GranflowError):
 
 class StabilityLimitError(GranflowError, ValueError):
     """A requested numerical setting exceeds the solver's stability limit."""
+
+
+class SceneNotSupportedError(GranflowError, ValueError):
+    """A scene feature the chosen solver cannot model; ``field`` names it (e.g. ``initial[0].h``)."""
+
+    def __init__(self, message: str, *, field: str):
+        super().__init__(f"{field}: {message}")
+        self.field = field

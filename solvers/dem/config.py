@@ -44,12 +44,17 @@ class DEMConfig(BaseModel):
     """Simulate only a cross-slope strip of this width (m) centred on the domain's centre
     line; None for the full width. For one-dimensional scenes the strip is periodic and its
     fields stand for the whole width; otherwise the scene's lateral boundary moves in."""
-    thickness: Literal["solid_volume", "free_surface"] = "solid_volume"
-    """Which thickness goes into ``Observation.h``: the column's solid volume over (cell area
-    x bulk solid fraction), or the free-surface height (twice the mean particle height)."""
-    bulk_solid_fraction: Annotated[float, Field(gt=0.0, le=0.75)] | None = None
-    """Bulk solid fraction used to turn solid volume into thickness; None measures it in
-    the dense flow at each observation (see ``solvers.dem.coarse_grain``)."""
+    cg_width: Annotated[float, Field(ge=0.0, le=5.0)] = 0.5
+    """Coarse-graining width, in parcel diameters, in [0, 5]: the standard deviation of the
+    Gaussian kernel that spreads each parcel over the observation cells
+    (``solvers.dem.coarse_grain``); 0 spreads it over the cells its sphere overlaps. The
+    default is the narrowest width that keeps the paper run's fields free of parcel noise
+    (``benchmarks/dem_fields.py``, ``docs/validation.md``)."""
+    size_spread: Annotated[float, Field(ge=0.0, le=0.5)] = 0.0
+    """Half-width of a uniform distribution of parcel diameters relative to the mean, in
+    [0, 0.5]: parcels drawn from d (1 -/+ size_spread) at the scene's mass flow; used when
+    wider than the scene's own ``material.size_dispersity``. A small spread keeps parcels
+    from ordering into lattice layers."""
     air_drag: bool = False
     """Still-air drag on every particle (Schiller-Naumann), off by default."""
     air_density: Annotated[float, Field(gt=0.0, le=10.0)] = 1.204

@@ -1,24 +1,31 @@
-"""The DEM inlet: a conveyor of particle rows feeding the chute at a set mass flow rate.
+"""The DEM inlet: a conveyor of randomly placed particle rows feeding the chute at a set mass flow.
 
-Upstream of the release line x = x_min lies a zone of length ``ZONE_SPACINGS`` lattice
-spacings where particles move kinematically (no forces act on them, they push the free
-particles downstream of them). The zone is stacked in layers of height a = 1.1 d_max
-(d_max the largest parcel diameter); layer k moves at the inlet velocity profile's value
-u_k at its mid-height, and a new row of sites spaced a_y >= a across the inlet span is
-appended at the zone's upstream end every time the previous row has moved a. Positions are
-jittered by less than (a - d_max) / 2 per axis, so inserted particles never overlap, and
-sites and diameters are drawn from a seeded generator. Particles become free when they
-cross x_min, or earlier when a free particle touches them: a jam that backs up into the
-zone (an obstacle close to the inlet) is then not rammed by the conveyor, and a layer
-whose entry free particles occupy skips its rows, so a choked inlet delivers less than
-m_dot (the particle counts stay exact).
+Upstream of the release line x = x_min lies a zone of length ``ZONE_SPACINGS`` spacings
+a = 1.1 d_max (d_max the largest parcel diameter) where particles move kinematically (no
+forces act on them, they push the free particles downstream of them). The zone is stacked
+in layers of height a; layer k moves at the inlet velocity profile's value u_k at its
+mid-height, and a new row is appended at the zone's upstream end every time the previous
+row has moved a. A row holds at most n_row = floor(W / a) particles across the inlet span
+W; its particles sit at seeded random cross-slope positions, a uniformly random
+configuration of hard rods of length a on the span (sorted uniform gaps, so they never
+overlap and no lattice lanes form), jittered by less than (a - d_max) / 2 downslope and
+normal to the bed. Diameters are drawn uniformly in d (1 -/+ s) (s the size spread).
 
-The layer count L (the top layer partly filled) is set so the number flux
-(n_row / a) sum_k f_k u_k times the mean parcel mass equals the scene's
-m_dot = h0 W u0 rho_s (Eq. 15) exactly on average; h0 is a solid-equivalent thickness, so
-the loose inlet stream (solid fraction about 0.39) is about 2.5 h0 deep. Velocity profiles:
+Mass flow: each layer owes ``layer_fill[k]`` n_row mean parcel masses per row
+(``layer_acc`` holds what it still owes, in mean masses); a row takes parcels while the
+next drawn parcel's mass fits in what is owed (a parcel that does not fit is drawn again
+first in the next row), so the delivered mass equals the scene's
+m_dot = h0 W u0 rho_s (Eq. 15) up to the owed remainder, less than one parcel per layer,
+whatever the size spread. Full layers fill ``ROW_FILL`` of a row on average (room for
+random gaps and for large parcels); the top layer takes the rest. h0 is a solid-equivalent
+thickness, so the loose inlet stream is several h0 deep (``depth``). Velocity profiles:
 uniform u0, or linear from u_b = ratio * u0 at the bed to 2 u0 - u_b at the top, which
 keeps the depth average at u0 (the paper's Sec. V A).
+
+Particles become free when they cross x_min, or earlier when a free particle touches
+them: a jam that backs up into the zone (an obstacle close to the inlet) is then not
+rammed by the conveyor, and a layer whose entry free particles occupy skips its rows, so
+a choked inlet delivers less than m_dot (the particle counts stay exact).
 """
 
 from __future__ import annotations
@@ -33,7 +40,10 @@ __all__ = ["InletStream", "ZONE_SPACINGS"]
 ZONE_SPACINGS = 2.0
 """Length of the kinematic inlet zone upstream of x_min, in lattice spacings."""
 SPACING_OVER_DMAX = 1.1
-"""Lattice spacing / largest parcel diameter."""
+"""Row spacing (downslope, between layers and the cross-slope rod length) / largest parcel
+diameter."""
+ROW_FILL = 0.8
+"""Mean fraction of a row's n_row places taken in the full layers."""
 
 
 def mean_cube(d: float, dispersity: float) -> float:
@@ -71,6 +81,7 @@ class InletStream:
     layer_u: np.ndarray = field(init=False)
     layer_fill: np.ndarray = field(init=False)
     row_y: np.ndarray = field(init=False)
+    """Scratch (n_row,) the kernel fills with the cross-slope positions of the row it places."""
 
     def __post_init__(self) -> None:
         d_max = self.diameter * (1.0 + self.dispersity)
@@ -83,8 +94,7 @@ class InletStream:
                 f"the inlet span ({hi - lo:.4g} m) is narrower than one parcel site "
                 f"({self.spacing:.4g} m); widen the inlet or lower particle_scale"
             )
-        a_y = (hi - lo) / n_row
-        self.row_y = lo + a_y * (np.arange(n_row) + 0.5)
+        self.row_y = np.zeros(n_row)
         self.mean_mass = self.density * math.pi / 6.0 * mean_cube(self.diameter, self.dispersity)
         self.x_spawn = self.x_release - ZONE_SPACINGS * self.spacing
         self._layers(n_row)
@@ -96,7 +106,7 @@ class InletStream:
 
     @property
     def mass_flow(self) -> float:
-        """Mean mass flow the lattice delivers while on, kg/s."""
+        """Mean mass flow the conveyor delivers while on, kg/s."""
         rows_per_metre = len(self.row_y) / self.spacing
         return self.mean_mass * rows_per_metre * float(self.layer_u @ self.layer_fill)
 
@@ -107,7 +117,7 @@ class InletStream:
             return
         # sum_k f_k u_k needed for the target number flux
         need = self.target_mass_flow / self.mean_mass * a / n_row
-        layers = need / self.u0
+        layers = need / (ROW_FILL * self.u0)
         full = int(math.floor(layers))
         u_b = self.basal_ratio * self.u0 if self.profile == "linear" else self.u0
         u_s = 2.0 * self.u0 - u_b
@@ -116,9 +126,9 @@ class InletStream:
             return u_b + (u_s - u_b) * zeta
 
         u = [speed((k + 0.5) / layers) for k in range(full)]
-        fill = [1.0] * full
+        fill = [ROW_FILL] * full
         top = speed(min(1.0, (full + 0.5 * (layers - full)) / layers))
-        rest = (need - sum(u)) / top if top > 0.0 else 0.0
+        rest = (need - ROW_FILL * sum(u)) / top if top > 0.0 else 0.0
         if rest > 1e-9:
             u.append(top)
             fill.append(min(rest, 1.0))
@@ -137,7 +147,8 @@ class InletStream:
         d_lo = self.diameter * (1.0 - self.dispersity)
         d_hi = self.diameter * (1.0 + self.dispersity)
         return np.array([1.0 if on else 0.0, self.spacing, self.jitter, self.x_spawn, self.v0,
-                         d_lo, d_hi, self.density], dtype=np.float64)
+                         d_lo, d_hi, self.density, self.y_span[0], self.y_span[1],
+                         self.mean_mass], dtype=np.float64)
 
     @property
     def depth(self) -> float:

@@ -54,7 +54,8 @@ INLET, TOUCHED, FIXED = 1, 2, 3
 OK, NEED_CAPACITY, OVERLAP, TOO_MANY_CONTACTS, NOT_FINITE, TOO_FAST = 0, 1, 2, 3, 4, 5
 
 # -- inlet parameters (indices into ``inlet_params``) ---------------------------------
-IN_ON, IN_SPACING, IN_JITTER, IN_X_SPAWN, IN_V0, IN_D_LO, IN_D_HI, IN_DENSITY = range(8)
+(IN_ON, IN_SPACING, IN_JITTER, IN_X_SPAWN, IN_V0, IN_D_LO, IN_D_HI, IN_DENSITY, IN_Y_LO, IN_Y_HI,
+ IN_MEAN_MASS) = range(11)
 
 
 @njit(cache=True, inline="always")
@@ -321,15 +322,18 @@ def contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, 
 
 @njit(cache=True)
 def spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc,
-               layer_blocked, row_y, sites, rng, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
+               layer_blocked, row_y, rng, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
                driven, in_domain, hn_cur, wxi, counters):
     """Advance each inlet layer's conveyor by ``dt`` and append the rows that are due.
 
-    Layer k carries rows of ``row_y`` sites spaced ``IN_SPACING`` downslope at speed
-    ``layer_u[k]``; a row of ``layer_fill[k]`` x sites (fractions accumulate exactly in
-    ``layer_acc``) is appended each time the last one has moved one spacing. Sites are
-    picked and every coordinate jittered by at most ``IN_JITTER`` from ``rng``. Rows of
-    layers marked in ``layer_blocked`` are skipped (the inlet is choked there).
+    Layer k carries rows spaced ``IN_SPACING`` downslope at speed ``layer_u[k]``; a row is
+    appended each time the last one has moved one spacing. It takes parcels (diameters from
+    ``rng``) while the next one's mass fits in what the layer owes, ``layer_acc[k]`` mean
+    masses, raised by ``layer_fill[k]`` x the row's places per row; a parcel that does not
+    fit is drawn again first next time. Its cross-slope positions are a random hard-rod
+    configuration on the span (:mod:`solvers.dem.inlet`, scratch ``row_y``), downslope and
+    normal positions jittered by at most ``IN_JITTER``. Rows of layers marked in
+    ``layer_blocked`` are skipped (the inlet is choked there).
     """
     if inlet_params[IN_ON] == 0.0:
         return
@@ -339,6 +343,8 @@ def spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, laye
     v0 = inlet_params[IN_V0]
     d_lo, d_hi = inlet_params[IN_D_LO], inlet_params[IN_D_HI]
     density = inlet_params[IN_DENSITY]
+    y_lo, y_hi = inlet_params[IN_Y_LO], inlet_params[IN_Y_HI]
+    mean_mass = inlet_params[IN_MEAN_MASS]
     n_row = row_y.shape[0]
     for k in range(layer_z.shape[0]):
         layer_phase[k] += layer_u[k] * dt
@@ -348,23 +354,28 @@ def spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, laye
                 continue
             x_row = x_spawn + layer_phase[k]
             layer_acc[k] += layer_fill[k] * n_row
-            count = int(math.floor(layer_acc[k] + 1e-9))
-            if count > n_row:
-                count = n_row
-            layer_acc[k] -= count
-            for m in range(n_row):
-                sites[m] = m
-            for m in range(count):
-                r = m + int(_uniform(rng) * (n_row - m))
-                keep = sites[m]
-                sites[m] = sites[r]
-                sites[r] = keep
-            for m in range(count):
-                i = counters[N]
-                counters[N] += 1
+            first = counters[N]
+            count = 0
+            while count < n_row:
+                state = rng[0]
                 d = d_lo + (d_hi - d_lo) * _uniform(rng) if d_hi > d_lo else d_lo
+                m_i = density * math.pi / 6.0 * d * d * d
+                if m_i / mean_mass > layer_acc[k] + 1e-9:
+                    rng[0] = state
+                    break
+                layer_acc[k] -= m_i / mean_mass
+                rad[first + count] = 0.5 * d
+                mass[first + count] = m_i
+                count += 1
+            for m in range(count):
+                row_y[m] = _uniform(rng)
+            row_y[:count].sort()
+            free = (y_hi - y_lo) - count * spacing
+            for m in range(count):
+                i = first + m
+                counters[N] += 1
                 pos[i, 0] = x_row + jitter * (2.0 * _uniform(rng) - 1.0)
-                pos[i, 1] = row_y[sites[m]] + jitter * (2.0 * _uniform(rng) - 1.0)
+                pos[i, 1] = y_lo + free * row_y[m] + spacing * (m + 0.5)
                 pos[i, 2] = layer_z[k] + jitter * (2.0 * _uniform(rng) - 1.0)
                 vel[i, 0] = layer_u[k]
                 vel[i, 1] = v0
@@ -373,9 +384,7 @@ def spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, laye
                     omg[i, c] = 0.0
                     frc[i, c] = 0.0
                     trq[i, c] = 0.0
-                r_i = 0.5 * d
-                rad[i] = r_i
-                mass[i] = density * math.pi / 6.0 * d * d * d
+                r_i = rad[i]
                 inv_mass[i] = 1.0 / mass[i]
                 inv_inertia[i] = 1.0 / (0.4 * mass[i] * r_i * r_i)
                 pid[i] = counters[NEXT_ID]
@@ -501,7 +510,7 @@ def advance(n_steps, dt, max_spawn, pos, vel, omg, frc, trq, rad, mass, inv_mass
             current, planes, cylinders, wall_mu, wall_mur, wxi, wfn, wft, cell_size, cell_of,
             cell_start, order, grid_f, grid_i, params, counters, masses,
             inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc, layer_blocked,
-            row_y, sites, rng):
+            row_y, rng):
     """Take up to ``n_steps`` steps of ``dt`` s; stops early with a status in ``counters``.
 
     ``current[0]`` says which contact-list buffer (a: 0, b: 1) holds the present contacts;
@@ -520,7 +529,7 @@ def advance(n_steps, dt, max_spawn, pos, vel, omg, frc, trq, rad, mass, inv_mass
         else:
             hid_c, hxi_c, hn_c, hid_n, hxi_n, hn_n = hid_b, hxi_b, hn_b, hid_a, hxi_a, hn_a
         spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc,
-                   layer_blocked, row_y, sites, rng, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
+                   layer_blocked, row_y, rng, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
                    driven, in_domain, hn_c, wxi, counters)
         bookkeep(dt, params, counters, masses, pos, vel, omg, frc, trq, rad, mass, inv_mass,
                  inv_inertia, pid, driven, in_domain, hid_c, hxi_c, hn_c, hfn, hft, wxi, wfn, wft,

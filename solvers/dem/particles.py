@@ -214,7 +214,6 @@ class ParticleSystem:
             if n:
                 new[:n] = getattr(self, name)[:n]
             setattr(self, name, new)
-        self.sites = np.zeros(len(self.inlet.row_y) if self.inlet else 1, dtype=np.int64)
         self.cells.resize(capacity)
 
     def _grow(self, needed: int) -> None:
@@ -276,7 +275,7 @@ class ParticleSystem:
                   self.cylinders, self.wall_mu, self.wall_mur, self.wxi, self.wfn, self.wft,
                   c.cell_size, c.cell_of, c.cell_start, c.order, c.grid_f, c.grid_i,
                   self.params, self.counters, self.masses, inlet_params,
-                  lz, lu, lf, lp, la, self._layer_blocked, ry, self.sites, self.rng)
+                  lz, lu, lf, lp, la, self._layer_blocked, ry, self.rng)
 
     def _raise(self, status: int, i: int) -> None:
         x, y, z = self.pos[i]

@@ -3,9 +3,15 @@
 The scene becomes a :class:`~solvers.dem.particles.ParticleSystem`: a frictional flat base
 (the material's wall friction), every cylinder, lateral walls / periodic sides / open sides
 as the scene says, gravity g (sin zeta, 0, -cos zeta), an inlet stream upstream of x_min
-at the scene's mass flow rate (:mod:`solvers.dem.inlet`) and removal past x_max (and
-through open sides). Observations are coarse-grained on the scene's grid
-(:mod:`solvers.dem.coarse_grain`).
+at the scene's mass flow rate (:mod:`solvers.dem.inlet`), the scene's ``initial`` blocks
+as an unsettled seeded packing (:mod:`solvers.dem.packing`) and removal past x_max (and
+through open sides). Observations are coarse-grained on the scene's grid with a Gaussian
+kernel of ``cg_width`` parcel diameters (:mod:`solvers.dem.coarse_grain`): ``h`` is the
+continuum's solid-equivalent thickness (mass / (rho_s area)), and the free-surface height
+and column solid fraction are the extra fields ``surface_height`` and ``solid_fraction``.
+The scene's ``friction`` law is the continuum's; the DEM's basal friction is the
+material's particle-wall friction. A scene feature the DEM cannot represent raises
+:class:`~solvers.errors.SceneNotSupportedError` naming the field.
 
 Reductions (all reported by ``describe()``): parcels of diameter ``particle_scale`` x d
 with the scene's mass flow; Young's modulus x ``stiffness_scale``; the half domain beyond
@@ -29,18 +35,18 @@ import numpy as np
 
 from ..base import Solver
 from ..diagnostics import flow_diagnostics, mean_speeds, obstacle_mask
+from ..errors import SceneNotSupportedError
 from ..observation import Observation
 from ..scene import Scene
-from .coarse_grain import column_fields, side_view
+from .coarse_grain import ColumnFields, column_fields, side_view
 from .config import DEMConfig
-from .inlet import InletStream
+from .inlet import InletStream, mean_cube
+from .packing import pack_blocks
 from .particles import ParticleSystem
 from .walls import CylinderWall, PlaneWall
 
-__all__ = ["DEMSolver", "FALLBACK_SOLID_FRACTION"]
+__all__ = ["DEMSolver"]
 
-FALLBACK_SOLID_FRACTION = 0.55
-"""Bulk solid fraction used before any dense flow exists to measure it."""
 UPSTREAM_KEEP = 10.0
 """Particles more than this many inlet spacings upstream of the inlet zone are removed."""
 
@@ -109,6 +115,7 @@ class DEMSolver(Solver):
         super().__init__(scene, config)
         m = scene.material
         self.parcel_diameter = m.diameter * config.particle_scale
+        self.size_spread = max(m.size_dispersity, config.size_spread)
         self.parcel_material = m.model_copy(update={
             "diameter": self.parcel_diameter,
             "youngs_modulus": m.youngs_modulus * config.stiffness_scale,
@@ -124,7 +131,8 @@ class DEMSolver(Solver):
         self._stream = InletStream(
             x_release=c.x_min, y_span=span, h0=inlet.h0, u0=inlet.u0, v0=inlet.v0,
             profile=inlet.profile, basal_ratio=inlet.basal_velocity_ratio, density=m.density,
-            diameter=self.parcel_diameter, dispersity=m.size_dispersity)
+            diameter=self.parcel_diameter, dispersity=self.size_spread)
+        self._check_initial_blocks()
         self.expected_particles = self._expected_particles()
         if self.expected_particles > config.max_particles:
             raise ValueError(
@@ -135,15 +143,46 @@ class DEMSolver(Solver):
             )
         self._x, self._y = scene.obs_axes()
         self._solid = obstacle_mask(self._x, self._y, scene)
-        self._solid_fraction = FALLBACK_SOLID_FRACTION
         self.system: ParticleSystem
+
+    def _check_initial_blocks(self) -> None:
+        """Refuse, by field name, initial blocks the simulated strip cannot hold."""
+        c, s = self.scene.chute, self.strip
+        if s.tiled:
+            return
+        for k, block in enumerate(self.scene.initial):
+            y0, y1 = block.y_range or (c.y_min, c.y_max)
+            lo = s.lo if s.mirror_y is None else 2.0 * s.mirror_y - s.hi
+            if y0 < lo - 1e-12 or y1 > s.hi + 1e-12:
+                raise SceneNotSupportedError(
+                    f"initial[{k}].y_range ({y0}, {y1}) m reaches outside the simulated strip "
+                    f"y in [{lo}, {s.hi}] m (lateral_width={self.config.lateral_width}): its "
+                    "material there would be lost; widen lateral_width or drop it",
+                    field=f"initial[{k}].y_range")
+
+    def _block_particles(self) -> float:
+        """Parcels the initial blocks hold in the simulated strip (about)."""
+        c, s = self.scene.chute, self.strip
+        volume = math.pi / 6.0 * mean_cube(self.parcel_diameter, self.size_spread)
+        total = 0.0
+        for block in self.scene.initial:
+            y0, y1 = block.y_range or (c.y_min, c.y_max)
+            width = max(0.0, min(y1, s.hi) - max(y0, s.lo))
+            total += block.h * width * (block.x_range[1] - block.x_range[0]) / volume
+        return total
 
     def _expected_particles(self) -> int:
         stream, u0 = self._stream, self.scene.inlet.u0
-        if u0 <= 0.0:
-            return 0
-        in_domain = stream.mass_flow * self.scene.chute.length / u0 / stream.mean_mass
-        return int(math.ceil(in_domain))
+        in_domain = 0.0
+        if u0 > 0.0:
+            in_domain = stream.mass_flow * self.scene.chute.length / u0 / stream.mean_mass
+        blocks = self._block_particles()
+        if blocks > self.config.max_particles:
+            raise SceneNotSupportedError(
+                f"the initial blocks hold about {int(blocks)} parcels, more than max_particles="
+                f"{self.config.max_particles}; raise max_particles or particle_scale, or thin "
+                "initial[].h", field="initial")
+        return int(math.ceil(max(in_domain, blocks)))
 
     def _walls(self) -> list[PlaneWall | CylinderWall]:
         s = self.strip
@@ -169,8 +208,12 @@ class DEMSolver(Solver):
                 y_keep, (-margin, max(1.0, 2.0 * c.length)))
         domain = ((c.x_min, c.x_max), (s.lo, s.hi), keep[2])
         zeta = c.zeta
+        block_y = (s.lo, s.hi)
+        pos, vel, rad = pack_blocks(self.scene.initial, block_y, (c.y_min, c.y_max),
+                                    self.scene.obstacles, self.parcel_diameter,
+                                    self.size_spread, 0 if seed is None else int(seed))
         self.system = ParticleSystem(
-            np.zeros((0, 3)), np.zeros(0), self.parcel_material, walls=self._walls(),
+            pos, rad, self.parcel_material, velocities=vel, walls=self._walls(),
             gravity=(c.g * math.sin(zeta), 0.0, -c.g * math.cos(zeta)),
             dt_fraction=cfg.dt_fraction,
             periodic_y=(s.lo, s.hi) if s.lo_side == "periodic" else None,
@@ -180,7 +223,6 @@ class DEMSolver(Solver):
             resort_interval=cfg.resort_interval, seed=0 if seed is None else int(seed),
             threads=cfg.threads)
         self.system.inlet_on = self._inlet_on
-        self._solid_fraction = FALLBACK_SOLID_FRACTION
 
     def _advance_to(self, t_stop: float) -> None:
         self.system.inlet_on = self._inlet_on
@@ -196,35 +238,39 @@ class DEMSolver(Solver):
             return self.scene.chute.width / s.width
         return 2.0 if s.mirror_y is not None else 1.0
 
-    def _columns(self):
-        sys_, c = self.system, self.scene.chute
+    def _columns(self, width: float) -> ColumnFields:
+        """Column fields with a Gaussian kernel of ``width`` m (0: the spheres' volumes)."""
+        sys_, c, s = self.system, self.scene.chute, self.strip
         n = sys_.n
         nx, ny = len(self._x), len(self._y)
         x_edges = (c.x_min, c.length / nx, nx)
-        if self.strip.tiled:
-            y_edges = (self.strip.lo, self.strip.width, 1)
+        if s.tiled:
+            y_edges, fluid = (s.lo, s.width, 1), np.ones((1, nx), bool)
         else:
-            y_edges = (c.y_min, c.width / ny, ny)
+            y_edges, fluid = (c.y_min, c.width / ny, ny), ~self._solid
+        periodic = s.tiled or (s.lo_side == "periodic" and s.hi_side == "periodic")
         return column_fields(sys_.pos[:n], sys_.vel[:n], sys_.rad[:n], sys_.mass[:n],
-                             sys_.in_domain_mask, x_edges, y_edges, self.strip.mirror_y)
+                             sys_.in_domain_mask, x_edges, y_edges, s.mirror_y, width=width,
+                             periodic_y=periodic, fluid=fluid)
 
-    def _fields(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        cols = self._columns()
-        if self.config.bulk_solid_fraction is not None:
-            self._solid_fraction = self.config.bulk_solid_fraction
-        else:
-            measured = cols.bulk_solid_fraction(self.parcel_diameter)
-            if measured is not None:
-                self._solid_fraction = measured
-        if self.config.thickness == "free_surface":
-            h = cols.surface
-        else:
-            h = cols.thickness(self._solid_fraction)
+    def coarse_grained(self, cg_width: float | None = None) -> Observation:
+        """The observation coarse-grained with a kernel of ``cg_width`` parcel diameters
+        (default: the config's ``cg_width``); for studies of the knob."""
+        return self._coarse_grained(cg_width)[0]
+
+    def _coarse_grained(self, cg_width: float | None) -> tuple[Observation, ColumnFields]:
+        width = self.config.cg_width if cg_width is None else float(cg_width)
+        cols = self._columns(width * self.parcel_diameter)
         shape = self._solid.shape
-        h, u, v = (np.broadcast_to(f, shape).copy() for f in (h, cols.u, cols.v))
-        for f in (h, u, v):
+        fields = [np.broadcast_to(f, shape).copy() for f in
+                  (cols.thickness, cols.u, cols.v, cols.surface, cols.solid_fraction)]
+        for f in fields:
             f[self._solid] = 0.0
-        return h, u, v
+        h, u, v, surface, phi = fields
+        obs = Observation(t=self.t, h=h, u=u, v=v, V_pa=self.particle_speed(), x=self._x,
+                          y=self._y, solid=self._solid, inlet=self._inlet_on,
+                          surface_height=surface, solid_fraction=phi)
+        return obs, cols
 
     def particle_speed(self) -> float:
         """V_pa: mean speed of the particles in the domain (Eq. 16 over N_p), m/s."""
@@ -235,20 +281,24 @@ class DEMSolver(Solver):
         return float(np.linalg.norm(sys_.vel[: sys_.n][inside], axis=1).mean())
 
     def observe(self) -> Observation:
-        h, u, v = self._fields()
-        return Observation(t=self.t, h=h, u=u, v=v, V_pa=self.particle_speed(), x=self._x,
-                           y=self._y, solid=self._solid, inlet=self._inlet_on)
+        return self.coarse_grained()
 
     def diagnostics(self) -> dict[str, float]:
-        h, u, v = self._fields()
+        obs, cols = self._coarse_grained(None)
+        h, u, v = obs.h, obs.u, obs.v
         out = flow_diagnostics(h, u, v, self._x, self._y, self._solid, self.scene)
+        by_surface = flow_diagnostics(obs.surface_height, u, v, self._x, self._y, self._solid,
+                                      self.scene)
         sys_ = self.system
         n = sys_.n
         inside = sys_.in_domain_mask
         mass = float(sys_.mass[:n][inside].sum()) * self._scale
         entered, left = (m * self._scale for m in sys_.domain_mass_flows())
         counts = sys_.counts()
+        phi_b = cols.bulk_solid_fraction(self.parcel_diameter)
         out.update(
+            h1_surface=by_surface["h1"],
+            h2_surface=by_surface["h2"],
             V_pa=self.particle_speed(),
             V_pa_wet=mean_speeds(h, u, v, self._solid)[1],
             mass=mass,
@@ -257,7 +307,7 @@ class DEMSolver(Solver):
             mass_balance=mass - entered + left,
             n_particles=float(inside.sum()),
             n_simulated=float(n),
-            solid_fraction=self._solid_fraction,
+            solid_fraction=math.nan if phi_b is None else phi_b,
             **{k: float(v) for k, v in counts.items()},
         )
         return out
@@ -283,7 +333,13 @@ class DEMSolver(Solver):
             "scene_mass_flow_kg_s": self.scene.mass_flow_rate(),
             "inlet_stream_depth_m": self._stream.depth,
             "expected_particles": self.expected_particles,
-            "thickness": cfg.thickness,
+            "cg_width_parcel_diameters": cfg.cg_width,
+            "size_spread": self.size_spread,
+            "h": "solid-equivalent thickness mass / (rho_s area), as the continuum's; "
+                 "surface_height: free-surface height",
+            "basal_friction": "the material's particle-wall friction; the scene's friction "
+                              "law is the continuum's",
+            "initial_blocks": "unsettled seeded packing (solvers.dem.packing)",
             "air_drag": cfg.air_drag,
         }
 

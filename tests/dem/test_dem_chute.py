@@ -222,16 +222,15 @@ def test_a_jam_backing_up_into_the_inlet_chokes_it_without_blowing_up():
     assert d["mass_out"] < 0.9 * scene.mass_flow_rate() * 0.1
 
 
-def test_free_surface_and_solid_volume_thickness_agree_over_the_dense_flow():
-    """phi_b = sum V / sum (A h_fs) over dense columns, so there sum h == sum h_fs exactly
-    (on a scene without obstacle cells, whose particles count in phi_b but are masked)."""
+def test_bulk_solid_fraction_turns_the_free_surface_into_h_over_the_dense_flow():
+    """phi_b = sum V / sum (A h_fs) over dense columns, so there sum h == phi_b sum h_fs
+    exactly (on a scene without obstacle cells, whose particles count in phi_b but are masked)."""
     from solvers.dem.coarse_grain import DENSE_DEPTH
 
-    fields = {}
-    for kind in ("solid_volume", "free_surface"):
-        solver = make_solver("dem", STRIP, {**PAPER_MATERIAL, "thickness": kind})
-        fields[kind] = solver.step(0.04).h
-    dense = fields["free_surface"] >= DENSE_DEPTH * solver.parcel_diameter
+    solver = make_solver("dem", STRIP, PAPER_MATERIAL)
+    obs = solver.step(0.04)
+    phi_b = solver.diagnostics()["solid_fraction"]
+    dense = obs.surface_height >= DENSE_DEPTH * solver.parcel_diameter
     assert dense.sum() >= 3
-    assert fields["solid_volume"][dense].sum() == pytest.approx(
-        fields["free_surface"][dense].sum(), rel=1e-9)
+    assert 0.3 < phi_b < 0.7
+    assert obs.h[dense].sum() == pytest.approx(phi_b * obs.surface_height[dense].sum(), rel=1e-9)

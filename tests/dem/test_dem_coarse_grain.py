@@ -1,4 +1,4 @@
-"""Coarse-graining: a uniform lattice layer has known solid fraction, thickness and velocity."""
+"""Coarse-graining: a uniform lattice layer has known solid fraction, thicknesses and velocity."""
 
 from __future__ import annotations
 
@@ -30,7 +30,8 @@ def test_uniform_layer_gives_its_solid_fraction_thickness_and_mass_weighted_velo
     phi = math.pi / 6 * (d / a) ** 3
     assert cols.bulk_solid_fraction(d) == pytest.approx(phi, rel=1e-12)
     assert np.allclose(cols.surface, nz * a, rtol=1e-12)
-    assert np.allclose(cols.thickness(phi), nz * a, rtol=1e-12)
+    assert np.allclose(cols.thickness, phi * nz * a, rtol=1e-12)  # solid-equivalent
+    assert np.allclose(cols.solid_fraction, phi, rtol=1e-12)
     assert np.allclose(cols.u, 1.5 + (nz - 1) / 2, rtol=1e-12)  # centres at (k + 1/2) a
     assert np.allclose(cols.v, 0.25, rtol=1e-12)
 
