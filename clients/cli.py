@@ -15,10 +15,54 @@ from .arguments import scene_arguments
 __all__ = ["main", "build_parser"]
 
 
+def _checkpointing(args: argparse.Namespace, solver, out: Path):
+    """An on_frame callback writing DEM checkpoints every ``--checkpoint-interval`` s."""
+    if not args.checkpoint:
+        return None
+    if solver.kind != "dem":
+        raise ValueError(f"--checkpoint is a DEM option; the {solver.kind} solver has none")
+    if not (math.isfinite(args.checkpoint_interval) and args.checkpoint_interval > 0):
+        raise ValueError(f"--checkpoint-interval must be a number of seconds > 0, "
+                         f"got {args.checkpoint_interval}")
+    from solvers.dem.checkpoint import save_checkpoint
+
+    due = [solver.t + args.checkpoint_interval]
+
+    def on_frame(k, obs, diagnostics) -> None:
+        if obs.t >= due[0] - 1e-9:
+            save_checkpoint(solver, args.checkpoint, run_file=out)
+            due[0] = obs.t + args.checkpoint_interval
+
+    return on_frame
+
+
+def _resumed(args: argparse.Namespace):
+    """(solver, run file) restored from ``--resume``'s checkpoint."""
+    given = [flag for flag, value in (("--config", args.config), ("--dx", args.dx),
+                                      ("--fidelity", args.fidelity), ("scene", args.scene))
+             if value is not None]
+    if given:
+        raise ValueError(f"--resume takes the scene and config from the checkpoint; drop {given}")
+    from solvers.dem.checkpoint import load_checkpoint, read_checkpoint_info
+
+    info = read_checkpoint_info(args.resume)
+    solver = load_checkpoint(args.resume)
+    out = Path(args.out or info["run_file"] or f"runs/{solver.scene.name}-dem.h5")
+    return solver, out
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from solvers import config_model, load_scene, make_solver
     from solvers.run import run_to_file
 
+    if args.resume:
+        solver, out = _resumed(args)
+        info_t = solver.t
+        frames = run_to_file(solver, out, t_end=args.t_end, output_interval=args.output_interval,
+                             progress=not args.quiet, particles=args.particles, resume=True,
+                             on_frame=_checkpointing(args, solver, out))
+        print(f"resumed at t={info_t:.6g} s; {frames} frames in {out}")
+        return _plot(args, out)
     scene = load_scene(args.scene or args.preset)
     if args.t_end is not None:
         scene = scene.model_validate(scene.model_dump() | {"t_end": args.t_end})
@@ -34,8 +78,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         config["fidelity"] = args.fidelity
     solver = make_solver(args.solver, scene, config)
     out = Path(args.out or f"runs/{scene.name}-{args.solver}.h5")
-    frames = run_to_file(solver, out, progress=not args.quiet, particles=args.particles)
+    frames = run_to_file(solver, out, progress=not args.quiet, particles=args.particles,
+                         on_frame=_checkpointing(args, solver, out))
     print(f"wrote {frames} frames to {out}")
+    return _plot(args, out)
+
+
+def _plot(args: argparse.Namespace, out: Path) -> int:
     if args.plot:
         from solvers.plotting import plot_run
 
@@ -83,6 +132,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", nargs="?", const="auto", help="also write a PNG (optional path)")
     p.add_argument("--particles", action="store_true", help="DEM: store particle positions per frame")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--checkpoint", help="DEM: write a restart checkpoint (HDF5) to this path "
+                                        "every --checkpoint-interval simulated seconds")
+    p.add_argument("--checkpoint-interval", type=float, default=0.1,
+                   help="simulated seconds between checkpoints (default 0.1)")
+    p.add_argument("--resume", metavar="CHECKPOINT",
+                   help="DEM: continue the run saved in CHECKPOINT (scene and config from it) "
+                        "to --t-end, appending to its run file (or --out); the continuation "
+                        "is bit-identical to an uninterrupted run")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("plot", help="draw a run file: overhead h map, centre-line profile, V_pa history")

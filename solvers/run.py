@@ -14,7 +14,7 @@ from tqdm.auto import tqdm
 
 from .base import Solver
 from .observation import Observation
-from .runfile import RunWriter
+from .runfile import EXTRA_FIELDS, RunWriter
 
 __all__ = ["run_to_file"]
 
@@ -24,14 +24,17 @@ FrameCallback = Callable[[int, Observation, dict[str, float]], None]
 def run_to_file(solver: Solver, path: str | Path, *, t_end: float | None = None,
                 output_interval: float | None = None, progress: bool = True,
                 on_frame: FrameCallback | None = None,
-                should_stop: Callable[[], bool] | None = None, particles: bool = False) -> int:
+                should_stop: Callable[[], bool] | None = None, particles: bool = False,
+                resume: bool = False) -> int:
     """Run ``solver`` from its current state to ``t_end`` writing a frame every ``output_interval``.
 
     Defaults come from the scene. Frame 0 is the current state. ``on_frame(k, obs,
     diagnostics)`` is called after each frame is on disk; ``should_stop()`` is polled
     between frames and ends the run early (the file keeps every finished frame).
     ``particles`` also stores particle positions per frame (solvers with
-    ``particle_positions()``, i.e. the DEM).
+    ``particle_positions()``, i.e. the DEM). ``resume`` continues an existing run file
+    from the solver's current time (a solver restored from a checkpoint), dropping the
+    file's frames from then on; without the file it starts a new one.
     Returns the number of frames written.
     """
     scene = solver.scene
@@ -50,9 +53,11 @@ def run_to_file(solver: Solver, path: str | Path, *, t_end: float | None = None,
 
     obs = solver.observe()
     diag = solver.diagnostics()
+    extra = tuple(name for name in EXTRA_FIELDS if getattr(obs, name) is not None)
     with RunWriter(path, solver_kind=solver.kind, scene=scene, config=solver.config,
                    x=obs.x, y=obs.y, solid=obs.solid, diagnostic_names=list(diag),
-                   describe=solver.describe(), particles=particles) as writer:
+                   describe=solver.describe(), particles=particles, extra_fields=extra,
+                   resume_at=solver.t if resume else None) as writer:
         writer.append(obs, diag, positions())
         if on_frame:
             on_frame(0, obs, diag)

@@ -7,11 +7,13 @@ Layout (format "granflow-run", version 1)::
     /x (nx), /y (ny), /solid (ny, nx)
     /t (nt), /inlet (nt), /V_pa (nt)
     /h, /u, /v (nt, ny, nx) float32, chunked by frame, gzip-compressed
+    /surface_height, /solid_fraction (nt, ny, nx) float32   [optional, the DEM's extra fields]
     /diagnostics/<name> (nt)
     /particles/positions (sum of n_k, 3) float32, /particles/start (nt + 1)   [optional, DEM]
 
 Every appended frame is flushed, so a run killed midway leaves a readable file with
-every finished frame. :func:`read_run` opens a file as a :class:`Run`.
+every finished frame; a run restarted from a checkpoint at time t reopens its file
+(``resume_at=t``), drops the frames from t on and appends from there. :func:`read_run` opens a file as a :class:`Run`.
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ __all__ = ["FORMAT", "FORMAT_VERSION", "Run", "RunWriter", "read_run", "granflow
 FORMAT = "granflow-run"
 FORMAT_VERSION = 1
 FIELDS = ("h", "u", "v")
+EXTRA_FIELDS = ("surface_height", "solid_fraction")
+"""Optional per-frame fields of Observation (None for solvers without them)."""
 
 
 def granflow_version() -> str:
@@ -56,9 +60,17 @@ class RunWriter:
     def __init__(self, path: str | Path, *, solver_kind: str, scene: Scene, config: Any,
                  x: np.ndarray, y: np.ndarray, solid: np.ndarray,
                  diagnostic_names: list[str], describe: Mapping[str, Any] | None = None,
-                 particles: bool = False):
+                 particles: bool = False, extra_fields: tuple[str, ...] = (),
+                 resume_at: float | None = None):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        unknown = set(extra_fields) - set(EXTRA_FIELDS)
+        if unknown:
+            raise ValueError(f"extra_fields {sorted(unknown)} must be among {EXTRA_FIELDS}")
+        self._fields = FIELDS + tuple(extra_fields)
+        if resume_at is not None and self.path.exists():
+            self._reopen(solver_kind, float(resume_at), particles)
+            return
         self._file = h5py.File(self.path, "w", libver="latest")
         f = self._file
         f.attrs["format"] = FORMAT
@@ -74,7 +86,7 @@ class RunWriter:
         f["solid"] = np.asarray(solid, dtype=bool)
         for name, dtype in (("t", np.float64), ("inlet", np.bool_), ("V_pa", np.float64)):
             f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(256,))
-        for name in FIELDS:
+        for name in self._fields:
             f.create_dataset(name, shape=(0, ny, nx), maxshape=(None, ny, nx), dtype=np.float32,
                              chunks=(1, ny, nx), compression="gzip", compression_opts=4,
                              shuffle=True)
@@ -89,9 +101,34 @@ class RunWriter:
                                 chunks=(256,))
         self._particles = particles
         self._nt = 0
-        self._series = {name: f[name] for name in ("t", "inlet", "V_pa", *FIELDS)}
+        self._series = {name: f[name] for name in ("t", "inlet", "V_pa", *self._fields)}
         self._diagnostics = dict(group.items())
         self._file.swmr_mode = True
+
+    def _reopen(self, solver_kind: str, t: float, particles: bool) -> None:
+        """Open an existing run file and drop its frames at and after time t (s)."""
+        f = self._file = h5py.File(self.path, "r+", libver="latest")
+        if f.attrs.get("format") != FORMAT or f.attrs.get("solver") != solver_kind:
+            f.close()
+            raise ValueError(f"{self.path} is not a granflow {solver_kind} run file to resume")
+        missing = [n for n in self._fields if n not in f] + (
+            ["particles"] if particles and "particles" not in f else [])
+        if missing:
+            f.close()
+            raise ValueError(f"{self.path} has no {missing} to resume")
+        keep = int(np.searchsorted(f["t"][:], t - 1e-9))
+        self._particles = particles and "particles" in f
+        self._series = {name: f[name] for name in ("t", "inlet", "V_pa", *self._fields)}
+        self._diagnostics = dict(f["diagnostics"].items())
+        for ds in (*self._series.values(), *self._diagnostics.values()):
+            ds.resize((keep, *ds.shape[1:]))
+        if self._particles:
+            start = f["particles/start"]
+            f["particles/positions"].resize((int(start[keep]), 3))
+            start.resize((keep + 1,))
+        self._nt = keep
+        f.flush()
+        f.swmr_mode = True
 
     @property
     def frames(self) -> int:
@@ -108,7 +145,7 @@ class RunWriter:
         for name, value in (("t", obs.t), ("inlet", obs.inlet), ("V_pa", obs.V_pa)):
             series[name].resize((k + 1,))
             series[name][k] = value
-        for name in FIELDS:
+        for name in self._fields:
             ds = series[name]
             ds.resize((k + 1, *ds.shape[1:]))
             ds[k] = getattr(obs, name).astype(np.float32)
@@ -163,8 +200,10 @@ class Run:
         k = range(len(self))[k]
         with h5py.File(self.path, "r", swmr=True) as f:
             h, u, v = (f[name][k].astype(np.float64) for name in FIELDS)
+            extra = {name: f[name][k].astype(np.float64) for name in EXTRA_FIELDS if name in f}
         return Observation(t=float(self.t[k]), h=h, u=u, v=v, V_pa=float(self.V_pa[k]),
-                           x=self.x, y=self.y, solid=self.solid, inlet=bool(self.inlet[k]))
+                           x=self.x, y=self.y, solid=self.solid, inlet=bool(self.inlet[k]),
+                           **extra)
 
     def frames(self) -> Iterator[Observation]:
         """Every frame in time order."""

@@ -42,11 +42,13 @@ from .coarse_grain import ColumnFields, column_fields, side_view
 from .config import DEMConfig
 from .inlet import InletStream, mean_cube
 from .packing import pack_blocks
-from .particles import ParticleSystem
+from .particles import _PER_CONTACT, _PER_PARTICLE_1, _PER_PARTICLE_3, ParticleSystem
 from .walls import CylinderWall, PlaneWall
 
 __all__ = ["DEMSolver"]
 
+STATE_ARRAYS = _PER_PARTICLE_3 + _PER_PARTICLE_1 + _PER_CONTACT
+"""The ParticleSystem's per-particle and per-contact arrays, the dynamic state of a run."""
 UPSTREAM_KEEP = 10.0
 """Particles more than this many inlet spacings upstream of the inlet zone are removed."""
 
@@ -354,6 +356,54 @@ class DEMSolver(Solver):
                        f"{self.parcel_material.youngs_modulus:.3g} Pa, time step "
                        f"{1.0 / cfg.stiffness_scale ** 0.5:.3g} times larger")
         return out or ["none: the paper's particles, stiffness and full domain"]
+
+    # -- state for checkpoints --------------------------------------------------------
+
+    def state(self) -> dict[str, Any]:
+        """The complete dynamic state (copies): particle and contact arrays, counters, RNG,
+        inlet conveyor and time, for :mod:`solvers.dem.checkpoint`. Everything else follows
+        from the scene and config."""
+        sys_ = self.system
+        n = sys_.n
+        arrays = {name: getattr(sys_, name)[:n].copy() for name in STATE_ARRAYS}
+        return {
+            "t": self.t, "inlet_on": self._inlet_on, "system_t": sys_.t,
+            "capacity": len(sys_.pos), "arrays": arrays,
+            "counters": sys_.counters.copy(), "masses": sys_.masses.copy(),
+            "current": sys_.current.copy(), "rng": sys_.rng.copy(),
+            "inlet": {"phase": sys_._layer_phase.copy(), "owed": sys_._layer_acc.copy(),
+                      "blocked": sys_._layer_blocked.copy()},
+        }
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Set the state saved by :meth:`state` (of a solver of the same scene and config)."""
+        sys_ = self.system
+        capacity = int(state["capacity"])
+        if capacity > sys_.max_particles:
+            raise ValueError(f"the state holds arrays for {capacity} particles, more than "
+                             f"max_particles={sys_.max_particles}")
+        sys_.counters[:] = 0
+        sys_._allocate(capacity)
+        counters = np.asarray(state["counters"])
+        n = int(counters[0])
+        for name in STATE_ARRAYS:
+            saved = np.asarray(state["arrays"][name])
+            target = getattr(sys_, name)
+            if saved.shape[1:] != target.shape[1:] or len(saved) != n:
+                raise ValueError(f"state array {name!r} has shape {saved.shape}, expected "
+                                 f"({n}, *{target.shape[1:]}) for this scene and config")
+            target[:n] = saved
+        sys_.counters[:] = counters
+        sys_.masses[:] = state["masses"]
+        sys_.current[:] = state["current"]
+        sys_.rng[:] = state["rng"]
+        sys_._layer_phase[:] = state["inlet"]["phase"]
+        sys_._layer_acc[:] = state["inlet"]["owed"]
+        sys_._layer_blocked[:] = state["inlet"]["blocked"]
+        sys_.t = float(state["system_t"])
+        sys_._inlet_on = bool(state["inlet_on"])
+        self._t = float(state["t"])
+        self._inlet_on = bool(state["inlet_on"])
 
     # -- extras for plots and diagnostics ------------------------------------------
 

@@ -1,0 +1,103 @@
+"""Checkpoints of a DEM run: its whole dynamic state in one HDF5 file, for restarts that
+continue bit for bit as if the run had never stopped.
+
+Layout (format "granflow-dem-checkpoint", version 1)::
+
+    /                attrs: format, format_version, scene (JSON), config (JSON),
+                            granflow_version, t, system_t, inlet_on, capacity, run_file
+    /arrays/<name>   per-particle and per-contact arrays of the n simulated particles
+                     (positions, velocities, spins, forces, radii, ids, contact history, ...)
+    /counters, /masses, /current, /rng
+    /inlet/phase, /inlet/owed, /inlet/blocked   the inlet conveyor's state
+
+The state is what :meth:`DEMSolver.state` returns; a checkpoint is written to a temporary
+file beside the target and renamed over it, so a run killed while writing leaves the
+previous checkpoint intact.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from ..runfile import granflow_version
+from ..scene import Scene
+from .config import DEMConfig
+from .solver import DEMSolver
+
+__all__ = ["FORMAT", "FORMAT_VERSION", "load_checkpoint", "read_checkpoint_info",
+           "save_checkpoint"]
+
+FORMAT = "granflow-dem-checkpoint"
+FORMAT_VERSION = 1
+_SCALARS = ("t", "system_t", "inlet_on", "capacity")
+
+
+def save_checkpoint(solver: DEMSolver, path: str | Path, *, run_file: str | Path | None = None) -> Path:
+    """Write ``solver``'s state to ``path`` (HDF5); ``run_file`` records the run file whose
+    frames the run was writing, so ``granflow run --resume`` continues it. Returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = solver.state()
+    tmp = path.with_name(path.name + ".tmp")
+    with h5py.File(tmp, "w") as f:
+        f.attrs["format"] = FORMAT
+        f.attrs["format_version"] = FORMAT_VERSION
+        f.attrs["scene"] = solver.scene.model_dump_json()
+        f.attrs["config"] = solver.config.model_dump_json()
+        f.attrs["granflow_version"] = granflow_version()
+        f.attrs["run_file"] = "" if run_file is None else str(run_file)
+        for name in _SCALARS:
+            f.attrs[name] = state[name]
+        group = f.create_group("arrays")
+        for name, arr in state["arrays"].items():
+            group.create_dataset(name, data=arr, compression="gzip", compression_opts=1,
+                                 shuffle=True)
+        for name in ("counters", "masses", "current", "rng"):
+            f[name] = state[name]
+        for name, arr in state["inlet"].items():
+            f[f"inlet/{name}"] = arr
+    os.replace(tmp, path)
+    return path
+
+
+def _open(path: str | Path) -> h5py.File:
+    f = h5py.File(path, "r")
+    if f.attrs.get("format") != FORMAT:
+        f.close()
+        raise ValueError(f"{path} is not a granflow DEM checkpoint (format attribute missing)")
+    if int(f.attrs["format_version"]) != FORMAT_VERSION:
+        version = int(f.attrs["format_version"])
+        f.close()
+        raise ValueError(f"{path} is checkpoint format version {version}; this granflow "
+                         f"reads version {FORMAT_VERSION}")
+    return f
+
+
+def read_checkpoint_info(path: str | Path) -> dict[str, Any]:
+    """Scene, config, time and run file of a checkpoint, without its arrays."""
+    with _open(path) as f:
+        return {"scene": Scene.model_validate_json(f.attrs["scene"]),
+                "config": DEMConfig.model_validate_json(f.attrs["config"]),
+                "t": float(f.attrs["t"]), "run_file": str(f.attrs["run_file"]) or None}
+
+
+def load_checkpoint(path: str | Path) -> DEMSolver:
+    """A DEM solver of the checkpoint's scene and config, in the checkpoint's state."""
+    with _open(path) as f:
+        scene = Scene.model_validate_json(f.attrs["scene"])
+        config = DEMConfig.model_validate(json.loads(f.attrs["config"]))
+        state: dict[str, Any] = {name: f.attrs[name] for name in _SCALARS}
+        state["arrays"] = {name: ds[()] for name, ds in f["arrays"].items()}
+        for name in ("counters", "masses", "current", "rng"):
+            state[name] = f[name][()]
+        state["inlet"] = {name: ds[()] for name, ds in f["inlet"].items()}
+    solver = DEMSolver(scene, config)
+    solver.reset()
+    solver.restore({**state, "arrays": {k: np.asarray(v) for k, v in state["arrays"].items()}})
+    return solver
