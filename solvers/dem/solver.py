@@ -210,9 +210,8 @@ class DEMSolver(Solver):
                 y_keep, (-margin, max(1.0, 2.0 * c.length)))
         domain = ((c.x_min, c.x_max), (s.lo, s.hi), keep[2])
         zeta = c.zeta
-        block_y = (s.lo, s.hi)
-        pos, vel, rad = pack_blocks(self.scene.initial, block_y, (c.y_min, c.y_max),
-                                    self.scene.obstacles, self.parcel_diameter,
+        pos, vel, rad = pack_blocks(self.scene.initial, (c.x_min, c.x_max), (s.lo, s.hi),
+                                    (c.y_min, c.y_max), self.scene.obstacles, self.parcel_diameter,
                                     self.size_spread, 0 if seed is None else int(seed))
         self.system = ParticleSystem(
             pos, rad, self.parcel_material, velocities=vel, walls=self._walls(),
