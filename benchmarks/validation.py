@@ -97,21 +97,27 @@ def mean_frame(run, t0: float, t1: float) -> Observation:
     any one frame; like the paper's average of ten DEM solutions, a time average shows
     the mean flow. For a steady continuum run it changes nothing."""
     ks = np.nonzero((run.t >= t0 - 1e-9) & (run.t <= t1 + 1e-9))[0]
-    h = m = n = 0.0
+    h = m = n = surface = 0.0
     for k in ks:
         obs = run.frame(int(k))
         h, m, n = h + obs.h, m + obs.h * obs.u, n + obs.h * obs.v
+        surface = None if obs.surface_height is None else surface + obs.surface_height
     h, m, n = h / len(ks), m / len(ks), n / len(ks)
     safe = np.where(h > 0.0, h, 1.0)
     return Observation(t=float(run.t[ks].mean()), h=h, u=np.where(h > 0.0, m / safe, 0.0),
                        v=np.where(h > 0.0, n / safe, 0.0), V_pa=float(run.V_pa[ks].mean()),
-                       x=run.x, y=run.y, solid=run.solid, inlet=bool(run.inlet[ks[-1]]))
+                       x=run.x, y=run.y, solid=run.solid, inlet=bool(run.inlet[ks[-1]]),
+                       surface_height=None if surface is None else surface / len(ks))
 
 
 def mean_field_diagnostics(run, scene) -> dict[str, float]:
     """Shock and vacuum diagnostics of the 0.9-1.0 s mean field (see ``mean_frame``)."""
     f = mean_frame(run, *STEADY)
-    return flow_diagnostics(f.h, f.u, f.v, f.x, f.y, f.solid, scene)
+    out = flow_diagnostics(f.h, f.u, f.v, f.x, f.y, f.solid, scene)
+    if f.surface_height is not None:
+        surface = flow_diagnostics(f.surface_height, f.u, f.v, f.x, f.y, f.solid, scene)
+        out |= {"h1_surface": surface["h1"], "h2_surface": surface["h2"]}
+    return out
 
 
 # -- timeline ------------------------------------------------------------------------------
@@ -263,7 +269,8 @@ def _shock_values(d: dict[str, float]) -> dict[str, float]:
     h1, fr1 = d["h1"], d["Fr1"]
     theory = h1 * normal_shock_ratio(fr1) if math.isfinite(fr1) else math.nan
     return {"h1": h1, "u1": d["u1"], "Fr1": fr1, "h2": d["h2"], "ssd_over_d": d["ssd_over_d"],
-            "h2_theory": theory}
+            "h2_theory": theory, "h1_surface": d.get("h1_surface", math.nan),
+            "h2_surface": d.get("h2_surface", math.nan)}
 
 
 def granflow_columns(runs, scene) -> dict[str, dict[str, float]]:
@@ -273,7 +280,8 @@ def granflow_columns(runs, scene) -> dict[str, dict[str, float]]:
         if name not in runs:
             continue
         r = runs[name]
-        frames = {k: steady(r, k) for k in ("h1", "u1", "Fr1", "h2", "ssd_over_d")}
+        frames = {k: steady(r, k) for k in ("h1", "u1", "Fr1", "h2", "ssd_over_d", "h1_surface",
+                                             "h2_surface") if k in r.diagnostics}
         cols[f"granflow {name} (mean of the frames' diagnostics)"] = _shock_values(frames)
         if name == "dem":
             cols["granflow dem (diagnostics of the mean field)"] = _shock_values(
@@ -287,7 +295,8 @@ def table_ii(runs, scene) -> list[str]:
     head, values = [], []
     for label, vals in mine.items():
         head += [label, "theory (Eq. 19) from it"]
-        values += [vals, {**vals, "h2": vals["h2_theory"], "ssd_over_d": math.nan}]
+        values += [vals, {**vals, "h2": vals["h2_theory"], "ssd_over_d": math.nan,
+                          "h1_surface": math.nan, "h2_surface": math.nan}]
     head += [f"paper {c.replace('_', ' ')}" for c in t2["columns"]]
     lines = ["| quantity | " + " | ".join(head) + " |", "|---|" + "---:|" * len(head)]
     for label, key, paper_key, scale in (("h1 (mm)", "h1", "h1_mm", 1e3), ("u1 (m/s)", "u1", "u1_m_per_s", 1.0),
@@ -295,11 +304,17 @@ def table_ii(runs, scene) -> list[str]:
                                          ("SSD / D", "ssd_over_d", "ssd_over_diameter", 1.0)):
         cells = [fmt(v[key], scale) for v in values] + [fmt(v) if v is not None else "-" for v in t2[paper_key]]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    for label, key in (("h1, DEM free surface (mm)", "h1_surface"),
+                       ("h2, DEM free surface (mm)", "h2_surface")):
+        cells = [fmt(v[key], 1e3) for v in values] + ["-"] * len(t2["columns"])
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
     lines += ["", "A theory column is the normal-shock relation h2 = h1 (sqrt(1 + 8 Fr1^2) - 1) / 2 "
               "(Eq. 19) applied to the h1 and Fr1 of the column before it (which it repeats, as the "
               "paper's Table II does). Steady values: the mean over the frames of 0.9-1.0 s of each "
-              "frame's diagnostics, and for the DEM also the diagnostics of the time-averaged field "
-              "(its single frames are too grainy for a shock foot: 4 mm parcels on a 2 mm grid)."]
+              "frame's diagnostics, and for the DEM also the diagnostics of the time-averaged field. "
+              "h is mass per area over rho_s (the paper's Eq. 15 convention) for both solvers; the "
+              "DEM's free-surface rows read the same rules on its free-surface height (twice the "
+              "mean height of the particle centres), the depth a profilometer reads."]
     return lines
 
 
@@ -383,19 +398,24 @@ def findings(runs, scene, arrival, deposit) -> list[str]:
     if "dem" in runs:
         dem = runs["dem"]
         steady = (dem.t >= STEADY[0] - 1e-9) & (dem.t <= STEADY[1] + 1e-9)
-        phi = float(np.mean(dem.diagnostics["solid_fraction"][steady]))
-        h1 = granflow_columns(runs, scene)["granflow dem (diagnostics of the mean field)"]["h1"]
+        phi = float(np.nanmean(dem.diagnostics["solid_fraction"][steady]))
         m_dot = scene.mass_flow_rate()
         u1_paper, h1_paper = t2["u1_m_per_s"][cols.index("dem")], t2["h1_mm"][cols.index("dem")]
         depth = m_dot / (scene.material.density * scene.chute.width * u1_paper)
-        out.append(f"- dem thickness: the bulk depth of the coarse-grained parcels, solid volume / (area x phi_b) "
-                   f"with the measured bulk solid fraction phi_b = {phi:.2f} (0.9-1.0 s), while the continuum's h "
-                   "carries the mass rho_s h (phi = 1, the paper's Eq. 15): for the same mass flux and speed the "
-                   f"DEM layer reads 1 / phi_b = {1 / phi:.1f} times thicker; its h1 in solid-equivalent depth is "
-                   f"{h1 * phi * 1e3:.1f} mm. (By mass balance a layer carrying the inlet's {m_dot:.2f} kg/s evenly "
-                   f"over the {scene.chute.width * 1e3:.0f} mm width at the paper's DEM u1 = {u1_paper} m/s is at "
-                   f"least {depth * 1e3:.1f} mm deep in solid-equivalent depth, so the paper's DEM h1 of {h1_paper} mm "
-                   "is not a mass-carrying depth of either kind; granflow is not tuned toward it.)")
+        out.append("- What is compared with the paper: h of both solvers is mass per area over "
+                   "rho_s, the continuum's solid-equivalent depth (the paper's Eq. 15), so "
+                   "granflow's DEM and continuum columns compare cell by cell and rho_s sum(h) "
+                   "x cell area is the mass on the chute; the Table II rows h1, u1, Fr1, h2 "
+                   "and SSD of the DEM columns are read on that h. The DEM's free-surface "
+                   "height (the bulk depth, solid fraction phi_b = "
+                   f"{phi:.2f} in the dense flow over 0.9-1.0 s, so 1 / phi_b = {1 / phi:.1f} "
+                   "times the solid-equivalent depth) gives the free-surface rows, the kind of "
+                   "depth the experiment's profiles measure. (By mass balance a layer carrying "
+                   f"the inlet's {m_dot:.2f} kg/s evenly over the "
+                   f"{scene.chute.width * 1e3:.0f} mm width at the paper's DEM u1 = {u1_paper} "
+                   f"m/s is at least {depth * 1e3:.1f} mm deep in solid-equivalent depth, so the "
+                   f"paper's DEM h1 of {h1_paper} mm is not a mass-carrying depth of either "
+                   "kind; granflow is not tuned toward it.)")
     timeline = PAPER["timeline_s"]
     for name in arrival:
         paper_dep = timeline["upstream_deposit_at_cylinder_front"][
@@ -422,8 +442,8 @@ DIFFERENCES = [
     "paper's particles, so the layer is a few parcels deep and the jump in front of the cylinder "
     "spreads over several parcels: the foot, where h1 and u1 are read, lies in a layer already "
     "slowed and thickened ahead of the shock (the paper describes this upstream-influence region "
-    "for its DEM, Fig. 11), and the thickness is a bulk depth (line above). h2, read in the dense "
-    "heap at the cylinder's face, is the DEM diagnostic closest to the paper. The speed-accuracy "
+    "for its DEM, Fig. 11). h2, read in the dense heap at the cylinder's face, is the DEM "
+    "diagnostic closest to the paper (its free-surface value beside the experiment's). The speed-accuracy "
     "study shows how the numbers move with particle_scale, stiffness_scale, dt_fraction and the "
     "half domain.",
     "- **Continuum: same equations, different scheme and grid.** granflow solves the paper's "
@@ -439,8 +459,9 @@ DIFFERENCES = [
     "inlet; the paper's experiment starts from a gate. Run-out timings depend on how the flow "
     "stops as much as on the model, and granflow's deposit criterion (speed < 0.05 m/s) is its own.",
     "- **Vacuum and contours** are taken at h = 1 mm on the 2 mm observation grid for both solvers "
-    "(the DEM thickness from coarse-grained parcels), so the DEM boundary is ragged where the "
-    "layer is one parcel thick.",
+    "(the DEM's h from parcels coarse-grained with a Gaussian kernel of half a parcel "
+    "diameter, `cg_width`), so the DEM boundary follows single parcels where the layer is one "
+    "parcel thick.",
 ]
 
 

@@ -19,21 +19,9 @@ def _checkpointing(args: argparse.Namespace, solver, out: Path):
     """An on_frame callback writing DEM checkpoints every ``--checkpoint-interval`` s."""
     if not args.checkpoint:
         return None
-    if solver.kind != "dem":
-        raise ValueError(f"--checkpoint is a DEM option; the {solver.kind} solver has none")
-    if not (math.isfinite(args.checkpoint_interval) and args.checkpoint_interval > 0):
-        raise ValueError(f"--checkpoint-interval must be a number of seconds > 0, "
-                         f"got {args.checkpoint_interval}")
-    from solvers.dem.checkpoint import save_checkpoint
+    from solvers.dem.checkpoint import Checkpointer
 
-    due = [solver.t + args.checkpoint_interval]
-
-    def on_frame(k, obs, diagnostics) -> None:
-        if obs.t >= due[0] - 1e-9:
-            save_checkpoint(solver, args.checkpoint, run_file=out)
-            due[0] = obs.t + args.checkpoint_interval
-
-    return on_frame
+    return Checkpointer(solver, args.checkpoint, args.checkpoint_interval, run_file=out)
 
 
 def _resumed(args: argparse.Namespace):

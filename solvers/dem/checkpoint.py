@@ -30,8 +30,8 @@ from ..scene import Scene
 from .config import DEMConfig
 from .solver import DEMSolver
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "load_checkpoint", "read_checkpoint_info",
-           "save_checkpoint"]
+__all__ = ["Checkpointer", "FORMAT", "FORMAT_VERSION", "load_checkpoint",
+           "read_checkpoint_info", "save_checkpoint"]
 
 FORMAT = "granflow-dem-checkpoint"
 FORMAT_VERSION = 1
@@ -101,3 +101,26 @@ def load_checkpoint(path: str | Path) -> DEMSolver:
     solver.reset()
     solver.restore({**state, "arrays": {k: np.asarray(v) for k, v in state["arrays"].items()}})
     return solver
+
+
+class Checkpointer:
+    """An ``on_frame`` callback for :func:`solvers.run.run_to_file` that saves a checkpoint
+    of ``solver`` to ``path`` once ``interval`` simulated seconds have passed since the
+    last one (after the frame is on disk, so a resume rewrites no finished frame)."""
+
+    def __init__(self, solver: DEMSolver, path: str | Path, interval: float,
+                 run_file: str | Path | None = None):
+        if solver.kind != "dem":
+            raise ValueError(f"checkpoints are a DEM feature; the {solver.kind} solver has none")
+        if not (np.isfinite(interval) and interval > 0):
+            raise ValueError(f"checkpoint interval must be a number of seconds > 0, got {interval}")
+        self.solver, self.path, self.interval, self.run_file = solver, Path(path), interval, run_file
+        self._due = solver.t + interval
+        self.saved = 0
+        """Checkpoints written so far."""
+
+    def __call__(self, k: int, obs, diagnostics) -> None:
+        if obs.t >= self._due - 1e-9:
+            save_checkpoint(self.solver, self.path, run_file=self.run_file)
+            self._due = obs.t + self.interval
+            self.saved += 1

@@ -1,0 +1,154 @@
+"""The particle-resolved DEM reference: ``paper-2022`` with the paper's 1 mm spheres.
+
+``particle_scale = 1`` (1 mm spheres, about 460 000 in the domain at steady state), the
+whole width (``fidelity = "full"``), ``stiffness_scale`` from the stiffness convergence
+study (``benchmarks/dem_stiffness.py``; ``STIFFNESS_SCALE`` below, override with
+``--stiffness-scale``), to ``--t-end`` (default the preset's 1.3 s: run-up, steady state,
+inlet off at 1.0 s, run-out; at least 1.0 s). It takes hours: run it in the background,
+
+    nohup python benchmarks/dem_reference.py > ../granflow-data/dem-reference/log.txt 2>&1 &
+
+It writes, outside the repository (default ``../granflow-data/dem-reference/``, see
+``--out-dir``):
+
+* ``reference.h5``, the run file (frames every 0.01 s, the paper's snapshot spacing);
+* ``reference.ckpt.h5``, a checkpoint every ``--checkpoint-interval`` simulated seconds:
+  started again, the script resumes from it, continuing the run file bit for bit as if it
+  had never stopped (``granflow run --resume`` does the same by hand);
+* ``cost.json``, wall and CPU seconds per session and the machine's load;
+* ``summary.json`` at the end: the steady diagnostics (mean over 0.9-1.0 s), the V_pa
+  history and the cost, for ``docs/speed-accuracy.md`` and ``docs/validation.md``.
+
+``--estimate`` instead times a few steps of the run from the start state, prints the
+particle count and extrapolates the cost, and writes nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_OUT = ROOT.parent / "granflow-data" / "dem-reference"
+STIFFNESS_SCALE = 0.1
+"""Chosen from benchmarks/dem_stiffness.py (see docs/speed-accuracy.md): the softest
+stiffness whose steady h, u and V_pa stay within the seeds' spread of Table I's E."""
+STEADY = (0.9, 1.0)
+FRAME = 0.01
+MAX_PARTICLES = 3_000_000
+
+
+def reference_config(stiffness_scale: float, threads: int | None) -> dict:
+    return {"particle_scale": 1.0, "stiffness_scale": stiffness_scale, "fidelity": "full",
+            "max_particles": MAX_PARTICLES, "threads": threads}
+
+
+def _session_cost(out_dir: Path, entry: dict) -> list[dict]:
+    path = out_dir / "cost.json"
+    sessions = json.loads(path.read_text()) if path.exists() else []
+    sessions.append(entry)
+    path.write_text(json.dumps(sessions, indent=2))
+    return sessions
+
+
+def summarise(run_path: Path, sessions: list[dict]) -> dict:
+    from solvers import read_run
+
+    run = read_run(run_path)
+    steady = (run.t >= STEADY[0] - 1e-9) & (run.t <= STEADY[1] + 1e-9)
+    diag = {name: float(np.nanmean(series[steady])) if steady.any() else math.nan
+            for name, series in run.diagnostics.items()}
+    return {"t": run.t.tolist(), "V_pa": run.V_pa.tolist(), "steady_window_s": STEADY,
+            "steady": diag, "config": run.config, "describe": run.describe,
+            "wall_s": sum(s["wall_s"] for s in sessions),
+            "cpu_s": sum(s["cpu_s"] for s in sessions), "sessions": sessions}
+
+
+def estimate(config: dict, steps: int) -> None:
+    from solvers import make_solver
+
+    solver = make_solver("dem", "paper-2022", config)
+    sys_ = solver.system
+    solver.step(sys_.dt * 200)  # warm-up: compile, first rows
+    n0 = sys_.n
+    start = time.perf_counter()
+    solver.step(sys_.dt * steps)
+    rate = 0.5 * (n0 + sys_.n) * steps / (time.perf_counter() - start)
+    particles = solver.expected_particles
+    total_steps = solver.scene.t_end / sys_.dt
+    print(f"dt = {sys_.dt:.3g} s, {total_steps:.3g} steps to {solver.scene.t_end} s, about "
+          f"{particles} particles in the domain at steady state; measured {rate:.3g} "
+          f"particle-steps/s on {sys_.n} particles (load {os.getloadavg()[0]:.1f}): at that "
+          f"rate the run takes about {0.6 * particles * total_steps / rate / 3600:.1f} h "
+          "(0.6 x the steady count on average over the run)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--out-dir", type=Path, default=DEFAULT_OUT)
+    parser.add_argument("--stiffness-scale", type=float, default=STIFFNESS_SCALE)
+    parser.add_argument("--t-end", type=float, default=1.3)
+    parser.add_argument("--checkpoint-interval", type=float, default=0.02,
+                        help="simulated seconds between checkpoints (default 0.02)")
+    parser.add_argument("--threads", type=int, help="numba threads (default: the idle cores)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--estimate", type=int, metavar="STEPS",
+                        help="time this many steps and extrapolate the cost; writes nothing")
+    args = parser.parse_args()
+    if args.t_end < 1.0:
+        parser.error("--t-end must be at least 1.0 s (the steady state and the inlet stop)")
+    config = reference_config(args.stiffness_scale, args.threads)
+    if args.estimate:
+        estimate(config, args.estimate)
+        return
+
+    from solvers import load_scene, make_solver
+    from solvers.dem.checkpoint import Checkpointer, load_checkpoint, save_checkpoint
+    from solvers.run import run_to_file
+
+    out_dir = args.out_dir.resolve()
+    if ROOT in out_dir.parents or out_dir == ROOT:
+        parser.error(f"--out-dir {out_dir} lies inside the repository; keep run files out of git")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    run_path, ckpt = out_dir / "reference.h5", out_dir / "reference.ckpt.h5"
+    if ckpt.exists():
+        solver = load_checkpoint(ckpt)
+        print(f"resuming from {ckpt} at t = {solver.t:.4g} s")
+    else:
+        scene = load_scene("paper-2022")
+        scene = scene.model_validate(scene.model_dump() | {"t_end": args.t_end,
+                                                           "output_interval": FRAME})
+        solver = make_solver("dem", scene, config)
+        solver.reset(seed=args.seed)
+        print(f"starting: {solver.describe()['reductions']}, dt = {solver.system.dt:.3g} s")
+    resumed = solver.t > 0.0
+    started, cpu0, load0 = time.perf_counter(), time.process_time(), os.getloadavg()
+    checkpoints = Checkpointer(solver, ckpt, args.checkpoint_interval, run_file=run_path)
+    try:
+        if solver.t < args.t_end - 1e-9:
+            run_to_file(solver, run_path, t_end=args.t_end, output_interval=FRAME,
+                        resume=resumed, on_frame=checkpoints)
+            save_checkpoint(solver, ckpt, run_file=run_path)
+    finally:
+        sessions = _session_cost(out_dir, {
+            "started": datetime.now(UTC).isoformat(timespec="seconds"), "t_reached": solver.t,
+            "wall_s": time.perf_counter() - started, "cpu_s": time.process_time() - cpu0,
+            "load_before": load0, "load_after": os.getloadavg(), "threads": args.threads})
+    summary = summarise(run_path, sessions)
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+    steady = summary["steady"]
+    print(json.dumps({k: steady.get(k) for k in ("h1", "u1", "Fr1", "h2", "h2_surface",
+                                                  "ssd_over_d", "vacuum_length", "n_particles")},
+                     indent=2))
+    print(f"wrote {run_path} and {out_dir / 'summary.json'}")
+
+
+if __name__ == "__main__":
+    main()
