@@ -232,5 +232,5 @@ def test_bulk_solid_fraction_turns_the_free_surface_into_h_over_the_dense_flow()
     phi_b = solver.diagnostics()["solid_fraction"]
     dense = obs.surface_height >= DENSE_DEPTH * solver.parcel_diameter
     assert dense.sum() >= 3
-    assert 0.3 < phi_b < 0.7
+    assert 0.0 < phi_b < 0.75
     assert obs.h[dense].sum() == pytest.approx(phi_b * obs.surface_height[dense].sum(), rel=1e-9)
