@@ -422,7 +422,11 @@ def dem_section(results: dict[str, dict]) -> list[str]:
         "affordable here). Steady quantities are the diagnostics of the field (h, h u, h v) "
         "averaged over the 11 frames of 0.9-1.0 s (the paper averaged 10 DEM solutions at "
         "1.0 s); the column 'frames with a shock foot' says how rarely a single DEM frame has one. "
-        "Cases without a cached mean field fall back to the mean of the frames' diagnostics.", "",
+        "Cases without a cached mean field fall back to the mean of the frames' diagnostics. "
+        "The particle-resolved reference (1 mm spheres, `benchmarks/dem_reference.py`), the "
+        "stiffness convergence study that sets its stiffness_scale and the coarse-graining "
+        "measurement behind the default `cg_width` are in `docs/dem-reference.md`; until the "
+        "reference run exists, the finest DEM here is the reference row.", "",
         "| case | frames with a shock foot | parcels at 1 s | wall s per simulated s | CPU s "
         "| M particle-steps/s | peak RSS MB "
         "| h1 mm | u1 m/s | Fr1 | h2 mm | SSD/D | err h1 | err u1 | err Fr1 | err h2 | err SSD | "

@@ -2,12 +2,15 @@
 
 The defaults are a *reduced* model of the paper's scene that runs the 1.3 s
 ``paper-2022`` preset in a few minutes on two cores: parcels four times the particle
-diameter (``particle_scale = 4``, about 12 500 parcels at steady state), a Young's
-modulus ten times softer (``stiffness_scale = 0.1``) and the half domain for
-mirror-symmetric scenes. The cost goes as particle_scale^-4 (count s^-3, time step s):
-``particle_scale = 3`` took 9.7 min (5.6 CPU min) on a shared two-core machine. Set
-``particle_scale = 1``, ``stiffness_scale = 1`` and ``fidelity = "full"`` for the
-paper's model itself (458 300 particles at 1 s: a cluster-sized job).
+diameter (``particle_scale = 4``, about 25 000 parcels on the whole width at 0.5 s), a
+Young's modulus ten times softer (``stiffness_scale = 0.1``), the half domain for
+mirror-symmetric scenes (the whole width when an obstacle sits on the mirror line), and
+fields coarse-grained with a Gaussian of half a parcel diameter (``cg_width = 0.5``). The
+cost goes as particle_scale^-4 (count s^-3, time step s): ``particle_scale = 3`` took
+9.7 min (5.6 CPU min) on a shared two-core machine. Set ``particle_scale = 1``,
+``stiffness_scale = 1`` and ``fidelity = "full"`` for the paper's particles themselves: at
+the scene's mass flow about 1.6-1.9 million 1 mm spheres in the domain
+(``benchmarks/dem_reference.py``).
 """
 
 from __future__ import annotations

@@ -43,7 +43,7 @@ def test_blocks_hold_their_mass_and_velocity_like_the_continuum():
     assert inner.sum() > 10 and np.allclose(vel[inner], [0.2, 0.0, 0.0])
     assert (vel[:, 0] >= 0.2 - 1e-12).all() and (vel[:, 0] <= 0.8 + 1e-12).all()
     assert np.all(vel[:, 1:] == 0.0)
-    (b0, b1), rho = BLOCKS.initial, BLOCKS.material.density
+    b1, rho = BLOCKS.initial[1], BLOCKS.material.density
     inner_mass = rho * b1.h * 0.01 * 0.01
     momentum = 0.8 * (_block_mass(BLOCKS) - inner_mass) + 0.2 * inner_mass
     assert (m * vel[:, 0]).sum() == pytest.approx(momentum, rel=0.015)
