@@ -38,8 +38,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = ROOT.parent / "granflow-data" / "dem-reference"
 STIFFNESS_SCALE = 0.1
-"""Chosen from benchmarks/dem_stiffness.py (see docs/speed-accuracy.md): the softest
-stiffness whose steady h, u and V_pa stay within the seeds' spread of Table I's E."""
+"""Chosen with benchmarks/dem_stiffness.py (docs/dem-reference.md): the softest measured
+stiffness whose steady h, free-surface height, u and V_pa stay within the spread between
+seeds at Table I's E (2.5 %, 1.7 %, 1.0 %, 0.16 %); 0.03 is twice outside it."""
 STEADY = (0.9, 1.0)
 FRAME = 0.01
 MAX_PARTICLES = 3_000_000
