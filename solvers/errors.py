@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["GranflowError", "SolverDivergedError", "SolverStopped", "StabilityLimitError"]
+__all__ = ["GranflowError", "SceneNotSupportedError", "SolverDivergedError", "SolverStopped", "StabilityLimitError"]
 
 
 class GranflowError(Exception):
@@ -36,3 +36,11 @@ class SolverStopped(Exception):
     def __init__(self, t: float):
         super().__init__(f"stopped on request at t={t:.6g} s")
         self.t = t
+
+
+class SceneNotSupportedError(GranflowError, ValueError):
+    """A scene feature the chosen solver cannot model; ``field`` names it (e.g. ``initial[0].h``)."""
+
+    def __init__(self, message: str, *, field: str):
+        super().__init__(f"{field}: {message}")
+        self.field = field
