@@ -91,12 +91,12 @@ def damping_coefficient(restitution: float) -> float:
 
 @njit(cache=True, inline="always")
 def contact_force(nx, ny, nz, delta, vx, vy, vz, r_star, m_star, e_star, g_star, c_damp, mu,
-                  xi, i, s, dt):
+                  xi, row, col, dt):
     """Hertz-Mindlin force on body 1 of a contact (see the module docstring).
 
     ``(nx, ny, nz)`` is the unit normal from body 1 to body 2, ``delta`` > 0 the overlap (m),
     ``(vx, vy, vz)`` the velocity of body 1's contact point relative to body 2's (m/s),
-    ``xi[i, s]`` (3,) the contact's tangential displacement (m), updated in place. Returns
+    ``xi[row, col:col + 3]`` the contact's tangential displacement (m), updated in place. Returns
     (f_n, fx, fy, fz): the normal force magnitude (N, >= 0, pushes body 1 along -n) and
     the tangential force vector (N).
     """
@@ -111,9 +111,9 @@ def contact_force(nx, ny, nz, delta, vx, vy, vz, r_star, m_star, e_star, g_star,
     if f_n < 0.0:
         f_n = 0.0
     # carry the tangential displacement onto the current tangent plane, keeping its length
-    x0 = xi[i, s, 0]
-    x1 = xi[i, s, 1]
-    x2 = xi[i, s, 2]
+    x0 = xi[row, col]
+    x1 = xi[row, col + 1]
+    x2 = xi[row, col + 2]
     xn = x0 * nx + x1 * ny + x2 * nz
     if xn != 0.0:
         old = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
@@ -145,8 +145,8 @@ def contact_force(nx, ny, nz, delta, vx, vy, vz, r_star, m_star, e_star, g_star,
         x0 = -fx / s_t
         x1 = -fy / s_t
         x2 = -fz / s_t
-    xi[i, s, 0] = x0
-    xi[i, s, 1] = x1
-    xi[i, s, 2] = x2
+    xi[row, col] = x0
+    xi[row, col + 1] = x1
+    xi[row, col + 2] = x2
     return f_n, fx, fy, fz
 

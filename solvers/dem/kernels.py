@@ -3,19 +3,27 @@
 One step (kick-drift-kick velocity Verlet for translation and rotation):
 
 1. half kick of free particles with last step's forces and torques, drift of all
-   particles (inlet-zone particles move kinematically at their inlet velocity);
+   particles (inlet-zone particles move kinematically at their inlet velocity), and the
+   largest displacement since the last neighbour-list build;
 2. inlet rows spawned (:mod:`solvers.dem.inlet`), inlet particles released at x_min (or
    once a free particle touched them), domain entries/exits counted and particles past the
-   outflow removed;
-3. linked cells rebuilt (:mod:`solvers.dem.neighbours`) and contact forces evaluated per
-   particle in parallel: each particle visits all its contacts itself (each pair is computed
-   twice, bit-exactly antisymmetric), so no atomics are needed and the result does not
-   depend on the thread count;
-4. second half kick.
+   outflow marked ``REMOVED`` (dropped from the arrays at the next list build or when the
+   kernel returns);
+3. the half Verlet list (:mod:`solvers.dem.neighbours`) rebuilt if particles were added
+   or one moved more than half the skin, the arrays re-sorted by cell at such a build once
+   ``RESORT`` steps have passed;
+4. contact forces in two parallel passes without atomics: each listed pair is evaluated
+   once by its first particle a, which adds it to its own force and stores b's share in
+   the list (:func:`pair_forces`); then each particle adds its shares as b in a fixed
+   order, its wall contacts, and takes the second half kick (:func:`particle_forces`).
+   Every sum runs in an order fixed by the list, so results do not depend on the thread
+   count.
 
 Every parameter arrives as an argument (``params`` holds the scalars, indices below);
-nothing is allocated inside the step loop. Status codes report a blow-up or a full
-particle array back to Python, which raises the error or grows the arrays.
+particle arrays come as one :class:`~solvers.dem.fields.Particles` tuple. The step loop
+allocates only when a list build outgrows its arrays or re-sorts the particles. Status
+codes report a blow-up or a full particle array back to Python, which raises the error or
+grows the arrays.
 """
 
 from __future__ import annotations
@@ -23,10 +31,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import literal_unroll, njit, prange
 
 from .contact import contact_force
-from .neighbours import build_cells
+from .fields import FN, FORCE, PAIR_COLUMNS, TORQUE_B, XI
+from .neighbours import build_cells, build_list
 
 # -- scalar parameters (indices into ``params``) --------------------------------
 GX, GY, GZ = 0, 1, 2
@@ -38,20 +47,31 @@ X_RELEASE = 13        # inlet-zone particles become free here (x_min)
 DOM_X0, DOM_X1, DOM_Y0, DOM_Y1 = 14, 15, 16, 17   # the counted domain
 KEEP_X0, KEEP_X1, KEEP_Y0, KEEP_Y1, KEEP_Z0, KEEP_Z1 = 18, 19, 20, 21, 22, 23  # removal box
 Y_ORIGIN = 24         # y of the periodic origin
-N_PARAMS = 25
+SKIN = 25             # neighbour-list skin, m
+CELL_SIZE = 26        # smallest cell of the list build, m (2 r_max + skin)
+RESORT = 27           # steps between re-sorts of the arrays by cell (at list builds)
+N_PARAMS = 28
 
 # -- integer counters ------------------------------------------------------------
-N, NEXT_ID, N_INSERTED, N_REMOVED, N_ENTERED, N_LEFT, STATUS, WHO, STEPS = range(9)
-N_COUNTERS = 9
-# -- float accumulators ------------------------------------------------------------
+(N, NEXT_ID, N_INSERTED, N_REMOVED, N_ENTERED, N_LEFT, STATUS, WHO, STEPS, N_GONE, LISTED,
+ BUILDS, SINCE_SORT) = range(13)
+N_COUNTERS = 13
+"""N counts the array slots in use (removed particles included until they are dropped),
+N_GONE the removed ones still in the arrays, LISTED the particles the list covers (-1:
+no valid list), BUILDS the list builds so far, SINCE_SORT steps since the last re-sort."""
+# -- float state --------------------------------------------------------------------
 MASS_ENTERED, MASS_LEFT = 0, 1
+FRAME_U = 2           # (3) velocity of the list's reference frame, m/s
+FRAME_SHIFT = 5       # (3) how far that frame moved since the build, m
+N_FLOATS = 8
 
 # -- ``driven`` codes: 0 free; kinematic particles ------------------------------------
-INLET, TOUCHED, FIXED = 1, 2, 3
-"""In the inlet zone; inlet particle a free one touched (released next step); glued."""
+INLET, TOUCHED, FIXED, REMOVED = 1, 2, 3, 4
+"""In the inlet zone; inlet particle a free one touched (released next step); glued;
+past the outflow (no longer simulated, dropped at the next list build)."""
 
 # -- status codes ------------------------------------------------------------------
-OK, NEED_CAPACITY, OVERLAP, TOO_MANY_CONTACTS, NOT_FINITE, TOO_FAST = 0, 1, 2, 3, 4, 5
+OK, NEED_CAPACITY, OVERLAP, NOT_FINITE, TOO_FAST = 0, 1, 2, 3, 4
 
 # -- inlet parameters (indices into ``inlet_params``) ---------------------------------
 IN_ON, IN_SPACING, IN_JITTER, IN_X_SPAWN, IN_V0, IN_D_LO, IN_D_HI, IN_DENSITY = range(8)
@@ -68,28 +88,43 @@ def _uniform(rng):
     return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
+@njit(cache=True, inline="always")
+def _wrap(dy, period):
+    """The minimum-image y separation (unchanged without a period)."""
+    if period > 0.0:
+        half = 0.5 * period
+        if dy > half:
+            dy -= period
+        elif dy < -half:
+            dy += period
+    return dy
+
+
 @njit(cache=True, parallel=True)
-def kick_drift(n, dt, pos, vel, omg, frc, trq, inv_mass, inv_inertia, driven):
-    """Half kick of free particles, then a full drift of every particle."""
+def kick_drift(n, dt, p, period, frame):
+    """Half kick of free particles, a full drift of every particle; returns the largest
+    squared displacement since the list build relative to the list's moving frame, m^2."""
     h = 0.5 * dt
+    pos, vel, omg, frc, trq, ref = p.pos, p.vel, p.omg, p.frc, p.trq, p.ref
+    driven, inv_mass, inv_inertia = p.driven, p.inv_mass, p.inv_inertia
+    for k in range(3):
+        frame[FRAME_SHIFT + k] += dt * frame[FRAME_U + k]
+    sx, sy, sz = frame[FRAME_SHIFT], frame[FRAME_SHIFT + 1], frame[FRAME_SHIFT + 2]
+    moved = 0.0
     for i in prange(n):
-        if driven[i] == 0:
+        d = driven[i]
+        if d == 0:
             for k in range(3):
                 vel[i, k] += h * frc[i, k] * inv_mass[i]
                 omg[i, k] += h * trq[i, k] * inv_inertia[i]
         for k in range(3):
             pos[i, k] += dt * vel[i, k]
-
-
-@njit(cache=True, parallel=True)
-def kick(n, dt, vel, omg, frc, trq, inv_mass, inv_inertia, driven):
-    """Second half kick of free particles."""
-    h = 0.5 * dt
-    for i in prange(n):
-        if driven[i] == 0:
-            for k in range(3):
-                vel[i, k] += h * frc[i, k] * inv_mass[i]
-                omg[i, k] += h * trq[i, k] * inv_inertia[i]
+        if d != REMOVED:
+            ex = pos[i, 0] - ref[i, 0] - sx
+            ey = _wrap(pos[i, 1] - ref[i, 1] - sy, period)
+            ez = pos[i, 2] - ref[i, 2] - sz
+            moved = max(moved, ex * ex + ey * ey + ez * ez)
+    return moved
 
 
 @njit(cache=True, inline="always")
@@ -110,219 +145,241 @@ def _rolling(i, omg, nx, ny, nz, f_n, arm, mu_r, inv_inertia, dt):
     return s * px, s * py, s * pz
 
 
-@njit(cache=True, inline="always")
-def _add_contact(fx, fy, fz, tx, ty, tz, nx, ny, nz, f_n, ftx, fty, ftz, arm, rx, ry, rz):
-    """Accumulated force and torque on a particle plus one contact's: the normal force f_n
-    along -n, the tangential force ft at lever ``arm`` along n, and the rolling torque r."""
-    fx += ftx - f_n * nx
-    fy += fty - f_n * ny
-    fz += ftz - f_n * nz
-    tx += arm * (ny * ftz - nz * fty)
-    ty += arm * (nz * ftx - nx * ftz)
-    tz += arm * (nx * fty - ny * ftx)
-    return fx, fy, fz, tx + rx, ty + ry, tz + rz
+@njit(cache=True)
+def _body_force(i, p, params):
+    """Gravity and (optionally) still-air drag on particle i, N."""
+    m = p.mass[i]
+    fx, fy, fz = m * params[GX], m * params[GY], m * params[GZ]
+    if params[DRAG] > 0.0:
+        vx, vy, vz = p.vel[i, 0], p.vel[i, 1], p.vel[i, 2]
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+        if speed > 0.0:
+            air_rho, air_mu = params[AIR_RHO], params[AIR_MU]
+            d = 2.0 * p.rad[i]
+            re = air_rho * speed * d / air_mu
+            if re < 1000.0:
+                f_d = 3.0 * math.pi * air_mu * d * speed * (1.0 + 0.15 * re**0.687)
+            else:
+                f_d = 0.5 * air_rho * 0.44 * 0.25 * math.pi * d * d * speed * speed
+            fx -= f_d * vx / speed
+            fy -= f_d * vy / speed
+            fz -= f_d * vz / speed
+    return fx, fy, fz
+
+
+@njit(cache=True)
+def _pair(a, b, k, p, lst, params, dt):
+    """Evaluate listed pair k = (a, b): store its state and b's share in ``lst`` and
+    return (touching, overlap / smaller radius, force on a (3), torque on a (3))."""
+    pos = p.pos
+    dx = pos[b, 0] - pos[a, 0]
+    dy = _wrap(pos[b, 1] - pos[a, 1], params[Y_PERIOD])
+    dz = pos[b, 2] - pos[a, 2]
+    r_a, r_b = p.rad[a], p.rad[b]
+    reach = r_a + r_b
+    dist2 = dx * dx + dy * dy + dz * dz
+    st = lst.state
+    if dist2 >= reach * reach or dist2 == 0.0:
+        lst.touching[k] = 0
+        for c in range(PAIR_COLUMNS):
+            st[k, c] = 0.0
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    dist = math.sqrt(dist2)
+    nx, ny, nz = dx / dist, dy / dist, dz / dist
+    delta = reach - dist
+    arm_a = r_a - 0.5 * delta
+    arm_b = r_b - 0.5 * delta
+    omg, vel = p.omg, p.vel
+    wx = arm_a * omg[a, 0] + arm_b * omg[b, 0]
+    wy = arm_a * omg[a, 1] + arm_b * omg[b, 1]
+    wz = arm_a * omg[a, 2] + arm_b * omg[b, 2]
+    vx = vel[a, 0] - vel[b, 0] + (wy * nz - wz * ny)
+    vy = vel[a, 1] - vel[b, 1] + (wz * nx - wx * nz)
+    vz = vel[a, 2] - vel[b, 2] + (wx * ny - wy * nx)
+    m_a, m_b = p.mass[a], p.mass[b]
+    f_n, ftx, fty, ftz = contact_force(
+        nx, ny, nz, delta, vx, vy, vz, r_a * r_b / reach, m_a * m_b / (m_a + m_b),
+        params[E_STAR], params[G_STAR], params[C_DAMP], params[MU_PP], st, k, XI, dt)
+    fx, fy, fz = ftx - f_n * nx, fty - f_n * ny, ftz - f_n * nz
+    # n x f_t: the tangential force's torque per unit arm, the same on a and on b
+    cx = ny * ftz - nz * fty
+    cy = nz * ftx - nx * ftz
+    cz = nx * fty - ny * ftx
+    mur = params[MUR_PP]
+    ta = tb = (0.0, 0.0, 0.0)
+    if p.driven[a] == 0:
+        ta = _rolling(a, omg, nx, ny, nz, f_n, arm_a, mur, p.inv_inertia, dt)
+    if p.driven[b] == 0:
+        tb = _rolling(b, omg, nx, ny, nz, f_n, arm_b, mur, p.inv_inertia, dt)
+    lst.touching[k] = 1
+    st[k, FORCE] = fx
+    st[k, FORCE + 1] = fy
+    st[k, FORCE + 2] = fz
+    st[k, TORQUE_B] = arm_b * cx + tb[0]
+    st[k, TORQUE_B + 1] = arm_b * cy + tb[1]
+    st[k, TORQUE_B + 2] = arm_b * cz + tb[2]
+    st[k, FN] = f_n
+    return (True, delta / min(r_a, r_b), fx, fy, fz,
+            arm_a * cx + ta[0], arm_a * cy + ta[1], arm_a * cz + ta[2])
 
 
 @njit(cache=True, parallel=True)
-def contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driven,
-                   cell_of, cell_start, order, grid_f, grid_i,
-                   hid_old, hxi_old, hn_old, hid_new, hxi_new, hn_new, hfn, hft,
-                   planes, cylinders, wall_mu, wall_mur, wxi, wfn, wft, params, worst):
-    """Gravity, drag and every contact force and torque on each free particle.
+def pair_forces(n, dt, p, lst, params):
+    """First force pass: body forces and every listed pair, evaluated once by its first
+    particle a (a's force and torque in ``p.frc``/``p.trq``, b's share in the list)."""
+    # fields are unpacked before the parallel loop: numba drops writes made through a
+    # named tuple's attribute inside a prange body
+    driven, worst_of, frc, trq = p.driven, p.worst, p.frc, p.trq
+    first, partner, touching = lst.first, lst.partner, lst.touching
+    for a in prange(n):
+        da = driven[a]
+        fx = fy = fz = tx = ty = tz = 0.0
+        if da == 0:
+            fx, fy, fz = _body_force(a, p, params)
+        worst = 0.0
+        for k in range(first[a], first[a + 1]):
+            b = partner[k]
+            db = driven[b]
+            if (da != 0 and db != 0) or da == REMOVED or db == REMOVED:
+                touching[k] = 0
+                continue
+            hit, ratio, pfx, pfy, pfz, ptx, pty, ptz = _pair(a, b, k, p, lst, params, dt)
+            if not hit:
+                continue
+            worst = max(worst, ratio)
+            if db == INLET:
+                driven[b] = TOUCHED  # released next step; only INLET -> TOUCHED is written
+            elif da == INLET:
+                driven[a] = TOUCHED
+            fx += pfx
+            fy += pfy
+            fz += pfz
+            tx += ptx
+            ty += pty
+            tz += ptz
+        worst_of[a] = worst
+        frc[a, 0] = fx
+        frc[a, 1] = fy
+        frc[a, 2] = fz
+        trq[a, 0] = tx
+        trq[a, 1] = ty
+        trq[a, 2] = tz
 
-    Writes ``frc``, ``trq``, the new contact lists (``hid_new``, ``hxi_new``, ``hn_new``:
-    partner ids, tangential displacements, counts; ``hfn``, ``hft``: normal force magnitude
-    and tangential force per contact), the wall contact state and ``worst`` (largest
-    overlap / radius of each particle).
-    """
+
+@njit(cache=True)
+def _wall(i, w, p, walls, params, dt):
+    """Particle i against wall w (planes first, then cylinders): stores the wall contact's
+    state and returns (overlap / radius, force (3), torque (3)), zeros when apart."""
+    pos, r_i = p.pos, p.rad[i]
+    n_planes = walls.planes.shape[0]
+    if w < n_planes:
+        pl = walls.planes
+        gap = pl[w, 0] * pos[i, 0] + pl[w, 1] * pos[i, 1] + pl[w, 2] * pos[i, 2] - pl[w, 3]
+        nx, ny, nz = -pl[w, 0], -pl[w, 1], -pl[w, 2]
+        r_star = r_i
+    else:
+        cyl = walls.cylinders
+        q = w - n_planes
+        ex = pos[i, 0] - cyl[q, 0]
+        ey = pos[i, 1] - cyl[q, 1]
+        rho = math.sqrt(ex * ex + ey * ey)
+        gap = rho - cyl[q, 2]
+        nx, ny, nz = 1.0, 0.0, 0.0
+        if rho > 0.0:
+            nx, ny = -ex / rho, -ey / rho
+        r_star = r_i * cyl[q, 2] / (r_i + cyl[q, 2])
+    delta = r_i - gap
+    if delta <= 0.0:
+        for c in range(3):
+            p.wxi[i, w, c] = 0.0
+            p.wft[i, w, c] = 0.0
+        p.wfn[i, w] = 0.0
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    arm = r_i - delta
+    omg = p.omg
+    wx, wy, wz = arm * omg[i, 0], arm * omg[i, 1], arm * omg[i, 2]
+    vx = p.vel[i, 0] + (wy * nz - wz * ny)
+    vy = p.vel[i, 1] + (wz * nx - wx * nz)
+    vz = p.vel[i, 2] + (wx * ny - wy * nx)
+    f_n, ftx, fty, ftz = contact_force(
+        nx, ny, nz, delta, vx, vy, vz, r_star, p.mass[i], params[E_STAR], params[G_STAR],
+        params[C_DAMP], walls.mu[w], p.wxi[i], w, 0, dt)
+    p.wfn[i, w] = f_n
+    p.wft[i, w, 0] = ftx
+    p.wft[i, w, 1] = fty
+    p.wft[i, w, 2] = ftz
+    rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm, walls.mu_r[w], p.inv_inertia, dt)
+    return (delta / r_i, ftx - f_n * nx, fty - f_n * ny, ftz - f_n * nz,
+            arm * (ny * ftz - nz * fty) + rx, arm * (nz * ftx - nx * ftz) + ry,
+            arm * (nx * fty - ny * ftx) + rz)
+
+
+@njit(cache=True)
+def _free_particle_forces(i, kick_dt, p, lst, walls, params, dt, n_walls, worst):
+    """Free particle i: its shares as b, its walls and the kick (see
+    :func:`particle_forces`); returns its largest overlap / radius."""
+    fx, fy, fz = p.frc[i, 0], p.frc[i, 1], p.frc[i, 2]
+    tx, ty, tz = p.trq[i, 0], p.trq[i, 1], p.trq[i, 2]
+    st = lst.state
+    for m in range(lst.rev_first[i], lst.rev_first[i + 1]):
+        k = lst.reverse[m]
+        if lst.touching[k] != 0:
+            fx -= st[k, FORCE]
+            fy -= st[k, FORCE + 1]
+            fz -= st[k, FORCE + 2]
+            tx += st[k, TORQUE_B]
+            ty += st[k, TORQUE_B + 1]
+            tz += st[k, TORQUE_B + 2]
+    for w in range(n_walls):
+        ratio, wfx, wfy, wfz, wtx, wty, wtz = _wall(i, w, p, walls, params, dt)
+        worst = max(worst, ratio)
+        fx += wfx
+        fy += wfy
+        fz += wfz
+        tx += wtx
+        ty += wty
+        tz += wtz
+    p.worst[i] = worst
+    p.frc[i, 0] = fx
+    p.frc[i, 1] = fy
+    p.frc[i, 2] = fz
+    p.trq[i, 0] = tx
+    p.trq[i, 1] = ty
+    p.trq[i, 2] = tz
+    h_m, h_i = kick_dt * p.inv_mass[i], kick_dt * p.inv_inertia[i]
+    p.vel[i, 0] += h_m * fx
+    p.vel[i, 1] += h_m * fy
+    p.vel[i, 2] += h_m * fz
+    p.omg[i, 0] += h_i * tx
+    p.omg[i, 1] += h_i * ty
+    p.omg[i, 2] += h_i * tz
+    return worst
+
+
+@njit(cache=True, parallel=True)
+def particle_forces(n, dt, kick_dt, p, lst, walls, params):
+    """Second force pass: each free particle adds its shares as b of the listed pairs (in
+    list order), then its wall contacts, and is kicked by ``kick_dt`` (a half step; 0 for
+    a force evaluation only). Returns the largest overlap / radius of any particle."""
+    n_walls = walls.mu.shape[0]
+    driven, worst_of, frc, trq = p.driven, p.worst, p.frc, p.trq  # see pair_forces
+    worst_all = 0.0
     for i in prange(n):
-        gx, gy, gz = params[GX], params[GY], params[GZ]
-        e_star, g_star, c_damp = params[E_STAR], params[G_STAR], params[C_DAMP]
-        mu_pp, mur_pp = params[MU_PP], params[MUR_PP]
-        period = params[Y_PERIOD]
-        half_period = 0.5 * period
-        drag = params[DRAG] > 0.0
-        air_rho, air_mu = params[AIR_RHO], params[AIR_MU]
-        n_planes = planes.shape[0]
-        n_cyl = cylinders.shape[0]
-        capacity_k = hid_new.shape[1]
-        hn_new[i] = 0
-        worst[i] = 0.0
-        if driven[i] != 0:
-            for k in range(3):
-                frc[i, k] = 0.0
-                trq[i, k] = 0.0
-            continue
-        m_i = mass[i]
-        r_i = rad[i]
-        fx = m_i * gx
-        fy = m_i * gy
-        fz = m_i * gz
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        if drag:
-            speed = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
-            if speed > 0.0:
-                d = 2.0 * r_i
-                re = air_rho * speed * d / air_mu
-                if re < 1000.0:
-                    f_d = 3.0 * math.pi * air_mu * d * speed * (1.0 + 0.15 * re**0.687)
-                else:
-                    f_d = 0.5 * air_rho * 0.44 * 0.25 * math.pi * d * d * speed * speed
-                fx -= f_d * vel[i, 0] / speed
-                fy -= f_d * vel[i, 1] / speed
-                fz -= f_d * vel[i, 2] / speed
-        nc = 0
-        nxc, nyc, nzc = grid_i[0], grid_i[1], grid_i[2]
-        c = cell_of[i]
-        cx = c % nxc
-        cy = (c // nxc) % nyc
-        cz = c // (nxc * nyc)
-        x_first = max(cx - 1, 0)
-        x_last = min(cx + 1, nxc - 1)
-        y_reach = 0 if nyc == 1 else 1
-        for oz in range(-1, 2):
-            kz = cz + oz
-            if kz < 0 or kz >= nzc:
-                continue
-            for oy in range(-y_reach, y_reach + 1):
-                ky = cy + oy
-                if period > 0.0:
-                    ky = ky % nyc
-                elif ky < 0 or ky >= nyc:
-                    continue
-                row = nxc * (ky + nyc * kz)
-                for idx in range(cell_start[row + x_first], cell_start[row + x_last + 1]):
-                    j = order[idx]
-                    if j == i:
-                        continue
-                    dx = pos[j, 0] - pos[i, 0]
-                    dy = pos[j, 1] - pos[i, 1]
-                    dz = pos[j, 2] - pos[i, 2]
-                    if period > 0.0:
-                        if dy > half_period:
-                            dy -= period
-                        elif dy < -half_period:
-                            dy += period
-                    reach = r_i + rad[j]
-                    dist2 = dx * dx + dy * dy + dz * dz
-                    if dist2 >= reach * reach or dist2 == 0.0:
-                        continue
-                    dist = math.sqrt(dist2)
-                    nx = dx / dist
-                    ny = dy / dist
-                    nz = dz / dist
-                    delta = reach - dist
-                    r_j = rad[j]
-                    ratio = delta / min(r_i, r_j)
-                    if ratio > worst[i]:
-                        worst[i] = ratio
-                    if nc >= capacity_k:
-                        nc += 1
-                        continue
-                    arm_i = r_i - 0.5 * delta
-                    arm_j = r_j - 0.5 * delta
-                    wx = arm_i * omg[i, 0] + arm_j * omg[j, 0]
-                    wy = arm_i * omg[i, 1] + arm_j * omg[j, 1]
-                    wz = arm_i * omg[i, 2] + arm_j * omg[j, 2]
-                    vx = vel[i, 0] - vel[j, 0] + (wy * nz - wz * ny)
-                    vy = vel[i, 1] - vel[j, 1] + (wz * nx - wx * nz)
-                    vz = vel[i, 2] - vel[j, 2] + (wx * ny - wy * nx)
-                    if driven[j] == INLET:
-                        driven[j] = TOUCHED  # released next step
-                    partner = pid[j]
-                    hxi_new[i, nc, 0] = 0.0
-                    hxi_new[i, nc, 1] = 0.0
-                    hxi_new[i, nc, 2] = 0.0
-                    for s in range(hn_old[i]):
-                        if hid_old[i, s] == partner:
-                            hxi_new[i, nc, 0] = hxi_old[i, s, 0]
-                            hxi_new[i, nc, 1] = hxi_old[i, s, 1]
-                            hxi_new[i, nc, 2] = hxi_old[i, s, 2]
-                            break
-                    m_j = mass[j]
-                    r_star = r_i * r_j / (r_i + r_j)
-                    m_star = m_i * m_j / (m_i + m_j)
-                    f_n, ftx, fty, ftz = contact_force(
-                        nx, ny, nz, delta, vx, vy, vz, r_star, m_star, e_star, g_star,
-                        c_damp, mu_pp, hxi_new, i, nc, dt)
-                    hid_new[i, nc] = partner
-                    hfn[i, nc] = f_n
-                    hft[i, nc, 0] = ftx
-                    hft[i, nc, 1] = fty
-                    hft[i, nc, 2] = ftz
-                    nc += 1
-                    rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm_i, mur_pp,
-                                          inv_inertia, dt)
-                    fx, fy, fz, tx, ty, tz = _add_contact(fx, fy, fz, tx, ty, tz, nx, ny, nz, f_n,
-                                                          ftx, fty, ftz, arm_i, rx, ry, rz)
-        hn_new[i] = nc
-        # walls: planes (normal into the particle side) and vertical cylinders
-        for w in range(n_planes + n_cyl):
-            if w < n_planes:
-                gap = (planes[w, 0] * pos[i, 0] + planes[w, 1] * pos[i, 1]
-                       + planes[w, 2] * pos[i, 2] - planes[w, 3])
-                nx = -planes[w, 0]
-                ny = -planes[w, 1]
-                nz = -planes[w, 2]
-                r_star = r_i
-            else:
-                q = w - n_planes
-                ex = pos[i, 0] - cylinders[q, 0]
-                ey = pos[i, 1] - cylinders[q, 1]
-                rho = math.sqrt(ex * ex + ey * ey)
-                gap = rho - cylinders[q, 2]
-                if rho > 0.0:
-                    nx = -ex / rho
-                    ny = -ey / rho
-                else:
-                    nx = 1.0
-                    ny = 0.0
-                nz = 0.0
-                r_star = r_i * cylinders[q, 2] / (r_i + cylinders[q, 2])
-            delta = r_i - gap
-            if delta <= 0.0:
-                wxi[i, w, 0] = 0.0
-                wxi[i, w, 1] = 0.0
-                wxi[i, w, 2] = 0.0
-                wfn[i, w] = 0.0
-                wft[i, w, 0] = 0.0
-                wft[i, w, 1] = 0.0
-                wft[i, w, 2] = 0.0
-                continue
-            ratio = delta / r_i
-            if ratio > worst[i]:
-                worst[i] = ratio
-            arm = r_i - delta
-            wx = arm * omg[i, 0]
-            wy = arm * omg[i, 1]
-            wz = arm * omg[i, 2]
-            vx = vel[i, 0] + (wy * nz - wz * ny)
-            vy = vel[i, 1] + (wz * nx - wx * nz)
-            vz = vel[i, 2] + (wx * ny - wy * nx)
-            f_n, ftx, fty, ftz = contact_force(
-                nx, ny, nz, delta, vx, vy, vz, r_star, m_i, e_star, g_star, c_damp,
-                wall_mu[w], wxi, i, w, dt)
-            wfn[i, w] = f_n
-            wft[i, w, 0] = ftx
-            wft[i, w, 1] = fty
-            wft[i, w, 2] = ftz
-            rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm, wall_mur[w], inv_inertia, dt)
-            fx, fy, fz, tx, ty, tz = _add_contact(fx, fy, fz, tx, ty, tz, nx, ny, nz, f_n,
-                                                  ftx, fty, ftz, arm, rx, ry, rz)
-        frc[i, 0] = fx
-        frc[i, 1] = fy
-        frc[i, 2] = fz
-        trq[i, 0] = tx
-        trq[i, 1] = ty
-        trq[i, 2] = tz
+        worst = worst_of[i]  # its own pairs'
+        if driven[i] == 0:
+            worst = _free_particle_forces(i, kick_dt, p, lst, walls, params, dt, n_walls, worst)
+        else:
+            for c in range(3):
+                frc[i, c] = 0.0
+                trq[i, c] = 0.0
+        worst_all = max(worst_all, worst)
+    return worst_all
 
 
 @njit(cache=True)
 def spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc,
                layer_blocked, row_y, sites, rng, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
-               driven, in_domain, hn_cur, wxi, counters):
+               driven, in_domain, wxi, counters):
     """Advance each inlet layer's conveyor by ``dt`` and append the rows that are due.
 
     Layer k carries rows of ``row_y`` sites spaced ``IN_SPACING`` downslope at speed
@@ -382,7 +439,6 @@ def spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, laye
                 counters[NEXT_ID] += 1
                 driven[i] = INLET
                 in_domain[i] = 0
-                hn_cur[i] = 0
                 for w in range(wxi.shape[1]):
                     for c in range(3):
                         wxi[i, w, c] = 0.0
@@ -390,46 +446,87 @@ def spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, laye
 
 
 @njit(cache=True)
-def _move(src, dst, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid, driven,
-          in_domain, hid, hxi, hn, hfn, hft, wxi, wfn, wft):
-    """Copy particle ``src`` (all fields and its contact state) over particle ``dst``."""
-    for c in range(3):
-        pos[dst, c] = pos[src, c]
-        vel[dst, c] = vel[src, c]
-        omg[dst, c] = omg[src, c]
-        frc[dst, c] = frc[src, c]
-        trq[dst, c] = trq[src, c]
-    rad[dst] = rad[src]
-    mass[dst] = mass[src]
-    inv_mass[dst] = inv_mass[src]
-    inv_inertia[dst] = inv_inertia[src]
-    pid[dst] = pid[src]
-    driven[dst] = driven[src]
-    in_domain[dst] = in_domain[src]
-    hn[dst] = hn[src]
-    for s in range(min(hn[src], hid.shape[1])):
-        hid[dst, s] = hid[src, s]
-        hfn[dst, s] = hfn[src, s]
-        for c in range(3):
-            hxi[dst, s, c] = hxi[src, s, c]
-            hft[dst, s, c] = hft[src, s, c]
-    for w in range(wxi.shape[1]):
-        wfn[dst, w] = wfn[src, w]
-        for c in range(3):
-            wxi[dst, w, c] = wxi[src, w, c]
-            wft[dst, w, c] = wft[src, w, c]
+def _reorder(p, order, m):
+    """Keep particles ``order[:m]``, in that order, in slots 0..m-1 of every array."""
+    keep = order[:m].copy()
+    for arr in literal_unroll(p):
+        arr[:m] = arr[keep]
 
 
 @njit(cache=True)
-def bookkeep(dt, params, counters, masses, pos, vel, omg, frc, trq, rad, mass, inv_mass,
-             inv_inertia, pid, driven, in_domain, hid, hxi, hn, hfn, hft, wxi, wfn, wft,
-             inlet_params, layer_blocked):
+def rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f, grid_i, params,
+            counters, frame):
+    """Drop removed particles, re-sort the arrays by cell when ``RESORT`` steps have
+    passed, and build the half Verlet list (contact history carried over); returns (new
+    list, spare list)."""
+    n = counters[N]
+    period, y_origin, cell = params[Y_PERIOD], params[Y_ORIGIN], params[CELL_SIZE]
+    resort = counters[SINCE_SORT] >= params[RESORT] or counters[LISTED] < 0
+    if resort:
+        build_cells(p.pos, n, cell, period, y_origin, grid_f, grid_i, cell_of, cell_start,
+                    order)
+    m = 0
+    for s in range(n):
+        i = order[s] if resort else s
+        if p.driven[i] != REMOVED:
+            origin[m] = i
+            m += 1
+    if resort or m < n:
+        _reorder(p, origin, m)
+    if resort:
+        counters[SINCE_SORT] = 0
+    counters[N] = m
+    counters[N_GONE] = 0
+    build_cells(p.pos, m, cell, period, y_origin, grid_f, grid_i, cell_of, cell_start, order)
+    old_listed = counters[LISTED]
+    if old_listed < 0:
+        for i in range(m):
+            origin[i] = -1
+    new = build_list(m, p.pos, p.rad, params[SKIN], period, cell_of, cell_start, order, grid_i,
+                     spare, lst, origin, max(old_listed, 0))
+    counters[LISTED] = m
+    counters[BUILDS] += 1
+    mean = np.zeros(3)
+    free = 0
+    for i in range(m):
+        for c in range(3):
+            p.ref[i, c] = p.pos[i, c]
+        if p.driven[i] == 0:
+            free += 1
+            for c in range(3):
+                mean[c] += p.vel[i, c]
+    for c in range(3):
+        frame[FRAME_U + c] = mean[c] / free if free else 0.0
+        frame[FRAME_SHIFT + c] = 0.0
+    return new, lst
+
+
+@njit(cache=True)
+def initial_forces(dt, p, lst, spare, walls, cell_of, cell_start, order, origin, grid_f,
+                   grid_i, params, counters, frame):
+    """List build and forces at the initial state for the first half kick (no tangential
+    displacement is kept from this zero-length step); returns (list, spare)."""
+    lst, spare = rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f, grid_i,
+                         params, counters, frame)
+    n = counters[N]
+    pair_forces(n, dt, p, lst, params)
+    particle_forces(n, dt, 0.0, p, lst, walls, params)
+    for k in range(lst.first[n]):
+        for c in range(3):
+            lst.state[k, XI + c] = 0.0
+    p.wxi[:n] = 0.0
+    return lst, spare
+
+
+@njit(cache=True)
+def bookkeep(dt, p, params, counters, masses, inlet_params, layer_blocked):
     """Release inlet particles at x_min or once a free particle touched them (so a jam
     backing up into the inlet zone is not rammed), mark inlet layers whose entry free
     particles occupy (``layer_blocked``: their rows are skipped), wrap periodic y, count
-    domain entries and exits, and remove particles outside the kept region (compacting
-    the arrays). Flags a non-finite state and any particle moving more than its radius per
-    step (contacts would be missed)."""
+    domain entries and exits, and mark particles outside the kept region ``REMOVED``.
+    Flags a non-finite state and any particle moving more than its radius per step
+    (contacts would be missed)."""
+    pos, vel, driven = p.pos, p.vel, p.driven
     period = params[Y_PERIOD]
     y_origin = params[Y_ORIGIN]
     spacing = inlet_params[IN_SPACING]
@@ -437,15 +534,16 @@ def bookkeep(dt, params, counters, masses, pos, vel, omg, frc, trq, rad, mass, i
     n_layers = layer_blocked.shape[0]
     for k in range(n_layers):
         layer_blocked[k] = 0
-    i = 0
-    while i < counters[N]:
+    for i in range(counters[N]):
+        if driven[i] == REMOVED:
+            continue
         x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
                 and math.isfinite(vel[i, 0] + vel[i, 1] + vel[i, 2])):
             counters[STATUS] = NOT_FINITE
             counters[WHO] = i
             return
-        if (vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2) * dt * dt > rad[i] * rad[i]:
+        if (vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2) * dt * dt > p.rad[i] ** 2:
             counters[STATUS] = TOO_FAST
             counters[WHO] = i
             return
@@ -462,81 +560,68 @@ def bookkeep(dt, params, counters, masses, pos, vel, omg, frc, trq, rad, mass, i
                 and params[KEEP_Z0] <= z <= params[KEEP_Z1])
         inside = (keep and driven[i] == 0 and params[DOM_X0] <= x <= params[DOM_X1]
                   and params[DOM_Y0] <= y <= params[DOM_Y1])
-        if inside and in_domain[i] == 0:
+        if inside and p.in_domain[i] == 0:
             counters[N_ENTERED] += 1
-            masses[MASS_ENTERED] += mass[i]
-            in_domain[i] = 1
-        elif not inside and in_domain[i] != 0:
+            masses[MASS_ENTERED] += p.mass[i]
+            p.in_domain[i] = 1
+        elif not inside and p.in_domain[i] != 0:
             counters[N_LEFT] += 1
-            masses[MASS_LEFT] += mass[i]
-            in_domain[i] = 0
+            masses[MASS_LEFT] += p.mass[i]
+            p.in_domain[i] = 0
         if not keep:
-            last = counters[N] - 1
-            if i != last:
-                _move(last, i, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
-                      driven, in_domain, hid, hxi, hn, hfn, hft, wxi, wfn, wft)
-            counters[N] -= 1
+            driven[i] = REMOVED
             counters[N_REMOVED] += 1
-            continue
-        i += 1
+            counters[N_GONE] += 1
 
 
 @njit(cache=True)
-def check_contacts(n, worst, hn_new, capacity_k, max_overlap, counters):
-    """Flag the first particle whose overlap or contact count exceeds the limits."""
+def _first_overlap(n, worst, max_overlap, counters):
+    """Flag the first particle whose overlap exceeds the limit."""
     for i in range(n):
         if worst[i] > max_overlap:
             counters[STATUS] = OVERLAP
             counters[WHO] = i
             return
-        if hn_new[i] > capacity_k:
-            counters[STATUS] = TOO_MANY_CONTACTS
-            counters[WHO] = i
-            return
 
 
 @njit(cache=True)
-def advance(n_steps, dt, max_spawn, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia,
-            pid, driven, in_domain, worst, hid_a, hxi_a, hn_a, hid_b, hxi_b, hn_b, hfn, hft,
-            current, planes, cylinders, wall_mu, wall_mur, wxi, wfn, wft, cell_size, cell_of,
-            cell_start, order, grid_f, grid_i, params, counters, masses,
-            inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc, layer_blocked,
-            row_y, sites, rng):
+def advance(n_steps, dt, max_spawn, p, lst, spare, walls, cell_of, cell_start, order, origin,
+            grid_f, grid_i, params, counters, floats, inlet_params, layer_z, layer_u,
+            layer_fill, layer_phase, layer_acc, layer_blocked, row_y, sites, rng):
     """Take up to ``n_steps`` steps of ``dt`` s; stops early with a status in ``counters``.
-
-    ``current[0]`` says which contact-list buffer (a: 0, b: 1) holds the present contacts;
-    the other one receives the next step's lists.
-    """
-    capacity = pos.shape[0]
-    capacity_k = hid_a.shape[1]
+    Returns the (possibly rebuilt or grown) (list, spare list)."""
+    capacity = p.pos.shape[0]
+    period = params[Y_PERIOD]
+    half_skin2 = (0.5 * params[SKIN]) ** 2
     counters[STATUS] = OK
     for _ in range(n_steps):
         if inlet_params[IN_ON] != 0.0 and counters[N] + max_spawn > capacity:
-            counters[STATUS] = NEED_CAPACITY
-            return
-        kick_drift(counters[N], dt, pos, vel, omg, frc, trq, inv_mass, inv_inertia, driven)
-        if current[0] == 0:
-            hid_c, hxi_c, hn_c, hid_n, hxi_n, hn_n = hid_a, hxi_a, hn_a, hid_b, hxi_b, hn_b
-        else:
-            hid_c, hxi_c, hn_c, hid_n, hxi_n, hn_n = hid_b, hxi_b, hn_b, hid_a, hxi_a, hn_a
+            if counters[N_GONE] > 0:
+                lst, spare = rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f,
+                                     grid_i, params, counters, floats)
+            if counters[N] + max_spawn > capacity:
+                counters[STATUS] = NEED_CAPACITY
+                return lst, spare
+        moved = kick_drift(counters[N], dt, p, period, floats)
         spawn_rows(dt, inlet_params, layer_z, layer_u, layer_fill, layer_phase, layer_acc,
-                   layer_blocked, row_y, sites, rng, pos, vel, omg, frc, trq, rad, mass, inv_mass, inv_inertia, pid,
-                   driven, in_domain, hn_c, wxi, counters)
-        bookkeep(dt, params, counters, masses, pos, vel, omg, frc, trq, rad, mass, inv_mass,
-                 inv_inertia, pid, driven, in_domain, hid_c, hxi_c, hn_c, hfn, hft, wxi, wfn, wft,
-                 inlet_params, layer_blocked)
+                   layer_blocked, row_y, sites, rng, p.pos, p.vel, p.omg, p.frc, p.trq, p.rad,
+                   p.mass, p.inv_mass, p.inv_inertia, p.pid, p.driven, p.in_domain, p.wxi,
+                   counters)
+        bookkeep(dt, p, params, counters, floats, inlet_params, layer_blocked)
         if counters[STATUS] != OK:
-            return
+            return lst, spare
+        counters[SINCE_SORT] += 1
+        if moved > half_skin2 or counters[N] != counters[LISTED]:
+            lst, spare = rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f,
+                                 grid_i, params, counters, floats)
         n = counters[N]
-        build_cells(pos, n, cell_size, params[Y_PERIOD], params[Y_ORIGIN], grid_f, grid_i,
-                    cell_of, cell_start, order)
-        contact_forces(n, dt, pos, vel, omg, frc, trq, rad, mass, inv_inertia, pid, driven,
-                       cell_of, cell_start, order, grid_f, grid_i, hid_c, hxi_c, hn_c, hid_n,
-                       hxi_n, hn_n, hfn, hft, planes, cylinders, wall_mu, wall_mur, wxi, wfn,
-                       wft, params, worst)
-        current[0] = 1 - current[0]
-        check_contacts(n, worst, hn_n, capacity_k, params[MAX_OVERLAP], counters)
-        if counters[STATUS] != OK:
-            return
-        kick(n, dt, vel, omg, frc, trq, inv_mass, inv_inertia, driven)
+        pair_forces(n, dt, p, lst, params)
+        worst = particle_forces(n, dt, 0.5 * dt, p, lst, walls, params)
+        if worst > params[MAX_OVERLAP]:
+            _first_overlap(n, p.worst, params[MAX_OVERLAP], counters)
+            return lst, spare
         counters[STEPS] += 1
+    if counters[N_GONE] > 0:
+        lst, spare = rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f, grid_i,
+                             params, counters, floats)
+    return lst, spare

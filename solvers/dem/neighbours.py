@@ -1,24 +1,44 @@
-"""Linked-cell neighbour search on a dense grid over the particles' bounding box (O(N)).
+"""Neighbour search: linked cells and the half Verlet list built from them.
 
-Every step the particles are counting-sorted into cubic cells no smaller than the largest
-contact distance, so each contact partner of a particle lies in its own or one of the 26
-adjacent cells. Cells are numbered x fastest, so the three cells adjacent along x are one
-contiguous run of the sorted order: a particle scans 9 runs. The grid spans the bounding
-box of the particles; should it need more than ``max_cells`` cells (a particle flung far
-away) the cells are enlarged until it fits, which stays exact and only costs speed. A
-periodic cross-slope direction wraps the y index; with fewer than three cells across it
-uses a single cell column (every particle within the period is a candidate).
+**Cells.** At each list build the particles are counting-sorted into cubic cells no
+smaller than the largest list distance (2 r_max + skin), so each list partner of a
+particle lies in its own or one of the 26 adjacent cells. Cells are numbered x fastest, so
+the three cells adjacent along x are one contiguous run of the sorted order: a particle
+scans 9 runs. The grid spans the bounding box of the particles; should it need more than
+``max_cells`` cells (a particle flung far away) the cells are enlarged until it fits, which
+stays exact and only costs speed. A periodic cross-slope direction wraps the y index; with
+fewer than three cells across it uses a single cell column (every particle within the
+period is a candidate). Layout of the small state arrays: ``grid_f = (x0, y0, z0, 1/size_x,
+1/size_y, 1/size_z)`` and ``grid_i = (nx, ny, nz)``.
 
-Layout of the small state arrays: ``grid_f = (x0, y0, z0, 1/size_x, 1/size_y, 1/size_z)``
-and ``grid_i = (nx, ny, nz)``.
+**Half Verlet list.** Every pair (a, b), a < b, whose gap is below ``skin`` at the build
+is listed once (layout in :mod:`solvers.dem.fields`); the kernels evaluate each listed
+pair once per step and rebuild the list only when some particle has moved more than half
+the skin, relative to a frame moving at the free particles' mean velocity at the build
+(two particles that each moved less than skin / 2 relative to any common frame cannot
+have closed a gap of more than ``skin``). A build carries every contact's tangential
+history over from the previous list through ``origin`` (the particle's index at the
+previous build), so a re-sort of the arrays loses nothing. Counting and filling are
+parallel over particles, each particle writing only its own pairs, in scan order: the
+list does not depend on the thread count.
 """
 
 from __future__ import annotations
 
-import numpy as np
-from numba import njit
+from collections import namedtuple
 
-__all__ = ["CellGrid", "build_cells"]
+import numpy as np
+from numba import njit, prange
+
+from .fields import FN, FORCE, PAIR_COLUMNS, XI
+
+__all__ = ["CellGrid", "Verlet", "build_cells", "build_list", "new_list"]
+
+Verlet = namedtuple("Verlet", ["first", "partner", "touching", "state", "rev_first", "reverse"])
+"""The half Verlet list (fields in :mod:`solvers.dem.fields`)."""
+
+LIST_GROWTH = 1.25
+"""Spare room given to the list arrays when a build outgrows them."""
 
 GROWTH = 1.26
 """Factor on the cell size when the grid would exceed ``max_cells`` (about 2^(1/3))."""
@@ -93,10 +113,145 @@ def build_cells(pos, n, base_size, period, y_origin, grid_f, grid_i, cell_of, ce
     cell_start[n_cells] = n
 
 
+@njit(cache=True)
+def new_list(n_particles, n_pairs):
+    """An empty half Verlet list with room for ``n_particles`` particles, ``n_pairs`` pairs."""
+    return Verlet(np.zeros(n_particles + 1, dtype=np.int64), np.zeros(n_pairs, dtype=np.int64),
+                  np.zeros(n_pairs, dtype=np.int8), np.zeros((n_pairs, PAIR_COLUMNS)),
+                  np.zeros(n_particles + 1, dtype=np.int64), np.zeros(n_pairs, dtype=np.int64))
+
+
+@njit(cache=True, inline="always")
+def _scan(a, pos, rad, skin, period, cell_of, cell_start, order, grid_i, partner, k0, fill):
+    """Pairs (a, b > a) closer than r_a + r_b + skin, in cell-scan order: their count, and
+    with ``fill`` their b written to ``partner[k0:]``."""
+    half_period = 0.5 * period
+    nxc, nyc, nzc = grid_i[0], grid_i[1], grid_i[2]
+    c = cell_of[a]
+    cx = c % nxc
+    cy = (c // nxc) % nyc
+    cz = c // (nxc * nyc)
+    x_first = max(cx - 1, 0)
+    x_last = min(cx + 1, nxc - 1)
+    y_reach = 0 if nyc == 1 else 1
+    count = 0
+    for oz in range(-1, 2):
+        kz = cz + oz
+        if kz < 0 or kz >= nzc:
+            continue
+        for oy in range(-y_reach, y_reach + 1):
+            ky = cy + oy
+            if period > 0.0:
+                ky = ky % nyc
+            elif ky < 0 or ky >= nyc:
+                continue
+            row = nxc * (ky + nyc * kz)
+            for idx in range(cell_start[row + x_first], cell_start[row + x_last + 1]):
+                b = order[idx]
+                if b <= a:
+                    continue
+                dx = pos[b, 0] - pos[a, 0]
+                dy = pos[b, 1] - pos[a, 1]
+                dz = pos[b, 2] - pos[a, 2]
+                if period > 0.0:
+                    if dy > half_period:
+                        dy -= period
+                    elif dy < -half_period:
+                        dy += period
+                reach = rad[a] + rad[b] + skin
+                if dx * dx + dy * dy + dz * dz < reach * reach:
+                    if fill:
+                        partner[k0 + count] = b
+                    count += 1
+    return count
+
+
+@njit(cache=True)
+def _carry(new, k, a, b, old, origin, old_listed):
+    """Copy pair (a, b)'s contact state from the previous list (zeros if it was not there)."""
+    oa, ob = origin[a], origin[b]
+    lo, hi = min(oa, ob), max(oa, ob)
+    sign = 1.0 if oa < ob else -1.0
+    new.touching[k] = 0
+    for col in range(PAIR_COLUMNS):
+        new.state[k, col] = 0.0
+    if lo < 0 or lo >= old_listed:
+        return
+    for s in range(old.first[lo], old.first[lo + 1]):
+        if old.partner[s] == hi:
+            new.touching[k] = old.touching[s]
+            for c in range(3):
+                new.state[k, XI + c] = sign * old.state[s, XI + c]
+                new.state[k, FORCE + c] = sign * old.state[s, FORCE + c]
+            new.state[k, FN] = old.state[s, FN]
+            return
+
+
+@njit(cache=True, parallel=True)
+def _fill(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, new, old, origin,
+          old_listed):
+    first, partner = new.first, new.partner  # numba drops tuple-attribute writes in prange
+    for a in prange(n):
+        k0 = first[a]
+        _scan(a, pos, rad, skin, period, cell_of, cell_start, order, grid_i, partner, k0, True)
+        for k in range(k0, first[a + 1]):
+            _carry(new, k, a, partner[k], old, origin, old_listed)
+
+
+@njit(cache=True, parallel=True)
+def _count(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, first):
+    first[0] = 0
+    for a in prange(n):
+        first[a + 1] = _scan(a, pos, rad, skin, period, cell_of, cell_start, order, grid_i,
+                             first, 0, False)
+
+
+@njit(cache=True)
+def build_list(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, spare, old,
+               origin, old_listed):
+    """The half Verlet list of particles 0..n-1 (cells already built), written into
+    ``spare`` or, if it is too small, into new arrays; returned.
+
+    ``old`` is the previous list (covering ``old_listed`` particles) and ``origin[i]`` each
+    particle's index in it (-1 for a particle it did not hold): contact states carry over.
+    """
+    new = spare
+    if new.first.shape[0] < n + 1:
+        new = new_list(int(LIST_GROWTH * n) + 16, new.partner.shape[0])
+    _count(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, new.first)
+    for a in range(n):
+        new.first[a + 1] += new.first[a]
+    n_pairs = new.first[n]
+    if n_pairs > new.partner.shape[0]:
+        grown = new_list(0, int(LIST_GROWTH * n_pairs) + 64)
+        new = Verlet(new.first, grown.partner, grown.touching, grown.state, new.rev_first,
+                     grown.reverse)
+    _fill(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, new, old, origin,
+          old_listed)
+    # b's view of the pairs: counting sort by b, a ascending within each b
+    rev_first = new.rev_first
+    for a in range(n + 1):
+        rev_first[a] = 0
+    for k in range(n_pairs):
+        rev_first[new.partner[k] + 1] += 1
+    for a in range(n):
+        rev_first[a + 1] += rev_first[a]
+    for a in range(n):
+        for k in range(new.first[a], new.first[a + 1]):
+            b = new.partner[k]
+            new.reverse[rev_first[b]] = k
+            rev_first[b] += 1
+    for a in range(n, 0, -1):
+        rev_first[a] = rev_first[a - 1]
+    rev_first[0] = 0
+    return new
+
+
 class CellGrid:
     """Scratch arrays of the cell grid for up to ``capacity`` particles.
 
-    ``cell_size`` (m) is the largest contact distance; ``y_period`` the periodic width.
+    ``cell_size`` (m) is the largest list distance (2 r_max + skin); ``y_period`` the
+    periodic width; ``origin`` receives each particle's index before a re-sort.
     """
 
     def __init__(self, capacity: int, cell_size: float, y_period: float | None,
@@ -111,6 +266,7 @@ class CellGrid:
     def resize(self, capacity: int) -> None:
         self.cell_of = np.zeros(capacity, dtype=np.int64)
         self.order = np.zeros(capacity, dtype=np.int64)
+        self.origin = np.zeros(capacity, dtype=np.int64)
         self.cell_start = np.zeros(8 * capacity + 4097, dtype=np.int64)
 
     def build(self, pos: np.ndarray, n: int) -> None:

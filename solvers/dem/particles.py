@@ -4,7 +4,8 @@ The low-level granflow DEM: build it from explicit particles (positions, velocit
 angular velocities, radii), a :class:`solvers.scene.Material`, walls and gravity, then
 ``advance(duration)``. The scene solver (:mod:`solvers.dem.solver`) adds an inlet, an
 outflow and the domain bookkeeping through the optional arguments. Fields are arrays
-per quantity (SI units); the contact model is :mod:`solvers.dem.contact`.
+per quantity (SI units, the table in :mod:`solvers.dem.fields`); the contact model is
+:mod:`solvers.dem.contact`, the neighbour search :mod:`solvers.dem.neighbours`.
 """
 
 from __future__ import annotations
@@ -21,8 +22,9 @@ from ..scene import Material
 from . import kernels as K
 from .config import DT_STABILITY_FRACTION
 from .contact import damping_coefficient, effective_moduli, rayleigh_time
+from .fields import FN, FORCE, Particles, allocate_particles
 from .inlet import InletStream
-from .neighbours import CellGrid
+from .neighbours import CellGrid, new_list
 from .walls import CylinderWall, PlaneWall, wall_arrays
 
 __all__ = ["ParticleSystem", "Box"]
@@ -48,10 +50,9 @@ def idle_threads() -> int:
         return most
     return max(1, min(most, int(round((os.cpu_count() or 1) - load + 1.0))))
 
-_PER_PARTICLE_3 = ("pos", "vel", "omg", "frc", "trq")
-_PER_PARTICLE_1 = ("rad", "mass", "inv_mass", "inv_inertia", "pid", "driven", "in_domain",
-                   "worst", "hn_a", "hn_b")
-_PER_CONTACT = ("hid_a", "hid_b", "hxi_a", "hxi_b", "hfn", "hft", "wxi", "wfn", "wft")
+
+SKIN_FRACTION = 0.2
+"""Default neighbour-list skin as a fraction of the largest particle diameter."""
 
 
 class ParticleSystem:
@@ -73,13 +74,21 @@ class ParticleSystem:
         drag: (air density kg/m^3, air viscosity Pa s) for still-air drag, or None.
         max_overlap_fraction: overlap / radius at which ``advance`` raises.
         max_particles: the arrays never grow beyond this many particles.
-        resort_interval: steps between re-sorts of the arrays by cell.
+        resort_interval: the arrays are re-sorted by cell at the first neighbour-list build
+            this many steps after the last re-sort.
+        skin: neighbour-list skin, m (default ``SKIN_FRACTION`` x the largest diameter):
+            pairs closer than this are listed, and the list is rebuilt once a particle
+            moved half of it.
         seed: seeds the inlet's generator.
         fixed: (n,) bool, particles that move kinematically at their given velocity and
             feel no force (e.g. a rough base of glued particles).
         threads: numba threads for the force and integration loops; None uses one thread
             below ``PARALLEL_MIN_PARTICLES`` particles and otherwise the idle cores at each
             ``advance`` (:func:`idle_threads`). Results do not depend on it.
+
+    The particle arrays (capacity-sized, the first ``n`` in use) are the fields of ``p``
+    (:class:`solvers.dem.fields.Particles`), also readable as attributes (``pos``,
+    ``vel``, ...); the neighbour list is ``pairs``.
     """
 
     def __init__(self, positions, radii, material: Material, *, velocities=None,
@@ -90,7 +99,7 @@ class ParticleSystem:
                  domain: Box | None = None, inlet: InletStream | None = None,
                  drag: tuple[float, float] | None = None, max_overlap_fraction: float = 0.5,
                  max_particles: int = 1_000_000, resort_interval: int = 50, seed: int = 0,
-                 fixed=None, threads: int | None = None):
+                 fixed=None, threads: int | None = None, skin: float | None = None):
         pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         n = len(pos)
         rad = np.asarray(radii, dtype=np.float64).reshape(-1)
@@ -134,9 +143,12 @@ class ParticleSystem:
         self.e_star, self.g_star = e_star, g_star
         self.c_damp = damping_coefficient(material.restitution)
         self.walls = tuple(walls)
-        self.planes, self.cylinders, self.wall_mu, self.wall_mur = wall_arrays(
-            self.walls, material.friction_wall, material.rolling_friction)
-        cell = 2.0 * self.r_max * 1.0001
+        self.wall_arrays = wall_arrays(self.walls, material.friction_wall,
+                                       material.rolling_friction)
+        self.skin = SKIN_FRACTION * 2.0 * self.r_max if skin is None else float(skin)
+        if not (math.isfinite(self.skin) and self.skin > 0.0):
+            raise ValueError(f"skin must be a length > 0 m, got {skin!r}")
+        cell = 2.0 * self.r_max + self.skin
         lo = pos.min(axis=0) if n else np.array([inlet.x_spawn, inlet.y_span[0], 0.0])
         far = _UNBOUNDED_CELLS * cell
         if keep is None:
@@ -162,6 +174,7 @@ class ParticleSystem:
         if drag is not None:
             p[K.DRAG], p[K.AIR_RHO], p[K.AIR_MU] = 1.0, drag[0], drag[1]
         p[K.MAX_OVERLAP] = max_overlap_fraction
+        p[K.SKIN], p[K.CELL_SIZE], p[K.RESORT] = self.skin, cell, self.resort_interval
         p[K.X_RELEASE] = inlet.x_release if inlet is not None else math.inf
         p[K.DOM_X0], p[K.DOM_X1] = domain[0]
         p[K.DOM_Y0], p[K.DOM_Y1] = domain[1]
@@ -169,28 +182,30 @@ class ParticleSystem:
         p[K.KEEP_Y0], p[K.KEEP_Y1] = keep[1]
         p[K.KEEP_Z0], p[K.KEEP_Z1] = keep[2]
         self.counters = np.zeros(K.N_COUNTERS, dtype=np.int64)
-        self.masses = np.zeros(2)
-        self.current = np.zeros(1, dtype=np.int64)
+        self.counters[K.LISTED] = -1
+        self.floats = np.zeros(K.N_FLOATS)
         self.rng = np.array([(int(seed) * 0x2545F4914F6CDD1D + 1) % 2**64], dtype=np.uint64)
         self._inlet_on = inlet is not None
         layers = len(inlet.layer_u) if inlet is not None else 0
         self._layer_phase = np.zeros(layers)
         self._layer_acc = np.zeros(layers)
         self._layer_blocked = np.zeros(layers, dtype=np.int8)
-        self._max_contacts = 16 if self.r_max <= 1.25 * self.r_min else 40
-        self._allocate(max(n, 16))
+        self.p = allocate_particles(max(n, 16), len(self.wall_arrays.mu))
+        self.sites = np.zeros(len(self.inlet.row_y) if self.inlet else 1, dtype=np.int64)
+        self.pairs, self._spare = new_list(len(self.p.pos), 0), new_list(len(self.p.pos), 0)
         self.counters[K.N] = n
         self.counters[K.NEXT_ID] = n
-        self.pos[:n], self.vel[:n], self.omg[:n], self.rad[:n] = pos, vel, omg, rad
-        self.mass[:n] = material.density * 4.0 / 3.0 * math.pi * rad**3
-        self.inv_mass[:n] = 1.0 / self.mass[:n]
-        self.inv_inertia[:n] = 1.0 / (0.4 * self.mass[:n] * rad**2)
-        self.pid[:n] = np.arange(n)
+        q = self.p
+        q.pos[:n], q.vel[:n], q.omg[:n], q.rad[:n] = pos, vel, omg, rad
+        q.mass[:n] = material.density * 4.0 / 3.0 * math.pi * rad**3
+        q.inv_mass[:n] = 1.0 / q.mass[:n]
+        q.inv_inertia[:n] = 1.0 / (0.4 * q.mass[:n] * rad**2)
+        q.pid[:n] = np.arange(n)
         if fixed is not None:
             fixed = np.asarray(fixed, dtype=bool).reshape(-1)
             if fixed.shape != (n,):
                 raise ValueError(f"fixed must have one entry per particle ({n}), got {fixed.shape}")
-            self.driven[:n] = np.where(fixed, K.FIXED, 0)
+            q.driven[:n] = np.where(fixed, K.FIXED, 0)
         self.threads = threads
         self._auto_threads = 1
         self._count_initial_domain()
@@ -198,24 +213,11 @@ class ParticleSystem:
 
     # -- storage ---------------------------------------------------------------
 
-    def _allocate(self, capacity: int) -> None:
-        c, k, w = capacity, self._max_contacts, len(self.wall_mu)
-        shapes = {"pos": (c, 3), "vel": (c, 3), "omg": (c, 3), "frc": (c, 3), "trq": (c, 3),
-                  "rad": (c,), "mass": (c,), "inv_mass": (c,), "inv_inertia": (c,),
-                  "pid": (c,), "driven": (c,), "in_domain": (c,), "worst": (c,),
-                  "hn_a": (c,), "hn_b": (c,), "hid_a": (c, k), "hid_b": (c, k),
-                  "hxi_a": (c, k, 3), "hxi_b": (c, k, 3), "hfn": (c, k), "hft": (c, k, 3),
-                  "wxi": (c, w, 3), "wfn": (c, w), "wft": (c, w, 3)}
-        dtypes = {"pid": np.int64, "hid_a": np.int64, "hid_b": np.int64, "hn_a": np.int64,
-                  "hn_b": np.int64, "driven": np.int8, "in_domain": np.int8}
-        n = int(self.counters[K.N]) if hasattr(self, "pos") else 0
-        for name, shape in shapes.items():
-            new = np.zeros(shape, dtype=dtypes.get(name, np.float64))
-            if n:
-                new[:n] = getattr(self, name)[:n]
-            setattr(self, name, new)
-        self.sites = np.zeros(len(self.inlet.row_y) if self.inlet else 1, dtype=np.int64)
-        self.cells.resize(capacity)
+    def __getattr__(self, name: str):
+        """The particle arrays of ``p`` by field name (``system.pos`` is ``system.p.pos``)."""
+        if name in Particles._fields:
+            return getattr(self.__dict__["p"], name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def _grow(self, needed: int) -> None:
         if needed > self.max_particles:
@@ -223,17 +225,9 @@ class ParticleSystem:
                 f"the run needs more than max_particles={self.max_particles} particles; raise "
                 "max_particles or simulate fewer (particle_scale, lateral_width, fidelity)",
                 t=self.t, where=f"{self.n} particles simulated")
-        self._allocate(min(self.max_particles, max(needed, 2 * len(self.pos))))
-
-    def _resort(self) -> None:
-        """Reorder particles by cell so neighbours sit close in memory."""
-        n = self.n
-        if n < 2:
-            return
-        perm = np.argsort(self.cells.cell_of[:n], kind="stable")
-        for name in _PER_PARTICLE_3 + _PER_PARTICLE_1 + _PER_CONTACT:
-            arr = getattr(self, name)
-            arr[:n] = arr[:n][perm]
+        capacity = min(self.max_particles, max(needed, 2 * len(self.p.pos)))
+        self.p = allocate_particles(capacity, len(self.wall_arrays.mu), self.p, self.n)
+        self.cells.resize(capacity)
 
     # -- stepping ----------------------------------------------------------------
 
@@ -267,16 +261,15 @@ class ParticleSystem:
             self._raise(status, int(self.counters[K.WHO]))
         return done
 
-    def _kernel(self, n_steps, dt, max_spawn, inlet_params, lz, lu, lf, lp, la, ry) -> None:
+    def _cell_arrays(self):
         c = self.cells
-        K.advance(n_steps, dt, max_spawn, self.pos, self.vel, self.omg, self.frc, self.trq,
-                  self.rad, self.mass, self.inv_mass, self.inv_inertia, self.pid, self.driven,
-                  self.in_domain, self.worst, self.hid_a, self.hxi_a, self.hn_a, self.hid_b,
-                  self.hxi_b, self.hn_b, self.hfn, self.hft, self.current, self.planes,
-                  self.cylinders, self.wall_mu, self.wall_mur, self.wxi, self.wfn, self.wft,
-                  c.cell_size, c.cell_of, c.cell_start, c.order, c.grid_f, c.grid_i,
-                  self.params, self.counters, self.masses, inlet_params,
-                  lz, lu, lf, lp, la, self._layer_blocked, ry, self.sites, self.rng)
+        return c.cell_of, c.cell_start, c.order, c.origin, c.grid_f, c.grid_i
+
+    def _kernel(self, n_steps, dt, max_spawn, inlet_params, lz, lu, lf, lp, la, ry) -> None:
+        self.pairs, self._spare = K.advance(
+            n_steps, dt, max_spawn, self.p, self.pairs, self._spare, self.wall_arrays,
+            *self._cell_arrays(), self.params, self.counters, self.floats, inlet_params,
+            lz, lu, lf, lp, la, self._layer_blocked, ry, self.sites, self.rng)
 
     def _raise(self, status: int, i: int) -> None:
         x, y, z = self.pos[i]
@@ -286,8 +279,6 @@ class ParticleSystem:
                    f"{self.params[K.MAX_OVERLAP]:.3g} (contacts too soft for the impact speed: "
                    "raise stiffness_scale or the material's youngs_modulus, or allow more "
                    "with max_overlap_fraction)")
-        elif status == K.TOO_MANY_CONTACTS:
-            msg = f"a particle has more than {self._max_contacts} simultaneous contacts"
         elif status == K.TOO_FAST:
             speed = float(np.linalg.norm(self.vel[i]))
             msg = (f"a particle at {speed:.3g} m/s moves more than its radius in one step of "
@@ -307,25 +298,21 @@ class ParticleSystem:
         self._auto_threads = idle_threads()
         t_end = self.t + duration
         while steps > 0:
-            done = self._run(min(steps, self.resort_interval), dt)
-            steps -= done
-            self._resort()
+            steps -= self._run(steps, dt)
         self.t = t_end
 
     def _compute_forces(self) -> None:
-        """Forces at the initial state (zero-length step), for the first half kick."""
-        c = self.cells
-        n = self.n
-        c.build(self.pos, n)
-        K.contact_forces(n, self.dt, self.pos, self.vel, self.omg, self.frc, self.trq, self.rad,
-                         self.mass, self.inv_inertia, self.pid, self.driven, c.cell_of,
-                         c.cell_start, c.order, c.grid_f, c.grid_i, self.hid_a, self.hxi_a, self.hn_a, self.hid_b,
-                         self.hxi_b, self.hn_b, self.hfn, self.hft, self.planes, self.cylinders,
-                         self.wall_mu, self.wall_mur, self.wxi, self.wfn, self.wft, self.params,
-                         self.worst)
-        self.current[0] = 1
-        self.wxi[:n] = 0.0
-        self.hxi_b[:n] = 0.0
+        """List build and forces at the initial state (zero-length step), for the first
+        half kick."""
+        self.pairs, self._spare = K.initial_forces(
+            self.dt, self.p, self.pairs, self._spare, self.wall_arrays, *self._cell_arrays(),
+            self.params, self.counters, self.floats)
+
+    def _drop_removed(self) -> None:
+        """Drop the particles marked ``REMOVED`` from the arrays (a list build)."""
+        self.pairs, self._spare = K.rebuild(self.p, self.pairs, self._spare,
+                                            *self._cell_arrays(), self.params, self.counters,
+                                            self.floats)
 
     def _count_initial_domain(self) -> None:
         p, n = self.params, self.n
@@ -348,16 +335,12 @@ class ParticleSystem:
             return
         self._inlet_on = on
         if not on:
-            n = self.n
-            keep = ~np.isin(self.driven[:n], (K.INLET, K.TOUCHED))
-            if not keep.all():
-                idx = np.nonzero(keep)[0]
-                m = len(idx)
-                for name in _PER_PARTICLE_3 + _PER_PARTICLE_1 + _PER_CONTACT:
-                    arr = getattr(self, name)
-                    arr[:m] = arr[idx]
-                self.counters[K.N_REMOVED] += n - m
-                self.counters[K.N] = m
+            zone = np.isin(self.driven[:self.n], (K.INLET, K.TOUCHED))
+            if zone.any():
+                self.driven[:self.n][zone] = K.REMOVED
+                self.counters[K.N_REMOVED] += int(zone.sum())
+                self.counters[K.N_GONE] += int(zone.sum())
+                self._drop_removed()
             self._layer_phase[:] = 0.0
             self._layer_acc[:] = 0.0
             self._layer_blocked[:] = 0
@@ -411,34 +394,39 @@ class ParticleSystem:
 
     def domain_mass_flows(self) -> tuple[float, float]:
         """(mass that entered the domain, mass that left it) since the start, kg."""
-        return float(self.masses[K.MASS_ENTERED]), float(self.masses[K.MASS_LEFT])
+        return float(self.floats[K.MASS_ENTERED]), float(self.floats[K.MASS_LEFT])
+
+    @property
+    def list_builds(self) -> int:
+        """Neighbour-list builds so far (the initial one included)."""
+        return int(self.counters[K.BUILDS])
+
+    def neighbour_pairs(self) -> np.ndarray:
+        """(m, 2) particle indices (a < b) of the listed pairs, in list order."""
+        lst, n = self.pairs, self.n
+        first = lst.first[: n + 1]
+        a = np.repeat(np.arange(n), np.diff(first))
+        return np.stack([a, lst.partner[: first[-1]]], axis=1)
 
     def contacts(self) -> dict[str, np.ndarray]:
-        """Particle-particle contacts, each once (i < j by id): ``i``, ``j`` (ids),
-        ``normal_force`` (n, 3) on i (N), ``tangential_force`` (n, 3) on i (N)."""
-        n = self.n
-        hid = self.hid_a if self.current[0] == 0 else self.hid_b
-        hn = self.hn_a if self.current[0] == 0 else self.hn_b
-        index = {int(p): k for k, p in enumerate(self.pid[:n])}
-        rows = []
-        for a in range(n):
-            for s in range(min(int(hn[a]), hid.shape[1])):
-                b = index.get(int(hid[a, s]))
-                if b is None or self.pid[a] > self.pid[b]:
-                    continue
-                d = self.pos[b] - self.pos[a]
-                if self.periodic_y is not None:
-                    period = self.params[K.Y_PERIOD]
-                    d[1] -= period * np.round(d[1] / period)
-                normal = d / np.linalg.norm(d)
-                rows.append((self.pid[a], self.pid[b], -self.hfn[a, s] * normal, self.hft[a, s]))
-        if not rows:
-            z = np.zeros((0, 3))
-            return {"i": np.zeros(0, int), "j": np.zeros(0, int), "normal_force": z,
-                    "tangential_force": z}
-        i, j, fn, ft = zip(*rows, strict=True)
-        return {"i": np.array(i), "j": np.array(j), "normal_force": np.array(fn),
-                "tangential_force": np.array(ft)}
+        """Particle-particle contacts of the last force evaluation, each once (i < j by id):
+        ``i``, ``j`` (ids), ``normal_force`` (n, 3) on i (N), ``tangential_force`` (n, 3)
+        on i (N)."""
+        pairs = self.neighbour_pairs()
+        touching = self.pairs.touching[: len(pairs)] != 0
+        a, b = pairs[touching].T
+        state = self.pairs.state[: len(pairs)][touching]
+        d = self.pos[b] - self.pos[a]
+        if self.periodic_y is not None:
+            period = self.params[K.Y_PERIOD]
+            d[:, 1] -= period * np.round(d[:, 1] / period)
+        normal = d / np.linalg.norm(d, axis=1, keepdims=True)
+        fn = -state[:, FN, None] * normal
+        ft = state[:, FORCE:FORCE + 3] - fn
+        swap = (self.pid[a] > self.pid[b])[:, None]
+        return {"i": np.where(swap[:, 0], self.pid[b], self.pid[a]),
+                "j": np.where(swap[:, 0], self.pid[a], self.pid[b]),
+                "normal_force": np.where(swap, -fn, fn), "tangential_force": np.where(swap, -ft, ft)}
 
     def wall_forces(self) -> dict[str, np.ndarray]:
         """Per particle and wall: ``normal_force`` magnitude (n, n_walls), N, and

@@ -7,12 +7,18 @@ zero friction is a mirror (symmetry) wall.
 
 from __future__ import annotations
 
+from collections import namedtuple
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CylinderWall", "PlaneWall", "wall_arrays"]
+__all__ = ["CylinderWall", "PlaneWall", "WallArrays", "wall_arrays"]
+
+WallArrays = namedtuple("WallArrays", ["planes", "cylinders", "mu", "mu_r"])
+"""The walls as the kernels take them: planes (P, 4): unit normal and normal . point;
+cylinders (Q, 3): x, y, R (m); mu, mu_r (P + Q): sliding and rolling friction, planes
+first."""
 
 
 @dataclass(frozen=True)
@@ -39,9 +45,10 @@ class CylinderWall:
     rolling_friction: float | None = None
 
 
-def wall_arrays(walls: Sequence[PlaneWall | CylinderWall], friction: float, rolling: float):
-    """(planes (P, 4): n and n.point; cylinders (Q, 3): x, y, R; mu (P+Q); mu_r (P+Q)),
-    planes first, as the kernels expect."""
+def wall_arrays(walls: Sequence[PlaneWall | CylinderWall], friction: float,
+                rolling: float) -> WallArrays:
+    """The kernels' :data:`WallArrays` of ``walls``; ``friction`` and ``rolling`` are the
+    material's wall values for walls that give none."""
     planes = [w for w in walls if isinstance(w, PlaneWall)]
     cylinders = [w for w in walls if isinstance(w, CylinderWall)]
     unknown = [w for w in walls if not isinstance(w, PlaneWall | CylinderWall)]
@@ -63,7 +70,7 @@ def wall_arrays(walls: Sequence[PlaneWall | CylinderWall], friction: float, roll
                   dtype=np.float64)
     mu_r = np.array([rolling if w.rolling_friction is None else w.rolling_friction
                      for w in ordered], dtype=np.float64)
-    return (
+    return WallArrays(
         np.array(plane_rows, dtype=np.float64).reshape(-1, 4),
         np.array([[*w.center, w.radius] for w in cylinders], dtype=np.float64).reshape(-1, 3),
         mu,
