@@ -191,7 +191,7 @@ def lammps_on_bed(lmp: str, mpirun: str, ranks: int, steps: int, work: Path) -> 
     if int(procs) != ranks or int(done) != steps:
         raise RuntimeError(f"unexpected LAMMPS run in {log}: {loops[-1]}")
     thermo = re.findall(r"^\s*(\d+)\s+(\S+)\s+(\d+)\s+(\S+)\s+(\S+)\s*$", text, flags=re.M)
-    dt = float(re.search(r"^\s*timestep\s+(\S+)", text, flags=re.M).group(1))
+    dt = float(re.findall(r"^\s*timestep\s+([0-9.eE+-]+)\s*$", text, flags=re.M)[-1])
     builds = re.findall(r"Neighbor list builds = (\d+)", text)[-1]
     return {"rate": int(atoms) * steps / float(seconds), "contacts": float(thermo[-1][4]),
             "dt": dt, "builds": int(builds), "load": os.getloadavg()[0]}

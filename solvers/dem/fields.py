@@ -24,6 +24,7 @@ driven         ()        -            0 free; INLET, TOUCHED, FIXED kinematic; R
 in_domain      ()        -            1 while counted inside the domain box
 worst          ()        -            largest overlap / radius of its own pairs and walls
 ref            (3,)      m            position at the last neighbour-list build
+events         ()        -            bookkeeping events of the step (scratch)
 wxi            (W, 3)    m            tangential displacement of each wall contact
 wfn            (W,)      N            normal force magnitude of each wall contact
 wft            (W, 3)    N            tangential force of each wall contact
@@ -73,6 +74,7 @@ PARTICLE_FIELDS: tuple[tuple[str, tuple, type], ...] = (
     ("in_domain", (), np.int8),
     ("worst", (), np.float64),
     ("ref", (3,), np.float64),
+    ("events", (), np.int8),
     ("wxi", ("W", 3), np.float64),
     ("wfn", ("W",), np.float64),
     ("wft", ("W", 3), np.float64),

@@ -145,17 +145,17 @@ def _rolling(i, omg, nx, ny, nz, f_n, arm, mu_r, inv_inertia, dt):
     return s * px, s * py, s * pz
 
 
-@njit(cache=True)
-def _body_force(i, p, params):
+@njit(cache=True, inline="always")
+def _body_force(i, vel, mass, rad, params):
     """Gravity and (optionally) still-air drag on particle i, N."""
-    m = p.mass[i]
+    m = mass[i]
     fx, fy, fz = m * params[GX], m * params[GY], m * params[GZ]
     if params[DRAG] > 0.0:
-        vx, vy, vz = p.vel[i, 0], p.vel[i, 1], p.vel[i, 2]
+        vx, vy, vz = vel[i, 0], vel[i, 1], vel[i, 2]
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         if speed > 0.0:
             air_rho, air_mu = params[AIR_RHO], params[AIR_MU]
-            d = 2.0 * p.rad[i]
+            d = 2.0 * rad[i]
             re = air_rho * speed * d / air_mu
             if re < 1000.0:
                 f_d = 3.0 * math.pi * air_mu * d * speed * (1.0 + 0.15 * re**0.687)
@@ -167,75 +167,76 @@ def _body_force(i, p, params):
     return fx, fy, fz
 
 
-@njit(cache=True)
-def _pair(a, b, k, p, lst, params, dt):
-    """Evaluate listed pair k = (a, b): store its state and b's share in ``lst`` and
-    return (touching, overlap / smaller radius, force on a (3), torque on a (3))."""
-    pos = p.pos
+@njit(cache=True, inline="always")
+def _pair(a, b, k, pos, vel, omg, rad, mass, inv_inertia, driven, touching, state, params,
+          dt):
+    """Evaluate listed pair k = (a, b): store its state and b's share in ``touching`` and
+    ``state`` and return (touching, overlap / smaller radius, force on a (3), torque on a
+    (3))."""
     dx = pos[b, 0] - pos[a, 0]
     dy = _wrap(pos[b, 1] - pos[a, 1], params[Y_PERIOD])
     dz = pos[b, 2] - pos[a, 2]
-    r_a, r_b = p.rad[a], p.rad[b]
+    r_a, r_b = rad[a], rad[b]
     reach = r_a + r_b
     dist2 = dx * dx + dy * dy + dz * dz
-    st = lst.state
     if dist2 >= reach * reach or dist2 == 0.0:
-        lst.touching[k] = 0
-        for c in range(PAIR_COLUMNS):
-            st[k, c] = 0.0
+        if touching[k] != 0:
+            touching[k] = 0
+            for c in range(PAIR_COLUMNS):
+                state[k, c] = 0.0
         return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     dist = math.sqrt(dist2)
     nx, ny, nz = dx / dist, dy / dist, dz / dist
     delta = reach - dist
     arm_a = r_a - 0.5 * delta
     arm_b = r_b - 0.5 * delta
-    omg, vel = p.omg, p.vel
     wx = arm_a * omg[a, 0] + arm_b * omg[b, 0]
     wy = arm_a * omg[a, 1] + arm_b * omg[b, 1]
     wz = arm_a * omg[a, 2] + arm_b * omg[b, 2]
     vx = vel[a, 0] - vel[b, 0] + (wy * nz - wz * ny)
     vy = vel[a, 1] - vel[b, 1] + (wz * nx - wx * nz)
     vz = vel[a, 2] - vel[b, 2] + (wx * ny - wy * nx)
-    m_a, m_b = p.mass[a], p.mass[b]
+    m_a, m_b = mass[a], mass[b]
     f_n, ftx, fty, ftz = contact_force(
         nx, ny, nz, delta, vx, vy, vz, r_a * r_b / reach, m_a * m_b / (m_a + m_b),
-        params[E_STAR], params[G_STAR], params[C_DAMP], params[MU_PP], st, k, XI, dt)
+        params[E_STAR], params[G_STAR], params[C_DAMP], params[MU_PP], state, k, XI, dt)
     fx, fy, fz = ftx - f_n * nx, fty - f_n * ny, ftz - f_n * nz
     # n x f_t: the tangential force's torque per unit arm, the same on a and on b
     cx = ny * ftz - nz * fty
     cy = nz * ftx - nx * ftz
     cz = nx * fty - ny * ftx
     mur = params[MUR_PP]
-    ta = tb = (0.0, 0.0, 0.0)
-    if p.driven[a] == 0:
-        ta = _rolling(a, omg, nx, ny, nz, f_n, arm_a, mur, p.inv_inertia, dt)
-    if p.driven[b] == 0:
-        tb = _rolling(b, omg, nx, ny, nz, f_n, arm_b, mur, p.inv_inertia, dt)
-    lst.touching[k] = 1
-    st[k, FORCE] = fx
-    st[k, FORCE + 1] = fy
-    st[k, FORCE + 2] = fz
-    st[k, TORQUE_B] = arm_b * cx + tb[0]
-    st[k, TORQUE_B + 1] = arm_b * cy + tb[1]
-    st[k, TORQUE_B + 2] = arm_b * cz + tb[2]
-    st[k, FN] = f_n
+    tax = tay = taz = tbx = tby = tbz = 0.0
+    if driven[a] == 0:
+        tax, tay, taz = _rolling(a, omg, nx, ny, nz, f_n, arm_a, mur, inv_inertia, dt)
+    if driven[b] == 0:
+        tbx, tby, tbz = _rolling(b, omg, nx, ny, nz, f_n, arm_b, mur, inv_inertia, dt)
+    touching[k] = 1
+    state[k, FORCE] = fx
+    state[k, FORCE + 1] = fy
+    state[k, FORCE + 2] = fz
+    state[k, TORQUE_B] = arm_b * cx + tbx
+    state[k, TORQUE_B + 1] = arm_b * cy + tby
+    state[k, TORQUE_B + 2] = arm_b * cz + tbz
+    state[k, FN] = f_n
     return (True, delta / min(r_a, r_b), fx, fy, fz,
-            arm_a * cx + ta[0], arm_a * cy + ta[1], arm_a * cz + ta[2])
+            arm_a * cx + tax, arm_a * cy + tay, arm_a * cz + taz)
 
 
 @njit(cache=True, parallel=True)
 def pair_forces(n, dt, p, lst, params):
     """First force pass: body forces and every listed pair, evaluated once by its first
     particle a (a's force and torque in ``p.frc``/``p.trq``, b's share in the list)."""
-    # fields are unpacked before the parallel loop: numba drops writes made through a
+    # the fields are unpacked before the parallel loop: numba drops writes made through a
     # named tuple's attribute inside a prange body
+    pos, vel, omg, rad, mass, inv_inertia = p.pos, p.vel, p.omg, p.rad, p.mass, p.inv_inertia
     driven, worst_of, frc, trq = p.driven, p.worst, p.frc, p.trq
-    first, partner, touching = lst.first, lst.partner, lst.touching
+    first, partner, touching, state = lst.first, lst.partner, lst.touching, lst.state
     for a in prange(n):
         da = driven[a]
         fx = fy = fz = tx = ty = tz = 0.0
         if da == 0:
-            fx, fy, fz = _body_force(a, p, params)
+            fx, fy, fz = _body_force(a, vel, mass, rad, params)
         worst = 0.0
         for k in range(first[a], first[a + 1]):
             b = partner[k]
@@ -243,7 +244,9 @@ def pair_forces(n, dt, p, lst, params):
             if (da != 0 and db != 0) or da == REMOVED or db == REMOVED:
                 touching[k] = 0
                 continue
-            hit, ratio, pfx, pfy, pfz, ptx, pty, ptz = _pair(a, b, k, p, lst, params, dt)
+            hit, ratio, pfx, pfy, pfz, ptx, pty, ptz = _pair(
+                a, b, k, pos, vel, omg, rad, mass, inv_inertia, driven, touching, state,
+                params, dt)
             if not hit:
                 continue
             worst = max(worst, ratio)
@@ -266,94 +269,52 @@ def pair_forces(n, dt, p, lst, params):
         trq[a, 2] = tz
 
 
-@njit(cache=True)
-def _wall(i, w, p, walls, params, dt):
+@njit(cache=True, inline="always")
+def _wall(i, w, pos, vel, omg, rad, mass, inv_inertia, wxi, wfn, wft, planes, cylinders,
+          mu, mu_r, params, dt):
     """Particle i against wall w (planes first, then cylinders): stores the wall contact's
     state and returns (overlap / radius, force (3), torque (3)), zeros when apart."""
-    pos, r_i = p.pos, p.rad[i]
-    n_planes = walls.planes.shape[0]
+    r_i = rad[i]
+    n_planes = planes.shape[0]
     if w < n_planes:
-        pl = walls.planes
-        gap = pl[w, 0] * pos[i, 0] + pl[w, 1] * pos[i, 1] + pl[w, 2] * pos[i, 2] - pl[w, 3]
-        nx, ny, nz = -pl[w, 0], -pl[w, 1], -pl[w, 2]
+        gap = (planes[w, 0] * pos[i, 0] + planes[w, 1] * pos[i, 1] + planes[w, 2] * pos[i, 2]
+               - planes[w, 3])
+        nx, ny, nz = -planes[w, 0], -planes[w, 1], -planes[w, 2]
         r_star = r_i
     else:
-        cyl = walls.cylinders
         q = w - n_planes
-        ex = pos[i, 0] - cyl[q, 0]
-        ey = pos[i, 1] - cyl[q, 1]
+        ex = pos[i, 0] - cylinders[q, 0]
+        ey = pos[i, 1] - cylinders[q, 1]
         rho = math.sqrt(ex * ex + ey * ey)
-        gap = rho - cyl[q, 2]
+        gap = rho - cylinders[q, 2]
         nx, ny, nz = 1.0, 0.0, 0.0
         if rho > 0.0:
             nx, ny = -ex / rho, -ey / rho
-        r_star = r_i * cyl[q, 2] / (r_i + cyl[q, 2])
+        r_star = r_i * cylinders[q, 2] / (r_i + cylinders[q, 2])
     delta = r_i - gap
     if delta <= 0.0:
-        for c in range(3):
-            p.wxi[i, w, c] = 0.0
-            p.wft[i, w, c] = 0.0
-        p.wfn[i, w] = 0.0
+        if wfn[i, w] != 0.0 or wxi[i, w, 0] != 0.0 or wxi[i, w, 1] != 0.0 or wxi[i, w, 2] != 0.0:
+            for c in range(3):
+                wxi[i, w, c] = 0.0
+                wft[i, w, c] = 0.0
+            wfn[i, w] = 0.0
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     arm = r_i - delta
-    omg = p.omg
     wx, wy, wz = arm * omg[i, 0], arm * omg[i, 1], arm * omg[i, 2]
-    vx = p.vel[i, 0] + (wy * nz - wz * ny)
-    vy = p.vel[i, 1] + (wz * nx - wx * nz)
-    vz = p.vel[i, 2] + (wx * ny - wy * nx)
+    vx = vel[i, 0] + (wy * nz - wz * ny)
+    vy = vel[i, 1] + (wz * nx - wx * nz)
+    vz = vel[i, 2] + (wx * ny - wy * nx)
     f_n, ftx, fty, ftz = contact_force(
-        nx, ny, nz, delta, vx, vy, vz, r_star, p.mass[i], params[E_STAR], params[G_STAR],
-        params[C_DAMP], walls.mu[w], p.wxi[i], w, 0, dt)
-    p.wfn[i, w] = f_n
-    p.wft[i, w, 0] = ftx
-    p.wft[i, w, 1] = fty
-    p.wft[i, w, 2] = ftz
-    rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm, walls.mu_r[w], p.inv_inertia, dt)
+        nx, ny, nz, delta, vx, vy, vz, r_star, mass[i], params[E_STAR], params[G_STAR],
+        params[C_DAMP], mu[w], wxi[i], w, 0, dt)
+    wfn[i, w] = f_n
+    wft[i, w, 0] = ftx
+    wft[i, w, 1] = fty
+    wft[i, w, 2] = ftz
+    rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm, mu_r[w], inv_inertia, dt)
     return (delta / r_i, ftx - f_n * nx, fty - f_n * ny, ftz - f_n * nz,
             arm * (ny * ftz - nz * fty) + rx, arm * (nz * ftx - nx * ftz) + ry,
             arm * (nx * fty - ny * ftx) + rz)
-
-
-@njit(cache=True)
-def _free_particle_forces(i, kick_dt, p, lst, walls, params, dt, n_walls, worst):
-    """Free particle i: its shares as b, its walls and the kick (see
-    :func:`particle_forces`); returns its largest overlap / radius."""
-    fx, fy, fz = p.frc[i, 0], p.frc[i, 1], p.frc[i, 2]
-    tx, ty, tz = p.trq[i, 0], p.trq[i, 1], p.trq[i, 2]
-    st = lst.state
-    for m in range(lst.rev_first[i], lst.rev_first[i + 1]):
-        k = lst.reverse[m]
-        if lst.touching[k] != 0:
-            fx -= st[k, FORCE]
-            fy -= st[k, FORCE + 1]
-            fz -= st[k, FORCE + 2]
-            tx += st[k, TORQUE_B]
-            ty += st[k, TORQUE_B + 1]
-            tz += st[k, TORQUE_B + 2]
-    for w in range(n_walls):
-        ratio, wfx, wfy, wfz, wtx, wty, wtz = _wall(i, w, p, walls, params, dt)
-        worst = max(worst, ratio)
-        fx += wfx
-        fy += wfy
-        fz += wfz
-        tx += wtx
-        ty += wty
-        tz += wtz
-    p.worst[i] = worst
-    p.frc[i, 0] = fx
-    p.frc[i, 1] = fy
-    p.frc[i, 2] = fz
-    p.trq[i, 0] = tx
-    p.trq[i, 1] = ty
-    p.trq[i, 2] = tz
-    h_m, h_i = kick_dt * p.inv_mass[i], kick_dt * p.inv_inertia[i]
-    p.vel[i, 0] += h_m * fx
-    p.vel[i, 1] += h_m * fy
-    p.vel[i, 2] += h_m * fz
-    p.omg[i, 0] += h_i * tx
-    p.omg[i, 1] += h_i * ty
-    p.omg[i, 2] += h_i * tz
-    return worst
 
 
 @njit(cache=True, parallel=True)
@@ -361,17 +322,56 @@ def particle_forces(n, dt, kick_dt, p, lst, walls, params):
     """Second force pass: each free particle adds its shares as b of the listed pairs (in
     list order), then its wall contacts, and is kicked by ``kick_dt`` (a half step; 0 for
     a force evaluation only). Returns the largest overlap / radius of any particle."""
-    n_walls = walls.mu.shape[0]
-    driven, worst_of, frc, trq = p.driven, p.worst, p.frc, p.trq  # see pair_forces
+    pos, vel, omg, rad, mass, inv_inertia = p.pos, p.vel, p.omg, p.rad, p.mass, p.inv_inertia
+    driven, worst_of, frc, trq, inv_mass = p.driven, p.worst, p.frc, p.trq, p.inv_mass
+    wxi, wfn, wft = p.wxi, p.wfn, p.wft  # unpacked: see pair_forces
+    rev_first, reverse, touching, state = lst.rev_first, lst.reverse, lst.touching, lst.state
+    planes, cylinders, mu, mu_r = walls.planes, walls.cylinders, walls.mu, walls.mu_r
+    n_walls = mu.shape[0]
     worst_all = 0.0
     for i in prange(n):
         worst = worst_of[i]  # its own pairs'
-        if driven[i] == 0:
-            worst = _free_particle_forces(i, kick_dt, p, lst, walls, params, dt, n_walls, worst)
-        else:
+        if driven[i] != 0:
             for c in range(3):
                 frc[i, c] = 0.0
                 trq[i, c] = 0.0
+        else:
+            fx, fy, fz = frc[i, 0], frc[i, 1], frc[i, 2]
+            tx, ty, tz = trq[i, 0], trq[i, 1], trq[i, 2]
+            for m in range(rev_first[i], rev_first[i + 1]):
+                k = reverse[m]
+                if touching[k] != 0:
+                    fx -= state[k, FORCE]
+                    fy -= state[k, FORCE + 1]
+                    fz -= state[k, FORCE + 2]
+                    tx += state[k, TORQUE_B]
+                    ty += state[k, TORQUE_B + 1]
+                    tz += state[k, TORQUE_B + 2]
+            for w in range(n_walls):
+                ratio, wfx, wfy, wfz, wtx, wty, wtz = _wall(
+                    i, w, pos, vel, omg, rad, mass, inv_inertia, wxi, wfn, wft, planes,
+                    cylinders, mu, mu_r, params, dt)
+                worst = max(worst, ratio)
+                fx += wfx
+                fy += wfy
+                fz += wfz
+                tx += wtx
+                ty += wty
+                tz += wtz
+            worst_of[i] = worst
+            frc[i, 0] = fx
+            frc[i, 1] = fy
+            frc[i, 2] = fz
+            trq[i, 0] = tx
+            trq[i, 1] = ty
+            trq[i, 2] = tz
+            h_m, h_i = kick_dt * inv_mass[i], kick_dt * inv_inertia[i]
+            vel[i, 0] += h_m * fx
+            vel[i, 1] += h_m * fy
+            vel[i, 2] += h_m * fz
+            omg[i, 0] += h_i * tx
+            omg[i, 1] += h_i * ty
+            omg[i, 2] += h_i * tz
         worst_all = max(worst_all, worst)
     return worst_all
 
@@ -518,6 +518,57 @@ def initial_forces(dt, p, lst, spare, walls, cell_of, cell_start, order, origin,
     return lst, spare
 
 
+ENTERED, LEFT, GONE, BAD = 1, 2, 4, 8
+"""Bookkeeping events of a particle in one step (bits of ``events``)."""
+
+
+@njit(cache=True, parallel=True)
+def _mark(n, dt, p, params, inlet_params, layer_blocked, events):
+    """The per-particle part of :func:`bookkeep`, in parallel: returns whether any particle
+    is non-finite or too fast, and writes each particle's events."""
+    pos, vel, rad, driven, in_domain = p.pos, p.vel, p.rad, p.driven, p.in_domain
+    period = params[Y_PERIOD]
+    y_origin = params[Y_ORIGIN]
+    spacing = inlet_params[IN_SPACING]
+    entry = inlet_params[IN_X_SPAWN] + 1.5 * spacing
+    n_layers = layer_blocked.shape[0]
+    bad = 0
+    for i in prange(n):
+        ev = 0
+        d = driven[i]
+        if d != REMOVED:
+            x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
+            v2 = vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2
+            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
+                    and math.isfinite(v2)) or v2 * dt * dt > rad[i] ** 2:
+                ev = BAD
+            else:
+                if period > 0.0 and not (y_origin <= y < y_origin + period):
+                    y = y_origin + (y - y_origin) % period
+                    pos[i, 1] = y
+                if d == TOUCHED or (d == INLET and x >= params[X_RELEASE]):
+                    d = 0
+                    driven[i] = 0
+                if d == 0 and n_layers > 0 and x < entry:
+                    k = int(z / spacing)
+                    for kk in range(max(k - 1, 0), min(k + 2, n_layers)):
+                        layer_blocked[kk] = 1  # only ever set to 1 here: order-free
+                keep = (params[KEEP_X0] <= x <= params[KEEP_X1]
+                        and params[KEEP_Y0] <= y <= params[KEEP_Y1]
+                        and params[KEEP_Z0] <= z <= params[KEEP_Z1])
+                inside = (keep and d == 0 and params[DOM_X0] <= x <= params[DOM_X1]
+                          and params[DOM_Y0] <= y <= params[DOM_Y1])
+                if inside and in_domain[i] == 0:
+                    ev = ENTERED
+                elif not inside and in_domain[i] != 0:
+                    ev = LEFT
+                if not keep:
+                    ev |= GONE
+        events[i] = ev
+        bad = max(bad, ev & BAD)
+    return bad != 0
+
+
 @njit(cache=True)
 def bookkeep(dt, p, params, counters, masses, inlet_params, layer_blocked):
     """Release inlet particles at x_min or once a free particle touched them (so a jam
@@ -525,51 +576,32 @@ def bookkeep(dt, p, params, counters, masses, inlet_params, layer_blocked):
     particles occupy (``layer_blocked``: their rows are skipped), wrap periodic y, count
     domain entries and exits, and mark particles outside the kept region ``REMOVED``.
     Flags a non-finite state and any particle moving more than its radius per step
-    (contacts would be missed)."""
-    pos, vel, driven = p.pos, p.vel, p.driven
-    period = params[Y_PERIOD]
-    y_origin = params[Y_ORIGIN]
-    spacing = inlet_params[IN_SPACING]
-    entry = inlet_params[IN_X_SPAWN] + 1.5 * spacing
-    n_layers = layer_blocked.shape[0]
-    for k in range(n_layers):
-        layer_blocked[k] = 0
-    for i in range(counters[N]):
-        if driven[i] == REMOVED:
+    (contacts would be missed). The counts and masses are summed in index order."""
+    layer_blocked[:] = 0
+    n = counters[N]
+    events = p.events
+    if _mark(n, dt, p, params, inlet_params, layer_blocked, events):
+        for i in range(n):
+            if events[i] & BAD:
+                v = p.vel[i]
+                finite = math.isfinite(p.pos[i, 0] + p.pos[i, 1] + p.pos[i, 2] + v[0] + v[1] + v[2])
+                counters[STATUS] = TOO_FAST if finite else NOT_FINITE
+                counters[WHO] = i
+                return
+    for i in range(n):
+        ev = events[i]
+        if ev == 0:
             continue
-        x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
-                and math.isfinite(vel[i, 0] + vel[i, 1] + vel[i, 2])):
-            counters[STATUS] = NOT_FINITE
-            counters[WHO] = i
-            return
-        if (vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2) * dt * dt > p.rad[i] ** 2:
-            counters[STATUS] = TOO_FAST
-            counters[WHO] = i
-            return
-        if period > 0.0:
-            y = y_origin + (y - y_origin) % period
-            pos[i, 1] = y
-        if driven[i] == TOUCHED or (driven[i] == INLET and x >= params[X_RELEASE]):
-            driven[i] = 0
-        if driven[i] == 0 and n_layers > 0 and x < entry:
-            k = int(z / spacing)
-            for kk in range(max(k - 1, 0), min(k + 2, n_layers)):
-                layer_blocked[kk] = 1
-        keep = (params[KEEP_X0] <= x <= params[KEEP_X1] and params[KEEP_Y0] <= y <= params[KEEP_Y1]
-                and params[KEEP_Z0] <= z <= params[KEEP_Z1])
-        inside = (keep and driven[i] == 0 and params[DOM_X0] <= x <= params[DOM_X1]
-                  and params[DOM_Y0] <= y <= params[DOM_Y1])
-        if inside and p.in_domain[i] == 0:
+        if ev & ENTERED:
             counters[N_ENTERED] += 1
             masses[MASS_ENTERED] += p.mass[i]
             p.in_domain[i] = 1
-        elif not inside and p.in_domain[i] != 0:
+        elif ev & LEFT:
             counters[N_LEFT] += 1
             masses[MASS_LEFT] += p.mass[i]
             p.in_domain[i] = 0
-        if not keep:
-            driven[i] = REMOVED
+        if ev & GONE:
+            p.driven[i] = REMOVED
             counters[N_REMOVED] += 1
             counters[N_GONE] += 1
 

@@ -166,36 +166,41 @@ def _scan(a, pos, rad, skin, period, cell_of, cell_start, order, grid_i, partner
     return count
 
 
-@njit(cache=True)
-def _carry(new, k, a, b, old, origin, old_listed):
-    """Copy pair (a, b)'s contact state from the previous list (zeros if it was not there)."""
+@njit(cache=True, inline="always")
+def _carry(k, a, b, touching, state, old_first, old_partner, old_touching, old_state, origin,
+           old_listed):
+    """Copy pair k = (a, b)'s contact state from the previous list (zeros if not there)."""
     oa, ob = origin[a], origin[b]
     lo, hi = min(oa, ob), max(oa, ob)
     sign = 1.0 if oa < ob else -1.0
-    new.touching[k] = 0
+    touching[k] = 0
     for col in range(PAIR_COLUMNS):
-        new.state[k, col] = 0.0
+        state[k, col] = 0.0
     if lo < 0 or lo >= old_listed:
         return
-    for s in range(old.first[lo], old.first[lo + 1]):
-        if old.partner[s] == hi:
-            new.touching[k] = old.touching[s]
+    for s in range(old_first[lo], old_first[lo + 1]):
+        if old_partner[s] == hi:
+            touching[k] = old_touching[s]
             for c in range(3):
-                new.state[k, XI + c] = sign * old.state[s, XI + c]
-                new.state[k, FORCE + c] = sign * old.state[s, FORCE + c]
-            new.state[k, FN] = old.state[s, FN]
+                state[k, XI + c] = sign * old_state[s, XI + c]
+                state[k, FORCE + c] = sign * old_state[s, FORCE + c]
+            state[k, FN] = old_state[s, FN]
             return
 
 
 @njit(cache=True, parallel=True)
 def _fill(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, new, old, origin,
           old_listed):
-    first, partner = new.first, new.partner  # numba drops tuple-attribute writes in prange
+    # unpacked before the loop: numba drops writes through a named tuple's attribute there
+    first, partner, touching, state = new.first, new.partner, new.touching, new.state
+    old_first, old_partner, old_touching, old_state = (old.first, old.partner, old.touching,
+                                                       old.state)
     for a in prange(n):
         k0 = first[a]
         _scan(a, pos, rad, skin, period, cell_of, cell_start, order, grid_i, partner, k0, True)
         for k in range(k0, first[a + 1]):
-            _carry(new, k, a, partner[k], old, origin, old_listed)
+            _carry(k, a, partner[k], touching, state, old_first, old_partner, old_touching,
+                   old_state, origin, old_listed)
 
 
 @njit(cache=True, parallel=True)
