@@ -158,11 +158,12 @@ def granflow_on_bed(bed, threads: int, steps: int) -> dict[str, float]:
     system = shared_bed(bed, threads)
     system.advance(WARM_STEPS * system.dt)
     builds = system.list_builds
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     system.advance(steps * system.dt)
-    wall = time.perf_counter() - start
-    return {"rate": system.n * steps / wall, "contacts": 2.0 * len(system.contacts()["i"]) / system.n,
-            "dt": system.dt, "builds": system.list_builds - builds, "load": os.getloadavg()[0]}
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    return {"rate": system.n * steps / wall, "cpu_rate": system.n * steps / cpu,
+            "contacts": 2.0 * len(system.contacts()["i"]) / system.n, "dt": system.dt,
+            "builds": system.list_builds - builds, "load": os.getloadavg()[0]}
 
 
 def find_lammps(lmp: str | None, mpirun: str | None) -> tuple[str, str] | None:
@@ -193,7 +194,9 @@ def lammps_on_bed(lmp: str, mpirun: str, ranks: int, steps: int, work: Path) -> 
     thermo = re.findall(r"^\s*(\d+)\s+(\S+)\s+(\d+)\s+(\S+)\s+(\S+)\s*$", text, flags=re.M)
     dt = float(re.findall(r"^\s*timestep\s+([0-9.eE+-]+)\s*$", text, flags=re.M)[-1])
     builds = re.findall(r"Neighbor list builds = (\d+)", text)[-1]
-    return {"rate": int(atoms) * steps / float(seconds), "contacts": float(thermo[-1][4]),
+    cpu_use = float(re.findall(r"^([0-9.]+)% CPU use with", text, flags=re.M)[-1]) / 100.0
+    rate = int(atoms) * steps / float(seconds)
+    return {"rate": rate, "cpu_rate": rate / (ranks * cpu_use), "contacts": float(thermo[-1][4]),
             "dt": dt, "builds": int(builds), "load": os.getloadavg()[0]}
 
 
@@ -223,6 +226,7 @@ def side_by_side(args) -> str | None:
                     results.setdefault((code, cores), []).append(res)
                     print(f"round {r + 1} {code:8s} {cores} core(s): {res['rate'] / 1e6:.2f} M "
                           f"particle-steps/s, {res['contacts']:.2f} contacts/particle, "
+                          f"({res['cpu_rate'] / 1e6:.2f} M per CPU second), "
                           f"{res['builds']} list builds, load {res['load']:.1f}", flush=True)
     rows = []
     for cores in (1, 2):
@@ -237,13 +241,15 @@ def side_by_side(args) -> str | None:
             loads = ", ".join(f"{r['load']:.1f}" for r in rs)
             ratio = (f"{med['granflow'] / med['LAMMPS']:.2f}x (rounds: "
                      + ", ".join(f"{x:.2f}" for x in ratios) + ")") if code == "granflow" else ""
+            cpu = statistics.median(r["cpu_rate"] for r in rs)
             rows.append(f"| {cores} | {code} ({how}) | {med[code] / 1e6:.2f} | {rates} | "
+                        f"{cpu / 1e6:.2f} | "
                         f"{statistics.median(r['contacts'] for r in rs):.2f} | {rs[0]['dt']:.3g} | "
                         f"{statistics.median(r['builds'] for r in rs):.0f} | {loads} | {ratio} |")
     table = "\n".join([
-        "| cores | code | M particle-steps/s (median) | per round | contacts / particle | "
-        "dt (s) | list builds | load average (1 min) | granflow / LAMMPS |",
-        "|---:|---|---:|---|---:|---:|---:|---|---|", *rows])
+        "| cores | code | M particle-steps/s (median) | per round | per CPU second | "
+        "contacts / particle | dt (s) | list builds | load average (1 min) | granflow / LAMMPS |",
+        "|---:|---|---:|---|---:|---:|---:|---:|---|---|", *rows])
     return f"""
 `.venv/bin/python benchmarks/dem_throughput.py --lammps --rounds {args.rounds}` on {machine()}.
 LAMMPS {lammps_version(lmp)} from PyPI (`pip install "lammps[mpi]"`, its own venv).
@@ -255,7 +261,9 @@ material, flowing on a flat base at 40 degrees), LAMMPS with `in.side_by_side` +
 {WARM_STEPS} warm-up then {args.lammps_steps} timed steps each; the two codes run
 alternately, {args.rounds} rounds, each figure with the load average it was measured at
 (the machine is shared with other jobs, so the per-round ratios matter more than the
-absolute rates):
+absolute rates). "Per CPU second" divides by the CPU time the run got (LAMMPS: loop time x
+ranks x its reported CPU use; granflow: the process's CPU time), a rough load-independent
+figure; the targets are on the wall-clock rates:
 
 {table}
 """

@@ -518,60 +518,58 @@ def initial_forces(dt, p, lst, spare, walls, cell_of, cell_start, order, origin,
     return lst, spare
 
 
-ENTERED, LEFT, GONE, BAD = 1, 2, 4, 8
+ENTERED, LEFT, GONE, BAD, RELEASED = 1, 2, 4, 8, 16
 """Bookkeeping events of a particle in one step (bits of ``events``)."""
 
 
 @njit(cache=True, parallel=True)
 def _mark(n, dt, p, params, inlet_params, layer_blocked, events):
-    """The per-particle part of :func:`bookkeep`, in parallel: returns whether any particle
-    is non-finite or too fast, and writes each particle's events."""
+    """The per-particle part of :func:`bookkeep`, in parallel: wraps y, writes each
+    particle's events and returns whether any particle is non-finite or too fast. (Writes
+    other than ``events`` and the wrapped y are left to the serial pass: numba miscompiled
+    a release written here.)"""
     pos, vel, rad, driven, in_domain = p.pos, p.vel, p.rad, p.driven, p.in_domain
+    period, y_origin, x_release = params[Y_PERIOD], params[Y_ORIGIN], params[X_RELEASE]
+    n_layers = layer_blocked.shape[0]
+    spacing = inlet_params[IN_SPACING]
+    entry = inlet_params[IN_X_SPAWN] + 1.5 * spacing
     bad = 0
     for i in prange(n):
-        ev = _events(i, dt, pos, vel, rad, driven, in_domain, params, inlet_params,
-                     layer_blocked)
+        d = driven[i]
+        x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
+        v2 = vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2
+        ok = (math.isfinite(x) and math.isfinite(y) and math.isfinite(z) and math.isfinite(v2)
+              and v2 * dt * dt <= rad[i] ** 2)
+        wrapped = y
+        if period > 0.0 and not (y_origin <= y < y_origin + period):
+            wrapped = y_origin + (y - y_origin) % period
+        if ok and wrapped != y:
+            pos[i, 1] = wrapped
+        release = d == TOUCHED or (d == INLET and x >= x_release)
+        free = d == 0 or release
+        if ok and free and n_layers > 0 and x < entry:
+            k = int(z / spacing)
+            for kk in range(max(k - 1, 0), min(k + 2, n_layers)):
+                layer_blocked[kk] = 1  # only ever set to 1 here: order-free
+        keep = (params[KEEP_X0] <= x <= params[KEEP_X1]
+                and params[KEEP_Y0] <= wrapped <= params[KEEP_Y1]
+                and params[KEEP_Z0] <= z <= params[KEEP_Z1])
+        inside = (keep and free and params[DOM_X0] <= x <= params[DOM_X1]
+                  and params[DOM_Y0] <= wrapped <= params[DOM_Y1])
+        ev = RELEASED if release else 0
+        if inside and in_domain[i] == 0:
+            ev |= ENTERED
+        elif not inside and in_domain[i] != 0:
+            ev |= LEFT
+        if not keep:
+            ev |= GONE
+        if not ok:
+            ev = BAD
+        if d == REMOVED:
+            ev = 0
         events[i] = ev
         bad = max(bad, ev & BAD)
     return bad != 0
-
-
-@njit(cache=True)
-def _events(i, dt, pos, vel, rad, driven, in_domain, params, inlet_params, layer_blocked):
-    """Particle i's bookkeeping events; wraps its y and releases it (see bookkeep)."""
-    d = driven[i]
-    if d == REMOVED:
-        return 0
-    x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
-    v2 = vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
-            and math.isfinite(v2)) or v2 * dt * dt > rad[i] ** 2:
-        return BAD
-    period, y_origin = params[Y_PERIOD], params[Y_ORIGIN]
-    if period > 0.0 and not (y_origin <= y < y_origin + period):
-        y = y_origin + (y - y_origin) % period
-        pos[i, 1] = y
-    if d == TOUCHED or (d == INLET and x >= params[X_RELEASE]):
-        d = 0
-        driven[i] = 0
-    n_layers = layer_blocked.shape[0]
-    spacing = inlet_params[IN_SPACING]
-    if d == 0 and n_layers > 0 and x < inlet_params[IN_X_SPAWN] + 1.5 * spacing:
-        k = int(z / spacing)
-        for kk in range(max(k - 1, 0), min(k + 2, n_layers)):
-            layer_blocked[kk] = 1  # only ever set to 1 here: order-free
-    keep = (params[KEEP_X0] <= x <= params[KEEP_X1] and params[KEEP_Y0] <= y <= params[KEEP_Y1]
-            and params[KEEP_Z0] <= z <= params[KEEP_Z1])
-    inside = (keep and d == 0 and params[DOM_X0] <= x <= params[DOM_X1]
-              and params[DOM_Y0] <= y <= params[DOM_Y1])
-    ev = 0
-    if inside and in_domain[i] == 0:
-        ev = ENTERED
-    elif not inside and in_domain[i] != 0:
-        ev = LEFT
-    if not keep:
-        ev |= GONE
-    return ev
 
 
 @njit(cache=True)
@@ -597,6 +595,8 @@ def bookkeep(dt, p, params, counters, masses, inlet_params, layer_blocked):
         ev = events[i]
         if ev == 0:
             continue
+        if ev & RELEASED:
+            p.driven[i] = 0
         if ev & ENTERED:
             counters[N_ENTERED] += 1
             masses[MASS_ENTERED] += p.mass[i]
