@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numba
 import numpy as np
@@ -287,8 +287,11 @@ class ParticleSystem:
             msg = "particle position or velocity became non-finite"
         raise SolverDivergedError(msg, t=self.t, where=where)
 
-    def advance(self, duration: float) -> None:
-        """Advance ``duration`` s in equal steps no longer than ``dt``, landing exactly on it."""
+    def advance(self, duration: float, between: Callable[[float], None] | None = None) -> None:
+        """Advance ``duration`` s in equal steps no longer than ``dt``, landing exactly on it.
+
+        ``between(t)`` is called before each batch of ``resort_interval`` steps (a stop check).
+        """
         if not (math.isfinite(duration) and duration >= 0.0):
             raise ValueError(f"duration must be a finite number of seconds >= 0, got {duration!r}")
         if duration == 0.0:
@@ -298,7 +301,9 @@ class ParticleSystem:
         self._auto_threads = idle_threads()
         t_end = self.t + duration
         while steps > 0:
-            steps -= self._run(steps, dt)
+            if between is not None:
+                between(self.t)
+            steps -= self._run(min(steps, self.resort_interval), dt)
         self.t = t_end
 
     def _compute_forces(self) -> None:
