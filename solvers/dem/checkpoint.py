@@ -1,14 +1,15 @@
 """Checkpoints of a DEM run: its whole dynamic state in one HDF5 file, for restarts that
 continue bit for bit as if the run had never stopped.
 
-Layout (format "granflow-dem-checkpoint", version 1)::
+Layout (format "granflow-dem-checkpoint", version 2)::
 
     /                attrs: format, format_version, scene (JSON), config (JSON),
-                            granflow_version, t, system_t, inlet_on, capacity, run_file
-    /arrays/<name>   per-particle and per-contact arrays of the n simulated particles
-                     (positions, velocities, spins, forces, radii, ids, contact history, ...)
-    /counters, /masses, /current, /rng
-    /inlet/phase, /inlet/owed, /inlet/blocked   the inlet conveyor's state
+                            granflow_version, run_file, t, inlet_on
+    /system          attrs: t, inlet_on, capacity
+    /system/particles/<field>   the particle arrays of the slots in use (solvers.dem.fields)
+    /system/pairs/<field>       the half Verlet list with its contact history
+    /system/counters, /system/floats, /system/rng
+    /system/inlet/phase, /system/inlet/owed, /system/inlet/blocked   the inlet conveyor
 
 The state is what :meth:`DEMSolver.state` returns; a checkpoint is written to a temporary
 file beside the target and renamed over it, so a run killed while writing leaves the
@@ -34,8 +35,28 @@ __all__ = ["Checkpointer", "FORMAT", "FORMAT_VERSION", "load_checkpoint",
            "read_checkpoint_info", "save_checkpoint"]
 
 FORMAT = "granflow-dem-checkpoint"
-FORMAT_VERSION = 1
-_SCALARS = ("t", "system_t", "inlet_on", "capacity")
+FORMAT_VERSION = 2
+
+
+def _write(group: h5py.Group, state: dict[str, Any]) -> None:
+    """Nested dicts as groups, arrays as datasets, scalars as attributes."""
+    for name, value in state.items():
+        if isinstance(value, dict):
+            _write(group.create_group(name), value)
+        elif isinstance(value, np.ndarray):
+            packed = {"compression": "gzip", "compression_opts": 1, "shuffle": True} if value.size >= 64 else {}
+            group.create_dataset(name, data=value, **packed)
+        else:
+            group.attrs[name] = value
+
+
+def _read(group: h5py.Group) -> dict[str, Any]:
+    """The inverse of :func:`_write`."""
+    state: dict[str, Any] = {name: value.item() if hasattr(value, "item") else value
+                             for name, value in group.attrs.items()}
+    for name, item in group.items():
+        state[name] = _read(item) if isinstance(item, h5py.Group) else item[()]
+    return state
 
 
 def save_checkpoint(solver: DEMSolver, path: str | Path, *, run_file: str | Path | None = None) -> Path:
@@ -52,16 +73,7 @@ def save_checkpoint(solver: DEMSolver, path: str | Path, *, run_file: str | Path
         f.attrs["config"] = solver.config.model_dump_json()
         f.attrs["granflow_version"] = granflow_version()
         f.attrs["run_file"] = "" if run_file is None else str(run_file)
-        for name in _SCALARS:
-            f.attrs[name] = state[name]
-        group = f.create_group("arrays")
-        for name, arr in state["arrays"].items():
-            group.create_dataset(name, data=arr, compression="gzip", compression_opts=1,
-                                 shuffle=True)
-        for name in ("counters", "masses", "current", "rng"):
-            f[name] = state[name]
-        for name, arr in state["inlet"].items():
-            f[f"inlet/{name}"] = arr
+        _write(f, state)
     os.replace(tmp, path)
     return path
 
@@ -92,14 +104,10 @@ def load_checkpoint(path: str | Path) -> DEMSolver:
     with _open(path) as f:
         scene = Scene.model_validate_json(f.attrs["scene"])
         config = DEMConfig.model_validate(json.loads(f.attrs["config"]))
-        state: dict[str, Any] = {name: f.attrs[name] for name in _SCALARS}
-        state["arrays"] = {name: ds[()] for name, ds in f["arrays"].items()}
-        for name in ("counters", "masses", "current", "rng"):
-            state[name] = f[name][()]
-        state["inlet"] = {name: ds[()] for name, ds in f["inlet"].items()}
+        state = _read(f)
     solver = DEMSolver(scene, config)
     solver.reset()
-    solver.restore({**state, "arrays": {k: np.asarray(v) for k, v in state["arrays"].items()}})
+    solver.restore(state)
     return solver
 
 

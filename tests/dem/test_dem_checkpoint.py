@@ -11,6 +11,7 @@ import pytest
 
 from clients.cli import main
 from solvers import InletSwitch, Scene, make_solver, read_run
+from solvers.dem import kernels as K
 from solvers.dem.checkpoint import load_checkpoint, save_checkpoint
 from solvers.scene import Chute, Inlet, MaterialBlock, Obstacle
 
@@ -27,10 +28,15 @@ SCENE = Scene(
 
 
 def _snapshot(solver) -> dict[str, np.ndarray]:
-    sys_ = solver.system
-    out = {k: np.array(v) for k, v in solver.state()["arrays"].items()}
-    out |= {"rng": sys_.rng.copy(), "counters": sys_.counters.copy(), "t": np.array(solver.t)}
-    return out
+    """Particle arrays, the used part of the neighbour list (contact history), counters,
+    float state, RNG and time."""
+    state = solver.state()["system"]
+    out = {f"particles.{k}": v for k, v in state["particles"].items()}
+    pairs, listed = state["pairs"], int(state["counters"][K.LISTED])
+    used = int(pairs["first"][listed]) if listed >= 0 else 0
+    out |= {f"pairs.{k}": pairs[k][:used] for k in ("partner", "touching", "state", "reverse")}
+    out |= {name: state[name] for name in ("counters", "floats", "rng")}
+    return out | {"t": np.array(solver.t)}
 
 
 def test_restart_from_a_checkpoint_continues_bit_for_bit(tmp_path):
