@@ -24,8 +24,8 @@ import httpx
 import numpy as np
 from tqdm.auto import tqdm
 
-from server.encoding import decode_array, encode_value
-from server.schemas import TERMINAL_STATES, FrameEvent, JobStatus, SessionInfo, StreamEnd, SweepStatus
+from granflow_wire.encoding import decode_array, encode_value
+from granflow_wire.schemas import TERMINAL_STATES, FrameEvent, JobStatus, SessionInfo, StreamEnd, SweepStatus
 from solvers import PRESETS, Observation, Scene, load_scene
 
 from .errors import ClientError, GranflowConnectionError, JobFailedError, error_for_response

@@ -17,8 +17,8 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from server.encoding import decode_value
-from server.spaces import space_from_json
+from granflow_wire.encoding import decode_value
+from granflow_wire.spaces import space_from_json
 
 from .client import Client
 

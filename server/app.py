@@ -8,17 +8,21 @@ import logging
 from typing import Any
 
 from fastapi import Depends, FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
 from solvers.runfile import granflow_version
 
-from .auth import require_token
+from .auth import bearer_of, check_token_setting, require_token, token_accepted, unauthorized
 from .deps import Services
 from .dispatcher import Dispatcher
 from .routers import jobs, scenes, sessions, sweeps
 from .runfiles import RunReaders, seal
+from .schemas import FrameEvent, NDJSONEnd, StreamEnd
 from .sessions import SessionManager
 from .settings import Settings
 from .store import JobStore
@@ -39,6 +43,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     dispatcher starts with the app's lifespan and stops with it.
     """
     settings = settings or Settings()
+    check_token_setting(settings.api_token)
     store = JobStore(settings.store_path)
     readers = RunReaders()
     dispatcher = Dispatcher(store, make_backend(settings), settings.runs_dir, readers)
@@ -94,6 +99,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.services = services
     app.add_exception_handler(RequestValidationError, _invalid_request)
+    app.add_exception_handler(StarletteHTTPException, _http_error)
     for module in (jobs, sweeps, sessions, scenes):
         app.include_router(module.router, dependencies=protected)
 
@@ -106,6 +112,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def openapi() -> dict[str, Any]:
         return app.openapi()
 
+    app.openapi = lambda: _with_stream_events(app)
+
     @app.get("/docs", include_in_schema=False, dependencies=protected)
     def docs() -> HTMLResponse:
         return get_swagger_ui_html(openapi_url="/openapi.json", title="granflow API")
@@ -114,9 +122,61 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
 
 async def _invalid_request(request: Request, exc: RequestValidationError) -> JSONResponse:
-    """422 naming each invalid field; the offending input is not echoed (it may hold NaN)."""
+    """422 naming each invalid field, 400 for a body that is not JSON; the offending input is
+    not echoed (it may hold NaN). Without the configured token the answer is 401 whatever
+    the body (FastAPI parses the body before running the token dependency)."""
+    if not token_accepted(request, bearer_of(request)):
+        return await http_exception_handler(request, unauthorized())
     detail = [{"loc": list(e["loc"]), "msg": e["msg"], "type": e["type"]} for e in exc.errors()]
+    if any(e["type"] == "json_invalid" for e in detail):
+        return JSONResponse({"detail": detail}, status_code=400)
     return JSONResponse({"detail": detail}, status_code=422)
+
+
+async def _http_error(request: Request, exc: StarletteHTTPException):
+    """FastAPI's answer, except that a 405's ``Allow`` lists the methods of every route of the path."""
+    if exc.status_code == 405:
+        allowed: set[str] = set()
+        for route in request.app.router.routes:
+            match, _ = route.matches(request.scope)
+            if match != Match.NONE:
+                allowed |= getattr(route, "methods", None) or set()
+        exc = StarletteHTTPException(405, exc.detail, headers={"Allow": ", ".join(sorted(allowed))})
+    return await http_exception_handler(request, exc)
+
+
+_STREAM_EVENTS = {"FrameEvent": FrameEvent, "StreamEnd": StreamEnd, "NDJSONEnd": NDJSONEnd}
+
+
+def _with_stream_events(app: FastAPI) -> dict[str, Any]:
+    """FastAPI's OpenAPI document plus the stream's event bodies as components, referenced
+    from ``/v1/jobs/{job_id}/stream``: the SSE schema describes each event (``frame`` or
+    ``end``, its data JSON of a FrameEvent or StreamEnd), ``x-item-schema`` each NDJSON line."""
+    if app.openapi_schema is None:
+        from fastapi.openapi.utils import get_openapi
+
+        document = get_openapi(title=app.title, version=app.version, description=app.description,
+                               routes=app.routes)
+        components = document.setdefault("components", {}).setdefault("schemas", {})
+        for name, model in _STREAM_EVENTS.items():
+            schema = model.model_json_schema(ref_template="#/components/schemas/{model}")
+            components.update(schema.pop("$defs", {}))
+            components.setdefault(name, schema)
+        ref = {name: {"$ref": f"#/components/schemas/{name}"} for name in _STREAM_EVENTS}
+
+        def event(name: str, data: str, with_id: bool) -> dict[str, Any]:
+            properties = {"event": {"const": name},
+                          "data": {"type": "string", "contentMediaType": "application/json",
+                                   "contentSchema": ref[data]}}
+            if with_id:
+                properties["id"] = {"type": "string", "pattern": "^[0-9]+$", "description": "frame index"}
+            return {"type": "object", "properties": properties, "required": ["event", "data"]}
+
+        content = document["paths"]["/v1/jobs/{job_id}/stream"]["get"]["responses"]["200"]["content"]
+        content[jobs.SSE]["schema"] = {"oneOf": [event("frame", "FrameEvent", True), event("end", "StreamEnd", False)]}
+        content[jobs.NDJSON]["x-item-schema"] = {"oneOf": [ref["FrameEvent"], ref["NDJSONEnd"]]}
+        app.openapi_schema = document
+    return app.openapi_schema
 
 
 async def _reap_sessions(manager: SessionManager) -> None:

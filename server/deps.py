@@ -8,10 +8,11 @@ from typing import Annotated, Any
 from fastapi import Depends, HTTPException, Path, Request, status
 from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel, ValidationError
+from starlette.concurrency import run_in_threadpool
 
 from .dispatcher import Dispatcher
 from .runfiles import RunReaders
-from .schemas import ErrorBody
+from .schemas import ErrorBody, RequestError
 from .sessions import SessionManager
 from .settings import Settings
 from .store import JobRecord, JobStore
@@ -63,30 +64,32 @@ def strict_body(model: type[BaseModel]) -> Any:
     """A dependency validating the raw JSON body against ``model`` in strict mode.
 
     FastAPI validates bodies in pydantic's lax mode, which would take ``false`` or
-    ``"0.3"`` for a number; the strict pass rejects them with 422 naming the field.
+    ``"0.3"`` for a number; the strict pass (in a worker thread, off the event loop)
+    rejects them with 422 naming the field at ``["body", ...]``.
     """
 
     async def check(request: Request) -> None:
+        body = await request.body()
         try:
-            model.model_validate_json(await request.body(), strict=True)
+            await run_in_threadpool(model.model_validate_json, body, strict=True)
         except ValidationError as exc:
-            raise RequestValidationError(
-                [
-                    {"loc": ("body", *e["loc"]), "msg": e["msg"], "type": e["type"]}
-                    for e in exc.errors(include_url=False, include_context=False, include_input=False)
-                ]
-            ) from None
+            raise RequestValidationError(_body_errors(exc.errors(include_url=False, include_context=False,
+                                                                 include_input=False))) from None
 
     return Depends(check)
 
 
-def unprocessable(exc: ValueError) -> HTTPException:
-    """A 422 whose detail names the offending field (pydantic errors) or limit (message)."""
-    if isinstance(exc, ValidationError):
-        detail = [
-            {"loc": list(e["loc"]), "msg": e["msg"], "type": e["type"]}
-            for e in exc.errors(include_url=False, include_context=False, include_input=False)
-        ]
+def _body_errors(errors: list[dict[str, Any]], *prefix: str | int) -> list[dict[str, Any]]:
+    return [{"loc": ["body", *prefix, *e["loc"]], "msg": e["msg"], "type": e["type"]} for e in errors]
+
+
+def unprocessable(exc: ValueError, *prefix: str | int) -> HTTPException:
+    """A 422 whose detail names the offending field (at ``["body", *prefix, ...]`` for request
+    and validation errors) or the limit (a message)."""
+    if isinstance(exc, RequestError):
+        detail: Any = _body_errors(exc.errors, *prefix)
+    elif isinstance(exc, ValidationError):
+        detail = _body_errors(exc.errors(include_url=False, include_context=False, include_input=False), *prefix)
     else:
         detail = str(exc)
     return HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, detail)

@@ -1,69 +1,56 @@
-"""Size limits on what a job may ask for (cells, particles, simulated time, frames)."""
+"""Size limits on what a request may make a solver do: simulated time, frames, observation
+cells, and the solver's own cost estimate (compute cells, expected particles).
+
+Every path that reaches a solver (jobs, sweep points, sessions and their resets) passes
+through :func:`check_run_limits`; the refusal names the setting (``GRANFLOW_<NAME>``).
+"""
 
 from __future__ import annotations
 
-import math
+from pydantic import BaseModel
 
-from solvers import Scene
+from solvers import Scene, estimate_cost
 
 from .schemas import JobSpec
 from .settings import Settings
 
-__all__ = ["LimitError", "check_job_limits", "check_scene_limits", "estimated_particles"]
-
-_PACKING = 0.6
-"""Solid volume fraction of a dense granular flow, used to estimate DEM particle counts."""
+__all__ = ["LimitError", "check_job_limits", "check_run_limits", "check_scene_limits"]
 
 
 class LimitError(ValueError):
     """A request exceeds one of the server's configured limits (the message names it)."""
 
 
-def estimated_particles(spec: JobSpec) -> float:
-    """DEM particles to cover the chute at the inlet thickness: area h0 phi / (pi d^3 / 6)."""
-    scene = spec.scene
-    d = scene.material.diameter
-    volume = scene.chute.length * scene.chute.width * scene.inlet.h0 * _PACKING
-    return volume / (math.pi * d**3 / 6.0)
+def _over(what: str, setting: str, settings: Settings) -> LimitError:
+    limit = getattr(settings, setting)
+    return LimitError(f"{what}, over the server limit {setting} = {limit} (GRANFLOW_{setting.upper()})")
 
 
 def check_scene_limits(scene: Scene, settings: Settings) -> None:
     """Raise LimitError naming the first limit the scene exceeds (t_end, frames, observation
     cells); sizes are computed in floats, so absurd grids get a message, not an overflow."""
-    length, width = scene.chute.length, scene.chute.width
     if scene.t_end > settings.max_t_end:
-        raise LimitError(f"t_end {scene.t_end} s exceeds the server limit max_t_end = {settings.max_t_end} s")
+        raise _over(f"t_end {scene.t_end} s", "max_t_end", settings)
     frames = scene.t_end / scene.output_interval + 1
     if not frames <= settings.max_frames:
-        raise LimitError(
-            f"t_end / output_interval gives {frames:.4g} frames, over the server "
-            f"limit max_frames = {settings.max_frames}"
-        )
-    cells = (length / scene.obs_dx) * (width / scene.obs_dx)
+        raise _over(f"t_end / output_interval gives {frames:.4g} frames", "max_frames", settings)
+    cells = (scene.chute.length / scene.obs_dx) * (scene.chute.width / scene.obs_dx)
     if not cells <= settings.max_cells:
-        raise LimitError(
-            f"obs_dx = {scene.obs_dx} m gives {cells:.4g} observation cells, over "
-            f"the server limit max_cells = {settings.max_cells}"
-        )
+        raise _over(f"obs_dx = {scene.obs_dx} m gives {cells:.4g} observation cells", "max_cells", settings)
+
+
+def check_run_limits(kind: str, scene: Scene, config: BaseModel, settings: Settings) -> None:
+    """Raise LimitError naming the first limit a ``kind`` solver for ``scene`` and ``config``
+    would exceed, from the scene and the solver's own cost estimate."""
+    check_scene_limits(scene, settings)
+    cost = estimate_cost(kind, scene, config)
+    if not cost.cells <= settings.max_cells:
+        raise _over(f"{cost.basis} gives {cost.cells:.4g} {kind} cells", "max_cells", settings)
+    if not cost.particles <= settings.max_particles:
+        raise _over(f"the scene needs about {cost.particles:.4g} {kind} particles with {cost.basis}",
+                    "max_particles", settings)
 
 
 def check_job_limits(spec: JobSpec, settings: Settings) -> None:
     """Raise LimitError naming the first limit ``spec`` exceeds."""
-    scene = spec.scene
-    length, width = scene.chute.length, scene.chute.width
-    check_scene_limits(scene, settings)
-    if spec.solver == "continuum":
-        dx = spec.config.get("dx", scene.obs_dx)
-        cells = (length / dx) * (width / dx)
-        if not cells <= settings.max_cells:
-            raise LimitError(
-                f"config.dx = {dx} m gives {cells:.4g} continuum cells, over the "
-                f"server limit max_cells = {settings.max_cells}"
-            )
-    else:
-        particles = estimated_particles(spec)
-        if not particles <= settings.max_particles:
-            raise LimitError(
-                f"the scene needs about {particles:.4g} DEM particles, over the "
-                f"server limit max_particles = {settings.max_particles}"
-            )
+    check_run_limits(spec.solver, spec.scene, spec.config, settings)

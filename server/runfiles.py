@@ -18,7 +18,7 @@ from typing import Any
 
 import h5py
 
-from .encoding import encode_array, finite_or_none
+from granflow_wire.encoding import encode_array, finite_or_none
 
 __all__ = ["LiveRun", "RunReaders", "seal"]
 

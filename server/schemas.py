@@ -1,42 +1,138 @@
-"""Request and response bodies of the granflow HTTP API (pydantic v2, reusing ``solvers.Scene``)."""
+"""Request bodies of the granflow HTTP API and the stored job spec; the response bodies
+the client shares live in :mod:`granflow_wire.schemas` and are re-exported here."""
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+import inspect
+import json
+import typing
+from dataclasses import dataclass
+from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+import gymnasium
+from gymnasium.envs.registration import load_env_creator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    TypeAdapter,
+    ValidationError,
+    model_validator,
+)
 
-from solvers import PRESETS, InletSwitch, Scene, config_model, preset
+from granflow_wire.schemas import (
+    FIELD_NAMES,
+    JOB_STATES,
+    TERMINAL_STATES,
+    EncodedArray,
+    ErrorBody,
+    FieldName,
+    FrameEvent,
+    Grid,
+    JobList,
+    JobState,
+    JobStatus,
+    NDJSONEnd,
+    ResetResponse,
+    SessionInfo,
+    SolverKind,
+    StepResponse,
+    StreamEnd,
+    SweepRow,
+    SweepStatus,
+)
+from solvers import PRESETS, InletSwitch, Scene, preset
+from solvers.diagnostics import DIAGNOSTIC_NAMES
+from solvers.overrides import SceneOverrideError, override_scene
+from solvers.registry import SOLVER_KINDS, SOLVERS, config_model
 
 __all__ = [
+    "ENV_NAMESPACE",
     "FIELD_NAMES",
+    "JOB_STATES",
+    "OBJECTIVES",
     "TERMINAL_STATES",
     "EncodedArray",
+    "EnvRun",
     "ErrorBody",
+    "FieldName",
     "FrameEvent",
     "Grid",
     "JobList",
     "JobRequest",
     "JobSpec",
+    "JobState",
     "JobStatus",
+    "NDJSONEnd",
+    "RequestError",
     "ResetRequest",
     "ResetResponse",
     "SessionCreate",
     "SessionInfo",
+    "SolverConfig",
+    "SolverKind",
     "StepRequest",
     "StepResponse",
     "StreamEnd",
     "SweepRequest",
     "SweepRow",
     "SweepStatus",
+    "granflow_env_ids",
+    "resolve_env_kwargs",
+    "resolve_scene",
+    "strict_config",
 ]
 
-FIELD_NAMES = ("h", "u", "v")
-TERMINAL_STATES = frozenset({"done", "failed", "cancelled", "interrupted"})
+OBJECTIVES = ("V_pa", "V_pa_wet", *DIAGNOSTIC_NAMES, "mass", "mass_in", "mass_out")
+"""Diagnostics every solver reports, so a sweep may report any of them per point."""
 
-FieldName = Literal["h", "u", "v"]
-JobState = Literal["queued", "running", "done", "failed", "cancelled", "interrupted"]
-SolverKind = Literal["continuum", "dem"]
+PresetName = Literal[tuple(sorted(PRESETS))]
+Key = Annotated[str, Field(min_length=1, max_length=200)]
+"""A field name or dotted scene path in a request."""
+
+
+class RequestError(ValueError):
+    """A request that names something invalid; ``errors`` are pydantic-style errors whose
+    ``loc`` starts at the request body."""
+
+    def __init__(self, errors: list[dict[str, Any]]):
+        super().__init__("; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in errors))
+        self.errors = errors
+
+
+def _errors(exc: ValidationError, *prefix: str | int) -> list[dict[str, Any]]:
+    return [
+        {"loc": [*prefix, *e["loc"]], "msg": e["msg"], "type": e["type"]}
+        for e in exc.errors(include_url=False, include_context=False, include_input=False)
+    ]
+
+
+def strict_config(kind: str, config: dict[str, Any], *prefix: str | int) -> BaseModel:
+    """``config`` validated strictly into solver ``kind``'s config model; RequestError whose
+    locations start with ``prefix`` (e.g. ``("config",)``)."""
+    try:
+        return config_model(kind).model_validate_json(json.dumps(config, allow_nan=False), strict=True)
+    except ValidationError as exc:
+        raise RequestError(_errors(exc, *prefix)) from None
+
+
+def resolve_scene(scene: Any, *prefix: str | int) -> Scene:
+    """A preset name or a JSON scene object validated strictly (never a file: no request
+    value may name a path); RequestError at ``prefix`` otherwise."""
+    if isinstance(scene, str):
+        if scene not in PRESETS:
+            raise RequestError([{"loc": list(prefix), "type": "enum",
+                                 "msg": f"must be a preset name ({', '.join(sorted(PRESETS))}) "
+                                        "or a Scene object; the server reads no files named in requests"}])
+        return preset(scene)
+    try:
+        return Scene.model_validate_json(json.dumps(scene, allow_nan=False), strict=True)
+    except ValidationError as exc:
+        raise RequestError(_errors(exc, *prefix)) from None
+    except (TypeError, ValueError) as exc:
+        raise RequestError([{"loc": list(prefix), "msg": str(exc), "type": "json_type"}]) from None
 
 
 class _Body(BaseModel):
@@ -45,13 +141,38 @@ class _Body(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
-class ErrorBody(BaseModel):
-    """Every 4xx/5xx answer: ``detail`` says what was wrong (and which field or limit)."""
-
-    detail: Any
-
-
 # -- jobs -----------------------------------------------------------------------
+
+
+def _config_kind(config: Any) -> str | None:
+    for name, kind in SOLVERS.items():
+        if isinstance(config, kind.config_model()):
+            return name
+    return None
+
+
+SolverConfig = Annotated[
+    Union[tuple(Annotated[SOLVERS[k].config_model(), Tag(k)] for k in SOLVER_KINDS)],  # noqa: UP007
+    Discriminator(_config_kind),
+]
+"""The config model of one solver kind, tagged with the kind's name."""
+
+
+class JobSpec(BaseModel):
+    """A resolved job as stored and handed to a worker; ``config`` is the config model of
+    the kind ``solver`` names (a stored ``{"solver", "config": {...}}`` is read into it)."""
+
+    solver: SolverKind
+    scene: Scene
+    config: SolverConfig
+    fields: list[FieldName]
+
+    @model_validator(mode="before")
+    @classmethod
+    def _config_of_kind(cls, data: Any) -> Any:
+        if isinstance(data, dict) and isinstance(data.get("config"), dict) and data.get("solver") in SOLVERS:
+            data = dict(data, config=config_model(data["solver"]).model_validate(data["config"]))
+        return data
 
 
 class JobRequest(_Body):
@@ -62,159 +183,126 @@ class JobRequest(_Body):
     """
 
     scene: Scene | None = None
-    preset: str | None = Field(default=None, description=f"one of {sorted(PRESETS)}")
+    preset: PresetName | None = None
     solver: SolverKind = "continuum"
-    config: dict[str, Any] = Field(
-        default_factory=dict, description="solver config (ContinuumConfig or DEMConfig fields)"
+    config: dict[Key, Any] = Field(
+        default_factory=dict,
+        description="fields of the solver's config: " + ", ".join(
+            f"{SOLVERS[k].config_model().__name__} for {k!r}" for k in SOLVER_KINDS),
     )
-    inlet_schedule: list[InletSwitch] | None = None
+    inlet_schedule: Annotated[list[InletSwitch], Field(max_length=1000)] | None = None
     t_end: Annotated[float, Field(gt=0.0, le=1e4)] | None = None
     """End time, s."""
     output_interval: Annotated[float, Field(gt=0.0, le=1e4)] | None = None
     """Simulated time between frames, s."""
-    fields: list[FieldName] = Field(default_factory=lambda: list(FIELD_NAMES), min_length=1)
+    fields: list[FieldName] = Field(default_factory=lambda: list(FIELD_NAMES), min_length=1, max_length=3)
 
     @model_validator(mode="after")
     def _one_source(self) -> JobRequest:
         if (self.scene is None) == (self.preset is None):
             raise ValueError("give exactly one of 'scene' (a Scene object) or 'preset' (a name)")
-        if self.preset is not None and self.preset not in PRESETS:
-            raise ValueError(f"unknown preset {self.preset!r}; known presets: {', '.join(sorted(PRESETS))}")
         return self
 
     def resolve(self) -> JobSpec:
-        """The fully specified job; raises ValueError naming the offending field."""
+        """The fully specified job; raises RequestError naming the offending field."""
         scene = self.scene if self.scene is not None else preset(self.preset)
-        overrides = {
-            name: getattr(self, name)
-            for name in ("t_end", "output_interval", "inlet_schedule")
-            if getattr(self, name) is not None
-        }
-        if overrides:
-            data = scene.model_dump() | {
-                k: (v if k != "inlet_schedule" else [s.model_dump() for s in v]) for k, v in overrides.items()
-            }
-            scene = Scene.model_validate(data)
+        overrides = self.model_dump(mode="json", include={"t_end", "output_interval", "inlet_schedule"},
+                                    exclude_none=True)
         try:
-            model = config_model(self.solver)
-        except ImportError:
-            raise ValueError(f"solver {self.solver!r} is not available on this server") from None
-        config = model.model_validate(self.config)
+            scene = override_scene(scene, overrides, "the job's t_end, output_interval and inlet_schedule",
+                                   strict=True)
+        except SceneOverrideError as exc:
+            raise RequestError([dict(e, loc=["scene", *e["loc"]]) for e in exc.errors]) from None
         return JobSpec(
             solver=self.solver,
             scene=scene,
-            config=config.model_dump(mode="json"),
+            config=strict_config(self.solver, self.config, "config"),
             fields=list(dict.fromkeys(self.fields)),
         )
 
 
-class JobSpec(BaseModel):
-    """A resolved job as stored and handed to a worker."""
-
-    solver: SolverKind
-    scene: Scene
-    config: dict[str, Any]
-    fields: list[FieldName]
-
-
-class JobStatus(BaseModel):
-    """Where a job stands."""
-
-    id: str
-    status: JobState
-    solver: SolverKind
-    scene: str = Field(description="scene name")
-    sweep_id: str | None = None
-    created_at: float = Field(description="submission time, Unix seconds")
-    t: float = Field(description="simulated time reached, s")
-    t_end: float = Field(description="simulated end time, s")
-    progress: float = Field(ge=0.0, le=1.0, description="t / t_end")
-    frames: int = Field(ge=0, description="frames on disk")
-    wall_time: float | None = Field(default=None, description="seconds since the job started running")
-    error: str | None = None
-    summary: dict[str, float | None] | None = Field(
-        default=None, description="V_pa and diagnostics of the last frame (null where undefined)"
-    )
-
-
-class JobList(BaseModel):
-    jobs: list[JobStatus]
-
-
-class EncodedArray(BaseModel):
-    """A numpy array: raw little-endian bytes, base64-encoded."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    shape: list[Annotated[int, Field(ge=0)]]
-    dtype: str = Field(description="numpy dtype string, e.g. '<f4'")
-    data: str = Field(description="base64 of the array's bytes in C order")
-
-
-class Grid(BaseModel):
-    """Cell-centre coordinates x (nx,) and y (ny,), m, and the obstacle mask (ny, nx) of a run."""
-
-    x: EncodedArray
-    y: EncodedArray
-    solid: EncodedArray
-
-
-class FrameEvent(BaseModel):
-    """One frame of a run, as streamed (SSE ``event: frame`` data, or one NDJSON line)."""
-
-    index: int = Field(ge=0, description="frame number in the run file (the SSE event id)")
-    t: float
-    V_pa: float | None
-    inlet: bool
-    diagnostics: dict[str, float | None]
-    fields: dict[str, EncodedArray]
-
-
-class StreamEnd(BaseModel):
-    """Last event of a stream (SSE ``event: end``; NDJSON line ``{"end": {...}}``)."""
-
-    status: JobState
-    frames: int
-    error: str | None = None
-
-
 # -- sessions ---------------------------------------------------------------------
+
+ENV_NAMESPACE = "granflow/"
+
+
+def granflow_env_ids() -> list[str]:
+    """Env ids this server can make (importing ``granflow_env`` registers them)."""
+    try:
+        import granflow_env  # noqa: F401
+    except ImportError:
+        return []
+    return sorted(k for k in gymnasium.registry if k.startswith(ENV_NAMESPACE))
+
+
+_ENV_IDS = tuple(granflow_env_ids())
+EnvId = Literal[_ENV_IDS] if _ENV_IDS else Annotated[str, Field(max_length=200)]
+
+
+@dataclass(frozen=True)
+class EnvRun:
+    """What a session's env will run: the solver kind, the scene and the config model."""
+
+    kind: str
+    scene: Scene
+    config: BaseModel
+
+
+def resolve_env_kwargs(env_id: str, kwargs: dict[str, Any]) -> tuple[dict[str, Any], EnvRun]:
+    """The keyword arguments of ``gymnasium.make(env_id, ...)`` validated strictly against the
+    env's own signature (``scene`` a preset name or Scene object, ``config`` the solver's
+    config fields), and what the env will run; RequestError at ``["kwargs", name, ...]``."""
+    env_class = load_env_creator(gymnasium.spec(env_id).entry_point)
+    hints = typing.get_type_hints(env_class.__init__)
+    defaults = {name: p.default for name, p in inspect.signature(env_class).parameters.items()}
+    errors: list[dict[str, Any]] = []
+    resolved: dict[str, Any] = {}
+    for name, value in kwargs.items():
+        if name not in hints or name in ("self", "return"):
+            errors.append({"loc": ["kwargs", name], "type": "extra_forbidden",
+                           "msg": f"not a keyword of {env_id}; it takes {', '.join(sorted(defaults))}"})
+            continue
+        try:
+            if name == "scene":
+                resolved[name] = resolve_scene(value, "kwargs", "scene")
+            elif name == "solver":
+                resolved[name] = TypeAdapter(SolverKind).validate_python(value, strict=True)
+            elif name != "config":
+                resolved[name] = TypeAdapter(hints[name]).validate_json(json.dumps(value), strict=True)
+        except ValidationError as exc:
+            errors.extend(_errors(exc, "kwargs", name))
+        except (RequestError, TypeError, ValueError) as exc:
+            errors.extend(exc.errors if isinstance(exc, RequestError)
+                          else [{"loc": ["kwargs", name], "msg": str(exc), "type": "value_error"}])
+    if errors:
+        raise RequestError(errors)
+    kind = resolved.get("solver", defaults.get("solver", "continuum"))
+    scene = resolved.get("scene", defaults.get("scene"))
+    scene = scene if isinstance(scene, Scene) else preset(scene)
+    config = kwargs.get("config")
+    if config is not None and not isinstance(config, dict):
+        raise RequestError([{"loc": ["kwargs", "config"], "msg": "must be an object of the solver's config "
+                             "fields", "type": "dict_type"}])
+    config = strict_config(kind, config or {}, "kwargs", "config")
+    return resolved | {"scene": scene, "config": config}, EnvRun(kind, scene, config)
 
 
 class SessionCreate(_Body):
-    env_id: str = Field(description="a registered granflow env, e.g. granflow/Chute-v0", max_length=200)
-    kwargs: dict[str, Any] = Field(default_factory=dict, description="keyword arguments of gymnasium.make")
-
-
-class SessionInfo(BaseModel):
-    id: str
-    env_id: str
-    observation_space: dict[str, Any]
-    action_space: dict[str, Any]
-    metadata: dict[str, Any]
-    idle_timeout: float = Field(description="seconds of inactivity before the session is closed")
+    env_id: EnvId = Field(description="a registered granflow env")
+    kwargs: dict[Key, Any] = Field(
+        default_factory=dict,
+        description="keyword arguments of gymnasium.make; scene is a preset name or a Scene "
+        "object, config the solver's config fields",
+    )
 
 
 class ResetRequest(_Body):
     seed: Annotated[int, Field(ge=0, le=2**63 - 1)] | None = None
-    options: dict[str, Any] | None = None
-
-
-class ResetResponse(BaseModel):
-    observation: Any
-    info: dict[str, Any]
+    options: dict[Key, Any] | None = None
 
 
 class StepRequest(_Body):
     action: Any = Field(description="a number, a list, or an EncodedArray {shape, dtype, data}")
-
-
-class StepResponse(BaseModel):
-    observation: Any
-    reward: float | None
-    terminated: bool
-    truncated: bool
-    info: dict[str, Any]
 
 
 # -- sweeps -----------------------------------------------------------------------
@@ -229,30 +317,12 @@ class SweepRequest(_Body):
     """
 
     base: JobRequest
-    grid: dict[str, Annotated[list[Any], Field(min_length=1)]] | None = None
-    points: list[dict[str, Any]] | None = None
-    objective: str = Field(default="ssd_over_d", max_length=100)
+    grid: Annotated[dict[Key, Annotated[list[Any], Field(min_length=1)]], Field(min_length=1)] | None = None
+    points: Annotated[list[dict[Key, Any]], Field(min_length=1)] | None = None
+    objective: Literal[OBJECTIVES] = "ssd_over_d"
 
     @model_validator(mode="after")
     def _one_kind(self) -> SweepRequest:
         if (self.grid is None) == (self.points is None):
             raise ValueError("give exactly one of 'grid' or 'points'")
-        if self.points is not None and not self.points:
-            raise ValueError("points must hold at least one point")
         return self
-
-
-class SweepRow(BaseModel):
-    index: int
-    job_id: str
-    status: JobState
-    params: dict[str, Any]
-    objective: float | None
-    diagnostics: dict[str, float | None] | None
-
-
-class SweepStatus(BaseModel):
-    id: str
-    objective: str
-    counts: dict[str, int] = Field(description="jobs per status")
-    rows: list[SweepRow]

@@ -14,15 +14,13 @@ from typing import Any
 
 import gymnasium
 
-from solvers import PRESETS, Scene, preset
+from granflow_wire.encoding import encode_value
+from granflow_wire.spaces import action_from_json, space_to_json
 
-from .encoding import encode_value
-from .spaces import action_from_json, space_to_json
+from .schemas import ENV_NAMESPACE, granflow_env_ids
 from .store import new_id
 
 __all__ = ["ENV_NAMESPACE", "Session", "SessionLimitError", "SessionManager"]
-
-ENV_NAMESPACE = "granflow/"
 
 
 class SessionLimitError(Exception):
@@ -39,33 +37,6 @@ class Session:
     has_reset: bool = False
 
 
-def granflow_env_ids() -> list[str]:
-    """Env ids this server can make (importing ``granflow_env`` registers them)."""
-    try:
-        import granflow_env  # noqa: F401
-    except ImportError:
-        return []
-    return sorted(k for k in gymnasium.registry if k.startswith(ENV_NAMESPACE))
-
-
-def _safe_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
-    """Env kwargs from a request: ``scene`` becomes a Scene (a preset name or a Scene object;
-    never a file, since no request value may name a path)."""
-    scene = kwargs.get("scene")
-    if scene is None:
-        return kwargs
-    if isinstance(scene, str):
-        if scene not in PRESETS:
-            raise ValueError(
-                f"kwargs.scene must be a preset name ({', '.join(sorted(PRESETS))}) "
-                "or a Scene object; the server reads no files named in requests"
-            )
-        return kwargs | {"scene": preset(scene)}
-    if isinstance(scene, dict):
-        return kwargs | {"scene": Scene.model_validate(scene)}
-    raise ValueError("kwargs.scene must be a preset name or a Scene object")
-
-
 class SessionManager:
     """Open sessions, at most ``max_sessions``, closed after ``idle_timeout`` s without use."""
 
@@ -76,11 +47,13 @@ class SessionManager:
         self._lock = threading.Lock()
 
     def create(self, env_id: str, kwargs: dict[str, Any]) -> Session:
-        """Make the env; ValueError for an unknown env or bad kwargs, SessionLimitError if full."""
+        """Make the env; ValueError for an unknown env or bad kwargs, SessionLimitError if full.
+
+        ``kwargs`` come resolved and within limits (:func:`server.schemas.resolve_env_kwargs`).
+        """
         known = granflow_env_ids()
         if env_id not in known:
             raise ValueError(f"env_id {env_id!r} is not a granflow env; known: {', '.join(known) or 'none'}")
-        kwargs = _safe_kwargs(kwargs)
         self.reap()
         with self._lock:
             if len(self._sessions) >= self.max_sessions:

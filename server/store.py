@@ -17,6 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from solvers.scene import TRUSTED
+
 from .schemas import JobSpec
 
 __all__ = ["JobRecord", "JobStore", "new_id"]
@@ -240,7 +242,7 @@ def _record(row: sqlite3.Row) -> JobRecord:
     return JobRecord(
         id=row["id"],
         status=row["status"],
-        spec=JobSpec.model_validate_json(row["spec"]),
+        spec=JobSpec.model_validate_json(row["spec"], context=TRUSTED),
         sweep_id=row["sweep_id"],
         sweep_index=row["sweep_index"],
         sweep_params=json.loads(row["sweep_params"]) if row["sweep_params"] else None,

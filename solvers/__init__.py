@@ -1,4 +1,8 @@
-"""granflow solvers: the scene schema, the continuum and DEM solvers, diagnostics and run files."""
+"""granflow solvers: the scene schema, the continuum and DEM solvers, diagnostics and run files.
+
+Run files (``Run``, ``RunWriter``, ``read_run``) load h5py on first use, so the scene
+schema and the solver registry import without it.
+"""
 
 import os
 
@@ -8,11 +12,11 @@ import os
 # instead. Set before the OpenMP runtime starts; a value the user set wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from .base import SOLVER_KINDS, Solver, config_model, make_solver
+from .base import Solver
 from .errors import GranflowError, SolverDivergedError, StabilityLimitError
 from .observation import Observation
-from .presets import PRESETS, preset
-from .runfile import Run, RunWriter, read_run
+from .presets import PRESETS, load_scene, preset
+from .registry import SOLVER_KINDS, config_model, estimate_cost, make_solver
 from .scene import (
     Chute,
     CoulombFriction,
@@ -24,8 +28,18 @@ from .scene import (
     Obstacle,
     PouliquenFriction,
     Scene,
-    load_scene,
 )
+
+_RUN_FILES = ("Run", "RunWriter", "read_run")
+
+
+def __getattr__(name: str):
+    if name in _RUN_FILES:
+        from . import runfile
+
+        return getattr(runfile, name)
+    raise AttributeError(f"module 'solvers' has no attribute {name!r}")
+
 
 __all__ = [
     "PRESETS",
@@ -48,6 +62,7 @@ __all__ = [
     "SolverDivergedError",
     "StabilityLimitError",
     "config_model",
+    "estimate_cost",
     "load_scene",
     "make_solver",
     "preset",

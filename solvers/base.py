@@ -1,6 +1,6 @@
-"""The stepping interface shared by every granflow solver, and the solver registry.
+"""The stepping interface shared by every granflow solver.
 
-``make_solver(kind, scene, config)`` builds a solver; every solver then offers
+Solvers are built by :func:`solvers.registry.make_solver`; every solver offers
 
 * ``reset(seed=None) -> Observation``: back to t = 0 (empty chute);
 * ``step(duration, inlet=None) -> Observation``: advance ``duration`` simulated
@@ -17,17 +17,14 @@ from __future__ import annotations
 
 import abc
 import math
-from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from pydantic import BaseModel
 
 from .observation import Observation
-from .scene import Scene, load_scene
+from .scene import Scene
 
-__all__ = ["Solver", "SOLVER_KINDS", "make_solver", "config_model"]
-
-SOLVER_KINDS = ("continuum", "dem")
+__all__ = ["Solver"]
 
 _TIME_EPS = 1e-12
 
@@ -96,39 +93,3 @@ class Solver(abc.ABC):
     @abc.abstractmethod
     def describe(self) -> dict[str, Any]:
         """What model and reductions this solver runs for its scene, and why."""
-
-
-def config_model(kind: str) -> type[BaseModel]:
-    """The pydantic config model of solver ``kind``."""
-    if kind == "continuum":
-        from .continuum.config import ContinuumConfig
-
-        return ContinuumConfig
-    if kind == "dem":
-        from .dem.config import DEMConfig
-
-        return DEMConfig
-    raise ValueError(f"solver kind must be one of {SOLVER_KINDS}, got {kind!r}")
-
-
-def make_solver(kind: str, scene: Scene | str, config: BaseModel | Mapping | None = None) -> Solver:
-    """Build a solver of ``kind`` ("continuum" or "dem") for ``scene`` (a Scene, preset or file).
-
-    ``config`` is the solver's config model, a mapping validated into it, or None
-    for the defaults. The solver is returned reset to t = 0.
-    """
-    model = config_model(kind)
-    scene = load_scene(scene)
-    if config is None:
-        config = model()
-    elif isinstance(config, Mapping):
-        config = model.model_validate(dict(config))
-    elif not isinstance(config, model):
-        raise TypeError(f"config for the {kind} solver must be a {model.__name__} or a mapping")
-    if kind == "continuum":
-        from .continuum.solver import ContinuumSolver as cls
-    else:
-        from .dem.solver import DEMSolver as cls
-    solver = cls(scene, config)
-    solver.reset()
-    return solver

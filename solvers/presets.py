@@ -1,12 +1,15 @@
-"""Named scenes: the paper's benchmark (Cui et al. 2022) and its variants."""
+"""Named scenes (the paper's benchmark, Cui et al. 2022, and its variants) and scene loading."""
 
 from __future__ import annotations
 
+import json
+import tomllib
 from collections.abc import Callable
+from pathlib import Path
 
 from .scene import CoulombFriction, InletSwitch, MuIbFriction, Obstacle, Scene
 
-__all__ = ["PRESETS", "preset"]
+__all__ = ["PRESETS", "load_scene", "preset"]
 
 _PAPER_CYLINDER = Obstacle(center=(0.300, 0.100), diameter=0.028)
 _PAPER_RUN_OUT = [InletSwitch(t=1.0, on=False)]
@@ -61,3 +64,24 @@ def preset(name: str) -> Scene:
         return PRESETS[name]()
     except KeyError:
         raise KeyError(f"unknown preset {name!r}; known presets: {', '.join(sorted(PRESETS))}") from None
+
+
+def load_scene(source: str | Path | Scene) -> Scene:
+    """A Scene from a Scene, a preset name, or a ``.toml`` / ``.json`` scene file."""
+    if isinstance(source, Scene):
+        return source
+    text = str(source)
+    if text in PRESETS:
+        return preset(text)
+    path = Path(text)
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"scene {text!r} is neither a preset ({', '.join(sorted(PRESETS))}) nor a file"
+        )
+    if path.suffix.lower() == ".toml":
+        data = tomllib.loads(path.read_text())
+    elif path.suffix.lower() == ".json":
+        data = json.loads(path.read_text())
+    else:
+        raise ValueError(f"scene file {path.name!r} must end in .toml or .json")
+    return Scene.model_validate(data)

@@ -10,16 +10,15 @@ chute axes is ``g * (sin zeta, 0, -cos zeta)``.
 
 from __future__ import annotations
 
-import json
 import math
-import tomllib
-from pathlib import Path
 from typing import Annotated, Literal
 
+import numpy as np
 from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -30,18 +29,36 @@ __all__ = [
     "FrictionLaw",
     "Inlet",
     "InletSwitch",
+    "MAX_EXTENT",
+    "MAX_LIST_ITEMS",
+    "MAX_NAME_LENGTH",
+    "MAX_OBSTACLES",
     "MAX_OBS_CELLS",
+    "TRUSTED",
     "Material",
     "MaterialBlock",
     "MuIbFriction",
     "Obstacle",
     "PouliquenFriction",
     "Scene",
-    "load_scene",
 ]
 
 MAX_OBS_CELLS = 1.0e7
 """Largest observation grid (cells): 80 MB per float64 field, 0.1 mm over the paper's chute."""
+MAX_OBSTACLES = 1000
+"""Most obstacles a scene may hold."""
+MAX_LIST_ITEMS = 1000
+"""Most initial material blocks, and most inlet switches, a scene may hold."""
+MAX_NAME_LENGTH = 100
+"""Longest scene name, characters."""
+MAX_EXTENT = 1000.0
+"""Chute coordinates lie in [-MAX_EXTENT, MAX_EXTENT] m."""
+TRUSTED = {"trusted": True}
+"""Validation context for scenes that were validated before (e.g. a stored job): the field
+types and ranges are checked again, the geometry (overlaps, containment) is not."""
+
+Coordinate = Annotated[float, Field(ge=-MAX_EXTENT, le=MAX_EXTENT)]
+"""A position on the chute, m, in [-MAX_EXTENT, MAX_EXTENT]."""
 
 
 class _Model(BaseModel):
@@ -57,14 +74,14 @@ class Chute(_Model):
     """Chute inclination zeta from horizontal, degrees, in [0, 90)."""
     g: Annotated[float, Field(gt=0.0, le=100.0)] = 9.80
     """Gravitational acceleration, m/s^2."""
-    x_min: float = 0.150
-    """Upstream edge of the domain (the inlet), m."""
-    x_max: float = 0.480
-    """Downstream edge of the domain (outflow), m."""
-    y_min: float = 0.0
-    """Lateral edge of the domain, m."""
-    y_max: float = 0.200
-    """Other lateral edge of the domain, m."""
+    x_min: Coordinate = 0.150
+    """Upstream edge of the domain (the inlet), m, in [-1000, 1000]."""
+    x_max: Coordinate = 0.480
+    """Downstream edge of the domain (outflow), m, in [-1000, 1000]."""
+    y_min: Coordinate = 0.0
+    """Lateral edge of the domain, m, in [-1000, 1000]."""
+    y_max: Coordinate = 0.200
+    """Other lateral edge of the domain, m, in [-1000, 1000]."""
     lateral: Literal["open", "wall", "periodic"] = "wall"
     """Lateral boundaries: open (outflow), wall (frictional / slip sidewall) or periodic."""
 
@@ -95,9 +112,9 @@ class Chute(_Model):
 class Obstacle(_Model):
     """A vertical circular cylinder standing on the bed."""
 
-    center: tuple[float, float]
+    center: tuple[Coordinate, Coordinate]
     """Centre (x, y) of the cylinder, m."""
-    diameter: Annotated[float, Field(gt=0.0)] = 0.028
+    diameter: Annotated[float, Field(gt=0.0, le=2 * MAX_EXTENT)] = 0.028
     """Outer diameter, m, > 0."""
 
     @property
@@ -120,7 +137,7 @@ class Inlet(_Model):
     that keeps the depth average at u0 (the paper's Sec. V A)."""
     basal_velocity_ratio: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
     """For the linear profile: basal velocity / depth-averaged velocity, in [0, 1]."""
-    y_range: tuple[float, float] | None = None
+    y_range: tuple[Coordinate, Coordinate] | None = None
     """Cross-slope extent (y_lo, y_hi) of the inlet, m; None means the full width."""
     on_at_start: bool = True
     """Whether the inlet delivers material from t = 0."""
@@ -135,9 +152,9 @@ class Inlet(_Model):
 class MaterialBlock(_Model):
     """A rectangle of material lying on the chute at t = 0 (a dam, a deposit, a filled chute)."""
 
-    x_range: tuple[float, float]
+    x_range: tuple[Coordinate, Coordinate]
     """Downslope extent (x_lo, x_hi), m."""
-    y_range: tuple[float, float] | None = None
+    y_range: tuple[Coordinate, Coordinate] | None = None
     """Cross-slope extent (y_lo, y_hi), m; None means the full width."""
     h: Annotated[float, Field(gt=0.0, le=1.0)]
     """Thickness, m, in (0, 1]."""
@@ -158,8 +175,8 @@ class MaterialBlock(_Model):
 class InletSwitch(_Model):
     """At time ``t`` the inlet turns on (``on=True``) or off."""
 
-    t: Annotated[float, Field(ge=0.0)]
-    """Switch time, s, >= 0."""
+    t: Annotated[float, Field(ge=0.0, le=1e4)]
+    """Switch time, s, in [0, 1e4]."""
     on: bool
 
 
@@ -249,13 +266,15 @@ FrictionLaw = Annotated[
 class Scene(_Model):
     """A granular chute flow: chute, obstacles, inlet and its schedule, material, friction, timing."""
 
-    name: str = "custom"
+    name: Annotated[str, Field(min_length=1, max_length=MAX_NAME_LENGTH)] = "custom"
+    """Label of the scene (1 to 100 characters); it names nothing on disk."""
     chute: Chute = Chute()
-    obstacles: list[Obstacle] = []
+    obstacles: Annotated[list[Obstacle], Field(max_length=MAX_OBSTACLES)] = []
+    """At most 1000 cylinders."""
     inlet: Inlet = Inlet()
-    initial: list[MaterialBlock] = []
+    initial: Annotated[list[MaterialBlock], Field(max_length=MAX_LIST_ITEMS)] = []
     """Material on the chute at t = 0; later blocks override earlier ones. Empty: an empty chute."""
-    inlet_schedule: list[InletSwitch] = []
+    inlet_schedule: Annotated[list[InletSwitch], Field(max_length=MAX_LIST_ITEMS)] = []
     """Inlet switches, sorted by time: this is how run-up and run-out are driven."""
     material: Material = Material()
     friction: FrictionLaw = CoulombFriction()
@@ -276,7 +295,9 @@ class Scene(_Model):
         return schedule
 
     @model_validator(mode="after")
-    def _geometry(self) -> Scene:
+    def _geometry(self, info: ValidationInfo) -> Scene:
+        if info.context and info.context.get("trusted"):
+            return self
         c = self.chute
         for k, ob in enumerate(self.obstacles):
             x, y = ob.center
@@ -290,14 +311,13 @@ class Scene(_Model):
                     f"obstacles[{k}].diameter {ob.diameter} must be smaller than the domain "
                     f"({min(c.length, c.width)} m)"
                 )
-            for j in range(k):
-                other = self.obstacles[j]
-                gap = math.dist(ob.center, other.center) - ob.radius - other.radius
-                if gap <= 0.0:
-                    raise ValueError(
-                        f"obstacles[{k}] overlaps obstacles[{j}] (gap {gap:.4g} m); "
-                        "obstacles must not touch or overlap"
-                    )
+        overlap = _first_overlap(self.obstacles)
+        if overlap is not None:
+            k, j, gap = overlap
+            raise ValueError(
+                f"obstacles[{k}] overlaps obstacles[{j}] (gap {gap:.4g} m); "
+                "obstacles must not touch or overlap"
+            )
         for k, block in enumerate(self.initial):
             (x0, x1), (y0, y1) = block.x_range, block.y_range or (c.y_min, c.y_max)
             if x0 < c.x_min or x1 > c.x_max or y0 < c.y_min or y1 > c.y_max:
@@ -382,15 +402,14 @@ class Scene(_Model):
             y0, y1 = block.y_range or (c.y_min, c.y_max)
             if block.v != 0.0 or abs((y0 + y1) - 2 * ym) > tol:
                 return None
-        for ob in self.obstacles:
-            x, y = ob.center
-            twin = (x, 2 * ym - y)
-            if abs(y - ym) <= tol:
-                continue
-            if not any(
-                math.dist(twin, o.center) <= tol and abs(o.diameter - ob.diameter) <= tol
-                for o in self.obstacles
-            ):
+        if self.obstacles:
+            centres, diameters = _obstacle_arrays(self.obstacles)
+            from scipy.spatial import cKDTree
+
+            twins = centres * (1.0, -1.0) + (0.0, 2 * ym)
+            distance, nearest = cKDTree(centres).query(twins)
+            twinned = (distance <= tol) & (np.abs(diameters[nearest] - diameters) <= tol)
+            if not (twinned | (np.abs(centres[:, 1] - ym) <= tol)).all():
                 return None
         return ym
 
@@ -408,24 +427,28 @@ class Scene(_Model):
         )
 
 
-def load_scene(source: str | Path | Scene) -> Scene:
-    """A Scene from a Scene, a preset name, or a ``.toml`` / ``.json`` scene file."""
-    from .presets import PRESETS, preset
+def _obstacle_arrays(obstacles: list[Obstacle]) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (n, 2) and diameters (n,) of ``obstacles``, m."""
+    centres = np.array([ob.center for ob in obstacles], dtype=np.float64).reshape(-1, 2)
+    diameters = np.array([ob.diameter for ob in obstacles], dtype=np.float64)
+    return centres, diameters
 
-    if isinstance(source, Scene):
-        return source
-    text = str(source)
-    if text in PRESETS:
-        return preset(text)
-    path = Path(text)
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"scene {text!r} is neither a preset ({', '.join(sorted(PRESETS))}) nor a file"
-        )
-    if path.suffix.lower() == ".toml":
-        data = tomllib.loads(path.read_text())
-    elif path.suffix.lower() == ".json":
-        data = json.loads(path.read_text())
-    else:
-        raise ValueError(f"scene file {path.name!r} must end in .toml or .json")
-    return Scene.model_validate(data)
+
+def _first_overlap(obstacles: list[Obstacle]) -> tuple[int, int, float] | None:
+    """(k, j, gap) of the overlapping or touching pair with the smallest k, then smallest j < k,
+    or None; candidate pairs come from a k-d tree (O(N log N)), gaps in m."""
+    if len(obstacles) < 2:
+        return None
+    from scipy.spatial import cKDTree
+
+    centres, diameters = _obstacle_arrays(obstacles)
+    pairs = cKDTree(centres).query_pairs(r=float(diameters.max()), output_type="ndarray")
+    if not len(pairs):
+        return None
+    j, k = pairs.min(axis=1), pairs.max(axis=1)
+    gap = np.hypot(*(centres[k] - centres[j]).T) - 0.5 * (diameters[k] + diameters[j])
+    touching = np.flatnonzero(gap <= 0.0)
+    if not len(touching):
+        return None
+    first = touching[np.lexsort((j[touching], k[touching]))[0]]
+    return int(k[first]), int(j[first]), float(gap[first])

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from solvers import load_scene
 from solvers.diagnostics import flow_diagnostics, obstacle_mask
-from solvers.scene import load_scene
 
 H_IN, SLOPE, X_JUMP, H2 = 0.0112, -0.019, 0.278, 0.084
 """Incoming thickness at the jump (m), its slope dh/dx (the paper scene's, -0.17 % per mm),

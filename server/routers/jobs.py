@@ -68,13 +68,14 @@ def queue_jobs(services, specs: list[JobSpec], **kwargs) -> tuple[list[str], str
     return ids
 
 
-def validated_spec(request: JobRequest, services) -> JobSpec:
-    """Resolve a job request and check it against the server limits (422 otherwise)."""
+def validated_spec(request: JobRequest, services, *prefix: str | int) -> JobSpec:
+    """Resolve a job request and check it against the server limits (422 otherwise; error
+    locations start at ``["body", *prefix]``)."""
     try:
         spec = request.resolve()
         check_job_limits(spec, services.settings)
     except ValueError as exc:
-        raise unprocessable(exc) from None
+        raise unprocessable(exc, *prefix) from None
     return spec
 
 
@@ -129,7 +130,8 @@ def cancel_job(job: JobDep, services: ServicesDep) -> JobStatus:
     },
 )
 def download_result(job: JobDep, services: ServicesDep) -> FileResponse:
-    """The job's run file; available once the job is over (done, failed, cancelled, interrupted)."""
+    """The job's run file ``granflow-<id>.h5``; available once the job is over (done, failed,
+    cancelled, interrupted)."""
     path = services.dispatcher.run_path(job.id)
     if job.status not in TERMINAL_STATES:
         raise HTTPException(
@@ -138,7 +140,7 @@ def download_result(job: JobDep, services: ServicesDep) -> FileResponse:
         )
     if not path.is_file():
         raise HTTPException(status.HTTP_409_CONFLICT, f"job {job.id} ended ({job.status}) without a run file")
-    return FileResponse(path, media_type=HDF5, filename=f"{job.spec.scene.name}-{job.id}.h5")
+    return FileResponse(path, media_type=HDF5, filename=f"granflow-{job.id}.h5")
 
 
 @router.get("/{job_id}/grid", response_model=Grid)
@@ -146,6 +148,10 @@ def get_grid(job: JobDep, services: ServicesDep) -> Grid:
     """x (nx), y (ny) in m and the solid mask (ny, nx) of the run; 409 before the job starts."""
     with services.readers.open(services.dispatcher.run_path(job.id)) as run:
         if run is None:
+            if job.status in TERMINAL_STATES:
+                reason = f": {job.error}" if job.error else ""
+                raise HTTPException(status.HTTP_409_CONFLICT,
+                                    f"job {job.id} ended ({job.status}) without a run file{reason}")
             raise HTTPException(status.HTTP_409_CONFLICT, f"job {job.id} ({job.status}) has no run file yet")
         return Grid(**run.grid())
 

@@ -6,14 +6,19 @@ from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Response, status
 
-from ..deps import ERROR_RESPONSES, ID_PATTERN, ServicesDep, strict_body
+from solvers.overrides import SceneOverrideError, override_scene
+
+from ..deps import ERROR_RESPONSES, ID_PATTERN, ServicesDep, strict_body, unprocessable
+from ..limits import check_run_limits
 from ..schemas import (
+    RequestError,
     ResetRequest,
     ResetResponse,
     SessionCreate,
     SessionInfo,
     StepRequest,
     StepResponse,
+    resolve_env_kwargs,
 )
 from ..sessions import Session, SessionLimitError
 
@@ -45,9 +50,16 @@ SessionDep = Annotated[Session, Depends(get_session)]
     dependencies=[strict_body(SessionCreate)],
 )
 def create_session(body: SessionCreate, services: ServicesDep) -> SessionInfo:
-    """``gymnasium.make(env_id, **kwargs)``; answers with the session id and the spaces."""
+    """``gymnasium.make(env_id, **kwargs)``; answers with the session id and the spaces.
+
+    The env's solver passes the same limit checks as a job (422 naming the limit)."""
     try:
-        session = services.sessions.create(body.env_id, body.kwargs)
+        kwargs, run = resolve_env_kwargs(body.env_id, body.kwargs)
+        check_run_limits(run.kind, run.scene, run.config, services.settings)
+    except ValueError as exc:
+        raise unprocessable(exc) from None
+    try:
+        session = services.sessions.create(body.env_id, kwargs)
     except SessionLimitError as exc:
         raise HTTPException(status.HTTP_429_TOO_MANY_REQUESTS, str(exc)) from None
     except ValueError as exc:
@@ -62,7 +74,16 @@ def get_session_info(session: SessionDep, services: ServicesDep) -> SessionInfo:
 
 @router.post("/{session_id}/reset", response_model=ResetResponse, dependencies=[strict_body(ResetRequest)])
 def reset_session(body: ResetRequest, session: SessionDep, services: ServicesDep) -> ResetResponse:
-    """``env.reset(seed=, options=)``: the first observation and info."""
+    """``env.reset(seed=, options=)``: the first observation and info; the episode's scene
+    (``options`` override its fields) passes the same limit checks as a job."""
+    env = session.env.unwrapped
+    try:
+        scene = override_scene(env.base_scene, body.options, "options", strict=True)
+        check_run_limits(env.solver_kind, scene, env.config, services.settings)
+    except SceneOverrideError as exc:
+        raise unprocessable(RequestError([dict(e, loc=["options", *e["loc"]]) for e in exc.errors])) from None
+    except ValueError as exc:
+        raise unprocessable(exc) from None
     try:
         return ResetResponse(**services.sessions.reset(session, body.seed, body.options))
     except (TypeError, ValueError) as exc:

@@ -3,22 +3,30 @@
 from __future__ import annotations
 
 import itertools
+import math
 from collections import Counter
 from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Path, status
-from pydantic import ValidationError
 
-from solvers import Scene
+from solvers.overrides import SceneOverrideError, override_scene
 
 from ..deps import ERROR_RESPONSES, ID_PATTERN, ServicesDep, strict_body, unprocessable
-from ..limits import check_job_limits
+from ..limits import LimitError, check_job_limits
 from ..schemas import JobSpec, SweepRequest, SweepRow, SweepStatus
 from .jobs import queue_jobs, validated_spec
 
-__all__ = ["expand_points", "router", "set_path"]
+__all__ = ["count_points", "expand_points", "router"]
 
 router = APIRouter(prefix="/v1/sweeps", tags=["sweeps"], responses=ERROR_RESPONSES)
+
+
+def count_points(body: SweepRequest) -> int:
+    """How many points the sweep has: the product of the grid's value counts, or the points
+    listed; counted without building them."""
+    if body.points is not None:
+        return len(body.points)
+    return math.prod(len(values) for values in body.grid.values())
 
 
 def expand_points(body: SweepRequest) -> list[dict[str, Any]]:
@@ -29,39 +37,18 @@ def expand_points(body: SweepRequest) -> list[dict[str, Any]]:
     return [dict(zip(keys, values, strict=True)) for values in itertools.product(*body.grid.values())]
 
 
-def set_path(data: dict[str, Any], dotted: str, value: Any) -> None:
-    """Set the value at a dotted path (``"obstacles.0.center"``) of a scene dict."""
-    keys = dotted.split(".")
-    node: Any = data
-    for depth, key in enumerate(keys):
-        last = depth == len(keys) - 1
-        if isinstance(node, list):
-            if not (key.isdigit() and int(key) < len(node)):
-                raise KeyError(f"{'.'.join(keys[: depth + 1])!r}: no item {key} in a list of {len(node)}")
-            key = int(key)
-        elif not (isinstance(node, dict) and key in node):
-            raise KeyError(f"{'.'.join(keys[: depth + 1])!r} is not a scene field")
-        if last:
-            node[key] = value
-        else:
-            node = node[key]
-
-
 def point_spec(base: JobSpec, point: dict[str, Any], index: int, services) -> JobSpec:
-    data = base.scene.model_dump(mode="json")
+    """The job of sweep point ``index``: ``base`` with the point's scene overrides, within limits."""
     try:
-        for key, value in point.items():
-            set_path(data, key, value)
-        spec = base.model_copy(update={"scene": Scene.model_validate(data)})
+        scene = override_scene(base.scene, point, f"point {index}", strict=True)
+        spec = base.model_copy(update={"scene": scene})
         check_job_limits(spec, services.settings)
-    except KeyError as exc:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"point {index}: {exc.args[0]}") from None
-    except ValidationError as exc:
-        error = unprocessable(exc)
-        error.detail = [dict(e, loc=["point", index, *e["loc"]]) for e in error.detail]
-        raise error from None
-    except ValueError as exc:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"point {index}: {exc}") from None
+    except SceneOverrideError as exc:
+        detail = [dict(e, loc=["body", "points", index, *e["loc"]], msg=f"point {index}: {e['msg']}")
+                  for e in exc.errors]
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, detail) from None
+    except LimitError as exc:
+        raise unprocessable(LimitError(f"point {index}: {exc}")) from None
     return spec
 
 
@@ -91,15 +78,18 @@ def sweep_status(sweep_id: str, services) -> SweepStatus:
     dependencies=[strict_body(SweepRequest)],
 )
 def create_sweep(body: SweepRequest, services: ServicesDep) -> SweepStatus:
-    """Queue one job per point; 422 names the point and field that does not make a valid scene."""
-    points = expand_points(body)
+    """Queue one job per point; 422 names the point and field that does not make a valid scene,
+    or the limit (``max_sweep_points``, checked before any point is built)."""
+    count = count_points(body)
     limit = services.settings.max_sweep_points
-    if len(points) > limit:
+    if count > limit:
         raise HTTPException(
             status.HTTP_422_UNPROCESSABLE_CONTENT,
-            f"the sweep has {len(points)} points, over the server limit max_sweep_points = {limit}",
+            f"the sweep has {count:.4g} points, over the server limit max_sweep_points = {limit} "
+            "(GRANFLOW_MAX_SWEEP_POINTS)",
         )
-    base = validated_spec(body.base, services)
+    base = validated_spec(body.base, services, "base")
+    points = expand_points(body)
     specs = [point_spec(base, point, k, services) for k, point in enumerate(points)]
     _, sweep_id = queue_jobs(services, specs, sweep_objective=body.objective, params=points)
     return sweep_status(sweep_id, services)

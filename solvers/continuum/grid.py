@@ -11,7 +11,7 @@ from ..scene import Scene
 from .config import ContinuumConfig
 from .kernels import GHOST
 
-__all__ = ["ComputeGrid", "build_grid"]
+__all__ = ["ComputeGrid", "GridPlan", "build_grid", "plan_grid"]
 
 
 @dataclass(frozen=True)
@@ -62,17 +62,25 @@ class ComputeGrid:
         return {"1d": float(self.ny_full), "half": 2.0, "full": 1.0}[self.mode]
 
 
-def build_grid(scene: Scene, config: ContinuumConfig) -> ComputeGrid:
-    """The grid for ``scene``: 1D, half or full domain as fidelity and symmetry allow."""
+@dataclass(frozen=True)
+class GridPlan:
+    """The sizes of a scene's compute grid, decided before any array is allocated."""
+
+    mode: str
+    reasons: tuple[str, ...]
+    nx: int
+    ny: int
+    ny_full: int
+
+
+def plan_grid(scene: Scene, config: ContinuumConfig) -> GridPlan:
+    """Mode (1d, half or full) and cell counts of the grid for ``scene``; allocates nothing."""
     c = scene.chute
     nx = max(4, round(c.length / config.dx))
     ny_full = max(1, round(c.width / config.dx))
     symmetric = scene.mirror_line() is not None
     if symmetric and ny_full % 2:
         ny_full += 1
-    dx, dy = c.length / nx, c.width / ny_full
-    x = c.x_min + dx * (np.arange(nx) + 0.5)
-    full_y = c.y_min + dy * (np.arange(ny_full) + 0.5)
     reasons: list[str] = []
     if config.fidelity == "full":
         mode = "full"
@@ -92,10 +100,20 @@ def build_grid(scene: Scene, config: ContinuumConfig) -> ComputeGrid:
         reasons.append("cells more than 4 cells from material at least h_dry thick are skipped "
                        "(a film thinner than h_dry there is held in place)")
     ny = {"1d": 1, "half": ny_full // 2, "full": ny_full}[mode]
+    return GridPlan(mode=mode, reasons=tuple(reasons), nx=nx, ny=ny, ny_full=ny_full)
+
+
+def build_grid(scene: Scene, config: ContinuumConfig) -> ComputeGrid:
+    """The grid for ``scene``: 1D, half or full domain as fidelity and symmetry allow."""
+    c = scene.chute
+    plan = plan_grid(scene, config)
+    nx, ny, ny_full, mode = plan.nx, plan.ny, plan.ny_full, plan.mode
+    dx, dy = c.length / nx, c.width / ny_full
+    x = c.x_min + dx * (np.arange(nx) + 0.5)
+    full_y = c.y_min + dy * (np.arange(ny_full) + 0.5)
     y = full_y[:ny] if mode != "1d" else np.array([0.5 * (c.y_min + c.y_max)])
     solid = np.zeros((ny + 2 * GHOST, nx + 2 * GHOST), dtype=np.bool_)
     if mode != "1d":
         solid[GHOST:GHOST + ny, GHOST:GHOST + nx] = obstacle_mask(x, y, scene)
-    return ComputeGrid(mode=mode, reasons=tuple(reasons), nx=nx, ny=ny, ny_full=ny_full,
+    return ComputeGrid(mode=mode, reasons=plan.reasons, nx=nx, ny=ny, ny_full=ny_full,
                        dx=dx, dy=dy, x=x, y=y, full_y=full_y, solid=solid)
-

@@ -1,4 +1,4 @@
-"""The HTTP contract: schemathesis against the OpenAPI schema, and explicit bad-input tests."""
+"""The HTTP contract: explicit bad-input tests (schemathesis runs in test_schemathesis.py)."""
 
 from __future__ import annotations
 
@@ -6,53 +6,12 @@ import tempfile
 from pathlib import Path
 
 import pytest
-import schemathesis
 from fastapi.testclient import TestClient
-from hypothesis import HealthCheck, settings
-from schemathesis import checks
 from service_cases import TINY_CONFIG, TINY_SCENE
 
 from server import Settings, create_app
 
-_DATA = Path(tempfile.mkdtemp(prefix="granflow-schemathesis-"))
-APP = create_app(
-    Settings(
-        data_dir=_DATA,
-        workers=1,
-        max_queued_jobs=50,
-        max_t_end=1.0,
-        max_cells=20_000,
-        max_frames=200,
-        max_sessions=2,
-    )
-)
-
-
-async def without_lifespan(scope, receive, send):
-    """APP with its lifespan answered here: the dispatcher never starts, jobs stay queued."""
-    if scope["type"] == "lifespan":
-        while (await receive())["type"] != "lifespan.shutdown":
-            await send({"type": "lifespan.startup.complete"})
-        await send({"type": "lifespan.shutdown.complete"})
-        return
-    await APP(scope, receive, send)
-
-
-schema = schemathesis.openapi.from_asgi("/openapi.json", without_lifespan)
-
-
-@schema.parametrize()
-@settings(
-    max_examples=15,
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
-)
-def test_no_server_errors_and_responses_match_the_schema(case):
-    # Every default check but two: the Allow header of 405 answers (starlette lists the
-    # methods of the first matching route only) and the acceptance of every schema-valid
-    # body (JSON schema cannot say x_max > x_min, obstacle inside the domain,
-    # output_interval <= t_end, "scene or preset", or the server's limits: those get 422).
-    case.call_and_validate(excluded_checks=[checks.allow_header_conformance, checks.positive_data_acceptance])
+_DATA = Path(tempfile.mkdtemp(prefix="granflow-contract-"))
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +34,7 @@ def detail_text(response) -> str:
 @pytest.mark.parametrize(
     ("body", "says"),
     [
-        ({"preset": "paper-2099"}, "unknown preset 'paper-2099'"),
+        ({"preset": "paper-2099"}, "Input should be 'paper-2022'"),
         ({"preset": "paper-2022", "scene": TINY_SCENE}, "exactly one of 'scene'"),
         ({}, "exactly one of 'scene'"),
         ({"preset": "paper-2022", "solver": "lattice-boltzmann"}, "solver"),
@@ -152,7 +111,7 @@ def test_bad_sweeps(api):
     assert response.status_code == 422 and "no item 3" in detail_text(response)
     response = api.post("/v1/sweeps", json={"base": base, "points": [{}, {"inlet.h0": -1.0}]})
     assert response.status_code == 422
-    assert response.json()["detail"][0]["loc"] == ["point", 1, "inlet", "h0"]
+    assert response.json()["detail"][0]["loc"] == ["body", "points", 1, "inlet", "h0"]
     jobs_before = len(api.get("/v1/jobs").json()["jobs"])
     response = api.post("/v1/sweeps", json={"base": base, "points": [{}] * 4})
     assert response.status_code == 429 and "max_queued_jobs" in detail_text(response)

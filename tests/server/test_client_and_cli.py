@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import time
 
 import httpx
@@ -20,9 +19,7 @@ from clients.errors import (
     NotFoundError,
     ServerError,
 )
-from server import Settings
-from server.limits import LimitError, check_job_limits, estimated_particles
-from server.schemas import JobRequest
+from server.schemas import resolve_env_kwargs
 from solvers import read_run
 
 
@@ -74,24 +71,12 @@ def test_command_line_submit_jobs_watch_fetch(live_server, tmp_path, capsys):
     assert "no job with id" in capsys.readouterr().err
 
 
-def test_particle_estimate_and_limit():
-    """DEM particles to cover the paper's chute at h0 = 15 mm, packing 0.6, d = 1 mm."""
-    spec = JobRequest(preset="paper-2022", solver="continuum").resolve()
-    expected = 0.33 * 0.20 * 0.015 * 0.6 / (math.pi / 6 * 1e-9)
-    assert estimated_particles(spec) == pytest.approx(expected, rel=1e-12)
-    assert expected == pytest.approx(1.13e6, rel=0.01)
-    dem = spec.model_copy(update={"solver": "dem"})
-    with pytest.raises(LimitError, match="max_particles = 1000000"):
-        check_job_limits(dem, Settings(max_particles=1_000_000))
-    check_job_limits(dem, Settings(max_particles=2_000_000))
-
-
 def test_sessions_expire_and_are_limited():
     pytest.importorskip("granflow_env")
     from server.sessions import SessionLimitError, SessionManager
 
     manager = SessionManager(max_sessions=1, idle_timeout=0.3)
-    kwargs = {"scene": TINY_SCENE, "config": TINY_CONFIG}
+    kwargs, _ = resolve_env_kwargs("granflow/Chute-v0", {"scene": TINY_SCENE, "config": TINY_CONFIG})
     session = manager.create("granflow/Chute-v0", kwargs)
     with pytest.raises(SessionLimitError, match="max_sessions"):
         manager.create("granflow/Chute-v0", kwargs)

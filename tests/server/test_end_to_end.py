@@ -15,7 +15,7 @@ from service_cases import TINY_CONFIG, TINY_SCENE, wait_until
 
 from clients.client import Client
 from clients.errors import ConflictError, NotFoundError
-from server.encoding import decode_array
+from granflow_wire.encoding import decode_array
 
 FIELDS = ("h", "u", "v")
 

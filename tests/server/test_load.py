@@ -62,6 +62,6 @@ def test_twenty_concurrent_stream_readers_of_one_job_get_every_frame(live_server
     for indices, end, sample in results:
         assert indices == list(range(nt))
         assert end == {"end": {"status": "done", "frames": nt, "error": None}}
-        from server.encoding import decode_array
+        from granflow_wire.encoding import decode_array
 
         assert decode_array(sample["fields"]["h"]).tobytes() == middle[sample["index"]]

@@ -1,6 +1,6 @@
 """JSON encoding of numpy data for the wire: arrays as base64 little-endian bytes, NaN as null.
 
-Shared by the server (frames, session observations) and the Python client.
+Shared by the server (frames, session observations) and the Python client (see granflow_wire).
 """
 
 from __future__ import annotations
