@@ -9,6 +9,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from solvers.errors import GranflowError
+
 from . import remote_commands
 from .arguments import scene_arguments
 
@@ -17,13 +19,12 @@ __all__ = ["main", "build_parser"]
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from solvers import config_model, load_scene, make_solver
+    from solvers.overrides import override_scene
     from solvers.run import run_to_file
 
-    scene = load_scene(args.scene or args.preset)
-    if args.t_end is not None:
-        scene = scene.model_validate(scene.model_dump() | {"t_end": args.t_end})
-    if args.output_interval is not None:
-        scene = scene.model_validate(scene.model_dump() | {"output_interval": args.output_interval})
+    scene = override_scene(load_scene(args.scene or args.preset),
+                           {k: v for k, v in (("t_end", args.t_end), ("output_interval", args.output_interval))
+                            if v is not None}, "--t-end / --output-interval")
     config = dict(json.loads(args.config)) if args.config else {}
     fields = config_model(args.solver).model_fields
     if args.dx is not None:
@@ -108,7 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, KeyError, FileNotFoundError) as exc:
+    except (ValueError, KeyError, FileNotFoundError, GranflowError) as exc:
         print(f"granflow {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

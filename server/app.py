@@ -13,7 +13,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
-from starlette.routing import Match
+from starlette.routing import compile_path
 
 from solvers.runfile import granflow_version
 
@@ -98,6 +98,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.services = services
+    app.add_middleware(_BodyLimit, limit=settings.max_request_bytes)
     app.add_exception_handler(RequestValidationError, _invalid_request)
     app.add_exception_handler(StarletteHTTPException, _http_error)
     for module in (jobs, sweeps, sessions, scenes):
@@ -121,6 +122,39 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     return app
 
 
+class _BodyLimit:
+    """413 for a request body over ``limit`` bytes: at once from its Content-Length, else as
+    soon as the streamed body passes the limit (nothing more is read)."""
+
+    def __init__(self, app, limit: int):
+        self.app = app
+        self.limit = limit
+
+    def _too_large(self) -> StarletteHTTPException:
+        return StarletteHTTPException(
+            413, f"the request body is over the server limit max_request_bytes = {self.limit} "
+            "(GRANFLOW_MAX_REQUEST_BYTES)")
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        length = dict(scope["headers"]).get(b"content-length", b"0")
+        if not length.isdigit() or int(length) > self.limit:
+            response = JSONResponse({"detail": self._too_large().detail}, status_code=413)
+            return await response(scope, receive, send)
+        seen = 0
+
+        async def limited_receive():
+            nonlocal seen
+            message = await receive()
+            seen += len(message.get("body", b""))
+            if seen > self.limit:
+                raise self._too_large()
+            return message
+
+        await self.app(scope, limited_receive, send)
+
+
 async def _invalid_request(request: Request, exc: RequestValidationError) -> JSONResponse:
     """422 naming each invalid field, 400 for a body that is not JSON; the offending input is
     not echoed (it may hold NaN). Without the configured token the answer is 401 whatever
@@ -134,13 +168,15 @@ async def _invalid_request(request: Request, exc: RequestValidationError) -> JSO
 
 
 async def _http_error(request: Request, exc: StarletteHTTPException):
-    """FastAPI's answer, except that a 405's ``Allow`` lists the methods of every route of the path."""
+    """FastAPI's answer, except that a 405's ``Allow`` lists every method of the path (of
+    the OpenAPI document; HEAD wherever GET is), not only those of its first route."""
     if exc.status_code == 405:
-        allowed: set[str] = set()
-        for route in request.app.router.routes:
-            match, _ = route.matches(request.scope)
-            if match != Match.NONE:
-                allowed |= getattr(route, "methods", None) or set()
+        allowed = {"GET"} if request.url.path in ("/openapi.json", "/docs") else set()
+        for template, operations in request.app.openapi()["paths"].items():
+            if compile_path(template)[0].match(request.url.path):
+                allowed |= {method.upper() for method in operations}
+        if "GET" in allowed:
+            allowed.add("HEAD")
         exc = StarletteHTTPException(405, exc.detail, headers={"Allow": ", ".join(sorted(allowed))})
     return await http_exception_handler(request, exc)
 

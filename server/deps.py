@@ -102,6 +102,7 @@ ERROR_RESPONSES = {
         (401, "missing or wrong bearer token"),
         (404, "no such resource"),
         (409, "not possible in the resource's current state"),
+        (413, "the body is larger than the server limit max_request_bytes"),
         (422, "invalid request: the detail names the field or the limit"),
         (429, "a server limit on queued jobs or open sessions is reached"),
     )

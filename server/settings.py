@@ -58,6 +58,8 @@ class Settings(BaseSettings):
     """Most open sessions; further creations get 429."""
     max_sweep_points: Annotated[int, Field(ge=1)] = 1000
     """Most points one sweep may expand to."""
+    max_request_bytes: Annotated[int, Field(ge=1024)] = 1_000_000
+    """Largest request body, bytes; larger ones get 413 before they are read."""
 
     @property
     def numba_threads(self) -> int:

@@ -68,8 +68,8 @@ def run_to_file(solver: Solver, path: str | Path, *, t_end: float | None = None,
                 obs = solver.step(target - solver.t)
                 diag = solver.diagnostics()
                 writer.append(obs, diag, positions())
+                bar.set_postfix(V_pa=f"{obs.V_pa:.3f}", inlet="on" if obs.inlet else "off", refresh=False)
                 bar.update(round(obs.t - t0, 6) - bar.n)
-                bar.set_postfix(V_pa=f"{obs.V_pa:.3f}", inlet="on" if obs.inlet else "off")
                 if on_frame:
                     on_frame(k, obs, diag)
         return writer.frames

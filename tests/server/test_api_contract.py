@@ -140,3 +140,107 @@ def test_open_session_limit_answers_429_naming_it():
     assert response.status_code == 429 and "max_sessions (1)" in detail_text(response)
     assert client.delete(f"/v1/sessions/{first.json()['id']}").status_code == 204
     assert client.post("/v1/sessions", json=body).status_code == 201
+
+
+# -- item 10: strict types, locations from the body ---------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("path", "body", "loc"),
+    [
+        ("/v1/jobs", {"scene": TINY_SCENE, "config": {"dx": "0.004"}}, ["body", "config", "dx"]),
+        ("/v1/jobs", {"scene": TINY_SCENE, "config": {"dx": True}}, ["body", "config", "dx"]),
+        ("/v1/jobs", {"scene": TINY_SCENE | {"t_end": "0.2"}}, ["body", "scene", "t_end"]),
+        ("/v1/sweeps", {"base": {"scene": TINY_SCENE, "config": {"dx": "0.004"}}, "points": [{}]},
+         ["body", "base", "config", "dx"]),
+        ("/v1/sweeps", {"base": {"scene": TINY_SCENE}, "points": [{"inlet.h0": "0.01"}]},
+         ["body", "points", 0, "inlet", "h0"]),
+        ("/v1/sweeps", {"base": {"scene": TINY_SCENE}, "points": [{"inlet.on_at_start": 1}]},
+         ["body", "points", 0, "inlet", "on_at_start"]),
+        ("/v1/sessions", {"env_id": "granflow/Chute-v0", "kwargs": {"scene": TINY_SCENE, "control_dt": "0.02"}},
+         ["body", "kwargs", "control_dt"]),
+        ("/v1/sessions", {"env_id": "granflow/Chute-v0", "kwargs": {"scene": TINY_SCENE, "config": {"dx": True}}},
+         ["body", "kwargs", "config", "dx"]),
+        ("/v1/sessions", {"env_id": "granflow/Chute-v0", "kwargs": {"scene": TINY_SCENE | {"t_end": True}}},
+         ["body", "kwargs", "scene", "t_end"]),
+        ("/v1/sessions", {"env_id": "granflow/Chute-v0", "kwargs": {"scene": "/etc/passwd"}},
+         ["body", "kwargs", "scene"]),
+        ("/v1/sessions", {"env_id": "granflow/Chute-v0", "kwargs": {"seed_file": "x"}},
+         ["body", "kwargs", "seed_file"]),
+    ],
+)
+def test_requests_validate_strictly_with_body_locations(api, path, body, loc):
+    response = api.post(path, json=body)
+    assert response.status_code == 422, response.text
+    assert loc in [e["loc"] for e in response.json()["detail"]], response.text
+
+
+# -- item 12: contract details ----------------------------------------------------------
+
+
+def test_malformed_json_gets_400(api):
+    response = api.post("/v1/jobs", content='{"preset": ', headers={"Content-Type": "application/json"})
+    assert response.status_code == 400, response.text
+    assert response.json()["detail"][0]["type"] == "json_invalid"
+
+
+def test_unauthenticated_malformed_or_invalid_request_gets_401():
+    app = create_app(Settings(data_dir=_DATA / "token", api_token="s3cret"))
+    client = TestClient(app)
+    for content in ('{"preset": ', '{"preset": "paper-2099"}'):
+        response = client.post("/v1/jobs", content=content, headers={"Content-Type": "application/json"})
+        assert response.status_code == 401, response.text
+    response = client.post("/v1/jobs", content='{"preset": ', headers={"Content-Type": "application/json",
+                                                                       "Authorization": "Bearer s3cret"})
+    assert response.status_code == 400
+
+
+@pytest.mark.parametrize("token", ["", "   "])
+def test_empty_token_is_refused_at_start_up(token):
+    with pytest.raises(ValueError, match="GRANFLOW_API_TOKEN is set but empty"):
+        create_app(Settings(data_dir=_DATA / "empty-token", api_token=token))
+
+
+@pytest.mark.parametrize(
+    ("method", "path", "allow"),
+    [
+        ("PUT", f"/v1/sessions/{'c' * 32}", "DELETE, GET, HEAD"),
+        ("DELETE", "/v1/jobs", "GET, HEAD, POST"),
+        ("GET", f"/v1/jobs/{'a' * 32}/cancel", "POST"),
+    ],
+)
+def test_allow_header_lists_every_method_of_the_path(api, method, path, allow):
+    response = api.request(method, path)
+    assert response.status_code == 405
+    assert response.headers["allow"] == allow
+
+
+def test_sweep_objective_must_be_a_diagnostic(api):
+    body = {"base": {"scene": TINY_SCENE}, "points": [{}], "objective": "__class__"}
+    response = api.post("/v1/sweeps", json=body)
+    assert response.status_code == 422
+    assert response.json()["detail"][0]["loc"] == ["body", "objective"]
+
+
+def test_openapi_names_presets_env_ids_and_stream_events(api):
+    document = api.get("/openapi.json").json()
+    schemas = document["components"]["schemas"]
+    preset = schemas["JobRequest"]["properties"]["preset"]["anyOf"][0]
+    assert set(preset["enum"]) >= {"paper-2022", "paper-2022-no-obstacle"}
+    assert "granflow/Chute-v0" in schemas["SessionCreate"]["properties"]["env_id"]["enum"]
+    assert "ssd_over_d" in schemas["SweepRequest"]["properties"]["objective"]["enum"]
+    assert {"FrameEvent", "StreamEnd", "NDJSONEnd"} <= set(schemas)
+    stream = document["paths"]["/v1/jobs/{job_id}/stream"]["get"]["responses"]["200"]["content"]
+    events = stream["text/event-stream"]["schema"]["oneOf"]
+    assert [e["properties"]["data"]["contentSchema"]["$ref"] for e in events] == [
+        "#/components/schemas/FrameEvent", "#/components/schemas/StreamEnd"]
+
+
+# -- item 13: messages ------------------------------------------------------------------
+
+
+def test_absurd_chute_extent_names_the_field_and_range(api):
+    response = api.post("/v1/scenes/validate", json=TINY_SCENE | {"chute": TINY_SCENE["chute"] | {"x_max": 1e300}})
+    assert response.status_code == 422
+    (error,) = response.json()["detail"]
+    assert error["loc"] == ["body", "chute", "x_max"] and "less than or equal to 1000" in error["msg"]
