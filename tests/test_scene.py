@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
+import numpy as np
 import pytest
 from pydantic import ValidationError
 
 from solvers import PRESETS, Scene, load_scene, preset
+from solvers.overrides import SceneOverrideError, override_scene
+from solvers.scene import TRUSTED
 
 
 def test_presets_hold_the_papers_conditions(paper):
@@ -66,6 +70,13 @@ def test_toml_and_json_scene_files_load_into_the_same_model(tmp_path):
         ({"gravity": 9.8}, "gravity", "Extra inputs are not permitted"),
         ({"obs_dx": 5e-324}, "obs_dx", "must be at least"),
         ({"obs_dx": 1e-5}, "obs_dx", "more than 1e+07"),
+        ({"chute": {"x_max": 1e300}}, "chute.x_max", "less than or equal to 1000"),
+        ({"chute": {"y_min": -1e300}}, "chute.y_min", "greater than or equal to -1000"),
+        ({"name": ""}, "name", "at least 1 character"),
+        ({"name": "x" * 101}, "name", "at most 100 characters"),
+        ({"obstacles": [{"center": (0.3, 0.1)}] * 1001}, "obstacles", "at most 1000 items"),
+        ({"inlet_schedule": [{"t": 0.5, "on": False}] * 1001}, "inlet_schedule", "at most 1000 items"),
+        ({"inlet_schedule": [{"t": 1e5, "on": False}]}, "inlet_schedule.0.t", "less than or equal to 10000"),
     ],
 )
 def test_invalid_scenes_name_the_field_and_range(update, field, words):
@@ -79,3 +90,103 @@ def test_invalid_scenes_name_the_field_and_range(update, field, words):
 def test_unknown_preset_lists_the_known_ones():
     with pytest.raises(FileNotFoundError, match="paper-2022"):
         load_scene("paper-2021")
+
+
+def _pins(centres, diameters) -> list[dict]:
+    return [{"center": tuple(map(float, c)), "diameter": float(d)} for c, d in zip(centres, diameters, strict=True)]
+
+
+def _first_overlap_by_pairs(obstacles) -> tuple[int, int] | None:
+    """The plain O(N^2) definition: the first k, then first j < k, whose cylinders touch."""
+    for k, a in enumerate(obstacles):
+        for j in range(k):
+            b = obstacles[j]
+            if math.dist(a["center"], b["center"]) - 0.5 * (a["diameter"] + b["diameter"]) <= 0.0:
+                return k, j
+    return None
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_overlap_check_finds_the_pair_the_pairwise_definition_finds(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 300))
+    centres = np.column_stack([rng.uniform(0.16, 0.47, n), rng.uniform(0.01, 0.19, n)])
+    diameters = rng.uniform(0.0005, 0.004, n) * (1 + 3 * (rng.random(n) < 0.05))
+    obstacles = _pins(centres, diameters)
+    expected = _first_overlap_by_pairs(obstacles)
+    data = preset("paper-2022").model_dump() | {"obstacles": obstacles}
+    if expected is None:
+        assert len(Scene.model_validate(data).obstacles) == n
+    else:
+        with pytest.raises(ValidationError, match=rf"obstacles\[{expected[0]}\] overlaps obstacles\[{expected[1]}\]"):
+            Scene.model_validate(data)
+
+
+def test_touching_obstacles_count_as_overlapping():
+    # binary-exact numbers: the gap is exactly 0
+    data = preset("paper-2022").model_dump() | {"obstacles": [{"center": (0.25, 0.1), "diameter": 0.125},
+                                                              {"center": (0.375, 0.1), "diameter": 0.125}]}
+    with pytest.raises(ValidationError, match=r"obstacles\[1\] overlaps obstacles\[0\] \(gap 0 m\)"):
+        Scene.model_validate(data)
+
+
+@pytest.mark.parametrize(
+    ("ys", "symmetric"),
+    [((0.1,), True), ((0.05, 0.15), True), ((0.05, 0.1, 0.15), True), ((0.05,), False), ((0.05, 0.14), False)],
+)
+def test_mirror_line_needs_a_twin_for_every_obstacle_off_the_line(ys, symmetric):
+    scene = preset("paper-2022").model_copy(update={"obstacles": []})
+    scene = Scene.model_validate(scene.model_dump() | {"obstacles": [{"center": (0.3, y)} for y in ys]})
+    assert (scene.mirror_line() is not None) == symmetric
+
+
+def test_mirror_twins_must_have_the_same_diameter():
+    data = preset("paper-2022").model_dump() | {"obstacles": [{"center": (0.3, 0.05), "diameter": 0.02},
+                                                              {"center": (0.3, 0.15), "diameter": 0.03}]}
+    assert Scene.model_validate(data).mirror_line() is None
+
+
+def test_trusted_scenes_skip_only_the_geometry():
+    data = preset("paper-2022").model_dump(mode="json")
+    data["obstacles"] = [{"center": [0.3, 0.1], "diameter": 0.02}] * 2
+    assert len(Scene.model_validate(data, context=TRUSTED).obstacles) == 2
+    with pytest.raises(ValidationError, match="overlaps"):
+        Scene.model_validate(data)
+    data["t_end"] = -1.0
+    with pytest.raises(ValidationError, match="greater than 0"):
+        Scene.model_validate(data, context=TRUSTED)
+
+
+# -- scene overrides: the one function jobs, sweeps, envs and the CLI use ------------------
+
+
+def test_overrides_merge_mappings_and_follow_dotted_paths():
+    base = preset("paper-2022")
+    scene = override_scene(base, {"inlet": {"h0": 0.01}, "obstacles.0.center": [0.25, 0.1], "t_end": 0.5})
+    assert scene.inlet.h0 == 0.01 and scene.inlet.u0 == base.inlet.u0
+    assert scene.obstacles[0].center == (0.25, 0.1) and scene.obstacles[0].diameter == 0.028
+    assert scene.t_end == 0.5
+    assert override_scene(base, {"friction": {"law": "mu_ib"}}).friction.law == "mu_ib"
+    assert override_scene(base, None) is base
+
+
+@pytest.mark.parametrize(
+    ("overrides", "says"),
+    [
+        ({"inlet.h1": 0.01}, "'inlet.h1' is not a scene field"),
+        ({"obstacles.3.center": [0.2, 0.1]}, "'obstacles.3': no item 3 in a list of 1"),
+        ({"inlet.h0": -1.0}, "inlet.h0"),
+    ],
+)
+def test_bad_overrides_name_the_path(overrides, says):
+    with pytest.raises(SceneOverrideError, match=re.escape(says)):
+        override_scene(preset("paper-2022"), overrides, "point 0")
+
+
+@pytest.mark.parametrize("value", ["0.01", True])
+def test_strict_overrides_refuse_other_types(value):
+    base = preset("paper-2022")
+    assert override_scene(base, {"inlet.h0": 1}).inlet.h0 == 1.0
+    with pytest.raises(SceneOverrideError) as err:
+        override_scene(base, {"inlet.h0": value}, strict=True)
+    assert [e["loc"] for e in err.value.errors] == [("inlet", "h0")]
