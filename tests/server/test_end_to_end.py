@@ -46,7 +46,7 @@ def assert_frames_equal_file(frames, path) -> None:
 def run_and_compare(server, tmp_path, job_body) -> None:
     with Client(server.url) as client:
         job = client.submit(**job_body)
-        assert job.status == "queued" and len(job.id) == 32
+        assert job.status in ("queued", "running") and len(job.id) == 32  # the dispatcher polls every 0.1 s
         frames = list(client.frames(job.id))
         status = client.status(job.id)
         assert status.status == "done", status.error

@@ -76,7 +76,7 @@ def assert_obs_equal(local, remote) -> None:
 
 def test_session_errors(live_server):
     with Client(live_server.url) as client:
-        with pytest.raises(BadRequestError, match="not a granflow env"):
+        with pytest.raises(BadRequestError, match="Input should be 'granflow/Chute-v0'"):
             client.create_session("CartPole-v1")
         with pytest.raises(BadRequestError, match="reads no files"):
             client.create_session(ENV_ID, scene="/etc/passwd")
