@@ -168,13 +168,15 @@ async def _invalid_request(request: Request, exc: RequestValidationError) -> JSO
 
 
 async def _http_error(request: Request, exc: StarletteHTTPException):
-    """FastAPI's answer, except that a 405's ``Allow`` lists every method of the path (of
-    the OpenAPI document; HEAD wherever GET is), not only those of its first route."""
+    """FastAPI's answer, except that a 405's ``Allow`` lists every method the OpenAPI document
+    gives the path (HEAD wherever GET is), not only those of its first route."""
     if exc.status_code == 405:
-        allowed = {"GET"} if request.url.path in ("/openapi.json", "/docs") else set()
-        for template, operations in request.app.openapi()["paths"].items():
-            if compile_path(template)[0].match(request.url.path):
-                allowed |= {method.upper() for method in operations}
+        path, paths = request.url.path, request.app.openapi()["paths"]
+        # a concrete path wins over templated ones (OpenAPI's rule): /v1/scenes/validate is not /v1/scenes/{name}
+        matching = [path] if path in paths else [t for t in paths if compile_path(t)[0].match(path)]
+        allowed = {"GET"} if path in ("/openapi.json", "/docs") else set()
+        for template in matching:
+            allowed |= {method.upper() for method in paths[template]}
         if "GET" in allowed:
             allowed.add("HEAD")
         exc = StarletteHTTPException(405, exc.detail, headers={"Allow": ", ".join(sorted(allowed))})

@@ -207,6 +207,7 @@ def test_empty_token_is_refused_at_start_up(token):
         ("PUT", f"/v1/sessions/{'c' * 32}", "DELETE, GET, HEAD"),
         ("DELETE", "/v1/jobs", "GET, HEAD, POST"),
         ("GET", f"/v1/jobs/{'a' * 32}/cancel", "POST"),
+        ("OPTIONS", "/v1/scenes/validate", "POST"),
     ],
 )
 def test_allow_header_lists_every_method_of_the_path(api, method, path, allow):
