@@ -245,3 +245,19 @@ def test_absurd_chute_extent_names_the_field_and_range(api):
     assert response.status_code == 422
     (error,) = response.json()["detail"]
     assert error["loc"] == ["body", "chute", "x_max"] and "less than or equal to 1000" in error["msg"]
+
+
+# -- one typed path from request to solver -----------------------------------------------
+
+
+@pytest.mark.parametrize(("solver", "config"), [("continuum", {"dx": 0.004}), ("dem", {"particle_scale": 3.0})])
+def test_job_spec_config_is_the_solvers_config_model_and_survives_storage(solver, config):
+    from server.schemas import JobRequest, JobSpec
+    from solvers import config_model
+
+    spec = JobRequest(preset="paper-2022", solver=solver, config=config).resolve()
+    assert type(spec.config) is config_model(solver) and spec.config.model_dump(include=set(config)) == config
+    stored = JobSpec.model_validate_json(spec.model_dump_json())
+    assert stored == spec and type(stored.config) is config_model(solver)
+    schema = JobSpec.model_json_schema()["properties"]["config"]
+    assert {ref["$ref"].rsplit("/", 1)[1] for ref in schema["oneOf"]} == {"ContinuumConfig", "DEMConfig"}
