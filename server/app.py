@@ -18,7 +18,7 @@ from starlette.routing import compile_path
 from solvers.runfile import granflow_version
 
 from .auth import bearer_of, check_token_setting, require_token, token_accepted, unauthorized
-from .deps import Services
+from .deps import REQUEST_BODIES, Services
 from .dispatcher import Dispatcher
 from .routers import jobs, scenes, sessions, sweeps
 from .runfiles import RunReaders, seal
@@ -196,6 +196,10 @@ def _with_stream_events(app: FastAPI) -> dict[str, Any]:
         document = get_openapi(title=app.title, version=app.version, description=app.description,
                                routes=app.routes)
         components = document.setdefault("components", {}).setdefault("schemas", {})
+        for name, model in REQUEST_BODIES.items():  # input schemas, apart from FastAPI's output ones
+            schema = model.model_json_schema(ref_template="#/components/schemas/{model}-Input")
+            components.update({f"{k}-Input": v for k, v in schema.pop("$defs", {}).items()})
+            components[f"{name}-Input"] = schema
         for name, model in _STREAM_EVENTS.items():
             schema = model.model_json_schema(ref_template="#/components/schemas/{model}")
             components.update(schema.pop("$defs", {}))

@@ -19,10 +19,13 @@ from .store import JobRecord, JobStore
 
 __all__ = [
     "ERROR_RESPONSES",
+    "REQUEST_BODIES",
     "ID_PATTERN",
     "JobDep",
     "Services",
     "ServicesDep",
+    "documented_body",
+    "json_body",
     "strict_body",
     "unprocessable",
 ]
@@ -60,13 +63,45 @@ def get_job(job_id: Annotated[str, Path(pattern=ID_PATTERN, description="job id"
 JobDep = Annotated[JobRecord, Depends(get_job)]
 
 
-def strict_body(model: type[BaseModel]) -> Any:
-    """A dependency validating the raw JSON body against ``model`` in strict mode.
+REQUEST_BODIES: dict[str, type[BaseModel]] = {}
+"""Models of the bodies read with :func:`json_body`, documented by the app's OpenAPI."""
 
-    FastAPI validates bodies in pydantic's lax mode, which would take ``false`` or
-    ``"0.3"`` for a number; the strict pass (in a worker thread, off the event loop)
-    rejects them with 422 naming the field at ``["body", ...]``.
+
+def json_body(model: type[BaseModel]) -> Any:
+    """``Annotated[model, ...]``: the JSON body validated strictly into ``model`` in a worker
+    thread, off the event loop.
+
+    A plain body parameter would be validated by FastAPI in pydantic's lax mode on the
+    event loop (``false`` or ``"0.3"`` taken for a number); this reads the raw body once
+    and answers 400 for invalid JSON, 422 naming the field at ``["body", ...]`` otherwise.
+    The route documents the body with ``openapi_extra=documented_body(model)``.
     """
+
+    async def parse(request: Request) -> BaseModel:
+        media_type = request.headers.get("content-type", "application/json").split(";")[0].strip()
+        if media_type != "application/json" and not media_type.endswith("+json"):
+            raise RequestValidationError([{"loc": ["body"], "type": "model_attributes_type",
+                                           "msg": f"the body must be application/json, not {media_type}"}])
+        body = await request.body()
+        try:
+            return await run_in_threadpool(model.model_validate_json, body or b"null", strict=True)
+        except ValidationError as exc:
+            raise RequestValidationError(_body_errors(exc.errors(include_url=False, include_context=False,
+                                                                 include_input=False))) from None
+
+    return Annotated[model, Depends(parse)]
+
+
+def documented_body(model: type[BaseModel]) -> dict[str, Any]:
+    """``openapi_extra`` of a route reading ``json_body(model)``: its required JSON body."""
+    REQUEST_BODIES[model.__name__] = model
+    schema = {"$ref": f"#/components/schemas/{model.__name__}-Input"}
+    return {"requestBody": {"required": True, "content": {"application/json": {"schema": schema}}}}
+
+
+def strict_body(model: type[BaseModel]) -> Any:
+    """A dependency validating the raw JSON body against ``model`` in strict mode (for routes
+    that also take the body as a FastAPI body parameter)."""
 
     async def check(request: Request) -> None:
         body = await request.body()

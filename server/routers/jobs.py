@@ -8,7 +8,7 @@ from typing import Annotated
 from fastapi import APIRouter, Header, HTTPException, Query, Request, status
 from fastapi.responses import FileResponse, StreamingResponse
 
-from ..deps import ERROR_RESPONSES, JobDep, ServicesDep, strict_body, unprocessable
+from ..deps import ERROR_RESPONSES, JobDep, ServicesDep, documented_body, json_body, unprocessable
 from ..limits import check_job_limits
 from ..schemas import (
     TERMINAL_STATES,
@@ -83,9 +83,9 @@ def validated_spec(request: JobRequest, services, *prefix: str | int) -> JobSpec
     "",
     status_code=status.HTTP_201_CREATED,
     response_model=JobStatus,
-    dependencies=[strict_body(JobRequest)],
+    openapi_extra=documented_body(JobRequest),
 )
-def submit_job(body: JobRequest, services: ServicesDep) -> JobStatus:
+def submit_job(body: json_body(JobRequest), services: ServicesDep) -> JobStatus:
     """Queue a simulation; answers 201 with the new job's status (``id`` names the job)."""
     spec = validated_spec(body, services)
     (job_id,), _ = queue_jobs(services, [spec])

@@ -7,7 +7,7 @@ from pydantic import BaseModel
 
 from solvers import PRESETS, Scene, preset
 
-from ..deps import ERROR_RESPONSES, ServicesDep, strict_body, unprocessable
+from ..deps import ERROR_RESPONSES, ServicesDep, documented_body, json_body, unprocessable
 from ..limits import LimitError, check_scene_limits
 
 __all__ = ["router"]
@@ -49,8 +49,8 @@ def get_preset(name: str) -> Scene:
     return preset(name)
 
 
-@router.post("/validate", response_model=SceneReport, dependencies=[strict_body(Scene)])
-def validate_scene(scene: Scene, services: ServicesDep) -> SceneReport:
+@router.post("/validate", response_model=SceneReport, openapi_extra=documented_body(Scene))
+def validate_scene(scene: json_body(Scene), services: ServicesDep) -> SceneReport:
     """Check a scene (422 naming the field or server limit) and report grid, mass flow, symmetry."""
     try:
         check_scene_limits(scene, services.settings)

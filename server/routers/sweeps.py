@@ -11,7 +11,7 @@ from fastapi import APIRouter, HTTPException, Path, status
 
 from solvers.overrides import SceneOverrideError, override_scene
 
-from ..deps import ERROR_RESPONSES, ID_PATTERN, ServicesDep, strict_body, unprocessable
+from ..deps import ERROR_RESPONSES, ID_PATTERN, ServicesDep, documented_body, json_body, unprocessable
 from ..limits import LimitError, check_job_limits
 from ..schemas import JobSpec, SweepRequest, SweepRow, SweepStatus
 from .jobs import queue_jobs, validated_spec
@@ -75,9 +75,9 @@ def sweep_status(sweep_id: str, services) -> SweepStatus:
     "",
     status_code=status.HTTP_201_CREATED,
     response_model=SweepStatus,
-    dependencies=[strict_body(SweepRequest)],
+    openapi_extra=documented_body(SweepRequest),
 )
-def create_sweep(body: SweepRequest, services: ServicesDep) -> SweepStatus:
+def create_sweep(body: json_body(SweepRequest), services: ServicesDep) -> SweepStatus:
     """Queue one job per point; 422 names the point and field that does not make a valid scene,
     or the limit (``max_sweep_points``, checked before any point is built)."""
     count = count_points(body)

@@ -226,10 +226,10 @@ def test_sweep_objective_must_be_a_diagnostic(api):
 def test_openapi_names_presets_env_ids_and_stream_events(api):
     document = api.get("/openapi.json").json()
     schemas = document["components"]["schemas"]
-    preset = schemas["JobRequest"]["properties"]["preset"]["anyOf"][0]
+    preset = schemas["JobRequest-Input"]["properties"]["preset"]["anyOf"][0]
     assert set(preset["enum"]) >= {"paper-2022", "paper-2022-no-obstacle"}
     assert "granflow/Chute-v0" in schemas["SessionCreate"]["properties"]["env_id"]["enum"]
-    assert "ssd_over_d" in schemas["SweepRequest"]["properties"]["objective"]["enum"]
+    assert "ssd_over_d" in schemas["SweepRequest-Input"]["properties"]["objective"]["enum"]
     assert {"FrameEvent", "StreamEnd", "NDJSONEnd"} <= set(schemas)
     stream = document["paths"]["/v1/jobs/{job_id}/stream"]["get"]["responses"]["200"]["content"]
     events = stream["text/event-stream"]["schema"]["oneOf"]
