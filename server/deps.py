@@ -8,20 +8,24 @@ from typing import Annotated, Any
 from fastapi import Depends, HTTPException, Path, Request, status
 from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel, ValidationError
+from starlette.concurrency import run_in_threadpool
 
 from .dispatcher import Dispatcher
 from .runfiles import RunReaders
-from .schemas import ErrorBody
+from .schemas import ErrorBody, RequestError
 from .sessions import SessionManager
 from .settings import Settings
 from .store import JobRecord, JobStore
 
 __all__ = [
     "ERROR_RESPONSES",
+    "REQUEST_BODIES",
     "ID_PATTERN",
     "JobDep",
     "Services",
     "ServicesDep",
+    "documented_body",
+    "json_body",
     "strict_body",
     "unprocessable",
 ]
@@ -59,34 +63,68 @@ def get_job(job_id: Annotated[str, Path(pattern=ID_PATTERN, description="job id"
 JobDep = Annotated[JobRecord, Depends(get_job)]
 
 
-def strict_body(model: type[BaseModel]) -> Any:
-    """A dependency validating the raw JSON body against ``model`` in strict mode.
+REQUEST_BODIES: dict[str, type[BaseModel]] = {}
+"""Models of the bodies read with :func:`json_body`, documented by the app's OpenAPI."""
 
-    FastAPI validates bodies in pydantic's lax mode, which would take ``false`` or
-    ``"0.3"`` for a number; the strict pass rejects them with 422 naming the field.
+
+def json_body(model: type[BaseModel]) -> Any:
+    """``Annotated[model, ...]``: the JSON body validated strictly into ``model`` in a worker
+    thread, off the event loop.
+
+    A plain body parameter would be validated by FastAPI in pydantic's lax mode on the
+    event loop (``false`` or ``"0.3"`` taken for a number); this reads the raw body once
+    and answers 400 for invalid JSON, 422 naming the field at ``["body", ...]`` otherwise.
+    The route documents the body with ``openapi_extra=documented_body(model)``.
     """
 
-    async def check(request: Request) -> None:
+    async def parse(request: Request) -> BaseModel:
+        media_type = request.headers.get("content-type", "application/json").split(";")[0].strip()
+        if media_type != "application/json" and not media_type.endswith("+json"):
+            raise RequestValidationError([{"loc": ["body"], "type": "model_attributes_type",
+                                           "msg": f"the body must be application/json, not {media_type}"}])
+        body = await request.body()
         try:
-            model.model_validate_json(await request.body(), strict=True)
+            return await run_in_threadpool(model.model_validate_json, body or b"null", strict=True)
         except ValidationError as exc:
-            raise RequestValidationError(
-                [
-                    {"loc": ("body", *e["loc"]), "msg": e["msg"], "type": e["type"]}
-                    for e in exc.errors(include_url=False, include_context=False, include_input=False)
-                ]
-            ) from None
+            raise RequestValidationError(_body_errors(exc.errors(include_url=False, include_context=False,
+                                                                 include_input=False))) from None
+
+    return Annotated[model, Depends(parse)]
+
+
+def documented_body(model: type[BaseModel]) -> dict[str, Any]:
+    """``openapi_extra`` of a route reading ``json_body(model)``: its required JSON body."""
+    REQUEST_BODIES[model.__name__] = model
+    schema = {"$ref": f"#/components/schemas/{model.__name__}-Input"}
+    return {"requestBody": {"required": True, "content": {"application/json": {"schema": schema}}}}
+
+
+def strict_body(model: type[BaseModel]) -> Any:
+    """A dependency validating the raw JSON body against ``model`` in strict mode (for routes
+    that also take the body as a FastAPI body parameter)."""
+
+    async def check(request: Request) -> None:
+        body = await request.body()
+        try:
+            await run_in_threadpool(model.model_validate_json, body, strict=True)
+        except ValidationError as exc:
+            raise RequestValidationError(_body_errors(exc.errors(include_url=False, include_context=False,
+                                                                 include_input=False))) from None
 
     return Depends(check)
 
 
-def unprocessable(exc: ValueError) -> HTTPException:
-    """A 422 whose detail names the offending field (pydantic errors) or limit (message)."""
-    if isinstance(exc, ValidationError):
-        detail = [
-            {"loc": list(e["loc"]), "msg": e["msg"], "type": e["type"]}
-            for e in exc.errors(include_url=False, include_context=False, include_input=False)
-        ]
+def _body_errors(errors: list[dict[str, Any]], *prefix: str | int) -> list[dict[str, Any]]:
+    return [{"loc": ["body", *prefix, *e["loc"]], "msg": e["msg"], "type": e["type"]} for e in errors]
+
+
+def unprocessable(exc: ValueError, *prefix: str | int) -> HTTPException:
+    """A 422 whose detail names the offending field (at ``["body", *prefix, ...]`` for request
+    and validation errors) or the limit (a message)."""
+    if isinstance(exc, RequestError):
+        detail: Any = _body_errors(exc.errors, *prefix)
+    elif isinstance(exc, ValidationError):
+        detail = _body_errors(exc.errors(include_url=False, include_context=False, include_input=False), *prefix)
     else:
         detail = str(exc)
     return HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, detail)
@@ -99,6 +137,7 @@ ERROR_RESPONSES = {
         (401, "missing or wrong bearer token"),
         (404, "no such resource"),
         (409, "not possible in the resource's current state"),
+        (413, "the body is larger than the server limit max_request_bytes"),
         (422, "invalid request: the detail names the field or the limit"),
         (429, "a server limit on queued jobs or open sessions is reached"),
     )

@@ -9,7 +9,7 @@ from urllib.parse import urlencode
 from fastapi import APIRouter, Header, HTTPException, Query, Request, Response, status
 from fastapi.responses import FileResponse, StreamingResponse
 
-from ..deps import ERROR_RESPONSES, ID_PATTERN, JobDep, ServicesDep, strict_body, unprocessable
+from ..deps import ERROR_RESPONSES, ID_PATTERN, JobDep, ServicesDep, documented_body, json_body, unprocessable
 from ..limits import check_job_limits
 from ..schemas import (
     TERMINAL_STATES,
@@ -69,13 +69,14 @@ def queue_jobs(services, specs: list[JobSpec], **kwargs) -> tuple[list[str], str
     return ids
 
 
-def validated_spec(request: JobRequest, services) -> JobSpec:
-    """Resolve a job request and check it against the server limits (422 otherwise)."""
+def validated_spec(request: JobRequest, services, *prefix: str | int) -> JobSpec:
+    """Resolve a job request and check it against the server limits (422 otherwise; error
+    locations start at ``["body", *prefix]``)."""
     try:
         spec = request.resolve()
         check_job_limits(spec, services.settings)
     except ValueError as exc:
-        raise unprocessable(exc) from None
+        raise unprocessable(exc, *prefix) from None
     return spec
 
 
@@ -83,9 +84,9 @@ def validated_spec(request: JobRequest, services) -> JobSpec:
     "",
     status_code=status.HTTP_201_CREATED,
     response_model=JobStatus,
-    dependencies=[strict_body(JobRequest)],
+    openapi_extra=documented_body(JobRequest),
 )
-def submit_job(body: JobRequest, services: ServicesDep) -> JobStatus:
+def submit_job(body: json_body(JobRequest), services: ServicesDep) -> JobStatus:
     """Queue a simulation; answers 201 with the new job's status (``id`` names the job)."""
     spec = validated_spec(body, services)
     (job_id,), _ = queue_jobs(services, [spec])
@@ -149,7 +150,8 @@ def cancel_job(job: JobDep, services: ServicesDep) -> JobStatus:
     },
 )
 def download_result(job: JobDep, services: ServicesDep) -> FileResponse:
-    """The job's run file; available once the job is over (done, failed, cancelled, interrupted)."""
+    """The job's run file ``granflow-<id>.h5``; available once the job is over (done, failed,
+    cancelled, interrupted)."""
     path = services.dispatcher.run_path(job.id)
     if job.status not in TERMINAL_STATES:
         raise HTTPException(
@@ -158,7 +160,7 @@ def download_result(job: JobDep, services: ServicesDep) -> FileResponse:
         )
     if not path.is_file():
         raise HTTPException(status.HTTP_409_CONFLICT, f"job {job.id} ended ({job.status}) without a run file")
-    return FileResponse(path, media_type=HDF5, filename=f"{job.spec.scene.name}-{job.id}.h5")
+    return FileResponse(path, media_type=HDF5, filename=f"granflow-{job.id}.h5")
 
 
 @router.get("/{job_id}/grid", response_model=Grid)
@@ -166,6 +168,10 @@ def get_grid(job: JobDep, services: ServicesDep) -> Grid:
     """x (nx), y (ny) in m and the solid mask (ny, nx) of the run; 409 before the job starts."""
     with services.readers.open(services.dispatcher.run_path(job.id)) as run:
         if run is None:
+            if job.status in TERMINAL_STATES:
+                reason = f": {job.error}" if job.error else ""
+                raise HTTPException(status.HTTP_409_CONFLICT,
+                                    f"job {job.id} ended ({job.status}) without a run file{reason}")
             raise HTTPException(status.HTTP_409_CONFLICT, f"job {job.id} ({job.status}) has no run file yet")
         return Grid(**run.grid())
 
