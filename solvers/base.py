@@ -27,7 +27,7 @@ from .scene import Scene, load_scene
 
 __all__ = ["Solver", "SOLVER_KINDS", "make_solver", "config_model"]
 
-SOLVER_KINDS = ("continuum", "dem")
+SOLVER_KINDS = ("continuum", "dem", "lammps")
 
 _TIME_EPS = 1e-12
 
@@ -108,11 +108,15 @@ def config_model(kind: str) -> type[BaseModel]:
         from .dem.config import DEMConfig
 
         return DEMConfig
+    if kind == "lammps":
+        from .lammps.config import LammpsConfig
+
+        return LammpsConfig
     raise ValueError(f"solver kind must be one of {SOLVER_KINDS}, got {kind!r}")
 
 
 def make_solver(kind: str, scene: Scene | str, config: BaseModel | Mapping | None = None) -> Solver:
-    """Build a solver of ``kind`` ("continuum" or "dem") for ``scene`` (a Scene, preset or file).
+    """Build a solver of ``kind`` ("continuum", "dem" or "lammps") for ``scene`` (a Scene, preset or file).
 
     ``config`` is the solver's config model, a mapping validated into it, or None
     for the defaults. The solver is returned reset to t = 0.
@@ -127,6 +131,8 @@ def make_solver(kind: str, scene: Scene | str, config: BaseModel | Mapping | Non
         raise TypeError(f"config for the {kind} solver must be a {model.__name__} or a mapping")
     if kind == "continuum":
         from .continuum.solver import ContinuumSolver as cls
+    elif kind == "lammps":
+        from .lammps.solver import LammpsSolver as cls
     else:
         from .dem.solver import DEMSolver as cls
     solver = cls(scene, config)

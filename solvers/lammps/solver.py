@@ -1,0 +1,194 @@
+"""``LammpsSolver``: the DEM kind's scene, model and observations, integrated by LAMMPS.
+
+It *is* granflow's DEM solver (:class:`~solvers.dem.solver.DEMSolver`) with another
+integrator: the plan (parcels, strip / mirror / periodic sides, walls, inlet stream, keep
+and counted boxes, time step) and every observation, diagnostic and plot extra are the
+DEM's own code; at ``reset`` granflow builds its ParticleSystem at t = 0 as usual (initial
+particles included), which is copied into LAMMPS (:mod:`solvers.lammps.translate` gives
+the model) and then only serves as the template of the model's constants. Each
+``_advance_to`` splits the interval into the DEM kind's steps, feeds the particles
+granflow's inlet emits (:mod:`solvers.lammps.feed`) into LAMMPS's inlet zone window by
+window, runs LAMMPS and gathers every atom back to coarse-grain it.
+
+The same scene, config and seed give the same particles at the inlet at the same steps as
+the ``dem`` kind, the same contact law (bit-identical single contacts) and the same
+outflow; trajectories then diverge chaotically, as between thread counts of any parallel
+DEM, and the flows agree statistically (``docs/scale-out.md``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from ..dem import kernels as K
+from ..dem.solver import DEMSolver
+from ..errors import SolverDivergedError
+from ..scene import Scene
+from .config import LammpsConfig
+from .feed import InletFeed
+from .particles import Domain, DomainLedger, GatheredParticles
+from .process import LammpsError
+from .system import LammpsSystem
+from .translate import LammpsModel, lammps_restitution
+
+__all__ = ["LammpsSolver", "model_for"]
+
+
+def refuse_untranslatable(scene: Scene) -> None:
+    """Raise ValueError naming the first scene feature LAMMPS cannot run like granflow."""
+    if scene.material.size_dispersity > 0.0:
+        raise ValueError("material.size_dispersity > 0: granflow's rolling torque uses the "
+                         "particle radius R, LAMMPS's the pair's R*, and their ratio differs "
+                         "per pair of unequal spheres; the lammps kind needs size_dispersity = 0")
+
+
+def model_for(solver: DEMSolver, feed_reach: float, ranks: int) -> LammpsModel:
+    """The LAMMPS model of a DEM solver whose ParticleSystem is built (after ``_reset``):
+    its walls, gravity and keep box, lengthened upstream by ``feed_reach`` (m)."""
+    sys_ = solver.system
+    p = sys_.params
+    c = solver.scene.chute
+    x0 = min(p[K.KEEP_X0], solver._stream.x_spawn - feed_reach)
+    if sys_.periodic_y is not None:
+        y_box = tuple(map(float, sys_.periodic_y))
+    else:
+        y_box = (float(p[K.KEEP_Y0]), float(p[K.KEEP_Y1]))
+    z_top = min(float(p[K.KEEP_Z1]), max(0.05, 4.0 * solver._stream.depth))
+    box = ((float(x0), float(p[K.KEEP_X1])), y_box, (float(p[K.KEEP_Z0]), z_top))
+    g = (c.g * math.sin(c.zeta), 0.0, -c.g * math.cos(c.zeta))
+    x_release = solver._stream.x_release if solver._stream.u0 > 0.0 else None
+    return LammpsModel(material=solver.parcel_material, walls=solver._walls(), gravity=g,
+                       box=box, periodic_y=sys_.periodic_y is not None, x_release=x_release,
+                       ranks=ranks)
+
+
+class LammpsSolver(DEMSolver):
+    """granflow's DEM scene run by LAMMPS on ``config.ranks`` MPI ranks (module docstring)."""
+
+    kind = "lammps"
+
+    def __init__(self, scene: Scene, config: LammpsConfig):
+        refuse_untranslatable(scene)
+        super().__init__(scene, config)
+        self._lammps: LammpsSystem | None = None
+        self.timings = {"lammps_s": 0.0, "driver_s": 0.0}
+
+    # -- state ---------------------------------------------------------------------
+
+    def _reset(self, seed: int | None) -> None:
+        super()._reset(seed)
+        template = self.system
+        if not template.free.all():
+            raise ValueError("the scene starts with glued (fixed) particles, which the lammps "
+                             "kind does not translate")
+        self.close()
+        cfg = self.config
+        self._template = template
+        n0 = template.n
+        self._feed = InletFeed(self._stream, self.parcel_material, template.dt,
+                               0 if seed is None else int(seed), cfg.feed_window,
+                               cfg.max_particles)
+        self._id_offset = int(template.counters[K.NEXT_ID])
+        self.model = model_for(self, self._feed.upstream_reach, cfg.ranks)
+        self._domain = Domain(float(template.params[K.DOM_X0]), float(template.params[K.DOM_X1]),
+                              float(template.params[K.DOM_Y0]), float(template.params[K.DOM_Y1]))
+        self._lammps = LammpsSystem(self.model, template.dt, cfg.launch_command())
+        self._lammps.add(template.ids + 1, template.positions, template.velocities,
+                         template.angular_velocities, template.radii)
+        self._feed.inlet_on = self._inlet_on
+        self._ledger = DomainLedger()
+        self._ledger.inserted = n0
+        self.timings = {"lammps_s": 0.0, "driver_s": 0.0}
+        self._gather()
+
+    def _gather(self) -> None:
+        state = self._lammps.gather()
+        self.system = GatheredParticles(state, self._domain, self._ledger, self._template,
+                                        removed=self._ledger.inserted - len(state["id"]))
+        speed = np.linalg.norm(state["vel"], axis=1) if len(state["id"]) else np.zeros(0)
+        too_fast = speed * self._lammps.dt > state["radius"]
+        if too_fast.any():
+            i = int(np.argmax(too_fast))
+            x, y, z = state["pos"][i]
+            raise SolverDivergedError(
+                f"a particle at {speed[i]:.3g} m/s moves more than its radius in one step of "
+                f"{self._lammps.dt:.3g} s, so contacts would be missed: lower dt_fraction",
+                t=self.t, where=f"particle id {int(state['id'][i]) - 1} at x={x:.5g} m, "
+                                f"y={y:.5g} m, z={z:.5g} m")
+
+    def _advance_to(self, t_stop: float) -> None:
+        start = time.perf_counter()
+        busy0 = self._lammps.busy_s
+        feed, lmp = self._feed, self._lammps
+        if self._inlet_on != feed.inlet_on:
+            if not self._inlet_on:
+                lmp.delete_inlet_zone()
+            feed.inlet_on = self._inlet_on
+        duration = t_stop - self.t
+        steps = max(1, math.ceil(duration / self._template.dt - 1e-9))
+        dt = duration / steps
+        chunk = max(1, int(self.config.feed_window / dt))
+        try:
+            while steps > 0:
+                k = min(chunk, steps)
+                batch = feed.take(k * dt)
+                lmp.add(batch["id"] + self._id_offset + 1, batch["pos"], batch["vel"],
+                        batch["omg"], batch["radius"])
+                self._ledger.inserted += len(batch["id"])
+                lmp.run(k, dt, balance=True)
+                steps -= k
+            self._gather()
+        except LammpsError as err:
+            raise SolverDivergedError(str(err), t=self.t, where="inside LAMMPS") from err
+        total = time.perf_counter() - start
+        busy = lmp.busy_s - busy0
+        self.timings["lammps_s"] += busy
+        self.timings["driver_s"] += total - busy
+
+    def close(self) -> None:
+        """End the LAMMPS processes (a later ``reset`` starts new ones)."""
+        if getattr(self, "_lammps", None) is not None:
+            self._lammps.close()
+            self._lammps = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # -- reporting -----------------------------------------------------------------
+
+    def observe(self):
+        start = time.perf_counter()
+        try:
+            return super().observe()
+        finally:
+            self.timings["driver_s"] += time.perf_counter() - start
+
+    def diagnostics(self) -> dict[str, float]:
+        start = time.perf_counter()
+        try:
+            return super().diagnostics()
+        finally:
+            self.timings["driver_s"] += time.perf_counter() - start
+
+    def describe(self) -> dict[str, Any]:
+        out = super().describe()
+        cfg = self.config
+        out.update(
+            engine="LAMMPS (pair_style granular hertz/material, mindlin, rolling sds, "
+                   "coeff_restitution damping with limit_damping; fix wall/gran)",
+            ranks=cfg.ranks,
+            launch_command=" ".join(cfg.launch_command()),
+            lammps_restitution=lammps_restitution(self.parcel_material.restitution),
+            lammps_box_m=[list(b) for b in self.model.box],
+            inlet_feed="granflow's inlet (same seed and steps as the dem kind) fed into "
+                       "LAMMPS's kinematic inlet zone every "
+                       f"{cfg.feed_window} s of simulated time",
+        )
+        return out

@@ -1,0 +1,189 @@
+"""granflow's DEM model as LAMMPS commands: contact law, walls, box, gravity, inlet zone.
+
+The contact law is granflow's Hertz-Mindlin (:mod:`solvers.dem.contact`) in LAMMPS's
+``pair_style granular`` / ``fix wall/gran granular``, term by term:
+
+* normal: ``hertz/material E e_L nu`` gives f = 4/3 E* sqrt(R* delta) delta with
+  E* = E / (2 (1 - nu^2)) for particle pairs and for walls, as in granflow;
+* damping ``coeff_restitution`` adds 2 sqrt(5/6) beta(e_L) sqrt(m* S_n) v_n with
+  beta(e) = -ln e / sqrt(ln^2 e + pi^2). granflow's damping is c(e) sqrt(m* S_n) v_n with
+  c(e) solved exactly for the restitution e, so LAMMPS is given the e_L for which
+  2 sqrt(5/6) beta(e_L) = c(e) (:func:`lammps_restitution`): the damping forces are
+  identical (LAMMPS's own e -> beta formula is the linear-spring one: given e = 0.55 it
+  gives 0.5495 with the clamp below, 0.4992 for e_L = 0.4996 without it); ``limit_damping``
+  clamps the normal force at zero like granflow (never attractive) - without it the
+  dashpot pulls the spheres together at the end of the contact and e drops by 10 %;
+* tangential ``mindlin NULL x_t mu``: S_t = 8 G* sqrt(R* delta) from E and nu, Coulomb limit
+  mu |f_n|; x_t scales the normal damping prefactor, granflow's eta_t = c sqrt(m* S_t) needs
+  x_t = sqrt(S_t / S_n) = sqrt(4 G* / E*);
+* rolling: granflow's constant torque mu_r |f_n| R (R the particle radius, not R*) becomes
+  the slider of ``rolling sds k_r gamma_r mu_L``, whose torque limit is mu_L |f_n| R*: so
+  mu_L = mu_r R / R* = 2 mu_r between equal spheres, mu_r at a plane and
+  mu_r (R_c + r) / R_c at a cylinder of radius R_c. The rolling spring k_r and dashpot
+  gamma_r (LAMMPS regularisations granflow does not have) are stiff enough that the slider
+  holds from the first step of a contact (:func:`rolling_spring`).
+
+The inlet zone upstream of x_min is a dynamic group whose summed force (gravity, contacts,
+walls) ``fix setforce`` zeroes every step, so its particles move at their inlet velocity
+and push free ones, like granflow's kinematic inlet zone; LAMMPS's ``nve/noforce`` would be
+exact but refuses dynamic groups. Differences: a free particle touching a zone particle
+gives it a torque (granflow releases a touched zone particle at the next step instead), and
+the split is decided by position (a free particle thrown back upstream of x_min moves on
+kinematically; granflow keeps it free).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..dem.contact import damping_coefficient, effective_moduli
+from ..dem.walls import CylinderWall, PlaneWall
+from ..scene import Material
+
+__all__ = ["LammpsModel", "lammps_restitution", "rolling_spring", "atoms_data",
+           "Box", "ZONE_GROUP"]
+
+ZONE_GROUP = "inlet_zone"
+"""The dynamic group of particles upstream of x_min (moved kinematically)."""
+_ROOT_5_6 = 2.0 * math.sqrt(5.0 / 6.0)
+
+
+def lammps_restitution(restitution: float) -> float:
+    """e_L for which LAMMPS's ``coeff_restitution`` damping equals granflow's for ``restitution``."""
+    c = damping_coefficient(restitution)
+    if c == 0.0:
+        return 1.0
+    beta = c / _ROOT_5_6
+    if beta >= 1.0:
+        raise ValueError(f"restitution {restitution} needs damping beyond what LAMMPS's "
+                         "coeff_restitution model expresses (beta >= 1)")
+    return math.exp(-beta * math.pi / math.sqrt(1.0 - beta * beta))
+
+
+def rolling_spring(material: Material, radius: float) -> tuple[float, float]:
+    """(k_r N/m, gamma_r N s/m) of LAMMPS's rolling spring-dashpot for parcels of ``radius``:
+    the normal Hertz stiffness at an overlap of 1 % of the radius, critically damped."""
+    e_star, _ = effective_moduli(material.youngs_modulus, material.poisson_ratio)
+    r_star = 0.5 * radius
+    k = 2.0 * e_star * math.sqrt(r_star * 0.01 * radius)
+    mass = material.density * 4.0 / 3.0 * math.pi * radius**3
+    return k, 2.0 * math.sqrt(k * 0.5 * mass)
+
+
+Box = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
+
+
+@dataclass(frozen=True)
+class LammpsModel:
+    """Everything LAMMPS needs besides the particles: material, walls, gravity, box, inlet zone.
+
+    ``material`` is the parcel material (diameter = parcel diameter, scaled E);
+    ``walls`` granflow's :class:`PlaneWall` / :class:`CylinderWall` list; ``box`` the
+    simulation box (particles leaving it are deleted: the outflow); ``periodic_y`` whether
+    y is periodic; ``x_release`` the end of the inlet zone (None: no inlet zone).
+    """
+
+    material: Material
+    walls: Sequence[PlaneWall | CylinderWall]
+    gravity: tuple[float, float, float]
+    box: Box
+    periodic_y: bool
+    x_release: float | None
+    ranks: int = 1
+
+    def _contact(self, friction: float, rolling: float) -> str:
+        m = self.material
+        e_star, g_star = effective_moduli(m.youngs_modulus, m.poisson_ratio)
+        k_r, gamma_r = rolling_spring(m, 0.5 * m.diameter)
+        return (f"hertz/material {m.youngs_modulus:.17g} {lammps_restitution(m.restitution):.17g} "
+                f"{m.poisson_ratio:.17g} tangential mindlin NULL "
+                f"{math.sqrt(4.0 * g_star / e_star):.17g} {friction:.17g} "
+                f"rolling sds {k_r:.17g} {gamma_r:.17g} {rolling:.17g} damping coeff_restitution limit_damping")
+
+    def pair_model(self) -> str:
+        """``pair_coeff`` model between particles (rolling limit x R / R* = 2)."""
+        m = self.material
+        return self._contact(m.friction_pp, 2.0 * m.rolling_friction)
+
+    def wall_commands(self) -> list[str]:
+        m = self.material
+        r = 0.5 * m.diameter
+        out = []
+        for k, w in enumerate(self.walls):
+            mu = m.friction_wall if w.friction is None else w.friction
+            mu_r = m.rolling_friction if w.rolling_friction is None else w.rolling_friction
+            name = f"wall{k}"
+            if isinstance(w, CylinderWall):
+                (cx, cy), rc = w.center, w.radius
+                out.append(f"region {name} cylinder z {cx:.17g} {cy:.17g} {rc:.17g} INF INF "
+                           "side out units box")
+                out.append(f"fix {name} all wall/gran/region granular "
+                           f"{self._contact(mu, mu_r * (rc + r) / rc)} region {name}")
+                continue
+            normal = np.asarray(w.normal, float)
+            normal = normal / np.linalg.norm(normal)
+            axis = int(np.argmax(np.abs(normal)))
+            if abs(abs(normal[axis]) - 1.0) > 1e-12 or axis == 0:
+                raise ValueError(f"wall {k}: a plane with normal {w.normal} has no LAMMPS "
+                                 "zplane/yplane equivalent (only bed-normal and cross-slope planes)")
+            at = float(np.dot(normal, w.point)) * float(np.sign(normal[axis]))
+            bounds = f"{at:.17g} NULL" if normal[axis] > 0 else f"NULL {at:.17g}"
+            style = "zplane" if axis == 2 else "yplane"
+            out.append(f"fix {name} all wall/gran granular {self._contact(mu, mu_r)} "
+                       f"{style} {bounds}")
+        return out
+
+    def setup_commands(self, dt: float) -> list[str]:
+        """The input up to (not including) the first particles and ``run``."""
+        (x0, x1), (y0, y1), (z0, z1) = self.box
+        g = np.asarray(self.gravity, float)
+        g_norm = float(np.linalg.norm(g))
+        m = self.material
+        skin = 0.2 * m.diameter
+        cmds = [
+            "units si", "atom_style sphere", "atom_modify map yes", "dimension 3",
+            f"boundary f {'p' if self.periodic_y else 'f'} fm", "newton off",
+            "comm_modify vel yes",
+            f"region box block {x0:.17g} {x1:.17g} {y0:.17g} {y1:.17g} {z0:.17g} {z1:.17g} units box",
+            "create_box 1 box",
+            "pair_style granular",
+            f"pair_coeff * * {self.pair_model()}",
+            f"neighbor {skin:.17g} bin", "neigh_modify delay 0 every 1 check yes",
+            "thermo_style custom step atoms", "thermo_modify lost ignore norm no", "thermo 0",
+        ]
+        if self.ranks > 1:
+            cmds.insert(7, "processors * 1 1")
+        if self.x_release is not None:
+            xr = f"{self.x_release:.17g}"
+            cmds += [f"region {ZONE_GROUP} block INF {xr} INF INF INF INF units box",
+                     f"group {ZONE_GROUP} dynamic all region {ZONE_GROUP} every 1"]
+        cmds.append("fix integrate all nve/sphere")
+        if g_norm > 0.0:
+            d = g / g_norm
+            cmds.append(f"fix gravity all gravity {g_norm:.17g} vector {d[0]:.17g} {d[1]:.17g} "
+                        f"{d[2]:.17g}")
+        cmds += self.wall_commands()
+        if self.x_release is not None:
+            # after gravity and the walls: the zone's forces are zeroed once all are summed
+            cmds.append(f"fix convey {ZONE_GROUP} setforce 0.0 0.0 0.0")
+        cmds.append(f"timestep {dt:.17g}")
+        return cmds
+
+
+def atoms_data(ids, pos, vel, omg, rad, density: float, box: Box) -> str:
+    """A LAMMPS data file (atom style sphere) of these particles, ids as given (>= 1)."""
+    n = len(ids)
+    (x0, x1), (y0, y1), (z0, z1) = box
+    head = (f"granflow particles\n\n{n} atoms\n1 atom types\n\n{x0:.17g} {x1:.17g} xlo xhi\n"
+            f"{y0:.17g} {y1:.17g} ylo yhi\n{z0:.17g} {z1:.17g} zlo zhi\n")
+    atoms = np.column_stack([ids, np.ones(n), 2.0 * np.asarray(rad), np.full(n, density), pos])
+    vels = np.column_stack([ids, vel, omg])
+    fmt_a = "%d %d" + " %.17g" * 5
+    fmt_v = "%d" + " %.17g" * 6
+    a = "\n".join(fmt_a % tuple(row) for row in atoms)
+    v = "\n".join(fmt_v % tuple(row) for row in vels)
+    return f"{head}\nAtoms # sphere\n\n{a}\n\nVelocities\n\n{v}\n"
