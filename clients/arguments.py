@@ -13,7 +13,7 @@ def scene_arguments() -> argparse.ArgumentParser:
     src = parent.add_mutually_exclusive_group()
     src.add_argument("scene", nargs="?", help="scene file (.toml or .json)")
     src.add_argument("--preset", default="paper-2022", help="preset scene name (default paper-2022)")
-    parent.add_argument("--solver", choices=("continuum", "dem"), default="continuum")
+    parent.add_argument("--solver", choices=("continuum", "dem", "lammps"), default="continuum")
     parent.add_argument("--t-end", type=float, help="end time, s (default: the scene's)")
     parent.add_argument("--output-interval", type=float, help="time between frames, s")
     parent.add_argument("--dx", type=float, help="continuum grid spacing, m")

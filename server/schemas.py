@@ -36,7 +36,7 @@ TERMINAL_STATES = frozenset({"done", "failed", "cancelled", "interrupted"})
 
 FieldName = Literal["h", "u", "v"]
 JobState = Literal["queued", "running", "done", "failed", "cancelled", "interrupted"]
-SolverKind = Literal["continuum", "dem"]
+SolverKind = Literal["continuum", "dem", "lammps"]
 
 
 class _Body(BaseModel):
