@@ -9,7 +9,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import remote_commands
+from . import lammps_commands, remote_commands
 from .arguments import scene_arguments
 
 __all__ = ["main", "build_parser"]
@@ -100,6 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_diagnose)
 
     remote_commands.add_commands(sub)
+    lammps_commands.add_commands(sub)
     return parser
 
 

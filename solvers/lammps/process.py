@@ -110,14 +110,14 @@ class LammpsProcess:
         tail = errors or [ln.strip() for ln in out[-5:]]
         return "LAMMPS stopped: " + " | ".join(tail)
 
-    def write_file(self, name: str, text: str) -> Path:
-        """Write ``text`` into the run's private directory; returns its path."""
-        path = self.workdir / name
-        path.write_text(text)
-        return path
+    def write_file(self, name: str, text: str) -> str:
+        """Write ``text`` into the run's private directory; returns the path LAMMPS reads."""
+        (self.workdir / name).write_text(text)
+        return name
 
-    def gather(self) -> dict[str, np.ndarray]:
-        """Every atom's state, gathered to rank 0 and read back (see :func:`read_dump`)."""
+    def gather(self, t: float) -> dict[str, np.ndarray]:
+        """Every atom's state at simulated time ``t``, gathered to rank 0 and read back
+        (see :func:`read_dump`)."""
         self._dumps += 1
         path = self.workdir / "state.dump"
         self.run([dump_command(path.name)])

@@ -71,9 +71,12 @@ class LammpsSolver(DEMSolver):
 
     kind = "lammps"
 
-    def __init__(self, scene: Scene, config: LammpsConfig):
+    def __init__(self, scene: Scene, config: LammpsConfig, recorder=None):
+        """``recorder`` (a :class:`~solvers.lammps.batch.ScriptRecorder`) writes the LAMMPS
+        input instead of running it (``granflow lammps export``)."""
         refuse_untranslatable(scene)
         super().__init__(scene, config)
+        self._recorder = recorder
         self._lammps: LammpsSystem | None = None
         self.timings = {"lammps_s": 0.0, "driver_s": 0.0}
 
@@ -96,17 +99,20 @@ class LammpsSolver(DEMSolver):
         self.model = model_for(self, self._feed.upstream_reach, cfg.ranks)
         self._domain = Domain(float(template.params[K.DOM_X0]), float(template.params[K.DOM_X1]),
                               float(template.params[K.DOM_Y0]), float(template.params[K.DOM_Y1]))
-        self._lammps = LammpsSystem(self.model, template.dt, cfg.launch_command())
+        if self._recorder is not None:
+            self._recorder.start(seed)
+        self._lammps = LammpsSystem(self.model, template.dt, cfg.launch_command(),
+                                    process=self._recorder)
         self._lammps.add(template.ids + 1, template.positions, template.velocities,
                          template.angular_velocities, template.radii)
         self._feed.inlet_on = self._inlet_on
         self._ledger = DomainLedger()
         self._ledger.inserted = n0
         self.timings = {"lammps_s": 0.0, "driver_s": 0.0}
-        self._gather()
+        self._gather(0.0)
 
-    def _gather(self) -> None:
-        state = self._lammps.gather()
+    def _gather(self, t: float) -> None:
+        state = self._lammps.gather(t)
         self.system = GatheredParticles(state, self._domain, self._ledger, self._template,
                                         removed=self._ledger.inserted - len(state["id"]))
         speed = np.linalg.norm(state["vel"], axis=1) if len(state["id"]) else np.zeros(0)
@@ -131,7 +137,7 @@ class LammpsSolver(DEMSolver):
         duration = t_stop - self.t
         steps = max(1, math.ceil(duration / self._template.dt - 1e-9))
         dt = duration / steps
-        chunk = max(1, int(self.config.feed_window / dt))
+        chunk = max(1, int(self.config.feed_window / dt + 1e-6))
         try:
             while steps > 0:
                 k = min(chunk, steps)
@@ -141,7 +147,7 @@ class LammpsSolver(DEMSolver):
                 self._ledger.inserted += len(batch["id"])
                 lmp.run(k, dt, balance=True)
                 steps -= k
-            self._gather()
+            self._gather(t_stop)
         except LammpsError as err:
             raise SolverDivergedError(str(err), t=self.t, where="inside LAMMPS") from err
         total = time.perf_counter() - start
@@ -151,7 +157,7 @@ class LammpsSolver(DEMSolver):
 
     def close(self) -> None:
         """End the LAMMPS processes (a later ``reset`` starts new ones)."""
-        if getattr(self, "_lammps", None) is not None:
+        if getattr(self, "_lammps", None) is not None and self._recorder is None:
             self._lammps.close()
             self._lammps = None
 

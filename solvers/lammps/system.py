@@ -20,12 +20,13 @@ __all__ = ["LammpsSystem"]
 
 
 class LammpsSystem:
-    """One LAMMPS run of ``model`` with time step ``dt`` (s), started with ``argv``."""
+    """One LAMMPS run of ``model`` with time step ``dt`` (s), started with ``argv``, or
+    written as a script by ``process`` (a :class:`~solvers.lammps.batch.ScriptRecorder`)."""
 
-    def __init__(self, model: LammpsModel, dt: float, argv: Sequence[str]):
+    def __init__(self, model: LammpsModel, dt: float, argv: Sequence[str] = (), process=None):
         self.model = model
         self.dt = float(dt)
-        self.process = LammpsProcess(argv)
+        self.process = process if process is not None else LammpsProcess(argv)
         self.step = 0
         self.n_added = 0
         self.process.run(model.setup_commands(self.dt))
@@ -37,14 +38,11 @@ class LammpsSystem:
         if n == 0:
             return
         self._batches += 1
-        name = f"add{self._batches % 2}.data"
-        path = self.process.write_file(name, atoms_data(ids, pos, vel, omg, rad,
-                                                        self.model.material.density,
-                                                        self.model.box))
-        out = self.process.run([f"read_data {path.name} add merge",
-                                "print 'granflow atoms $(count(all))'"])
+        path = self.process.write_file(f"add{self._batches % 2}.data",
+                                       atoms_data(ids, pos, vel, omg, rad,
+                                                  self.model.material.density, self.model.box))
+        self.process.run([f"read_data {path} add merge"])
         self.n_added += n
-        _ = out
 
     def count(self) -> int:
         """Atoms LAMMPS holds now."""
@@ -84,9 +82,10 @@ class LammpsSystem:
         """Delete every particle in the inlet zone (upstream of x_min)."""
         self.process.run([f"delete_atoms region {ZONE_GROUP} compress no"])
 
-    def gather(self) -> dict[str, np.ndarray]:
-        """Every particle's state (see :func:`solvers.lammps.process.read_dump`)."""
-        state = self.process.gather()
+    def gather(self, t: float) -> dict[str, np.ndarray]:
+        """Every particle's state at simulated time ``t`` (s) (see
+        :func:`solvers.lammps.process.read_dump`)."""
+        state = self.process.gather(t)
         pos = state["pos"]
         bad = ~np.isfinite(pos).all(axis=1) | ~np.isfinite(state["vel"]).all(axis=1)
         if bad.any():
