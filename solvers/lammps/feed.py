@@ -38,7 +38,7 @@ class InletFeed:
         self.stream = stream
         u_max = float(np.max(stream.layer_u, initial=0.0)) + abs(stream.v0)
         self.reach = u_max * window
-        far = stream.x_release + self.reach + 4.0 * stream.spacing
+        far = stream.x_spawn + 2.0 * stream.spacing + self.reach  # born this window: inside
         lo, hi = stream.y_span
         self._system = ParticleSystem(
             np.zeros((0, 3)), np.zeros(0), material, inlet=stream, gravity=(0.0, 0.0, 0.0),

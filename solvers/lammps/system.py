@@ -58,7 +58,7 @@ class LammpsSystem:
             self.dt = float(dt)
             cmds.append(f"timestep {self.dt:.17g}")
         if balance and self.model.ranks > 1:
-            cmds.append("balance 1.05 shift x 10 1.02")
+            cmds.append("balance 1.05 shift xy 10 1.02")
         cmds.append(f"run {int(steps)} post no")
         self.process.run(cmds)
         self.step += int(steps)

@@ -156,7 +156,7 @@ class LammpsModel:
             "thermo_style custom step atoms", "thermo_modify lost ignore norm no", "thermo 0",
         ]
         if self.ranks > 1:
-            cmds.insert(7, "processors * 1 1")
+            cmds.insert(7, "processors * * 1")
         if self.x_release is not None:
             xr = f"{self.x_release:.17g}"
             cmds += [f"region {ZONE_GROUP} block INF {xr} INF INF INF INF units box",
