@@ -1,0 +1,95 @@
+"""Cross-verification of the lammps kind against granflow's DEM, and LAMMPS strong scaling.
+
+Runs the reduced paper scene (``paper-2022`` with the DEM kind's default knobs, the same
+seed) to ``--t-end`` with the ``dem`` kind and the ``lammps`` kind on 1 and 2 ranks, side by
+side in one process, and prints per kind: wall time, particle-steps per second, LAMMPS time
+vs driver time (coarse-graining, frames, Python), the V_pa history difference, h2 and the
+vacuum area at the last frame with the inlet on and the mass ledgers; plus the ``uptime``
+load before and after (the machine is shared). Results go to
+``benchmarks/results/lammps_cross_check.json``.
+
+    python benchmarks/lammps_cross_check.py --t-end 0.5
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from solvers import load_scene, make_solver
+
+
+def _load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def run(kind: str, scene, config: dict, seed: int) -> dict:
+    solver = make_solver(kind, scene, config)
+    solver.reset(seed=seed)
+    rows = []
+    start = time.perf_counter()
+    particle_steps = 0.0
+    dt = solver.describe()["dt_s"]
+    n_frames = int(round(scene.t_end / scene.output_interval))
+    for _ in range(n_frames):
+        n_before = solver.diagnostics()["n_simulated"]
+        obs = solver.step(scene.output_interval)
+        d = solver.diagnostics()
+        particle_steps += 0.5 * (n_before + d["n_simulated"]) * scene.output_interval / dt
+        rows.append({"t": obs.t, "V_pa": obs.V_pa, "h2": d.get("h2"),
+                     "vacuum_area": d.get("vacuum_area"), "mass": d["mass"],
+                     "mass_in": d["mass_in"], "mass_out": d["mass_out"],
+                     "mass_balance": d["mass_balance"], "n_particles": d["n_particles"],
+                     "n_inserted": d["n_inserted"]})
+    wall = time.perf_counter() - start
+    out = {"kind": kind, "config": config, "wall_s": wall, "particle_steps": particle_steps,
+           "frames": rows, "timings": getattr(solver, "timings", None)}
+    if hasattr(solver, "close"):
+        solver.close()
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--t-end", type=float, default=0.5)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--kinds", default="dem,lammps:1,lammps:2")
+    args = parser.parse_args()
+    scene = load_scene("paper-2022").model_copy(update={"t_end": args.t_end})
+    results = {"load_before": _load(), "runs": []}
+    for spec in args.kinds.split(","):
+        kind, _, ranks = spec.partition(":")
+        config = {"ranks": int(ranks)} if ranks else {}
+        print(f"running {spec} (load {_load()}) ...", flush=True)
+        results["runs"].append(run(kind, scene, config, args.seed))
+    results["load_after"] = _load()
+    ref = results["runs"][0]["frames"]
+    print(f"\nload before {results['load_before']}, after {results['load_after']} (2 cores, shared)")
+    print(f"{'kind':<10} {'wall s':>8} {'Mps/s':>7} {'lammps s':>9} {'driver %':>9} {'max dV_pa %':>12}"
+          f" {'h2 mm':>7} {'vac cm2':>8} {'ledger kg':>10}")
+    for r in results["runs"]:
+        f = r["frames"]
+        v = np.array([x["V_pa"] for x in f])
+        v_ref = np.array([x["V_pa"] for x in ref])
+        wet = v_ref > 0.1
+        dv = float(np.max(np.abs(v[wet] - v_ref[wet]) / v_ref[wet]) * 100) if wet.any() else float("nan")
+        last = f[-1]
+        tm = r["timings"] or {}
+        drv = 100 * tm["driver_s"] / tm["lammps_s"] if tm else float("nan")
+        print(f"{r['kind'] + str(r['config'].get('ranks', '')):<10} {r['wall_s']:8.1f} "
+              f"{r['particle_steps'] / r['wall_s'] / 1e6:7.3f} {tm.get('lammps_s', float('nan')):9.1f} "
+              f"{drv:9.1f} {dv:12.2f} {1e3 * (last['h2'] or float('nan')):7.2f} "
+              f"{1e4 * (last['vacuum_area'] or float('nan')):8.2f} {last['mass_balance']:10.2e}")
+    out = Path(__file__).parent / "results" / "lammps_cross_check.json"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(results, indent=1, default=float))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
