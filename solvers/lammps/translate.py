@@ -20,8 +20,15 @@ The contact law is granflow's Hertz-Mindlin (:mod:`solvers.dem.contact`) in LAMM
   the slider of ``rolling sds k_r gamma_r mu_L``, whose torque limit is mu_L |f_n| R*: so
   mu_L = mu_r R / R* = 2 mu_r between equal spheres, mu_r at a plane and
   mu_r (R_c + r) / R_c at a cylinder of radius R_c. The rolling spring k_r and dashpot
-  gamma_r (LAMMPS regularisations granflow does not have) are stiff enough that the slider
-  holds from the first step of a contact (:func:`rolling_spring`).
+  gamma_r are LAMMPS regularisations granflow does not have (:func:`rolling_spring`).
+
+Two differences remain that LAMMPS cannot be told away (measured in
+``tests/lammps/test_lammps_contact.py``: up to 3 % on the tangential rebound and spin of an
+oblique impact, none head-on): LAMMPS's rolling resistance acts on the relative rotation
+omega_i - omega_j, granflow's (the paper's Eq. B8) on each particle's own omega parallel to
+the contact plane (the same at walls; two spheres spinning alike resist only in granflow);
+and LAMMPS's lever arm of a wall contact is R (or R - delta/2 in older versions), granflow's
+R - delta (the wall surface).
 
 The inlet zone upstream of x_min is a dynamic group whose summed force (gravity, contacts,
 walls) ``fix setforce`` zeroes every step, so its particles move at their inlet velocity

@@ -4,10 +4,12 @@ Each impact runs twice at the same time step: in granflow's ParticleSystem and i
 with the model the lammps kind writes (:class:`solvers.lammps.translate.LammpsModel`).
 Normal restitution and contact time must agree within 1 % (the issue's tolerance); head-on
 the translation is term by term and the trajectories agree to 1e-9 m. The tangential
-rebound and spin of oblique impacts differ by up to 3 %: LAMMPS's rolling spring-dashpot
-does not reach its slider within one short impact (granflow's rolling torque is constant
-from the first step), and LAMMPS puts a wall contact's lever arm at R - delta/2, granflow
-at R - delta (the wall surface); those tests bound the difference at 4 %.
+rebound and spin of oblique impacts differ by up to 3 %, two model differences LAMMPS's
+granular package cannot be told away: its rolling resistance acts on the relative rotation
+omega_i - omega_j (granflow's, the paper's Eq. B8, on each particle's own omega, so two
+spheres spinning alike resist in granflow and not in LAMMPS), and its lever arm of a wall
+contact is R or R - delta/2 by version (granflow: R - delta, the wall surface). Those tests
+bound the difference at 4 %.
 """
 
 from __future__ import annotations
