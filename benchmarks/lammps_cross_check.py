@@ -67,6 +67,9 @@ def main() -> None:
         config = {"ranks": int(ranks)} if ranks else {}
         print(f"running {spec} (load {_load()}) ...", flush=True)
         results["runs"].append(run(kind, scene, config, args.seed))
+        out = Path(__file__).parent / "results" / "lammps_cross_check.json"
+        out.parent.mkdir(exist_ok=True)
+        out.write_text(json.dumps(results, indent=1, default=float))
     results["load_after"] = _load()
     ref = results["runs"][0]["frames"]
     print(f"\nload before {results['load_before']}, after {results['load_after']} (2 cores, shared)")

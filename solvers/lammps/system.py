@@ -58,7 +58,9 @@ class LammpsSystem:
             self.dt = float(dt)
             cmds.append(f"timestep {self.dt:.17g}")
         if balance and self.model.ranks > 1:
-            cmds.append("balance 1.05 shift xy 10 1.02")
+            # reneighbour first: atoms past the outflow are dropped (lost ignore) before
+            # balance migrates atoms, which refuses to lose any
+            cmds += ["run 0 post no", "balance 1.05 shift xy 10 1.02"]
         cmds.append(f"run {int(steps)} post no")
         self.process.run(cmds)
         self.step += int(steps)

@@ -101,3 +101,17 @@ def test_unequal_spheres_are_refused_by_name():
         update={"size_dispersity": 0.1})})
     with pytest.raises(ValueError, match="size_dispersity"):
         make_solver("lammps", scene)
+
+
+def test_outflow_on_two_ranks_removes_particles_and_keeps_the_ledger():
+    """Particles leaving past x_max are deleted between rebalancings (LAMMPS's balance
+    refuses to lose atoms), and the ledger counts them as left."""
+    scene = TINY.model_copy(update={"inlet_schedule": [], "t_end": 0.1})
+    lam = make_solver("lammps", scene, {"ranks": 2})
+    try:
+        d = _frames(lam, 10)[-1][1]
+    finally:
+        lam.close()
+    assert d["mass_out"] > 0.0 and d["n_removed"] > 0
+    assert abs(d["mass_balance"]) < 1e-12
+    assert d["n_inserted"] - d["n_removed"] == d["n_simulated"]
