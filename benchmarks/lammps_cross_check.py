@@ -59,7 +59,11 @@ def main() -> None:
     parser.add_argument("--t-end", type=float, default=0.5)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--kinds", default="dem,lammps:1,lammps:2")
+    parser.add_argument("--report", action="store_true", help="only print the saved results")
     args = parser.parse_args()
+    if args.report:
+        report(json.loads((Path(__file__).parent / "results" / "lammps_cross_check.json").read_text()))
+        return
     scene = load_scene("paper-2022").model_copy(update={"t_end": args.t_end})
     results = {"load_before": _load(), "runs": []}
     for spec in args.kinds.split(","):
@@ -71,27 +75,46 @@ def main() -> None:
         out.parent.mkdir(exist_ok=True)
         out.write_text(json.dumps(results, indent=1, default=float))
     results["load_after"] = _load()
-    ref = results["runs"][0]["frames"]
-    print(f"\nload before {results['load_before']}, after {results['load_after']} (2 cores, shared)")
-    print(f"{'kind':<10} {'wall s':>8} {'Mps/s':>7} {'lammps s':>9} {'driver %':>9} {'max dV_pa %':>12}"
-          f" {'h2 mm':>7} {'vac cm2':>8} {'ledger kg':>10}")
-    for r in results["runs"]:
+    out = Path(__file__).parent / "results" / "lammps_cross_check.json"
+    out.write_text(json.dumps(results, indent=1, default=float))
+    report(results)
+    print(f"wrote {out}")
+
+
+def _steady_mean(frames, name, t_from):
+    vals = [f[name] for f in frames if f["t"] >= t_from - 1e-9 and f[name] is not None]
+    return float(np.nanmean(vals)) if vals else float("nan")
+
+
+def report(results: dict) -> None:
+    """The side-by-side table: throughput, LAMMPS vs driver time, agreement with the first kind
+    (V_pa per frame; h2 and vacuum area averaged over the last 40 % of the run, the steady
+    state; mass ledger closure)."""
+    runs = results["runs"]
+    ref = runs[0]["frames"]
+    t_from = 0.6 * ref[-1]["t"]
+    v_ref = np.array([x["V_pa"] for x in ref])
+    wet = v_ref > 0.1
+    print(f"\nload before {results['load_before']}, after {results.get('load_after')} "
+          "(1/5/15-min averages, 2 cores, shared)")
+    print(f"steady means over t >= {t_from:.2f} s; differences relative to {runs[0]['kind']}")
+    print(f"{'kind':<10} {'wall s':>7} {'Mps/s':>6} {'lammps s':>8} {'driver %':>8} "
+          f"{'max dV %':>8} {'mean dV %':>9} {'h2 mm':>6} {'dh2 %':>6} {'vac cm2':>7} {'dvac %':>6} "
+          f"{'ledger kg':>9}")
+    h2_ref, vac_ref = _steady_mean(ref, "h2", t_from), _steady_mean(ref, "vacuum_area", t_from)
+    for r in runs:
         f = r["frames"]
         v = np.array([x["V_pa"] for x in f])
-        v_ref = np.array([x["V_pa"] for x in ref])
-        wet = v_ref > 0.1
-        dv = float(np.max(np.abs(v[wet] - v_ref[wet]) / v_ref[wet]) * 100) if wet.any() else float("nan")
-        last = f[-1]
+        dv = np.abs(v[wet] - v_ref[wet]) / v_ref[wet] * 100
+        h2, vac = _steady_mean(f, "h2", t_from), _steady_mean(f, "vacuum_area", t_from)
         tm = r["timings"] or {}
         drv = 100 * tm["driver_s"] / tm["lammps_s"] if tm else float("nan")
-        print(f"{r['kind'] + str(r['config'].get('ranks', '')):<10} {r['wall_s']:8.1f} "
-              f"{r['particle_steps'] / r['wall_s'] / 1e6:7.3f} {tm.get('lammps_s', float('nan')):9.1f} "
-              f"{drv:9.1f} {dv:12.2f} {1e3 * (last['h2'] or float('nan')):7.2f} "
-              f"{1e4 * (last['vacuum_area'] or float('nan')):8.2f} {last['mass_balance']:10.2e}")
-    out = Path(__file__).parent / "results" / "lammps_cross_check.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(results, indent=1, default=float))
-    print(f"wrote {out}")
+        ledger = max(abs(x["mass_balance"]) for x in f)
+        name = r["kind"] + (f":{r['config']['ranks']}" if "ranks" in r["config"] else "")
+        print(f"{name:<10} {r['wall_s']:7.1f} {r['particle_steps'] / r['wall_s'] / 1e6:6.3f} "
+              f"{tm.get('lammps_s', float('nan')):8.1f} {drv:8.1f} {dv.max():8.2f} {dv.mean():9.2f} "
+              f"{1e3 * h2:6.2f} {100 * (h2 / h2_ref - 1):6.2f} {1e4 * vac:7.2f} "
+              f"{100 * (vac / vac_ref - 1):6.2f} {ledger:9.1e}")
 
 
 if __name__ == "__main__":
