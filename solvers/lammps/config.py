@@ -4,9 +4,9 @@
 (particle_scale, stiffness_scale, dt_fraction, fidelity, lateral_width, thickness,
 bulk_solid_fraction, max_particles) means exactly what it means for granflow's DEM;
 ``threads`` and ``air_drag`` are numba-DEM features LAMMPS does not run and are refused
-when set; ``resort_interval`` (memory layout of the numba arrays) and
-``max_overlap_fraction`` (LAMMPS reports no overlaps; the lammps kind checks that no
-particle moves more than its radius per step) have no effect. Added: ``ranks``, the
+when set; ``resort_interval`` (memory layout of the numba arrays) has no effect, and
+``max_overlap_fraction`` is checked on every gathered state (each frame), not every step.
+Added: ``ranks``, the
 ``launcher``, the ``executable`` and the inlet ``feed_window``.
 """
 

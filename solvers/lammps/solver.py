@@ -30,6 +30,7 @@ from ..errors import SolverDivergedError
 from ..scene import Scene
 from .config import LammpsConfig
 from .feed import InletFeed
+from .overlap import worst_overlap
 from .particles import Domain, DomainLedger, GatheredParticles
 from .process import LammpsError
 from .system import LammpsSystem
@@ -115,6 +116,16 @@ class LammpsSolver(DEMSolver):
         state = self._lammps.gather(t)
         self.system = GatheredParticles(state, self._domain, self._ledger, self._template,
                                         removed=self._ledger.inserted - len(state["id"]))
+        worst, k = worst_overlap(state["pos"], state["radius"], self.model.walls)
+        if worst > self.config.max_overlap_fraction:
+            x, y, z = state["pos"][k]
+            raise SolverDivergedError(
+                f"overlap of {worst:.3g} radii exceeds max_overlap_fraction="
+                f"{self.config.max_overlap_fraction:.3g} (contacts too soft for the impact "
+                "speed: raise stiffness_scale or the material's youngs_modulus, or allow more "
+                "with max_overlap_fraction)",
+                t=t, where=f"particle id {int(state['id'][k]) - 1} at x={x:.5g} m, "
+                           f"y={y:.5g} m, z={z:.5g} m")
         speed = np.linalg.norm(state["vel"], axis=1) if len(state["id"]) else np.zeros(0)
         too_fast = speed * self._lammps.dt > state["radius"]
         if too_fast.any():
@@ -123,7 +134,7 @@ class LammpsSolver(DEMSolver):
             raise SolverDivergedError(
                 f"a particle at {speed[i]:.3g} m/s moves more than its radius in one step of "
                 f"{self._lammps.dt:.3g} s, so contacts would be missed: lower dt_fraction",
-                t=self.t, where=f"particle id {int(state['id'][i]) - 1} at x={x:.5g} m, "
+                t=t, where=f"particle id {int(state['id'][i]) - 1} at x={x:.5g} m, "
                                 f"y={y:.5g} m, z={z:.5g} m")
 
     def _advance_to(self, t_stop: float) -> None:

@@ -6,7 +6,7 @@ import h5py
 import numpy as np
 import pytest
 
-from solvers import make_solver
+from solvers import SolverDivergedError, make_solver
 from solvers.lammps.batch import export_run, import_run
 from solvers.run import run_to_file
 from solvers.scene import Scene
@@ -115,3 +115,24 @@ def test_outflow_on_two_ranks_removes_particles_and_keeps_the_ledger():
     assert d["mass_out"] > 0.0 and d["n_removed"] > 0
     assert abs(d["mass_balance"]) < 1e-12
     assert d["n_inserted"] - d["n_removed"] == d["n_simulated"]
+
+
+def test_too_soft_contacts_stop_the_run_naming_time_and_particle():
+    lam = make_solver("lammps", TINY, {"max_overlap_fraction": 0.001})
+    try:
+        with pytest.raises(SolverDivergedError, match=r"overlap of .* radii exceeds.*at t=.*particle id"):
+            _frames(lam, 3)
+    finally:
+        lam.close()
+
+
+def test_worst_overlap_of_two_spheres_and_a_wall():
+    from solvers.dem import PlaneWall
+    from solvers.lammps.overlap import worst_overlap
+
+    pos = np.array([[0.0, 0.0, 0.01], [0.0019, 0.0, 0.01], [0.1, 0.0, 0.0008]])
+    rad = np.full(3, 0.001)
+    worst, k = worst_overlap(pos, rad, [PlaneWall((0, 0, 0), (0, 0, 1))])
+    assert (worst, k) == (pytest.approx(0.2), 2)
+    worst, k = worst_overlap(pos[:2], rad[:2], [])
+    assert worst == pytest.approx(0.1) and k in (0, 1)
