@@ -60,9 +60,10 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--kinds", default="dem,lammps:1,lammps:2")
     parser.add_argument("--report", action="store_true", help="only print the saved results")
+    parser.add_argument("--name", default="lammps_cross_check", help="results file name")
     args = parser.parse_args()
     if args.report:
-        report(json.loads((Path(__file__).parent / "results" / "lammps_cross_check.json").read_text()))
+        report(json.loads((Path(__file__).parent / "results" / f"{args.name}.json").read_text()))
         return
     scene = load_scene("paper-2022").model_copy(update={"t_end": args.t_end})
     results = {"load_before": _load(), "runs": []}
@@ -71,11 +72,10 @@ def main() -> None:
         config = {"ranks": int(ranks)} if ranks else {}
         print(f"running {spec} (load {_load()}) ...", flush=True)
         results["runs"].append(run(kind, scene, config, args.seed))
-        out = Path(__file__).parent / "results" / "lammps_cross_check.json"
+        out = Path(__file__).parent / "results" / f"{args.name}.json"
         out.parent.mkdir(exist_ok=True)
         out.write_text(json.dumps(results, indent=1, default=float))
     results["load_after"] = _load()
-    out = Path(__file__).parent / "results" / "lammps_cross_check.json"
     out.write_text(json.dumps(results, indent=1, default=float))
     report(results)
     print(f"wrote {out}")

@@ -18,15 +18,18 @@ from ..dem.walls import CylinderWall, PlaneWall
 __all__ = ["worst_overlap"]
 
 
-def worst_overlap(pos: np.ndarray, rad: np.ndarray,
-                  walls: Sequence[PlaneWall | CylinderWall]) -> tuple[float, int]:
-    """(largest overlap / radius, index of that particle); (0, -1) without contacts."""
+def worst_overlap(pos: np.ndarray, rad: np.ndarray, walls: Sequence[PlaneWall | CylinderWall],
+                  at_least: float = 0.0) -> tuple[float, int]:
+    """(largest overlap / radius, index of that particle) among the particle pairs
+    overlapping by at least ``at_least`` radii (only those are searched, which keeps the
+    per-frame check cheap) and all wall contacts; (0, -1) without such contacts."""
     n = len(pos)
     if n == 0:
         return 0.0, -1
     frac = np.zeros(n)
     if n > 1:
-        pairs = cKDTree(pos).query_pairs(2.0 * float(rad.max()), output_type="ndarray")
+        reach = 2.0 * float(rad.max()) - at_least * float(rad.min())
+        pairs = cKDTree(pos).query_pairs(reach, output_type="ndarray")
         if len(pairs):
             i, j = pairs[:, 0], pairs[:, 1]
             delta = rad[i] + rad[j] - np.linalg.norm(pos[i] - pos[j], axis=1)

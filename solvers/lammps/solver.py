@@ -116,7 +116,8 @@ class LammpsSolver(DEMSolver):
         state = self._lammps.gather(t)
         self.system = GatheredParticles(state, self._domain, self._ledger, self._template,
                                         removed=self._ledger.inserted - len(state["id"]))
-        worst, k = worst_overlap(state["pos"], state["radius"], self.model.walls)
+        worst, k = worst_overlap(state["pos"], state["radius"], self.model.walls,
+                                 at_least=self.config.max_overlap_fraction)
         if worst > self.config.max_overlap_fraction:
             x, y, z = state["pos"][k]
             raise SolverDivergedError(
