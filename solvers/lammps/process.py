@@ -33,10 +33,15 @@ class LammpsError(RuntimeError):
     """LAMMPS stopped with an error (its message is in the text)."""
 
 
+DUMP_DIGITS = 10
+"""Significant digits of the dumped floats: 0.05 um at 0.5 m, far below any observation
+cell; the text parses 4x faster than at full precision (the driver's largest cost)."""
+
+
 def dump_command(path: str | Path) -> str:
-    """``write_dump`` of every atom, sorted by id, at full precision."""
+    """``write_dump`` of every atom, sorted by id, at :data:`DUMP_DIGITS` digits."""
     return (f"write_dump all custom {path} {' '.join(DUMP_COLUMNS)} "
-            "modify sort id format float %.17g")
+            f"modify sort id format float %.{DUMP_DIGITS}g")
 
 
 def read_dump(path: str | Path) -> dict[str, np.ndarray]:
@@ -50,7 +55,7 @@ def read_dump(path: str | Path) -> dict[str, np.ndarray]:
     names = columns.split()
     if tuple(names) != DUMP_COLUMNS:
         raise ValueError(f"{path}: dump columns {names} are not granflow's {list(DUMP_COLUMNS)}")
-    values = np.array(rows.split(), dtype=np.float64).reshape(-1, len(names))
+    values = np.fromstring(rows, sep=" ").reshape(-1, len(names))
     return {"step": step, "id": values[:, 0].astype(np.int64), "pos": values[:, 1:4],
             "vel": values[:, 4:7], "omg": values[:, 7:10], "radius": values[:, 10],
             "mass": values[:, 11]}
