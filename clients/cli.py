@@ -11,7 +11,7 @@ from pathlib import Path
 
 from solvers.errors import GranflowError
 
-from . import remote_commands, view_commands
+from . import lammps_commands, remote_commands, view_commands
 from .arguments import scene_arguments
 
 __all__ = ["main", "build_parser"]
@@ -147,6 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     view_commands.add_commands(sub)
     remote_commands.add_commands(sub)
+    lammps_commands.add_commands(sub)
     return parser
 
 

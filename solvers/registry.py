@@ -86,6 +86,12 @@ SOLVERS: dict[str, SolverKind] = {
             solver="solvers.dem.solver:DEMSolver",
             cost="solvers.dem.cost:estimate_cost",
         ),
+        SolverKind(
+            name="lammps",
+            config="solvers.lammps.config:LammpsConfig",
+            solver="solvers.lammps.solver:LammpsSolver",
+            cost="solvers.dem.cost:estimate_cost",
+        ),
     )
 }
 """Every solver kind, by name."""
