@@ -4,12 +4,17 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["ContinuumConfig", "SERIAL_CELLS"]
+__all__ = ["ContinuumConfig", "SCHEME_CFL", "SERIAL_CELLS"]
 
 SERIAL_CELLS = 20_000
 """Grids with fewer computed cells run on one thread unless ``threads`` says otherwise."""
+
+
+SCHEME_CFL = {"kp-rk2": (0.45, 0.5), "muscl-hancock": (0.9, 1.0)}
+"""Per scheme, (default, largest allowed) Courant number on the sum of the directional
+rates: kp-rk2 keeps h >= 0 up to 0.5; muscl-hancock is stable up to 1."""
 
 
 class ContinuumConfig(BaseModel):
@@ -19,8 +24,14 @@ class ContinuumConfig(BaseModel):
 
     dx: Annotated[float, Field(gt=0.0, le=0.05)] = 1.0e-3
     """Grid spacing (both directions), m, in (0, 0.05]."""
-    cfl: Annotated[float, Field(gt=0.0, le=0.5)] = 0.45
-    """Courant number: dt = cfl / (max|a_x|/dx + max|a_y|/dy), in (0, 0.5] (positivity needs <= 0.5)."""
+    scheme: Literal["kp-rk2", "muscl-hancock"] = "kp-rk2"
+    """Time and space discretisation: kp-rk2 (Kurganov-Petrova central-upwind fluxes, two
+    SSP-RK2 stages per step) or muscl-hancock (one MUSCL-Hancock predictor-corrector stage
+    with HLL fluxes per step, at twice the Courant number)."""
+    cfl: Annotated[float, Field(gt=0.0, le=1.0)] | None = None
+    """Courant number: dt = cfl / (max|a_x|/dx + max|a_y|/dy); None: the scheme's default
+    (0.45 for kp-rk2, 0.9 for muscl-hancock); at most 0.5 for kp-rk2 (positivity), 1 for
+    muscl-hancock (stability)."""
     limiter: Literal["minmod", "mc"] = "minmod"
     """Slope limiter: minmod (the paper's NOC choice) or the sharper monotonized-central."""
     fidelity: Literal["auto", "full"] = "auto"
@@ -31,3 +42,16 @@ class ContinuumConfig(BaseModel):
     threads: Annotated[int, Field(ge=1, le=1024)] | None = None
     """numba threads for the kernels; None: one thread below ``SERIAL_CELLS`` computed
     cells (where starting threads costs more than it saves), else all available."""
+
+    @model_validator(mode="after")
+    def _cfl_within_the_schemes_limit(self) -> ContinuumConfig:
+        limit = SCHEME_CFL[self.scheme][1]
+        if self.cfl is not None and self.cfl > limit:
+            raise ValueError(f"cfl = {self.cfl:g} is above {limit:g}, the largest Courant number "
+                             f"of scheme {self.scheme!r} (allowed: 0 < cfl <= {limit:g})")
+        return self
+
+    @property
+    def courant(self) -> float:
+        """The Courant number the solver uses: ``cfl``, or the scheme's default."""
+        return self.cfl if self.cfl is not None else SCHEME_CFL[self.scheme][0]

@@ -1,7 +1,10 @@
 """Numba kernels of the depth-averaged continuum solver (Eqs. 2-6 of the paper).
 
-Free functions over arrays and scalars; the time loop, boundary choices and I/O live
-in :mod:`solvers.continuum.solver`. Conserved variables on a Cartesian grid with
+Free functions over arrays and scalars: the ``"kp-rk2"`` scheme's fluxes and the pieces
+both schemes share (friction, ghost cells, active ranges, the uniform-row block); one
+time step is :func:`solvers.continuum.step.advance`, the one-stage scheme's kernels are
+in :mod:`solvers.continuum.hancock`, and the time loop, boundary choices and I/O live in
+:mod:`solvers.continuum.solver`. Conserved variables on a Cartesian grid with
 ``GHOST`` ghost layers: ``h`` (m), ``m = h u`` and ``n = h v`` (m^2/s), arrays
 shaped (NY, NX) with row index j (y) and column index i (x).
 
@@ -431,6 +434,17 @@ def _ghost_source(rule, side, k, ny):
 
 
 @njit(cache=True)
+def fill_ghost_mask(solid, south, north):
+    """The obstacle mask's south and north ghost rows under the ghost rules of the state (the
+    mirror of a solid cell is solid, as is its periodic copy)."""
+    ny = solid.shape[0] - 2 * GHOST
+    for k in range(GHOST):
+        for side in range(2):
+            ghost, src = _ghost_source(south if side == 0 else north, side, k, ny)
+            solid[ghost, :] = solid[src, :]
+
+
+@njit(cache=True)
 def fill_ghosts(h, m, n, inlet_rows, h_in, m_in, n_in, south, north):
     """Boundary conditions as ghost-cell values around the interior.
 
@@ -498,88 +512,3 @@ def _set_active(h, m, n, solid, skip_dry, h_wet, reach, wrap, south, north, rep,
             lo[ghost] = lo[src]
             hi[ghost] = hi[src]
     return block_end
-
-
-@njit(cache=True)
-def ssprk2_step(U, U1, U2, vel, fx, fy, rest, solid, inlet_rows, lo, hi, copied, ax, ay, speed_x,
-                speed_y, rows, bad, fparams, iparams, law_params, dt_max, out):
-    """One SSP-RK2 (Heun) time step of the whole solver, friction inside each stage.
-
-    ``U``, ``U1``, ``U2`` are (3, NY, NX) stacks of (h, m, n): the state, the first stage
-    and the result; ``fparams`` = (theta, g_n, g_x, h_dry, cfl, dx, dy, h_in, m_in, n_in,
-    the uniform block's tolerance)
-    and ``iparams`` = (south rule, north rule, use_y, skip_dry, reach, wrap, law, the
-    representative row of the uniform block or -1 for none). The
-    step is dt = min(cfl / (max(|u|+c)/dx + max(|v|+c)/dy), dt_max). Returns dt (0 when
-    nothing moves and nothing flows in; then nothing changed), or -1 when a stage
-    produced a non-finite or negative thickness (``bad`` holds the cells, ``out[3]`` the
-    stage). The step adds its inflow and outflow volume per unit area factor (m^3) to
-    ``out[0]`` and ``out[1]`` and the cells it computed to ``out[2]``.
-    """
-    theta, g_n, g_x, h_dry, cfl = fparams[0], fparams[1], fparams[2], fparams[3], fparams[4]
-    dx, dy, h_in, m_in, n_in, tol = fparams[5], fparams[6], fparams[7], fparams[8], fparams[9], fparams[10]
-    south, north, use_y, skip_dry = iparams[0], iparams[1], iparams[2] != 0, iparams[3] != 0
-    reach, wrap, law, rep = iparams[4], iparams[5] != 0, iparams[6], iparams[7]
-    ny_tot, nx_tot = U.shape[1], U.shape[2]
-    g = GHOST
-    ny, nx = ny_tot - 2 * g, nx_tot - 2 * g
-    h, m, n = U[0], U[1], U[2]
-    fill_ghosts(h, m, n, inlet_rows, h_in, m_in, n_in, south, north)
-    block_end = _set_active(h, m, n, solid, skip_dry, h_dry, reach, wrap, south, north, rep, tol,
-                            lo, hi, copied)
-    wave_speeds(h, m, n, lo, hi, h_dry, g_n, ax, ay)
-    rate = ax.max() / dx
-    if use_y:
-        rate += ay.max() / dy
-    if rate == 0.0:
-        return 0.0
-    dt = min(cfl / rate, dt_max)
-    for j in range(ny_tot):
-        for i in range(nx_tot):
-            rest[j, i] = m[j, i] == 0.0 and n[j, i] == 0.0
-    inflow = 0.0
-    outflow = 0.0
-    for stage in range(2):
-        src = U if stage == 0 else U1
-        dst = U1 if stage == 0 else U2
-        a0 = 0.0 if stage == 0 else 0.5
-        bs = 1.0 if stage == 0 else 0.5
-        hs, ms, ns = src[0], src[1], src[2]
-        if stage == 1:
-            fill_ghosts(hs, ms, ns, inlet_rows, h_in, m_in, n_in, south, north)
-        velocities(hs, ms, ns, h_dry, vel[0], vel[1])
-        x_fluxes(hs, vel[0], vel[1], solid, rest, lo, hi, copied, theta, g_n, fx[0], fx[1], fx[2], speed_x)
-        if use_y:
-            y_fluxes(hs, vel[0], vel[1], solid, rest, lo, hi, theta, g_n, fy[0], fy[1], fy[2],
-                     speed_y, rows)
-        dst[:] = src
-        rk_update(h, m, n, hs, ms, ns, fx[0], fx[1], fx[2], fy[0], fy[1], fy[2], lo, hi, solid,
-                  a0, bs, dt, dx, dy, g_x, g_n, h_dry, use_y, law, law_params,
-                  dst[0], dst[1], dst[2], bad)
-        if bad.max() >= 0:
-            out[3] = stage
-            return -1.0
-        # copied rows take rep's cells; boundary fluxes only where this step computed them
-        # (a copied row's inflow is rep's)
-        for j in range(g, g + ny):
-            if copied[j]:
-                dst[:, j, g:block_end] = dst[:, rep, g:block_end]
-                inflow += fx[0, rep, g] * dy
-            if lo[j] <= hi[j]:
-                if lo[j] == g:
-                    inflow += fx[0, j, g] * dy
-                if hi[j] == g + nx - 1:
-                    outflow += fx[0, j, g + nx] * dy
-        if use_y:
-            for face in (g, g + ny):
-                sign = 1.0 if face == g + ny else -1.0
-                for i in range(max(lo[face - 1], lo[face]), min(hi[face - 1], hi[face]) + 1):
-                    outflow += sign * fy[0, face, i] * dx
-    out[0] += 0.5 * dt * inflow
-    out[1] += 0.5 * dt * outflow
-    cells = 0
-    for j in range(g, g + ny):
-        if hi[j] >= lo[j]:
-            cells += hi[j] - lo[j] + 1
-    out[2] += cells
-    return dt

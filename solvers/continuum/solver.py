@@ -27,17 +27,27 @@ from ..errors import SolverDivergedError
 from ..observation import Observation
 from ..scene import CoulombFriction, MuIbFriction, Scene
 from . import kernels as K
+from . import step as STEP
 from .config import SERIAL_CELLS, ContinuumConfig
 from .grid import build_grid
+from .params import pack_floats, pack_ints
 from .remap import build_remap
+from .workspace import Workspace
 
 __all__ = ["ContinuumSolver"]
 
 THETA = {"minmod": 1.3, "mc": 2.0}
 """Generalised-minmod parameter of each limiter (see :mod:`solvers.continuum.kernels`)."""
 
-_REACH = 4
-"""Cells a disturbance can travel in one SSP-RK2 step (two stages x stencil of 2)."""
+SCHEME_TEXT = {
+    "kp-rk2": "Kurganov-Petrova central-upwind, second order, SSP-RK2 (two stages), adaptive CFL",
+    "muscl-hancock": "unsplit MUSCL-Hancock (half-step predictor, HLL fluxes), second order, "
+                     "one stage, adaptive CFL, draining-limited fluxes at wet/dry fronts",
+}
+"""What :meth:`ContinuumSolver.describe` says of each scheme."""
+STENCIL_REACH = 2
+"""Cells a disturbance travels in one flux evaluation (the second-order stencil); a step
+reaches that times the scheme's stages."""
 UNIFORM_TOL = 1e-12
 """Relative difference under which rows count as alike for the uniform block (see
 :func:`solvers.continuum.kernels.uniform_columns`): far above round-off (1e-16), far below
@@ -55,7 +65,8 @@ def _friction_params(scene: Scene) -> tuple[int, np.ndarray]:
 
 
 class ContinuumSolver(Solver):
-    """Second-order central-upwind finite volumes for the paper's Eqs. (2)-(6)."""
+    """Second-order finite volumes for the paper's Eqs. (2)-(6), either scheme of
+    :class:`~solvers.continuum.config.ContinuumConfig`."""
 
     kind = "continuum"
 
@@ -73,26 +84,10 @@ class ContinuumSolver(Solver):
         else:
             cells = grid.nx * grid.ny
             self._threads = 1 if cells < SERIAL_CELLS else numba.config.NUMBA_NUM_THREADS
-        shape = grid.shape
-        self._U = np.zeros((3, *shape))
-        self._U1 = np.zeros((3, *shape))
-        self._U2 = np.zeros((3, *shape))
-        self._vel = np.zeros((2, *shape))
-        self._rest = np.zeros(shape, dtype=np.bool_)
-        # one block of y-face rows per thread: each block reconstructs one row twice
-        self._row_buffers = np.zeros((min(self._threads, shape[0]), 2, 6, shape[1]))
-        ny_tot, nx_tot = shape
-        self._fx = np.zeros((3, ny_tot, nx_tot + 1))
-        self._fy = np.zeros((3, ny_tot + 1, nx_tot))
-        self._step_out = np.zeros(4)
-        self._lo = np.zeros(ny_tot, dtype=np.int64)
-        self._hi = np.zeros(ny_tot, dtype=np.int64)
-        self._copied = np.zeros(ny_tot, dtype=np.bool_)
-        self._speed_x = np.zeros(ny_tot)
-        self._speed_y = np.zeros(ny_tot + 1)
-        self._ax = np.zeros(ny_tot)
-        self._ay = np.zeros(ny_tot)
-        self._bad = np.full(ny_tot, -1, dtype=np.int64)
+        self._scheme = STEP.KP_RK2 if config.scheme == "kp-rk2" else STEP.MUSCL_HANCOCK
+        self._ws = Workspace.allocate(grid.shape, self._threads,
+                                      two_stage=STEP.STAGES[self._scheme] == 2)
+        ny_tot = grid.shape[0]
         g = K.GHOST
         lo, hi = scene.inlet_span()
         rows = np.zeros(ny_tot, dtype=bool)
@@ -104,6 +99,7 @@ class ContinuumSolver(Solver):
                              and inlet_alike else -1)
         self._no_rows = np.zeros_like(rows)
         self._ghost_rules = self._lateral_rules()
+        K.fill_ghost_mask(grid.solid, *self._ghost_rules)
         self._fluid_computed = ~grid.solid[grid.interior]
         self._fluid_full = grid.expand(self._fluid_computed)
         self._x_obs, self._y_obs = scene.obs_axes()
@@ -116,8 +112,7 @@ class ContinuumSolver(Solver):
     # -- state --------------------------------------------------------------
 
     def _reset(self, seed: int | None) -> None:
-        for arr in (self._U, self._U1, self._U2):
-            arr.fill(0.0)
+        self._ws.clear_state()
         self._place_initial_blocks()
         self._mass0 = self.mass()
         self._volume_in = 0.0
@@ -129,7 +124,7 @@ class ContinuumSolver(Solver):
     def _place_initial_blocks(self) -> None:
         """Cells whose centres lie in a block of ``scene.initial`` take its state."""
         grid, c = self.grid, self.scene.chute
-        h, m, n = (a[grid.interior] for a in self._U)
+        h, m, n = (a[grid.interior] for a in self._ws.U)
         fluid = self._fluid_computed
         for block in self.scene.initial:
             (x0, x1), (y0, y1) = block.x_range, block.y_range or (c.y_min, c.y_max)
@@ -163,34 +158,39 @@ class ContinuumSolver(Solver):
         self._cache_key = None
 
     def _march(self, t_stop: float) -> None:
-        """The time loop: one fused SSP-RK2 step (CFL-limited) after another until ``t_stop``."""
+        """The time loop: one CFL-limited step (:func:`solvers.continuum.step.advance`) after
+        another until ``t_stop``."""
         grid, inlet, cfg = self.grid, self.scene.inlet, self.config
-        fparams = np.array([self._theta, self._g_n, self._g_x, cfg.h_dry, cfg.cfl, grid.dx, grid.dy,
-                            inlet.h0, inlet.h0 * inlet.u0, inlet.h0 * inlet.v0, UNIFORM_TOL])
-        wrap = self.scene.chute.lateral == "periodic" and grid.mode == "full"
-        iparams = np.array([*self._ghost_rules, grid.mode != "1d", self._skip_dry, _REACH, wrap,
-                            self._law, self._uniform_rep], dtype=np.int64)
+        fparams = pack_floats(theta=self._theta, g_n=self._g_n, g_x=self._g_x, h_dry=cfg.h_dry,
+                              cfl=cfg.courant, dx=grid.dx, dy=grid.dy, h_in=inlet.h0,
+                              m_in=inlet.h0 * inlet.u0, n_in=inlet.h0 * inlet.v0,
+                              uniform_tol=UNIFORM_TOL)
+        iparams = pack_ints(south=self._ghost_rules[0], north=self._ghost_rules[1],
+                            use_y=grid.mode != "1d", skip_dry=self._skip_dry,
+                            reach=STENCIL_REACH * STEP.STAGES[self._scheme],
+                            wrap=self.scene.chute.lateral == "periodic" and grid.mode == "full",
+                            law=self._law, rep=self._uniform_rep, scheme=self._scheme)
         rows = self._inlet_rows if self._inlet_on else self._no_rows
-        out = self._step_out
+        ws = self._ws
+        out = ws.out
         out[:3] = 0.0  # the kernel accumulates inflow, outflow and cells computed over the steps
         t, steps = self._t, 0
         try:
             while t < t_stop:
-                dt = K.ssprk2_step(self._U, self._U1, self._U2, self._vel, self._fx, self._fy,
-                                   self._rest, grid.solid, rows, self._lo, self._hi, self._copied,
-                                   self._ax, self._ay,
-                                   self._speed_x, self._speed_y, self._row_buffers, self._bad,
-                                   fparams, iparams, self._law_params, t_stop - t, out)
+                dt = STEP.advance(ws.U, ws.U1, ws.U2, ws.vel, ws.faces, ws.fx, ws.fy, ws.drain,
+                                  ws.rest, ws.row_buffers, ws.lo, ws.hi, ws.copied, ws.ax, ws.ay,
+                                  ws.speed_x, ws.speed_y, ws.bad, out, grid.solid, rows, fparams,
+                                  iparams, self._law_params, t_stop - t)
                 if dt == 0.0:  # nothing moves and nothing comes in
                     break
                 if dt < 0.0:
-                    j = int(np.argmax(self._bad >= 0))
+                    j = int(np.argmax(ws.bad >= 0))
                     raise SolverDivergedError("non-finite or negative thickness", t=t,
-                                              where=self._cell_text(j, int(self._bad[j])))
+                                              where=self._cell_text(j, int(ws.bad[j])))
                 if dt < 1e-12 * (t if t > 1.0 else 1.0):
                     raise SolverDivergedError("time step collapsed (dt < 1e-12 s)", t=t,
                                               where=self._where_fastest())
-                self._U, self._U2 = self._U2, self._U
+                ws.U, ws.U2 = ws.U2, ws.U
                 t = t + dt if t_stop - t > dt else t_stop
                 steps += 1
         finally:
@@ -208,8 +208,8 @@ class ContinuumSolver(Solver):
         return f"cell (i={i - g}, j={j - g}) at x={x:.4f} m, y={y:.4f} m"
 
     def _where_fastest(self) -> str:
-        j = int(np.argmax(self._ax))
-        h, m, _ = self._U
+        j = int(np.argmax(self._ws.ax))
+        h, m, _ = self._ws.U
         i = int(np.argmax(np.abs(m[j]) / np.maximum(h[j], self.config.h_dry)))
         return self._cell_text(j, i)
 
@@ -220,21 +220,21 @@ class ContinuumSolver(Solver):
         key = (self.steps, self._t)
         if self._cache_key != key:
             inner = self.grid.interior
-            h, m, n = (a[inner] for a in self._U)
+            h, m, n = (a[inner] for a in self._ws.U)
             h, m, n = self.grid.expand(h), self.grid.expand(m), self.grid.expand(n, odd=True)
             self._full = (h, m, n)
             self._cache_key = key
         return self._full
 
     def observe(self) -> Observation:
-        h, u, v = self._remap.fields(self._U, self.config.h_dry)
+        h, u, v = self._remap.fields(self._ws.U, self.config.h_dry)
         return Observation(t=self._t, h=h, u=u, v=v, V_pa=self._mean_speed(), x=self._x_obs,
                            y=self._y_obs, solid=self._remap.solid, inlet=self._inlet_on)
 
     def _mean_speed(self) -> float:
         """V_pa over the computed cells (equal to the whole width's: the reductions mirror or
         broadcast them), m/s."""
-        h, m, n = (a[self.grid.interior] for a in self._U)
+        h, m, n = (a[self.grid.interior] for a in self._ws.U)
         return K.mean_speed(h, m, n, self._fluid_computed, self.config.h_dry)
 
     def _velocities(self, h, m, n):
@@ -244,7 +244,7 @@ class ContinuumSolver(Solver):
 
     def mass(self) -> float:
         """Mass in the domain, kg."""
-        h = self._U[0][self.grid.interior]
+        h = self._ws.U[0][self.grid.interior]
         return (self.scene.material.density * h.sum() * self.grid.dx * self.grid.dy
                 * self.grid.area_factor)
 
@@ -273,9 +273,9 @@ class ContinuumSolver(Solver):
             "solver": "continuum",
             "model": "depth-averaged mass and momentum (Eqs. 2-6), earth pressure "
                      "0.5 g h^2 cos(zeta), basal friction as a non-reversing projection",
-            "scheme": "Kurganov-Petrova central-upwind, second order, SSP-RK2, adaptive CFL",
+            "scheme": SCHEME_TEXT[self.config.scheme],
             "limiter": self.config.limiter,
-            "cfl": self.config.cfl,
+            "cfl": self.config.courant,
             "mode": grid.mode,
             "reductions": list(grid.reasons) + ([
                 "columns where every row holds the same state with v = 0 (the uniform inflow) "

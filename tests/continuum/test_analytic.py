@@ -20,14 +20,14 @@ def steady_1d_velocity(x, scene: Scene, delta_deg: float) -> np.ndarray:
     return np.array([r.real.max() for r in roots])
 
 
-def test_steady_1d_flow_matches_cubic_and_converges():
+def test_steady_1d_flow_matches_cubic_and_converges(scheme):
     scene = preset("paper-2022-no-obstacle")
     errors = []
     for dx in (4e-3, 2e-3, 1e-3):
-        solver = make_solver("continuum", scene, {"dx": dx})
+        solver = make_solver("continuum", scene, {"scheme": scheme, "dx": dx})
         assert solver.describe()["mode"] == "1d"
         solver.step(0.8)
-        h, m = (a[solver.grid.interior][0] for a in solver._U[:2])
+        h, m = (a[solver.grid.interior][0] for a in solver._ws.U[:2])
         x = solver.grid.x
         sel = (x >= 0.2) & (x <= 0.45)
         exact = steady_1d_velocity(x[sel], scene, 18.0)
@@ -56,14 +56,14 @@ def ritter_thickness(x, t, x0, h_left, g):
     return np.where(xi < -c0, h_left, np.where(xi > 2 * c0, 0.0, h))
 
 
-def test_ritter_dry_bed_dam_break_converges():
+def test_ritter_dry_bed_dam_break_converges(scheme):
     x0, h_left, t = 0.4, 0.02, 0.1
     scene = _dam_break_scene(x0, h_left)
     errors, fronts = [], []
     for dx in (4e-3, 2e-3, 1e-3):
-        solver = make_solver("continuum", scene, {"dx": dx})
+        solver = make_solver("continuum", scene, {"scheme": scheme, "dx": dx})
         solver.step(t)
-        h = solver._U[0][solver.grid.interior][0]
+        h = solver._ws.U[0][solver.grid.interior][0]
         x = solver.grid.x
         exact = ritter_thickness(x, t, x0, h_left, scene.chute.g)
         errors.append(np.abs(h - exact).sum() / exact.sum())
@@ -81,7 +81,7 @@ def test_ritter_dry_bed_dam_break_converges():
 
 
 @pytest.mark.parametrize("fr1", [2.0, 5.48])
-def test_stationary_normal_shock_stays_and_keeps_jump(fr1):
+def test_stationary_normal_shock_stays_and_keeps_jump(fr1, scheme):
     g, h1 = 9.8, 0.0104
     u1 = fr1 * math.sqrt(g * h1)
     ratio = 0.5 * (math.sqrt(1 + 8 * fr1**2) - 1)
@@ -96,9 +96,9 @@ def test_stationary_normal_shock_stays_and_keeps_jump(fr1):
                  MaterialBlock(x_range=(x_s, 0.45), h=h2, u=u2)],
         t_end=0.5, output_interval=0.5, obs_dx=0.01,
     )
-    solver = make_solver("continuum", scene, {"dx": 1e-3})
+    solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 1e-3})
     solver.step(0.5)
-    h = solver._U[0][solver.grid.interior][0]
+    h = solver._ws.U[0][solver.grid.interior][0]
     x = solver.grid.x
     up, down = h[x < x_s - 0.02], h[x > x_s + 0.02]
     assert np.allclose(up, h1, rtol=1e-3)

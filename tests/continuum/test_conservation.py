@@ -33,8 +33,8 @@ def small_scene(**update) -> Scene:
     ids=["wall-symmetric", "open-two-obstacles", "periodic-offset"],
 )
 @pytest.mark.parametrize("fidelity", ["auto", "full"])
-def test_mass_balance_closes_to_round_off(scene, fidelity):
-    solver = make_solver("continuum", scene, {"dx": 2e-3, "fidelity": fidelity})
+def test_mass_balance_closes_to_round_off(scene, fidelity, scheme):
+    solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3, "fidelity": fidelity})
     for _ in range(4):
         solver.step(0.05)
         d = solver.diagnostics()
@@ -44,10 +44,10 @@ def test_mass_balance_closes_to_round_off(scene, fidelity):
     assert d["mass_in"] > 0 and d["mass_out"] > 0
 
 
-def test_paper_scene_is_mirror_symmetric_and_half_domain_agrees():
+def test_paper_scene_is_mirror_symmetric_and_half_domain_agrees(scheme):
     scene = preset("paper-2022").model_copy(update={"t_end": 0.3})
-    full = make_solver("continuum", scene, {"dx": 4e-3, "fidelity": "full"})
-    half = make_solver("continuum", scene, {"dx": 4e-3})
+    full = make_solver("continuum", scene, {"scheme": scheme, "dx": 4e-3, "fidelity": "full"})
+    half = make_solver("continuum", scene, {"scheme": scheme, "dx": 4e-3})
     assert half.describe()["mode"] == "half" and full.describe()["mode"] == "full"
     full.step(0.3)
     half.step(0.3)
@@ -62,11 +62,11 @@ def test_paper_scene_is_mirror_symmetric_and_half_domain_agrees():
     assert abs(dh["mass"] - df["mass"]) <= 1e-6 * df["mass"]
 
 
-def test_skipping_dry_cells_and_copying_uniform_rows_do_not_change_the_solution():
+def test_skipping_dry_cells_and_copying_uniform_rows_do_not_change_the_solution(scheme):
     scene = small_scene(chute=Chute(x_min=0.15, x_max=0.27, y_min=0.0, y_max=0.06),
                         obstacles=[Obstacle(center=(0.21, 0.02), diameter=0.012)])
-    auto = make_solver("continuum", scene, {"dx": 2e-3})
-    full = make_solver("continuum", scene, {"dx": 2e-3, "fidelity": "full"})
+    auto = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3})
+    full = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3, "fidelity": "full"})
     assert auto.describe()["mode"] == full.describe()["mode"] == "full"
     auto.step(0.06)
     full.step(0.06)
@@ -79,13 +79,13 @@ def _copied_rows(solver) -> str:
     return " ".join(solver.describe()["reductions"])
 
 
-def test_uniform_inflow_columns_are_computed_on_one_row():
+def test_uniform_inflow_columns_are_computed_on_one_row(scheme):
     """Upstream of the paper's cylinder every row holds the same inflow: auto computes those
     columns once (a third fewer cell updates than the half domain alone), with the fields,
     the inflow and the mass balance of the full computation to round-off."""
     runs = {}
     for fidelity in ("auto", "full"):
-        solver = make_solver("continuum", "paper-2022", {"dx": 4e-3, "fidelity": fidelity})
+        solver = make_solver("continuum", "paper-2022", {"scheme": scheme, "dx": 4e-3, "fidelity": fidelity})
         solver.step(0.6)
         runs[fidelity] = solver
     auto, full = runs["auto"], runs["full"]
@@ -99,19 +99,19 @@ def test_uniform_inflow_columns_are_computed_on_one_row():
     assert abs(da["mass_balance"]) <= 1e-12 * da["mass_in"]
 
 
-def test_an_inlet_across_part_of_the_width_leaves_no_uniform_rows():
+def test_an_inlet_across_part_of_the_width_leaves_no_uniform_rows(scheme):
     scene = small_scene(inlet=preset("paper-2022").inlet.model_copy(update={"y_range": (0.0, 0.03)}))
-    assert "computed on one row" not in _copied_rows(make_solver("continuum", scene, {"dx": 4e-3}))
+    assert "computed on one row" not in _copied_rows(make_solver("continuum", scene, {"scheme": scheme, "dx": 4e-3}))
 
 
-def test_a_drained_film_thinner_than_h_dry_is_held_and_not_computed():
+def test_a_drained_film_thinner_than_h_dry_is_held_and_not_computed(scheme):
     """During run-out the chute drains to a film below h_dry (1e-6 m); ``auto`` stops
     computing it (its faces to the computed cells are walls) without losing mass and
     without changing the thickness beyond 1e-3 h_dry."""
     scene = small_scene(obstacles=[Obstacle(center=(0.21, 0.02), diameter=0.012)], t_end=0.6)
     runs = {}
     for fidelity in ("auto", "full"):
-        solver = make_solver("continuum", scene, {"dx": 2e-3, "fidelity": fidelity})
+        solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3, "fidelity": fidelity})
         solver.step(0.5)
         updates, steps = solver.cell_updates, solver.steps
         solver.step(0.1)

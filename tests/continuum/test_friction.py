@@ -53,9 +53,9 @@ def sliding_block_scene(inclination: float, delta: float, u: float = 0.5) -> Sce
     )
 
 
-def test_flow_below_friction_angle_stops_exactly_and_stays():
+def test_flow_below_friction_angle_stops_exactly_and_stays(scheme):
     scene = sliding_block_scene(inclination=10.0, delta=18.0)
-    solver = make_solver("continuum", scene, {"dx": 2e-3})
+    solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3})
     g = scene.chute
     decel = g.g * (math.tan(math.radians(18)) * math.cos(g.zeta) - math.sin(g.zeta))
     solver.step(0.01)
@@ -76,31 +76,31 @@ def test_flow_below_friction_angle_stops_exactly_and_stays():
     np.testing.assert_array_equal(solver._full_fields()[0], frozen)
 
 
-def test_layer_at_rest_below_threshold_stays_exactly_at_rest():
+def test_layer_at_rest_below_threshold_stays_exactly_at_rest(scheme):
     """A layer over the whole chute on 15 deg (tan 15 < tan 18): no creep, not one bit."""
     scene = sliding_block_scene(inclination=15.0, delta=18.0, u=0.0).model_copy(
         update={"initial": [MaterialBlock(x_range=(0.0, 0.4), h=0.005)]})
-    solver = make_solver("continuum", scene, {"dx": 2e-3})
+    solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3})
     h0 = solver._full_fields()[0].copy()
     solver.step(0.3)
     np.testing.assert_array_equal(solver._full_fields()[0], h0)
     assert solver.observe().speed.max() == 0.0
 
 
-def test_block_with_edges_held_by_friction_stays_at_rest():
+def test_block_with_edges_held_by_friction_stays_at_rest(scheme):
     """On a flat bed the earth-pressure push on a block's edge cell, 0.25 g h^2 / dx per unit
     area, is below mu g h for h < 4 mu dx (2.6 mm at dx = 2 mm, delta = 18 deg): it holds."""
     scene = sliding_block_scene(inclination=0.0, delta=18.0, u=0.0).model_copy(
         update={"initial": [MaterialBlock(x_range=(0.1, 0.2), h=0.002)]})
-    solver = make_solver("continuum", scene, {"dx": 2e-3})
+    solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3})
     h0 = solver._full_fields()[0].copy()
     solver.step(0.3)
     np.testing.assert_array_equal(solver._full_fields()[0], h0)
 
 
-def test_material_above_threshold_accelerates():
+def test_material_above_threshold_accelerates(scheme):
     scene = sliding_block_scene(inclination=25.0, delta=18.0, u=0.0)
-    solver = make_solver("continuum", scene, {"dx": 2e-3})
+    solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3})
     solver.step(0.05)
     g = scene.chute
     accel = g.g * (math.sin(g.zeta) - math.tan(math.radians(18)) * math.cos(g.zeta))
@@ -108,7 +108,7 @@ def test_material_above_threshold_accelerates():
     assert np.median(obs.u[obs.h > 1e-3]) == pytest.approx(accel * 0.05, rel=0.05)
 
 
-def test_run_out_deposit_comes_to_rest():
+def test_run_out_deposit_comes_to_rest(scheme):
     scene = Scene(
         name="deposit",
         chute=Chute(inclination_deg=15.0, x_min=0.0, x_max=0.3, y_min=0.0, y_max=0.02),
@@ -117,7 +117,7 @@ def test_run_out_deposit_comes_to_rest():
         friction=CoulombFriction(delta_deg=18.0),
         t_end=2.0, output_interval=0.1, obs_dx=0.01,
     )
-    solver = make_solver("continuum", scene, {"dx": 2e-3})
+    solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3})
     solver.step(1.5)
     assert solver.observe().speed.max() == 0.0
     d = solver.diagnostics()
@@ -127,10 +127,10 @@ def test_run_out_deposit_comes_to_rest():
     np.testing.assert_array_equal(solver._full_fields()[0], h)
 
 
-def test_mu_ib_runs_with_a_step_change():
+def test_mu_ib_runs_with_a_step_change(scheme):
     scene = sliding_block_scene(40.0, 0.0).model_copy(
         update={"friction": MuIbFriction(mu1=0.4877, mu2=0.0, I_b1=0.6, I_b2=0.6)})
-    solver = make_solver("continuum", scene, {"dx": 2e-3})
+    solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3})
     solver.step(0.2)
     obs = solver.observe()
     assert np.isfinite(obs.u).all() and (obs.h >= 0).all()

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 from solvers import SolverDivergedError, make_solver, preset
+from solvers.continuum.config import SCHEME_CFL
 
 
-@pytest.fixture(scope="module")
-def paper_at_one_second():
-    solver = make_solver("continuum", "paper-2022", {"dx": 1e-3})
+@pytest.fixture(scope="module", params=list(SCHEME_CFL))
+def paper_at_one_second(request):
+    solver = make_solver("continuum", "paper-2022", {"scheme": request.param, "dx": 1e-3})
     solver.step(1.0)
     return solver
 
@@ -41,10 +42,10 @@ def test_paper_run_is_steady_and_conservative(paper_at_one_second, paper):
     assert not obs.h[obs.solid].any()
 
 
-def test_mu_ib_widens_the_granular_vacuum():
+def test_mu_ib_widens_the_granular_vacuum(scheme):
     areas = {}
     for name in ("paper-2022-mu-ib", "paper-2022-tan-21.5"):
-        solver = make_solver("continuum", name, {"dx": 2e-3})
+        solver = make_solver("continuum", name, {"scheme": scheme, "dx": 2e-3})
         solver.step(1.0)
         d = solver.diagnostics()
         areas[name] = (d["vacuum_area"], d["vacuum_length"])
@@ -53,10 +54,10 @@ def test_mu_ib_widens_the_granular_vacuum():
     assert areas["paper-2022-mu-ib"][1] >= areas["paper-2022-tan-21.5"][1]
 
 
-def test_blow_up_raises_naming_time_and_cell():
-    solver = make_solver("continuum", preset("paper-2022"), {"dx": 4e-3})
+def test_blow_up_raises_naming_time_and_cell(scheme):
+    solver = make_solver("continuum", preset("paper-2022"), {"scheme": scheme, "dx": 4e-3})
     solver.step(0.05)
-    h = solver._U[0]
+    h = solver._ws.U[0]
     j, i = np.argwhere(h[solver.grid.interior] > 0)[0] + 2
     h[j, i] = np.nan
     with pytest.raises(SolverDivergedError, match=r"t=0\.05 s, cell \(i=\d+, j=\d+\) at x=") as err:

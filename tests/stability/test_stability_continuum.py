@@ -27,12 +27,19 @@ from solvers import (
     Scene,
     make_solver,
 )
+from solvers.continuum.config import SCHEME_CFL
 from solvers.diagnostics import VACUUM_THICKNESS
 
 G = 9.80
 SMALL_CHUTE = Chute(x_min=0.150, x_max=0.270, y_min=0.0, y_max=0.060)
 """120 x 60 mm: room for a shock in front of a 14 mm cylinder."""
 CYLINDER = Obstacle(center=(0.210, 0.030), diameter=0.014)
+
+
+@pytest.fixture(params=list(SCHEME_CFL))
+def scheme(request) -> str:
+    """The continuum scheme under test."""
+    return request.param
 
 
 def small_scene(**update) -> Scene:
@@ -74,9 +81,9 @@ def sliding_block(zeta_deg: float, delta_deg: float, u: float, length: float = 0
 
 
 @pytest.mark.parametrize("zeta_deg, delta_deg", [(40, 0), (40, 18), (40, 40), (60, 18), (80, 18)])
-def test_a_sliding_block_gains_momentum_at_the_coulomb_rate(zeta_deg, delta_deg):
+def test_a_sliding_block_gains_momentum_at_the_coulomb_rate(zeta_deg, delta_deg, scheme):
     u0, t = 1.0, 0.04
-    solver = make_solver("continuum", sliding_block(zeta_deg, delta_deg, u0), {"dx": 1e-3})
+    solver = make_solver("continuum", sliding_block(zeta_deg, delta_deg, u0), {"scheme": scheme, "dx": 1e-3})
     solver.step(t)
     check_invariants(solver)
     zeta, mu = math.radians(zeta_deg), math.tan(math.radians(delta_deg))
@@ -86,11 +93,12 @@ def test_a_sliding_block_gains_momentum_at_the_coulomb_rate(zeta_deg, delta_deg)
 
 
 @pytest.mark.parametrize("zeta_deg", [0, 10])
-def test_below_the_friction_angle_the_flow_comes_to_complete_rest(zeta_deg):
+def test_below_the_friction_angle_the_flow_comes_to_complete_rest(zeta_deg, scheme):
     delta_deg, u0 = 18.0, 0.5
     # the thin front spreads at u + 2 sqrt(g h cos zeta) and decelerates at the friction
     # rate: it runs out about (u0 + 2c)^2 / (2 decel) = 0.44 m at 10 degrees
-    solver = make_solver("continuum", sliding_block(zeta_deg, delta_deg, u0, length=0.8), {"dx": 2e-3})
+    solver = make_solver("continuum", sliding_block(zeta_deg, delta_deg, u0, length=0.8),
+                         {"scheme": scheme, "dx": 2e-3})
     zeta, mu = math.radians(zeta_deg), math.tan(math.radians(delta_deg))
     decel = G * (mu * math.cos(zeta) - math.sin(zeta))
     solver.step(0.05)
@@ -103,10 +111,10 @@ def test_below_the_friction_angle_the_flow_comes_to_complete_rest(zeta_deg):
     assert obs.V_pa == 0.0
 
 
-def test_run_out_below_the_friction_angle_leaves_a_deposit_at_rest():
+def test_run_out_below_the_friction_angle_leaves_a_deposit_at_rest(scheme):
     chute = SMALL_CHUTE.model_copy(update={"inclination_deg": 10.0})
     scene = small_scene(chute=chute, inlet_schedule=[InletSwitch(t=0.1, on=False)], t_end=1.0)
-    solver = make_solver("continuum", scene, {"dx": 2e-3})
+    solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3})
     solver.step(1.0)
     d = check_invariants(solver)
     assert d["mass_in"] == pytest.approx(scene.mass_flow_rate() * 0.1, rel=0.05)
@@ -118,9 +126,9 @@ def test_run_out_below_the_friction_angle_leaves_a_deposit_at_rest():
 
 
 @pytest.mark.parametrize("zeta_deg", [0, 10, 40, 60, 80])
-def test_inlet_flow_around_a_cylinder_at_any_inclination(zeta_deg):
+def test_inlet_flow_around_a_cylinder_at_any_inclination(zeta_deg, scheme):
     chute = SMALL_CHUTE.model_copy(update={"inclination_deg": float(zeta_deg)})
-    solver = make_solver("continuum", small_scene(chute=chute), {"dx": 2e-3})
+    solver = make_solver("continuum", small_scene(chute=chute), {"scheme": scheme, "dx": 2e-3})
     solver.step(0.15)
     d = check_invariants(solver)
     assert d["mass"] > 0.0
@@ -130,9 +138,9 @@ def test_inlet_flow_around_a_cylinder_at_any_inclination(zeta_deg):
 
 @pytest.mark.parametrize("h0", [0.001, 0.015, 0.050])
 @pytest.mark.parametrize("u0", [0.1, 1.1521, 5.0])
-def test_inlet_thickness_and_speed_extremes(h0, u0):
+def test_inlet_thickness_and_speed_extremes(h0, u0, scheme):
     fr0 = u0 / math.sqrt(G * math.cos(math.radians(40)) * h0)
-    solver = make_solver("continuum", small_scene(inlet=Inlet(h0=h0, u0=u0)), {"dx": 2e-3})
+    solver = make_solver("continuum", small_scene(inlet=Inlet(h0=h0, u0=u0)), {"scheme": scheme, "dx": 2e-3})
     solver.step(0.1)
     d = check_invariants(solver)
     if fr0 > 1.0:  # supercritical inflow: the flux through the inlet is h0 u0 exactly
@@ -142,27 +150,27 @@ def test_inlet_thickness_and_speed_extremes(h0, u0):
 
 
 @pytest.mark.parametrize("delta_deg", [0.0, 18.0, 40.0])
-def test_basal_friction_from_zero_to_tan_40(delta_deg):
+def test_basal_friction_from_zero_to_tan_40(delta_deg, scheme):
     solver = make_solver("continuum", small_scene(friction=CoulombFriction(delta_deg=delta_deg)),
-                         {"dx": 2e-3})
+                         {"scheme": scheme, "dx": 2e-3})
     solver.step(0.15)
     check_invariants(solver)
 
 
-def test_finest_grid_spacing_on_a_small_chute():
+def test_finest_grid_spacing_on_a_small_chute(scheme):
     """dx = 0.25 mm: 160 x 80 cells around a 6 mm cylinder (a 6 mm inlet so the shock fits)."""
     chute = Chute(x_min=0.150, x_max=0.190, y_min=0.0, y_max=0.020)
     scene = small_scene(chute=chute, obstacles=[Obstacle(center=(0.170, 0.010), diameter=0.006)],
                         inlet=Inlet(h0=0.006, u0=1.1521), obs_dx=0.002)
-    solver = make_solver("continuum", scene, {"dx": 0.25e-3})
+    solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 0.25e-3})
     solver.step(0.04)
     d = check_invariants(solver)
     assert d["front_x"] == pytest.approx(chute.x_max) and d["h2"] > 0.006
 
 
-def test_coarsest_grid_spacing():
+def test_coarsest_grid_spacing(scheme):
     """dx = 5 mm: the 14 mm cylinder is a few cells, the flow still dams in front of it."""
-    solver = make_solver("continuum", small_scene(), {"dx": 5e-3})
+    solver = make_solver("continuum", small_scene(), {"scheme": scheme, "dx": 5e-3})
     solver.step(0.15)
     d = check_invariants(solver)
     assert d["front_x"] == pytest.approx(SMALL_CHUTE.x_max)
@@ -174,28 +182,28 @@ def test_coarsest_grid_spacing():
     Obstacle(center=(0.157, 0.030), diameter=0.014),   # touches the inlet x = x_min
     Obstacle(center=(0.152, 0.030), diameter=0.014),   # stands in the inlet
 ], ids=["touching-side", "cut-by-side", "touching-inlet", "in-inlet"])
-def test_obstacles_touching_a_side_or_the_inlet(obstacle):
-    solver = make_solver("continuum", small_scene(obstacles=[obstacle]), {"dx": 2e-3})
+def test_obstacles_touching_a_side_or_the_inlet(obstacle, scheme):
+    solver = make_solver("continuum", small_scene(obstacles=[obstacle]), {"scheme": scheme, "dx": 2e-3})
     solver.step(0.15)
     check_invariants(solver)
 
 
 @pytest.mark.parametrize("gap", [0.5e-3, 1e-3, 3e-3], ids=["gap-0.5mm", "gap-1mm", "gap-3mm"])
-def test_several_obstacles_with_narrow_gaps(gap):
+def test_several_obstacles_with_narrow_gaps(gap, scheme):
     d = 0.014
     pitch = d + gap
     obstacles = [Obstacle(center=(0.200, 0.030 + k * pitch), diameter=d) for k in (-1, 0, 1)]
     obstacles.append(Obstacle(center=(0.200 + pitch, 0.030 + 0.5 * pitch), diameter=d))
-    solver = make_solver("continuum", small_scene(obstacles=obstacles), {"dx": 2e-3})
+    solver = make_solver("continuum", small_scene(obstacles=obstacles), {"scheme": scheme, "dx": 2e-3})
     solver.step(0.15)
     diag = check_invariants(solver)
     assert diag["h2"] > solver.scene.inlet.h0, "the row of cylinders dams the flow"
 
 
 @pytest.mark.parametrize("ib1, ib2", [(0.6, 0.6), (1.0, 1.1)], ids=["step", "ramp"])
-def test_mu_ib_with_a_step_change(ib1, ib2):
+def test_mu_ib_with_a_step_change(ib1, ib2, scheme):
     friction = MuIbFriction(mu1=0.4877, mu2=0.0, I_b1=ib1, I_b2=ib2)
-    solver = make_solver("continuum", small_scene(friction=friction), {"dx": 2e-3})
+    solver = make_solver("continuum", small_scene(friction=friction), {"scheme": scheme, "dx": 2e-3})
     solver.step(0.15)
     check_invariants(solver)
 
@@ -204,6 +212,8 @@ def test_mu_ib_with_a_step_change(ib1, ib2):
     ("continuum", {"dx": 0.0}, "dx"),
     ("continuum", {"dx": 0.06}, "dx"),
     ("continuum", {"cfl": 0.6}, "cfl"),
+    ("continuum", {"scheme": "muscl-hancock", "cfl": 1.2}, "cfl"),
+    ("continuum", {"scheme": "upwind"}, "scheme"),
     ("dem", {"dt_fraction": 0.51}, "dt_fraction"),
     ("dem", {"particle_scale": 0.5}, "particle_scale"),
 ])

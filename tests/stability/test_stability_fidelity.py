@@ -10,10 +10,17 @@ import math
 import pytest
 
 from solvers import Chute, Obstacle, Scene, make_solver
+from solvers.continuum.config import SCHEME_CFL
 
 CHUTE = Chute(x_min=0.150, x_max=0.270, y_min=0.0, y_max=0.060)
 COMPARED = ("h1", "u1", "Fr1", "h2", "ssd_over_d", "vacuum_area", "vacuum_length", "front_x",
             "V_pa", "mass", "mass_in", "mass_out")
+
+
+@pytest.fixture(params=list(SCHEME_CFL))
+def scheme(request) -> str:
+    """The continuum scheme under test."""
+    return request.param
 
 
 def scene_with(obstacles: list[Obstacle]) -> Scene:
@@ -28,10 +35,10 @@ CASES = {
 
 
 @pytest.mark.parametrize("mode", list(CASES))
-def test_auto_fidelity_picks_the_reduction_and_keeps_the_diagnostics(mode):
+def test_auto_fidelity_picks_the_reduction_and_keeps_the_diagnostics(mode, scheme):
     scene = CASES[mode]
-    auto = make_solver("continuum", scene, {"dx": 2e-3})
-    full = make_solver("continuum", scene, {"dx": 2e-3, "fidelity": "full"})
+    auto = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3})
+    full = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3, "fidelity": "full"})
     described = auto.describe()
     assert described["mode"] == mode and described["reductions"]
     assert full.describe()["mode"] == "full"

@@ -1,0 +1,218 @@
+"""Numba kernels of the one-stage MUSCL-Hancock scheme (the ``"muscl-hancock"`` scheme).
+
+Unsplit MUSCL-Hancock (van Leer 1979; Toro, *Riemann Solvers and Numerical Methods
+for Fluid Dynamics*, ch. 14) for the paper's Eqs. (2)-(6): per cell the primitive
+variables (h, u, v) get limited slopes in x and y (the generalised minmod of
+:func:`solvers.continuum.kernels._slope`, solid neighbours mirrored), the cell state is
+advanced half a step with the quasi-linear equations (both directions, the slope-gravity
+source and the basal friction as a non-reversing projection), and the face states of
+that half-step state feed the HLL flux (:func:`solvers.continuum.kernels._face_flux`,
+whose central-upwind form is HLL with the Davis wave-speed bounds) once per step.
+Second order in space and time at Courant numbers up to 1 on the sum of the
+directional rates, at a quarter of kp-rk2's flux evaluations per simulated second.
+
+The chute bed is a plane (no topography: the bed slope is the source g sin(zeta) h),
+so there is no bed step for a hydrostatic reconstruction to balance. Positivity at
+wet/dry fronts: face thicknesses are clipped at 0, and a cell whose outgoing fluxes
+would drain more than it holds in one step has them scaled to what it holds (the
+draining-time-step limiter of Bollermann, Noelle and Lukacova-Medvid'ova 2011), a
+conservative change (the scaled flux is the face's, for both neighbours), so h >= 0
+exactly at any Courant number.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+from .kernels import GHOST, _basal_mu, _pair_flux, _slope
+
+__all__ = ["predict_faces", "face_fluxes", "drain_fractions", "limit_draining"]
+
+
+@njit(cache=True, inline="always")
+def _neighbour(h, u, v, solid, j, i, h0, u0, v0, normal_is_u):
+    """State (h, u, v) of cell (j, i), or the mirror of (h0, u0, v0) if it is solid."""
+    if solid[j, i]:
+        if normal_is_u:
+            return h0, -u0, v0
+        return h0, u0, -v0
+    return h[j, i], u[j, i], v[j, i]
+
+
+@njit(cache=True, parallel=True)
+def predict_faces(h, u, v, solid, inlet_rows, lo, hi, theta, g_n, g_x, h_dry, dt, dx, dy, use_y,
+                  law, law_params, faces):
+    """Half-step face states of the cells around every row's active range.
+
+    ``faces`` (12, NY, NX) receives (h, u, v) on the west (0:3), east (3:6), south (6:9)
+    and north (9:12) face of each computed cell, from h, u, v (m, m/s) at the start of the
+    step: the state advanced by dt/2 with the quasi-linear equations
+    h_t = -(u h_x + h u_x + v h_y + h v_y), u_t = -(u u_x + g_n h_x + v u_y) + g_x,
+    v_t = -(u v_x + v v_y + g_n h_y), then basal friction over dt/2 (projected, never
+    reversing), plus or minus half its limited slopes; thicknesses clipped at 0. The inlet's
+    ghost cells (``inlet_rows``, west of the interior) hold the imposed state: they are not
+    advanced.
+    """
+    ny_tot, nx_tot = h.shape
+    half = 0.5 * dt
+    rx = dt / dx  # dt/2 times the derivative 2 s / dx of a half-slope s
+    ry = dt / dy
+    j_first = GHOST - 1 if use_y else GHOST
+    j_last = ny_tot - GHOST if use_y else ny_tot - GHOST - 1
+    for j in prange(j_first, j_last + 1):
+        if use_y:
+            jm, jp = max(j - 1, 0), min(j + 1, ny_tot - 1)
+            c_lo = min(lo[jm], lo[j], lo[jp]) - 1
+            c_hi = max(hi[jm], hi[j], hi[jp]) + 1
+        else:
+            c_lo, c_hi = lo[j] - 1, hi[j] + 1
+        for i in range(max(c_lo, 1), min(c_hi, nx_tot - 2) + 1):
+            if solid[j, i]:
+                continue
+            h0, u0, v0 = h[j, i], u[j, i], v[j, i]
+            hw, uw, vw = _neighbour(h, u, v, solid, j, i - 1, h0, u0, v0, True)
+            he, ue, ve = _neighbour(h, u, v, solid, j, i + 1, h0, u0, v0, True)
+            sh = 0.5 * _slope(hw, h0, he, theta)
+            su = 0.5 * _slope(uw, u0, ue, theta)
+            sv = 0.5 * _slope(vw, v0, ve, theta)
+            th = 0.0
+            tu = 0.0
+            tv = 0.0
+            if use_y:
+                hs, us, vs = _neighbour(h, u, v, solid, j - 1, i, h0, u0, v0, False)
+                hn, un, vn = _neighbour(h, u, v, solid, j + 1, i, h0, u0, v0, False)
+                th = 0.5 * _slope(hs, h0, hn, theta)
+                tu = 0.5 * _slope(us, u0, un, theta)
+                tv = 0.5 * _slope(vs, v0, vn, theta)
+            hp = h0 - rx * (u0 * sh + h0 * su) - ry * (v0 * th + h0 * tv)
+            up = u0 - rx * (u0 * su + g_n * sh) - ry * v0 * tu + half * g_x
+            vp = v0 - rx * u0 * sv - ry * (v0 * tv + g_n * th)
+            speed = math.sqrt(up * up + vp * vp)
+            if i < GHOST and inlet_rows[j]:
+                hp, up, vp = h0, u0, v0
+            elif h0 < h_dry:
+                up = 0.0
+                vp = 0.0
+            elif speed > 0.0:
+                loss = half * g_n * _basal_mu(law, law_params, h0, speed, g_n)
+                scale = 1.0 - loss / speed if loss < speed else 0.0
+                up *= scale
+                vp *= scale
+            faces[0, j, i] = max(hp - sh, 0.0)
+            faces[1, j, i] = up - su
+            faces[2, j, i] = vp - sv
+            faces[3, j, i] = max(hp + sh, 0.0)
+            faces[4, j, i] = up + su
+            faces[5, j, i] = vp + sv
+            faces[6, j, i] = max(hp - th, 0.0)
+            faces[7, j, i] = up - tu
+            faces[8, j, i] = vp - tv
+            faces[9, j, i] = max(hp + th, 0.0)
+            faces[10, j, i] = up + tu
+            faces[11, j, i] = vp + tv
+
+
+@njit(cache=True, parallel=True)
+def face_fluxes(faces, solid, rest, lo, hi, copied, g_n, use_y, fx, fy, speed_x, speed_y):
+    """HLL fluxes through the x-faces and (``use_y``) y-faces of the active cells.
+
+    x-face i of row j (``fx[:, j, i]``) separates cells i - 1 and i, y-face j of column i
+    (``fy[:, j, i]``) rows j - 1 and j; a solid cell on one side makes the face a slip
+    wall (mirror state, zero mass flux), faces between two cells at rest are locked (see
+    :mod:`solvers.continuum.kernels`), and the faces between computed and held cells are
+    walls (except the west end of a ``copied`` row). ``speed_x`` / ``speed_y`` receive the
+    largest wave speed per row / face row, m/s.
+    """
+    ny_tot, nx_tot = solid.shape
+    for j in prange(GHOST, ny_tot - GHOST):
+        smax = 0.0
+        if lo[j] <= hi[j]:
+            west = lo[j] if lo[j] > GHOST and not copied[j] else -1
+            east = hi[j] + 1 if hi[j] < nx_tot - GHOST - 1 else -1
+            for i in range(lo[j], hi[j] + 2):
+                a, b, c, s = _pair_flux(solid[j, i - 1], solid[j, i], rest[j, i - 1] and rest[j, i],
+                                        faces[3, j, i - 1], faces[4, j, i - 1], faces[5, j, i - 1],
+                                        faces[0, j, i], faces[1, j, i], faces[2, j, i], g_n)
+                if i == west or i == east:
+                    a, b, c = 0.0, 0.0, 0.0
+                fx[0, j, i] = a
+                fx[1, j, i] = b
+                fx[2, j, i] = c
+                smax = max(smax, s)
+        speed_x[j] = smax
+    if not use_y:
+        return
+    for j in prange(GHOST, ny_tot - GHOST + 1):
+        smax = 0.0
+        b_lo = max(lo[j - 1], lo[j])
+        b_hi = min(hi[j - 1], hi[j])
+        for i in range(min(lo[j - 1], lo[j]), max(hi[j - 1], hi[j]) + 1):
+            # along y the normal velocity is v and the tangential one u
+            a, b, c, s = _pair_flux(solid[j - 1, i], solid[j, i], rest[j - 1, i] and rest[j, i],
+                                    faces[9, j - 1, i], faces[11, j - 1, i], faces[10, j - 1, i],
+                                    faces[6, j, i], faces[8, j, i], faces[7, j, i], g_n)
+            if i < b_lo or i > b_hi:  # one side is a held cell: a wall
+                a, b, c = 0.0, 0.0, 0.0
+            fy[0, j, i] = a
+            fy[2, j, i] = b
+            fy[1, j, i] = c
+            smax = max(smax, s)
+        speed_y[j] = smax
+
+
+@njit(cache=True, parallel=True)
+def drain_fractions(h, fx, fy, lo, hi, solid, dt, dx, dy, use_y, drain):
+    """Per cell, min(1, h / (dt * outgoing flux)): the share of its outgoing fluxes it can
+    supply in one step (1 for ghost, held and solid cells). Returns the number of cells
+    below 1."""
+    ny_tot, nx_tot = h.shape
+    short = 0
+    for j in prange(ny_tot):
+        for i in range(nx_tot):
+            drain[j, i] = 1.0
+        if j < GHOST or j >= ny_tot - GHOST:
+            continue
+        for i in range(lo[j], hi[j] + 1):
+            if solid[j, i]:
+                continue
+            out = (max(fx[0, j, i + 1], 0.0) - min(fx[0, j, i], 0.0)) / dx
+            if use_y:
+                out += (max(fy[0, j + 1, i], 0.0) - min(fy[0, j, i], 0.0)) / dy
+            need = dt * out
+            if need > h[j, i]:
+                drain[j, i] = h[j, i] / need
+                short += 1
+    return short
+
+
+@njit(cache=True, inline="always")
+def _draining_share(mass_flux, drain_minus, drain_plus):
+    if mass_flux > 0.0:
+        return drain_minus
+    if mass_flux < 0.0:
+        return drain_plus
+    return 1.0
+
+
+@njit(cache=True, parallel=True)
+def limit_draining(fx, fy, lo, hi, drain, use_y):
+    """Scale every face's fluxes by the :func:`drain_fractions` share of the cell it drains."""
+    ny_tot = drain.shape[0]
+    for j in prange(GHOST, ny_tot - GHOST):
+        for i in range(lo[j], hi[j] + 2):
+            c = _draining_share(fx[0, j, i], drain[j, i - 1], drain[j, i])
+            if c < 1.0:
+                fx[0, j, i] *= c
+                fx[1, j, i] *= c
+                fx[2, j, i] *= c
+    if not use_y:
+        return
+    for j in prange(GHOST, ny_tot - GHOST + 1):
+        for i in range(min(lo[j - 1], lo[j]), max(hi[j - 1], hi[j]) + 1):
+            c = _draining_share(fy[0, j, i], drain[j - 1, i], drain[j, i])
+            if c < 1.0:
+                fy[0, j, i] *= c
+                fy[1, j, i] *= c
+                fy[2, j, i] *= c

@@ -1,0 +1,82 @@
+"""The continuum solver's work arrays, allocated together in one place."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Workspace"]
+
+
+@dataclass
+class Workspace:
+    """Every array a time step reads or writes besides the scene's masks.
+
+    Shapes for a grid of (NY, NX) cells including ghosts; fields are (h, m, n) stacks.
+    """
+
+    U: np.ndarray
+    """State (3, NY, NX): h (m), m = h u and n = h v (m^2/s)."""
+    U1: np.ndarray
+    """First Runge-Kutta stage (3, NY, NX) (kp-rk2 only)."""
+    U2: np.ndarray
+    """Result of the step (3, NY, NX); swapped with ``U`` after each step."""
+    vel: np.ndarray
+    """Desingularised cell velocities u, v (2, NY, NX), m/s."""
+    faces: np.ndarray
+    """Face states of every cell (12, NY, NX): (h, u, v) on its west, east, south and
+    north faces (muscl-hancock's half-step predictor; empty for kp-rk2)."""
+    fx: np.ndarray
+    """Fluxes through the x-faces (3, NY, NX + 1)."""
+    fy: np.ndarray
+    """Fluxes through the y-faces (3, NY + 1, NX)."""
+    drain: np.ndarray
+    """Per cell, the fraction of its outgoing fluxes it can supply in one step (NY, NX)."""
+    rest: np.ndarray
+    """Cells at rest at the start of the step (NY, NX), bool."""
+    row_buffers: np.ndarray
+    """Two rows of y-face states per thread block (blocks, 2, 6, NX) (kp-rk2 only)."""
+    lo: np.ndarray
+    """First active column per row (NY,)."""
+    hi: np.ndarray
+    """Last active column per row (NY,); lo > hi: nothing active."""
+    copied: np.ndarray
+    """Rows whose cells west of the uniform block's end are copied from the representative row."""
+    ax: np.ndarray
+    """Largest |u| + c per row (NY,), m/s."""
+    ay: np.ndarray
+    """Largest |v| + c per row (NY,), m/s."""
+    speed_x: np.ndarray
+    """Largest x-face wave speed per row (NY,), m/s."""
+    speed_y: np.ndarray
+    """Largest y-face wave speed per face row (NY + 1,), m/s."""
+    bad: np.ndarray
+    """Per row, the first column holding a non-finite or negative thickness, else -1."""
+    out: np.ndarray
+    """Step accumulators: inflow volume, outflow volume (m^3 per area factor), cells
+    computed, the failing stage."""
+
+    @classmethod
+    def allocate(cls, shape: tuple[int, int], threads: int, two_stage: bool) -> Workspace:
+        """Zeroed arrays for a (NY, NX) grid; the stage and row buffers only for ``two_stage``."""
+        ny, nx = shape
+        stage = (3, ny, nx) if two_stage else (3, 0, 0)
+        return cls(
+            U=np.zeros((3, ny, nx)), U1=np.zeros(stage), U2=np.zeros((3, ny, nx)),
+            vel=np.zeros((2, ny, nx)),
+            faces=np.zeros((0, 0, 0) if two_stage else (12, ny, nx)),
+            fx=np.zeros((3, ny, nx + 1)), fy=np.zeros((3, ny + 1, nx)),
+            drain=np.ones((0, 0) if two_stage else (ny, nx)),
+            rest=np.zeros((ny, nx), dtype=np.bool_),
+            row_buffers=np.zeros((min(threads, ny), 2, 6, nx) if two_stage else (1, 2, 6, 0)),
+            lo=np.zeros(ny, dtype=np.int64), hi=np.zeros(ny, dtype=np.int64),
+            copied=np.zeros(ny, dtype=np.bool_),
+            ax=np.zeros(ny), ay=np.zeros(ny), speed_x=np.zeros(ny), speed_y=np.zeros(ny + 1),
+            bad=np.full(ny, -1, dtype=np.int64), out=np.zeros(4),
+        )
+
+    def clear_state(self) -> None:
+        """Zero the state and stage arrays (a reset)."""
+        for arr in (self.U, self.U1, self.U2):
+            arr.fill(0.0)
