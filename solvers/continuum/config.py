@@ -32,6 +32,11 @@ class ContinuumConfig(BaseModel):
     """Courant number: dt = cfl / (max|a_x|/dx + max|a_y|/dy); None: the scheme's default
     (0.45 for kp-rk2, 0.9 for muscl-hancock); at most 0.5 for kp-rk2 (positivity), 1 for
     muscl-hancock (stability)."""
+    obstacles: Literal["staircase", "cut-cell"] = "staircase"
+    """Obstacle geometry: staircase (cells whose centres lie inside a cylinder are solid, slip
+    walls on their faces) or cut-cell (each cell's fluid fraction and each face's open fraction
+    from the exact circles, small cells merged with a neighbour; moves smoothly with the
+    obstacle's position; muscl-hancock only)."""
     limiter: Literal["minmod", "mc"] = "minmod"
     """Slope limiter: minmod (the paper's NOC choice) or the sharper monotonized-central."""
     fidelity: Literal["auto", "full"] = "auto"
@@ -49,6 +54,12 @@ class ContinuumConfig(BaseModel):
         if self.cfl is not None and self.cfl > limit:
             raise ValueError(f"cfl = {self.cfl:g} is above {limit:g}, the largest Courant number "
                              f"of scheme {self.scheme!r} (allowed: 0 < cfl <= {limit:g})")
+        return self
+
+    @model_validator(mode="after")
+    def _cut_cells_need_the_one_stage_scheme(self) -> ContinuumConfig:
+        if self.obstacles == "cut-cell" and self.scheme != "muscl-hancock":
+            raise ValueError(f"obstacles = 'cut-cell' needs scheme = 'muscl-hancock', not {self.scheme!r}")
         return self
 
     @property

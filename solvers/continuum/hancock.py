@@ -26,9 +26,10 @@ import math
 
 from numba import njit, prange
 
-from .kernels import GHOST, _basal_mu, _pair_flux, _slope
+from .kernels import GHOST, _basal_mu, _friction_projection, _pair_flux, _slope
 
-__all__ = ["predict_faces", "face_fluxes", "drain_fractions", "limit_draining"]
+__all__ = ["cut_contents", "cut_states", "drain_fractions", "face_fluxes", "limit_draining",
+           "predict_faces"]
 
 
 @njit(cache=True, inline="always")
@@ -115,8 +116,10 @@ def predict_faces(h, u, v, solid, inlet_rows, lo, hi, theta, g_n, g_x, h_dry, dt
 
 
 @njit(cache=True, parallel=True)
-def face_fluxes(faces, solid, rest, lo, hi, copied, g_n, use_y, fx, fy, speed_x, speed_y):
-    """HLL fluxes through the x-faces and (``use_y``) y-faces of the active cells.
+def face_fluxes(faces, solid, rest, lo, hi, copied, g_n, use_y, ap_x, ap_y, cut, fx, fy, speed_x,
+                speed_y):
+    """HLL fluxes through the x-faces and (``use_y``) y-faces of the active cells, times the
+    faces' open fractions ``ap_x`` / ``ap_y`` when ``cut`` (cut cells).
 
     x-face i of row j (``fx[:, j, i]``) separates cells i - 1 and i, y-face j of column i
     (``fy[:, j, i]``) rows j - 1 and j; a solid cell on one side makes the face a slip
@@ -137,6 +140,9 @@ def face_fluxes(faces, solid, rest, lo, hi, copied, g_n, use_y, fx, fy, speed_x,
                                         faces[0, j, i], faces[1, j, i], faces[2, j, i], g_n)
                 if i == west or i == east:
                     a, b, c = 0.0, 0.0, 0.0
+                if cut:
+                    w = ap_x[j, i]
+                    a, b, c = a * w, b * w, c * w
                 fx[0, j, i] = a
                 fx[1, j, i] = b
                 fx[2, j, i] = c
@@ -155,6 +161,9 @@ def face_fluxes(faces, solid, rest, lo, hi, copied, g_n, use_y, fx, fy, speed_x,
                                     faces[6, j, i], faces[8, j, i], faces[7, j, i], g_n)
             if i < b_lo or i > b_hi:  # one side is a held cell: a wall
                 a, b, c = 0.0, 0.0, 0.0
+            if cut:
+                w = ap_y[j, i]
+                a, b, c = a * w, b * w, c * w
             fy[0, j, i] = a
             fy[2, j, i] = b
             fy[1, j, i] = c
@@ -163,10 +172,10 @@ def face_fluxes(faces, solid, rest, lo, hi, copied, g_n, use_y, fx, fy, speed_x,
 
 
 @njit(cache=True, parallel=True)
-def drain_fractions(h, fx, fy, lo, hi, solid, dt, dx, dy, use_y, drain):
-    """Per cell, min(1, h / (dt * outgoing flux)): the share of its outgoing fluxes it can
-    supply in one step (1 for ghost, held and solid cells). Returns the number of cells
-    below 1."""
+def drain_fractions(h, fx, fy, lo, hi, solid, alpha, cut, dt, dx, dy, use_y, drain):
+    """Per cell, min(1, alpha h / (dt * outgoing flux)): the share of its outgoing fluxes it
+    can supply in one step (alpha: the fluid fraction with ``cut`` cells, else 1; the share is
+    1 for ghost, held and solid cells). Returns the number of cells below 1."""
     ny_tot, nx_tot = h.shape
     short = 0
     for j in prange(ny_tot):
@@ -181,8 +190,9 @@ def drain_fractions(h, fx, fy, lo, hi, solid, dt, dx, dy, use_y, drain):
             if use_y:
                 out += (max(fy[0, j + 1, i], 0.0) - min(fy[0, j, i], 0.0)) / dy
             need = dt * out
-            if need > h[j, i]:
-                drain[j, i] = h[j, i] / need
+            held = alpha[j, i] * h[j, i] if cut else h[j, i]
+            if need > held:
+                drain[j, i] = held / need
                 short += 1
     return short
 
@@ -216,3 +226,95 @@ def limit_draining(fx, fy, lo, hi, drain, use_y):
                 fy[0, j, i] *= c
                 fy[1, j, i] *= c
                 fy[2, j, i] *= c
+
+
+@njit(cache=True, parallel=True)
+def cut_contents(h, m, n, fx, fy, lo, hi, solid, alpha, ap_x, ap_y, dt, dx, dy, g_x, g_n, h_dry,
+                 use_y, content):
+    """Per active fluid cell, its content after the step before merging and friction: alpha U
+    + dt (minus the aperture-weighted flux divergence, plus alpha (0, g_x h, 0), plus the wall's
+    pressure force), per unit cell area (m, m^2/s) into ``content`` (3, NY, NX).
+
+    The wall's share of the cell's boundary, by the divergence theorem, has the outward
+    normal times length -(ap_e - ap_w) dy, -(ap_n - ap_s) dx; its pressure is that of the
+    mirror-state Riemann problem normal to it (as on a staircase wall face):
+    h u_n^2 + g_n h^2 / 2 + (|u_n| + c) h u_n with u_n the velocity into the wall.
+    """
+    ny_tot = h.shape[0]
+    for j in prange(GHOST, ny_tot - GHOST):
+        for i in range(lo[j], hi[j] + 1):
+            if solid[j, i]:
+                continue
+            a = alpha[j, i]
+            hc = h[j, i]
+            dh = -(fx[0, j, i + 1] - fx[0, j, i]) / dx
+            dm = -(fx[1, j, i + 1] - fx[1, j, i]) / dx + a * g_x * hc
+            dn = -(fx[2, j, i + 1] - fx[2, j, i]) / dx
+            if use_y:
+                dh -= (fy[0, j + 1, i] - fy[0, j, i]) / dy
+                dm -= (fy[1, j + 1, i] - fy[1, j, i]) / dy
+                dn -= (fy[2, j + 1, i] - fy[2, j, i]) / dy
+            wx = (ap_x[j, i + 1] - ap_x[j, i]) / dx
+            wy = (ap_y[j + 1, i] - ap_y[j, i]) / dy if use_y else 0.0
+            size = math.sqrt(wx * wx + wy * wy)
+            if size > 0.0 and hc > h_dry:
+                u = m[j, i] / hc
+                v = n[j, i] / hc
+                un = -(u * wx + v * wy) / size
+                pressure = hc * un * un + 0.5 * g_n * hc * hc + (abs(un) + math.sqrt(g_n * hc)) * hc * un
+                dm += pressure * wx
+                dn += pressure * wy
+            content[0, j, i] = a * hc + dt * dh
+            content[1, j, i] = a * m[j, i] + dt * dm
+            content[2, j, i] = a * n[j, i] + dt * dn
+
+
+@njit(cache=True, parallel=True)
+def cut_states(content, lo, hi, solid, alpha, merge_from, merge_to, share, dt, g_n, h_dry, law,
+               law_params, h_out, m_out, n_out, bad):
+    """New states from :func:`cut_contents`: each merging cell's content joins its target's,
+    a group's state is its summed content over its summed fluid fraction, then the friction
+    projection (impulse dt mu g_n h); merging cells take their target's state. A merge whose
+    cells are not both active this step is skipped (the small cell then stands alone).
+    ``share`` (NY, NX) is scratch for the groups' fluid fractions; ``bad[j]`` receives the
+    first column of row j with a non-finite or negative thickness."""
+    ny_tot, nx_tot = solid.shape
+    for j in range(ny_tot):
+        for i in range(nx_tot):
+            share[j, i] = alpha[j, i]
+    for k in range(merge_from.shape[0]):
+        s, t = merge_from[k], merge_to[k]
+        js, i_s, jt, it = s // nx_tot, s % nx_tot, t // nx_tot, t % nx_tot
+        if lo[js] <= i_s <= hi[js] and lo[jt] <= it <= hi[jt]:
+            for q in range(3):
+                content[q, jt, it] += content[q, js, i_s]
+            share[jt, it] += alpha[js, i_s]
+            share[js, i_s] = -1.0  # takes its target's state below
+    impulse_per_mu = dt * g_n
+    for j in prange(GHOST, ny_tot - GHOST):
+        bad[j] = -1
+        for i in range(lo[j], hi[j] + 1):
+            if solid[j, i]:
+                continue
+            if share[j, i] < 0.0:
+                continue
+            hn = content[0, j, i] / share[j, i]
+            mn = content[1, j, i] / share[j, i]
+            nn = content[2, j, i] / share[j, i]
+            if not (hn >= -1e-13 and math.isfinite(mn) and math.isfinite(nn)):
+                if bad[j] < 0:
+                    bad[j] = i
+                hn = 0.0
+            if hn < 0.0:
+                hn = 0.0
+            mn, nn = _friction_projection(hn, mn, nn, impulse_per_mu, law, law_params, g_n, h_dry)
+            h_out[j, i] = hn
+            m_out[j, i] = mn
+            n_out[j, i] = nn
+    for k in range(merge_from.shape[0]):
+        s, t = merge_from[k], merge_to[k]
+        js, i_s, jt, it = s // nx_tot, s % nx_tot, t // nx_tot, t % nx_tot
+        if share[js, i_s] < 0.0:
+            h_out[js, i_s] = h_out[jt, it]
+            m_out[js, i_s] = m_out[jt, it]
+            n_out[js, i_s] = n_out[jt, it]

@@ -36,11 +36,12 @@ WRAP = 5         # 1: periodic in y on the computed grid
 LAW = 6          # friction law code (COULOMB, MU_IB, POULIQUEN)
 REP = 7          # representative row of the uniform block, -1 for none
 SCHEME = 8       # KP_RK2 or MUSCL_HANCOCK
-N_INTS = 9
+CUT = 9          # 1: cut-cell obstacles (apertures, fluid fractions, merged small cells)
+N_INTS = 10
 
 FLOAT_NAMES = ("theta", "g_n", "g_x", "h_dry", "cfl", "dx", "dy", "h_in", "m_in", "n_in",
                "uniform_tol")
-INT_NAMES = ("south", "north", "use_y", "skip_dry", "reach", "wrap", "law", "rep", "scheme")
+INT_NAMES = ("south", "north", "use_y", "skip_dry", "reach", "wrap", "law", "rep", "scheme", "cut")
 
 
 def _pack(names: tuple[str, ...], values: dict, dtype) -> np.ndarray:

@@ -72,8 +72,13 @@ class ObservationRemap:
         return out[0], out[1], out[2]
 
 
-def build_remap(grid: ComputeGrid, scene: Scene) -> ObservationRemap:
-    """The remap of ``grid``'s computed cells onto ``scene``'s observation grid."""
+def build_remap(grid: ComputeGrid, scene: Scene, fluid: np.ndarray | None = None) -> ObservationRemap:
+    """The remap of ``grid``'s computed cells onto ``scene``'s observation grid.
+
+    ``fluid``: the fluid fraction of each computed cell (ny, nx); default 1 outside the
+    obstacle mask, 0 inside. With cut cells the fields remapped are the fraction times the
+    state (content per cell area).
+    """
     c = scene.chute
     ny_o, nx_o = scene.obs_shape()
     Ry = overlap_matrix(np.linspace(c.y_min, c.y_max, grid.ny_full + 1), np.linspace(c.y_min, c.y_max, ny_o + 1))
@@ -95,7 +100,8 @@ def build_remap(grid: ComputeGrid, scene: Scene) -> ObservationRemap:
         odd[:, source[row]] += sign[row] * Ry[:, row]
     pattern = (even != 0.0) | (odd != 0.0)
     row_pointers, row_index, _ = _csr(pattern.astype(float))
-    fluid = ~grid.solid[grid.interior]
+    if fluid is None:
+        fluid = ~grid.solid[grid.interior]
     # einsum, not @: a BLAS matrix product leaves OpenBLAS's worker threads spinning for
     # ~0.1 s of CPU after every solver construction
     fraction = np.einsum("ij,jk->ik", np.einsum("ij,jk->ik", Ry, grid.expand(fluid).astype(float)), Rx.T)

@@ -29,6 +29,7 @@ from ..scene import CoulombFriction, MuIbFriction, Scene
 from . import kernels as K
 from . import step as STEP
 from .config import SERIAL_CELLS, ContinuumConfig
+from .cutcell import MERGE_BELOW, build_cut_cells
 from .grid import build_grid
 from .params import pack_floats, pack_ints
 from .remap import build_remap
@@ -85,8 +86,9 @@ class ContinuumSolver(Solver):
             cells = grid.nx * grid.ny
             self._threads = 1 if cells < SERIAL_CELLS else numba.config.NUMBA_NUM_THREADS
         self._scheme = STEP.KP_RK2 if config.scheme == "kp-rk2" else STEP.MUSCL_HANCOCK
+        cut = config.obstacles == "cut-cell" and grid.mode != "1d" and bool(scene.obstacles)
         self._ws = Workspace.allocate(grid.shape, self._threads,
-                                      two_stage=STEP.STAGES[self._scheme] == 2)
+                                      two_stage=STEP.STAGES[self._scheme] == 2, cut=cut)
         ny_tot = grid.shape[0]
         g = K.GHOST
         lo, hi = scene.inlet_span()
@@ -100,10 +102,24 @@ class ContinuumSolver(Solver):
         self._no_rows = np.zeros_like(rows)
         self._ghost_rules = self._lateral_rules()
         K.fill_ghost_mask(grid.solid, *self._ghost_rules)
-        self._fluid_computed = ~grid.solid[grid.interior]
+        self._cut = build_cut_cells(scene, grid.x, grid.y, grid.dx, grid.dy, K.GHOST) if cut else None
+        if self._cut is not None:
+            self._solid = self._cut.solid
+            K.fill_ghost_mask(self._solid, *self._ghost_rules)
+            self._blocked = self._cut.alpha < 1.0
+            self._alpha = self._cut.alpha
+            self._merge = self._cut.merged
+            self._ap = (self._cut.ap_x, self._cut.ap_y)
+        else:
+            self._solid = self._blocked = grid.solid
+            self._alpha = np.ones((0, 0))
+            self._merge = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+            self._ap = (np.ones((0, 0)), np.ones((0, 0)))
+        self._fluid_computed = ~self._solid[grid.interior]
         self._fluid_full = grid.expand(self._fluid_computed)
         self._x_obs, self._y_obs = scene.obs_axes()
-        self._remap = build_remap(grid, scene)
+        self._remap = build_remap(grid, scene, None if self._cut is None
+                                  else self._cut.alpha[grid.interior])
         self.steps = 0
         """Time steps taken since reset."""
         self.cell_updates = 0
@@ -169,7 +185,8 @@ class ContinuumSolver(Solver):
                             use_y=grid.mode != "1d", skip_dry=self._skip_dry,
                             reach=STENCIL_REACH * STEP.STAGES[self._scheme],
                             wrap=self.scene.chute.lateral == "periodic" and grid.mode == "full",
-                            law=self._law, rep=self._uniform_rep, scheme=self._scheme)
+                            law=self._law, rep=self._uniform_rep, scheme=self._scheme,
+                            cut=self._cut is not None)
         rows = self._inlet_rows if self._inlet_on else self._no_rows
         ws = self._ws
         out = ws.out
@@ -177,10 +194,11 @@ class ContinuumSolver(Solver):
         t, steps = self._t, 0
         try:
             while t < t_stop:
-                dt = STEP.advance(ws.U, ws.U1, ws.U2, ws.vel, ws.faces, ws.fx, ws.fy, ws.drain,
-                                  ws.rest, ws.row_buffers, ws.lo, ws.hi, ws.copied, ws.ax, ws.ay,
-                                  ws.speed_x, ws.speed_y, ws.bad, out, grid.solid, rows, fparams,
-                                  iparams, self._law_params, t_stop - t)
+                dt = STEP.advance(ws.U, ws.U1, ws.U2, ws.vel, ws.faces, ws.fx, ws.fy, ws.content,
+                                  ws.share, ws.drain, ws.rest, ws.row_buffers, ws.lo, ws.hi,
+                                  ws.copied, ws.ax, ws.ay, ws.speed_x, ws.speed_y, ws.bad, out,
+                                  self._solid, self._blocked, self._alpha, *self._ap, *self._merge,
+                                  rows, fparams, iparams, self._law_params, t_stop - t)
                 if dt == 0.0:  # nothing moves and nothing comes in
                     break
                 if dt < 0.0:
@@ -227,7 +245,8 @@ class ContinuumSolver(Solver):
         return self._full
 
     def observe(self) -> Observation:
-        h, u, v = self._remap.fields(self._ws.U, self.config.h_dry)
+        U = self._ws.U if self._cut is None else self._ws.U * self._cut.alpha
+        h, u, v = self._remap.fields(U, self.config.h_dry)
         return Observation(t=self._t, h=h, u=u, v=v, V_pa=self._mean_speed(), x=self._x_obs,
                            y=self._y_obs, solid=self._remap.solid, inlet=self._inlet_on)
 
@@ -245,6 +264,8 @@ class ContinuumSolver(Solver):
     def mass(self) -> float:
         """Mass in the domain, kg."""
         h = self._ws.U[0][self.grid.interior]
+        if self._cut is not None:
+            h = h * self._cut.alpha[self.grid.interior]
         return (self.scene.material.density * h.sum() * self.grid.dx * self.grid.dy
                 * self.grid.area_factor)
 
@@ -288,5 +309,8 @@ class ContinuumSolver(Solver):
             "threads": self._threads,
             "dry_threshold_m": self.config.h_dry,
             "friction": law.model_dump(),
-            "obstacles": "slip walls on the staircase of cells whose centres lie inside a cylinder",
+            "obstacles": ("slip walls on the staircase of cells whose centres lie inside a cylinder"
+                          if self._cut is None else
+                          "cut cells: fluid fractions and face apertures of the exact circles, "
+                          f"cells below {MERGE_BELOW:g} fluid merged with a neighbour, slip walls"),
         }

@@ -12,7 +12,7 @@ from __future__ import annotations
 from numba import njit
 
 from . import params as P
-from .hancock import drain_fractions, face_fluxes, limit_draining, predict_faces
+from .hancock import cut_contents, cut_states, drain_fractions, face_fluxes, limit_draining, predict_faces
 from .kernels import GHOST, _set_active, fill_ghosts, rk_update, velocities, wave_speeds, x_fluxes, y_fluxes
 
 __all__ = ["KP_RK2", "MUSCL_HANCOCK", "STAGES", "advance"]
@@ -56,12 +56,16 @@ def _copy_uniform_block(dst, copied, rep, block_end):
 
 
 @njit(cache=True)
-def advance(U, U1, U2, vel, faces, fx, fy, drain, rest, row_buffers, lo, hi, copied, ax, ay,
-            speed_x, speed_y, bad, out, solid, inlet_rows, fparams, iparams, law_params, dt_max):
+def advance(U, U1, U2, vel, faces, fx, fy, content, share, drain, rest, row_buffers, lo, hi, copied,
+            ax, ay, speed_x, speed_y, bad, out, solid, blocked, alpha, ap_x, ap_y, merge_from, merge_to,
+            inlet_rows, fparams, iparams, law_params, dt_max):
     """One time step from ``U`` into ``U2`` (the workspace's arrays, see
     :class:`solvers.continuum.workspace.Workspace`), friction included.
 
-    ``fparams`` / ``iparams`` are named by :mod:`solvers.continuum.params`. The step is
+    ``solid`` marks the cells without fluid, ``blocked`` those that are not wholly fluid (the
+    uniform-row block ends at them); ``alpha``, ``ap_x``, ``ap_y``, ``merge_from`` and
+    ``merge_to`` are the cut-cell geometry (:mod:`solvers.continuum.cutcell`; read only with
+    cut cells). ``fparams`` / ``iparams`` are named by :mod:`solvers.continuum.params`. The step is
     dt = min(cfl / (max(|u|+c)/dx + max(|v|+c)/dy), dt_max). Returns dt (0 when nothing
     moves and nothing flows in; then nothing changed), or -1 when a stage produced a
     non-finite or negative thickness (``bad`` holds the cells, ``out[3]`` the stage). Adds
@@ -75,7 +79,7 @@ def advance(U, U1, U2, vel, faces, fx, fy, drain, rest, row_buffers, lo, hi, cop
     use_y, rep, law = iparams[P.USE_Y] != 0, iparams[P.REP], iparams[P.LAW]
     h, m, n = U[0], U[1], U[2]
     fill_ghosts(h, m, n, inlet_rows, h_in, m_in, n_in, south, north)
-    block_end = _set_active(h, m, n, solid, iparams[P.SKIP_DRY] != 0, h_dry, iparams[P.REACH],
+    block_end = _set_active(h, m, n, blocked, iparams[P.SKIP_DRY] != 0, h_dry, iparams[P.REACH],
                             iparams[P.WRAP] != 0, south, north, rep, fparams[P.UNIFORM_TOL],
                             lo, hi, copied)
     wave_speeds(h, m, n, lo, hi, h_dry, g_n, ax, ay)
@@ -95,13 +99,21 @@ def advance(U, U1, U2, vel, faces, fx, fy, drain, rest, row_buffers, lo, hi, cop
         velocities(h, m, n, h_dry, vel[0], vel[1])
         predict_faces(h, vel[0], vel[1], solid, inlet_rows, lo, hi, theta, g_n, g_x, h_dry, dt, dx, dy, use_y,
                       law, law_params, faces)
-        face_fluxes(faces, solid, rest, lo, hi, copied, g_n, use_y, fx, fy, speed_x, speed_y)
-        if drain_fractions(h, fx, fy, lo, hi, solid, dt, dx, dy, use_y, drain) > 0:
+        cut = iparams[P.CUT] != 0
+        face_fluxes(faces, solid, rest, lo, hi, copied, g_n, use_y, ap_x, ap_y, cut, fx, fy,
+                    speed_x, speed_y)
+        if drain_fractions(h, fx, fy, lo, hi, solid, alpha, cut, dt, dx, dy, use_y, drain) > 0:
             limit_draining(fx, fy, lo, hi, drain, use_y)
         U2[:] = U
-        rk_update(h, m, n, h, m, n, fx[0], fx[1], fx[2], fy[0], fy[1], fy[2], lo, hi, solid,
-                  0.0, 1.0, dt, dx, dy, g_x, g_n, h_dry, use_y, law, law_params,
-                  U2[0], U2[1], U2[2], bad)
+        if cut:
+            cut_contents(h, m, n, fx, fy, lo, hi, solid, alpha, ap_x, ap_y, dt, dx, dy, g_x, g_n,
+                         h_dry, use_y, content)
+            cut_states(content, lo, hi, solid, alpha, merge_from, merge_to, share, dt, g_n, h_dry,
+                       law, law_params, U2[0], U2[1], U2[2], bad)
+        else:
+            rk_update(h, m, n, h, m, n, fx[0], fx[1], fx[2], fy[0], fy[1], fy[2], lo, hi, solid,
+                      0.0, 1.0, dt, dx, dy, g_x, g_n, h_dry, use_y, law, law_params,
+                      U2[0], U2[1], U2[2], bad)
         if bad.max() >= 0:
             out[3] = 0
             return -1.0

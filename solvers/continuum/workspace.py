@@ -31,6 +31,10 @@ class Workspace:
     """Fluxes through the x-faces (3, NY, NX + 1)."""
     fy: np.ndarray
     """Fluxes through the y-faces (3, NY + 1, NX)."""
+    content: np.ndarray
+    """Cut cells: each cell's content after the step, before merging (3, NY, NX)."""
+    share: np.ndarray
+    """Cut cells: fluid fraction of each cell's merged group (NY, NX)."""
     drain: np.ndarray
     """Per cell, the fraction of its outgoing fluxes it can supply in one step (NY, NX)."""
     rest: np.ndarray
@@ -58,8 +62,9 @@ class Workspace:
     computed, the failing stage."""
 
     @classmethod
-    def allocate(cls, shape: tuple[int, int], threads: int, two_stage: bool) -> Workspace:
-        """Zeroed arrays for a (NY, NX) grid; the stage and row buffers only for ``two_stage``."""
+    def allocate(cls, shape: tuple[int, int], threads: int, two_stage: bool, cut: bool) -> Workspace:
+        """Zeroed arrays for a (NY, NX) grid; the stage and row buffers only for ``two_stage``,
+        the cut-cell arrays only for ``cut``."""
         ny, nx = shape
         stage = (3, ny, nx) if two_stage else (3, 0, 0)
         return cls(
@@ -67,6 +72,8 @@ class Workspace:
             vel=np.zeros((2, ny, nx)),
             faces=np.zeros((0, 0, 0) if two_stage else (12, ny, nx)),
             fx=np.zeros((3, ny, nx + 1)), fy=np.zeros((3, ny + 1, nx)),
+            content=np.zeros((3, ny, nx) if cut else (3, 0, 0)),
+            share=np.zeros((ny, nx) if cut else (0, 0)),
             drain=np.ones((0, 0) if two_stage else (ny, nx)),
             rest=np.zeros((ny, nx), dtype=np.bool_),
             row_buffers=np.zeros((min(threads, ny), 2, 6, nx) if two_stage else (1, 2, 6, 0)),

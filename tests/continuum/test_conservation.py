@@ -7,6 +7,17 @@ import pytest
 
 from solvers import Chute, InletSwitch, Obstacle, Scene, make_solver, preset
 
+NUMERICS = {"kp-rk2": {"scheme": "kp-rk2"}, "muscl-hancock": {"scheme": "muscl-hancock"},
+            "cut-cell": {"scheme": "muscl-hancock", "obstacles": "cut-cell"}}
+"""The continuum discretisations under test: both schemes, and cut-cell obstacles (which
+override the conftest's fixture of the schemes here)."""
+
+
+@pytest.fixture(params=list(NUMERICS))
+def scheme(request) -> dict:
+    """The continuum config entries of the discretisation under test."""
+    return NUMERICS[request.param]
+
 
 def small_scene(**update) -> Scene:
     """A 120 x 60 mm stretch of the paper's chute with one 12 mm cylinder."""
@@ -34,7 +45,7 @@ def small_scene(**update) -> Scene:
 )
 @pytest.mark.parametrize("fidelity", ["auto", "full"])
 def test_mass_balance_closes_to_round_off(scene, fidelity, scheme):
-    solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3, "fidelity": fidelity})
+    solver = make_solver("continuum", scene, {**scheme, "dx": 2e-3, "fidelity": fidelity})
     for _ in range(4):
         solver.step(0.05)
         d = solver.diagnostics()
@@ -46,8 +57,8 @@ def test_mass_balance_closes_to_round_off(scene, fidelity, scheme):
 
 def test_paper_scene_is_mirror_symmetric_and_half_domain_agrees(scheme):
     scene = preset("paper-2022").model_copy(update={"t_end": 0.3})
-    full = make_solver("continuum", scene, {"scheme": scheme, "dx": 4e-3, "fidelity": "full"})
-    half = make_solver("continuum", scene, {"scheme": scheme, "dx": 4e-3})
+    full = make_solver("continuum", scene, {**scheme, "dx": 4e-3, "fidelity": "full"})
+    half = make_solver("continuum", scene, {**scheme, "dx": 4e-3})
     assert half.describe()["mode"] == "half" and full.describe()["mode"] == "full"
     full.step(0.3)
     half.step(0.3)
@@ -65,8 +76,8 @@ def test_paper_scene_is_mirror_symmetric_and_half_domain_agrees(scheme):
 def test_skipping_dry_cells_and_copying_uniform_rows_do_not_change_the_solution(scheme):
     scene = small_scene(chute=Chute(x_min=0.15, x_max=0.27, y_min=0.0, y_max=0.06),
                         obstacles=[Obstacle(center=(0.21, 0.02), diameter=0.012)])
-    auto = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3})
-    full = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3, "fidelity": "full"})
+    auto = make_solver("continuum", scene, {**scheme, "dx": 2e-3})
+    full = make_solver("continuum", scene, {**scheme, "dx": 2e-3, "fidelity": "full"})
     assert auto.describe()["mode"] == full.describe()["mode"] == "full"
     auto.step(0.06)
     full.step(0.06)
@@ -85,7 +96,7 @@ def test_uniform_inflow_columns_are_computed_on_one_row(scheme):
     the inflow and the mass balance of the full computation to round-off."""
     runs = {}
     for fidelity in ("auto", "full"):
-        solver = make_solver("continuum", "paper-2022", {"scheme": scheme, "dx": 4e-3, "fidelity": fidelity})
+        solver = make_solver("continuum", "paper-2022", {**scheme, "dx": 4e-3, "fidelity": fidelity})
         solver.step(0.6)
         runs[fidelity] = solver
     auto, full = runs["auto"], runs["full"]
@@ -101,7 +112,7 @@ def test_uniform_inflow_columns_are_computed_on_one_row(scheme):
 
 def test_an_inlet_across_part_of_the_width_leaves_no_uniform_rows(scheme):
     scene = small_scene(inlet=preset("paper-2022").inlet.model_copy(update={"y_range": (0.0, 0.03)}))
-    assert "computed on one row" not in _copied_rows(make_solver("continuum", scene, {"scheme": scheme, "dx": 4e-3}))
+    assert "computed on one row" not in _copied_rows(make_solver("continuum", scene, {**scheme, "dx": 4e-3}))
 
 
 def test_a_drained_film_thinner_than_h_dry_is_held_and_not_computed(scheme):
@@ -111,7 +122,7 @@ def test_a_drained_film_thinner_than_h_dry_is_held_and_not_computed(scheme):
     scene = small_scene(obstacles=[Obstacle(center=(0.21, 0.02), diameter=0.012)], t_end=0.6)
     runs = {}
     for fidelity in ("auto", "full"):
-        solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3, "fidelity": fidelity})
+        solver = make_solver("continuum", scene, {**scheme, "dx": 2e-3, "fidelity": fidelity})
         solver.step(0.5)
         updates, steps = solver.cell_updates, solver.steps
         solver.step(0.1)

@@ -27,7 +27,6 @@ from solvers import (
     Scene,
     make_solver,
 )
-from solvers.continuum.config import SCHEME_CFL
 from solvers.diagnostics import VACUUM_THICKNESS
 
 G = 9.80
@@ -36,10 +35,15 @@ SMALL_CHUTE = Chute(x_min=0.150, x_max=0.270, y_min=0.0, y_max=0.060)
 CYLINDER = Obstacle(center=(0.210, 0.030), diameter=0.014)
 
 
-@pytest.fixture(params=list(SCHEME_CFL))
-def scheme(request) -> str:
-    """The continuum scheme under test."""
-    return request.param
+NUMERICS = {"kp-rk2": {"scheme": "kp-rk2"}, "muscl-hancock": {"scheme": "muscl-hancock"},
+            "cut-cell": {"scheme": "muscl-hancock", "obstacles": "cut-cell"}}
+"""The continuum discretisations under test: both schemes, and cut-cell obstacles."""
+
+
+@pytest.fixture(params=list(NUMERICS))
+def scheme(request) -> dict:
+    """The continuum config entries of the discretisation under test."""
+    return NUMERICS[request.param]
 
 
 def small_scene(**update) -> Scene:
@@ -83,7 +87,7 @@ def sliding_block(zeta_deg: float, delta_deg: float, u: float, length: float = 0
 @pytest.mark.parametrize("zeta_deg, delta_deg", [(40, 0), (40, 18), (40, 40), (60, 18), (80, 18)])
 def test_a_sliding_block_gains_momentum_at_the_coulomb_rate(zeta_deg, delta_deg, scheme):
     u0, t = 1.0, 0.04
-    solver = make_solver("continuum", sliding_block(zeta_deg, delta_deg, u0), {"scheme": scheme, "dx": 1e-3})
+    solver = make_solver("continuum", sliding_block(zeta_deg, delta_deg, u0), {**scheme, "dx": 1e-3})
     solver.step(t)
     check_invariants(solver)
     zeta, mu = math.radians(zeta_deg), math.tan(math.radians(delta_deg))
@@ -98,7 +102,7 @@ def test_below_the_friction_angle_the_flow_comes_to_complete_rest(zeta_deg, sche
     # the thin front spreads at u + 2 sqrt(g h cos zeta) and decelerates at the friction
     # rate: it runs out about (u0 + 2c)^2 / (2 decel) = 0.44 m at 10 degrees
     solver = make_solver("continuum", sliding_block(zeta_deg, delta_deg, u0, length=0.8),
-                         {"scheme": scheme, "dx": 2e-3})
+                         {**scheme, "dx": 2e-3})
     zeta, mu = math.radians(zeta_deg), math.tan(math.radians(delta_deg))
     decel = G * (mu * math.cos(zeta) - math.sin(zeta))
     solver.step(0.05)
@@ -114,7 +118,7 @@ def test_below_the_friction_angle_the_flow_comes_to_complete_rest(zeta_deg, sche
 def test_run_out_below_the_friction_angle_leaves_a_deposit_at_rest(scheme):
     chute = SMALL_CHUTE.model_copy(update={"inclination_deg": 10.0})
     scene = small_scene(chute=chute, inlet_schedule=[InletSwitch(t=0.1, on=False)], t_end=1.0)
-    solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 2e-3})
+    solver = make_solver("continuum", scene, {**scheme, "dx": 2e-3})
     solver.step(1.0)
     d = check_invariants(solver)
     assert d["mass_in"] == pytest.approx(scene.mass_flow_rate() * 0.1, rel=0.05)
@@ -128,7 +132,7 @@ def test_run_out_below_the_friction_angle_leaves_a_deposit_at_rest(scheme):
 @pytest.mark.parametrize("zeta_deg", [0, 10, 40, 60, 80])
 def test_inlet_flow_around_a_cylinder_at_any_inclination(zeta_deg, scheme):
     chute = SMALL_CHUTE.model_copy(update={"inclination_deg": float(zeta_deg)})
-    solver = make_solver("continuum", small_scene(chute=chute), {"scheme": scheme, "dx": 2e-3})
+    solver = make_solver("continuum", small_scene(chute=chute), {**scheme, "dx": 2e-3})
     solver.step(0.15)
     d = check_invariants(solver)
     assert d["mass"] > 0.0
@@ -140,7 +144,7 @@ def test_inlet_flow_around_a_cylinder_at_any_inclination(zeta_deg, scheme):
 @pytest.mark.parametrize("u0", [0.1, 1.1521, 5.0])
 def test_inlet_thickness_and_speed_extremes(h0, u0, scheme):
     fr0 = u0 / math.sqrt(G * math.cos(math.radians(40)) * h0)
-    solver = make_solver("continuum", small_scene(inlet=Inlet(h0=h0, u0=u0)), {"scheme": scheme, "dx": 2e-3})
+    solver = make_solver("continuum", small_scene(inlet=Inlet(h0=h0, u0=u0)), {**scheme, "dx": 2e-3})
     solver.step(0.1)
     d = check_invariants(solver)
     if fr0 > 1.0:  # supercritical inflow: the flux through the inlet is h0 u0 exactly
@@ -152,7 +156,7 @@ def test_inlet_thickness_and_speed_extremes(h0, u0, scheme):
 @pytest.mark.parametrize("delta_deg", [0.0, 18.0, 40.0])
 def test_basal_friction_from_zero_to_tan_40(delta_deg, scheme):
     solver = make_solver("continuum", small_scene(friction=CoulombFriction(delta_deg=delta_deg)),
-                         {"scheme": scheme, "dx": 2e-3})
+                         {**scheme, "dx": 2e-3})
     solver.step(0.15)
     check_invariants(solver)
 
@@ -162,7 +166,7 @@ def test_finest_grid_spacing_on_a_small_chute(scheme):
     chute = Chute(x_min=0.150, x_max=0.190, y_min=0.0, y_max=0.020)
     scene = small_scene(chute=chute, obstacles=[Obstacle(center=(0.170, 0.010), diameter=0.006)],
                         inlet=Inlet(h0=0.006, u0=1.1521), obs_dx=0.002)
-    solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 0.25e-3})
+    solver = make_solver("continuum", scene, {**scheme, "dx": 0.25e-3})
     solver.step(0.04)
     d = check_invariants(solver)
     assert d["front_x"] == pytest.approx(chute.x_max) and d["h2"] > 0.006
@@ -170,7 +174,7 @@ def test_finest_grid_spacing_on_a_small_chute(scheme):
 
 def test_coarsest_grid_spacing(scheme):
     """dx = 5 mm: the 14 mm cylinder is a few cells, the flow still dams in front of it."""
-    solver = make_solver("continuum", small_scene(), {"scheme": scheme, "dx": 5e-3})
+    solver = make_solver("continuum", small_scene(), {**scheme, "dx": 5e-3})
     solver.step(0.15)
     d = check_invariants(solver)
     assert d["front_x"] == pytest.approx(SMALL_CHUTE.x_max)
@@ -183,7 +187,7 @@ def test_coarsest_grid_spacing(scheme):
     Obstacle(center=(0.152, 0.030), diameter=0.014),   # stands in the inlet
 ], ids=["touching-side", "cut-by-side", "touching-inlet", "in-inlet"])
 def test_obstacles_touching_a_side_or_the_inlet(obstacle, scheme):
-    solver = make_solver("continuum", small_scene(obstacles=[obstacle]), {"scheme": scheme, "dx": 2e-3})
+    solver = make_solver("continuum", small_scene(obstacles=[obstacle]), {**scheme, "dx": 2e-3})
     solver.step(0.15)
     check_invariants(solver)
 
@@ -194,7 +198,7 @@ def test_several_obstacles_with_narrow_gaps(gap, scheme):
     pitch = d + gap
     obstacles = [Obstacle(center=(0.200, 0.030 + k * pitch), diameter=d) for k in (-1, 0, 1)]
     obstacles.append(Obstacle(center=(0.200 + pitch, 0.030 + 0.5 * pitch), diameter=d))
-    solver = make_solver("continuum", small_scene(obstacles=obstacles), {"scheme": scheme, "dx": 2e-3})
+    solver = make_solver("continuum", small_scene(obstacles=obstacles), {**scheme, "dx": 2e-3})
     solver.step(0.15)
     diag = check_invariants(solver)
     assert diag["h2"] > solver.scene.inlet.h0, "the row of cylinders dams the flow"
@@ -203,7 +207,7 @@ def test_several_obstacles_with_narrow_gaps(gap, scheme):
 @pytest.mark.parametrize("ib1, ib2", [(0.6, 0.6), (1.0, 1.1)], ids=["step", "ramp"])
 def test_mu_ib_with_a_step_change(ib1, ib2, scheme):
     friction = MuIbFriction(mu1=0.4877, mu2=0.0, I_b1=ib1, I_b2=ib2)
-    solver = make_solver("continuum", small_scene(friction=friction), {"scheme": scheme, "dx": 2e-3})
+    solver = make_solver("continuum", small_scene(friction=friction), {**scheme, "dx": 2e-3})
     solver.step(0.15)
     check_invariants(solver)
 

@@ -1,0 +1,160 @@
+"""The continuum's scheme axis of the speed-accuracy study: kp-rk2 against muscl-hancock.
+
+The paper scene (``paper-2022``, 1.3 s: run-up, steady state, run-out), minmod, fidelity
+auto, one numba thread, dx = 4, 2, 1, 0.5 mm for each scheme, every case in its own process
+with the measurement of ``benchmarks/speed_accuracy.py`` (its ``run_case``: diagnostics
+every 0.01 s, the steady quantities averaged over 0.9-1.0 s, CPU and wall time of the
+solve, cheap cases timed three times). Results are cached under
+``benchmarks/results/scheme_study/``; the report replaces the section between its markers
+in ``docs/speed-accuracy.md`` (nothing else there) and draws
+``docs/figures/scheme_pareto.png``.
+
+    python benchmarks/scheme_study.py                 # run missing cases, write the section
+    python benchmarks/scheme_study.py --report-only
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import speed_accuracy as SA
+
+RESULTS = SA.ROOT / "benchmarks" / "results" / "scheme_study"
+SCHEMES = ("kp-rk2", "muscl-hancock")
+GRIDS_MM = (4.0, 2.0, 1.0, 0.5)
+REFERENCE = "kp-rk2-dx0.5"
+MARK_START, MARK_END = "<!-- scheme-axis:start -->", "<!-- scheme-axis:end -->"
+COMPARED = ("h1", "u1", "Fr1", "h2", "ssd_over_d", "vacuum_length")
+CASES = {f"{scheme}-dx{dx:g}": {"solver": "continuum", "config": {
+    "dx": dx * 1e-3, "scheme": scheme, "limiter": "minmod", "fidelity": "auto", "threads": SA.THREADS}}
+    for dx in GRIDS_MM for scheme in SCHEMES}
+
+
+def run_missing(timeout_s: float) -> None:
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    for case_id in CASES:
+        path = RESULTS / f"{case_id}.json"
+        if path.exists():
+            continue
+        print(f"running {case_id} ...", flush=True)
+        out = subprocess.run([sys.executable, __file__, "--case", case_id], check=True,
+                             capture_output=True, text=True, timeout=timeout_s).stdout
+        result = json.loads(out.strip().splitlines()[-1])
+        path.write_text(json.dumps(result))
+        print(f"  {result['cpu_s']:.1f} s CPU", flush=True)
+
+
+def load() -> dict[str, dict]:
+    return {c: json.loads((RESULTS / f"{c}.json").read_text()) for c in CASES
+            if (RESULTS / f"{c}.json").exists()}
+
+
+def section(results: dict[str, dict]) -> list[str]:
+    ref = results.get(REFERENCE)
+    lines = [
+        "## Scheme (continuum): kp-rk2 against muscl-hancock",
+        "",
+        "`python benchmarks/scheme_study.py`: the paper scene, 1.3 s, minmod, fidelity auto, one "
+        "thread, each case in its own process (the measurement of the study above). Errors are "
+        f"against `{REFERENCE}` (the finest kp-rk2 run): relative for h1, u1, Fr1, h2 and the vacuum "
+        "length (steady means over 0.9-1.0 s), absolute for SSD/D, RMS over the mean for the V_pa "
+        "history; 'vs kp-rk2' is the difference to kp-rk2 at the same dx. Load average (1 min) "
+        "before / after each case is given: the machine was shared.",
+        "",
+        "| case | steps | CPU s | wall s | load | h1 mm | u1 m/s | Fr1 | h2 mm | SSD/D | vacuum mm "
+        "| err h2 | err SSD/D | err vacuum | err V_pa(t) | vs kp-rk2: h2 | SSD/D | largest of h1, u1, Fr1, h2 |",
+        "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for case_id, r in results.items():
+        s = SA.steady(r)
+        err = SA.errors_against(r, ref) if ref and case_id != REFERENCE else {}
+        ssd_err = abs(s["ssd_over_d"] - SA.steady(ref)["ssd_over_d"]) if err else math.nan
+        twin = results.get(case_id.replace("muscl-hancock", "kp-rk2"))
+        if twin is not None and twin is not r:
+            t = SA.steady(twin)
+            vs = (SA.rel_err(s["h2"], t["h2"]), abs(s["ssd_over_d"] - t["ssd_over_d"]),
+                  max(SA.rel_err(s[q], t[q]) for q in ("h1", "u1", "Fr1", "h2")))
+        else:
+            vs = (math.nan, math.nan, math.nan)
+        load = f"{r['load_average_before'][0]:.1f} / {r['load_average_after'][0]:.1f}"
+        lines.append(
+            f"| {case_id} | {r['steps']} | {SA._seconds(r['cpu_s'])} | {SA._seconds(r['wall_s'])} | {load} "
+            f"| {s['h1'] * 1e3:.2f} | {s['u1']:.3f} | {s['Fr1']:.2f} | {s['h2'] * 1e3:.1f} "
+            f"| {s['ssd_over_d']:.3f} | {s['vacuum_length'] * 1e3:.1f} | {SA._pct(err.get('h2', math.nan))} "
+            f"| {SA._fmt(ssd_err, 2)} | {SA._pct(err.get('vacuum_length', math.nan))} "
+            f"| {SA._pct(err.get('V_pa_history', math.nan))} | {SA._pct(vs[0])} | {SA._fmt(vs[1], 2)} "
+            f"| {SA._pct(vs[2])} |")
+    figure = pareto_plot(results)
+    if figure:
+        lines += ["", f"![scheme Pareto front](figures/{figure.name})"]
+    return lines
+
+
+def pareto_plot(results: dict[str, dict]) -> Path | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ref = results.get(REFERENCE)
+    if ref is None:
+        return None
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for scheme, marker, colour in (("kp-rk2", "o", "tab:blue"), ("muscl-hancock", "s", "tab:green")):
+        pts = [(r["cpu_s"], SA.headline(SA.errors_against(r, ref)), c) for c, r in results.items()
+               if c.startswith(scheme) and c != REFERENCE]
+        ax.plot([p[0] for p in pts], [max(p[1], 1e-4) for p in pts], marker=marker, color=colour,
+                label=scheme)
+        for cpu, e, name in pts:
+            ax.annotate(name.split("-")[-1], (cpu, max(e, 1e-4)), fontsize=7, xytext=(3, 2),
+                        textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("CPU time for 1.3 simulated s, one thread, s")
+    ax.set_ylabel(f"largest relative error of h1, u1, Fr1, h2, V_pa(t) vs {REFERENCE}")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    path = SA.FIGURES / "scheme_pareto.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def write_section(lines: list[str], extra: str) -> None:
+    text = SA.DOC.read_text()
+    block = "\n".join([MARK_START, *lines, "", extra.strip(), MARK_END]) if extra.strip() else \
+        "\n".join([MARK_START, *lines, MARK_END])
+    if MARK_START in text:
+        head, rest = text.split(MARK_START, 1)
+        text = head + block + rest.split(MARK_END, 1)[1]
+    else:
+        text = text.replace("\n## Pareto front", f"\n{block}\n\n## Pareto front", 1)
+    SA.DOC.write_text(text)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--report-only", action="store_true")
+    parser.add_argument("--timeout", type=float, default=1800.0, help="per case, s")
+    parser.add_argument("--notes", default="", help="Markdown file appended to the section")
+    parser.add_argument("--case", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.case:
+        SA.CASES[args.case] = CASES[args.case]
+        print(json.dumps(SA.run_case(args.case)))
+        return
+    if not args.report_only:
+        run_missing(args.timeout)
+    lines = section(load())
+    print("\n".join(lines))
+    write_section(lines, Path(args.notes).read_text() if args.notes else "")
+
+
+if __name__ == "__main__":
+    main()
