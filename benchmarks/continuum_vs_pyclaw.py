@@ -169,7 +169,7 @@ def table(best: dict, args, loads: list[str]) -> list[str]:
         if pyclaw:
             ratio_wall = f"{pyclaw[1] / wall:.2f}x"
             ratio_cpu = f"{pyclaw[2] / cpu:.2f}x"
-            gap = f"{profile_gap(result, pyclaw[0]):.2%}"
+            gap = f"{profile_gap(result, pyclaw[0]):.1e}"
         else:
             ratio_wall = ratio_cpu = gap = "n/a"
         lines.append(f"| {name} | {threads} | {result['steps']} | {rate / 1e6:.2f} M | {wall:.2f} | {cpu:.2f} "

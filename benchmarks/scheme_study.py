@@ -27,7 +27,8 @@ import speed_accuracy as SA
 RESULTS = SA.ROOT / "benchmarks" / "results" / "scheme_study"
 SCHEMES = ("kp-rk2", "muscl-hancock")
 GRIDS_MM = (4.0, 2.0, 1.0, 0.5)
-REFERENCE = "kp-rk2-dx0.5"
+REFERENCES = ("kp-rk2-dx0.5", "kp-rk2-dx1")
+"""The error reference: the finest kp-rk2 run that has finished."""
 MARK_START, MARK_END = "<!-- scheme-axis:start -->", "<!-- scheme-axis:end -->"
 COMPARED = ("h1", "u1", "Fr1", "h2", "ssd_over_d", "vacuum_length")
 CASES = {f"{scheme}-dx{dx:g}": {"solver": "continuum", "config": {
@@ -54,14 +55,19 @@ def load() -> dict[str, dict]:
             if (RESULTS / f"{c}.json").exists()}
 
 
+def reference(results: dict[str, dict]) -> str | None:
+    return next((c for c in REFERENCES if c in results), None)
+
+
 def section(results: dict[str, dict]) -> list[str]:
-    ref = results.get(REFERENCE)
+    ref_id = reference(results)
+    ref = results.get(ref_id)
     lines = [
         "## Scheme (continuum): kp-rk2 against muscl-hancock",
         "",
         "`python benchmarks/scheme_study.py`: the paper scene, 1.3 s, minmod, fidelity auto, one "
         "thread, each case in its own process (the measurement of the study above). Errors are "
-        f"against `{REFERENCE}` (the finest kp-rk2 run): relative for h1, u1, Fr1, h2 and the vacuum "
+        f"against `{ref_id}` (the finest kp-rk2 run): relative for h1, u1, Fr1, h2 and the vacuum "
         "length (steady means over 0.9-1.0 s), absolute for SSD/D, RMS over the mean for the V_pa "
         "history; 'vs kp-rk2' is the difference to kp-rk2 at the same dx. Load average (1 min) "
         "before / after each case is given: the machine was shared.",
@@ -72,7 +78,7 @@ def section(results: dict[str, dict]) -> list[str]:
     ]
     for case_id, r in results.items():
         s = SA.steady(r)
-        err = SA.errors_against(r, ref) if ref and case_id != REFERENCE else {}
+        err = SA.errors_against(r, ref) if ref and case_id != ref_id else {}
         ssd_err = abs(s["ssd_over_d"] - SA.steady(ref)["ssd_over_d"]) if err else math.nan
         twin = results.get(case_id.replace("muscl-hancock", "kp-rk2"))
         if twin is not None and twin is not r:
@@ -101,13 +107,14 @@ def pareto_plot(results: dict[str, dict]) -> Path | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ref = results.get(REFERENCE)
-    if ref is None:
+    ref_id = reference(results)
+    if ref_id is None:
         return None
+    ref = results[ref_id]
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     for scheme, marker, colour in (("kp-rk2", "o", "tab:blue"), ("muscl-hancock", "s", "tab:green")):
         pts = [(r["cpu_s"], SA.headline(SA.errors_against(r, ref)), c) for c, r in results.items()
-               if c.startswith(scheme) and c != REFERENCE]
+               if c.startswith(scheme) and c != ref_id]
         ax.plot([p[0] for p in pts], [max(p[1], 1e-4) for p in pts], marker=marker, color=colour,
                 label=scheme)
         for cpu, e, name in pts:
@@ -116,7 +123,7 @@ def pareto_plot(results: dict[str, dict]) -> Path | None:
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("CPU time for 1.3 simulated s, one thread, s")
-    ax.set_ylabel(f"largest relative error of h1, u1, Fr1, h2, V_pa(t) vs {REFERENCE}")
+    ax.set_ylabel(f"largest relative error of h1, u1, Fr1, h2, V_pa(t) vs {ref_id}")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()

@@ -24,10 +24,12 @@ class ContinuumConfig(BaseModel):
 
     dx: Annotated[float, Field(gt=0.0, le=0.05)] = 1.0e-3
     """Grid spacing (both directions), m, in (0, 0.05]."""
-    scheme: Literal["kp-rk2", "muscl-hancock"] = "kp-rk2"
-    """Time and space discretisation: kp-rk2 (Kurganov-Petrova central-upwind fluxes, two
-    SSP-RK2 stages per step) or muscl-hancock (one MUSCL-Hancock predictor-corrector stage
-    with HLL fluxes per step, at twice the Courant number)."""
+    scheme: Literal["kp-rk2", "muscl-hancock"] = "muscl-hancock"
+    """Time and space discretisation: muscl-hancock (the default: one MUSCL-Hancock
+    predictor-corrector stage with HLL fluxes per step at Courant number 0.9; the paper
+    scene's diagnostics of kp-rk2 within 0.1 % at dx = 1 mm for a third of its CPU time,
+    docs/speed-accuracy.md) or kp-rk2 (Kurganov-Petrova central-upwind fluxes, two SSP-RK2
+    stages per step at 0.45)."""
     cfl: Annotated[float, Field(gt=0.0, le=1.0)] | None = None
     """Courant number: dt = cfl / (max|a_x|/dx + max|a_y|/dy); None: the scheme's default
     (0.45 for kp-rk2, 0.9 for muscl-hancock); at most 0.5 for kp-rk2 (positivity), 1 for

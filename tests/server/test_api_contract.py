@@ -84,7 +84,7 @@ def detail_text(response) -> str:
         ({"scene": TINY_SCENE | {"t_end": "NaN"}}, "t_end"),
         ({"scene": TINY_SCENE | {"obs_dx": 2e-4}}, "max_cells"),
         ({"scene": TINY_SCENE, "config": {"dx": 1e-5}}, "max_cells"),
-        ({"scene": TINY_SCENE, "config": {"dx": 0.002, "cfl": 0.9}}, "cfl"),
+        ({"scene": TINY_SCENE, "config": {"dx": 0.002, "cfl": 1.5}}, "cfl"),
         ({"scene": TINY_SCENE, "config": {"grid": "fine"}}, "grid"),
         ({"scene": TINY_SCENE | {"t_end": 5.0, "output_interval": 0.1}}, "max_t_end"),
         ({"scene": TINY_SCENE | {"obstacles": [{"center": [9.0, 0.02]}]}}, "obstacles"),

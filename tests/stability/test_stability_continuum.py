@@ -215,8 +215,8 @@ def test_mu_ib_with_a_step_change(ib1, ib2, scheme):
 @pytest.mark.parametrize("kind, config, field", [
     ("continuum", {"dx": 0.0}, "dx"),
     ("continuum", {"dx": 0.06}, "dx"),
-    ("continuum", {"cfl": 0.6}, "cfl"),
-    ("continuum", {"scheme": "muscl-hancock", "cfl": 1.2}, "cfl"),
+    ("continuum", {"scheme": "kp-rk2", "cfl": 0.6}, "cfl"),
+    ("continuum", {"cfl": 1.2}, "cfl"),
     ("continuum", {"scheme": "upwind"}, "scheme"),
     ("dem", {"dt_fraction": 0.51}, "dt_fraction"),
     ("dem", {"particle_scale": 0.5}, "particle_scale"),
