@@ -123,7 +123,7 @@ def pareto_plot(results: dict[str, dict]) -> Path | None:
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("CPU time for 1.3 simulated s, one thread, s")
-    ax.set_ylabel(f"largest relative error of h1, u1, Fr1, h2, V_pa(t) vs {ref_id}")
+    ax.set_ylabel(f"largest rel. error (h1, u1, Fr1, h2, V_pa) vs {ref_id}")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()

@@ -4,8 +4,9 @@
 parameter space on purpose, one sweep at a time from the paper's setting, and tabulates
 for every point whether the run stayed sane or stopped with a clear error:
 
-* continuum, on a 120 x 60 mm chute with a 14 mm cylinder (dx = 2 mm unless swept), the
-  inlet on for 0.2 s and then off, run out to complete rest or 2 s (below the friction
+* continuum (every sweep with both schemes, muscl-hancock and kp-rk2, the obstacle
+  placements also with cut cells), on a 120 x 60 mm chute with a 14 mm cylinder (dx = 2 mm
+  unless swept), the inlet on for 0.2 s and then off, run out to complete rest or 2 s (below the friction
   angle, until the deceleration must have stopped it): inclination 0-85 deg,
   inlet thickness 1-50 mm x speed 0.1-5 m/s (inflow Froude numbers 0.1-50), basal
   friction angle 0-40 deg, dx 0.25-5 mm, mu(I_b) with I_b1 = I_b2 (a step change),
@@ -104,16 +105,17 @@ def stopping_time(scene: Scene) -> float | None:
     return INLET_OPEN + 1.5 * speed_bound(scene) / decel
 
 
-def continuum_point(params: dict[str, object], scene: Scene, dx: float = 2e-3) -> Outcome:
+def continuum_point(params: dict[str, object], scene: Scene, dx: float = 2e-3,
+                    numerics: dict | None = None) -> Outcome:
     """Run ``scene`` frame by frame to rest or T_MAX (longer when it must stop), checking the
-    invariants at each frame."""
+    invariants at each frame; ``numerics``: continuum config entries (scheme, obstacles)."""
     out = Outcome(params)
     t_stop = stopping_time(scene)
     t_max = T_MAX if t_stop is None else max(T_MAX, t_stop)
     bound = speed_bound(scene)
     start = time.process_time()
     try:
-        solver = make_solver("continuum", scene, {"dx": dx, "threads": 1})
+        solver = make_solver("continuum", scene, {**(numerics or {}), "dx": dx, "threads": 1})
         worst_balance = peak_speed = 0.0
         t_rest = None
         while solver.t < t_max - 1e-9:
@@ -151,11 +153,28 @@ def _fail(out: Outcome, why: str) -> Outcome:
     return out
 
 
+SCHEMES = {"muscl-hancock": {"scheme": "muscl-hancock"}, "kp-rk2": {"scheme": "kp-rk2"}}
+"""The continuum discretisations swept (every sweep runs for each)."""
+CUT_CELLS = {"scheme": "muscl-hancock", "obstacles": "cut-cell"}
+
+
 def continuum_sweeps() -> dict[str, list[tuple[dict, Callable[[], Outcome]]]]:
-    """Sweep name -> points (parameters, a thunk that runs the point)."""
+    """Sweep name -> points (parameters, a thunk that runs the point), for each scheme, and the
+    obstacle placements with cut cells too."""
+    sweeps = {}
+    for scheme, numerics in SCHEMES.items():
+        for name, points in _continuum_sweeps(numerics).items():
+            sweeps[f"continuum {scheme}: {name}"] = points
+    for name, points in _continuum_sweeps(CUT_CELLS).items():
+        if name.startswith("obstacle placement"):
+            sweeps[f"continuum muscl-hancock, cut cells: {name}"] = points
+    return sweeps
+
+
+def _continuum_sweeps(numerics: dict) -> dict[str, list[tuple[dict, Callable[[], Outcome]]]]:
     def point(params, **update):
         dx = update.pop("dx", 2e-3)
-        return params, lambda: continuum_point(params, small_scene(obs_dx=dx, **update), dx)
+        return params, lambda: continuum_point(params, small_scene(obs_dx=dx, **update), dx, numerics)
 
     g_n = 9.80 * math.cos(math.radians(40.0))
     sweeps = {
@@ -303,7 +322,7 @@ def table(outcomes: list[Outcome]) -> list[str]:
     return lines
 
 
-def write_report(results: dict[str, list[Outcome]], started: str) -> None:
+def write_report(results: dict[str, list[Outcome]], started: str, path: Path = DOC) -> None:
     every = [o for outcomes in results.values() for o in outcomes]
     failed = [o for o in every if o.verdict.startswith("FAIL")]
     errors = [o for o in every if o.verdict.startswith(("error", "refused"))]
@@ -319,14 +338,15 @@ def write_report(results: dict[str, list[Outcome]], started: str) -> None:
              "extreme, not a crash.", ""]
     for name, outcomes in results.items():
         lines += [f"## {name}", "", *table(outcomes), ""]
-    DOC.write_text("\n".join(lines))
-    print(f"wrote {DOC.relative_to(ROOT)}: {len(every)} points, {len(errors)} errors, {len(failed)} failed")
+    path.write_text("\n".join(lines))
+    print(f"wrote {path}: {len(every)} points, {len(errors)} errors, {len(failed)} failed")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sweeps", default="", help="comma-separated words; run only the sweeps "
                                                      "whose names contain one (default all)")
+    parser.add_argument("--report", type=Path, default=DOC, help="where the report goes")
     args = parser.parse_args()
     started = datetime.now(UTC).isoformat(timespec="seconds")
     sweeps = {**continuum_sweeps(), **dem_sweeps()}
@@ -343,8 +363,9 @@ def main() -> None:
                     results[name].append(run())
                 except ValidationError as err:
                     results[name].append(Outcome(params, f"refused: {err.errors()[0]['msg']}"))
+                tqdm.write(f"{name} {params}: {results[name][-1].verdict}")
                 bar.update()
-    write_report(results, started)
+    write_report(results, started, args.report)
 
 
 if __name__ == "__main__":
