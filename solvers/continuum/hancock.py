@@ -116,8 +116,8 @@ def predict_faces(h, u, v, solid, inlet_rows, lo, hi, theta, g_n, g_x, h_dry, dt
 
 
 @njit(cache=True, parallel=True)
-def face_fluxes(faces, solid, rest, lo, hi, copied, g_n, use_y, ap_x, ap_y, cut, fx, fy, speed_x,
-                speed_y):
+def face_fluxes(faces, solid, rest, lo, hi, copied, inlet_rows, g_n, use_y, ap_x, ap_y, cut, fx, fy,
+                speed_x, speed_y):
     """HLL fluxes through the x-faces and (``use_y``) y-faces of the active cells, times the
     faces' open fractions ``ap_x`` / ``ap_y`` when ``cut`` (cut cells).
 
@@ -125,8 +125,11 @@ def face_fluxes(faces, solid, rest, lo, hi, copied, g_n, use_y, ap_x, ap_y, cut,
     (``fy[:, j, i]``) rows j - 1 and j; a solid cell on one side makes the face a slip
     wall (mirror state, zero mass flux), faces between two cells at rest are locked (see
     :mod:`solvers.continuum.kernels`), and the faces between computed and held cells are
-    walls (except the west end of a ``copied`` row). ``speed_x`` / ``speed_y`` receive the
-    largest wave speed per row / face row, m/s.
+    walls (except the west end of a ``copied`` row); the west border of a row without inflow
+    (``inlet_rows`` False: the closed gate) is a slip wall like an obstacle's face, since the
+    half-step predictor does not keep its mirrored ghost cells a mirror (the slope gravity
+    acts on both the same way). ``speed_x`` / ``speed_y`` receive the largest wave speed per
+    row / face row, m/s.
     """
     ny_tot, nx_tot = solid.shape
     for j in prange(GHOST, ny_tot - GHOST):
@@ -135,7 +138,8 @@ def face_fluxes(faces, solid, rest, lo, hi, copied, g_n, use_y, ap_x, ap_y, cut,
             west = lo[j] if lo[j] > GHOST and not copied[j] else -1
             east = hi[j] + 1 if hi[j] < nx_tot - GHOST - 1 else -1
             for i in range(lo[j], hi[j] + 2):
-                a, b, c, s = _pair_flux(solid[j, i - 1], solid[j, i], rest[j, i - 1] and rest[j, i],
+                wall_w = solid[j, i - 1] or (i == GHOST and not inlet_rows[j])
+                a, b, c, s = _pair_flux(wall_w, solid[j, i], rest[j, i - 1] and rest[j, i],
                                         faces[3, j, i - 1], faces[4, j, i - 1], faces[5, j, i - 1],
                                         faces[0, j, i], faces[1, j, i], faces[2, j, i], g_n)
                 if i == west or i == east:

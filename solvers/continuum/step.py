@@ -100,8 +100,8 @@ def advance(U, U1, U2, vel, faces, fx, fy, content, share, drain, rest, row_buff
         predict_faces(h, vel[0], vel[1], solid, inlet_rows, lo, hi, theta, g_n, g_x, h_dry, dt, dx, dy, use_y,
                       law, law_params, faces)
         cut = iparams[P.CUT] != 0
-        face_fluxes(faces, solid, rest, lo, hi, copied, g_n, use_y, ap_x, ap_y, cut, fx, fy,
-                    speed_x, speed_y)
+        face_fluxes(faces, solid, rest, lo, hi, copied, inlet_rows, g_n, use_y, ap_x, ap_y, cut,
+                    fx, fy, speed_x, speed_y)
         if drain_fractions(h, fx, fy, lo, hi, solid, alpha, cut, dt, dx, dy, use_y, drain) > 0:
             limit_draining(fx, fy, lo, hi, drain, use_y)
         U2[:] = U

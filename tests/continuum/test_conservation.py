@@ -133,3 +133,17 @@ def test_a_drained_film_thinner_than_h_dry_is_held_and_not_computed(scheme):
     assert abs(d_auto["mass_balance"]) <= 1e-12 * d_auto["mass_in"]
     np.testing.assert_allclose(auto._full_fields()[0], full._full_fields()[0], rtol=0, atol=1e-9)
     assert d_auto["mass"] == pytest.approx(d_full["mass"], rel=1e-6)
+
+
+def test_no_mass_enters_through_the_closed_gate(scheme):
+    """Once the inlet is off, x_min is a slip wall: the inflow stops exactly (a run-out on a
+    gentle chute keeps material against the gate)."""
+    chute = Chute(inclination_deg=5.0, x_min=0.15, x_max=0.27, y_min=0.0, y_max=0.04)
+    scene = small_scene(chute=chute, obstacles=[], inlet_schedule=[InletSwitch(t=0.05, on=False)])
+    solver = make_solver("continuum", scene, {**scheme, "dx": 2e-3})
+    solver.step(0.05)
+    closed = solver.diagnostics()["mass_in"]
+    assert closed > 0
+    solver.step(0.1)
+    d = solver.diagnostics()
+    assert d["mass_in"] == closed and abs(d["mass_balance"]) <= 1e-12 * closed
