@@ -88,8 +88,9 @@ def pyclaw_missing(python: str) -> str | None:
         return "gfortran is not installed (apt-get install gfortran)"
     if not Path(python).exists():
         return f"{python} does not exist (python3 -m venv /work/bench-clawpack && pip install clawpack)"
-    probe = subprocess.run([python, "-c", "import clawpack.pyclaw, clawpack.riemann.sw_aug_2D"],
-                           capture_output=True, text=True)
+    with tempfile.TemporaryDirectory() as scratch:  # importing PyClaw writes a log file there
+        probe = subprocess.run([python, "-c", "import clawpack.pyclaw, clawpack.riemann.sw_aug_2D"],
+                               capture_output=True, text=True, cwd=scratch)
     if probe.returncode:
         return f"{python} cannot import clawpack's PyClaw and sw_aug_2D: {probe.stderr.strip()[-200:]}"
     return None
