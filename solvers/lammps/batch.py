@@ -21,8 +21,9 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
+from ..presets import load_scene
 from ..runfile import RunWriter
-from ..scene import Scene, load_scene
+from ..scene import Scene
 from .config import LammpsConfig
 from .particles import GatheredParticles
 from .process import DUMP_COLUMNS, dump_command, read_dump
