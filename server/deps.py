@@ -26,7 +26,6 @@ __all__ = [
     "ServicesDep",
     "documented_body",
     "json_body",
-    "strict_body",
     "unprocessable",
 ]
 
@@ -97,21 +96,6 @@ def documented_body(model: type[BaseModel]) -> dict[str, Any]:
     REQUEST_BODIES[model.__name__] = model
     schema = {"$ref": f"#/components/schemas/{model.__name__}-Input"}
     return {"requestBody": {"required": True, "content": {"application/json": {"schema": schema}}}}
-
-
-def strict_body(model: type[BaseModel]) -> Any:
-    """A dependency validating the raw JSON body against ``model`` in strict mode (for routes
-    that also take the body as a FastAPI body parameter)."""
-
-    async def check(request: Request) -> None:
-        body = await request.body()
-        try:
-            await run_in_threadpool(model.model_validate_json, body, strict=True)
-        except ValidationError as exc:
-            raise RequestValidationError(_body_errors(exc.errors(include_url=False, include_context=False,
-                                                                 include_input=False))) from None
-
-    return Depends(check)
 
 
 def _body_errors(errors: list[dict[str, Any]], *prefix: str | int) -> list[dict[str, Any]]:

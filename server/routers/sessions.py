@@ -8,7 +8,7 @@ from fastapi import APIRouter, Depends, Header, HTTPException, Path, Response, s
 
 from solvers.overrides import SceneOverrideError, override_scene
 
-from ..deps import ERROR_RESPONSES, ID_PATTERN, ServicesDep, strict_body, unprocessable
+from ..deps import ERROR_RESPONSES, ID_PATTERN, ServicesDep, documented_body, json_body, unprocessable
 from ..limits import check_run_limits
 from ..schemas import (
     RequestError,
@@ -47,9 +47,9 @@ SessionDep = Annotated[Session, Depends(get_session)]
     "",
     status_code=status.HTTP_201_CREATED,
     response_model=SessionInfo,
-    dependencies=[strict_body(SessionCreate)],
+    openapi_extra=documented_body(SessionCreate),
 )
-def create_session(body: SessionCreate, services: ServicesDep) -> SessionInfo:
+def create_session(body: json_body(SessionCreate), services: ServicesDep) -> SessionInfo:
     """``gymnasium.make(env_id, **kwargs)``; answers with the session id and the spaces.
 
     The env's solver passes the same limit checks as a job (422 naming the limit)."""
@@ -72,8 +72,8 @@ def get_session_info(session: SessionDep, services: ServicesDep) -> SessionInfo:
     return SessionInfo(**services.sessions.describe(session))
 
 
-@router.post("/{session_id}/reset", response_model=ResetResponse, dependencies=[strict_body(ResetRequest)])
-def reset_session(body: ResetRequest, session: SessionDep, services: ServicesDep) -> ResetResponse:
+@router.post("/{session_id}/reset", response_model=ResetResponse, openapi_extra=documented_body(ResetRequest))
+def reset_session(body: json_body(ResetRequest), session: SessionDep, services: ServicesDep) -> ResetResponse:
     """``env.reset(seed=, options=)``: the first observation and info; the episode's scene
     (``options`` override its fields) passes the same limit checks as a job."""
     env = session.env.unwrapped
@@ -90,9 +90,9 @@ def reset_session(body: ResetRequest, session: SessionDep, services: ServicesDep
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"reset failed: {exc}") from None
 
 
-@router.post("/{session_id}/step", response_model=StepResponse, dependencies=[strict_body(StepRequest)])
+@router.post("/{session_id}/step", response_model=StepResponse, openapi_extra=documented_body(StepRequest))
 def step_session(
-    body: StepRequest,
+    body: json_body(StepRequest),
     session: SessionDep,
     services: ServicesDep,
     idempotency_key: Annotated[

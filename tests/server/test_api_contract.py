@@ -228,7 +228,7 @@ def test_openapi_names_presets_env_ids_and_stream_events(api):
     schemas = document["components"]["schemas"]
     preset = schemas["JobRequest-Input"]["properties"]["preset"]["anyOf"][0]
     assert set(preset["enum"]) >= {"paper-2022", "paper-2022-no-obstacle"}
-    assert "granflow/Chute-v0" in schemas["SessionCreate"]["properties"]["env_id"]["enum"]
+    assert "granflow/Chute-v0" in schemas["SessionCreate-Input"]["properties"]["env_id"]["enum"]
     assert "ssd_over_d" in schemas["SweepRequest-Input"]["properties"]["objective"]["enum"]
     assert {"FrameEvent", "StreamEnd", "NDJSONEnd"} <= set(schemas)
     stream = document["paths"]["/v1/jobs/{job_id}/stream"]["get"]["responses"]["200"]["content"]
@@ -253,11 +253,11 @@ def test_absurd_chute_extent_names_the_field_and_range(api):
 @pytest.mark.parametrize(("solver", "config"), [("continuum", {"dx": 0.004}), ("dem", {"particle_scale": 3.0})])
 def test_job_spec_config_is_the_solvers_config_model_and_survives_storage(solver, config):
     from server.schemas import JobRequest, JobSpec
-    from solvers import config_model
+    from solvers import SOLVER_KINDS, config_model
 
     spec = JobRequest(preset="paper-2022", solver=solver, config=config).resolve()
     assert type(spec.config) is config_model(solver) and spec.config.model_dump(include=set(config)) == config
     stored = JobSpec.model_validate_json(spec.model_dump_json())
     assert stored == spec and type(stored.config) is config_model(solver)
     schema = JobSpec.model_json_schema()["properties"]["config"]
-    assert {ref["$ref"].rsplit("/", 1)[1] for ref in schema["oneOf"]} == {"ContinuumConfig", "DEMConfig"}
+    assert {ref["$ref"].rsplit("/", 1)[1] for ref in schema["oneOf"]} == {config_model(k).__name__ for k in SOLVER_KINDS}

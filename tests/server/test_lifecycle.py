@@ -27,13 +27,15 @@ from server.schemas import JobRequest
 from server.store import JobStore
 from server.workers import Backend
 
-LONG_SCENE = TINY_SCENE | {"t_end": 5.0, "output_interval": 0.01}
+LONG_SCENE = TINY_SCENE | {"t_end": 20.0, "output_interval": 0.01}
+LONG_CONFIG = {"dx": 0.0005}
+"""A job that runs for minutes (until the test cancels it), whatever the machine's speed."""
 
 
 def test_a_second_server_on_the_same_data_dir_is_refused_and_the_first_runs_on(tmp_path):
     data = tmp_path / "data"
     with serve(data, workers=1) as first, Client(first.url) as client:
-        job_id = client.submit(LONG_SCENE, config=TINY_CONFIG).id
+        job_id = client.submit(LONG_SCENE, config=LONG_CONFIG).id
         wait_until(lambda: client.status(job_id).frames >= 2, 120, what="2 frames")
         second = subprocess.run(
             [sys.executable, "-m", "clients.cli", "serve", "--port", str(free_port()), "--data-dir", str(data)],
