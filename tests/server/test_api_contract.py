@@ -260,4 +260,5 @@ def test_job_spec_config_is_the_solvers_config_model_and_survives_storage(solver
     stored = JobSpec.model_validate_json(spec.model_dump_json())
     assert stored == spec and type(stored.config) is config_model(solver)
     schema = JobSpec.model_json_schema()["properties"]["config"]
-    assert {ref["$ref"].rsplit("/", 1)[1] for ref in schema["oneOf"]} == {config_model(k).__name__ for k in SOLVER_KINDS}
+    models = {ref["$ref"].rsplit("/", 1)[1] for ref in schema["oneOf"]}
+    assert models == {config_model(k).__name__ for k in SOLVER_KINDS}
