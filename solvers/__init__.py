@@ -26,6 +26,11 @@ from .scene import (
     Scene,
     load_scene,
 )
+from .threading_layer import use_fork_safe_layer
+
+# TBB instead of GNU OpenMP, so that processes forked after a parallel kernel ran (e.g.
+# gymnasium's async vector envs) can run kernels too; see solvers/threading_layer.py.
+use_fork_safe_layer()
 
 __all__ = [
     "PRESETS",
