@@ -1,0 +1,93 @@
+"""How fast and how thick a scene's flow can get: estimates from the depth-averaged balances.
+
+These are the scales of a scene's fields (e.g. the bounds of an env observation): close
+to what a flow reaches, not a guarantee. A value beyond them is possible (a deposit
+piling up on a slope below the friction angle, flow focused between obstacles) and is
+for the caller to count, never to hide.
+
+* Speed: a source of material (the inlet, or an initial block) of thickness h and speed
+  u starts at most at u + 2 sqrt(g cos(zeta) h) (the front of a collapsing layer, the
+  dam-break solution); down the chute length L the net downslope acceleration
+  g (sin(zeta) - mu_min cos(zeta)), with the least friction coefficient mu_min of the
+  scene's basal law, adds at most 2 g (sin(zeta) - mu_min cos(zeta)) L to u^2.
+* Thickness: that fastest flow, thinned to h1 = q / u1 by mass conservation (q the
+  source's volume flux per unit width, h u plus the dam-break flux (8/27) h sqrt(g
+  cos(zeta) h) of a collapsing layer), jumps in the bow shock of an obstacle to
+  h2 = h1 (sqrt(1 + 8 Fr1^2) - 1) / 2 (Rankine-Hugoniot, Fr1 = u1 / sqrt(g cos(zeta)
+  h1)) and rises further by the head u2^2 / (2 g cos(zeta)) where it stagnates against
+  the obstacle; no source is thinner than itself.
+
+Both carry the factor ``BOUND_MARGIN``. paper-2022 on the default continuum solver
+reaches |u| = 2.30 m/s and h = 86 mm (2 mm observation cells); its bounds are 3.03 m/s
+and 135 mm.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .scene import CoulombFriction, MuIbFriction, PouliquenFriction, Scene
+
+__all__ = ["BOUND_MARGIN", "least_friction", "speed_bound", "thickness_bound"]
+
+BOUND_MARGIN = 1.25
+"""Factor between the estimates and the bounds returned."""
+
+
+DAM_BREAK_FLUX = 8.0 / 27.0
+"""Largest volume flux of a collapsing layer of thickness h, in units of h sqrt(g cos(zeta) h)
+(Ritter's dam-break solution at the dam site)."""
+
+
+def least_friction(friction: CoulombFriction | MuIbFriction | PouliquenFriction) -> float:
+    """Least basal friction coefficient the law gives at any thickness and speed."""
+    if isinstance(friction, CoulombFriction):
+        return friction.mu
+    if isinstance(friction, MuIbFriction):
+        return min(friction.mu1, friction.mu2)
+    return math.tan(math.radians(min(friction.delta1_deg, friction.delta2_deg)))
+
+
+def _sources(scene: Scene) -> list[tuple[float, float]]:
+    """(thickness m, speed m/s) of every source of material: the inlet and initial blocks."""
+    inlet = scene.inlet
+    return [(inlet.h0, math.hypot(inlet.u0, inlet.v0))] + [
+        (block.h, math.hypot(block.u, block.v)) for block in scene.initial]
+
+
+def _start_speed(h: float, speed: float, g_normal: float) -> float:
+    """Largest speed a source of thickness h (m) moving at ``speed`` (m/s) sets off with."""
+    return speed + 2.0 * math.sqrt(g_normal * h)
+
+
+def _fastest(scene: Scene, start: float) -> float:
+    """Speed (m/s) a flow starting at ``start`` m/s reaches at the end of the chute."""
+    c = scene.chute
+    accel = c.g * (math.sin(c.zeta) - least_friction(scene.friction) * math.cos(c.zeta))
+    return math.sqrt(start**2 + 2.0 * max(accel, 0.0) * c.length)
+
+
+def speed_bound(scene: Scene) -> float:
+    """Largest depth-averaged speed of the scene's flow, m/s (times ``BOUND_MARGIN``)."""
+    g_normal = scene.chute.g * math.cos(scene.chute.zeta)
+    start = max(_start_speed(h, speed, g_normal) for h, speed in _sources(scene))
+    return BOUND_MARGIN * _fastest(scene, start)
+
+
+def _stagnation_thickness(h: float, speed: float, scene: Scene) -> float:
+    """Thickness (m) of a source's flow stagnating behind a bow shock at its fastest."""
+    g_normal = scene.chute.g * math.cos(scene.chute.zeta)
+    start = _start_speed(h, speed, g_normal)
+    flux = h * (speed + DAM_BREAK_FLUX * math.sqrt(g_normal * h))
+    u1 = _fastest(scene, start)
+    h1 = flux / u1
+    froude_sq = u1**2 / (g_normal * h1)
+    h2 = 0.5 * h1 * (math.sqrt(1.0 + 8.0 * froude_sq) - 1.0)
+    u2 = flux / h2
+    return max(h, h2 + u2**2 / (2.0 * g_normal))
+
+
+def thickness_bound(scene: Scene) -> float:
+    """Largest thickness of the scene's flow, m (times ``BOUND_MARGIN``)."""
+    return BOUND_MARGIN * max(_stagnation_thickness(h, speed, scene)
+                              for h, speed in _sources(scene))
