@@ -8,8 +8,10 @@ An env observation is a ``Dict`` of float32 ``Box``es:
   means, so volume and momentum are kept);
 * ``V_pa`` (m/s), shape (1,): the paper's average particle speed.
 
-Bounds are physical estimates (:func:`speed_bound`, :func:`thickness_bound`); a value a
-solver reports beyond them is clipped to the bound and counted, never hidden: the env
+Bounds (``h`` in [0, h_max], ``u`` and ``v`` in [-speed_max, speed_max], ``V_pa`` in
+[0, speed_max]) are the reachable thickness and speed of the scene estimated by
+:mod:`solvers.bounds`, so dividing by them normalises the fields to about [0, 1]; a value
+a solver reports beyond them is clipped to the bound and counted, never hidden: the env
 puts the count in ``info["clipped_cells"]``.
 """
 
@@ -20,45 +22,9 @@ import math
 import numpy as np
 from gymnasium import spaces
 
-from solvers import Observation, Scene, SolverDivergedError
+from solvers import Observation, SolverDivergedError
 
-__all__ = ["ObservationAdapter", "speed_bound", "thickness_bound"]
-
-BOUND_MARGIN = 2.0
-"""Factor between the physical speed estimate and the declared velocity bound."""
-
-
-def _sources(scene: Scene) -> list[tuple[float, float]]:
-    """(thickness m, speed m/s) of every source of material: the inlet and initial blocks."""
-    inlet = scene.inlet
-    return [(inlet.h0, math.hypot(inlet.u0, inlet.v0))] + [
-        (block.h, math.hypot(block.u, block.v)) for block in scene.initial]
-
-
-def speed_bound(scene: Scene) -> float:
-    """Largest depth-averaged speed the scene can produce, m/s (with margin ``BOUND_MARGIN``).
-
-    For the fastest source of material (the inlet, or an initial block): its speed, plus
-    the largest gain of a collapsing layer of its thickness h, 2 sqrt(g cos(zeta) h) (the
-    dam-break front), plus the frictionless free-fall gain over the domain length
-    sqrt(2 g sin(zeta) L); basal friction and shocks only take energy away.
-    """
-    c = scene.chute
-    g_normal = c.g * math.cos(c.zeta)
-    free_fall = math.sqrt(2.0 * c.g * math.sin(c.zeta) * c.length)
-    fastest = max(speed + 2.0 * math.sqrt(g_normal * h) for h, speed in _sources(scene))
-    return BOUND_MARGIN * (fastest + free_fall)
-
-
-def thickness_bound(scene: Scene, speed_max: float) -> float:
-    """Largest thickness, m: the thickest source plus the head speed_max^2 / (2 g cos zeta).
-
-    This is the height a flow reaches when all its kinetic energy is spent piling up in
-    front of an obstacle or a deposit (stagnation).
-    """
-    c = scene.chute
-    thickest = max(h for h, _ in _sources(scene))
-    return thickest + speed_max**2 / (2.0 * c.g * math.cos(c.zeta))
+__all__ = ["ObservationAdapter"]
 
 
 def _divisors(n: int) -> list[int]:

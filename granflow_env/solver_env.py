@@ -1,8 +1,8 @@
 """What both granflow envs share: a solver built from a scene and a config, the observation
-space, per-episode scene overrides, seeding, step info and rendering.
+space, per-episode scene overrides and randomisation, seeding, step info and rendering.
 
 The envs hold no physics: every number comes from a solver made by
-:func:`solvers.make_solver`.
+:func:`solvers.make_solver`, the observation bounds from :mod:`solvers.bounds`.
 """
 
 from __future__ import annotations
@@ -10,46 +10,62 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import gymnasium as gym
 import numpy as np
 from pydantic import BaseModel
 
 from solvers import SOLVER_KINDS, Observation, Scene, Solver, load_scene, make_solver
+from solvers.bounds import speed_bound, thickness_bound
 
-from .observations import ObservationAdapter, speed_bound, thickness_bound
+from .observations import ObservationAdapter
 from .overrides import SceneOverrideError, override_scene
+from .randomization import SceneRandomization
 from .render import render_thickness_map
 
-__all__ = ["SolverEnv"]
+__all__ = ["ActType", "ObsType", "SolverEnv"]
+
+ObsType = dict[str, np.ndarray]
+"""An observation: float32 arrays ``h``, ``u``, ``v`` (ny, nx) and ``V_pa`` (1,)."""
+ActType = TypeVar("ActType")
 
 RENDER_THICKNESS_SCALE = 4.0
 """Top of the render colour scale in units of the inlet thickness h0."""
 
 
-class SolverEnv(gym.Env):
+class SolverEnv(gym.Env[ObsType, ActType], Generic[ActType]):
     """Base of the granflow envs (not registered itself).
 
     Keywords common to both envs:
 
     * ``scene``: a :class:`~solvers.Scene`, a preset name or a scene file;
     * ``solver``: "continuum" or "dem"; ``config``: that solver's config model or a
-      mapping of its fields (None: defaults);
+      mapping of its fields (None: the env's ``default_configs`` entry for the solver,
+      else the solver's own defaults);
     * ``obs_shape``: (ny, nx) to block-average the observation grid onto (None: the
       scene's grid); ``h_max`` (m) and ``speed_max`` (m/s): observation bounds (None: the
-      physical estimates of :mod:`granflow_env.observations` for the scene given here;
-      raise them when ``reset(options=...)`` makes the flow thicker or faster);
-    * ``report_timing``: put the step's wall times (s) in ``info``; they differ from run
-      to run, so Gymnasium's determinism checks need it off;
+      estimates of :mod:`solvers.bounds` for the scene given here, or for the thickest,
+      fastest scene ``randomize`` can draw; raise them when ``reset(options=...)`` makes
+      the flow thicker or faster);
+    * ``randomize``: a :class:`~granflow_env.randomization.SceneRandomization` (or a
+      mapping of its fields): scene quantities drawn anew from the env's seeded generator
+      at every reset (None: the same scene every episode). ``reset(options=...)`` fields
+      apply on top of the drawn ones; ``options={"randomize": {...}}`` replaces the
+      ranges for one episode;
+    * ``report_timing``: put the step's wall times (s) in ``info`` (default off: they
+      differ from run to run, which Gymnasium's determinism checks reject);
     * ``render_mode``: None or "rgb_array".
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
+    default_configs: dict[str, dict[str, Any]] = {}
+    """Config fields per solver kind used when ``config`` is None (empty: the solver's own)."""
 
     def __init__(self, *, scene: Scene | str | Path, solver: str,
                  config: BaseModel | Mapping | None, obs_shape: tuple[int, int] | None,
-                 h_max: float | None, speed_max: float | None, report_timing: bool,
+                 h_max: float | None, speed_max: float | None,
+                 randomize: SceneRandomization | Mapping | None, report_timing: bool,
                  render_mode: str | None):
         if solver not in SOLVER_KINDS:
             raise ValueError(f"solver must be one of {SOLVER_KINDS}, got {solver!r}")
@@ -60,10 +76,16 @@ class SolverEnv(gym.Env):
         self.solver_kind = solver
         self.report_timing = bool(report_timing)
         self.base_scene = self._episode_scene(load_scene(scene))
+        self.randomize = self._randomization(randomize)
+        if config is None:
+            config = self.default_configs.get(solver)
         self._solver: Solver = make_solver(solver, self.base_scene, config)
         self.config = self._solver.config
-        speed_max = speed_bound(self.base_scene) if speed_max is None else float(speed_max)
-        h_max = thickness_bound(self.base_scene, speed_max) if h_max is None else float(h_max)
+        self.extreme_scene = (self.randomize.extreme_scene(self.base_scene) if self.randomize
+                              else self.base_scene)
+        """The thickest, fastest scene the env draws (the base scene without ``randomize``)."""
+        speed_max = speed_bound(self.extreme_scene) if speed_max is None else float(speed_max)
+        h_max = thickness_bound(self.extreme_scene) if h_max is None else float(h_max)
         self._adapter = ObservationAdapter(self.base_scene.obs_shape(), obs_shape, h_max, speed_max)
         self.observation_space = self._adapter.space
         self._obs: Observation = self._solver.observe()
@@ -79,6 +101,19 @@ class SolverEnv(gym.Env):
         """The solver running the current episode."""
         return self._solver
 
+    def _randomization(self, randomize: SceneRandomization | Mapping | None,
+                       ) -> SceneRandomization | None:
+        """``randomize`` as a model checked against the base scene (None: no randomisation)."""
+        if randomize is None:
+            return None
+        try:
+            model = (randomize if isinstance(randomize, SceneRandomization)
+                     else SceneRandomization.model_validate(dict(randomize)))
+            model.check(self.base_scene)
+        except ValueError as err:  # pydantic's ValidationError and the family checks
+            raise SceneOverrideError(f"randomize gives an invalid scene family: {err}") from err
+        return model
+
     def _episode_scene(self, scene: Scene) -> Scene:
         """The scene an episode runs (subclasses adapt it, e.g. clear the inlet schedule)."""
         return scene
@@ -86,7 +121,14 @@ class SolverEnv(gym.Env):
     def _start_episode(self, seed: int | None, options: Mapping[str, Any] | None) -> int:
         """Seed, build the episode's scene and solver, reset it; returns the solver's seed."""
         super().reset(seed=seed)
-        scene = self._episode_scene(override_scene(self.base_scene, options))
+        options = dict(options or {})
+        randomize = self.randomize
+        if "randomize" in options:
+            randomize = self._randomization(options.pop("randomize"))
+        scene = self.base_scene
+        if randomize is not None:
+            scene = override_scene(scene, randomize.draw(scene, self.np_random), source="randomize")
+        scene = self._episode_scene(override_scene(scene, options))
         if scene.obs_shape() != self.base_scene.obs_shape():
             raise SceneOverrideError(
                 "reset(options=...) changes the observation grid from "

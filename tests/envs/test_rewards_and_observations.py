@@ -9,9 +9,9 @@ import pytest
 from env_cases import tiny_scene
 
 from granflow_env import rewards
-from granflow_env.observations import ObservationAdapter, speed_bound, thickness_bound
+from granflow_env.observations import ObservationAdapter
 from granflow_env.overrides import SceneOverrideError, override_scene
-from solvers import Observation, SolverDivergedError, preset
+from solvers import Observation, SolverDivergedError
 from solvers.diagnostics import obstacle_mask
 
 SCENE = tiny_scene()
@@ -120,23 +120,6 @@ def test_non_finite_fields_are_a_divergence():
     adapter = ObservationAdapter(SCENE.obs_shape(), None, h_max=1.0, speed_max=10.0)
     with pytest.raises(SolverDivergedError, match=r"row 2, column 5"):
         adapter(snapshot(h))
-
-
-def test_paper_bounds_are_physical_estimates():
-    paper = preset("paper-2022")
-    g_n = 9.8 * math.cos(math.radians(40.0))
-    free_fall = math.sqrt(2 * 9.8 * math.sin(math.radians(40.0)) * 0.33)
-    estimate = 1.1521 + 2 * math.sqrt(g_n * 0.015) + free_fall
-    assert speed_bound(paper) == pytest.approx(2.0 * estimate)
-    assert thickness_bound(paper, 1.0) == pytest.approx(0.015 + 1.0 / (2 * g_n))
-    dam = paper.model_validate({**paper.model_dump(),
-                                "initial": [{"x_range": [0.15, 0.2], "h": 0.05}]})
-    assert thickness_bound(dam, 1.0) == pytest.approx(0.05 + 1.0 / (2 * g_n)), "thickest source"
-    fast_dam = dam.model_validate({**dam.model_dump(),
-                                   "initial": [{"x_range": [0.15, 0.2], "h": 0.05, "u": 2.0}]})
-    assert speed_bound(dam) == speed_bound(paper), "the inlet is the faster source"
-    dam_speed = 2.0 + 2 * math.sqrt(g_n * 0.05)
-    assert speed_bound(fast_dam) == pytest.approx(2.0 * (dam_speed + free_fall))
 
 
 def test_overrides_merge_and_validate():
