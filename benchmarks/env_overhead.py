@@ -57,7 +57,7 @@ CASES = [
 def measure(kind: str, scene: Scene, config: dict, steps: int, warmup: int) -> dict[str, float]:
     """Time ``steps`` env steps after ``warmup`` (compilation, run-up) ones."""
     env = gym.make(granflow_env.CHUTE_ID, scene=scene, solver=kind, config=config,
-                   control_dt=0.01, max_episode_steps=-1)
+                   control_dt=0.01, report_timing=True)
     env.reset(seed=0)
     for _ in range(warmup):
         env.step(1)

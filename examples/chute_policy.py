@@ -39,8 +39,7 @@ def main() -> None:
         scene = Scene.model_validate({**scene.model_dump(), "t_end": args.t_end})
     config = {"dx": args.dx} if args.solver == "continuum" else None
     env = gym.make(granflow_env.CHUTE_ID, scene=scene, solver=args.solver, config=config,
-                   control_dt=args.control_dt,
-                   max_episode_steps=granflow_env.episode_steps(scene.t_end, args.control_dt))
+                   control_dt=args.control_dt)
     rng = np.random.default_rng(args.seed)
     env.reset(seed=args.seed)
     print(f"{scene.name} on the {args.solver} solver, {args.policy} policy; "

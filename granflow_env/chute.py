@@ -5,14 +5,13 @@ Each step advances ``control_dt`` simulated seconds (default 0.01 s) with the in
 The agent *is* the inlet schedule: the env clears the scene's ``inlet_schedule`` (a
 preset's "inlet off at 1.0 s" does not apply) and ``reset(options=...)`` may not set one.
 
-Episode length: an episode covers the scene's ``t_end`` in
+Episode length: an episode covers the episode scene's ``t_end`` in
 ``episode_steps(t_end, control_dt) = ceil(t_end / control_dt)`` steps (the last one
-shortened to end exactly at t_end), after which the env reports ``truncated``. The
-registration declares ``max_episode_steps`` for the default scene (paper-2022,
-1.3 s / 0.01 s = 130 steps), so ``gym.make`` wraps the env in ``TimeLimit``. With another
-scene, t_end (also through ``options``) or control_dt the env's own truncation still ends
-the episode at t_end; a TimeLimit shorter than that would cut it early, so for longer
-episodes pass ``max_episode_steps=episode_steps(t_end, control_dt)`` to ``gym.make``.
+shortened to end exactly at t_end), after which the env reports ``truncated``. This is
+the only truncation: the registration declares no ``max_episode_steps`` (a fixed step
+count would be right for one scene and one control_dt only), so ``gym.make`` adds no
+``TimeLimit``; ``env.unwrapped.max_steps`` is the current episode's length. A
+``max_episode_steps`` passed to ``gym.make`` still cuts episodes shorter.
 
 Termination happens only when the solver reports an invalid state
 (:class:`~solvers.SolverDivergedError`): that step returns the last valid observation,
@@ -27,12 +26,14 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from gymnasium import spaces
 from pydantic import BaseModel
 
 from solvers import Scene, SolverDivergedError
 
 from .overrides import SceneOverrideError
+from .randomization import SceneRandomization
 from .rewards import CHUTE_REWARDS, RewardFn, StepOutcome, resolve_reward
 from .solver_env import SolverEnv
 
@@ -44,7 +45,7 @@ def episode_steps(t_end: float, control_dt: float) -> int:
     return max(1, math.ceil(t_end / control_dt - 1e-9))
 
 
-class ChuteEnv(SolverEnv):
+class ChuteEnv(SolverEnv[np.int64]):
     """Inlet control: ``Discrete(2)`` actions (0 inlet off, 1 inlet on) every ``control_dt`` s.
 
     Observation: see :mod:`granflow_env.observations`. Reward: ``reward`` names one of
@@ -60,8 +61,9 @@ class ChuteEnv(SolverEnv):
                  reward: str | RewardFn = "mass_delivered",
                  reward_kwargs: Mapping[str, Any] | None = None,
                  obs_shape: tuple[int, int] | None = None, h_max: float | None = None,
-                 speed_max: float | None = None, report_timing: bool = True,
-                 render_mode: str | None = None):
+                 speed_max: float | None = None,
+                 randomize: SceneRandomization | Mapping | None = None,
+                 report_timing: bool = False, render_mode: str | None = None):
         if not (isinstance(control_dt, int | float) and math.isfinite(control_dt)
                 and control_dt > 0):
             raise ValueError(f"control_dt must be a finite number of seconds > 0, "
@@ -69,8 +71,8 @@ class ChuteEnv(SolverEnv):
         self.control_dt = float(control_dt)
         self._reward = resolve_reward(reward, CHUTE_REWARDS, reward_kwargs)
         super().__init__(scene=scene, solver=solver, config=config, obs_shape=obs_shape,
-                         h_max=h_max, speed_max=speed_max, report_timing=report_timing,
-                         render_mode=render_mode)
+                         h_max=h_max, speed_max=speed_max, randomize=randomize,
+                         report_timing=report_timing, render_mode=render_mode)
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.control_dt}
         self.action_space = spaces.Discrete(2)
         self._steps = 0

@@ -18,9 +18,9 @@ from solvers import CoulombFriction, Inlet, MuIbFriction, Scene, SolverDivergedE
 
 
 @pytest.mark.parametrize("kind", SOLVER_KINDS)
-def test_check_env_passes_without_warnings(kind, env_kwargs):
-    env = gym.make(granflow_env.CHUTE_ID, **env_kwargs(kind, report_timing=False,
-                                                       render_mode="rgb_array"))
+def test_check_env_passes_with_the_defaults(kind):
+    """paper-2022 with each solver's default config, nothing else given."""
+    env = gym.make(granflow_env.CHUTE_ID, **({} if kind == "continuum" else {"solver": kind}))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
@@ -62,10 +62,9 @@ def test_same_seed_same_actions_give_identical_rollouts(kind, env_kwargs):
 
 @pytest.mark.parametrize("mode", ["sync", "async"])
 def test_make_vec_runs_20_steps(mode, env_kwargs):
-    """Async workers are spawned: numba's OpenMP threads, once started here, do not survive fork."""
-    vector_kwargs = {"context": "spawn"} if mode == "async" else {}
+    """Gymnasium's default process context (fork on Linux) for the async workers."""
     envs = gym.make_vec(granflow_env.CHUTE_ID, num_envs=2, vectorization_mode=mode,
-                        vector_kwargs=vector_kwargs, **env_kwargs("continuum"))
+                        **env_kwargs("continuum"))
     obs, _ = envs.reset(seed=3)
     for _ in range(20):
         obs, rewards, terminated, truncated, info = envs.step(np.array([1, 0]))
@@ -131,8 +130,31 @@ def test_episode_truncates_exactly_at_t_end(tiny_scene):
     outcomes = [env.step(1) for _ in range(episode_steps(0.05, 0.02))]
     assert [o[3] for o in outcomes] == [False, False, True]
     assert outcomes[-1][4]["t"] == pytest.approx(0.05, abs=1e-12)
-    assert gym.spec(granflow_env.CHUTE_ID).max_episode_steps == episode_steps(1.3, 0.01) == 130
     env.close()
+
+
+def test_one_truncation_follows_t_end_and_control_dt(tiny_scene):
+    """No registered step limit: control_dt = 5 ms runs the whole scene, not 130 steps of it."""
+    assert gym.spec(granflow_env.CHUTE_ID).max_episode_steps is None
+    paper = gym.make(granflow_env.CHUTE_ID, control_dt=0.005)
+    assert paper.unwrapped.max_steps == 260, "1.3 s in steps of 5 ms"
+    assert not any(isinstance(w, gym.wrappers.TimeLimit) for w in _wrappers(paper))
+    paper.close()
+    env = gym.make(granflow_env.CHUTE_ID, scene=tiny_scene, config=SOLVER_CONFIGS["continuum"],
+                   control_dt=0.003)
+    env.reset(seed=0)
+    truncations = [env.step(1)[3] for _ in range(episode_steps(0.2, 0.003))]
+    assert len(truncations) == 67 and truncations[-1] and not any(truncations[:-1])
+    env.reset(seed=0, options={"t_end": 0.1})
+    truncations = [env.step(1)[3] for _ in range(34)]
+    assert truncations[-1] and not any(truncations[:-1]), "t_end from options"
+    env.close()
+
+
+def _wrappers(env):
+    while isinstance(env, gym.Wrapper):
+        yield env
+        env = env.env
 
 
 def test_solver_divergence_terminates_with_the_reason(env_kwargs, monkeypatch):
@@ -215,7 +237,7 @@ def test_shock_height_penalty_follows_h2(env_kwargs, tiny_scene):
 
 
 def test_observations_stay_inside_honest_bounds(env_kwargs):
-    env = gym.make(granflow_env.CHUTE_ID, **env_kwargs("continuum"))
+    env = gym.make(granflow_env.CHUTE_ID, **env_kwargs("continuum", report_timing=True))
     obs, info = env.reset(seed=0)
     assert all(np.all(v == 0) for v in obs.values()), "the chute starts empty"
     for _ in range(20):
