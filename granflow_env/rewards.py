@@ -26,6 +26,11 @@ ObstaclePlacement (design, on the state the run ends in):
   any obstacle's face (the load on the obstacles).
 * ``largest_vacuum_area``: the area of granular vacuum (h < 1 mm) sheltered behind the
   primary obstacle (``scene.obstacles[0]``), m^2 (see :mod:`solvers.diagnostics`).
+
+:data:`PLACEMENT_WORST` gives each of them its worst value on a scene, the score of a
+design that cannot run: minus all the mass the scene supplies (protect_zone), minus
+the scene's thickness bound (least_peak_thickness, :func:`solvers.bounds.thickness_bound`)
+and no vacuum (largest_vacuum_area).
 """
 
 from __future__ import annotations
@@ -39,10 +44,12 @@ from typing import Any
 import numpy as np
 
 from solvers import Observation, Scene
+from solvers.bounds import thickness_bound
 
 __all__ = [
     "CHUTE_REWARDS",
     "PLACEMENT_REWARDS",
+    "PLACEMENT_WORST",
     "RewardFn",
     "StepOutcome",
     "default_zone",
@@ -53,6 +60,7 @@ __all__ = [
     "protect_zone",
     "resolve_reward",
     "shock_height_penalty",
+    "supplied_mass",
     "zone_mask",
 ]
 
@@ -158,6 +166,27 @@ def largest_vacuum_area(o: StepOutcome) -> float:
     return float(area) if math.isfinite(area) else 0.0
 
 
+def supplied_mass(scene: Scene) -> float:
+    """Most mass the scene can put on the chute, kg: the inlet on until t_end plus the blocks."""
+    c = scene.chute
+    blocks = sum(b.h * (b.x_range[1] - b.x_range[0])
+                 * ((b.y_range or (c.y_min, c.y_max))[1] - (b.y_range or (c.y_min, c.y_max))[0])
+                 for b in scene.initial)
+    return scene.mass_flow_rate() * scene.t_end + scene.material.density * blocks
+
+
+def _all_supplied_mass_in_zone(scene: Scene) -> float:
+    return -supplied_mass(scene)
+
+
+def _thickest_flow(scene: Scene) -> float:
+    return -thickness_bound(scene)
+
+
+def _no_vacuum(scene: Scene) -> float:
+    return 0.0
+
+
 CHUTE_REWARDS: dict[str, RewardFn] = {
     "mass_delivered": mass_delivered,
     "shock_height_penalty": shock_height_penalty,
@@ -168,6 +197,12 @@ PLACEMENT_REWARDS: dict[str, RewardFn] = {
     "least_peak_thickness": least_peak_thickness,
     "largest_vacuum_area": largest_vacuum_area,
 }
+PLACEMENT_WORST: dict[str, Callable[[Scene], float]] = {
+    "protect_zone": _all_supplied_mass_in_zone,
+    "least_peak_thickness": _thickest_flow,
+    "largest_vacuum_area": _no_vacuum,
+}
+"""Worst value of each placement reward on a scene (the score of a failed design)."""
 
 
 def resolve_reward(reward: str | RewardFn, known: Mapping[str, RewardFn],

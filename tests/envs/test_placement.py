@@ -13,6 +13,7 @@ from gymnasium.utils.env_checker import check_env
 
 import granflow_env
 from granflow_env import placement
+from granflow_env.rewards import PLACEMENT_WORST, supplied_mass
 from solvers import SolverDivergedError
 
 ACTION_SCALE_WARNING = "symmetric and normalized space"
@@ -28,16 +29,26 @@ def make(env_kwargs, kind="continuum", **extra):
     return gym.make(granflow_env.PLACEMENT_ID, **env_kwargs(kind, **extra))
 
 
-@pytest.mark.parametrize("kind", SOLVER_KINDS)
-def test_check_env_passes(kind, env_kwargs, tiny_scene):
-    short = tiny_scene.model_copy(update={"t_end": 0.1})
-    env = make(env_kwargs, kind, scene=short, report_timing=False, render_mode="rgb_array")
+def gym_warnings_of_check_env(env) -> list[str]:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
-    gym_warnings = [str(w.message) for w in caught if "gymnasium" in w.filename]
-    assert all(ACTION_SCALE_WARNING in w for w in gym_warnings), gym_warnings
     env.close()
+    return [str(w.message) for w in caught if "gymnasium" in w.filename]
+
+
+@pytest.mark.parametrize("kind", SOLVER_KINDS)
+def test_check_env_passes_with_the_defaults(kind):
+    """paper-2022, the solver's default config for the env, nothing else given."""
+    env = gym.make(granflow_env.PLACEMENT_ID, **({} if kind == "continuum" else {"solver": kind}))
+    warned = gym_warnings_of_check_env(env)
+    assert all(ACTION_SCALE_WARNING in w for w in warned), warned
+
+
+def test_check_env_has_no_advice_for_normalized_actions(env_kwargs, tiny_scene):
+    short = tiny_scene.model_copy(update={"t_end": 0.05})
+    env = make(env_kwargs, scene=short, normalized_actions=True, render_mode="rgb_array")
+    assert gym_warnings_of_check_env(env) == []
 
 
 def test_action_space_is_the_admissible_region(env_kwargs):
@@ -64,11 +75,55 @@ def test_actions_outside_the_region_are_clipped(env_kwargs):
     np.testing.assert_array_equal(obs_in["h"], obs_out["h"])
 
 
-def test_invalid_placements_are_rejected(env_kwargs):
-    env = make(env_kwargs, n_obstacles=2)
-    env.reset(seed=0)
-    with pytest.raises(ValueError, match="overlaps"):
-        env.step(np.float32([0.17, 0.02, 0.175, 0.02]))
+def test_float64_actions_on_the_region_bounds_are_not_clipped(env_kwargs):
+    env = make(env_kwargs, region=WIDE_REGION)
+    for action in (np.array([0.19, 0.005]), np.array([0.16, 0.035]),
+                   np.array([env.action_space.low[0], env.action_space.high[1]])):
+        env.reset(seed=0)
+        *_, info = env.step(action)
+        assert not info["clipped"], action
+        (x, y, _), = info["placement"]
+        assert WIDE_REGION[0] <= x <= WIDE_REGION[1] and WIDE_REGION[2] <= y <= WIDE_REGION[3]
+    assert info["placement"][0][:2] == (0.16, 0.035), "float32 bounds land on the region's"
+    env.close()
+
+
+def test_normalized_actions_map_onto_the_region(env_kwargs):
+    env = make(env_kwargs, region=WIDE_REGION, n_obstacles=2, diameter_range=(0.004, 0.012),
+               normalized_actions=True)
+    space = env.action_space
+    assert space.shape == (6,) and np.all(space.low == -1.0) and np.all(space.high == 1.0)
+    obstacles, clipped = env.unwrapped.placement(np.array([-1.0, -1.0, -1.0, 1.0, 0.0, 1.0]))
+    assert not clipped
+    assert obstacles == [pytest.approx((0.16, 0.005, 0.004)), pytest.approx((0.19, 0.02, 0.012))]
+    _, clipped = env.unwrapped.placement(np.array([2.0, 0, 0, 0, 0, 0]))
+    assert clipped
+    with pytest.raises(ValueError, match=r"in \[-1, 1\]"):
+        env.unwrapped.placement(np.full(6, np.nan))
+    env.close()
+
+
+def test_overlapping_placements_end_the_episode_with_a_finite_penalty(env_kwargs, tiny_scene):
+    """Uniform in-Box actions for 2 obstacles: the overlapping ones score failure_reward."""
+    short = tiny_scene.model_copy(update={"t_end": 0.03})
+    env = make(env_kwargs, scene=short, n_obstacles=2)
+    worst = -supplied_mass(short)
+    assert env.unwrapped.failure_reward == worst == PLACEMENT_WORST["protect_zone"](short)
+    env.action_space.seed(4)
+    outcomes = []
+    for _ in range(40):
+        action = env.action_space.sample()
+        env.reset(seed=0)
+        _, reward, terminated, truncated, info = env.step(action)
+        gap = math.dist(action[:2], action[2:]) - 0.01
+        assert terminated and not truncated and math.isfinite(reward)
+        assert (info.get("failure") == "infeasible") == (gap <= 0.0), (action, info)
+        if gap <= 0.0:
+            assert reward == worst and "overlaps" in info["termination"]
+        else:
+            assert reward > worst and "termination" not in info
+        outcomes.append(gap <= 0.0)
+    assert 0 < sum(outcomes) < 40, "the sample holds both kinds"
     env.reset(seed=0)
     with pytest.raises(ValueError, match="finite array of shape"):
         env.step(np.float32([0.17, np.nan, 0.17, 0.02]))
@@ -123,6 +178,17 @@ def test_a_diverging_run_gets_the_failure_reward(env_kwargs, monkeypatch):
     env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert reward == -1.0 and terminated and not truncated
-    assert "t=0.05 s" in info["termination"]
+    assert info["failure"] == "diverged" and "t=0.05 s" in info["termination"]
     assert env.observation_space.contains(obs)
-    assert make(env_kwargs).unwrapped.failure_reward == -math.inf, "default: worst design"
+
+
+def test_failure_rewards_default_to_the_worst_design(env_kwargs, tiny_scene):
+    assert make(env_kwargs).unwrapped.failure_reward == -supplied_mass(tiny_scene)
+    peak = make(env_kwargs, reward="least_peak_thickness").unwrapped
+    assert peak.failure_reward == -peak.observation_space["h"].high.max() == pytest.approx(
+        PLACEMENT_WORST["least_peak_thickness"](tiny_scene))
+    assert make(env_kwargs, reward="largest_vacuum_area").unwrapped.failure_reward == 0.0
+    with pytest.raises(ValueError, match="failure_reward must be given"):
+        make(env_kwargs, reward=lambda outcome: 0.0)
+    with pytest.raises(ValueError, match="failure_reward must be a finite"):
+        make(env_kwargs, failure_reward=-math.inf)
