@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import runpy
 import sys
 
@@ -30,3 +31,16 @@ def test_obstacle_search_reports_the_best_placements(monkeypatch, capsys, tmp_pa
     for objective in ("protect_zone", "least_peak_thickness", "largest_vacuum_area"):
         assert f"  {objective}" in text
     assert out.stat().st_size > 10_000
+
+
+def test_train_ppo_scores_policies_on_held_out_scenes(monkeypatch, capsys, tmp_path):
+    out = tmp_path / "ppo.json"
+    run_example("train_ppo.py", "--timesteps", "256", "--seeds", "0", "--eval-episodes", "2",
+                "--skip-search", "--out", str(out), monkeypatch=monkeypatch)
+    text = capsys.readouterr().out
+    assert "always on:" in text and "PPO seed 0:" in text and "env steps/s" in text
+    results = json.loads(out.read_text())
+    on, off = results["always on"], results["always off"]
+    assert off == [0.0, 0.0] and max(on) > 0.0, "grams delivered (minus the shock penalty)"
+    assert on[0] != on[1], "the two held-out scenes differ (randomised inlet)"
+    assert len(results["ppo seed 0"]["returns"]) == 2

@@ -129,3 +129,21 @@ def test_overrides_merge_and_validate():
     assert override_scene(SCENE, None) is SCENE
     with pytest.raises(SceneOverrideError, match=r"obstacles\.0\.diameter"):
         override_scene(SCENE, {"obstacles": [{"center": [0.18, 0.02], "diameter": -1.0}]})
+
+
+def test_envs_are_typed_and_their_physics_lives_in_solvers():
+    import typing
+
+    import gymnasium as gym
+
+    from granflow_env import chute, observations, placement, solver_env
+    from solvers import bounds, steady
+
+    assert typing.get_args(chute.ChuteEnv.__orig_bases__[0]) == (np.int64,)
+    assert typing.get_args(placement.ObstaclePlacementEnv.__orig_bases__[0]) == (np.ndarray,)
+    env_base = solver_env.SolverEnv.__orig_bases__[0]
+    assert typing.get_origin(env_base) is gym.Env
+    assert typing.get_args(env_base)[0] == dict[str, np.ndarray]
+    assert placement.run_to_steady is steady.run_to_steady
+    assert solver_env.speed_bound is bounds.speed_bound
+    assert not hasattr(observations, "speed_bound") and not hasattr(observations, "thickness_bound")
