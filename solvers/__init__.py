@@ -2,7 +2,8 @@
 
 import os
 
-# numba's parallel kernels run on GNU OpenMP, whose idle threads spin between parallel
+# When numba's parallel kernels run on GNU OpenMP (NUMBA_THREADING_LAYER=omp, or no TBB;
+# granflow's default is TBB, see use_fork_safe_layer below), its idle threads spin between parallel
 # regions; on shared cores that spinning stalls every kernel launch (measured here: 15x
 # slower on 2 threads). Threads that sleep when idle cost microseconds per launch
 # instead. Set before the OpenMP runtime starts; a value the user set wins.

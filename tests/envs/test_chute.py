@@ -310,3 +310,11 @@ def test_coarse_observations_keep_the_volume(env_kwargs, tiny_scene):
     fine_volume = float(fine.sum()) * c.length * c.width / fine.size
     assert coarse_volume == pytest.approx(fine_volume, rel=1e-6)
     env.close()
+
+
+def test_default_observation_bounds_are_the_reachable_scales():
+    """paper-2022 reaches h = 86 mm and |u| = 2.30 m/s (continuum): the bounds a user divides by."""
+    space = gym.make(granflow_env.CHUTE_ID).observation_space
+    assert 0.086 < space["h"].high.max() < 0.2, "was 3.99 m"
+    assert 2.30 < space["u"].high.max() < 4.0, "was 7.7 m/s"
+    assert space["V_pa"].high[0] == space["u"].high.max()
