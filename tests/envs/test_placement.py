@@ -68,9 +68,9 @@ def test_actions_outside_the_region_are_clipped(env_kwargs):
     (x, y, d), = info["placement"]
     assert (x, y) == pytest.approx((0.19, 0.005), abs=1e-7) and d == 0.01
     env.reset(seed=0)
-    corner = np.array([env.action_space.high[0], env.action_space.low[1]])
+    corner = np.array([WIDE_REGION[1], WIDE_REGION[2]])
     obs_in, reward_in, *_, info_in = env.step(corner)
-    assert not info_in["clipped"]
+    assert not info_in["clipped"] and info_in["placement"] == info["placement"]
     assert reward_in == reward_out
     np.testing.assert_array_equal(obs_in["h"], obs_out["h"])
 
