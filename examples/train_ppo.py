@@ -66,7 +66,8 @@ def make_env() -> gym.Env:
     reward in grams."""
     env = gym.make(granflow_env.CHUTE_ID, **TASK)
     env = gym.wrappers.FlattenObservation(env)
-    env = gym.wrappers.RescaleObservation(env, -1.0, 1.0)
+    ones = np.ones(env.observation_space.shape, dtype=np.float32)
+    env = gym.wrappers.RescaleObservation(env, -ones, ones)
     return gym.wrappers.TransformReward(env, lambda r: 1e3 * r)
 
 
