@@ -16,7 +16,7 @@ from the best of them, all scored on ``--search-episodes`` training scenes; (2) 
 policy and the best schedule on the same ``--eval-episodes`` held-out scenes, and
 prints the returns (mean and spread over the PPO seeds), steps/s and wall times::
 
-    python examples/train_ppo.py --timesteps 30000 --search-episodes 8 --climb-passes 1
+    python examples/train_ppo.py --timesteps 60000 --search-episodes 8 --climb-passes 1
                                                                   # the docs/rl.md run
     python examples/train_ppo.py                                  # longer: 100 000 steps
     python examples/train_ppo.py --timesteps 2000 --seeds 0 --eval-episodes 4 \\
