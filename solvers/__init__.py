@@ -6,7 +6,8 @@ schema and the solver registry import without it.
 
 import os
 
-# numba's parallel kernels run on GNU OpenMP, whose idle threads spin between parallel
+# When numba's parallel kernels run on GNU OpenMP (NUMBA_THREADING_LAYER=omp, or no TBB;
+# granflow's default is TBB, see use_fork_safe_layer below), its idle threads spin between parallel
 # regions; on shared cores that spinning stalls every kernel launch (measured here: 15x
 # slower on 2 threads). Threads that sleep when idle cost microseconds per launch
 # instead. Set before the OpenMP runtime starts; a value the user set wins.
@@ -29,6 +30,11 @@ from .scene import (
     PouliquenFriction,
     Scene,
 )
+from .threading_layer import use_fork_safe_layer
+
+# TBB instead of GNU OpenMP, so that processes forked after a parallel kernel ran (e.g.
+# gymnasium's async vector envs) can run kernels too; see solvers/threading_layer.py.
+use_fork_safe_layer()
 
 _RUN_FILES = ("Run", "RunWriter", "read_run")
 

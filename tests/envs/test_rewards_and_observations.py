@@ -9,9 +9,9 @@ import pytest
 from env_cases import tiny_scene
 
 from granflow_env import rewards
-from granflow_env.observations import ObservationAdapter, speed_bound, thickness_bound
+from granflow_env.observations import ObservationAdapter
 from granflow_env.overrides import SceneOverrideError, override_scene
-from solvers import Observation, SolverDivergedError, preset
+from solvers import Observation, SolverDivergedError
 from solvers.diagnostics import obstacle_mask
 
 SCENE = tiny_scene()
@@ -122,23 +122,6 @@ def test_non_finite_fields_are_a_divergence():
         adapter(snapshot(h))
 
 
-def test_paper_bounds_are_physical_estimates():
-    paper = preset("paper-2022")
-    g_n = 9.8 * math.cos(math.radians(40.0))
-    free_fall = math.sqrt(2 * 9.8 * math.sin(math.radians(40.0)) * 0.33)
-    estimate = 1.1521 + 2 * math.sqrt(g_n * 0.015) + free_fall
-    assert speed_bound(paper) == pytest.approx(2.0 * estimate)
-    assert thickness_bound(paper, 1.0) == pytest.approx(0.015 + 1.0 / (2 * g_n))
-    dam = paper.model_validate({**paper.model_dump(),
-                                "initial": [{"x_range": [0.15, 0.2], "h": 0.05}]})
-    assert thickness_bound(dam, 1.0) == pytest.approx(0.05 + 1.0 / (2 * g_n)), "thickest source"
-    fast_dam = dam.model_validate({**dam.model_dump(),
-                                   "initial": [{"x_range": [0.15, 0.2], "h": 0.05, "u": 2.0}]})
-    assert speed_bound(dam) == speed_bound(paper), "the inlet is the faster source"
-    dam_speed = 2.0 + 2 * math.sqrt(g_n * 0.05)
-    assert speed_bound(fast_dam) == pytest.approx(2.0 * (dam_speed + free_fall))
-
-
 def test_overrides_merge_and_validate():
     scene = override_scene(SCENE, {"inlet": {"u0": 0.5}, "friction": {"law": "pouliquen"}})
     assert scene.inlet.u0 == 0.5 and scene.inlet.h0 == SCENE.inlet.h0
@@ -146,3 +129,21 @@ def test_overrides_merge_and_validate():
     assert override_scene(SCENE, None) is SCENE
     with pytest.raises(SceneOverrideError, match=r"obstacles\.0\.diameter"):
         override_scene(SCENE, {"obstacles": [{"center": [0.18, 0.02], "diameter": -1.0}]})
+
+
+def test_envs_are_typed_and_their_physics_lives_in_solvers():
+    import typing
+
+    import gymnasium as gym
+
+    from granflow_env import chute, observations, placement, solver_env
+    from solvers import bounds, steady
+
+    assert typing.get_args(chute.ChuteEnv.__orig_bases__[0]) == (np.int64,)
+    assert typing.get_args(placement.ObstaclePlacementEnv.__orig_bases__[0]) == (np.ndarray,)
+    env_base = solver_env.SolverEnv.__orig_bases__[0]
+    assert typing.get_origin(env_base) is gym.Env
+    assert typing.get_args(env_base)[0] == dict[str, np.ndarray]
+    assert placement.run_to_steady is steady.run_to_steady
+    assert solver_env.speed_bound is bounds.speed_bound
+    assert not hasattr(observations, "speed_bound") and not hasattr(observations, "thickness_bound")
