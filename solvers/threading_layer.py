@@ -11,18 +11,18 @@ The ``tbb`` wheel (a granflow dependency) installs ``libtbb.so.12`` into the
 environment's ``lib/`` directory, which the dynamic loader does not search, so numba's
 TBB extension fails to load and numba silently falls back to OpenMP. :func:`use_fork_safe_layer`
 loads the library by its path first (numba's extension then finds it already loaded)
-and asks numba for a fork-safe layer. A threading layer the user chose
-(``NUMBA_THREADING_LAYER``) is left alone.
+and asks numba for a fork-safe layer, through ``NUMBA_THREADING_LAYER`` when numba is not
+imported yet (so ``import solvers`` does not import numba, and child processes inherit the
+choice). A threading layer the user chose (``NUMBA_THREADING_LAYER``) is left alone.
 """
 
 from __future__ import annotations
 
 import ctypes
 import os
+import sys
 from importlib import metadata
 from pathlib import Path
-
-import numba
 
 __all__ = ["FORK_SAFE_LAYER", "tbb_library", "use_fork_safe_layer"]
 
@@ -45,7 +45,7 @@ def tbb_library() -> Path | None:
     return None
 
 
-def _layer_loaded() -> bool:
+def _layer_loaded(numba) -> bool:
     try:
         numba.threading_layer()
     except ValueError:  # numba: "Threading layer is not initialized."
@@ -56,16 +56,21 @@ def _layer_loaded() -> bool:
 def use_fork_safe_layer() -> str | None:
     """Make numba run parallel kernels on TBB, if nobody chose a layer; returns the path loaded.
 
-    Must run before the first parallel kernel launches (numba loads its layer then).
-    Returns None, leaving numba's default, when ``NUMBA_THREADING_LAYER`` is set, on
-    platforms without the ``tbb`` wheel, or once numba has loaded a layer.
+    Must run before the first parallel kernel launches (numba loads its layer then). The
+    library is loaded whenever the ``tbb`` wheel is there (a child process that inherited
+    the layer's name needs it too); the layer is chosen only when ``NUMBA_THREADING_LAYER``
+    is unset and numba has not loaded a layer. Returns None, leaving numba's default, on
+    platforms without the ``tbb`` wheel.
     """
-    if ("NUMBA_THREADING_LAYER" in os.environ or numba.config.THREADING_LAYER != "default"
-            or _layer_loaded()):
-        return None
     library = tbb_library()
     if library is None or not library.exists():
         return None
     ctypes.CDLL(str(library), mode=ctypes.RTLD_GLOBAL)
-    numba.config.THREADING_LAYER = FORK_SAFE_LAYER
+    if "NUMBA_THREADING_LAYER" in os.environ:
+        return str(library)
+    numba = sys.modules.get("numba")
+    if numba is None:
+        os.environ["NUMBA_THREADING_LAYER"] = FORK_SAFE_LAYER
+    elif numba.config.THREADING_LAYER == "default" and not _layer_loaded(numba):
+        numba.config.THREADING_LAYER = FORK_SAFE_LAYER
     return str(library)
