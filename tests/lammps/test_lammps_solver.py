@@ -136,3 +136,23 @@ def test_worst_overlap_of_two_spheres_and_a_wall():
     assert (worst, k) == (pytest.approx(0.2), 2)
     worst, k = worst_overlap(pos[:2], rad[:2], [])
     assert worst == pytest.approx(0.1) and k in (0, 1)
+
+
+def test_initial_blocks_reach_lammps_as_the_dem_packs_them():
+    scene = Scene.model_validate(TINY.model_dump() | {
+        "initial": [{"x_range": [0.155, 0.175], "h": 0.003, "u": 0.5}]})
+    dem = make_solver("dem", scene)
+    lam = make_solver("lammps", scene)
+    try:
+        assert dem.diagnostics()["mass"] > 0.0
+        assert lam.diagnostics()["mass"] == pytest.approx(dem.diagnostics()["mass"], rel=1e-9)
+        dem_start = dem.observe().h
+        assert np.allclose(lam.observe().h, dem_start, rtol=1e-6, atol=1e-9)
+        obs, diag = _frames(lam, 1)[0]
+        assert abs(diag["mass_balance"]) < 1e-12 * diag["mass"] and obs.V_pa > 0.0
+        # 10 ms later the block has moved alike in both engines
+        h_dem = dem.step(0.01).h
+        assert not np.allclose(h_dem, dem_start)
+        assert np.abs(obs.h - h_dem).sum() < 0.05 * h_dem.sum()
+    finally:
+        lam.close()
