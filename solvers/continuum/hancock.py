@@ -26,7 +26,7 @@ import math
 
 from numba import njit, prange
 
-from .kernels import GHOST, _basal_mu, _friction_projection, _pair_flux, _slope
+from .kernels import GHOST, _admissible, _basal_mu, _pair_flux, _slope
 
 __all__ = ["cut_contents", "cut_states", "drain_fractions", "face_fluxes", "limit_draining",
            "predict_faces"]
@@ -305,13 +305,9 @@ def cut_states(content, lo, hi, solid, alpha, merge_from, merge_to, share, dt, g
             hn = content[0, j, i] / share[j, i]
             mn = content[1, j, i] / share[j, i]
             nn = content[2, j, i] / share[j, i]
-            if not (hn >= -1e-13 and math.isfinite(mn) and math.isfinite(nn)):
-                if bad[j] < 0:
-                    bad[j] = i
-                hn = 0.0
-            if hn < 0.0:
-                hn = 0.0
-            mn, nn = _friction_projection(hn, mn, nn, impulse_per_mu, law, law_params, g_n, h_dry)
+            hn, mn, nn, ok = _admissible(hn, mn, nn, impulse_per_mu, law, law_params, g_n, h_dry)
+            if not ok and bad[j] < 0:
+                bad[j] = i
             h_out[j, i] = hn
             m_out[j, i] = mn
             n_out[j, i] = nn

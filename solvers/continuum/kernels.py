@@ -295,6 +295,17 @@ def _friction_projection(h, m, n, impulse_per_mu, law, params, g_n, h_dry):
     return m * scale, n * scale
 
 
+@njit(cache=True, inline="always")
+def _admissible(hn, mn, nn, impulse_per_mu, law, params, g_n, h_dry):
+    """A cell's updated state made admissible: ``(h, m, n, ok)`` with h clipped at 0 and the
+    friction projection applied; ``ok`` is False for a non-finite or negative thickness."""
+    ok = hn >= -1e-13 and math.isfinite(mn) and math.isfinite(nn)
+    if not ok or hn < 0.0:
+        hn = 0.0
+    mn, nn = _friction_projection(hn, mn, nn, impulse_per_mu, law, params, g_n, h_dry)
+    return hn, mn, nn, ok
+
+
 @njit(cache=True, parallel=True)
 def rk_update(h0, m0, n0, hs, ms, ns, fh, fm, fn, gh, gm, gn, lo, hi, solid,
               a0, bs, dt, dx, dy, g_x, g_n, h_dry, use_y, law, params,
@@ -326,13 +337,9 @@ def rk_update(h0, m0, n0, hs, ms, ns, fh, fm, fn, gh, gm, gn, lo, hi, solid,
             hn = a0 * h0[j, i] + bs * (hs[j, i] + dt * dh)
             mn = a0 * m0[j, i] + bs * (ms[j, i] + dt * dm)
             nn = a0 * n0[j, i] + bs * (ns[j, i] + dt * dn)
-            if not (hn >= -1e-13 and math.isfinite(mn) and math.isfinite(nn)):
-                if bad[j] < 0:
-                    bad[j] = i
-                hn = 0.0
-            if hn < 0.0:
-                hn = 0.0
-            mn, nn = _friction_projection(hn, mn, nn, impulse_per_mu, law, params, g_n, h_dry)
+            hn, mn, nn, ok = _admissible(hn, mn, nn, impulse_per_mu, law, params, g_n, h_dry)
+            if not ok and bad[j] < 0:
+                bad[j] = i
             h_out[j, i] = hn
             m_out[j, i] = mn
             n_out[j, i] = nn
