@@ -68,6 +68,7 @@ def test_live_page_follows_a_job_with_token_and_resume(driver, tmp_path):
         driver.find_element(By.CSS_SELECTOR, "#token-form button").click()
         row = wait_until(lambda: driver.find_elements(By.CSS_SELECTOR, f'tr[data-job-id="{job_id}"]'), 10,
                          what="job row")[0]
+        blank = _canvas(driver)
         row.click()
 
         stats = "return window.granflowLive.stats"
@@ -90,7 +91,8 @@ def test_live_page_follows_a_job_with_token_and_resume(driver, tmp_path):
     assert shot.stat().st_size > 10_000
     # frames arrived and changed the picture
     assert final["ended"]["status"] == "done"
-    assert early != late
+    # (early may already show the last frame: a finished job's stream replays in a blink)
+    assert early != blank and late != blank
     # the dropped stream resumed after the last frame drawn: every frame exactly once, in order
     n = final["ended"]["frames"]
     assert n == 201
