@@ -34,7 +34,7 @@ from .overlap import worst_overlap
 from .particles import Domain, DomainLedger, GatheredParticles
 from .process import LammpsError
 from .system import LammpsSystem
-from .translate import LammpsModel, lammps_restitution
+from .translate import MODEL_DIFFERENCES, LammpsModel, lammps_restitution
 
 __all__ = ["LammpsSolver", "model_for"]
 
@@ -221,6 +221,7 @@ class LammpsSolver(DEMSolver):
             ranks=cfg.ranks,
             launch_command=" ".join(cfg.launch_command()),
             lammps_restitution=lammps_restitution(self.parcel_material.restitution),
+            model_differences=dict(MODEL_DIFFERENCES),
             lammps_box_m=[list(b) for b in self.model.box],
             inlet_feed="granflow's inlet (same seed and steps as the dem kind) fed into "
                        "LAMMPS's kinematic inlet zone every "

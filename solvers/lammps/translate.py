@@ -22,13 +22,15 @@ The contact law is granflow's Hertz-Mindlin (:mod:`solvers.dem.contact`) in LAMM
   mu_r (R_c + r) / R_c at a cylinder of radius R_c. The rolling spring k_r and dashpot
   gamma_r are LAMMPS regularisations granflow does not have (:func:`rolling_spring`).
 
-Two differences remain that LAMMPS cannot be told away (measured in
-``tests/lammps/test_lammps_contact.py``: up to 3 % on the tangential rebound and spin of an
-oblique impact, none head-on): LAMMPS's rolling resistance acts on the relative rotation
-omega_i - omega_j, granflow's (the paper's Eq. B8) on each particle's own omega parallel to
-the contact plane (the same at walls; two spheres spinning alike resist only in granflow);
-and LAMMPS's lever arm of a wall contact is R (or R - delta/2 in older versions), granflow's
-R - delta (the wall surface).
+What LAMMPS cannot be told (no keyword of ``pair_style granular`` or ``fix wall/gran``
+changes it; read in LAMMPS's GRANULAR source, ``granular_model.cpp`` and the tangential and
+rolling sub-models, and checked on LAMMPS 22 Jul 2025) is listed in :data:`MODEL_DIFFERENCES`:
+the lever arms of wall contacts and of the contact-point velocity between spheres, the
+tangential displacement kept after Coulomb slip, and the rolling resistance.
+``tests/lammps/test_lammps_contact.py`` steps granflow's contact law with LAMMPS's choices and
+reproduces LAMMPS's oblique impacts to 1e-9, so each difference is computed, not bounded
+by a constant (up to 4 % on the spin and tangential rebound of a 45 degree wall impact at
+an overlap of 4 % of the radius; normal restitution and contact time agree to 1e-12).
 
 The inlet zone upstream of x_min is a dynamic group whose summed force (gravity, contacts,
 walls) ``fix setforce`` zeroes every step, so its particles move at their inlet velocity
@@ -52,11 +54,27 @@ from ..dem.walls import CylinderWall, PlaneWall
 from ..scene import Material
 
 __all__ = ["LammpsModel", "lammps_restitution", "rolling_spring", "atoms_data",
-           "Box", "ZONE_GROUP"]
+           "Box", "ZONE_GROUP", "MODEL_DIFFERENCES"]
 
 ZONE_GROUP = "inlet_zone"
 """The dynamic group of particles upstream of x_min (moved kinematically)."""
 _ROOT_5_6 = 2.0 * math.sqrt(5.0 / 6.0)
+
+MODEL_DIFFERENCES = {
+    "wall_lever_arm": "wall contacts: LAMMPS takes the lever arm R for the contact-point velocity "
+                      "and the tangential torque; granflow R - delta, the distance to the contact "
+                      "point on the wall surface (Eqs. B4, B7-B8)",
+    "contact_velocity_arm": "sphere-sphere contacts: LAMMPS's contact-point velocity uses R_i omega_i, "
+                            "granflow's (R_i - delta/2) omega_i; the torque arm R_i - delta/2 is the same",
+    "slip_displacement": "after Coulomb slip LAMMPS keeps the tangential displacement whose spring "
+                         "plus dashpot force is mu f_n, granflow the one whose spring force alone is",
+    "rolling_resistance": "LAMMPS's rolling sds is a spring-dashpot-slider on the relative rolling "
+                          "displacement (omega_i - omega_j) with its torque limit at the arm R; "
+                          "granflow's is the paper's Eq. B8, a constant torque mu_r |f_n| |R_i| "
+                          "against each particle's own omega parallel to the contact plane",
+}
+"""What the lammps kind cannot translate of granflow's contact law (no LAMMPS keyword
+changes it), by name; ``describe()["model_differences"]``."""
 
 
 def lammps_restitution(restitution: float) -> float:
