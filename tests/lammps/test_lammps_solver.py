@@ -47,6 +47,8 @@ def test_lammps_kind_feeds_the_dem_kinds_particles_and_closes_its_ledger(ranks):
         info = lam.describe()
         assert info["ranks"] == ranks and "LAMMPS" in info["engine"]
         assert info["parcel_diameter_m"] == dem.describe()["parcel_diameter_m"]
+        assert set(info["model_differences"]) == {"wall_lever_arm", "contact_velocity_arm",
+                                                  "slip_displacement", "rolling_resistance"}
     finally:
         lam.close()
 
