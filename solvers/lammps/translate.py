@@ -30,7 +30,7 @@ tangential displacement kept after Coulomb slip, and the rolling resistance.
 ``tests/lammps/test_lammps_contact.py`` steps granflow's contact law with LAMMPS's choices and
 reproduces LAMMPS's oblique impacts to 1e-9, so each difference is computed, not bounded
 by a constant (up to 4 % on the spin and tangential rebound of a 45 degree wall impact at
-an overlap of 4 % of the radius; normal restitution and contact time agree to 1e-12).
+an overlap of 4 % of the radius; normal restitution and contact time agree to 1e-5).
 
 The inlet zone upstream of x_min is a dynamic group whose summed force (gravity, contacts,
 walls) ``fix setforce`` zeroes every step, so its particles move at their inlet velocity

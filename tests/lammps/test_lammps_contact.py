@@ -7,7 +7,7 @@ one contact, stepped in Python by the same velocity Verlet, with the choices LAM
 differently (:data:`solvers.lammps.translate.MODEL_DIFFERENCES`) as switches. With granflow's
 choices it reproduces the ParticleSystem to round-off; with LAMMPS's it predicts LAMMPS to
 1e-9. So every difference between the kinds is computed from the named model differences:
-normal restitution and contact time agree within 1 % (to round-off in fact); head-on the
+normal restitution and contact time agree within 1 % (to 1e-5 in fact); head-on the
 trajectories agree to 1e-9 m; oblique impacts differ in their tangential rebound and spin
 by the predicted lever-arm (delta / R) and slip-rule effects, and with rolling friction on
 also by the rolling model's.
