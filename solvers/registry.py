@@ -90,7 +90,7 @@ SOLVERS: dict[str, SolverKind] = {
             name="lammps",
             config="solvers.lammps.config:LammpsConfig",
             solver="solvers.lammps.solver:LammpsSolver",
-            cost="solvers.dem.cost:estimate_cost",
+            cost="solvers.lammps.solver:estimate_cost",
         ),
     )
 }

@@ -39,10 +39,13 @@ class DEMConfig(BaseModel):
     dt_fraction: Annotated[float, Field(gt=0.0, le=DT_STABILITY_FRACTION)] = 0.2
     """Time step as a fraction of the Rayleigh time of the smallest parcel, in (0, 0.5]."""
     fidelity: Literal["auto", "half", "full"] = "auto"
-    """half: simulate the half domain behind a frictionless mirror wall whenever the scene
-    is mirror-symmetric (``Scene.mirror_line()``); auto: the same, except when an obstacle
-    lies on the mirror line (the wall would exclude a parcel-radius layer from the centre
-    line the obstacle's shock is read on); full: always the whole domain."""
+    """half: simulate the half domain whenever the scene is mirror-symmetric
+    (``Scene.mirror_line()``), the parcels within 2 r_max + skin of the mirror line
+    interacting with their mirror images (``solvers.dem.mirror``); auto: the same, except
+    when an obstacle lies on the mirror line (the images' agreement with the whole width
+    on the centre-line shock is measured in ``benchmarks/dem_symmetry.py``); full: always
+    the whole domain. The ``lammps`` kind has no images: its half domain ends at a
+    frictionless mirror wall."""
     lateral_width: Annotated[float, Field(gt=0.0, le=10.0)] | None = None
     """Simulate only a cross-slope strip of this width (m) centred on the domain's centre
     line; None for the full width. For one-dimensional scenes the strip is periodic and its

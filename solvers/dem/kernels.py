@@ -11,7 +11,8 @@ One step (kick-drift-kick velocity Verlet for translation and rotation):
    kernel returns);
 3. the half Verlet list (:mod:`solvers.dem.neighbours`) rebuilt if particles were added
    or one moved more than half the skin, the arrays re-sorted by cell at such a build once
-   ``RESORT`` steps have passed;
+   ``RESORT`` steps have passed, the mirror images chosen there and refilled from their
+   sources every step (:mod:`solvers.dem.mirror`);
 4. contact forces in two parallel passes without atomics: each listed pair is evaluated
    once by its first particle a, which adds it to its own force and stores b's share in
    the list (:func:`pair_forces`); then each particle adds its shares as b in a fixed
@@ -35,6 +36,7 @@ from numba import literal_unroll, njit, prange
 
 from .contact import contact_force
 from .fields import FN, FORCE, PAIR_COLUMNS, TORQUE_B, XI
+from .mirror import fill_images, select_images
 from .neighbours import build_cells, build_list
 
 # -- scalar parameters (indices into ``params``) --------------------------------
@@ -54,11 +56,12 @@ N_PARAMS = 28
 
 # -- integer counters ------------------------------------------------------------
 (N, NEXT_ID, N_INSERTED, N_REMOVED, N_ENTERED, N_LEFT, STATUS, WHO, STEPS, N_GONE, LISTED,
- BUILDS, SINCE_SORT) = range(13)
-N_COUNTERS = 13
+ BUILDS, SINCE_SORT, N_IMAGES) = range(14)
+N_COUNTERS = 14
 """N counts the array slots in use (removed particles included until they are dropped),
 N_GONE the removed ones still in the arrays, LISTED the particles the list covers (-1:
-no valid list), BUILDS the list builds so far, SINCE_SORT steps since the last re-sort."""
+no valid list), BUILDS the list builds so far, SINCE_SORT steps since the last re-sort,
+N_IMAGES the mirror images in the rows after the N particles (:mod:`solvers.dem.mirror`)."""
 # -- float state --------------------------------------------------------------------
 MASS_ENTERED, MASS_LEFT = 0, 1
 FRAME_U = 2           # (3) velocity of the list's reference frame, m/s
@@ -464,10 +467,11 @@ def _reorder(p, order, m):
 
 @njit(cache=True)
 def rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f, grid_i, params,
-            counters, frame):
+            counters, frame, mirrors, images):
     """Drop removed particles, re-sort the arrays by cell when ``RESORT`` steps have
-    passed, and build the half Verlet list (contact history carried over); returns (new
-    list, spare list)."""
+    passed, choose the mirror images (planes ``mirrors``, :mod:`solvers.dem.mirror`) and
+    build the half Verlet list (contact history carried over); returns (new list, spare
+    list)."""
     n = counters[N]
     period, y_origin, cell = params[Y_PERIOD], params[Y_ORIGIN], params[CELL_SIZE]
     resort = counters[SINCE_SORT] >= params[RESORT] or counters[LISTED] < 0
@@ -486,11 +490,17 @@ def rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f, grid_i, p
         counters[SINCE_SORT] = 0
     counters[N] = m
     counters[N_GONE] = 0
-    build_cells(p.pos, m, cell, period, y_origin, grid_f, grid_i, cell_of, cell_start, order)
     old_listed = counters[LISTED]
     if old_listed < 0:
         for i in range(m):
             origin[i] = -1
+    n_images = 0
+    if mirrors.shape[0] > 0:
+        n_images = select_images(p, m, mirrors, cell, images, counters[N_IMAGES], origin,
+                                 old_listed)
+    counters[N_IMAGES] = n_images
+    build_cells(p.pos, m + n_images, cell, period, y_origin, grid_f, grid_i, cell_of,
+                cell_start, order)
     new = build_list(m, p.pos, p.rad, params[SKIN], period, cell_of, cell_start, order, grid_i,
                      spare, lst, origin, max(old_listed, 0))
     counters[LISTED] = m
@@ -507,16 +517,18 @@ def rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f, grid_i, p
     for c in range(3):
         frame[FRAME_U + c] = mean[c] / free if free else 0.0
         frame[FRAME_SHIFT + c] = 0.0
+    if mirrors.shape[0] > 0:
+        frame[FRAME_U + 1] = 0.0  # the mirror-symmetric frame (see solvers.dem.mirror)
     return new, lst
 
 
 @njit(cache=True)
 def initial_forces(dt, p, lst, spare, walls, cell_of, cell_start, order, origin, grid_f,
-                   grid_i, params, counters, frame):
+                   grid_i, params, counters, frame, mirrors, images):
     """List build and forces at the initial state for the first half kick (no tangential
     displacement is kept from this zero-length step); returns (list, spare)."""
     lst, spare = rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f, grid_i,
-                         params, counters, frame)
+                         params, counters, frame, mirrors, images)
     n = counters[N]
     pair_forces(n, dt, p, lst, params)
     particle_forces(n, dt, 0.0, p, lst, walls, params)
@@ -633,10 +645,11 @@ def _first_overlap(n, worst, max_overlap, counters):
 @njit(cache=True)
 def advance(n_steps, dt, max_spawn, p, lst, spare, walls, cell_of, cell_start, order, origin,
             grid_f, grid_i, params, counters, floats, inlet_params, layer_z, layer_u,
-            layer_fill, layer_phase, layer_acc, layer_blocked, row_y, rng):
+            layer_fill, layer_phase, layer_acc, layer_blocked, row_y, rng, mirrors, images):
     """Take up to ``n_steps`` steps of ``dt`` s; stops early with a status in ``counters``.
-    Returns the (possibly rebuilt or grown) (list, spare list)."""
-    capacity = p.pos.shape[0]
+    Returns the (possibly rebuilt or grown) (list, spare list). Every particle may have an
+    image in each mirror plane, so the arrays keep room for them."""
+    capacity = p.pos.shape[0] // (1 + mirrors.shape[0])
     period = params[Y_PERIOD]
     half_skin2 = (0.5 * params[SKIN]) ** 2
     counters[STATUS] = OK
@@ -644,7 +657,7 @@ def advance(n_steps, dt, max_spawn, p, lst, spare, walls, cell_of, cell_start, o
         if inlet_params[IN_ON] != 0.0 and counters[N] + max_spawn > capacity:
             if counters[N_GONE] > 0:
                 lst, spare = rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f,
-                                     grid_i, params, counters, floats)
+                                     grid_i, params, counters, floats, mirrors, images)
             if counters[N] + max_spawn > capacity:
                 counters[STATUS] = NEED_CAPACITY
                 return lst, spare
@@ -659,8 +672,9 @@ def advance(n_steps, dt, max_spawn, p, lst, spare, walls, cell_of, cell_start, o
         counters[SINCE_SORT] += 1
         if moved > half_skin2 or counters[N] != counters[LISTED]:
             lst, spare = rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f,
-                                 grid_i, params, counters, floats)
+                                 grid_i, params, counters, floats, mirrors, images)
         n = counters[N]
+        fill_images(p, n, counters[N_IMAGES], images, mirrors)
         pair_forces(n, dt, p, lst, params)
         worst = particle_forces(n, dt, 0.5 * dt, p, lst, walls, params)
         if worst > params[MAX_OVERLAP]:
@@ -669,5 +683,5 @@ def advance(n_steps, dt, max_spawn, p, lst, spare, walls, cell_of, cell_start, o
         counters[STEPS] += 1
     if counters[N_GONE] > 0:
         lst, spare = rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f, grid_i,
-                             params, counters, floats)
+                             params, counters, floats, mirrors, images)
     return lst, spare

@@ -215,7 +215,8 @@ def _count(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, first)
 def build_list(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, spare, old,
                origin, old_listed):
     """The half Verlet list of particles 0..n-1 (cells already built), written into
-    ``spare`` or, if it is too small, into new arrays; returned.
+    ``spare`` or, if it is too small, into new arrays; returned. Rows after n sorted into
+    the cells (mirror images) are listed as second particles only.
 
     ``old`` is the previous list (covering ``old_listed`` particles) and ``origin[i]`` each
     particle's index in it (-1 for a particle it did not hold): contact states carry over.
@@ -233,19 +234,22 @@ def build_list(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, sp
                      grown.reverse)
     _fill(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, new, old, origin,
           old_listed)
-    # b's view of the pairs: counting sort by b, a ascending within each b
+    # b's view of the pairs: counting sort by b, a ascending within each b (partners in
+    # rows >= n, mirror images, receive no forces and get no view)
     rev_first = new.rev_first
     for a in range(n + 1):
         rev_first[a] = 0
     for k in range(n_pairs):
-        rev_first[new.partner[k] + 1] += 1
+        if new.partner[k] < n:
+            rev_first[new.partner[k] + 1] += 1
     for a in range(n):
         rev_first[a + 1] += rev_first[a]
     for a in range(n):
         for k in range(new.first[a], new.first[a + 1]):
             b = new.partner[k]
-            new.reverse[rev_first[b]] = k
-            rev_first[b] += 1
+            if b < n:
+                new.reverse[rev_first[b]] = k
+                rev_first[b] += 1
     for a in range(n, 0, -1):
         rev_first[a] = rev_first[a - 1]
     rev_first[0] = 0

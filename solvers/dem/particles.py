@@ -24,6 +24,7 @@ from .config import DT_STABILITY_FRACTION
 from .contact import damping_coefficient, effective_moduli, rayleigh_time
 from .fields import FN, FORCE, Particles, allocate_particles
 from .inlet import InletStream
+from .mirror import MIRROR_COLUMNS, fill_images, mirror_array
 from .neighbours import CellGrid, Verlet, new_list
 from .walls import CylinderWall, PlaneWall, wall_arrays
 
@@ -85,10 +86,15 @@ class ParticleSystem:
         threads: numba threads for the force and integration loops; None uses one thread
             below ``PARALLEL_MIN_PARTICLES`` particles and otherwise the idle cores at each
             ``advance`` (:func:`idle_threads`). Results do not depend on it.
+        mirrors: symmetry planes as (y_m, side) pairs, side +1 when the particles are at
+            y > y_m, -1 below (at most two; :mod:`solvers.dem.mirror`): the particles
+            within 2 r_max + skin of a plane interact with their mirror images, as the
+            particles of the mirror-symmetric whole would. Two planes must be at least
+            2 r_max + skin apart.
 
-    The particle arrays (capacity-sized, the first ``n`` in use) are the fields of ``p``
-    (:class:`solvers.dem.fields.Particles`), also readable as attributes (``pos``,
-    ``vel``, ...); the neighbour list is ``pairs``.
+    The particle arrays (capacity-sized, the first ``n`` in use, then ``n_images`` mirror
+    images) are the fields of ``p`` (:class:`solvers.dem.fields.Particles`), also readable
+    as attributes (``pos``, ``vel``, ...); the neighbour list is ``pairs``.
     """
 
     def __init__(self, positions, radii, material: Material, *, velocities=None,
@@ -99,7 +105,8 @@ class ParticleSystem:
                  domain: Box | None = None, inlet: InletStream | None = None,
                  drag: tuple[float, float] | None = None, max_overlap_fraction: float = 0.5,
                  max_particles: int = 1_000_000, resort_interval: int = 50, seed: int = 0,
-                 fixed=None, threads: int | None = None, skin: float | None = None):
+                 fixed=None, threads: int | None = None, skin: float | None = None,
+                 mirrors: Sequence[tuple[float, float]] = ()):
         pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         n = len(pos)
         rad = np.asarray(radii, dtype=np.float64).reshape(-1)
@@ -149,6 +156,12 @@ class ParticleSystem:
         if not (math.isfinite(self.skin) and self.skin > 0.0):
             raise ValueError(f"skin must be a length > 0 m, got {skin!r}")
         cell = 2.0 * self.r_max + self.skin
+        self.mirrors = mirror_array(mirrors)
+        if len(self.mirrors) == 2 and abs(self.mirrors[1, 0] - self.mirrors[0, 0]) < cell:
+            raise ValueError(f"mirrors {self.mirrors[:, 0].tolist()} m are closer than the image "
+                             f"halo 2 r_max + skin = {cell:.4g} m")
+        if periodic_y is not None and len(self.mirrors):
+            raise ValueError("mirrors and periodic_y exclude each other")
         lo = pos.min(axis=0) if n else np.array([inlet.x_spawn, inlet.y_span[0], 0.0])
         far = _UNBOUNDED_CELLS * cell
         if keep is None:
@@ -163,7 +176,7 @@ class ParticleSystem:
             period = y1 - y_origin
             keep = (keep[0], (-math.inf, math.inf), keep[2])
         self.periodic_y = periodic_y
-        self.cells = CellGrid(max(n, 16), cell, period, y_origin)
+        self.cells = CellGrid(self._rows(max(n, 16)), cell, period, y_origin)
         self.params = np.zeros(K.N_PARAMS)
         p = self.params
         p[K.GX:K.GZ + 1] = np.asarray(gravity, dtype=np.float64)
@@ -190,7 +203,8 @@ class ParticleSystem:
         self._layer_phase = np.zeros(layers)
         self._layer_acc = np.zeros(layers)
         self._layer_blocked = np.zeros(layers, dtype=np.int8)
-        self.p = allocate_particles(max(n, 16), len(self.wall_arrays.mu))
+        self.p = allocate_particles(self._rows(max(n, 16)), len(self.wall_arrays.mu))
+        self.images = np.zeros((len(self.p.pos), MIRROR_COLUMNS), dtype=np.int64)
         self.pairs, self._spare = new_list(len(self.p.pos), 0), new_list(len(self.p.pos), 0)
         self.counters[K.N] = n
         self.counters[K.NEXT_ID] = n
@@ -218,24 +232,37 @@ class ParticleSystem:
             return getattr(self.__dict__["p"], name)
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
+    def _rows(self, particles: int) -> int:
+        """Array rows that hold ``particles`` particles and their mirror images (at most one
+        per particle and plane)."""
+        return particles * (1 + len(self.mirrors))
+
+    @property
+    def n_images(self) -> int:
+        """Mirror images in the rows after the particles (:mod:`solvers.dem.mirror`)."""
+        return int(self.counters[K.N_IMAGES])
+
     def state(self) -> dict:
         """The dynamic state (copies), enough to continue bit for bit: the particle arrays of
         the slots in use, the neighbour list with its contact history, counters, float state,
-        RNG, the inlet conveyor and the time (s)."""
+        RNG, the inlet conveyor, the sources of the mirror images and the time (s)."""
         n = self.n
         return {
             "t": self.t, "inlet_on": self._inlet_on, "capacity": len(self.p.pos),
             "particles": {name: getattr(self.p, name)[:n].copy() for name in Particles._fields},
             "pairs": {name: arr.copy() for name, arr in zip(Verlet._fields, self.pairs, strict=True)},
             "counters": self.counters.copy(), "floats": self.floats.copy(), "rng": self.rng.copy(),
+            "images": self.images[:self.n_images].copy(),
             "inlet": {"phase": self._layer_phase.copy(), "owed": self._layer_acc.copy(),
                       "blocked": self._layer_blocked.copy()},
         }
 
     def restore(self, state: dict) -> None:
-        """Set the state returned by :meth:`state` (of a system built for the same scene)."""
+        """Set the state returned by :meth:`state` (of a system built for the same scene);
+        the image rows are refilled from their sources. States saved before mirror images
+        existed (no ``images``, fewer counters) load as states without images."""
         capacity = int(state["capacity"])
-        if capacity > self.max_particles:
+        if capacity > self._rows(self.max_particles):
             raise ValueError(f"the state holds arrays for {capacity} particles, more than "
                              f"max_particles={self.max_particles}")
         counters = np.asarray(state["counters"], dtype=np.int64)
@@ -252,7 +279,15 @@ class ParticleSystem:
                               for name in Verlet._fields))
         self._spare = new_list(capacity, 0)
         self.cells.resize(capacity)
-        self.counters[:] = counters
+        images = np.asarray(state.get("images", np.zeros((0, MIRROR_COLUMNS))), dtype=np.int64)
+        self.images = np.zeros((capacity, MIRROR_COLUMNS), dtype=np.int64)
+        self.images[:len(images)] = images.reshape(-1, MIRROR_COLUMNS)
+        self.counters[:] = 0
+        self.counters[:len(counters)] = counters
+        self.counters[K.N_IMAGES] = len(images)
+        if len(images) and not len(self.mirrors):
+            raise ValueError("the state holds mirror images but this system has no mirrors")
+        fill_images(self.p, n, len(images), self.images, self.mirrors)
         self.floats[:] = state["floats"]
         self.rng[:] = state["rng"]
         self._layer_phase[:] = state["inlet"]["phase"]
@@ -267,8 +302,12 @@ class ParticleSystem:
                 f"the run needs more than max_particles={self.max_particles} particles; raise "
                 "max_particles or simulate fewer (particle_scale, lateral_width, fidelity)",
                 t=self.t, where=f"{self.n} particles simulated")
-        capacity = min(self.max_particles, max(needed, 2 * len(self.p.pos)))
+        held = len(self.p.pos) // self._rows(1)
+        capacity = self._rows(min(self.max_particles, max(needed, 2 * held)))
         self.p = allocate_particles(capacity, len(self.wall_arrays.mu), self.p, self.n)
+        images = np.zeros((capacity, MIRROR_COLUMNS), dtype=np.int64)
+        images[:self.n_images] = self.images[:self.n_images]
+        self.images = images
         self.cells.resize(capacity)
 
     # -- stepping ----------------------------------------------------------------
@@ -311,7 +350,7 @@ class ParticleSystem:
         self.pairs, self._spare = K.advance(
             n_steps, dt, max_spawn, self.p, self.pairs, self._spare, self.wall_arrays,
             *self._cell_arrays(), self.params, self.counters, self.floats, inlet_params,
-            lz, lu, lf, lp, la, self._layer_blocked, ry, self.rng)
+            lz, lu, lf, lp, la, self._layer_blocked, ry, self.rng, self.mirrors, self.images)
 
     def _raise(self, status: int, i: int) -> None:
         x, y, z = self.pos[i]
@@ -353,13 +392,13 @@ class ParticleSystem:
         half kick."""
         self.pairs, self._spare = K.initial_forces(
             self.dt, self.p, self.pairs, self._spare, self.wall_arrays, *self._cell_arrays(),
-            self.params, self.counters, self.floats)
+            self.params, self.counters, self.floats, self.mirrors, self.images)
 
     def _drop_removed(self) -> None:
         """Drop the particles marked ``REMOVED`` from the arrays (a list build)."""
         self.pairs, self._spare = K.rebuild(self.p, self.pairs, self._spare,
                                             *self._cell_arrays(), self.params, self.counters,
-                                            self.floats)
+                                            self.floats, self.mirrors, self.images)
 
     def _count_initial_domain(self) -> None:
         p, n = self.params, self.n
@@ -449,7 +488,8 @@ class ParticleSystem:
         return int(self.counters[K.BUILDS])
 
     def neighbour_pairs(self) -> np.ndarray:
-        """(m, 2) particle indices (a < b) of the listed pairs, in list order."""
+        """(m, 2) particle indices (a < b) of the listed pairs, in list order; b >= n are
+        mirror image rows."""
         lst, n = self.pairs, self.n
         first = lst.first[: n + 1]
         a = np.repeat(np.arange(n), np.diff(first))
@@ -458,9 +498,9 @@ class ParticleSystem:
     def contacts(self) -> dict[str, np.ndarray]:
         """Particle-particle contacts of the last force evaluation, each once (i < j by id):
         ``i``, ``j`` (ids), ``normal_force`` (n, 3) on i (N), ``tangential_force`` (n, 3)
-        on i (N)."""
+        on i (N). Contacts with mirror images are not listed."""
         pairs = self.neighbour_pairs()
-        touching = self.pairs.touching[: len(pairs)] != 0
+        touching = (self.pairs.touching[: len(pairs)] != 0) & (pairs[:, 1] < self.n)
         a, b = pairs[touching].T
         state = self.pairs.state[: len(pairs)][touching]
         d = self.pos[b] - self.pos[a]

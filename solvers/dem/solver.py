@@ -14,15 +14,17 @@ material's particle-wall friction. A scene feature the DEM cannot represent rais
 :class:`~solvers.errors.SceneNotSupportedError` naming the field.
 
 Reductions (all reported by ``describe()``): parcels of diameter ``particle_scale`` x d
-with the scene's mass flow; Young's modulus x ``stiffness_scale``; the half domain beyond
-a frictionless mirror wall for mirror-symmetric scenes (fields, masses and V_pa are those
-of the whole scene) with ``fidelity="half"``, and with ``"auto"`` unless an obstacle lies
-on the mirror line: parcels cannot come closer to the wall than their radius, so the
-columns along the line read a thinner layer than the full domain's, and the shock in front
-of such an obstacle is read on that line (paper preset, 4 mm parcels: h2 24 % low,
-V_pa within 0.2 %; ``docs/speed-accuracy.md``); ``lateral_width`` simulates a strip about
-the centre line (periodic and standing for the whole width when the scene is
-one-dimensional). Particle counts in the diagnostics are simulated parcels.
+with the scene's mass flow; Young's modulus x ``stiffness_scale``; the half domain of a
+mirror-symmetric scene (fields, masses and V_pa are those of the whole scene) with
+``fidelity="half"``, and with ``"auto"`` unless an obstacle lies on the mirror line: the
+parcels near the mirror line interact with their mirror images
+(:mod:`solvers.dem.mirror`), as they would with their mirror partners in the whole width
+(an obstacle cut by the line is kept as its half); the image-free ``lammps`` kind ends
+its half domain at a frictionless mirror wall instead, which thins the centre-line layer
+(paper preset, 4 mm parcels: h2 24 % low; ``docs/speed-accuracy.md``). ``lateral_width``
+simulates a strip about the centre line (periodic and standing for the whole width when
+the scene is one-dimensional). Particle counts in the diagnostics are simulated parcels
+(mirror images are never counted).
 """
 
 from __future__ import annotations
@@ -68,7 +70,10 @@ class _Strip:
         return self.hi - self.lo
 
 
-def _plan_strip(scene: Scene, config: DEMConfig) -> _Strip:
+def _plan_strip(scene: Scene, config: DEMConfig, images: bool = True) -> _Strip:
+    """The simulated strip; ``images``: a mirror side is a plane of mirror-image particles
+    (else a frictionless wall, which ``fidelity="auto"`` avoids when an obstacle sits on the
+    mirror line)."""
     c = scene.chute
     lo, hi = c.y_min, c.y_max
     lo_side = hi_side = c.lateral
@@ -99,8 +104,13 @@ def _plan_strip(scene: Scene, config: DEMConfig) -> _Strip:
         if lo_side == "periodic":
             hi_side = "mirror"
         lo, lo_side = mirror, "mirror"
-        reasons.append(f"scene mirror-symmetric about y={mirror} m: half domain behind a "
-                       "frictionless mirror wall")
+        if images:
+            reasons.append(f"scene mirror-symmetric about y={mirror} m: half domain with "
+                           "mirror-image parcels across the plane (parcels within 2 r_max + "
+                           "skin of it interact with their images; solvers.dem.mirror)")
+        else:
+            reasons.append(f"scene mirror-symmetric about y={mirror} m: half domain behind a "
+                           "frictionless mirror wall")
     else:
         mirror = None
     return _Strip(lo, hi, lo_side, hi_side, None if tiled else mirror, tiled, tuple(reasons))
@@ -110,6 +120,8 @@ class DEMSolver(Solver):
     """Hertz-Mindlin DEM of the scene (see the module docstring)."""
 
     kind = "dem"
+    mirror_images = True
+    """A mirror side is a plane of mirror-image parcels (False: a frictionless wall)."""
 
     def __init__(self, scene: Scene, config: DEMConfig):
         super().__init__(scene, config)
@@ -120,7 +132,7 @@ class DEMSolver(Solver):
             "diameter": self.parcel_diameter,
             "youngs_modulus": m.youngs_modulus * config.stiffness_scale,
         })
-        self.strip = _plan_strip(scene, config)
+        self.strip = _plan_strip(scene, config, self.mirror_images)
         c = scene.chute
         span_lo, span_hi = scene.inlet_span()
         span = (max(span_lo, self.strip.lo), min(span_hi, self.strip.hi))
@@ -190,7 +202,7 @@ class DEMSolver(Solver):
         for side, y, normal in ((s.lo_side, s.lo, 1.0), (s.hi_side, s.hi, -1.0)):
             if side == "wall":
                 walls.append(PlaneWall((0.0, y, 0.0), (0.0, normal, 0.0)))
-            elif side == "mirror":
+            elif side == "mirror" and not self.mirror_images:
                 walls.append(PlaneWall((0.0, y, 0.0), (0.0, normal, 0.0), friction=0.0,
                                        rolling_friction=0.0))
         reach = self.parcel_diameter
@@ -208,6 +220,8 @@ class DEMSolver(Solver):
                 y_keep, (-margin, max(1.0, 2.0 * c.length)))
         domain = ((c.x_min, c.x_max), (s.lo, s.hi), keep[2])
         zeta = c.zeta
+        mirrors = [(y, sign) for side, y, sign in ((s.lo_side, s.lo, 1.0), (s.hi_side, s.hi, -1.0))
+                   if side == "mirror" and self.mirror_images]
         pos, vel, rad = pack_blocks(self.scene.initial, (c.x_min, c.x_max), (s.lo, s.hi),
                                     (c.y_min, c.y_max), self.scene.obstacles, self.parcel_diameter,
                                     self.size_spread, 0 if seed is None else int(seed))
@@ -220,7 +234,7 @@ class DEMSolver(Solver):
             drag=(cfg.air_density, cfg.air_viscosity) if cfg.air_drag else None,
             max_overlap_fraction=cfg.max_overlap_fraction, max_particles=cfg.max_particles,
             resort_interval=cfg.resort_interval, seed=0 if seed is None else int(seed),
-            threads=cfg.threads)
+            threads=cfg.threads, mirrors=mirrors)
         self.system.inlet_on = self._inlet_on
 
     def _advance_to(self, t_stop: float) -> None:

@@ -25,8 +25,10 @@ from typing import Any
 import numpy as np
 
 from ..dem import kernels as K
+from ..dem.cost import expected_parcels
 from ..dem.solver import DEMSolver
 from ..errors import SolverDivergedError, SolverStopped
+from ..registry import SolverCost
 from ..scene import Scene
 from .config import LammpsConfig
 from .feed import InletFeed
@@ -36,7 +38,14 @@ from .process import LammpsError
 from .system import LammpsSystem
 from .translate import LammpsModel, lammps_restitution
 
-__all__ = ["LammpsSolver", "model_for"]
+__all__ = ["LammpsSolver", "estimate_cost", "model_for"]
+
+
+def estimate_cost(scene: Scene, config: LammpsConfig) -> SolverCost:
+    """Expected parcels of the DEM's plan with mirror walls, not images
+    (:func:`solvers.dem.cost.expected_parcels`)."""
+    return SolverCost(particles=expected_parcels(scene, config, images=False),
+                      basis=f"config.particle_scale = {config.particle_scale:g}")
 
 
 def refuse_untranslatable(scene: Scene) -> None:
@@ -71,6 +80,7 @@ class LammpsSolver(DEMSolver):
     """granflow's DEM scene run by LAMMPS on ``config.ranks`` MPI ranks (module docstring)."""
 
     kind = "lammps"
+    mirror_images = False  # LAMMPS has no mirror-image particles: a frictionless mirror wall
 
     def __init__(self, scene: Scene, config: LammpsConfig, recorder=None):
         """``recorder`` (a :class:`~solvers.lammps.batch.ScriptRecorder`) writes the LAMMPS
