@@ -110,7 +110,7 @@ def centre_profile(fidelity: str, seed: int) -> list[float]:
 def load() -> dict[str, list[dict]]:
     """Results by label: "half", "full" and any other label run."""
     runs: dict[str, list[dict]] = {"half": [], "full": []}
-    for path in sorted(RESULTS.glob("*.json")):
+    for path in sorted(RESULTS.glob("*-seed*.json")):
         r = json.loads(path.read_text())
         runs.setdefault(r.get("label", r["fidelity"]), []).append(r)
     return runs
@@ -176,6 +176,18 @@ def table(runs: dict[str, list[dict]]) -> tuple[list[str], bool]:
               + ", ".join(f"{LABELS[k]} {rows[k]:.0f}" for k in (*halves, "full"))
               + f". 1-minute load average at the runs' starts and ends {min(loads):.1f}-"
               f"{max(loads):.1f} on 2 cores (a shared machine; CPU time is the process's own)."]
+    profile_path = RESULTS / "profile.json"
+    if profile_path.exists():
+        prof = json.loads(profile_path.read_text())
+        bands = len(prof["full"])
+        lines += ["", f"Parcel centres per {PROFILE_BIN * 1e3:g} mm band of distance from the mirror "
+                  f"line (x in {PROFILE_X[0]:g}-{PROFILE_X[1]:g} m, mean of t = "
+                  f"{', '.join(f'{t:g}' for t in PROFILE_TIMES)} s, seed {prof['seed']}, whole-scene "
+                  "counts; `python benchmarks/dem_symmetry.py profile`):", "",
+                  "| band mm | " + " | ".join(f"{k}-{k + 1}" for k in range(bands)) + " |",
+                  "|---|" + "---|" * bands,
+                  "| half, mirror images | " + " | ".join(f"{c:.0f}" for c in prof["half"]) + " |",
+                  "| whole width | " + " | ".join(f"{c:.0f}" for c in prof["full"]) + " |"]
     return lines, agree_all
 
 
@@ -183,7 +195,15 @@ def write_section(path: Path, lines: list[str], agree: bool) -> None:
     verdict = ("Every quantity agrees within the seed spread, so `fidelity=\"auto\"` simulates the "
                "half domain with mirror images for the paper scene." if agree else
                "Not every quantity agrees within the seed spread, so `fidelity=\"auto\"` keeps the "
-               "whole width when an obstacle sits on the mirror line.")
+               "whole width when an obstacle sits on the mirror line. Why images cannot close the "
+               "gap: in a mirror-symmetric packing every sphere's centre stays at least its radius "
+               "from the plane (a sphere and its own image share x and z and would overlap), and a "
+               "sphere touches another sphere's image only when both are pressed within their radii "
+               "of the plane. So across the plane a parcel meets almost only its own image, a "
+               "contact along y without tangential force: a frictionless wall of twice the "
+               "stiffness. The profile shows it: no parcel centre within 2 mm (a radius) of the "
+               "line and a layer piled up at one radius in the half domain, parcels spread evenly "
+               "up to the line in the whole width, whose instantaneous flow is not symmetric.")
     body = [SECTION, "", "`python benchmarks/dem_symmetry.py` (see its docstring): the paper scene "
             "with the DEM's defaults on the half domain, whose parcels near the mirror line interact "
             "with their mirror images (`solvers.dem.mirror`), against the whole width. Steady "
@@ -223,13 +243,13 @@ def main() -> None:
                   + ", ".join(f"{k} {result['mean_field'][k]:.4g}" for k, _, _ in QUANTITIES))
         return
     if args.command == "profile":
-        print(f"load before {os.getloadavg()}")
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        profile = {"seed": args.seed, "load_before": os.getloadavg()}
         for fidelity in ("half", "full"):
-            counts = centre_profile(fidelity, args.seed)
-            print(f"{fidelity}: parcels per {PROFILE_BIN * 1e3:g} mm band of |y - y_m| from 0, "
-                  f"x in {PROFILE_X} m, t {PROFILE_TIMES[0]}-{PROFILE_TIMES[-1]} s: "
-                  + " ".join(f"{c:.1f}" for c in counts))
-        print(f"load after {os.getloadavg()}")
+            profile[fidelity] = centre_profile(fidelity, args.seed)
+            print(f"{fidelity}: " + " ".join(f"{c:.1f}" for c in profile[fidelity]))
+        profile["load_after"] = os.getloadavg()
+        (RESULTS / "profile.json").write_text(json.dumps(profile))
         return
     lines, agree = table(load())
     print(f"load now {os.getloadavg()}")

@@ -42,9 +42,11 @@ class DEMConfig(BaseModel):
     """half: simulate the half domain whenever the scene is mirror-symmetric
     (``Scene.mirror_line()``), the parcels within 2 r_max + skin of the mirror line
     interacting with their mirror images (``solvers.dem.mirror``); auto: the same, except
-    when an obstacle lies on the mirror line (the images' agreement with the whole width
-    on the centre-line shock is measured in ``benchmarks/dem_symmetry.py``); full: always
-    the whole domain. The ``lammps`` kind has no images: its half domain ends at a
+    when an obstacle lies on the mirror line: no parcel centre comes closer to the plane
+    than its radius (it would overlap its own image), which thins the centre-line layer
+    the obstacle's shock is read on (paper scene: h2, h1, u1 and the vacuum below the whole
+    width's beyond the seeds' spread, ``docs/dem-reference.md``); full: always the whole
+    domain. The ``lammps`` kind has no images: its half domain ends at a
     frictionless mirror wall."""
     lateral_width: Annotated[float, Field(gt=0.0, le=10.0)] | None = None
     """Simulate only a cross-slope strip of this width (m) centred on the domain's centre

@@ -19,9 +19,12 @@ mirror-symmetric scene (fields, masses and V_pa are those of the whole scene) wi
 ``fidelity="half"``, and with ``"auto"`` unless an obstacle lies on the mirror line: the
 parcels near the mirror line interact with their mirror images
 (:mod:`solvers.dem.mirror`), as they would with their mirror partners in the whole width
-(an obstacle cut by the line is kept as its half); the image-free ``lammps`` kind ends
-its half domain at a frictionless mirror wall instead, which thins the centre-line layer
-(paper preset, 4 mm parcels: h2 24 % low; ``docs/speed-accuracy.md``). ``lateral_width``
+(an obstacle cut by the line is kept as its half; the image-free ``lammps`` kind ends its
+half domain at a frictionless mirror wall instead). No parcel centre comes closer to the
+plane than its radius, so the columns along the line read a thinner layer than the whole
+width's, where parcels cross the line, and the shock in front of an obstacle on the line is
+read there (paper preset, 4 mm parcels, 3 seeds: h2 7 % and u1 15 % below the whole
+width's, beyond the seeds' spread, V_pa within it; ``docs/dem-reference.md``). ``lateral_width``
 simulates a strip about the centre line (periodic and standing for the whole width when
 the scene is one-dimensional). Particle counts in the diagnostics are simulated parcels
 (mirror images are never counted).
@@ -96,8 +99,10 @@ def _plan_strip(scene: Scene, config: DEMConfig, images: bool = True) -> _Strip:
     on_line = [k for k, ob in enumerate(scene.obstacles)
                if mirror is not None and abs(ob.center[1] - mirror) < ob.radius + reach]
     if config.fidelity == "auto" and on_line:
+        plane = ("mirror images keep every parcel a radius off the plane and" if images
+                 else "a mirror wall would")
         reasons.append(f"scene mirror-symmetric about y={mirror} m, but obstacle {on_line[0]} lies on "
-                       "the mirror line: a mirror wall would thin the centre-line layer its shock is "
+                       f"the mirror line: {plane} thin the centre-line layer its shock is "
                        "read on, so the whole width is simulated (fidelity='half' forces the half domain)")
         mirror = None
     if mirror is not None and lo < mirror < hi:
