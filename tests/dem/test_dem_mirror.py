@@ -8,6 +8,7 @@ half system holds the y > 0 particles with a mirror plane at y = 0.
 
 from __future__ import annotations
 
+import h5py
 import numpy as np
 import pytest
 
@@ -206,3 +207,27 @@ def test_restart_with_images_continues_bit_for_bit(tmp_path):
         assert np.array_equal(a[name], b[name]), name
     assert int(a["counters"][K.N_IMAGES]) > 0 and not restored.inlet_on
     assert np.array_equal(straight.observe().h, restored.observe().h)
+
+
+def test_a_checkpoint_written_before_mirror_images_existed_still_loads(tmp_path):
+    """A format-2 checkpoint of the whole width from before the images (13 counters, no
+    ``images``) continues bit for bit."""
+    config = {**HALF, "fidelity": "full"}
+    straight = make_solver("dem", OBSTACLE, config)
+    straight.reset(seed=5)
+    straight.step(0.01)
+    straight.step(0.01)
+    first = make_solver("dem", OBSTACLE, config)
+    first.reset(seed=5)
+    first.step(0.01)
+    path = save_checkpoint(first, tmp_path / "old.ckpt.h5")
+    with h5py.File(path, "r+") as f:
+        del f["system/images"]
+        counters = f["system/counters"][()]
+        del f["system/counters"]
+        f["system/counters"] = counters[:K.N_IMAGES]
+    restored = load_checkpoint(path)
+    restored.step(0.01)
+    a, b = _snapshot(straight), _snapshot(restored)
+    for name in a:
+        assert np.array_equal(a[name], b[name]), name
