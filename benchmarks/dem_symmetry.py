@@ -131,9 +131,9 @@ def table(runs: dict[str, list[dict]]) -> tuple[list[str], bool]:
     full = runs["full"]
     halves = [label for label in ("half", "wall") if runs.get(label)]
     head = " | ".join(f"{LABELS[k]} (seeds)" for k in (*halves, "full"))
-    checks = " | ".join(f"{LABELS[k]}: difference / agrees" for k in halves)
-    lines = [f"| quantity | {head} | seed spread (largest) | {checks} |",
-             "|---|" + "---|" * (len(halves) + 2 + len(halves))]
+    checks = " | ".join(f"{LABELS[k]}: difference / spread / agrees" for k in halves)
+    lines = [f"| quantity | {head} | {checks} |",
+             "|---|" + "---|" * (len(halves) + 1 + len(halves))]
     agree_all = True
 
     def cells(values):
@@ -141,27 +141,26 @@ def table(runs: dict[str, list[dict]]) -> tuple[list[str], bool]:
 
     for key, label, scale in QUANTITIES:
         vals = {k: np.array([r["mean_field"][key] for r in runs[k]]) * scale for k in (*halves, "full")}
-        spread = max(np.ptp(v) for v in vals.values())
         out = []
         for k in halves:
+            spread = max(np.ptp(vals[k]), np.ptp(vals["full"]))
             diff = abs(np.nanmean(vals[k]) - np.nanmean(vals["full"]))
             agree = bool(np.isfinite(diff) and diff <= spread)
             agree_all &= agree or k != "half"
-            out.append(f"{diff:.3g} / {'yes' if agree else 'no'}")
+            out.append(f"{diff:.3g} / {spread:.3g} / {'yes' if agree else 'no'}")
         lines.append(f"| {label} | {' | '.join(cells(vals[k]) for k in (*halves, 'full'))} | "
-                     f"{spread:.3g} | {' | '.join(out)} |")
+                     f"{' | '.join(out)} |")
     hist = {k: np.array([[f["V_pa"] for f in r["frames"]] for r in runs[k]]) for k in (*halves, "full")}
-    within = max(_rms(x[i], x[j]) for x in hist.values()
-                 for i, j in itertools.combinations(range(len(x)), 2))
     out = []
     for k in halves:
+        within = max(_rms(x[i], x[j]) for x in (hist[k], hist["full"])
+                     for i, j in itertools.combinations(range(len(x)), 2))
         between = _rms(hist[k].mean(axis=0), hist["full"].mean(axis=0))
         agree = between <= within
         agree_all &= agree or k != "half"
-        out.append(f"{between:.3g} / {'yes' if agree else 'no'}")
-    lines.append(f"| V_pa(t) 0-{T_END:g} s: RMS of the seed-mean difference, m/s | "
-                 + " | ".join("" for _ in (*halves, "full")) + f" | {within:.3g} (RMS, largest "
-                 f"seed pair) | {' | '.join(out)} |")
+        out.append(f"{between:.3g} / {within:.3g} / {'yes' if agree else 'no'}")
+    lines.append(f"| V_pa(t) 0-{T_END:g} s, RMS m/s (spread: RMS of the most different seed "
+                 "pair) | " + " | ".join("" for _ in (*halves, "full")) + f" | {' | '.join(out)} |")
     cpu = {k: np.mean([r["cpu_s"] for r in runs[k]]) for k in (*halves, "full")}
     rows = {k: np.mean([np.mean([f["n_rows"] for f in r["frames"]]) for r in runs[k]])
             for k in (*halves, "full")}
@@ -208,7 +207,9 @@ def write_section(path: Path, lines: list[str], agree: bool) -> None:
             "with the DEM's defaults on the half domain, whose parcels near the mirror line interact "
             "with their mirror images (`solvers.dem.mirror`), against the whole width. Steady "
             "diagnostics of the mean field over the steady window; 'agrees' when the difference of "
-            "the seed means is within the larger run-to-run spread (largest minus smallest seed).",
+            "the seed means is within the run-to-run spread (largest minus smallest seed, the larger "
+            "of the two compared settings'). The mirror-wall column is the half domain as it was "
+            "before the images (this branch's base commit on PYTHONPATH, `--label wall`).",
             "", *lines, "", verdict, ""]
     text = path.read_text() if path.exists() else ""
     if SECTION in text:
