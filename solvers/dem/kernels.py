@@ -674,7 +674,8 @@ def advance(n_steps, dt, max_spawn, p, lst, spare, walls, cell_of, cell_start, o
             lst, spare = rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f,
                                  grid_i, params, counters, floats, mirrors, images)
         n = counters[N]
-        fill_images(p, n, counters[N_IMAGES], images, mirrors)
+        if counters[N_IMAGES] > 0:
+            fill_images(p, n, counters[N_IMAGES], images, mirrors)
         pair_forces(n, dt, p, lst, params)
         worst = particle_forces(n, dt, 0.5 * dt, p, lst, walls, params)
         if worst > params[MAX_OVERLAP]:
