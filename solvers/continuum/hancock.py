@@ -176,15 +176,23 @@ def face_fluxes(faces, solid, rest, lo, hi, copied, inlet_rows, g_n, use_y, ap_x
 
 
 @njit(cache=True, parallel=True)
-def drain_fractions(h, fx, fy, lo, hi, solid, alpha, cut, dt, dx, dy, use_y, drain):
-    """Per cell, min(1, alpha h / (dt * outgoing flux)): the share of its outgoing fluxes it
-    can supply in one step (alpha: the fluid fraction with ``cut`` cells, else 1; the share is
-    1 for ghost, held and solid cells). Returns the number of cells below 1."""
+def drain_fractions(h, fx, fy, lo, hi, solid, alpha, cut, merge_from, merge_to, dt, dx, dy, use_y,
+                    held, drain):
+    """Per cell, min(1, content / (dt * outgoing flux)): the share of its outgoing fluxes it
+    can supply in one step (the share is 1 for ghost, held and solid cells). Returns the
+    number of cells below 1.
+
+    With ``cut`` cells the content is alpha h (alpha: the fluid fraction), and a merged group
+    (:func:`cut_states`) is one cell: its members share the fraction of the group's summed
+    content over their summed outgoing fluxes, so a small cell's fluxes are not throttled by
+    its own small volume (the group's state stays admissible all the same). ``held`` (NY, NX)
+    is scratch.
+    """
     ny_tot, nx_tot = h.shape
-    short = 0
     for j in prange(ny_tot):
         for i in range(nx_tot):
-            drain[j, i] = 1.0
+            drain[j, i] = 0.0
+            held[j, i] = 0.0
         if j < GHOST or j >= ny_tot - GHOST:
             continue
         for i in range(lo[j], hi[j] + 1):
@@ -193,11 +201,31 @@ def drain_fractions(h, fx, fy, lo, hi, solid, alpha, cut, dt, dx, dy, use_y, dra
             out = (max(fx[0, j, i + 1], 0.0) - min(fx[0, j, i], 0.0)) / dx
             if use_y:
                 out += (max(fy[0, j + 1, i], 0.0) - min(fy[0, j, i], 0.0)) / dy
-            need = dt * out
-            held = alpha[j, i] * h[j, i] if cut else h[j, i]
-            if need > held:
-                drain[j, i] = held / need
+            drain[j, i] = dt * out
+            held[j, i] = alpha[j, i] * h[j, i] if cut else h[j, i]
+    if cut:
+        for k in range(merge_from.shape[0]):
+            s, t = merge_from[k], merge_to[k]
+            js, i_s, jt, it = s // nx_tot, s % nx_tot, t // nx_tot, t % nx_tot
+            if lo[js] <= i_s <= hi[js] and lo[jt] <= it <= hi[jt]:
+                drain[jt, it] += drain[js, i_s]
+                held[jt, it] += held[js, i_s]
+                drain[js, i_s] = -1.0 - t  # takes its target's fraction below
+    short = 0
+    for j in prange(ny_tot):
+        for i in range(nx_tot):
+            need = drain[j, i]
+            if need > held[j, i]:
+                drain[j, i] = held[j, i] / need
                 short += 1
+            elif need >= 0.0:
+                drain[j, i] = 1.0
+    if cut:
+        for k in range(merge_from.shape[0]):
+            s, t = merge_from[k], merge_to[k]
+            js, i_s, jt, it = s // nx_tot, s % nx_tot, t // nx_tot, t % nx_tot
+            if drain[js, i_s] < 0.0:
+                drain[js, i_s] = drain[jt, it]
     return short
 
 

@@ -102,7 +102,8 @@ def advance(U, U1, U2, vel, faces, fx, fy, content, share, drain, rest, row_buff
         cut = iparams[P.CUT] != 0
         face_fluxes(faces, solid, rest, lo, hi, copied, inlet_rows, g_n, use_y, ap_x, ap_y, cut,
                     fx, fy, speed_x, speed_y)
-        if drain_fractions(h, fx, fy, lo, hi, solid, alpha, cut, dt, dx, dy, use_y, drain) > 0:
+        if drain_fractions(h, fx, fy, lo, hi, solid, alpha, cut, merge_from, merge_to, dt, dx, dy,
+                           use_y, share, drain) > 0:
             limit_draining(fx, fy, lo, hi, drain, use_y)
         U2[:] = U
         if cut:

@@ -34,7 +34,8 @@ class Workspace:
     content: np.ndarray
     """Cut cells: each cell's content after the step, before merging (3, NY, NX)."""
     share: np.ndarray
-    """Cut cells: fluid fraction of each cell's merged group (NY, NX)."""
+    """Scratch per cell (NY, NX) (muscl-hancock only): each cell's content for the draining
+    limiter, then (cut cells) the fluid fraction of its merged group."""
     drain: np.ndarray
     """Per cell, the fraction of its outgoing fluxes it can supply in one step (NY, NX)."""
     rest: np.ndarray
@@ -73,7 +74,7 @@ class Workspace:
             faces=np.zeros((0, 0, 0) if two_stage else (12, ny, nx)),
             fx=np.zeros((3, ny, nx + 1)), fy=np.zeros((3, ny + 1, nx)),
             content=np.zeros((3, ny, nx) if cut else (3, 0, 0)),
-            share=np.zeros((ny, nx) if cut else (0, 0)),
+            share=np.zeros((0, 0) if two_stage else (ny, nx)),
             drain=np.ones((0, 0) if two_stage else (ny, nx)),
             rest=np.zeros((ny, nx), dtype=np.bool_),
             row_buffers=np.zeros((min(threads, ny), 2, 6, nx) if two_stage else (1, 2, 6, 0)),
