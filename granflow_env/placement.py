@@ -27,6 +27,11 @@ Designs that cannot run end the episode with ``reward = failure_reward`` (finite
 ``failure_reward`` defaults to the worst value of the named reward on the scene
 (:data:`~granflow_env.rewards.PLACEMENT_WORST`); a callable reward needs it given.
 
+Default continuum config: ``obstacles = "cut-cell"`` (with the default muscl-hancock
+scheme): the reward moves smoothly with the obstacles' positions (the staircase of whole
+cells ripples with the cell size) and slip walls at an angle to the grid converge to the
+exact solutions (docs/speed-accuracy.md, obstacle representation).
+
 Default DEM config: ``particle_scale = 8`` (parcels of 8 particle diameters). A design
 study runs the scene once per candidate, and at the DEM's own default (4) a paper-2022
 candidate costs about 16 times more (the cost goes as particle_scale^-4): about 2 CPU
@@ -36,7 +41,13 @@ t_end.
 
 Steady state: every ``check_interval`` s (default 0.05) the relative L1 change of h,
 sum|h(t) - h(t - check_interval)| / sum h(t), is compared with ``steady_tol`` (default
-0.01); ``info["steady"]`` says whether the run ended steady or at t_end.
+0.01); ``info["steady"]`` says whether the run got steady or ended at t_end. The reward is
+then read from the time mean over the next ``steady_window`` s (default 0.1, sampled every
+``check_interval``; :func:`solvers.steady.run_to_steady`): the observation averaged, the
+diagnostics the mean of the samples'. Read at the detecting check itself (``steady_window =
+0``) the reward jumps where that check moves from one to the next along a line of
+placements: on the paper scene at dx = 2 mm the protect-zone reward is still 2.2 % from
+its steady value at the detecting check, 0.6 % one check later and 0.13 % two checks later.
 """
 
 from __future__ import annotations
@@ -67,6 +78,15 @@ DEM_PARTICLE_SCALE = 8.0
 """The env's default DEM parcel size, in particle diameters (a screening model)."""
 
 
+def _mean_diagnostics(samples: list[dict[str, float]]) -> dict[str, float]:
+    """Per diagnostic, its mean over the samples that define it (NaN where none does)."""
+    out = {}
+    for key in samples[-1]:
+        values = np.array([s.get(key, math.nan) for s in samples], dtype=float)
+        out[key] = float(np.mean(values[np.isfinite(values)])) if np.isfinite(values).any() else math.nan
+    return out
+
+
 def default_region(scene: Scene, diameter: float) -> tuple[float, float, float, float]:
     """From 15 % to 60 % of the chute length, one diameter clear of the side edges, m."""
     c = scene.chute
@@ -89,7 +109,8 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
     finished run, so other objectives of the same run can be evaluated without rerunning.
     """
 
-    default_configs = {"dem": {"particle_scale": DEM_PARTICLE_SCALE}}
+    default_configs = {"continuum": {"obstacles": "cut-cell"},
+                       "dem": {"particle_scale": DEM_PARTICLE_SCALE}}
 
     def __init__(self, scene: Scene | str | Path = "paper-2022", solver: str = "continuum",
                  config: BaseModel | Mapping | None = None, n_obstacles: int = 1,
@@ -100,7 +121,7 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
                  reward: str | RewardFn = "protect_zone",
                  reward_kwargs: Mapping[str, Any] | None = None,
                  steady_tol: float = 0.01, check_interval: float = 0.05,
-                 failure_reward: float | None = None,
+                 steady_window: float = 0.1, failure_reward: float | None = None,
                  obs_shape: tuple[int, int] | None = None, h_max: float | None = None,
                  speed_max: float | None = None,
                  randomize: SceneRandomization | Mapping | None = None,
@@ -111,7 +132,7 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
                          report_timing=report_timing, render_mode=render_mode)
         if not (isinstance(n_obstacles, int) and n_obstacles >= 1):
             raise ValueError(f"n_obstacles must be an integer >= 1, got {n_obstacles!r}")
-        check_steady_settings(check_interval, steady_tol)
+        check_steady_settings(check_interval, steady_tol, steady_window)
         base = self.base_scene
         if failure_reward is None:
             if not isinstance(reward, str):
@@ -129,6 +150,7 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
         self._check_region()
         self.steady_tol = float(steady_tol)
         self.check_interval = float(check_interval)
+        self.steady_window = float(steady_window)
         self.failure_reward = float(failure_reward)
         self.normalized_actions = bool(normalized_actions)
         per_low, per_high = [self.region[0], self.region[2]], [self.region[1], self.region[3]]
@@ -215,8 +237,11 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
         try:
             self._solver = make_solver(self.solver_kind, scene, self.config)
             self._solver.reset(seed=self._seed)
-            obs, extra["steady"] = run_to_steady(self._solver, self.check_interval, self.steady_tol)
-            diagnostics = self._solver.diagnostics()
+            window: list[dict[str, float]] = []
+            obs, extra["steady"] = run_to_steady(
+                self._solver, self.check_interval, self.steady_tol, window=self.steady_window,
+                on_sample=lambda _: window.append(self._solver.diagnostics()))
+            diagnostics = _mean_diagnostics(window) if window else self._solver.diagnostics()
             observation, clipped = self._adapter(obs)
         except SolverDivergedError as err:
             return self._failed("diverged", err, extra)

@@ -169,8 +169,26 @@ def test_runs_stop_at_steady_state(env_kwargs, tiny_scene):
     assert info["steady"] and info["t"] < 0.6, info["t"]
 
 
+def test_the_reward_is_read_over_the_steady_window(env_kwargs, tiny_scene):
+    long = tiny_scene.model_copy(update={"t_end": 1.0})
+    at_check, info_check = _objective(env_kwargs, [0.175, 0.02], scene=long, steady_window=0.0)
+    windowed, info = _objective(env_kwargs, [0.175, 0.02], scene=long)
+    assert info["steady"] and info["t"] == pytest.approx(info_check["t"] + 0.1)
+    # the mean of the two checks after the detecting one: past the detection, so within the
+    # steady tolerance of the value at the detecting check, and its diagnostics the window's
+    assert windowed != at_check and abs(windowed - at_check) < 0.02 * abs(at_check)
+    assert math.isfinite(info["diagnostics"]["h2"])
+
+
+def test_the_default_continuum_config_uses_cut_cells(tiny_scene):
+    env = gym.make(granflow_env.PLACEMENT_ID, scene=tiny_scene, solver="continuum")
+    assert env.unwrapped.config.obstacles == "cut-cell"
+    assert env.unwrapped.config.scheme == "muscl-hancock"
+    env.close()
+
+
 def test_a_diverging_run_gets_the_failure_reward(env_kwargs, monkeypatch):
-    def diverge(solver, check_interval, steady_tol):
+    def diverge(solver, *args, **kwargs):
         raise SolverDivergedError("negative thickness", t=0.05, where="cell (i=1, j=2)")
 
     monkeypatch.setattr(placement, "run_to_steady", diverge)
