@@ -128,8 +128,9 @@ def wedge_errors(h: np.ndarray, x: np.ndarray, y: np.ndarray, solid: np.ndarray)
 
 
 def parallel_errors(h: np.ndarray, u: np.ndarray, v: np.ndarray, solid: np.ndarray) -> dict[str, float]:
-    """Largest |h - h1| / h1 and |velocity - exact| / u1 over the fluid cells of a parallel-flow
-    solution."""
+    """Largest |h - h1| / h1 (``h``) and |velocity - exact| / u1 (``velocity``), and the mean
+    |h - h1| / h1 (``l1``), over the fluid cells of a parallel-flow solution."""
     fluid = ~solid
     du = np.hypot(u - U1 * math.cos(THETA), v - U1 * math.sin(THETA))
-    return {"h": float(np.abs(h[fluid] / H1 - 1.0).max()), "velocity": float(du[fluid].max() / U1)}
+    dh = np.abs(h[fluid] / H1 - 1.0)
+    return {"h": float(dh.max()), "velocity": float(du[fluid].max() / U1), "l1": float(dh.mean())}
