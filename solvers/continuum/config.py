@@ -38,7 +38,11 @@ class ContinuumConfig(BaseModel):
     """Obstacle geometry: staircase (cells whose centres lie inside a cylinder are solid, slip
     walls on their faces) or cut-cell (each cell's fluid fraction and each face's open fraction
     from the exact circles, small cells merged with a neighbour; moves smoothly with the
-    obstacle's position; muscl-hancock only)."""
+    obstacle's position; muscl-hancock only). Cut cells converge to the exact slip-wall
+    solutions where the staircase's steps act as a rough wall that does not (a wedge's oblique
+    jump; on the paper scene SSD/D tends to 0.145 with cut cells, 0.171 with the staircase:
+    docs/speed-accuracy.md); ObstaclePlacement-v0 uses them by default. The default here stays
+    the staircase, the only geometry kp-rk2 has."""
     limiter: Literal["minmod", "mc"] = "minmod"
     """Slope limiter: minmod (the paper's NOC choice) or the sharper monotonized-central."""
     fidelity: Literal["auto", "full"] = "auto"
