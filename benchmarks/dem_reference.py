@@ -16,8 +16,11 @@ It writes, outside the repository (default ``../granflow-data/dem-reference/``, 
   started again, the script resumes from it, continuing the run file bit for bit as if it
   had never stopped (``granflow run --resume`` does the same by hand);
 * ``cost.json``, wall and CPU seconds per session and the machine's load;
-* ``summary.json`` at the end: the steady diagnostics (mean over 0.9-1.0 s), the V_pa
-  history and the cost, for ``docs/speed-accuracy.md`` and ``docs/validation.md``.
+* ``summary.json`` at the end (see ``summarise``): the steady diagnostics (mean over
+  0.9-1.0 s of the frames' diagnostics and those of the mean field), every frame's
+  diagnostics (the V_pa history, the vacuum) and the cost, the reference row of
+  ``docs/speed-accuracy.md`` (``benchmarks/speed_accuracy.py`` reads it) and a column of
+  ``docs/validation.md``. ``--summarise-only`` rewrites it from the run file.
 
 ``--estimate`` instead times a few steps of the run from the start state, prints the
 particle count and extrapolates the cost, and writes nothing.
@@ -60,16 +63,34 @@ def _session_cost(out_dir: Path, entry: dict) -> list[dict]:
 
 
 def summarise(run_path: Path, sessions: list[dict]) -> dict:
+    """The reference's summary: what ``speed_accuracy.py`` and ``validation.py`` compare with.
+
+    ``steady`` is the mean of the frames' diagnostics over STEADY, ``mean_field`` the
+    diagnostics of the field (h, h u, h v, surface height) averaged over STEADY (the study's
+    DEM convention), ``frames`` every frame's diagnostics (V_pa, vacuum_length, ...) at the
+    run file's frame times; ``t`` and ``V_pa`` repeat the V_pa history; cost in s of all sessions.
+    """
+    from validation import mean_field_diagnostics
+
     from solvers import read_run
 
     run = read_run(run_path)
     steady = (run.t >= STEADY[0] - 1e-9) & (run.t <= STEADY[1] + 1e-9)
     diag = {name: float(np.nanmean(series[steady])) if steady.any() else math.nan
             for name, series in run.diagnostics.items()}
-    return {"t": run.t.tolist(), "V_pa": run.V_pa.tolist(), "steady_window_s": STEADY,
-            "steady": diag, "config": run.config, "describe": run.describe,
+    frames = [{"t": float(t), **run.diagnostics_at(k)} for k, t in enumerate(run.t)]
+    simulated = float(run.t[-1] - run.t[0])
+    n_simulated = run.diagnostics.get("n_simulated")
+    particle_steps = (float(np.mean(n_simulated)) * simulated / run.describe["dt_s"]
+                      if n_simulated is not None and "dt_s" in run.describe else math.nan)
+    return {"summary_version": 2, "solver": "dem", "t": run.t.tolist(), "V_pa": run.V_pa.tolist(),
+            "steady_window_s": STEADY, "steady": diag,
+            "mean_field": mean_field_diagnostics(run, run.scene) if steady.any() else {},
+            "frames": frames, "simulated_s": simulated, "particle_steps": particle_steps,
+            "config": run.config, "describe": run.describe,
             "wall_s": sum(s["wall_s"] for s in sessions),
-            "cpu_s": sum(s["cpu_s"] for s in sessions), "sessions": sessions}
+            "cpu_s": sum(s["cpu_s"] for s in sessions), "sessions": sessions,
+            "finished_utc": datetime.now(UTC).isoformat(timespec="seconds")}
 
 
 def estimate(config: dict, steps: int) -> None:
@@ -102,6 +123,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--estimate", type=int, metavar="STEPS",
                         help="time this many steps and extrapolate the cost; writes nothing")
+    parser.add_argument("--summarise-only", action="store_true",
+                        help="rewrite summary.json from the run file and cost.json; runs nothing")
     args = parser.parse_args()
     if args.t_end < 1.0:
         parser.error("--t-end must be at least 1.0 s (the steady state and the inlet stop)")
@@ -117,8 +140,14 @@ def main() -> None:
     out_dir = args.out_dir.resolve()
     if ROOT in out_dir.parents or out_dir == ROOT:
         parser.error(f"--out-dir {out_dir} lies inside the repository; keep run files out of git")
-    out_dir.mkdir(parents=True, exist_ok=True)
     run_path, ckpt = out_dir / "reference.h5", out_dir / "reference.ckpt.h5"
+    if args.summarise_only:
+        if not run_path.exists():
+            parser.error(f"--summarise-only: no run file {run_path}")
+        cost = out_dir / "cost.json"
+        write_summary(out_dir, run_path, json.loads(cost.read_text()) if cost.exists() else [])
+        return
+    out_dir.mkdir(parents=True, exist_ok=True)
     if ckpt.exists():
         solver = load_checkpoint(ckpt)
         print(f"resuming from {ckpt} at t = {solver.t:.4g} s")
@@ -142,13 +171,17 @@ def main() -> None:
             "started": datetime.now(UTC).isoformat(timespec="seconds"), "t_reached": solver.t,
             "wall_s": time.perf_counter() - started, "cpu_s": time.process_time() - cpu0,
             "load_before": load0, "load_after": os.getloadavg(), "threads": args.threads})
+    write_summary(out_dir, run_path, sessions)
+
+
+def write_summary(out_dir: Path, run_path: Path, sessions: list[dict]) -> None:
     summary = summarise(run_path, sessions)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
     steady = summary["steady"]
     print(json.dumps({k: steady.get(k) for k in ("h1", "u1", "Fr1", "h2", "h2_surface",
                                                   "ssd_over_d", "vacuum_length", "n_particles")},
                      indent=2))
-    print(f"wrote {run_path} and {out_dir / 'summary.json'}")
+    print(f"wrote {out_dir / 'summary.json'} from {run_path}")
 
 
 if __name__ == "__main__":
