@@ -12,9 +12,14 @@ and its figures under ``docs/figures/`` are written from whatever is cached.
 
 Continuum: dx in {4, 2, 1, 0.5} mm x limiter {minmod, mc} x fidelity {auto, full},
 all on one numba thread (see ``THREADS``). DEM: particle_scale, stiffness_scale and
-dt_fraction varied one at a time from a half-domain baseline (the cheapest reduced model),
-and the whole width (what the default fidelity="auto" runs on this scene) against it. The 1D
-reduction: ``paper-2022-no-obstacle`` at dx = 2 mm with fidelity auto (one row) and full.
+dt_fraction varied one at a time from the DEM defaults, on the whole width (what the default
+fidelity="auto" runs on this scene) and on the half domain, and the whole-width baseline with
+two more inlet seeds. The 1D reduction: ``paper-2022-no-obstacle`` at dx = 2 mm with fidelity
+auto (one row) and full.
+
+The DEM reference row is the particle-resolved run's summary (``benchmarks/dem_reference.py``,
+``../granflow-data/dem-reference/summary.json``; ``--dem-reference PATH``) when it exists, else
+the finest DEM case here (``COARSE_DEM_REFERENCE``); the report says which.
 
 The steady diagnostics (h1, u1, Fr1, h2, SSD/D, vacuum length) are the mean over the
 frames in [0.9, 1.0] s (every 0.01 s; the DEM is noisy, the continuum steady); the
@@ -33,6 +38,7 @@ import resource
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -61,10 +67,14 @@ CHEAP_REPEATS = 3
 fastest (CPU time): single runs of a second or two vary by about 10 % on the shared machine."""
 PAIR_REPEATS = 5
 """Runs of each fidelity in a side-by-side ``pair-*`` case (alternating; the fastest of each kept)."""
-DEM_BASELINE = {"particle_scale": 4.0, "stiffness_scale": 0.1, "dt_fraction": 0.2, "fidelity": "half",
-                "threads": THREADS}
-"""The DEM defaults except the half domain (``fidelity="half"``): the knobs are compared on the
-cheapest model; ``dem-fidelity-full`` is the whole width the default ``"auto"`` runs here."""
+DEM_BASELINE = {"particle_scale": 4.0, "stiffness_scale": 0.1, "dt_fraction": 0.2, "threads": THREADS}
+"""The DEM defaults (4 mm parcels, E / 10, dt 0.2 Rayleigh times); each knob is varied one at a
+time from it on the whole width (``fidelity="full"``, what the default ``"auto"`` runs on this
+scene) and on the half domain (``fidelity="half"``, the cheapest model)."""
+DEM_FIDELITIES = ("full", "half")
+DEM_KNOBS = (("particle_scale", (6.0, 3.0)), ("stiffness_scale", (0.03, 0.3)), ("dt_fraction", (0.4, 0.5)))
+DEM_SEEDS = (1, 2)
+"""Inlet seeds of the repeated whole-width baseline (the baseline itself is seed 0)."""
 
 
 def _continuum_cases() -> dict[str, dict]:
@@ -80,12 +90,18 @@ def _continuum_cases() -> dict[str, dict]:
 
 
 def _dem_cases() -> dict[str, dict]:
-    cases = {"dem-baseline": {"solver": "dem", "config": dict(DEM_BASELINE)}}
-    for knob, values in (("particle_scale", (6.0, 3.0)), ("stiffness_scale", (0.03, 0.3)),
-                         ("dt_fraction", (0.4, 0.5)), ("fidelity", ("full",))):
-        for value in values:
-            cases[f"dem-{knob}-{value:g}" if knob != "fidelity" else "dem-fidelity-full"] = {
-                "solver": "dem", "config": {**DEM_BASELINE, knob: value}}
+    """``dem-<fidelity>-baseline`` and ``dem-<fidelity>-<knob>-<value>``, the whole width first,
+    then the whole-width baseline again with other inlet seeds (the run-to-run spread)."""
+    cases = {}
+    for fidelity in DEM_FIDELITIES:
+        base = {**DEM_BASELINE, "fidelity": fidelity}
+        cases[f"dem-{fidelity}-baseline"] = {"solver": "dem", "config": base}
+        for knob, values in DEM_KNOBS:
+            for value in values:
+                cases[f"dem-{fidelity}-{knob}-{value:g}"] = {"solver": "dem", "config": {**base, knob: value}}
+    for seed in DEM_SEEDS:
+        cases[f"dem-full-baseline-seed{seed}"] = {"solver": "dem", "seed": seed,
+                                                  "config": {**DEM_BASELINE, "fidelity": "full"}}
     return cases
 
 
@@ -109,8 +125,17 @@ CASES = {**_continuum_cases(), **_dem_cases(), **_reduction_cases(), **_pair_cas
 """Case id -> solver kind and config, in the order they run (cheap and coarse first; the
 0.5 mm continuum runs go last)."""
 ORDER = sorted(CASES, key=lambda c: (c.startswith("continuum-dx0.5"), not c.startswith("continuum")))
-DEM_REFERENCE = "dem-particle_scale-3"
-"""The finest DEM affordable here (parcels of 3 mm; the paper's particles are 1 mm)."""
+DEM_REFERENCE_SUMMARY = ROOT.parent / "granflow-data" / "dem-reference" / "summary.json"
+"""Where ``benchmarks/dem_reference.py`` writes the particle-resolved run's summary."""
+PARTICLE_RESOLVED = "dem-reference-1mm"
+"""Case id of the particle-resolved reference row (read from its summary, not run here)."""
+DEM_ALL = (*QUANTITIES, "V_pa_history")
+"""The diagnostics the DEM recommendation bounds: h1, u1, Fr1, h2, SSD/D, vacuum, V_pa history."""
+DEM_TOLERANCE = 0.15
+"""The DEM recommendation's bound on the largest relative error against the reference."""
+COARSE_DEM_REFERENCE = "dem-full-particle_scale-3"
+"""The finest DEM of the study (parcels of 3 mm on the whole width; the paper's particles are
+1 mm): the DEM reference until the particle-resolved run's summary exists."""
 
 
 # -- one case (in its own process) ------------------------------------------------------
@@ -130,6 +155,8 @@ def run_case(case_id: str) -> dict:
     wall = cpu = 0.0
     start, cpu_start = time.perf_counter(), time.process_time()
     solver = make_solver(kind, scene, config)
+    if "seed" in case:
+        solver.reset(seed=case["seed"])
     wall += time.perf_counter() - start
     cpu += time.process_time() - cpu_start
     frames: list[dict] = []
@@ -159,7 +186,7 @@ def run_case(case_id: str) -> dict:
         "particle_steps": float(sum(f["n_simulated"] for f in frames) / len(frames)
                                 * T_END / solver.system.dt)}
     return {
-        "case": case_id, "solver": kind, "config": config, "wall_s": wall, "cpu_s": cpu,
+        "case": case_id, "solver": kind, "config": config, "seed": case.get("seed", 0), "wall_s": wall, "cpu_s": cpu,
         "cpu_s_runs": [r[0] for r in runs],
         "simulated_s": T_END, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "load_average_before": load_before, "load_average_after": os.getloadavg(),
@@ -245,8 +272,9 @@ def steady(result: dict) -> dict[str, float]:
     continuum the mean of the frames' diagnostics (NaN frames left out)."""
     rows = [f for f in result["frames"] if STEADY[0] - 1e-9 <= f["t"] <= STEADY[1] + 1e-9]
     if result["solver"] == "dem" and "mean_field" in result:
-        out = {key: result["mean_field"][key] for key in (*QUANTITIES, "h2_theory")}
-        out.update({key: float(np.mean([r[key] for r in rows])) for key in ("mass_balance", "mass_in")})
+        out = {key: float(result["mean_field"].get(key, math.nan)) for key in (*QUANTITIES, "h2_theory")}
+        out.update({key: float(np.mean([r.get(key, math.nan) for r in rows])) if rows else math.nan
+                    for key in ("mass_balance", "mass_in")})
         return out
     out = {}
     for key in (*QUANTITIES, "h2_theory", "mass_balance", "mass_in"):
@@ -258,7 +286,13 @@ def steady(result: dict) -> dict[str, float]:
 def frames_with_foot(result: dict) -> str:
     """How many frames of the steady window had a detectable shock foot (finite h1)."""
     rows = [f for f in result["frames"] if STEADY[0] - 1e-9 <= f["t"] <= STEADY[1] + 1e-9]
+    if not all("h1" in r for r in rows):
+        return "-"
     return f"{sum(math.isfinite(r['h1']) for r in rows)}/{len(rows)}"
+
+
+def frame_times(result: dict) -> np.ndarray:
+    return np.array([f["t"] for f in result["frames"]])
 
 
 def v_pa(result: dict) -> np.ndarray:
@@ -278,9 +312,19 @@ def errors_against(result: dict, ref: dict) -> dict[str, float]:
     """Relative errors of the steady quantities and of the V_pa history (RMS over the mean)."""
     a, b = steady(result), steady(ref)
     out = {q: rel_err(a[q], b[q]) for q in QUANTITIES}
-    va, vb = v_pa(result), v_pa(ref)
-    out["V_pa_history"] = float(np.sqrt(np.mean((va - vb) ** 2)) / np.mean(vb))
+    out["V_pa_history"] = v_pa_history_error(result, ref)
     return out
+
+
+def v_pa_history_error(result: dict, ref: dict) -> float:
+    """RMS(V_pa - V_pa_ref) / mean(V_pa_ref) at ``result``'s frame times within the reference's
+    time span (the reference's V_pa interpolated linearly between its frames)."""
+    ta, va, tb, vb = frame_times(result), v_pa(result), frame_times(ref), v_pa(ref)
+    inside = (ta >= tb[0] - 1e-9) & (ta <= tb[-1] + 1e-9)
+    if not inside.any():
+        return math.nan
+    at = np.interp(ta[inside], tb, vb)
+    return float(np.sqrt(np.mean((va[inside] - at) ** 2)) / np.mean(at))
 
 
 def paper_errors(result: dict) -> dict[str, float]:
@@ -411,86 +455,329 @@ def fidelity_section(results: dict[str, dict], all_results: dict[str, dict]) -> 
     return lines if pairs else ["No auto/full pair has finished yet."]
 
 
-def dem_section(results: dict[str, dict]) -> list[str]:
-    dem = {k: v for k, v in results.items() if k.startswith("dem")}
+# -- the DEM reference -------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class DemReference:
+    """The DEM study's reference row and the sentence of the report that names it."""
+
+    case_id: str | None
+    """``PARTICLE_RESOLVED``, ``COARSE_DEM_REFERENCE`` or None (no reference available)."""
+    result: dict | None
+    """The reference as a study result (a cached case, or the summary converted)."""
+    source: str
+    """Which reference the DEM errors are against and where it came from (for the report)."""
+
+    @property
+    def particle_resolved(self) -> bool:
+        return self.case_id == PARTICLE_RESOLVED
+
+
+def _shown(path: Path) -> str:
+    """``path`` as ``../...`` when it lies beside the repository, else as given."""
+    try:
+        return "../" + str(Path(path).resolve().relative_to(ROOT.parent))
+    except ValueError:
+        return str(path)
+
+
+def reference_from_summary(summary: dict, path: Path) -> dict:
+    """The particle-resolved run's ``summary.json`` (``dem_reference.summarise``) as a study result.
+
+    A summary without ``mean_field`` and ``frames`` (written before they were added) gives the
+    mean of the frames' diagnostics and the V_pa history only; ``steady_from`` says which.
+    Raises ValueError naming the file if it is not a reference summary or its run stopped before
+    the end of the steady window."""
+    try:
+        frames = summary.get("frames") or [{"t": float(t), "V_pa": float(v)}
+                                           for t, v in zip(summary["t"], summary["V_pa"], strict=True)]
+        steady_from = "mean field" if summary.get("mean_field") else "frames"
+        mean_field = summary.get("mean_field") or summary["steady"]
+        cost = {key: float(summary[key]) for key in ("wall_s", "cpu_s")}
+    except (KeyError, TypeError, ValueError, AttributeError) as err:
+        raise ValueError(f"{path} is not a DEM reference summary (benchmarks/dem_reference.py): "
+                         f"{err!r}") from err
+    t_last = frames[-1]["t"] if frames else -math.inf
+    if t_last < STEADY[1] - 1e-9:
+        raise ValueError(f"{path}: the reference run reached only t = {t_last} s; the study needs its "
+                         f"steady window {STEADY[0]}-{STEADY[1]} s")
+    return {"case": PARTICLE_RESOLVED, "solver": "dem", "config": summary.get("config", {}),
+            "describe": summary.get("describe", {}), "frames": frames, "mean_field": mean_field,
+            "steady_from": steady_from, "simulated_s": float(summary.get("simulated_s", t_last)),
+            "particle_steps": float(summary.get("particle_steps", math.nan)), "peak_rss_mb": math.nan,
+            "finished_utc": summary.get("finished_utc", ""), "summary_path": str(path), **cost}
+
+
+def select_dem_reference(dem_results: dict[str, dict], summary_path: Path = DEM_REFERENCE_SUMMARY
+                         ) -> DemReference:
+    """The particle-resolved run when its summary exists, else the study's coarse reference."""
+    shown = _shown(summary_path)
+    if summary_path.exists():
+        ref = reference_from_summary(json.loads(summary_path.read_text()), summary_path)
+        cfg = ref["config"]
+        steady_how = ("the diagnostics of its 0.9-1.0 s mean field, as for every row" if ref["steady_from"] ==
+                      "mean field" else "the mean of its frames' diagnostics over 0.9-1.0 s (the summary "
+                      "predates the mean-field diagnostics; the other rows read their mean field)")
+        return DemReference(PARTICLE_RESOLVED, ref, (
+            f"**Reference: the particle-resolved run** (`{PARTICLE_RESOLVED}`, read from `{shown}`: "
+            f"particle_scale {cfg.get('particle_scale', '?')}, stiffness_scale "
+            f"{cfg.get('stiffness_scale', '?')}, fidelity {cfg.get('fidelity', '?')}, to "
+            f"t = {ref['frames'][-1]['t']:.3g} s; steady values are {steady_how})."))
+    if COARSE_DEM_REFERENCE in dem_results:
+        return DemReference(COARSE_DEM_REFERENCE, dem_results[COARSE_DEM_REFERENCE], (
+            f"**Reference: the coarse reference `{COARSE_DEM_REFERENCE}`** (3 mm parcels on the whole "
+            f"width, the finest DEM of this study), **not the particle-resolved run**: its summary "
+            f"`{shown}` does not exist yet. The particle-resolved run (`benchmarks/dem_reference.py`: "
+            "`paper-2022`, particle_scale 1, whole width, stiffness_scale 0.1, to 1.3 s, about 10 h of "
+            "CPU on this machine, resumable from its checkpoints) is pending; once it has written its "
+            "summary, `python benchmarks/speed_accuracy.py --report-only` (`--dem-reference PATH` for a "
+            "summary elsewhere) makes it the reference row of this section and of the DEM "
+            "recommendation."))
+    return DemReference(None, None, (
+        f"**No DEM reference**: neither the particle-resolved run's summary `{shown}` nor the coarse "
+        f"reference `{COARSE_DEM_REFERENCE}` exists, so no DEM errors are given."))
+
+
+# -- DEM report ----------------------------------------------------------------------------
+
+def dem_errors(result: dict, ref: DemReference) -> dict[str, float]:
+    """Errors of a DEM case against the reference (empty for the reference itself or none)."""
+    if ref.result is None or result["case"] == ref.case_id:
+        return {}
+    return errors_against(result, ref.result)
+
+
+def dem_section(dem: dict[str, dict], ref: DemReference) -> list[str]:
     if not dem:
-        return ["No DEM case has finished yet."]
-    ref_id = DEM_REFERENCE if DEM_REFERENCE in results else "dem-baseline"
-    ref = results.get(ref_id)
+        return ["## DEM", "", "No DEM case has finished yet."]
+    rows = ({ref.case_id: ref.result} if ref.particle_resolved else {}) | dem
     lines = [
-        f"Baseline: {DEM_BASELINE} (the DEM's defaults but for the half domain). Reference: `{ref_id}` (the finest DEM "
-        "affordable here). Steady quantities are the diagnostics of the field (h, h u, h v) "
-        "averaged over the 11 frames of 0.9-1.0 s (the paper averaged 10 DEM solutions at "
-        "1.0 s); the column 'frames with a shock foot' says how rarely a single DEM frame has one. "
-        "Cases without a cached mean field fall back to the mean of the frames' diagnostics. "
-        "The particle-resolved reference (1 mm spheres, `benchmarks/dem_reference.py`), the "
-        "stiffness convergence study that sets its stiffness_scale and the coarse-graining "
-        "measurement behind the default `cg_width` are in `docs/dem-reference.md`; until the "
-        "reference run exists, the finest DEM here is the reference row.", "",
-        "| case | frames with a shock foot | parcels at 1 s | wall s per simulated s | CPU s "
-        "| M particle-steps/s | peak RSS MB "
-        "| h1 mm | u1 m/s | Fr1 | h2 mm | SSD/D | err h1 | err u1 | err Fr1 | err h2 | err SSD | "
-        "err V_pa(t) | paper err h1 | paper err u1 | paper err h2 |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "## DEM", "", ref.source, "",
+        f"Baseline: {DEM_BASELINE} (the DEM defaults); particle_scale, stiffness_scale and dt_fraction "
+        "are varied one at a time from it, on the whole width (`dem-full-*`, `fidelity=\"full\"`, what "
+        "the default `\"auto\"` runs on this scene) and on the half domain (`dem-half-*`, "
+        "`fidelity=\"half\"`, the lower half with a symmetry plane at y = 100 mm). Steady quantities "
+        "are the diagnostics of the field (h, h u, h v) averaged over the 11 frames of 0.9-1.0 s (the "
+        "paper averaged 10 DEM solutions at 1.0 s); 'frames with a shock foot' says how often a single "
+        "frame has one. h is the solid-equivalent depth (mass per area over rho_s), as in the continuum. "
+        "Errors are |q - q_ref| / |q_ref| against the reference named above, RMS(V_pa - V_pa_ref) / "
+        "mean(V_pa_ref) over the frames of 0-1.3 s for the V_pa history; 'largest' is the largest of the "
+        "seven. Cost: CPU s of the process (one numba thread) for the 1.3 s run, construction and "
+        "stepping, not the compile. The stiffness convergence study behind stiffness_scale = 0.1 and "
+        "the coarse-graining measurement behind the default `cg_width` are in `docs/dem-reference.md`.", "",
+        machine_line(dem), "",
+        "| case | fidelity | frames with a shock foot | particles at 1 s | CPU s | CPU s per simulated s "
+        "| wall s | M particle-steps per CPU s | peak RSS MB | h1 mm | u1 m/s | Fr1 | h2 mm | SSD/D "
+        "| vacuum mm | err h1 | err u1 | err Fr1 | err h2 | err SSD | err vacuum | err V_pa(t) | largest "
+        "| paper err h1 | paper err u1 | paper err h2 |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:"
+        "|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for case_id, r in dem.items():
-        s = steady(r)
-        e = errors_against(r, ref) if ref else {}
-        p = paper_errors(r)
-        n1 = next((f["n_particles"] for f in r["frames"] if abs(f["t"] - 1.0) < 1e-6), math.nan)
+    for case_id, r in rows.items():
+        s, e, p = steady(r), dem_errors(r, ref), paper_errors(r)
+        n1 = next((f.get("n_particles", math.nan) for f in r["frames"] if abs(f["t"] - 1.0) < 1e-6), math.nan)
+        errs = (["ref"] * (len(DEM_ALL) + 1) if case_id == ref.case_id
+                else [_pct(e.get(q, math.nan)) for q in DEM_ALL] + [_pct(headline(e, keys=DEM_ALL))])
         lines.append(
-            f"| {case_id} | {frames_with_foot(r)} | {n1:.0f} | {r['wall_s'] / r['simulated_s']:.1f} | "
-            f"{r['cpu_s']:.0f} | "
-            f"{r['particle_steps'] / r['wall_s'] / 1e6:.2f} | {r['peak_rss_mb']:.0f} | "
-            f"{s['h1'] * 1e3:.2f} | {s['u1']:.3f} | {s['Fr1']:.2f} | {s['h2'] * 1e3:.1f} | "
-            f"{_fmt(s['ssd_over_d'])} | "
-            + " | ".join("ref" if case_id == ref_id else _pct(e.get(q, math.nan))
-                         for q in ("h1", "u1", "Fr1", "h2", "ssd_over_d", "V_pa_history"))
+            f"| {case_id} | {r['config'].get('fidelity', 'auto')} | {frames_with_foot(r)} | {_fmt(n1, 0)} | "
+            f"{r['cpu_s']:.0f} | {r['cpu_s'] / r['simulated_s']:.1f} | {r['wall_s']:.0f} | "
+            f"{_fmt(r['particle_steps'] / r['cpu_s'] / 1e6)} | {_fmt(r['peak_rss_mb'], 0)} | "
+            f"{_fmt(s['h1'] * 1e3)} | {_fmt(s['u1'])} | {_fmt(s['Fr1'])} | {_fmt(s['h2'] * 1e3)} | "
+            f"{_fmt(s['ssd_over_d'])} | {_fmt(s['vacuum_length'] * 1e3)} | " + " | ".join(errs)
             + f" | {_pct(p['h1'])} | {_pct(p['u1'])} | {_pct(p['h2'])} |")
-    u1 = [steady(r)["u1"] for r in dem.values() if math.isfinite(steady(r)["u1"])]
-    base = dem.get("dem-baseline")
-    v_err = [errors_against(r, base)["V_pa_history"] for k, r in dem.items()
-             if base and k != "dem-baseline" and "particle_scale" not in k]
-    if u1 and v_err:
-        lines += ["", "Reading the DEM rows: at the baseline's parcel size the V_pa histories of the other "
-                  f"knobs agree with the baseline's within {_pct(max(v_err))}, while u1 ranges from "
-                  f"{min(u1):.2f} to {max(u1):.2f} m/s across the cases: the shock diagnostics of a "
-                  "reduced DEM read on the centre line "
-                  "(the mirror wall of the half domain) over 0.1 s are dominated by parcel noise, so their "
-                  "'errors' bound the noise rather than measure each knob. Use the DEM for V_pa, mass flow "
-                  "and deposit timing; use the continuum for shock numbers."]
-    full, half = results.get("dem-fidelity-full"), results.get("dem-baseline")
-    if full and half:
-        d_half, d_full = steady(half), steady(full)
-        lines += ["", f"The half domain costs {half['cpu_s'] / full['cpu_s']:.2f} of the whole width's CPU time "
-                  f"and keeps V_pa(t) within {_pct(errors_against(half, full)['V_pa_history'])}, but not the "
-                  f"centre-line shock: h2 = {d_half['h2'] * 1e3:.1f} mm and h1 = {d_half['h1'] * 1e3:.1f} mm on the "
-                  f"half domain against {d_full['h2'] * 1e3:.1f} mm and {d_full['h1'] * 1e3:.1f} mm on the whole "
-                  f"width (paper DEM: {PAPER['table_II']['h2_mm'][1]:g} and {PAPER['table_II']['h1_mm'][1]:g} mm). "
-                  "Parcels cannot come closer to the frictionless mirror wall than their radius, so the "
-                  "columns along the mirror line read a thinner layer, and the shock in front of the "
-                  "cylinder is read on that line. The default `fidelity=\"auto\"` therefore simulates the "
-                  "whole width when an obstacle sits on the mirror line, as here; `fidelity=\"half\"` "
-                  "keeps the cheap model for V_pa, mass flow and timing."]
-    if any(r["config"].get("fidelity") == "auto" for k, r in dem.items() if k != "dem-fidelity-full"):
-        lines += ["", "The half-domain cases above ran as `fidelity=\"auto\"` before auto kept the whole "
-                  "width for an obstacle on the mirror line; at their commit auto took the same code path "
-                  "that `fidelity=\"half\"` names now."]
+    lines += ["", *dem_reading(dem, ref)]
+    pareto, vpa = dem_pareto_plot(dem, ref), dem_v_pa_plot(dem, ref)
+    if pareto:
+        lines += ["", "### DEM cost against error", "", f"![DEM Pareto](figures/{pareto.name})", "",
+                  "Left: the largest of the seven errors against the reference named above. Right: the "
+                  "largest of h1, u1, Fr1 and h2 against the paper's Table II DEM column. A diagnostic "
+                  "the case misses (no shock foot found) counts as a 100 % error."]
+    if vpa:
+        lines += ["", f"![DEM V_pa history](figures/{vpa.name})"]
+    lines += ["", "### Recommendations (DEM)", "", *dem_recommendations(dem, ref), "",
+              "### Headline figures (DEM)", "", *dem_headlines(dem, ref)]
     return lines
 
 
-def pareto_points(results: dict[str, dict]) -> list[tuple[str, str, float, float, float]]:
-    """(case, solver, wall s, error against the solver's reference, error against the paper)."""
+def dem_reading(dem: dict[str, dict], ref: DemReference) -> list[str]:
+    """Computed remarks: the half domain against the whole width, the spread between seeds."""
+    out = []
+    full, half = dem.get("dem-full-baseline"), dem.get("dem-half-baseline")
+    t2 = PAPER["table_II"]
+    col = t2["columns"].index("dem")
+    if full and half:
+        d_half, d_full = steady(half), steady(full)
+        out.append(
+            f"Half domain against whole width at the baseline: {half['cpu_s'] / full['cpu_s']:.2f} of the CPU "
+            f"time, V_pa(t) within {_pct(v_pa_history_error(half, full))}, h2 = {d_half['h2'] * 1e3:.1f} mm "
+            f"and h1 = {d_half['h1'] * 1e3:.1f} mm against {d_full['h2'] * 1e3:.1f} and "
+            f"{d_full['h1'] * 1e3:.1f} mm (paper DEM {t2['h2_mm'][col]:g} and {t2['h1_mm'][col]:g} mm). The "
+            "half domain's symmetry plane is, at this commit, a frictionless wall that parcels cannot "
+            "approach closer than their radius, so the centre-line layer, on which the shock in front of "
+            "the cylinder is read, differs; its errors against the whole-width reference include that. "
+            "Mirror-image particles across the plane replace the wall in another branch (issue 11, item 3); "
+            "the `dem-half-*` rows are to be re-run after it is merged "
+            "(`rm benchmarks/results/speed_accuracy/dem-half-*.json` and `--cases 'dem-half-*'`).")
+    seeds = [r for k, r in dem.items() if k == "dem-full-baseline" or k.startswith("dem-full-baseline-seed")]
+    if len(seeds) >= 2:
+        spread = {q: max(rel_err(steady(a)[q], steady(b)[q]) for a in seeds for b in seeds if a is not b)
+                  for q in QUANTITIES}
+        spread["V_pa_history"] = max(v_pa_history_error(a, b) for a in seeds for b in seeds if a is not b)
+        out.append("")
+        out.append(
+            f"Run-to-run spread: the whole-width baseline with {len(seeds)} inlet seeds differs between "
+            "seeds by up to " + ", ".join(f"{_pct(v)} in {q}" for q, v in spread.items()) + " (largest "
+            "pairwise relative difference): a reduced setting's error of that size against the "
+            "reference is within the seed noise, not a measured effect of its knob.")
+    return out
+
+
+def cheapest_dem(dem: dict[str, dict], ref: DemReference, limit: float, keys: tuple[str, ...],
+                 paper: bool = False) -> str:
+    """The cheapest DEM case (CPU s) whose largest error over ``keys`` is within ``limit``."""
+    if not paper and ref.result is None:
+        return "no reference"
+    scored = []
+    for case_id, r in dem.items():
+        if case_id == ref.case_id and not paper:
+            continue
+        err = headline(paper_errors(r) if paper else dem_errors(r, ref), keys=keys)
+        if math.isfinite(err):
+            scored.append((r["cpu_s"], case_id, err))
+    if not scored:
+        return "none measured"
+    ok = [s for s in scored if s[2] <= limit]
+    if ok:
+        cpu, case_id, err = min(ok)
+        return f"`{case_id}` ({_seconds(cpu)} s CPU, largest error {_pct(err)})"
+    err, case_id, cpu = min((s[2], s[1], s[0]) for s in scored)
+    return f"none measured within it (closest: `{case_id}`, {_pct(err)}, {_seconds(cpu)} s CPU)"
+
+
+def _reference_label(ref: DemReference) -> str:
+    return {PARTICLE_RESOLVED: f"the particle-resolved run `{PARTICLE_RESOLVED}`",
+            COARSE_DEM_REFERENCE: f"the coarse reference `{COARSE_DEM_REFERENCE}` (particle-resolved run "
+                                  "pending)"}.get(ref.case_id, "no reference")
+
+
+def dem_recommendations(dem: dict[str, dict], ref: DemReference) -> list[str]:
+    """The cheapest DEM setting within each tolerance, computed from the rows above."""
+    label = _reference_label(ref)
+    missing = [] if ref.result is None else [q for q in QUANTITIES if not math.isfinite(steady(ref.result)[q])]
+    note = f" ({', '.join(missing)} not found in the reference, so not bounded)" if missing else ""
+    tol = f"{100 * DEM_TOLERANCE:.0f} %"
+    return [
+        "| question | tolerance (largest relative error) | reference | use |", "|---|---|---|---|",
+        f"| DEM within {tol} of the reference | {tol} (h1, u1, Fr1, h2, SSD/D, vacuum, V_pa history){note} "
+        f"| {label} | {cheapest_dem(dem, ref, DEM_TOLERANCE, DEM_ALL)} |",
+        f"| DEM shock only | {tol} (h1, u1, Fr1, h2) | {label} | "
+        f"{cheapest_dem(dem, ref, DEM_TOLERANCE, ('h1', 'u1', 'Fr1', 'h2'))} |",
+        f"| DEM next to the paper's DEM column | 25 % (h1, u1, Fr1, h2) | paper Table II | "
+        f"{cheapest_dem(dem, ref, 0.25, ('h1', 'u1', 'Fr1', 'h2'), paper=True)} |",
+        "", "'Use' is the case with the least CPU time among those within the tolerance; cases and the "
+        "reference are the rows of the table above.",
+    ]
+
+
+def dem_headlines(dem: dict[str, dict], ref: DemReference) -> list[str]:
+    out = []
+    for case_id, what in (("dem-full-baseline", "DEM defaults on this scene (whole width, 4 mm parcels, E / 10)"),
+                          ("dem-half-baseline", "DEM half domain (4 mm parcels, E / 10)")):
+        r = dem.get(case_id)
+        if r is None:
+            continue
+        own = headline(dem_errors(r, ref), keys=DEM_ALL)
+        paper = headline(paper_errors(r), keys=("h1", "u1", "Fr1", "h2"))
+        out.append(f"- {what}: {r['cpu_s'] / r['simulated_s']:.0f} s CPU per simulated s; largest error "
+                   f"{_pct(own)} against {_reference_label(ref)}, {_pct(paper)} against the paper's DEM column.")
+    if ref.particle_resolved:
+        r = ref.result
+        out.append(f"- The particle-resolved reference: {r['cpu_s'] / 3600:.1f} h CPU ({r['wall_s'] / 3600:.1f} h "
+                   f"wall) for {r['simulated_s']:.2f} simulated s.")
+    return out or ["No DEM case has finished yet."]
+
+
+def dem_pareto_plot(dem: dict[str, dict], ref: DemReference) -> Path | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    points = [(k, r["config"].get("fidelity", "auto"), r["cpu_s"], headline(dem_errors(r, ref), keys=DEM_ALL),
+               headline(paper_errors(r), keys=("h1", "u1", "Fr1", "h2"))) for k, r in dem.items()]
+    if not points:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    for ax, col, title in ((axes[0], 3, f"against {_reference_label(ref).replace('`', '')}"),
+                           (axes[1], 4, "against the paper's Table II DEM column")):
+        for fidelity, marker, colour in (("full", "s", "tab:red"), ("half", "^", "tab:orange")):
+            pts = [p for p in points if p[1] == fidelity and math.isfinite(p[col])]
+            if not pts:
+                continue
+            ax.scatter([p[2] for p in pts], [max(p[col], 1e-3) for p in pts], marker=marker, color=colour,
+                       label=f"fidelity {fidelity}")
+            for p in pts:
+                ax.annotate(p[0].replace(f"dem-{fidelity}-", ""), (p[2], max(p[col], 1e-3)), fontsize=6,
+                            xytext=(3, 2), textcoords="offset points")
+        ax.axhline(DEM_TOLERANCE if col == 3 else 0.25, color="k", lw=0.8, ls=":")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("CPU s for 1.3 simulated s (one thread, shared 2-core machine)")
+        ax.set_ylabel("largest relative error" + (" (7 diagnostics)" if col == 3 else " of h1, u1, Fr1, h2"))
+        ax.set_title(title, fontsize=9)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    path = FIGURES / "speed_accuracy_dem_pareto.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def dem_v_pa_plot(dem: dict[str, dict], ref: DemReference) -> Path | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    chosen = {k: r for k, r in dem.items() if k in ("dem-full-baseline", "dem-half-baseline",
+                                                     "dem-full-particle_scale-6", "dem-full-particle_scale-3")}
+    if ref.particle_resolved:
+        chosen[ref.case_id] = ref.result
+    if not chosen:
+        return None
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for case_id, r in chosen.items():
+        ax.plot(frame_times(r), v_pa(r), label=case_id + (" (reference)" if case_id == ref.case_id else ""),
+                lw=1.8 if case_id == ref.case_id else 1.1, ls="-" if "half" not in case_id else "--")
+    ax.axvline(1.0, color="k", lw=0.8, ls=":")
+    ax.set_xlabel("t, s")
+    ax.set_ylabel("V_pa, m/s")
+    ax.set_title("DEM: mean particle speed in the domain", fontsize=9)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    path = FIGURES / "speed_accuracy_dem_v_pa.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+# -- continuum summary ----------------------------------------------------------------------
+
+def pareto_points(results: dict[str, dict]) -> list[tuple[str, float, float, float]]:
+    """Continuum cases: (case, wall s, error against the finest run, error against the paper)."""
     ref_c = continuum_reference(results)
-    ref_d = DEM_REFERENCE if DEM_REFERENCE in results else None
     points = []
     for case_id, r in results.items():
-        ref_id = ref_c if r["solver"] == "continuum" else ref_d
+        if r["solver"] != "continuum":
+            continue
         # twins of the reference at its resolution have no discretisation error estimate
-        known = ref_id is not None and _resolution(r) != _resolution(results[ref_id])
-        own = headline(errors_against(r, results[ref_id])) if known else math.nan
-        paper = headline(paper_errors(r), keys=("h1", "u1", "Fr1", "h2"))
-        points.append((case_id, r["solver"], r["wall_s"], own, paper))
+        known = ref_c is not None and r["config"]["dx"] != results[ref_c]["config"]["dx"]
+        own = headline(errors_against(r, results[ref_c])) if known else math.nan
+        points.append((case_id, r["wall_s"], own, headline(paper_errors(r), keys=("h1", "u1", "Fr1", "h2"))))
     return points
 
 
@@ -504,21 +791,18 @@ def pareto_plot(results: dict[str, dict]) -> Path | None:
     if not points:
         return None
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
-    for ax, col, title in ((axes[0], 3, "against the solver's finest run"),
-                           (axes[1], 4, "against the paper's Table II column")):
-        for solver, marker, colour in (("continuum", "o", "tab:blue"), ("dem", "s", "tab:red")):
-            pts = [(p[0], p[2], p[col]) for p in points if p[1] == solver and math.isfinite(p[col])]
-            if not pts:
-                continue
-            ax.scatter([p[1] for p in pts], [max(p[2], 1e-4) for p in pts], marker=marker,
-                       color=colour, label=solver)
-            for name, w, e in pts:
-                ax.annotate(name.replace("continuum-", "").replace("dem-", ""), (w, max(e, 1e-4)),
-                            fontsize=6, xytext=(3, 2), textcoords="offset points")
+    for ax, col, title in ((axes[0], 2, "against the finest continuum run"),
+                           (axes[1], 3, "against the paper's Table II continuum column")):
+        pts = [p for p in points if math.isfinite(p[col])]
+        ax.scatter([p[1] for p in pts], [max(p[col], 1e-4) for p in pts], marker="o", color="tab:blue",
+                   label="continuum")
+        for p in pts:
+            ax.annotate(p[0].replace("continuum-", ""), (p[1], max(p[col], 1e-4)), fontsize=6,
+                        xytext=(3, 2), textcoords="offset points")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("wall time for 1.3 simulated s (shared 2-core machine), s")
-        ax.set_ylabel("largest relative error of h1, u1, Fr1, h2" + (", V_pa(t)" if col == 3 else ""))
+        ax.set_ylabel("largest relative error of h1, u1, Fr1, h2" + (", V_pa(t)" if col == 2 else ""))
         ax.set_title(title, fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
@@ -536,15 +820,13 @@ def v_pa_plot(results: dict[str, dict]) -> Path | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    chosen = [k for k in results if k.endswith("-minmod-auto") or k in ("dem-baseline", DEM_REFERENCE,
-                                                                       "dem-particle_scale-6")]
+    chosen = [k for k in results if k.endswith("-minmod-auto")]
     if not chosen:
         return None
     fig, ax = plt.subplots(figsize=(7, 4))
     for case_id in chosen:
         r = results[case_id]
-        t = [f["t"] for f in r["frames"]]
-        ax.plot(t, v_pa(r), label=case_id, lw=1.2, ls="-" if r["solver"] == "continuum" else "--")
+        ax.plot(frame_times(r), v_pa(r), label=case_id, lw=1.2)
     ax.axvline(1.0, color="k", lw=0.8, ls=":")
     ax.set_xlabel("t, s")
     ax.set_ylabel("V_pa, m/s")
@@ -557,28 +839,20 @@ def v_pa_plot(results: dict[str, dict]) -> Path | None:
     return path
 
 
-def _resolution(result: dict) -> float:
-    """Grid spacing (continuum) or parcel scale (DEM) of a case."""
-    cfg = result["config"]
-    return cfg["dx"] if result["solver"] == "continuum" else cfg["particle_scale"]
-
-
 def recommendations(results: dict[str, dict]) -> list[str]:
-    """Pick, per question, the cheapest measured case within the stated error."""
-    refs = {"continuum": continuum_reference(results),
-            "dem": DEM_REFERENCE if DEM_REFERENCE in results else None}
+    """Pick, per question, the cheapest measured continuum case within the stated error."""
+    ref_id = continuum_reference(results)
     shock = ("h1", "u1", "Fr1", "h2")
     everything = (*QUANTITIES, "V_pa_history")
 
-    def cheapest(solver: str, limit: float, keys: tuple[str, ...], paper: bool) -> str:
-        ref_id = refs[solver]
+    def cheapest(limit: float, keys: tuple[str, ...], paper: bool) -> str:
         ok = []
         for case_id, r in results.items():
-            if r["solver"] != solver:
+            if r["solver"] != "continuum":
                 continue
             if paper:
                 err = headline(paper_errors(r), keys=keys)
-            elif ref_id is None or _resolution(r) == _resolution(results[ref_id]):
+            elif ref_id is None or r["config"]["dx"] == results[ref_id]["config"]["dx"]:
                 continue  # a twin of the reference at its resolution says nothing about its error
             else:
                 err = headline(errors_against(r, results[ref_id]), keys=keys)
@@ -592,21 +866,19 @@ def recommendations(results: dict[str, dict]) -> list[str]:
     return [
         "| question | tolerance (largest relative error) | use |", "|---|---|---|",
         f"| shock height, speed and Froude number, quick look | 5 % of the finest continuum (h1, u1, Fr1, h2) "
-        f"| {cheapest('continuum', 0.05, shock, False)} |",
+        f"| {cheapest(0.05, shock, False)} |",
         f"| shock, standoff, vacuum and V_pa history | 15 % of the finest continuum (all) "
-        f"| {cheapest('continuum', 0.15, everything, False)} |",
+        f"| {cheapest(0.15, everything, False)} |",
         f"| the same, converged | 1 % of the finest continuum (all) "
-        f"| {cheapest('continuum', 0.01, everything, False)} |",
+        f"| {cheapest(0.01, everything, False)} |",
         f"| continuum next to the paper's continuum column | 10 % (h1, u1, Fr1, h2) "
-        f"| {cheapest('continuum', 0.10, shock, True)} |",
-        f"| DEM trends (particle-scale physics) | 15 % of the finest DEM (h1, u1, Fr1, h2) "
-        f"| {cheapest('dem', 0.15, shock, False)} |",
-        f"| DEM next to the paper's DEM column | 25 % (h1, u1, Fr1, h2) | {cheapest('dem', 0.25, shock, True)} |",
+        f"| {cheapest(0.10, shock, True)} |",
+        "", "The DEM's recommendations are in the DEM section.",
     ]
 
 
 def headlines(results: dict[str, dict], all_results: dict[str, dict]) -> list[str]:
-    """The closing note: cost and error per continuum grid, the fidelity verdict, the DEM."""
+    """The closing note of the continuum: cost and error per grid, the fidelity verdict."""
     out = []
     ref_c = continuum_reference(results)
     for dx in ("4", "2", "1", "0.5"):
@@ -642,20 +914,7 @@ def headlines(results: dict[str, dict], all_results: dict[str, dict]) -> list[st
                    f"time (side by side where timed, else the single runs) over {len(pairs)} pairs, "
                    f"largest diagnostic difference {_pct(worst)}; the issue's "
                    f"targets (>= 2x, <= 1 %): {verdict}.")
-    base, default = results.get("dem-baseline"), results.get("dem-fidelity-full")
-    if base:
-        ref_d = results.get(DEM_REFERENCE)
-        own = headline(errors_against(base, ref_d)) if ref_d else math.nan
-        out.append(f"- DEM half domain (4 mm parcels, E / 10): {base['cpu_s'] / base['simulated_s']:.0f} s "
-                   f"CPU per simulated s; largest error {_pct(own)} against `{DEM_REFERENCE}`, "
-                   f"{_pct(headline(paper_errors(base), keys=('h1', 'u1', 'Fr1', 'h2')))} against the paper's "
-                   "DEM column.")
-    if default:
-        out.append(f"- DEM defaults on this scene (whole width): {default['cpu_s'] / default['simulated_s']:.0f} s "
-                   f"CPU per simulated s; "
-                   f"{_pct(headline(paper_errors(default), keys=('h1', 'u1', 'Fr1', 'h2')))} against the paper's "
-                   "DEM column.")
-    return out or ["No case has finished yet."]
+    return out or ["No continuum case has finished yet."]
 
 
 def machine_description() -> str:
@@ -721,54 +980,99 @@ def side_by_side(all_results: dict[str, dict], dx: str, limiter: str) -> float |
     return min(r["cpu_full"]) / min(r["cpu_auto"]) if r else None
 
 
-def write_report(all_results: dict[str, dict]) -> None:
+def _marked(name: str, lines: list[str]) -> list[str]:
+    return [f"<!-- speed-accuracy:{name}:start -->", *lines, f"<!-- speed-accuracy:{name}:end -->"]
+
+
+def kept_block(text: str, start: str, end: str) -> list[str] | None:
+    """The lines of ``text`` from the marker ``start`` to ``end`` (both kept), or None."""
+    if start not in text or end not in text.split(start, 1)[1]:
+        return None
+    return (start + text.split(start, 1)[1].split(end, 1)[0] + end).split("\n")
+
+
+def write_report(all_results: dict[str, dict], dem_summary: Path = DEM_REFERENCE_SUMMARY) -> None:
+    """Write docs/speed-accuracy.md from the cached cases.
+
+    Each solver's sections are marked in the document; a solver with no case in the cache (a
+    fresh checkout runs ``--cases 'dem-*'`` only) keeps its sections from the existing document,
+    and the continuum scheme study (``scheme_study.py``'s block) is always kept as it is."""
+    previous = DOC.read_text() if DOC.exists() else ""
     results = paper_scene_cases(all_results)
     reductions = {k: v for k, v in all_results.items() if k not in results}
-    pareto = pareto_plot(results)
-    vpa = v_pa_plot(results)
+    continuum = {k: v for k, v in all_results.items() if v["solver"] == "continuum"}
+    dem = {k: v for k, v in results.items() if v["solver"] == "dem"}
+    ref = select_dem_reference(dem, dem_summary)
+
+    def section(name: str, has_cases: bool, make) -> list[str]:
+        if has_cases:
+            return _marked(name, make())
+        kept = kept_block(previous, f"<!-- speed-accuracy:{name}:start -->", f"<!-- speed-accuracy:{name}:end -->")
+        if kept is not None:
+            print(f"no {name} case cached: kept the {name} sections of {DOC.relative_to(ROOT)}")
+            return kept
+        return _marked(name, [f"No {name} case has run yet."])
+
+    def continuum_lines() -> list[str]:
+        return [
+            machine_line(continuum), "",
+            "## Continuum", "", *continuum_section(results), "",
+            "## Fidelity auto against full (continuum, paper scene)", "",
+            "`fidelity=\"auto\"` (the default) computes the half domain of this mirror-symmetric "
+            "scene, skips the cells further than four cells from material at least h_dry thick and "
+            "computes the columns where every row holds the same inflow on one row (copied to the "
+            "others); `full` computes every cell of the whole width. The issue asks for at most 1 % difference "
+            "in the diagnostics and at least 2x speed-up; the speed-up is judged on CPU (process) time, "
+            "which other processes on the shared machine disturb far less than wall time.", "",
+            *fidelity_section(results, all_results), "",
+            f"'Side by side': auto and full alternately in one process, {PAIR_REPEATS} times each, stepping frame "
+            "by frame as the study does (ratio of the fastest runs); the single runs of the other columns "
+            "ran in separate processes, minutes apart, where the host's own load varies by 10-20 %.", "",
+            "### The 1D reduction", "", *reduction_section(reductions)]
+
+    def continuum_summary_lines() -> list[str]:
+        lines = ["## Pareto front", ""]
+        pareto, vpa = pareto_plot(results), v_pa_plot(results)
+        if pareto:
+            lines += [f"![Pareto](figures/{pareto.name})", "",
+                      "Left: error against the finest continuum run. Right: against the paper's Table II "
+                      "continuum column. A diagnostic the case misses (no shock foot found) counts as a "
+                      "100 % error. The DEM's cost against its error is in the DEM section.", ""]
+        if vpa:
+            lines += [f"![V_pa history](figures/{vpa.name})", ""]
+        return [*lines, "## Recommendations", "", *recommendations(results), "",
+                "## Headline figures", "", *headlines(results, all_results)]
+
     lines = [
         "# granflow: speed against accuracy", "",
         "Generated by `python benchmarks/speed_accuracy.py` (resumable; raw results in the "
         "git-ignored `benchmarks/results/speed_accuracy/`). Every case but the 1D-reduction pair is "
         "the `paper-2022` preset run for 1.3 simulated s (inlet off at 1.0 s); wall and CPU time cover the "
         "solver's construction and stepping, not the diagnostics or the numba compile; continuum cases "
-        f"with dx >= {CHEAP_DX * 1e3:g} mm are timed {CHEAP_REPEATS} times and report the fastest run.", "",
-        machine_line(all_results) if all_results else "No case has run yet.", "",
-        "## Continuum", "", *continuum_section(results), "",
-        "## Fidelity auto against full (continuum, paper scene)", "",
-        "`fidelity=\"auto\"` (the default) computes the half domain of this mirror-symmetric "
-        "scene, skips the cells further than four cells from material at least h_dry thick and "
-        "computes the columns where every row holds the same inflow on one row (copied to the "
-        "others); `full` computes every cell of the whole width. The issue asks for at most 1 % difference "
-        "in the diagnostics and at least 2x speed-up; the speed-up is judged on CPU (process) time, "
-        "which other processes on the shared machine disturb far less than wall time.", "",
-        *fidelity_section(results, all_results), "",
-        f"'Side by side': auto and full alternately in one process, {PAIR_REPEATS} times each, stepping frame "
-        "by frame as the study does (ratio of the fastest runs); the single runs of the other columns "
-        "ran in separate processes, minutes apart, where the host's own load varies by 10-20 %.", "",
-        "### The 1D reduction", "", *reduction_section(reductions), "",
-        "## DEM", "", *dem_section(results), "",
-        "## Pareto front", "",
+        f"with dx >= {CHEAP_DX * 1e3:g} mm are timed {CHEAP_REPEATS} times and report the fastest run. "
+        "The continuum and the DEM sections are written from the cases in the cache; a solver without "
+        "cached cases keeps its sections from the previous report (their measurement line says when).", "",
+        *section("continuum", bool(continuum), continuum_lines), "",
+        *section("dem", bool(dem), lambda: dem_section(dem, ref)), "",
     ]
-    if pareto:
-        lines += [f"![Pareto](figures/{pareto.name})", "",
-                  "Left: error against each solver's own finest run (not a statement about "
-                  "the physics: a DEM and a continuum model of the same flow differ by far more "
-                  "than their discretisation errors). Right: against the paper's Table II "
-                  "column of the same method. A diagnostic the case misses (no shock foot found) counts as "
-                  "a 100 % error.", ""]
-    if vpa:
-        lines += [f"![V_pa history](figures/{vpa.name})", ""]
-    lines += ["## Recommendations", "", *recommendations(results), ""]
-    lines += ["## Headline figures", "", *headlines(results, all_results), ""]
+    scheme = kept_block(previous, "<!-- scheme-axis:start -->", "<!-- scheme-axis:end -->")
+    if scheme:
+        lines += [*scheme, ""]
+    lines += section("continuum-summary", bool(continuum), continuum_summary_lines)
     DOC.parent.mkdir(parents=True, exist_ok=True)
     DOC.write_text("\n".join(lines) + "\n")
-    print(f"wrote {DOC.relative_to(ROOT)}")
+    print(f"wrote {DOC.relative_to(ROOT)}; DEM reference: {ref.case_id or 'none'}")
 
 
-def print_table(results: dict[str, dict]) -> None:
-    for case_id, wall, own, paper in ((p[0], p[2], p[3], p[4]) for p in pareto_points(results)):
-        print(f"{case_id:36s} {wall:9.1f} s  err(own ref) {_pct(own):>8s}  err(paper) {_pct(paper):>8s}")
+def print_table(results: dict[str, dict], ref: DemReference) -> None:
+    for case_id, wall, own, paper in pareto_points(results):
+        print(f"{case_id:36s} {wall:9.1f} s wall  err(own ref) {_pct(own):>8s}  err(paper) {_pct(paper):>8s}")
+    for case_id, r in results.items():
+        if r["solver"] == "dem":
+            own = headline(dem_errors(r, ref), keys=DEM_ALL)
+            paper = headline(paper_errors(r), keys=("h1", "u1", "Fr1", "h2"))
+            print(f"{case_id:36s} {r['cpu_s']:9.1f} s CPU   err({ref.case_id}) {_pct(own):>8s}  "
+                  f"err(paper) {_pct(paper):>8s}")
 
 
 def main() -> None:
@@ -777,6 +1081,10 @@ def main() -> None:
     parser.add_argument("--report-only", action="store_true", help="only rewrite the report")
     parser.add_argument("--timeout", type=float, default=3600.0, help="seconds allowed per case")
     parser.add_argument("--list", action="store_true", help="list the case ids and exit")
+    parser.add_argument("--dem-reference", type=Path, default=DEM_REFERENCE_SUMMARY, metavar="PATH",
+                        help="the particle-resolved run's summary.json (benchmarks/dem_reference.py); "
+                             f"default {_shown(DEM_REFERENCE_SUMMARY)}; absent: the coarse reference "
+                             f"{COARSE_DEM_REFERENCE}, said so in the report")
     parser.add_argument("--case", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.case:
@@ -788,8 +1096,10 @@ def main() -> None:
     if not args.report_only:
         run_missing(args.cases, args.timeout)
     results = load_results()
-    print_table(paper_scene_cases(results))
-    write_report(results)
+    scene_cases = paper_scene_cases(results)
+    print_table(scene_cases, select_dem_reference(
+        {k: v for k, v in scene_cases.items() if v["solver"] == "dem"}, args.dem_reference))
+    write_report(results, args.dem_reference)
 
 
 if __name__ == "__main__":
