@@ -135,7 +135,8 @@ DEM_TOLERANCE = 0.15
 """The DEM recommendation's bound on the largest relative error against the reference."""
 COARSE_DEM_REFERENCE = "dem-full-particle_scale-3"
 """The finest DEM of the study (parcels of 3 mm on the whole width; the paper's particles are
-1 mm): the DEM reference until the particle-resolved run's summary exists."""
+1 mm): the DEM reference until the particle-resolved run's summary exists (if it has not run,
+the finest whole-width case cached, see ``coarse_dem_reference``)."""
 
 
 # -- one case (in its own process) ------------------------------------------------------
@@ -462,7 +463,7 @@ class DemReference:
     """The DEM study's reference row and the sentence of the report that names it."""
 
     case_id: str | None
-    """``PARTICLE_RESOLVED``, ``COARSE_DEM_REFERENCE`` or None (no reference available)."""
+    """``PARTICLE_RESOLVED``, a whole-width case id (``coarse_dem_reference``) or None."""
     result: dict | None
     """The reference as a study result (a cached case, or the summary converted)."""
     source: str
@@ -508,6 +509,16 @@ def reference_from_summary(summary: dict, path: Path) -> dict:
             "finished_utc": summary.get("finished_utc", ""), "summary_path": str(path), **cost}
 
 
+def coarse_dem_reference(dem_results: dict[str, dict]) -> str | None:
+    """``COARSE_DEM_REFERENCE`` when cached, else the cached whole-width case with the smallest
+    particle_scale (the baseline's other knobs and seed preferred), else None."""
+    if COARSE_DEM_REFERENCE in dem_results:
+        return COARSE_DEM_REFERENCE
+    full = [(r["config"]["particle_scale"], case_id != "dem-full-baseline", case_id)
+            for case_id, r in dem_results.items() if r["config"].get("fidelity") == "full"]
+    return min(full)[2] if full else None
+
+
 def select_dem_reference(dem_results: dict[str, dict], summary_path: Path = DEM_REFERENCE_SUMMARY
                          ) -> DemReference:
     """The particle-resolved run when its summary exists, else the study's coarse reference."""
@@ -523,10 +534,13 @@ def select_dem_reference(dem_results: dict[str, dict], summary_path: Path = DEM_
             f"particle_scale {cfg.get('particle_scale', '?')}, stiffness_scale "
             f"{cfg.get('stiffness_scale', '?')}, fidelity {cfg.get('fidelity', '?')}, to "
             f"t = {ref['frames'][-1]['t']:.3g} s; steady values are {steady_how})."))
-    if COARSE_DEM_REFERENCE in dem_results:
-        return DemReference(COARSE_DEM_REFERENCE, dem_results[COARSE_DEM_REFERENCE], (
-            f"**Reference: the coarse reference `{COARSE_DEM_REFERENCE}`** (3 mm parcels on the whole "
-            f"width, the finest DEM of this study), **not the particle-resolved run**: its summary "
+    coarse = coarse_dem_reference(dem_results)
+    if coarse is not None:
+        scale = dem_results[coarse]["config"]["particle_scale"]
+        instead = "" if coarse == COARSE_DEM_REFERENCE else f" (`{COARSE_DEM_REFERENCE}` has not run)"
+        return DemReference(coarse, dem_results[coarse], (
+            f"**Reference: the coarse reference `{coarse}`** ({scale:g} mm parcels on the whole width, "
+            f"the finest whole-width DEM of this study{instead}), **not the particle-resolved run**: its summary "
             f"`{shown}` does not exist yet. The particle-resolved run (`benchmarks/dem_reference.py`: "
             "`paper-2022`, particle_scale 1, whole width, stiffness_scale 0.1, to 1.3 s, about 10 h of "
             "CPU on this machine, resumable from its checkpoints) is pending; once it has written its "
@@ -534,8 +548,8 @@ def select_dem_reference(dem_results: dict[str, dict], summary_path: Path = DEM_
             "summary elsewhere) makes it the reference row of this section and of the DEM "
             "recommendation."))
     return DemReference(None, None, (
-        f"**No DEM reference**: neither the particle-resolved run's summary `{shown}` nor the coarse "
-        f"reference `{COARSE_DEM_REFERENCE}` exists, so no DEM errors are given."))
+        f"**No DEM reference**: neither the particle-resolved run's summary `{shown}` nor a whole-width "
+        "DEM case exists, so no DEM errors are given."))
 
 
 # -- DEM report ----------------------------------------------------------------------------
@@ -655,9 +669,11 @@ def cheapest_dem(dem: dict[str, dict], ref: DemReference, limit: float, keys: tu
 
 
 def _reference_label(ref: DemReference) -> str:
-    return {PARTICLE_RESOLVED: f"the particle-resolved run `{PARTICLE_RESOLVED}`",
-            COARSE_DEM_REFERENCE: f"the coarse reference `{COARSE_DEM_REFERENCE}` (particle-resolved run "
-                                  "pending)"}.get(ref.case_id, "no reference")
+    if ref.case_id is None:
+        return "no reference"
+    if ref.particle_resolved:
+        return f"the particle-resolved run `{PARTICLE_RESOLVED}`"
+    return f"the coarse reference `{ref.case_id}` (particle-resolved run pending)"
 
 
 def dem_recommendations(dem: dict[str, dict], ref: DemReference) -> list[str]:

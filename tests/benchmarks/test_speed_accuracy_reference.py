@@ -92,8 +92,15 @@ def test_without_a_summary_the_coarse_reference_is_used_and_said_so(tmp_path, ca
     assert "not the particle-resolved run" in ref.source
     assert "does not exist yet" in ref.source and str(tmp_path / "summary.json") in ref.source
     assert sa.dem_errors(cases["dem-full-baseline"], ref)["h1"] == pytest.approx(0.1)
-    none = sa.select_dem_reference({"dem-full-baseline": cases["dem-full-baseline"]}, tmp_path / "x.json")
+    none = sa.select_dem_reference({"dem-half-baseline": cases["dem-half-baseline"]}, tmp_path / "x.json")
     assert none.case_id is None and "No DEM reference" in none.source
+
+
+def test_without_the_coarse_reference_the_finest_whole_width_case_is_used_and_named(tmp_path, cases):
+    del cases[sa.COARSE_DEM_REFERENCE]
+    ref = sa.select_dem_reference(cases, tmp_path / "summary.json")
+    assert ref.case_id == "dem-full-baseline"  # 4 mm parcels: finer than particle_scale 6
+    assert f"`{sa.COARSE_DEM_REFERENCE}` has not run" in ref.source and "not the particle-resolved" in ref.source
 
 
 def test_an_early_summary_gives_the_frames_mean_and_v_pa(tmp_path, cases):
