@@ -10,6 +10,10 @@ a finished file is reused, so the script resumes):
 * ``mu-ib`` and ``tan-21.5``: the Fig. 22 pair (``paper-2022-mu-ib``,
   ``paper-2022-tan-21.5``), continuum at dx = 2 mm, 0-1.0 s.
 
+Beside them, the particle-resolved DEM (1 mm spheres, ``benchmarks/dem_reference.py``) from
+its summary (``../granflow-data/dem-reference/summary.json``, ``--dem-reference PATH``) when
+it exists; the report says when it does not.
+
     python benchmarks/validation.py              # run what is missing, write the report
     python benchmarks/validation.py --only continuum,mu-ib,tan-21.5
 
@@ -32,7 +36,12 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from speed_accuracy import machine_description  # noqa: E402  (same directory)
+from speed_accuracy import (  # noqa: E402  (same directory)
+    DEM_REFERENCE_SUMMARY,
+    _shown,
+    machine_description,
+    reference_from_summary,
+)
 
 from solvers import Observation, make_solver, preset, read_run  # noqa: E402
 from solvers.diagnostics import VACUUM_THICKNESS, flow_diagnostics, normal_shock_ratio  # noqa: E402
@@ -158,11 +167,14 @@ def deposit_time(run, scene) -> float:
 
 # -- figures -------------------------------------------------------------------------------
 
-def fig_v_pa(runs) -> str:
+def fig_v_pa(runs, reference: dict | None = None) -> str:
     fig, ax = plt.subplots(figsize=(7, 4))
     for name, style in (("continuum", "-"), ("dem", "--")):
         if name in runs:
             ax.plot(runs[name].t, runs[name].V_pa, style, label=f"granflow {name}")
+    if reference is not None:
+        ax.plot([f["t"] for f in reference["frames"]], [f["V_pa"] for f in reference["frames"]], "-.",
+                label="granflow DEM, 1 mm particles")
     ax.axvline(1.0, color="k", lw=0.8, ls=":", label="inlet off (1.0 s)")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("V_pa (m/s)")
@@ -273,8 +285,12 @@ def _shock_values(d: dict[str, float]) -> dict[str, float]:
             "h2_surface": d.get("h2_surface", math.nan)}
 
 
-def granflow_columns(runs, scene) -> dict[str, dict[str, float]]:
-    """Column label -> steady shock values of each granflow run."""
+REFERENCE_COLUMN = "granflow DEM particle-resolved, 1 mm (diagnostics of the mean field)"
+
+
+def granflow_columns(runs, scene, reference: dict | None = None) -> dict[str, dict[str, float]]:
+    """Column label -> steady shock values of each granflow run (and of the particle-resolved
+    reference, a study result from ``speed_accuracy.reference_from_summary``)."""
     cols = {}
     for name in ("continuum", "dem"):
         if name not in runs:
@@ -286,12 +302,17 @@ def granflow_columns(runs, scene) -> dict[str, dict[str, float]]:
         if name == "dem":
             cols["granflow dem (diagnostics of the mean field)"] = _shock_values(
                 mean_field_diagnostics(r, scene))
+    if reference is not None:
+        label = REFERENCE_COLUMN if reference["steady_from"] == "mean field" else \
+            REFERENCE_COLUMN.replace("diagnostics of the mean field", "mean of the frames' diagnostics")
+        cols[label] = _shock_values({k: reference["mean_field"].get(k, math.nan) for k in (
+            "h1", "u1", "Fr1", "h2", "ssd_over_d", "h1_surface", "h2_surface")})
     return cols
 
 
-def table_ii(runs, scene) -> list[str]:
+def table_ii(runs, scene, reference: dict | None) -> list[str]:
     t2 = PAPER["table_II"]
-    mine = granflow_columns(runs, scene)
+    mine = granflow_columns(runs, scene, reference)
     head, values = [], []
     for label, vals in mine.items():
         head += [label, "theory (Eq. 19) from it"]
@@ -318,11 +339,28 @@ def table_ii(runs, scene) -> list[str]:
     return lines
 
 
-def write_report(runs, timings) -> None:
+def load_reference(path: Path) -> tuple[dict | None, str]:
+    """The particle-resolved run's summary as a study result (or None) and where it was looked for."""
+    return (reference_from_summary(json.loads(path.read_text()), path) if path.exists() else None), _shown(path)
+
+
+def reference_note(reference: dict | None, where: str = _shown(DEM_REFERENCE_SUMMARY)) -> str:
+    if reference is None:
+        return ("**The particle-resolved DEM is pending.** Its run (`benchmarks/dem_reference.py`: 1 mm "
+                "spheres, about 460 000 in the domain, whole width, stiffness_scale 0.1, to 1.3 s; about "
+                "10 h of CPU here, resumable from its checkpoints) has not written its summary "
+                f"`{where}` yet; `python benchmarks/validation.py --report-only` adds its column (and its "
+                "V_pa history) once it has.")
+    return (f"The particle-resolved column is read from `{where}` ({reference['cpu_s'] / 3600:.1f} h CPU, "
+            f"to t = {reference['frames'][-1]['t']:.3g} s).")
+
+
+def write_report(runs, timings, reference: dict | None = None,
+                 where: str = _shown(DEM_REFERENCE_SUMMARY)) -> None:
     scene = preset("paper-2022")
     figs = {}
     if "continuum" in runs or "dem" in runs:
-        figs = {"v_pa": fig_v_pa(runs), "overhead": fig_overhead(runs, scene),
+        figs = {"v_pa": fig_v_pa(runs, reference), "overhead": fig_overhead(runs, scene),
                 "centre": fig_centre_line(runs, scene), "run_out": fig_run_out(runs, scene)}
     if "mu-ib" in runs or "tan-21.5" in runs:
         figs["mu_ib"] = fig_mu_ib(runs)
@@ -344,7 +382,8 @@ def write_report(runs, timings) -> None:
         red = red if isinstance(red, list) else [str(red)]
         lines.append(f"| {name} | {kind}, `{pre}`, {cfg or 'defaults'} | {t['wall_s']:.0f} | "
                      f"{t['cpu_s']:.0f} | {t['load_average_after'][0]:.1f} | {'; '.join(map(str, red))} |")
-    lines += ["", "## Table II: the shock at t = 1.0 s", "", *table_ii(runs, scene), ""]
+    lines += ["", "## Table II: the shock at t = 1.0 s", "", *table_ii(runs, scene, reference), ""]
+    lines += [reference_note(reference, where), ""]
     lines += ["## Timeline", "", "| event | granflow continuum | granflow DEM | paper |", "|---|---:|---:|---|"]
     arrival = {n: front_arrival(runs[n], scene) for n in ("continuum", "dem") if n in runs}
     deposit = {n: deposit_time(runs[n], scene) for n in ("continuum", "dem") if n in runs}
@@ -378,19 +417,20 @@ def write_report(runs, timings) -> None:
                              f"{fmt(r.diagnostics['vacuum_open'][-1], 1, 1)} | "
                              f"{fmt(r.diagnostics['h2'][-1], 1e3)} |")
         lines += ["", f"![mu(I_b)](figures/{figs['mu_ib']})", ""]
-    lines += ["## Where granflow differs from the paper, and why", "", *findings(runs, scene, arrival, deposit),
+    lines += ["## Where granflow differs from the paper, and why", "",
+              *findings(runs, scene, arrival, deposit, reference),
               "", "Why:", "", *DIFFERENCES, ""]
     DOC.write_text("\n".join(lines) + "\n")
     print(f"wrote {DOC.relative_to(ROOT)}")
 
 
-def findings(runs, scene, arrival, deposit) -> list[str]:
+def findings(runs, scene, arrival, deposit, reference: dict | None = None) -> list[str]:
     """The measured differences, one line per comparison."""
     t2, cols = PAPER["table_II"], PAPER["table_II"]["columns"]
     keys = (("h1", "h1_mm", 1e-3), ("u1", "u1_m_per_s", 1.0), ("Fr1", "Fr1", 1.0), ("h2", "h2_mm", 1e-3),
             ("ssd_over_d", "ssd_over_diameter", 1.0))
     out = []
-    for label, vals in granflow_columns(runs, scene).items():
+    for label, vals in granflow_columns(runs, scene, reference).items():
         col = cols.index("continuum" if "continuum" in label else "dem")
         parts = [f"{k} {100 * (vals[k] / (t2[pk][col] * sc) - 1):+.0f} %" for k, pk, sc in keys
                  if math.isfinite(vals[k])]
@@ -469,6 +509,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default=",".join(RUNS), help="comma-separated runs to compute")
     parser.add_argument("--report-only", action="store_true", help="do not compute missing runs")
+    parser.add_argument("--dem-reference", type=Path, default=DEM_REFERENCE_SUMMARY, metavar="PATH",
+                        help="the particle-resolved run's summary.json (benchmarks/dem_reference.py); "
+                             f"default {_shown(DEM_REFERENCE_SUMMARY)}")
     args = parser.parse_args()
     if not args.report_only:
         for name in args.only.split(","):
@@ -479,7 +522,7 @@ def main() -> None:
         if path.exists() and timing.exists():
             runs[name] = read_run(path)
             timings[name] = json.loads(timing.read_text())
-    write_report(runs, timings)
+    write_report(runs, timings, *load_reference(args.dem_reference))
 
 
 if __name__ == "__main__":
