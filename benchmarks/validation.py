@@ -424,6 +424,24 @@ def write_report(runs, timings, reference: dict | None = None,
     print(f"wrote {DOC.relative_to(ROOT)}")
 
 
+def surface_findings(runs, scene, reference: dict | None) -> list[str]:
+    """The DEM's free-surface h1 and h2 against the experiment and the paper's DEM column."""
+    t2, cols = PAPER["table_II"], PAPER["table_II"]["columns"]
+    out = []
+    for label, vals in granflow_columns(runs, scene, reference).items():
+        if "dem" not in label.lower() or not math.isfinite(vals["h2_surface"]):
+            continue
+        parts = []
+        for name, key, paper_key in (("h1", "h1_surface", "h1_mm"), ("h2", "h2_surface", "h2_mm")):
+            mm = vals[key] * 1e3
+            exp, dem = (t2[paper_key][cols.index(c)] for c in ("experiment", "dem"))
+            parts.append(f"{name} = {fmt(mm)} mm against the experiment's {exp:g} mm "
+                         f"({100 * (mm / exp - 1):+.0f} %) and the paper's DEM {dem:g} mm "
+                         f"({100 * (mm / dem - 1):+.0f} %)")
+        out.append(f"- {label}, free surface: " + "; ".join(parts) + ".")
+    return out
+
+
 def findings(runs, scene, arrival, deposit, reference: dict | None = None) -> list[str]:
     """The measured differences, one line per comparison."""
     t2, cols = PAPER["table_II"], PAPER["table_II"]["columns"]
@@ -442,20 +460,25 @@ def findings(runs, scene, arrival, deposit, reference: dict | None = None) -> li
         m_dot = scene.mass_flow_rate()
         u1_paper, h1_paper = t2["u1_m_per_s"][cols.index("dem")], t2["h1_mm"][cols.index("dem")]
         depth = m_dot / (scene.material.density * scene.chute.width * u1_paper)
-        out.append("- What is compared with the paper: h of both solvers is mass per area over "
-                   "rho_s, the continuum's solid-equivalent depth (the paper's Eq. 15), so "
-                   "granflow's DEM and continuum columns compare cell by cell and rho_s sum(h) "
-                   "x cell area is the mass on the chute; the Table II rows h1, u1, Fr1, h2 "
-                   "and SSD of the DEM columns are read on that h. The DEM's free-surface "
-                   "height (the bulk depth, solid fraction phi_b = "
-                   f"{phi:.2f} in the dense flow over 0.9-1.0 s, so 1 / phi_b = {1 / phi:.1f} "
-                   "times the solid-equivalent depth) gives the free-surface rows, the kind of "
-                   "depth the experiment's profiles measure. (By mass balance a layer carrying "
-                   f"the inlet's {m_dot:.2f} kg/s evenly over the "
+        out.append("- **Which DEM thickness is compared with the paper.** The Table II rows of the DEM "
+                   "columns (h1, u1, Fr1, h2, SSD) are read on the mass-equivalent h (mass per area over "
+                   "rho_s, `Observation.h`): it is the depth in which the paper states the DEM's inlet "
+                   "(Eq. 15, m_dot = rho_s h0 W u0, so both solvers carry h0 = 15 mm of it), it has one "
+                   "meaning for both solvers (granflow's DEM and continuum columns compare cell by cell, "
+                   "and rho_s sum(h) x cell area is the mass on the chute), and it is the depth of the "
+                   "depth-averaged equations behind the normal-shock relation (Eq. 19). The paper's "
+                   "experimental thicknesses, and very likely its DEM ones, are read from side views, "
+                   "i.e. on the free surface (Figs. 4, 9, 10 and 14), so the free-surface rows "
+                   "(`Observation.surface_height`, twice the mean height of the particle centres; the "
+                   f"solid fraction in the dense flow over 0.9-1.0 s is phi_b = {phi:.2f}, so the bulk "
+                   f"is 1 / phi_b = {1 / phi:.1f} times the mass-equivalent depth) are the like-for-like "
+                   "comparison with the experiment's h1 and h2 and are given beside (next line). (By mass "
+                   f"balance a layer carrying the inlet's {m_dot:.2f} kg/s evenly over the "
                    f"{scene.chute.width * 1e3:.0f} mm width at the paper's DEM u1 = {u1_paper} "
-                   f"m/s is at least {depth * 1e3:.1f} mm deep in solid-equivalent depth, so the "
+                   f"m/s is at least {depth * 1e3:.1f} mm deep in mass-equivalent depth, so the "
                    f"paper's DEM h1 of {h1_paper} mm is not a mass-carrying depth of either "
                    "kind; granflow is not tuned toward it.)")
+        out += surface_findings(runs, scene, reference)
     timeline = PAPER["timeline_s"]
     for name in arrival:
         paper_dep = timeline["upstream_deposit_at_cylinder_front"][
@@ -485,9 +508,11 @@ DIFFERENCES = [
     "for its DEM, Fig. 11). h2, read in the dense heap at the cylinder's face, is the DEM "
     "diagnostic closest to the paper (its free-surface value beside the experiment's). The speed-accuracy "
     "study shows how the numbers move with particle_scale, stiffness_scale, dt_fraction and the "
-    "half domain.",
+    "half domain, against the particle-resolved run once it has finished (until then against the "
+    "finest whole-width DEM of the study).",
     "- **Continuum: same equations, different scheme and grid.** granflow solves the paper's "
-    "depth-averaged Eqs. (2)-(6) with a Kurganov-Petrova central-upwind scheme on a Cartesian grid "
+    "depth-averaged Eqs. (2)-(6) with its default scheme, one-stage MUSCL-Hancock with HLL face "
+    "fluxes (`ContinuumConfig.scheme`; docs/continuum.md), on a Cartesian grid "
     "with the cylinder as a staircase of cells, not the paper's NOC scheme on its grid. The "
     "shock is captured over two to three cells, and h1, h2 and the standoff distance are read on "
     "that captured profile by granflow's own rules (`solvers/diagnostics.py`: h2 is the peak "

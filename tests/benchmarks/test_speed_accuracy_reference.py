@@ -177,3 +177,18 @@ def test_the_reference_scripts_summary_fits_the_study(tmp_path):
     assert math.isfinite(sa.steady(ref)["h2"]) and math.isfinite(sa.steady(ref)["vacuum_length"])
     assert [f["t"] for f in ref["frames"]] == pytest.approx(np.arange(21) * 0.05)
     assert "vacuum_length" in ref["frames"][-1] and ref["frames"][-1]["V_pa"] > 0.0
+
+
+def test_validation_page_names_the_particle_resolved_column_or_says_it_is_pending(tmp_path):
+    import validation
+
+    reference, where = validation.load_reference(tmp_path / "summary.json")
+    assert reference is None and "is pending" in validation.reference_note(reference, where)
+    assert where in validation.reference_note(reference, where)
+    path = tmp_path / "summary.json"
+    path.write_text(json.dumps(fake_summary()))
+    reference, where = validation.load_reference(path)
+    columns = validation.granflow_columns({}, None, reference)
+    assert list(columns) == [validation.REFERENCE_COLUMN]
+    assert columns[validation.REFERENCE_COLUMN]["h2"] == pytest.approx(STEADY_VALUES["h2"])
+    assert "pending" not in validation.reference_note(reference, where)
