@@ -363,6 +363,11 @@ def _fmt(x: float, digits: int = 3) -> str:
     return f"{x:.{digits}g}"
 
 
+def _count(x: float) -> str:
+    """A whole number, or '-' when unknown."""
+    return f"{x:.0f}" if math.isfinite(x) else "-"
+
+
 def _seconds(x: float) -> str:
     """A duration in s: two significant digits below 10 s, whole seconds above."""
     return f"{x:.2g}" if x < 10.0 else f"{x:.0f}"
@@ -593,13 +598,19 @@ def dem_section(dem: dict[str, dict], ref: DemReference) -> list[str]:
         errs = (["ref"] * (len(DEM_ALL) + 1) if case_id == ref.case_id
                 else [_pct(e.get(q, math.nan)) for q in DEM_ALL] + [_pct(headline(e, keys=DEM_ALL))])
         lines.append(
-            f"| {case_id} | {r['config'].get('fidelity', 'auto')} | {frames_with_foot(r)} | {_fmt(n1, 0)} | "
+            f"| {case_id} | {r['config'].get('fidelity', 'auto')} | {frames_with_foot(r)} | {_count(n1)} | "
             f"{r['cpu_s']:.0f} | {r['cpu_s'] / r['simulated_s']:.1f} | {r['wall_s']:.0f} | "
-            f"{_fmt(r['particle_steps'] / r['cpu_s'] / 1e6)} | {_fmt(r['peak_rss_mb'], 0)} | "
+            f"{_fmt(r['particle_steps'] / r['cpu_s'] / 1e6)} | {_count(r['peak_rss_mb'])} | "
             f"{_fmt(s['h1'] * 1e3)} | {_fmt(s['u1'])} | {_fmt(s['Fr1'])} | {_fmt(s['h2'] * 1e3)} | "
             f"{_fmt(s['ssd_over_d'])} | {_fmt(s['vacuum_length'] * 1e3)} | " + " | ".join(errs)
             + f" | {_pct(p['h1'])} | {_pct(p['u1'])} | {_pct(p['h2'])} |")
-    lines += ["", *dem_reading(dem, ref)]
+    missing = [c for c in ORDER if c.startswith("dem-") and c not in dem]
+    if missing:
+        lines += ["", "Not in this report (not run): " + ", ".join(f"`{c}`" for c in missing) + "; "
+                  "`python benchmarks/speed_accuracy.py --cases 'dem-*'` runs them and rewrites it."]
+    reading = dem_reading(dem, ref)
+    if reading:
+        lines += ["", *reading]
     pareto, vpa = dem_pareto_plot(dem, ref), dem_v_pa_plot(dem, ref)
     if pareto:
         lines += ["", "### DEM cost against error", "", f"![DEM Pareto](figures/{pareto.name})", "",
@@ -952,7 +963,7 @@ def machine_line(results: dict[str, dict]) -> str:
         r["load_average_after"][0] for r in results.values()]
     dates = sorted(r["finished_utc"] for r in results.values())
     return (f"Measured on {machine_description()}, between {dates[0]} and "
-            f"{dates[-1]} UTC. **The machine was shared** (two cases usually ran side by side, "
+            f"{dates[-1]} UTC. **The machine was shared** (cases ran one or two at a time, niced, "
             f"beside other work): the 1-minute load average ranged from {min(loads):.1f} to {max(loads):.1f} "
             "on 2 cores, so wall times are inflated and noisy (CPU time is the process's own, all "
             "threads, and still rises when the other hardware thread of the core is busy); compare "
