@@ -452,7 +452,8 @@ def findings(runs, scene, arrival, deposit, reference: dict | None = None) -> li
         col = cols.index("continuum" if "continuum" in label else "dem")
         parts = [f"{k} {100 * (vals[k] / (t2[pk][col] * sc) - 1):+.0f} %" for k, pk, sc in keys
                  if math.isfinite(vals[k])]
-        out.append(f"- {label} against the paper's {cols[col]} column: " + ", ".join(parts) + ".")
+        on = "" if col == cols.index("continuum") else " (on the mass-equivalent h)"
+        out.append(f"- {label} against the paper's {cols[col]} column{on}: " + ", ".join(parts) + ".")
     if "dem" in runs:
         dem = runs["dem"]
         steady = (dem.t >= STEADY[0] - 1e-9) & (dem.t <= STEADY[1] + 1e-9)
@@ -460,24 +461,28 @@ def findings(runs, scene, arrival, deposit, reference: dict | None = None) -> li
         m_dot = scene.mass_flow_rate()
         u1_paper, h1_paper = t2["u1_m_per_s"][cols.index("dem")], t2["h1_mm"][cols.index("dem")]
         depth = m_dot / (scene.material.density * scene.chute.width * u1_paper)
-        out.append("- **Which DEM thickness is compared with the paper.** The Table II rows of the DEM "
-                   "columns (h1, u1, Fr1, h2, SSD) are read on the mass-equivalent h (mass per area over "
-                   "rho_s, `Observation.h`): it is the depth in which the paper states the DEM's inlet "
-                   "(Eq. 15, m_dot = rho_s h0 W u0, so both solvers carry h0 = 15 mm of it), it has one "
-                   "meaning for both solvers (granflow's DEM and continuum columns compare cell by cell, "
-                   "and rho_s sum(h) x cell area is the mass on the chute), and it is the depth of the "
-                   "depth-averaged equations behind the normal-shock relation (Eq. 19). The paper's "
-                   "experimental thicknesses, and very likely its DEM ones, are read from side views, "
-                   "i.e. on the free surface (Figs. 4, 9, 10 and 14), so the free-surface rows "
+        surface_h2 = mean_field_diagnostics(dem, scene).get("h2_surface", math.nan) * 1e3
+        h2_paper = t2["h2_mm"][cols.index("dem")]
+        out.append("- **Which DEM thickness is compared with the paper, and why.** With the paper's DEM "
+                   "column and the experiment, granflow's DEM is compared on its **free-surface height** "
                    "(`Observation.surface_height`, twice the mean height of the particle centres; the "
-                   f"solid fraction in the dense flow over 0.9-1.0 s is phi_b = {phi:.2f}, so the bulk "
-                   f"is 1 / phi_b = {1 / phi:.1f} times the mass-equivalent depth) are the like-for-like "
-                   "comparison with the experiment's h1 and h2 and are given beside (next line). (By mass "
-                   f"balance a layer carrying the inlet's {m_dot:.2f} kg/s evenly over the "
-                   f"{scene.chute.width * 1e3:.0f} mm width at the paper's DEM u1 = {u1_paper} "
-                   f"m/s is at least {depth * 1e3:.1f} mm deep in mass-equivalent depth, so the "
-                   f"paper's DEM h1 of {h1_paper} mm is not a mass-carrying depth of either "
-                   "kind; granflow is not tuned toward it.)")
+                   "rows 'DEM free surface' and the lines after this one): the experiment's thicknesses "
+                   "are read on the free surface from side views (Fig. 4), and so, very likely, are the "
+                   "paper's DEM ones (side views, Figs. 9, 10 and 14); on it the mean-field h2 is "
+                   f"{fmt(surface_h2)} mm against the paper's DEM {h2_paper:g} mm. The other Table II "
+                   "rows of the DEM columns (h1, u1, Fr1, h2, SSD) are read on the **mass-equivalent h** "
+                   "(mass per area over rho_s, `Observation.h`), the continuum's depth: the convention of "
+                   "the paper's Eq. 15 (m_dot = rho_s h0 W u0, so both solvers carry h0 = 15 mm of it), "
+                   "one meaning for both solvers (granflow's DEM and continuum columns compare cell by "
+                   "cell, and rho_s sum(h) x cell area is the mass on the chute) and the depth of the "
+                   "depth-averaged equations behind the normal-shock relation (Eq. 19); those rows compare "
+                   "with the continuum columns and the theory, and the free surface lies "
+                   f"1 / phi_b = {1 / phi:.1f} times higher in the dense flow (solid fraction phi_b = "
+                   f"{phi:.2f} over 0.9-1.0 s). (By mass balance a layer carrying the inlet's "
+                   f"{m_dot:.2f} kg/s evenly over the {scene.chute.width * 1e3:.0f} mm width at the "
+                   f"paper's DEM u1 = {u1_paper} m/s is at least {depth * 1e3:.1f} mm deep in "
+                   f"mass-equivalent depth, so the paper's DEM h1 of {h1_paper} mm is not a "
+                   "mass-carrying depth of either kind; granflow is not tuned toward it.)")
         out += surface_findings(runs, scene, reference)
     timeline = PAPER["timeline_s"]
     for name in arrival:
