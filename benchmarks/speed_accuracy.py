@@ -274,8 +274,9 @@ def steady(result: dict) -> dict[str, float]:
     rows = [f for f in result["frames"] if STEADY[0] - 1e-9 <= f["t"] <= STEADY[1] + 1e-9]
     if result["solver"] == "dem" and "mean_field" in result:
         out = {key: float(result["mean_field"].get(key, math.nan)) for key in (*QUANTITIES, "h2_theory")}
-        out.update({key: float(np.mean([r.get(key, math.nan) for r in rows])) if rows else math.nan
-                    for key in ("mass_balance", "mass_in")})
+        out.update({key: float(np.nanmean(vals)) if np.isfinite(vals).any() else math.nan
+                    for key in ("mass_balance", "mass_in", "h1_surface", "h2_surface")
+                    for vals in [np.array([r.get(key, math.nan) for r in rows], dtype=float)]})
         return out
     out = {}
     for key in (*QUANTITIES, "h2_theory", "mass_balance", "mass_in"):
@@ -581,17 +582,21 @@ def dem_section(dem: dict[str, dict], ref: DemReference) -> list[str]:
         "frame has one. h is the solid-equivalent depth (mass per area over rho_s), as in the continuum. "
         "Errors are |q - q_ref| / |q_ref| against the reference named above, RMS(V_pa - V_pa_ref) / "
         "mean(V_pa_ref) over the frames of 0-1.3 s for the V_pa history; 'largest' is the largest of the "
-        "seven. Cost: CPU s of the process (one numba thread) for the 1.3 s run, construction and "
+        "seven. The paper columns compare h1, u1 and h2 with the paper's Table II DEM column on the "
+        "mass-equivalent h, and h2 on the free-surface height (`surface_height`, the mean of the frames' "
+        "diagnostics), the comparison `docs/validation.md` argues is like for like. Cost: CPU s of the "
+        "process (one numba thread) for the 1.3 s run, construction and "
         "stepping, not the compile. The stiffness convergence study behind stiffness_scale = 0.1 and "
         "the coarse-graining measurement behind the default `cg_width` are in `docs/dem-reference.md`.", "",
         machine_line(dem), "",
         "| case | fidelity | frames with a shock foot | particles at 1 s | CPU s | CPU s per simulated s "
         "| wall s | M particle-steps per CPU s | peak RSS MB | h1 mm | u1 m/s | Fr1 | h2 mm | SSD/D "
         "| vacuum mm | err h1 | err u1 | err Fr1 | err h2 | err SSD | err vacuum | err V_pa(t) | largest "
-        "| paper err h1 | paper err u1 | paper err h2 |",
+        "| paper err h1 | paper err u1 | paper err h2 | h2 free surface mm | paper err h2 free surface |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:"
-        "|---:|---:|---:|---:|---:|---:|---:|",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
+    dem_col = PAPER["table_II"]["columns"].index("dem")
     for case_id, r in rows.items():
         s, e, p = steady(r), dem_errors(r, ref), paper_errors(r)
         n1 = next((f.get("n_particles", math.nan) for f in r["frames"] if abs(f["t"] - 1.0) < 1e-6), math.nan)
@@ -603,7 +608,8 @@ def dem_section(dem: dict[str, dict], ref: DemReference) -> list[str]:
             f"{_fmt(r['particle_steps'] / r['cpu_s'] / 1e6)} | {_count(r['peak_rss_mb'])} | "
             f"{_fmt(s['h1'] * 1e3)} | {_fmt(s['u1'])} | {_fmt(s['Fr1'])} | {_fmt(s['h2'] * 1e3)} | "
             f"{_fmt(s['ssd_over_d'])} | {_fmt(s['vacuum_length'] * 1e3)} | " + " | ".join(errs)
-            + f" | {_pct(p['h1'])} | {_pct(p['u1'])} | {_pct(p['h2'])} |")
+            + f" | {_pct(p['h1'])} | {_pct(p['u1'])} | {_pct(p['h2'])} | {_fmt(s['h2_surface'] * 1e3)} | "
+            f"{_pct(rel_err(s['h2_surface'], PAPER['table_II']['h2_mm'][dem_col] * 1e-3))} |")
     missing = [c for c in ORDER if c.startswith("dem-") and c not in dem]
     if missing:
         lines += ["", "Not in this report (not run): " + ", ".join(f"`{c}`" for c in missing) + "; "
@@ -699,7 +705,7 @@ def dem_recommendations(dem: dict[str, dict], ref: DemReference) -> list[str]:
         f"| {label} | {cheapest_dem(dem, ref, DEM_TOLERANCE, DEM_ALL)} |",
         f"| DEM shock only | {tol} (h1, u1, Fr1, h2) | {label} | "
         f"{cheapest_dem(dem, ref, DEM_TOLERANCE, ('h1', 'u1', 'Fr1', 'h2'))} |",
-        f"| DEM next to the paper's DEM column | 25 % (h1, u1, Fr1, h2) | paper Table II | "
+        f"| DEM next to the paper's DEM column | 25 % (h1, u1, Fr1, h2 on the mass-equivalent h) | paper Table II | "
         f"{cheapest_dem(dem, ref, 0.25, ('h1', 'u1', 'Fr1', 'h2'), paper=True)} |",
         "", "'Use' is the case with the least CPU time among those within the tolerance; cases and the "
         "reference are the rows of the table above.",
@@ -713,10 +719,11 @@ def dem_headlines(dem: dict[str, dict], ref: DemReference) -> list[str]:
         r = dem.get(case_id)
         if r is None:
             continue
-        own = headline(dem_errors(r, ref), keys=DEM_ALL)
+        own = (f"largest error {_pct(headline(dem_errors(r, ref), keys=DEM_ALL))} against "
+               f"{_reference_label(ref)}" if case_id != ref.case_id else "the study's coarse reference")
         paper = headline(paper_errors(r), keys=("h1", "u1", "Fr1", "h2"))
-        out.append(f"- {what}: {r['cpu_s'] / r['simulated_s']:.0f} s CPU per simulated s; largest error "
-                   f"{_pct(own)} against {_reference_label(ref)}, {_pct(paper)} against the paper's DEM column.")
+        out.append(f"- {what}: {r['cpu_s'] / r['simulated_s']:.0f} s CPU per simulated s; {own}, "
+                   f"{_pct(paper)} against the paper's DEM column (h1, u1, Fr1, h2 on the mass-equivalent h).")
     if ref.particle_resolved:
         r = ref.result
         out.append(f"- The particle-resolved reference: {r['cpu_s'] / 3600:.1f} h CPU ({r['wall_s'] / 3600:.1f} h "
