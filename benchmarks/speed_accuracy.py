@@ -649,6 +649,19 @@ def dem_reading(dem: dict[str, dict], ref: DemReference) -> list[str]:
             "Mirror-image particles across the plane replace the wall in another branch (issue 11, item 3); "
             "the `dem-half-*` rows are to be re-run after it is merged "
             "(`rm benchmarks/results/speed_accuracy/dem-half-*.json` and `--cases 'dem-half-*'`).")
+    ladder = [r for r in (dem.get("dem-full-particle_scale-6"), dem.get("dem-full-baseline"),
+                          dem.get("dem-full-particle_scale-3"), ref.result if ref.particle_resolved else None)
+              if r is not None]
+    if len(ladder) >= 3:
+        scales = " -> ".join(f"{r['config']['particle_scale']:g}" for r in ladder)
+        moves = "; ".join(f"{q} " + " -> ".join(_fmt(steady(r)[q] * scale) for r in ladder) + unit
+                          for q, scale, unit in (("h1", 1e3, " mm"), ("h2", 1e3, " mm"), ("u1", 1.0, " m/s"),
+                                                 ("ssd_over_d", 1.0, "")))
+        out += ["" if out else None, f"Under refinement on the whole width (particle_scale {scales}): {moves}."
+                + ("" if ref.particle_resolved else " The steady values still move between the two finest "
+                   "settings, so if the trend goes on to 1 mm the errors against the coarse reference "
+                   "understate those against the particle-resolved run.")]
+        out = [line for line in out if line is not None]
     seeds = [r for k, r in dem.items() if k == "dem-full-baseline" or k.startswith("dem-full-baseline-seed")]
     if len(seeds) >= 2:
         spread = {q: max(rel_err(steady(a)[q], steady(b)[q]) for a in seeds for b in seeds if a is not b)
