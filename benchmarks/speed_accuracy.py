@@ -34,6 +34,7 @@ import json
 import math
 import os
 import platform
+import re
 import resource
 import subprocess
 import sys
@@ -1038,12 +1039,20 @@ def kept_block(text: str, start: str, end: str) -> list[str] | None:
     return (start + text.split(start, 1)[1].split(end, 1)[0] + end).split("\n")
 
 
+def other_studies(text: str) -> list[str]:
+    """Names of the marked blocks other scripts write into the report (``<!-- NAME:start -->``,
+    e.g. ``scheme-axis`` from ``scheme_study.py``), in document order."""
+    return [name for name in re.findall(r"<!-- ([\w-]+):start -->", text)
+            if f"<!-- {name}:end -->" in text]
+
+
 def write_report(all_results: dict[str, dict], dem_summary: Path = DEM_REFERENCE_SUMMARY) -> None:
     """Write docs/speed-accuracy.md from the cached cases.
 
     Each solver's sections are marked in the document; a solver with no case in the cache (a
     fresh checkout runs ``--cases 'dem-*'`` only) keeps its sections from the existing document,
-    and the continuum scheme study (``scheme_study.py``'s block) is always kept as it is."""
+    and the blocks of other studies (``scheme_study.py``, ``obstacle_convergence.py``) are kept as
+    they are, in their order, before the continuum summary."""
     previous = DOC.read_text() if DOC.exists() else ""
     results = paper_scene_cases(all_results)
     reductions = {k: v for k, v in all_results.items() if k not in results}
@@ -1102,9 +1111,8 @@ def write_report(all_results: dict[str, dict], dem_summary: Path = DEM_REFERENCE
         *section("continuum", bool(continuum), continuum_lines), "",
         *section("dem", bool(dem), lambda: dem_section(dem, ref)), "",
     ]
-    scheme = kept_block(previous, "<!-- scheme-axis:start -->", "<!-- scheme-axis:end -->")
-    if scheme:
-        lines += [*scheme, ""]
+    for name in other_studies(previous):
+        lines += [*kept_block(previous, f"<!-- {name}:start -->", f"<!-- {name}:end -->"), ""]
     lines += section("continuum-summary", bool(continuum), continuum_summary_lines)
     DOC.parent.mkdir(parents=True, exist_ok=True)
     DOC.write_text("\n".join(lines) + "\n")

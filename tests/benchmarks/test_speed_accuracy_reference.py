@@ -144,11 +144,13 @@ def test_report_says_which_reference_it_used(tmp_path, monkeypatch, cases, with_
     if with_summary:
         summary.write_text(json.dumps(fake_summary()))
     kept = "\n".join(sa._marked("continuum", ["earlier continuum table"]))
-    sa.DOC.write_text(f"# old\n{kept}\n<!-- scheme-axis:start -->\nscheme\n<!-- scheme-axis:end -->\n")
+    sa.DOC.write_text(f"# old\n{kept}\n<!-- scheme-axis:start -->\nscheme\n<!-- scheme-axis:end -->\n"
+                      "<!-- obstacle-axis:start -->\nobstacles\n<!-- obstacle-axis:end -->\n")
     sa.write_report(cases, summary)
     text = sa.DOC.read_text()
     dem = text.split("<!-- speed-accuracy:dem:start -->")[1].split("<!-- speed-accuracy:dem:end -->")[0]
-    assert "earlier continuum table" in text and "\nscheme\n" in text  # kept, not dropped
+    assert "earlier continuum table" in text  # kept, not dropped, and so are the other studies' blocks
+    assert 0 < text.index("\nscheme\n") < text.index("\nobstacles\n")
     if with_summary:
         assert "**Reference: the particle-resolved run**" in dem and "pending" not in dem
         assert f"| {sa.PARTICLE_RESOLVED} | full |" in dem
