@@ -10,6 +10,10 @@ a finished file is reused, so the script resumes):
 * ``mu-ib`` and ``tan-21.5``: the Fig. 22 pair (``paper-2022-mu-ib``,
   ``paper-2022-tan-21.5``), continuum at dx = 2 mm, 0-1.0 s.
 
+Beside them, the particle-resolved DEM (1 mm spheres, ``benchmarks/dem_reference.py``) from
+its summary (``../granflow-data/dem-reference/summary.json``, ``--dem-reference PATH``) when
+it exists; the report says when it does not.
+
     python benchmarks/validation.py              # run what is missing, write the report
     python benchmarks/validation.py --only continuum,mu-ib,tan-21.5
 
@@ -32,7 +36,12 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from speed_accuracy import machine_description  # noqa: E402  (same directory)
+from speed_accuracy import (  # noqa: E402  (same directory)
+    DEM_REFERENCE_SUMMARY,
+    _shown,
+    machine_description,
+    reference_from_summary,
+)
 
 from solvers import Observation, make_solver, preset, read_run  # noqa: E402
 from solvers.diagnostics import VACUUM_THICKNESS, flow_diagnostics, normal_shock_ratio  # noqa: E402
@@ -158,11 +167,14 @@ def deposit_time(run, scene) -> float:
 
 # -- figures -------------------------------------------------------------------------------
 
-def fig_v_pa(runs) -> str:
+def fig_v_pa(runs, reference: dict | None = None) -> str:
     fig, ax = plt.subplots(figsize=(7, 4))
     for name, style in (("continuum", "-"), ("dem", "--")):
         if name in runs:
             ax.plot(runs[name].t, runs[name].V_pa, style, label=f"granflow {name}")
+    if reference is not None:
+        ax.plot([f["t"] for f in reference["frames"]], [f["V_pa"] for f in reference["frames"]], "-.",
+                label="granflow DEM, 1 mm particles")
     ax.axvline(1.0, color="k", lw=0.8, ls=":", label="inlet off (1.0 s)")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("V_pa (m/s)")
@@ -273,8 +285,12 @@ def _shock_values(d: dict[str, float]) -> dict[str, float]:
             "h2_surface": d.get("h2_surface", math.nan)}
 
 
-def granflow_columns(runs, scene) -> dict[str, dict[str, float]]:
-    """Column label -> steady shock values of each granflow run."""
+REFERENCE_COLUMN = "granflow DEM particle-resolved, 1 mm (diagnostics of the mean field)"
+
+
+def granflow_columns(runs, scene, reference: dict | None = None) -> dict[str, dict[str, float]]:
+    """Column label -> steady shock values of each granflow run (and of the particle-resolved
+    reference, a study result from ``speed_accuracy.reference_from_summary``)."""
     cols = {}
     for name in ("continuum", "dem"):
         if name not in runs:
@@ -286,12 +302,17 @@ def granflow_columns(runs, scene) -> dict[str, dict[str, float]]:
         if name == "dem":
             cols["granflow dem (diagnostics of the mean field)"] = _shock_values(
                 mean_field_diagnostics(r, scene))
+    if reference is not None:
+        label = REFERENCE_COLUMN if reference["steady_from"] == "mean field" else \
+            REFERENCE_COLUMN.replace("diagnostics of the mean field", "mean of the frames' diagnostics")
+        cols[label] = _shock_values({k: reference["mean_field"].get(k, math.nan) for k in (
+            "h1", "u1", "Fr1", "h2", "ssd_over_d", "h1_surface", "h2_surface")})
     return cols
 
 
-def table_ii(runs, scene) -> list[str]:
+def table_ii(runs, scene, reference: dict | None) -> list[str]:
     t2 = PAPER["table_II"]
-    mine = granflow_columns(runs, scene)
+    mine = granflow_columns(runs, scene, reference)
     head, values = [], []
     for label, vals in mine.items():
         head += [label, "theory (Eq. 19) from it"]
@@ -318,11 +339,28 @@ def table_ii(runs, scene) -> list[str]:
     return lines
 
 
-def write_report(runs, timings) -> None:
+def load_reference(path: Path) -> tuple[dict | None, str]:
+    """The particle-resolved run's summary as a study result (or None) and where it was looked for."""
+    return (reference_from_summary(json.loads(path.read_text()), path) if path.exists() else None), _shown(path)
+
+
+def reference_note(reference: dict | None, where: str = _shown(DEM_REFERENCE_SUMMARY)) -> str:
+    if reference is None:
+        return ("**The particle-resolved DEM is pending.** Its run (`benchmarks/dem_reference.py`: 1 mm "
+                "spheres, about 460 000 in the domain, whole width, stiffness_scale 0.1, to 1.3 s; about "
+                "10 h of CPU here, resumable from its checkpoints) has not written its summary "
+                f"`{where}` yet; `python benchmarks/validation.py --report-only` adds its column (and its "
+                "V_pa history) once it has.")
+    return (f"The particle-resolved column is read from `{where}` ({reference['cpu_s'] / 3600:.1f} h CPU, "
+            f"to t = {reference['frames'][-1]['t']:.3g} s).")
+
+
+def write_report(runs, timings, reference: dict | None = None,
+                 where: str = _shown(DEM_REFERENCE_SUMMARY)) -> None:
     scene = preset("paper-2022")
     figs = {}
     if "continuum" in runs or "dem" in runs:
-        figs = {"v_pa": fig_v_pa(runs), "overhead": fig_overhead(runs, scene),
+        figs = {"v_pa": fig_v_pa(runs, reference), "overhead": fig_overhead(runs, scene),
                 "centre": fig_centre_line(runs, scene), "run_out": fig_run_out(runs, scene)}
     if "mu-ib" in runs or "tan-21.5" in runs:
         figs["mu_ib"] = fig_mu_ib(runs)
@@ -344,7 +382,8 @@ def write_report(runs, timings) -> None:
         red = red if isinstance(red, list) else [str(red)]
         lines.append(f"| {name} | {kind}, `{pre}`, {cfg or 'defaults'} | {t['wall_s']:.0f} | "
                      f"{t['cpu_s']:.0f} | {t['load_average_after'][0]:.1f} | {'; '.join(map(str, red))} |")
-    lines += ["", "## Table II: the shock at t = 1.0 s", "", *table_ii(runs, scene), ""]
+    lines += ["", "## Table II: the shock at t = 1.0 s", "", *table_ii(runs, scene, reference), ""]
+    lines += [reference_note(reference, where), ""]
     lines += ["## Timeline", "", "| event | granflow continuum | granflow DEM | paper |", "|---|---:|---:|---|"]
     arrival = {n: front_arrival(runs[n], scene) for n in ("continuum", "dem") if n in runs}
     deposit = {n: deposit_time(runs[n], scene) for n in ("continuum", "dem") if n in runs}
@@ -378,23 +417,43 @@ def write_report(runs, timings) -> None:
                              f"{fmt(r.diagnostics['vacuum_open'][-1], 1, 1)} | "
                              f"{fmt(r.diagnostics['h2'][-1], 1e3)} |")
         lines += ["", f"![mu(I_b)](figures/{figs['mu_ib']})", ""]
-    lines += ["## Where granflow differs from the paper, and why", "", *findings(runs, scene, arrival, deposit),
+    lines += ["## Where granflow differs from the paper, and why", "",
+              *findings(runs, scene, arrival, deposit, reference),
               "", "Why:", "", *DIFFERENCES, ""]
     DOC.write_text("\n".join(lines) + "\n")
     print(f"wrote {DOC.relative_to(ROOT)}")
 
 
-def findings(runs, scene, arrival, deposit) -> list[str]:
+def surface_findings(runs, scene, reference: dict | None) -> list[str]:
+    """The DEM's free-surface h1 and h2 against the experiment and the paper's DEM column."""
+    t2, cols = PAPER["table_II"], PAPER["table_II"]["columns"]
+    out = []
+    for label, vals in granflow_columns(runs, scene, reference).items():
+        if "dem" not in label.lower() or not math.isfinite(vals["h2_surface"]):
+            continue
+        parts = []
+        for name, key, paper_key in (("h1", "h1_surface", "h1_mm"), ("h2", "h2_surface", "h2_mm")):
+            mm = vals[key] * 1e3
+            exp, dem = (t2[paper_key][cols.index(c)] for c in ("experiment", "dem"))
+            parts.append(f"{name} = {fmt(mm)} mm against the experiment's {exp:g} mm "
+                         f"({100 * (mm / exp - 1):+.0f} %) and the paper's DEM {dem:g} mm "
+                         f"({100 * (mm / dem - 1):+.0f} %)")
+        out.append(f"- {label}, free surface: " + "; ".join(parts) + ".")
+    return out
+
+
+def findings(runs, scene, arrival, deposit, reference: dict | None = None) -> list[str]:
     """The measured differences, one line per comparison."""
     t2, cols = PAPER["table_II"], PAPER["table_II"]["columns"]
     keys = (("h1", "h1_mm", 1e-3), ("u1", "u1_m_per_s", 1.0), ("Fr1", "Fr1", 1.0), ("h2", "h2_mm", 1e-3),
             ("ssd_over_d", "ssd_over_diameter", 1.0))
     out = []
-    for label, vals in granflow_columns(runs, scene).items():
+    for label, vals in granflow_columns(runs, scene, reference).items():
         col = cols.index("continuum" if "continuum" in label else "dem")
         parts = [f"{k} {100 * (vals[k] / (t2[pk][col] * sc) - 1):+.0f} %" for k, pk, sc in keys
                  if math.isfinite(vals[k])]
-        out.append(f"- {label} against the paper's {cols[col]} column: " + ", ".join(parts) + ".")
+        on = "" if col == cols.index("continuum") else " (on the mass-equivalent h)"
+        out.append(f"- {label} against the paper's {cols[col]} column{on}: " + ", ".join(parts) + ".")
     if "dem" in runs:
         dem = runs["dem"]
         steady = (dem.t >= STEADY[0] - 1e-9) & (dem.t <= STEADY[1] + 1e-9)
@@ -402,20 +461,29 @@ def findings(runs, scene, arrival, deposit) -> list[str]:
         m_dot = scene.mass_flow_rate()
         u1_paper, h1_paper = t2["u1_m_per_s"][cols.index("dem")], t2["h1_mm"][cols.index("dem")]
         depth = m_dot / (scene.material.density * scene.chute.width * u1_paper)
-        out.append("- What is compared with the paper: h of both solvers is mass per area over "
-                   "rho_s, the continuum's solid-equivalent depth (the paper's Eq. 15), so "
-                   "granflow's DEM and continuum columns compare cell by cell and rho_s sum(h) "
-                   "x cell area is the mass on the chute; the Table II rows h1, u1, Fr1, h2 "
-                   "and SSD of the DEM columns are read on that h. The DEM's free-surface "
-                   "height (the bulk depth, solid fraction phi_b = "
-                   f"{phi:.2f} in the dense flow over 0.9-1.0 s, so 1 / phi_b = {1 / phi:.1f} "
-                   "times the solid-equivalent depth) gives the free-surface rows, the kind of "
-                   "depth the experiment's profiles measure. (By mass balance a layer carrying "
-                   f"the inlet's {m_dot:.2f} kg/s evenly over the "
-                   f"{scene.chute.width * 1e3:.0f} mm width at the paper's DEM u1 = {u1_paper} "
-                   f"m/s is at least {depth * 1e3:.1f} mm deep in solid-equivalent depth, so the "
-                   f"paper's DEM h1 of {h1_paper} mm is not a mass-carrying depth of either "
-                   "kind; granflow is not tuned toward it.)")
+        surface_h2 = mean_field_diagnostics(dem, scene).get("h2_surface", math.nan) * 1e3
+        h2_paper = t2["h2_mm"][cols.index("dem")]
+        out.append("- **Which DEM thickness is compared with the paper, and why.** With the paper's DEM "
+                   "column and the experiment, granflow's DEM is compared on its **free-surface height** "
+                   "(`Observation.surface_height`, twice the mean height of the particle centres; the "
+                   "rows 'DEM free surface' and the lines after this one): the experiment's thicknesses "
+                   "are read on the free surface from side views (Fig. 4), and so, very likely, are the "
+                   "paper's DEM ones (side views, Figs. 9, 10 and 14); on it the mean-field h2 is "
+                   f"{fmt(surface_h2)} mm against the paper's DEM {h2_paper:g} mm. The other Table II "
+                   "rows of the DEM columns (h1, u1, Fr1, h2, SSD) are read on the **mass-equivalent h** "
+                   "(mass per area over rho_s, `Observation.h`), the continuum's depth: the convention of "
+                   "the paper's Eq. 15 (m_dot = rho_s h0 W u0, so both solvers carry h0 = 15 mm of it), "
+                   "one meaning for both solvers (granflow's DEM and continuum columns compare cell by "
+                   "cell, and rho_s sum(h) x cell area is the mass on the chute) and the depth of the "
+                   "depth-averaged equations behind the normal-shock relation (Eq. 19); those rows compare "
+                   "with the continuum columns and the theory, and the free surface lies "
+                   f"1 / phi_b = {1 / phi:.1f} times higher in the dense flow (solid fraction phi_b = "
+                   f"{phi:.2f} over 0.9-1.0 s). (By mass balance a layer carrying the inlet's "
+                   f"{m_dot:.2f} kg/s evenly over the {scene.chute.width * 1e3:.0f} mm width at the "
+                   f"paper's DEM u1 = {u1_paper} m/s is at least {depth * 1e3:.1f} mm deep in "
+                   f"mass-equivalent depth, so the paper's DEM h1 of {h1_paper} mm is not a "
+                   "mass-carrying depth of either kind; granflow is not tuned toward it.)")
+        out += surface_findings(runs, scene, reference)
     timeline = PAPER["timeline_s"]
     for name in arrival:
         paper_dep = timeline["upstream_deposit_at_cylinder_front"][
@@ -445,9 +513,11 @@ DIFFERENCES = [
     "for its DEM, Fig. 11). h2, read in the dense heap at the cylinder's face, is the DEM "
     "diagnostic closest to the paper (its free-surface value beside the experiment's). The speed-accuracy "
     "study shows how the numbers move with particle_scale, stiffness_scale, dt_fraction and the "
-    "half domain.",
+    "half domain, against the particle-resolved run once it has finished (until then against the "
+    "finest whole-width DEM of the study).",
     "- **Continuum: same equations, different scheme and grid.** granflow solves the paper's "
-    "depth-averaged Eqs. (2)-(6) with a Kurganov-Petrova central-upwind scheme on a Cartesian grid "
+    "depth-averaged Eqs. (2)-(6) with its default scheme, one-stage MUSCL-Hancock with HLL face "
+    "fluxes (`ContinuumConfig.scheme`; docs/continuum.md), on a Cartesian grid "
     "with the cylinder as a staircase of cells, not the paper's NOC scheme on its grid. The "
     "shock is captured over two to three cells, and h1, h2 and the standoff distance are read on "
     "that captured profile by granflow's own rules (`solvers/diagnostics.py`: h2 is the peak "
@@ -469,6 +539,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default=",".join(RUNS), help="comma-separated runs to compute")
     parser.add_argument("--report-only", action="store_true", help="do not compute missing runs")
+    parser.add_argument("--dem-reference", type=Path, default=DEM_REFERENCE_SUMMARY, metavar="PATH",
+                        help="the particle-resolved run's summary.json (benchmarks/dem_reference.py); "
+                             f"default {_shown(DEM_REFERENCE_SUMMARY)}")
     args = parser.parse_args()
     if not args.report_only:
         for name in args.only.split(","):
@@ -479,7 +552,7 @@ def main() -> None:
         if path.exists() and timing.exists():
             runs[name] = read_run(path)
             timings[name] = json.loads(timing.read_text())
-    write_report(runs, timings)
+    write_report(runs, timings, *load_reference(args.dem_reference))
 
 
 if __name__ == "__main__":
