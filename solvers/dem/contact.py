@@ -98,7 +98,8 @@ def contact_force(nx, ny, nz, delta, vx, vy, vz, r_star, m_star, e_star, g_star,
     ``(vx, vy, vz)`` the velocity of body 1's contact point relative to body 2's (m/s),
     ``xi[row, col:col + 3]`` the contact's tangential displacement (m), updated in place. Returns
     (f_n, fx, fy, fz): the normal force magnitude (N, >= 0, pushes body 1 along -n) and
-    the tangential force vector (N).
+    the tangential force vector (N). Square roots and divisions are kept to the ones the
+    law needs (the sticking contact takes three roots and one division).
     """
     vn = vx * nx + vy * ny + vz * nz
     tx = vx - vn * nx
@@ -116,13 +117,13 @@ def contact_force(nx, ny, nz, delta, vx, vy, vz, r_star, m_star, e_star, g_star,
     x2 = xi[row, col + 2]
     xn = x0 * nx + x1 * ny + x2 * nz
     if xn != 0.0:
-        old = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+        old2 = x0 * x0 + x1 * x1 + x2 * x2
         x0 -= xn * nx
         x1 -= xn * ny
         x2 -= xn * nz
-        new = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
-        if new > 0.0:
-            scale = old / new
+        new2 = x0 * x0 + x1 * x1 + x2 * x2
+        if new2 > 0.0:
+            scale = math.sqrt(old2 / new2)
             x0 *= scale
             x1 *= scale
             x2 *= scale
@@ -130,23 +131,23 @@ def contact_force(nx, ny, nz, delta, vx, vy, vz, r_star, m_star, e_star, g_star,
     x1 += ty * dt
     x2 += tz * dt
     s_t = 8.0 * g_star * root
-    eta_t = eta_n * math.sqrt(4.0 * g_star / e_star)  # = c_damp sqrt(m* S_t)
+    # eta_t = c_damp sqrt(m* S_t) = eta_n sqrt(S_t / S_n) = eta_n sqrt(4 G* / E*)
+    eta_t = eta_n * math.sqrt(4.0 * g_star / e_star)
     fx = -s_t * x0 - eta_t * tx
     fy = -s_t * x1 - eta_t * ty
     fz = -s_t * x2 - eta_t * tz
-    ft = math.sqrt(fx * fx + fy * fy + fz * fz)
+    ft2 = fx * fx + fy * fy + fz * fz
     limit = mu * f_n
-    if ft > limit:
-        if ft > 0.0:
-            scale = limit / ft
-            fx *= scale
-            fy *= scale
-            fz *= scale
-        x0 = -fx / s_t
-        x1 = -fy / s_t
-        x2 = -fz / s_t
+    if ft2 > limit * limit:
+        scale = limit / math.sqrt(ft2)
+        fx *= scale
+        fy *= scale
+        fz *= scale
+        back = -1.0 / s_t
+        x0 = fx * back
+        x1 = fy * back
+        x2 = fz * back
     xi[row, col] = x0
     xi[row, col + 1] = x1
     xi[row, col + 2] = x2
     return f_n, fx, fy, fz
-

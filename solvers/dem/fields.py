@@ -31,7 +31,9 @@ wft            (W, 3)    N            tangential force of each wall contact
 =============  ========  ===========  ========================================================
 
 The half Verlet list holds every pair (a, b), a < b, closer than r_a + r_b + skin at its
-build, once; particle a's pairs are ``first[a]:first[a + 1]``:
+build, once; particle a's pairs are ``first[a]:first[a + 1]``, b's view of them (the pairs
+where it is the second particle, ordered by a) are the places ``rev_first[b]:rev_first[b +
+1]``:
 
 =============  ===========  ======  ======================================================
 field          shape        unit    meaning
@@ -39,15 +41,25 @@ field          shape        unit    meaning
 first          (n + 1,)     -       start of each particle's pairs (CSR offsets)
 partner        (P,)         -       b, the pair's second particle
 touching       (P,)         -       1 when the pair overlapped at the last evaluation
-state          (P, 10)      mixed   per-contact floats, columns below
-rev_first      (n + 1,)     -       start of each particle's pairs as b in ``reverse``
-reverse        (P,)         -       pair indices ordered by b (then a): b's own view
+state          (P, 4)       mixed   per-contact history, columns below
+rev_first      (n + 1,)     -       start of each particle's places as b
+slot           (P,)         -       the pair's place in b's view
+share          (P, 6)       N, N m  by place: the pair's force (3) and torque (3) on b,
+                                    zero unless touching
 =============  ===========  ======  ======================================================
 
 ``state`` columns: ``XI`` (3, m) tangential displacement seen from a, carried across list
-builds (negated when a build swaps a and b); ``FORCE`` (3, N) the total contact force on
-a (b feels minus it); ``TORQUE_B`` (3, N m) the contact's torque on b; ``FN`` (N) the
-normal force magnitude (pushes a along -n, n the unit vector from a to b).
+builds (negated when a build swaps a and b); ``FN`` (N) the normal force magnitude (pushes
+a along -n, n the unit vector from a to b). A pair's ``state`` is zero while it does not
+touch. ``share`` is laid out in b's order so that b adds its shares in one contiguous
+sweep; it stays zero for pairs that do not touch, so the sweep needs no test. Only the
+pairs in contact are written in a step.
+
+Checkpoints (format version 2) store the list in its earlier layout, which
+:func:`solvers.dem.neighbours.pairs_v2` writes and :func:`~solvers.dem.neighbours.
+pairs_from_v2` reads: ``state`` (P, 10) with columns ``XI``, ``V2_FORCE`` (3, N, the
+contact force on a), ``V2_TORQUE_B`` (3, N m, torque on b), ``V2_FN``, and ``reverse``
+(P,) the pair index at each place instead of ``slot``.
 """
 
 from __future__ import annotations
@@ -56,8 +68,8 @@ from collections import namedtuple
 
 import numpy as np
 
-__all__ = ["FN", "FORCE", "PARTICLE_FIELDS", "PAIR_COLUMNS", "Particles", "TORQUE_B", "XI",
-           "allocate_particles"]
+__all__ = ["FN", "PARTICLE_FIELDS", "PAIR_COLUMNS", "Particles", "SHARE_COLUMNS", "V2_FN",
+           "V2_FORCE", "V2_PAIR_COLUMNS", "V2_TORQUE_B", "XI", "allocate_particles"]
 
 PARTICLE_FIELDS: tuple[tuple[str, tuple, type], ...] = (
     ("pos", (3,), np.float64),
@@ -83,9 +95,14 @@ PARTICLE_FIELDS: tuple[tuple[str, tuple, type], ...] = (
 
 Particles = namedtuple("Particles", [name for name, _, _ in PARTICLE_FIELDS])
 
-XI, FORCE, TORQUE_B, FN = 0, 3, 6, 9
-PAIR_COLUMNS = 10
+XI, FN = 0, 3
+PAIR_COLUMNS = 4
 """Columns of the neighbour list's ``state`` (see the module docstring)."""
+SHARE_COLUMNS = 6
+"""Columns of ``share``: force on b (0:3), torque on b (3:6)."""
+V2_FORCE, V2_TORQUE_B, V2_FN = 3, 6, 9
+V2_PAIR_COLUMNS = 10
+"""Columns of ``state`` in checkpoint format 2 (``XI`` is column 0 in both layouts)."""
 
 
 def allocate_particles(capacity: int, n_walls: int, old: Particles | None = None,

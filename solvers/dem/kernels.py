@@ -34,7 +34,7 @@ import numpy as np
 from numba import literal_unroll, njit, prange
 
 from .contact import contact_force
-from .fields import FN, FORCE, PAIR_COLUMNS, TORQUE_B, XI
+from .fields import FN, PAIR_COLUMNS, SHARE_COLUMNS, XI
 from .neighbours import build_cells, build_list
 
 # -- scalar parameters (indices into ``params``) --------------------------------
@@ -130,19 +130,21 @@ def kick_drift(n, dt, p, period, frame):
 
 @njit(cache=True, inline="always")
 def _rolling(i, omg, nx, ny, nz, f_n, arm, mu_r, inv_inertia, dt):
-    """Constant rolling-friction torque on particle i at one contact (Eq. B8, capped)."""
+    """Constant rolling-friction torque on particle i at one contact (Eq. B8, capped at
+    the torque that stops the rolling within one step)."""
+    if mu_r <= 0.0:
+        return 0.0, 0.0, 0.0
     wn = omg[i, 0] * nx + omg[i, 1] * ny + omg[i, 2] * nz
     px = omg[i, 0] - wn * nx
     py = omg[i, 1] - wn * ny
     pz = omg[i, 2] - wn * nz
-    wp = math.sqrt(px * px + py * py + pz * pz)
-    if wp <= 0.0 or mu_r <= 0.0:
+    wp2 = px * px + py * py + pz * pz
+    if wp2 <= 0.0:
         return 0.0, 0.0, 0.0
+    wp = math.sqrt(wp2)
+    stop = inv_inertia[i] * dt  # change of angular velocity per unit torque in one step
     torque = mu_r * f_n * arm
-    cap = wp / (inv_inertia[i] * dt)
-    if torque > cap:
-        torque = cap
-    s = -torque / wp
+    s = -1.0 / stop if torque * stop > wp else -torque / wp
     return s * px, s * py, s * pz
 
 
@@ -169,25 +171,28 @@ def _body_force(i, vel, mass, rad, params):
 
 
 @njit(cache=True, inline="always")
-def _pair(a, b, k, pos, vel, omg, rad, mass, inv_inertia, driven, touching, state, params,
-          dt):
-    """Evaluate listed pair k = (a, b): store its state and b's share in ``touching`` and
-    ``state`` and return (touching, overlap / smaller radius, force on a (3), torque on a
-    (3))."""
-    dx = pos[b, 0] - pos[a, 0]
-    dy = _wrap(pos[b, 1] - pos[a, 1], params[Y_PERIOD])
-    dz = pos[b, 2] - pos[a, 2]
+def _separate(k, touching, state, share, slot):
+    """Pair k no longer touches: clear its history and b's share (written only once, when
+    the contact ends)."""
+    if touching[k] != 0:
+        touching[k] = 0
+        for c in range(PAIR_COLUMNS):
+            state[k, c] = 0.0
+        m = slot[k]
+        for c in range(SHARE_COLUMNS):
+            share[m, c] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _pair(a, b, k, dx, dy, dz, dist2, reach, pos, vel, omg, rad, mass, inv_inertia, driven,
+          touching, state, share, slot, e_star, g_star, c_damp, mu, mu_r, dt):
+    """Evaluate the touching pair k = (a, b) (separation (dx, dy, dz), its square dist2,
+    reach = r_a + r_b): update its state, store b's share and return (overlap / smaller
+    radius, force on a (3), torque on a (3))."""
     r_a, r_b = rad[a], rad[b]
-    reach = r_a + r_b
-    dist2 = dx * dx + dy * dy + dz * dz
-    if dist2 >= reach * reach or dist2 == 0.0:
-        if touching[k] != 0:
-            touching[k] = 0
-            for c in range(PAIR_COLUMNS):
-                state[k, c] = 0.0
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     dist = math.sqrt(dist2)
-    nx, ny, nz = dx / dist, dy / dist, dz / dist
+    inv_dist = 1.0 / dist
+    nx, ny, nz = dx * inv_dist, dy * inv_dist, dz * inv_dist
     delta = reach - dist
     arm_a = r_a - 0.5 * delta
     arm_b = r_b - 0.5 * delta
@@ -200,56 +205,69 @@ def _pair(a, b, k, pos, vel, omg, rad, mass, inv_inertia, driven, touching, stat
     m_a, m_b = mass[a], mass[b]
     f_n, ftx, fty, ftz = contact_force(
         nx, ny, nz, delta, vx, vy, vz, r_a * r_b / reach, m_a * m_b / (m_a + m_b),
-        params[E_STAR], params[G_STAR], params[C_DAMP], params[MU_PP], state, k, XI, dt)
+        e_star, g_star, c_damp, mu, state, k, XI, dt)
     fx, fy, fz = ftx - f_n * nx, fty - f_n * ny, ftz - f_n * nz
     # n x f_t: the tangential force's torque per unit arm, the same on a and on b
     cx = ny * ftz - nz * fty
     cy = nz * ftx - nx * ftz
     cz = nx * fty - ny * ftx
-    mur = params[MUR_PP]
     tax = tay = taz = tbx = tby = tbz = 0.0
     if driven[a] == 0:
-        tax, tay, taz = _rolling(a, omg, nx, ny, nz, f_n, arm_a, mur, inv_inertia, dt)
+        tax, tay, taz = _rolling(a, omg, nx, ny, nz, f_n, arm_a, mu_r, inv_inertia, dt)
     if driven[b] == 0:
-        tbx, tby, tbz = _rolling(b, omg, nx, ny, nz, f_n, arm_b, mur, inv_inertia, dt)
+        tbx, tby, tbz = _rolling(b, omg, nx, ny, nz, f_n, arm_b, mu_r, inv_inertia, dt)
     touching[k] = 1
-    state[k, FORCE] = fx
-    state[k, FORCE + 1] = fy
-    state[k, FORCE + 2] = fz
-    state[k, TORQUE_B] = arm_b * cx + tbx
-    state[k, TORQUE_B + 1] = arm_b * cy + tby
-    state[k, TORQUE_B + 2] = arm_b * cz + tbz
     state[k, FN] = f_n
-    return (True, delta / min(r_a, r_b), fx, fy, fz,
+    m = slot[k]
+    share[m, 0] = -fx
+    share[m, 1] = -fy
+    share[m, 2] = -fz
+    share[m, 3] = arm_b * cx + tbx
+    share[m, 4] = arm_b * cy + tby
+    share[m, 5] = arm_b * cz + tbz
+    return (delta / min(r_a, r_b), fx, fy, fz,
             arm_a * cx + tax, arm_a * cy + tay, arm_a * cz + taz)
 
 
 @njit(cache=True, parallel=True)
 def pair_forces(n, dt, p, lst, params):
     """First force pass: body forces and every listed pair, evaluated once by its first
-    particle a (a's force and torque in ``p.frc``/``p.trq``, b's share in the list)."""
+    particle a (a's force and torque in ``p.frc``/``p.trq``, b's share in the list). The
+    distance test comes first and alone decides a pair out of contact; only pairs in
+    contact (or just leaving it) are written."""
     # the fields are unpacked before the parallel loop: numba drops writes made through a
     # named tuple's attribute inside a prange body
     pos, vel, omg, rad, mass, inv_inertia = p.pos, p.vel, p.omg, p.rad, p.mass, p.inv_inertia
     driven, worst_of, frc, trq = p.driven, p.worst, p.frc, p.trq
     first, partner, touching, state = lst.first, lst.partner, lst.touching, lst.state
+    slot, share = lst.slot, lst.share
+    period = params[Y_PERIOD]
+    e_star, g_star, c_damp = params[E_STAR], params[G_STAR], params[C_DAMP]
+    mu, mu_r = params[MU_PP], params[MUR_PP]
     for a in prange(n):
         da = driven[a]
         fx = fy = fz = tx = ty = tz = 0.0
         if da == 0:
             fx, fy, fz = _body_force(a, vel, mass, rad, params)
         worst = 0.0
+        xa, ya, za, r_a = pos[a, 0], pos[a, 1], pos[a, 2], rad[a]
         for k in range(first[a], first[a + 1]):
             b = partner[k]
+            dx = pos[b, 0] - xa
+            dy = _wrap(pos[b, 1] - ya, period)
+            dz = pos[b, 2] - za
+            reach = r_a + rad[b]
+            dist2 = dx * dx + dy * dy + dz * dz
+            if dist2 >= reach * reach or dist2 == 0.0:
+                _separate(k, touching, state, share, slot)
+                continue
             db = driven[b]
             if (da != 0 and db != 0) or da == REMOVED or db == REMOVED:
-                touching[k] = 0
+                _separate(k, touching, state, share, slot)
                 continue
-            hit, ratio, pfx, pfy, pfz, ptx, pty, ptz = _pair(
-                a, b, k, pos, vel, omg, rad, mass, inv_inertia, driven, touching, state,
-                params, dt)
-            if not hit:
-                continue
+            ratio, pfx, pfy, pfz, ptx, pty, ptz = _pair(
+                a, b, k, dx, dy, dz, dist2, reach, pos, vel, omg, rad, mass, inv_inertia,
+                driven, touching, state, share, slot, e_star, g_star, c_damp, mu, mu_r, dt)
             worst = max(worst, ratio)
             if db == INLET:
                 driven[b] = TOUCHED  # released next step; only INLET -> TOUCHED is written
@@ -321,12 +339,12 @@ def _wall(i, w, pos, vel, omg, rad, mass, inv_inertia, wxi, wfn, wft, planes, cy
 @njit(cache=True, parallel=True)
 def particle_forces(n, dt, kick_dt, p, lst, walls, params):
     """Second force pass: each free particle adds its shares as b of the listed pairs (in
-    list order), then its wall contacts, and is kicked by ``kick_dt`` (a half step; 0 for
+    list order, one contiguous sweep), then its wall contacts, and is kicked by ``kick_dt`` (a half step; 0 for
     a force evaluation only). Returns the largest overlap / radius of any particle."""
     pos, vel, omg, rad, mass, inv_inertia = p.pos, p.vel, p.omg, p.rad, p.mass, p.inv_inertia
     driven, worst_of, frc, trq, inv_mass = p.driven, p.worst, p.frc, p.trq, p.inv_mass
     wxi, wfn, wft = p.wxi, p.wfn, p.wft  # unpacked: see pair_forces
-    rev_first, reverse, touching, state = lst.rev_first, lst.reverse, lst.touching, lst.state
+    rev_first, share = lst.rev_first, lst.share
     planes, cylinders, mu, mu_r = walls.planes, walls.cylinders, walls.mu, walls.mu_r
     n_walls = mu.shape[0]
     worst_all = 0.0
@@ -339,15 +357,13 @@ def particle_forces(n, dt, kick_dt, p, lst, walls, params):
         else:
             fx, fy, fz = frc[i, 0], frc[i, 1], frc[i, 2]
             tx, ty, tz = trq[i, 0], trq[i, 1], trq[i, 2]
-            for m in range(rev_first[i], rev_first[i + 1]):
-                k = reverse[m]
-                if touching[k] != 0:
-                    fx -= state[k, FORCE]
-                    fy -= state[k, FORCE + 1]
-                    fz -= state[k, FORCE + 2]
-                    tx += state[k, TORQUE_B]
-                    ty += state[k, TORQUE_B + 1]
-                    tz += state[k, TORQUE_B + 2]
+            for m in range(rev_first[i], rev_first[i + 1]):  # zero unless touching
+                fx += share[m, 0]
+                fy += share[m, 1]
+                fz += share[m, 2]
+                tx += share[m, 3]
+                ty += share[m, 4]
+                tz += share[m, 5]
             for w in range(n_walls):
                 ratio, wfx, wfy, wfz, wtx, wty, wtz = _wall(
                     i, w, pos, vel, omg, rad, mass, inv_inertia, wxi, wfn, wft, planes,

@@ -18,8 +18,8 @@ the skin, relative to a frame moving at the free particles' mean velocity at the
 (two particles that each moved less than skin / 2 relative to any common frame cannot
 have closed a gap of more than ``skin``). A build carries every contact's tangential
 history over from the previous list through ``origin`` (the particle's index at the
-previous build), so a re-sort of the arrays loses nothing. Counting and filling are
-parallel over particles, each particle writing only its own pairs, in scan order: the
+previous build), so a re-sort of the arrays loses nothing. Counting, filling and carrying
+are parallel over particles, each particle writing only its own pairs, in scan order: the
 list does not depend on the thread count.
 """
 
@@ -30,11 +30,13 @@ from collections import namedtuple
 import numpy as np
 from numba import njit, prange
 
-from .fields import FN, FORCE, PAIR_COLUMNS, XI
+from .fields import FN, PAIR_COLUMNS, SHARE_COLUMNS, V2_FN, V2_FORCE, V2_PAIR_COLUMNS, V2_TORQUE_B, XI
 
-__all__ = ["CellGrid", "Verlet", "build_cells", "build_list", "new_list"]
+__all__ = ["CellGrid", "Verlet", "build_cells", "build_list", "new_list", "pairs_from_v2",
+           "pairs_v2"]
 
-Verlet = namedtuple("Verlet", ["first", "partner", "touching", "state", "rev_first", "reverse"])
+Verlet = namedtuple("Verlet", ["first", "partner", "touching", "state", "rev_first", "slot",
+                               "share"])
 """The half Verlet list (fields in :mod:`solvers.dem.fields`)."""
 
 LIST_GROWTH = 1.25
@@ -118,7 +120,8 @@ def new_list(n_particles, n_pairs):
     """An empty half Verlet list with room for ``n_particles`` particles, ``n_pairs`` pairs."""
     return Verlet(np.zeros(n_particles + 1, dtype=np.int64), np.zeros(n_pairs, dtype=np.int64),
                   np.zeros(n_pairs, dtype=np.int8), np.zeros((n_pairs, PAIR_COLUMNS)),
-                  np.zeros(n_particles + 1, dtype=np.int64), np.zeros(n_pairs, dtype=np.int64))
+                  np.zeros(n_particles + 1, dtype=np.int64), np.zeros(n_pairs, dtype=np.int64),
+                  np.zeros((n_pairs, SHARE_COLUMNS)))
 
 
 @njit(cache=True, inline="always")
@@ -167,15 +170,19 @@ def _scan(a, pos, rad, skin, period, cell_of, cell_start, order, grid_i, partner
 
 
 @njit(cache=True, inline="always")
-def _carry(k, a, b, touching, state, old_first, old_partner, old_touching, old_state, origin,
-           old_listed):
-    """Copy pair k = (a, b)'s contact state from the previous list (zeros if not there)."""
+def _carry(k, a, b, touching, state, slot, share, old_first, old_partner, old_touching,
+           old_state, old_slot, old_share, origin, old_listed):
+    """Copy pair k = (a, b)'s contact state and force from the previous list (zeros if not
+    there). b's torque share is not carried: the next pair pass writes it before use."""
     oa, ob = origin[a], origin[b]
     lo, hi = min(oa, ob), max(oa, ob)
     sign = 1.0 if oa < ob else -1.0
+    m = slot[k]
     touching[k] = 0
     for col in range(PAIR_COLUMNS):
         state[k, col] = 0.0
+    for col in range(SHARE_COLUMNS):
+        share[m, col] = 0.0
     if lo < 0 or lo >= old_listed:
         return
     for s in range(old_first[lo], old_first[lo + 1]):
@@ -183,24 +190,29 @@ def _carry(k, a, b, touching, state, old_first, old_partner, old_touching, old_s
             touching[k] = old_touching[s]
             for c in range(3):
                 state[k, XI + c] = sign * old_state[s, XI + c]
-                state[k, FORCE + c] = sign * old_state[s, FORCE + c]
+                share[m, c] = sign * old_share[old_slot[s], c]
             state[k, FN] = old_state[s, FN]
             return
 
 
 @njit(cache=True, parallel=True)
-def _fill(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, new, old, origin,
-          old_listed):
-    # unpacked before the loop: numba drops writes through a named tuple's attribute there
-    first, partner, touching, state = new.first, new.partner, new.touching, new.state
-    old_first, old_partner, old_touching, old_state = (old.first, old.partner, old.touching,
-                                                       old.state)
+def _fill(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, first, partner):
     for a in prange(n):
-        k0 = first[a]
-        _scan(a, pos, rad, skin, period, cell_of, cell_start, order, grid_i, partner, k0, True)
-        for k in range(k0, first[a + 1]):
-            _carry(k, a, partner[k], touching, state, old_first, old_partner, old_touching,
-                   old_state, origin, old_listed)
+        _scan(a, pos, rad, skin, period, cell_of, cell_start, order, grid_i, partner, first[a],
+              True)
+
+
+@njit(cache=True, parallel=True)
+def _carry_all(n, new, old, origin, old_listed):
+    # unpacked before the loop: numba drops writes through a named tuple's attribute there
+    first, partner, touching, state, slot, share = (new.first, new.partner, new.touching,
+                                                    new.state, new.slot, new.share)
+    old_first, old_partner, old_touching, old_state, old_slot, old_share = (
+        old.first, old.partner, old.touching, old.state, old.slot, old.share)
+    for a in prange(n):
+        for k in range(first[a], first[a + 1]):
+            _carry(k, a, partner[k], touching, state, slot, share, old_first, old_partner,
+                   old_touching, old_state, old_slot, old_share, origin, old_listed)
 
 
 @njit(cache=True, parallel=True)
@@ -230,9 +242,9 @@ def build_list(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, sp
     if n_pairs > new.partner.shape[0]:
         grown = new_list(0, int(LIST_GROWTH * n_pairs) + 64)
         new = Verlet(new.first, grown.partner, grown.touching, grown.state, new.rev_first,
-                     grown.reverse)
-    _fill(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, new, old, origin,
-          old_listed)
+                     grown.slot, grown.share)
+    _fill(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, new.first,
+          new.partner)
     # b's view of the pairs: counting sort by b, a ascending within each b
     rev_first = new.rev_first
     for a in range(n + 1):
@@ -244,12 +256,57 @@ def build_list(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, sp
     for a in range(n):
         for k in range(new.first[a], new.first[a + 1]):
             b = new.partner[k]
-            new.reverse[rev_first[b]] = k
+            new.slot[k] = rev_first[b]
             rev_first[b] += 1
     for a in range(n, 0, -1):
         rev_first[a] = rev_first[a - 1]
     rev_first[0] = 0
+    _carry_all(n, new, old, origin, old_listed)
     return new
+
+
+def pairs_v2(lst: Verlet, n_pairs: int) -> dict[str, np.ndarray]:
+    """The list in checkpoint format 2's layout (see :mod:`solvers.dem.fields`): copies of
+    ``first``, ``partner``, ``touching``, ``rev_first``, and ``state`` (P, 10) and
+    ``reverse`` rebuilt from ``state``, ``share`` and ``slot`` for the first ``n_pairs``
+    pairs."""
+    size = len(lst.partner)
+    state = np.zeros((size, V2_PAIR_COLUMNS))
+    reverse = np.zeros(size, dtype=np.int64)
+    places = lst.slot[:n_pairs]
+    state[:n_pairs, XI:XI + 3] = lst.state[:n_pairs, XI:XI + 3]
+    state[:n_pairs, V2_FORCE:V2_FORCE + 3] = -lst.share[places, 0:3]
+    state[:n_pairs, V2_TORQUE_B:V2_TORQUE_B + 3] = lst.share[places, 3:6]
+    state[:n_pairs, V2_FN] = lst.state[:n_pairs, FN]
+    reverse[places] = np.arange(n_pairs)
+    return {"first": lst.first.copy(), "partner": lst.partner.copy(),
+            "touching": lst.touching.copy(), "state": state, "rev_first": lst.rev_first.copy(),
+            "reverse": reverse}
+
+
+def pairs_from_v2(saved: dict[str, np.ndarray], n_pairs: int) -> Verlet:
+    """The list from checkpoint format 2's layout (the inverse of :func:`pairs_v2`);
+    ``n_pairs`` pairs are in use."""
+    first = np.array(saved["first"], dtype=np.int64)
+    partner = np.array(saved["partner"], dtype=np.int64)
+    old = np.asarray(saved["state"], dtype=np.float64)
+    reverse = np.asarray(saved["reverse"], dtype=np.int64)
+    if old.ndim != 2 or old.shape[1] != V2_PAIR_COLUMNS or len(old) != len(partner):
+        raise ValueError(f"pairs state has shape {old.shape}, expected ({len(partner)}, "
+                         f"{V2_PAIR_COLUMNS}) (checkpoint format 2)")
+    lst = new_list(len(first) - 1, len(partner))
+    lst.first[:] = first
+    lst.partner[:] = partner
+    lst.touching[:] = np.asarray(saved["touching"], dtype=np.int8)
+    lst.rev_first[:] = np.asarray(saved["rev_first"], dtype=np.int64)
+    on = (lst.touching[:n_pairs] != 0)[:, None]  # a pair that does not touch keeps zeros
+    lst.state[:n_pairs, XI:XI + 3] = np.where(on, old[:n_pairs, XI:XI + 3], 0.0)
+    lst.state[:n_pairs, FN] = np.where(on[:, 0], old[:n_pairs, V2_FN], 0.0)
+    lst.slot[reverse[:n_pairs]] = np.arange(n_pairs)
+    places = lst.slot[:n_pairs]
+    lst.share[places, 0:3] = np.where(on, -old[:n_pairs, V2_FORCE:V2_FORCE + 3], 0.0)
+    lst.share[places, 3:6] = np.where(on, old[:n_pairs, V2_TORQUE_B:V2_TORQUE_B + 3], 0.0)
+    return lst
 
 
 class CellGrid:

@@ -22,9 +22,9 @@ from ..scene import Material
 from . import kernels as K
 from .config import DT_STABILITY_FRACTION
 from .contact import damping_coefficient, effective_moduli, rayleigh_time
-from .fields import FN, FORCE, Particles, allocate_particles
+from .fields import FN, Particles, allocate_particles
 from .inlet import InletStream
-from .neighbours import CellGrid, Verlet, new_list
+from .neighbours import CellGrid, new_list, pairs_from_v2, pairs_v2
 from .walls import CylinderWall, PlaneWall, wall_arrays
 
 __all__ = ["ParticleSystem", "Box"]
@@ -53,6 +53,12 @@ def idle_threads() -> int:
 
 SKIN_FRACTION = 0.2
 """Default neighbour-list skin as a fraction of the largest particle diameter."""
+
+
+def _listed_pairs(counters: np.ndarray, first: np.ndarray) -> int:
+    """Pairs in use in the neighbour list with CSR offsets ``first`` that ``counters`` describe."""
+    listed = int(counters[K.LISTED])
+    return int(first[listed]) if listed >= 0 else 0
 
 
 class ParticleSystem:
@@ -226,7 +232,7 @@ class ParticleSystem:
         return {
             "t": self.t, "inlet_on": self._inlet_on, "capacity": len(self.p.pos),
             "particles": {name: getattr(self.p, name)[:n].copy() for name in Particles._fields},
-            "pairs": {name: arr.copy() for name, arr in zip(Verlet._fields, self.pairs, strict=True)},
+            "pairs": pairs_v2(self.pairs, _listed_pairs(self.counters, self.pairs.first)),
             "counters": self.counters.copy(), "floats": self.floats.copy(), "rng": self.rng.copy(),
             "inlet": {"phase": self._layer_phase.copy(), "owed": self._layer_acc.copy(),
                       "blocked": self._layer_blocked.copy()},
@@ -248,8 +254,7 @@ class ParticleSystem:
                                  f"({n}, *{target.shape[1:]}) for this scene and config")
             target[:n] = saved
         self.p = p
-        self.pairs = Verlet(*(np.array(state["pairs"][name], dtype=getattr(self.pairs, name).dtype)
-                              for name in Verlet._fields))
+        self.pairs = pairs_from_v2(state["pairs"], _listed_pairs(counters, state["pairs"]["first"]))
         self._spare = new_list(capacity, 0)
         self.cells.resize(capacity)
         self.counters[:] = counters
@@ -463,13 +468,14 @@ class ParticleSystem:
         touching = self.pairs.touching[: len(pairs)] != 0
         a, b = pairs[touching].T
         state = self.pairs.state[: len(pairs)][touching]
+        on_a = -self.pairs.share[self.pairs.slot[: len(pairs)][touching], 0:3]
         d = self.pos[b] - self.pos[a]
         if self.periodic_y is not None:
             period = self.params[K.Y_PERIOD]
             d[:, 1] -= period * np.round(d[:, 1] / period)
         normal = d / np.linalg.norm(d, axis=1, keepdims=True)
         fn = -state[:, FN, None] * normal
-        ft = state[:, FORCE:FORCE + 3] - fn
+        ft = on_a - fn
         swap = (self.pid[a] > self.pid[b])[:, None]
         return {"i": np.where(swap[:, 0], self.pid[b], self.pid[a]),
                 "j": np.where(swap[:, 0], self.pid[a], self.pid[b]),
