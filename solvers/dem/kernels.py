@@ -37,6 +37,12 @@ from .contact import contact_force
 from .fields import FN, PAIR_COLUMNS, SHARE_COLUMNS, XI
 from .neighbours import build_cells, build_list
 
+SAFE_FASTMATH = {"contract", "arcp", "nsz"}
+"""LLVM fast-math flags of the force passes: fused multiply-adds, reciprocals for divisions
+and no signed zeros. Each changes the rounding of single operations the same way wherever
+they run, never the order of a sum or the treatment of NaN and infinity (the blow-up
+checks rely on it), so results stay independent of the thread count."""
+
 # -- scalar parameters (indices into ``params``) --------------------------------
 GX, GY, GZ = 0, 1, 2
 E_STAR, G_STAR, C_DAMP, MU_PP, MUR_PP = 3, 4, 5, 6, 7
@@ -229,7 +235,7 @@ def _pair(a, b, k, dx, dy, dz, dist2, reach, pos, vel, omg, rad, mass, inv_inert
             arm_a * cx + tax, arm_a * cy + tay, arm_a * cz + taz)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=SAFE_FASTMATH)
 def pair_forces(n, dt, p, lst, params):
     """First force pass: body forces and every listed pair, evaluated once by its first
     particle a (a's force and torque in ``p.frc``/``p.trq``, b's share in the list). The
@@ -336,7 +342,7 @@ def _wall(i, w, pos, vel, omg, rad, mass, inv_inertia, wxi, wfn, wft, planes, cy
             arm * (nx * fty - ny * ftx) + rz)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=SAFE_FASTMATH)
 def particle_forces(n, dt, kick_dt, p, lst, walls, params):
     """Second force pass: each free particle adds its shares as b of the listed pairs (in
     list order, one contiguous sweep), then its wall contacts, and is kicked by ``kick_dt`` (a half step; 0 for
