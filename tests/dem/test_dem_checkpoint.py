@@ -4,6 +4,7 @@ never stopped (state, contact history, RNG, inlet conveyor and time all restored
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -88,3 +89,34 @@ def test_granflow_run_resume_continues_the_run_file_as_if_never_stopped(tmp_path
     for name, series in a.diagnostics.items():
         assert np.array_equal(series, b.diagnostics[name], equal_nan=True), name
     assert main(["run", "--resume", str(ckpt), "--config", config]) == 2
+
+
+FORMAT_2 = Path(__file__).resolve().parents[1] / "data" / "dem_checkpoint_format2.ckpt"
+"""A format-2 checkpoint of SCENE at t = 0.024 s written by the kernel whose neighbour list
+stored each pair's force and b's torque in its ``state`` row (10 columns) and b's view as
+``reverse``; beside it that kernel's 20-step continuation (positions, velocities, angular
+velocities by particle id)."""
+
+
+def test_a_format_2_checkpoint_of_the_earlier_list_layout_loads_and_continues():
+    with h5py.File(FORMAT_2) as f:
+        saved = {name: f["system/pairs"][name][()] for name in f["system/pairs"]}
+        listed = int(f["system/counters"][()][K.LISTED])
+    used = int(saved["first"][listed])
+    touching = saved["touching"][:used] != 0
+    assert touching.sum() > 20 and (saved["state"][:used, :3][touching] != 0).any()
+    solver = load_checkpoint(FORMAT_2)
+    system = solver.system
+    again = system.state()["pairs"]  # written back in the layout it was read from
+    assert again.keys() == saved.keys()
+    for name in saved:
+        assert np.array_equal(again[name], saved[name]), name
+    earlier = np.load(FORMAT_2.with_name("dem_checkpoint_format2_continuation.npz"))
+    system.advance(int(earlier["steps"]) * system.dt)
+    mine, theirs = np.argsort(system.ids), np.argsort(earlier["pid"])
+    # the same contact histories: the kernels' roundings differ, a lost history would move
+    # particles by micrometres and spin them by tens of rad/s in these 20 steps
+    np.testing.assert_allclose(system.positions[mine], earlier["pos"][theirs], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(system.velocities[mine], earlier["vel"][theirs], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(system.angular_velocities[mine], earlier["omg"][theirs], rtol=0,
+                               atol=1e-6)
