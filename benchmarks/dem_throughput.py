@@ -138,8 +138,9 @@ def read_lammps_bed(path: Path) -> dict[str, np.ndarray]:
             "velocities": v[:, :3], "angular_velocities": v[:, 3:6]}
 
 
-def shared_bed(bed: dict[str, np.ndarray], threads: int) -> ParticleSystem:
-    """granflow's ParticleSystem on in.side_by_side's particles, walls, gravity, dt, skin."""
+def shared_bed(bed: dict[str, np.ndarray], threads: int, skin: float = BED_SKIN) -> ParticleSystem:
+    """granflow's ParticleSystem on in.side_by_side's particles, walls, gravity, dt and
+    (by default) skin, m."""
     density = float(bed["density"][0])
     if not np.allclose(bed["density"], density):
         raise ValueError("the bed's spheres must share one density")
@@ -151,7 +152,7 @@ def shared_bed(bed: dict[str, np.ndarray], threads: int) -> ParticleSystem:
                           velocities=bed["velocities"],
                           angular_velocities=bed["angular_velocities"], walls=walls,
                           gravity=(BED_G * math.sin(zeta), 0.0, -BED_G * math.cos(zeta)),
-                          periodic_y=BED_PERIOD_Y, threads=threads, skin=BED_SKIN)
+                          periodic_y=BED_PERIOD_Y, threads=threads, skin=skin)
 
 
 def granflow_on_bed(bed, threads: int, steps: int) -> dict[str, float]:
