@@ -184,7 +184,7 @@ def _separate(k, touching, state, share, slot):
         touching[k] = 0
         for c in range(PAIR_COLUMNS):
             state[k, c] = 0.0
-        m = slot[k]
+        m = np.uint64(slot[k])
         for c in range(SHARE_COLUMNS):
             share[m, c] = 0.0
 
@@ -224,7 +224,7 @@ def _pair(a, b, k, dx, dy, dz, dist2, reach, pos, vel, omg, rad, mass, inv_inert
         tbx, tby, tbz = _rolling(b, omg, nx, ny, nz, f_n, arm_b, mu_r, inv_inertia, dt)
     touching[k] = 1
     state[k, FN] = f_n
-    m = slot[k]
+    m = np.uint64(slot[k])
     share[m, 0] = -fx
     share[m, 1] = -fy
     share[m, 2] = -fz
@@ -250,15 +250,17 @@ def pair_forces(n, dt, p, lst, params):
     period = params[Y_PERIOD]
     e_star, g_star, c_damp = params[E_STAR], params[G_STAR], params[C_DAMP]
     mu, mu_r = params[MU_PP], params[MUR_PP]
-    for a in prange(n):
+    for i in prange(n):
+        a = np.uint64(i)  # unsigned indices: no negative-index wraparound in the hot loop
         da = driven[a]
         fx = fy = fz = tx = ty = tz = 0.0
         if da == 0:
             fx, fy, fz = _body_force(a, vel, mass, rad, params)
         worst = 0.0
         xa, ya, za, r_a = pos[a, 0], pos[a, 1], pos[a, 2], rad[a]
-        for k in range(first[a], first[a + 1]):
-            b = partner[k]
+        for kk in range(first[a], first[a + np.uint64(1)]):
+            k = np.uint64(kk)
+            b = np.uint64(partner[k])
             dx = pos[b, 0] - xa
             dy = _wrap(pos[b, 1] - ya, period)
             dz = pos[b, 2] - za
@@ -345,8 +347,9 @@ def _wall(i, w, pos, vel, omg, rad, mass, inv_inertia, wxi, wfn, wft, planes, cy
 @njit(cache=True, parallel=True, fastmath=SAFE_FASTMATH)
 def particle_forces(n, dt, kick_dt, p, lst, walls, params):
     """Second force pass: each free particle adds its shares as b of the listed pairs (in
-    list order, one contiguous sweep), then its wall contacts, and is kicked by ``kick_dt`` (a half step; 0 for
-    a force evaluation only). Returns the largest overlap / radius of any particle."""
+    list order, one contiguous sweep), then its wall contacts, and is kicked by ``kick_dt``
+    (a half step; 0 for a force evaluation only). Returns the largest overlap / radius of
+    any particle."""
     pos, vel, omg, rad, mass, inv_inertia = p.pos, p.vel, p.omg, p.rad, p.mass, p.inv_inertia
     driven, worst_of, frc, trq, inv_mass = p.driven, p.worst, p.frc, p.trq, p.inv_mass
     wxi, wfn, wft = p.wxi, p.wfn, p.wft  # unpacked: see pair_forces
@@ -354,7 +357,8 @@ def particle_forces(n, dt, kick_dt, p, lst, walls, params):
     planes, cylinders, mu, mu_r = walls.planes, walls.cylinders, walls.mu, walls.mu_r
     n_walls = mu.shape[0]
     worst_all = 0.0
-    for i in prange(n):
+    for j in prange(n):
+        i = np.uint64(j)  # unsigned indices: no negative-index wraparound in the hot loop
         worst = worst_of[i]  # its own pairs'
         if driven[i] != 0:
             for c in range(3):
@@ -363,7 +367,8 @@ def particle_forces(n, dt, kick_dt, p, lst, walls, params):
         else:
             fx, fy, fz = frc[i, 0], frc[i, 1], frc[i, 2]
             tx, ty, tz = trq[i, 0], trq[i, 1], trq[i, 2]
-            for m in range(rev_first[i], rev_first[i + 1]):  # zero unless touching
+            for mm in range(rev_first[i], rev_first[i + np.uint64(1)]):  # zero unless touching
+                m = np.uint64(mm)
                 fx += share[m, 0]
                 fy += share[m, 1]
                 fz += share[m, 2]
