@@ -1,28 +1,36 @@
-"""Closed-loop inlet control with PPO on a randomised chute, against the best open-loop schedule.
+"""Closed-loop inlet control with PPO on a randomised chute, against open-loop schedules.
 
 The task (:data:`TASK`): ``granflow/Chute-v0`` on the env tests' 60 x 40 mm chute with its
 10 mm cylinder (continuum, dx = 2 mm), 0.3 s episodes of 30 decisions (control_dt =
 0.01 s), reward ``delivery_with_shock_limit`` with a fixed 12 mm limit on the shock
-height at the cylinder, in grams. Every reset draws the inlet anew (``randomize``):
-h0 uniform in [3, 9] mm and u0 in [0.6, 1.4] m/s. Thin or fast inflows stay below the
-limit with the inlet always on; slow, thick ones pile a bow shock of up to 29 mm and
-must be pulsed. An open-loop schedule is one 30-step on/off sequence for every
-episode; a policy that sees the flow can tell the inflow apart and act on it.
+height at the cylinder, in grams. Every reset draws the inlet anew (``randomize``) over
+a wide range: h0 uniform in [2, 12] mm and u0 in [0.5, 1.5] m/s. The range is chosen so
+that the best action depends on the scene: a thin inflow never reaches the limit and
+is best left on, a thick one must be pulsed (the thicker and slower, the shorter the
+pulses), so one schedule for every scene is a compromise. A policy sees the inflow
+(the thickness and speed at the inlet cells) from the first step with the inlet on.
 
-The script (1) searches open-loop schedules: always on, every periodic k-on/m-off
-pattern (k = 1..10, m = 0..5), then ``--climb-passes`` passes of bit-flip hill climbing
-from the best of them, all scored on ``--search-episodes`` training scenes; (2) trains SB3 PPO for each
-``--seeds`` (``--timesteps`` steps each, 4 envs in a ``DummyVecEnv``); (3) scores every
-policy and the best schedule on the same ``--eval-episodes`` held-out scenes, and
-prints the returns (mean and spread over the PPO seeds), steps/s and wall times::
+The script (1) scores, on ``--eval-episodes`` held-out scenes, the open-loop family:
+always on and every periodic k-on/m-off pattern (k = 1..``--patterns``, m = 1..5);
+the *oracle* is the best member of the family chosen per scene (what a controller
+that knew the scene in advance would get from the family; it shows how much closed
+loop can gain); (2) searches the best single schedule on ``--search-episodes``
+training scenes: the periodic family, then ``--climb-passes`` passes of single-step
+bit flips; (3) trains SB3 PPO for each ``--seeds`` (4 envs in a ``DummyVecEnv``,
+rewards normalised by ``VecNormalize``), scoring it on the held-out scenes after
+each of ``--eval-at`` training steps; and prints returns (mean and spread over the
+scenes and over the PPO seeds), steps/s and wall times::
 
-    python examples/train_ppo.py --timesteps 60000 --search-episodes 8 --climb-passes 1
-                                                                  # the docs/rl.md run
-    python examples/train_ppo.py                                  # longer: 100 000 steps
+    python examples/train_ppo.py --seeds                        # baselines and oracle
+    python examples/train_ppo.py --skip-search --seeds 0 --schedule BITS \\
+        --eval-at 50000 100000                                  # one PPO seed (docs/rl.md)
     python examples/train_ppo.py --timesteps 2000 --seeds 0 --eval-episodes 4 \\
-        --search-episodes 2 --patterns 2                          # a smoke run, a minute
+        --search-episodes 2 --patterns 2                        # a smoke run, a minute
 
-Needs ``stable-baselines3`` and ``torch`` (the ``dev`` extra).
+The agent observes the env's observation plus the elapsed fraction of the episode
+(``TimeAwareObservation``; an open-loop schedule is a function of time, so the policy
+gets time too), flattened and scaled to [-1, 1] by the bounds. Needs
+``stable-baselines3`` and ``torch`` (the ``dev`` extra).
 """
 
 from __future__ import annotations
@@ -51,7 +59,7 @@ SCENE = Scene(
 TASK = {
     "scene": SCENE, "config": {"dx": 0.002}, "control_dt": 0.01,
     "reward": "delivery_with_shock_limit", "reward_kwargs": {"limit": 0.012},
-    "randomize": {"h0": (0.003, 0.009), "u0": (0.6, 1.4)},
+    "randomize": {"h0": (0.002, 0.012), "u0": (0.5, 1.5)},
 }
 """Keywords of ``gym.make(granflow_env.CHUTE_ID, ...)`` for the randomised task."""
 STEPS = 30
@@ -62,10 +70,10 @@ SEARCH_SEED = 20_000
 
 
 def make_env() -> gym.Env:
-    """The task for an agent: observation flattened and scaled to [-1, 1] by its bounds,
-    reward in grams."""
-    env = gym.make(granflow_env.CHUTE_ID, **TASK)
-    env = gym.wrappers.FlattenObservation(env)
+    """The task for an agent: observation plus elapsed time, flattened and scaled to
+    [-1, 1] by its bounds; reward in grams."""
+    env = gym.make(granflow_env.CHUTE_ID, max_episode_steps=STEPS, **TASK)
+    env = gym.wrappers.TimeAwareObservation(env, flatten=True, normalize_time=True)
     ones = np.ones(env.observation_space.shape, dtype=np.float32)
     env = gym.wrappers.RescaleObservation(env, -ones, ones)
     return gym.wrappers.TransformReward(env, lambda r: 1e3 * r)
@@ -85,51 +93,64 @@ def episode_return(env: gym.Env, seed: int, act) -> float:
     return total
 
 
-def schedule_returns(env: gym.Env, schedule: np.ndarray, seeds: range) -> list[float]:
+def schedule_returns(env: gym.Env, schedule, seeds: range) -> list[float]:
     return [episode_return(env, seed, lambda obs, k: int(schedule[k])) for seed in seeds]
 
 
+def periodic_family(patterns: int) -> dict[str, tuple[int, ...]]:
+    """Always on and every k-on/m-off schedule, k = 1..patterns, m = 1..5, by name."""
+    family = {"on": (1,) * STEPS}
+    for on, off in product(range(1, patterns + 1), range(1, 6)):
+        family[f"{on}-on/{off}-off"] = tuple(int(k % (on + off) < on) for k in range(STEPS))
+    return family
+
+
 def search_open_loop(env: gym.Env, seeds: range, patterns: int,
-                     climb_passes: int) -> tuple[np.ndarray, float, int]:
-    """Best schedule on ``seeds``: periodic patterns, then up to ``climb_passes`` passes of
-    bit-flip hill climbing (each tries every single-step flip, keeping improvements).
+                     climb_passes: int) -> tuple[tuple[int, ...], float, int]:
+    """Best single schedule on ``seeds``: the periodic family, then up to ``climb_passes``
+    passes of bit-flip hill climbing (each tries every single-step flip, keeping gains).
 
     Returns (schedule, its mean return g, schedules scored).
     """
-    candidates = [np.ones(STEPS, dtype=int)]
-    for on, off in product(range(1, patterns + 1), range(0, min(patterns, 5) + 1)):
-        candidates.append(np.array([(k % (on + off)) < on for k in range(STEPS)], dtype=int))
-    scored = {tuple(c): statistics.fmean(schedule_returns(env, c, seeds)) for c in candidates}
+    scored = {s: statistics.fmean(schedule_returns(env, s, seeds))
+              for s in periodic_family(patterns).values()}
     best = max(scored, key=scored.get)
     improved, passes = True, 0
     while improved and passes < climb_passes:
         improved, passes = False, passes + 1
         for k in range(STEPS):
-            flipped = list(best)
-            flipped[k] = 1 - flipped[k]
-            flipped = tuple(flipped)
+            flipped = best[:k] + (1 - best[k],) + best[k + 1:]
             if flipped not in scored:
-                scored[flipped] = statistics.fmean(schedule_returns(env, np.array(flipped), seeds))
+                scored[flipped] = statistics.fmean(schedule_returns(env, flipped, seeds))
             if scored[flipped] > scored[best]:
                 best, improved = flipped, True
-    return np.array(best), scored[best], len(scored)
+    return best, scored[best], len(scored)
 
 
-def train_ppo(seed: int, timesteps: int):
-    """PPO on 4 DummyVecEnv copies of the task; returns (model, env steps/s, wall time s)."""
+def train_ppo(seed: int, eval_at: list[int], evaluate):
+    """PPO on 4 DummyVecEnv copies of the task, rewards normalised (``VecNormalize``).
+
+    Trains up to each step count of ``eval_at`` in turn and calls ``evaluate(model)``
+    there; returns [(steps, env steps/s so far, training wall time s, evaluate's result)].
+    """
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
 
     torch.set_num_threads(1)
-    vec_env = make_vec_env(make_env, n_envs=4, seed=seed)
-    model = PPO("MlpPolicy", vec_env, n_steps=128, batch_size=128, n_epochs=10, gamma=0.99,
+    vec_env = VecNormalize(make_vec_env(make_env, n_envs=4, seed=seed), norm_obs=False,
+                           norm_reward=True, gamma=0.99)
+    model = PPO("MlpPolicy", vec_env, n_steps=256, batch_size=256, n_epochs=10, gamma=0.99,
                 learning_rate=3e-4, ent_coef=0.01, seed=seed, verbose=0)
-    start = time.perf_counter()
-    model.learn(total_timesteps=timesteps)
-    wall = time.perf_counter() - start
+    rows, wall = [], 0.0
+    for steps in sorted(eval_at):
+        start = time.perf_counter()
+        model.learn(total_timesteps=steps - model.num_timesteps, reset_num_timesteps=False)
+        wall += time.perf_counter() - start
+        rows.append((model.num_timesteps, model.num_timesteps / wall, wall, evaluate(model)))
     vec_env.close()
-    return model, timesteps / wall, wall
+    return rows
 
 
 def policy(model):
@@ -142,36 +163,59 @@ def spread(values: list[float]) -> str:
     return f"{statistics.fmean(values):.2f} +- {sd:.2f}"
 
 
+def bits(schedule) -> str:
+    return "".join(map(str, schedule))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--timesteps", type=int, default=100_000, help="PPO env steps per seed")
-    parser.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2],
+    parser.add_argument("--eval-at", type=int, nargs="*", default=[],
+                        help="also score PPO on the held-out scenes after these many steps")
+    parser.add_argument("--seeds", type=int, nargs="*", default=[0, 1],
                         help="PPO training seeds (none: the open-loop baselines only)")
     parser.add_argument("--eval-episodes", type=int, default=32)
     parser.add_argument("--search-episodes", type=int, default=16)
     parser.add_argument("--patterns", type=int, default=10, help="largest k of k-on/m-off")
-    parser.add_argument("--climb-passes", type=int, default=3,
+    parser.add_argument("--climb-passes", type=int, default=2,
                         help="bit-flip hill-climbing passes after the periodic patterns")
-    parser.add_argument("--skip-search", action="store_true", help="PPO only")
+    parser.add_argument("--skip-search", action="store_true",
+                        help="no oracle and no schedule search (PPO and the plain baselines)")
+    parser.add_argument("--schedule", default=None,
+                        help="a 30-character 0/1 schedule to score as the best open-loop one "
+                             "(the result of an earlier search)")
     parser.add_argument("--out", type=Path, default=None, help="write the results as JSON")
     args = parser.parse_args()
     load_start = os.getloadavg()[0]
     eval_seeds = range(EVAL_SEED, EVAL_SEED + args.eval_episodes)
     env = make_env()
     results: dict = {"task": {k: v for k, v in TASK.items() if k != "scene"},
-                     "eval_episodes": args.eval_episodes, "timesteps": args.timesteps}
+                     "eval_episodes": args.eval_episodes}
 
-    baselines = {"always on": np.ones(STEPS, dtype=int), "always off": np.zeros(STEPS, dtype=int)}
+    baselines = {"always on": (1,) * STEPS, "always off": (0,) * STEPS}
+    if args.schedule is not None:
+        if len(args.schedule) != STEPS or set(args.schedule) - {"0", "1"}:
+            raise SystemExit(f"--schedule must be {STEPS} characters 0 or 1")
+        baselines["best open-loop"] = tuple(int(c) for c in args.schedule)
     if not args.skip_search:
+        start = time.perf_counter()
+        family = periodic_family(args.patterns)
+        per_scene = {name: schedule_returns(env, s, eval_seeds) for name, s in family.items()}
+        oracle = [max(per_scene[name][j] for name in family) for j in range(len(eval_seeds))]
+        choice = [max(family, key=lambda name: per_scene[name][j]) for j in range(len(eval_seeds))]
+        results["oracle"] = {"returns": oracle, "schedules": choice,
+                             "family_size": len(family), "wall_s": time.perf_counter() - start}
+        print(f"{'oracle':>16}: {spread(oracle)} g per episode (best of {len(family)} "
+              f"periodic schedules per scene, {results['oracle']['wall_s']:.0f} s)", flush=True)
         start = time.perf_counter()
         best, search_mean, scored = search_open_loop(
             env, range(SEARCH_SEED, SEARCH_SEED + args.search_episodes), args.patterns,
             args.climb_passes)
-        results["search"] = {"schedule": best.tolist(), "search_mean": search_mean,
+        results["search"] = {"schedule": bits(best), "search_mean": search_mean,
                              "schedules_scored": scored, "wall_s": time.perf_counter() - start}
-        print(f"best open-loop schedule ({scored} scored on {args.search_episodes} scenes, "
-              f"{results['search']['wall_s']:.0f} s): {''.join(map(str, best))}, "
-              f"{search_mean:.2f} g", flush=True)
+        print(f"best open-loop schedule ({scored} scored on {args.search_episodes} training "
+              f"scenes, {results['search']['wall_s']:.0f} s): {bits(best)}, "
+              f"{search_mean:.2f} g there", flush=True)
         baselines["best open-loop"] = best
     for name, schedule in baselines.items():
         returns = schedule_returns(env, schedule, eval_seeds)
@@ -182,23 +226,26 @@ def main() -> None:
                          for seed in eval_seeds]
     print(f"{'random':>16}: {spread(results['random'])} g per episode", flush=True)
 
-    ppo_means = []
+    finals = []
     for seed in args.seeds:
-        model, rate, wall = train_ppo(seed, args.timesteps)
-        returns = [episode_return(env, s, policy(model)) for s in eval_seeds]
-        ppo_means.append(statistics.fmean(returns))
-        results[f"ppo seed {seed}"] = {"returns": returns, "steps_per_s": rate, "wall_s": wall}
-        print(f"{'PPO seed ' + str(seed):>16}: {spread(returns)} g per episode; "
-              f"{rate:.0f} env steps/s, {wall:.0f} s training", flush=True)
+        def evaluate(model):
+            return [episode_return(env, s, policy(model)) for s in eval_seeds]
+
+        rows = train_ppo(seed, sorted(set(args.eval_at) | {args.timesteps}), evaluate)
+        results[f"ppo seed {seed}"] = [{"steps": n, "steps_per_s": rate, "wall_s": wall,
+                                        "returns": returns} for n, rate, wall, returns in rows]
+        for n, rate, wall, returns in rows:
+            line = (f"{'PPO seed ' + str(seed):>16}: {spread(returns)} g per episode after {n} "
+                    f"steps; {rate:.0f} env steps/s, {wall:.0f} s training")
+            if "best open-loop" in results:
+                diff = np.array(returns) - np.array(results["best open-loop"])
+                line += (f"; {diff.mean():+.2f} +- {diff.std(ddof=1) / np.sqrt(diff.size):.2f} g "
+                         f"(paired, s.e.) vs best open-loop, better on {np.sum(diff > 0)} scenes")
+            print(line, flush=True)
+        finals.append(statistics.fmean(rows[-1][3]))
     env.close()
-    if ppo_means:
-        print(f"PPO over {len(ppo_means)} seeds (mean of per-seed means): {spread(ppo_means)} g")
-        if "best open-loop" in results:
-            margin = statistics.fmean(ppo_means) - statistics.fmean(results["best open-loop"])
-            wins = [np.mean(np.array(results[f"ppo seed {seed}"]["returns"])
-                            > np.array(results["best open-loop"])) for seed in args.seeds]
-            print(f"PPO - best open-loop: {margin:+.2f} g per episode (same held-out scenes); "
-                  f"PPO better on {100 * statistics.fmean(wins):.0f} % of them")
+    if finals:
+        print(f"PPO over {len(finals)} seeds (mean of per-seed means): {spread(finals)} g")
     print(f"load average {load_start:.1f} at the start, {os.getloadavg()[0]:.1f} at the end, "
           f"{os.cpu_count()} cores")
     if args.out:
