@@ -127,11 +127,11 @@ def search_open_loop(env: gym.Env, seeds: range, patterns: int,
     return best, scored[best], len(scored)
 
 
-def train_ppo(seed: int, eval_at: list[int], evaluate):
+def train_ppo(seed: int, eval_at: list[int], checkpoint) -> None:
     """PPO on 4 DummyVecEnv copies of the task, rewards normalised (``VecNormalize``).
 
-    Trains up to each step count of ``eval_at`` in turn and calls ``evaluate(model)``
-    there; returns [(steps, env steps/s so far, training wall time s, evaluate's result)].
+    Trains up to each step count of ``eval_at`` in turn and there calls
+    ``checkpoint(model, steps, env steps/s so far, training wall time s)``.
     """
     import torch
     from stable_baselines3 import PPO
@@ -143,14 +143,13 @@ def train_ppo(seed: int, eval_at: list[int], evaluate):
                            norm_reward=True, gamma=0.99)
     model = PPO("MlpPolicy", vec_env, n_steps=256, batch_size=256, n_epochs=10, gamma=0.99,
                 learning_rate=3e-4, ent_coef=0.01, seed=seed, verbose=0)
-    rows, wall = [], 0.0
+    wall = 0.0
     for steps in sorted(eval_at):
         start = time.perf_counter()
         model.learn(total_timesteps=steps - model.num_timesteps, reset_num_timesteps=False)
         wall += time.perf_counter() - start
-        rows.append((model.num_timesteps, model.num_timesteps / wall, wall, evaluate(model)))
+        checkpoint(model, model.num_timesteps, model.num_timesteps / wall, wall)
     vec_env.close()
-    return rows
 
 
 def policy(model):
@@ -203,10 +202,15 @@ def main() -> None:
         per_scene = {name: schedule_returns(env, s, eval_seeds) for name, s in family.items()}
         oracle = [max(per_scene[name][j] for name in family) for j in range(len(eval_seeds))]
         choice = [max(family, key=lambda name: per_scene[name][j]) for j in range(len(eval_seeds))]
-        results["oracle"] = {"returns": oracle, "schedules": choice,
+        hindsight = max(family, key=lambda name: statistics.fmean(per_scene[name]))
+        results["oracle"] = {"returns": oracle, "schedules": choice, "per_scene": per_scene,
                              "family_size": len(family), "wall_s": time.perf_counter() - start}
+        results["best periodic in hindsight"] = {"schedule": hindsight,
+                                                 "returns": per_scene[hindsight]}
         print(f"{'oracle':>16}: {spread(oracle)} g per episode (best of {len(family)} "
               f"periodic schedules per scene, {results['oracle']['wall_s']:.0f} s)", flush=True)
+        print(f"best periodic schedule on the held-out scenes themselves: {hindsight}, "
+              f"{spread(per_scene[hindsight])} g per episode", flush=True)
         start = time.perf_counter()
         best, search_mean, scored = search_open_loop(
             env, range(SEARCH_SEED, SEARCH_SEED + args.search_episodes), args.patterns,
@@ -226,30 +230,35 @@ def main() -> None:
                          for seed in eval_seeds]
     print(f"{'random':>16}: {spread(results['random'])} g per episode", flush=True)
 
+    def save() -> None:
+        if args.out:
+            args.out.write_text(json.dumps(results, indent=1))
+
     finals = []
     for seed in args.seeds:
-        def evaluate(model):
-            return [episode_return(env, s, policy(model)) for s in eval_seeds]
+        rows = results[f"ppo seed {seed}"] = []
 
-        rows = train_ppo(seed, sorted(set(args.eval_at) | {args.timesteps}), evaluate)
-        results[f"ppo seed {seed}"] = [{"steps": n, "steps_per_s": rate, "wall_s": wall,
-                                        "returns": returns} for n, rate, wall, returns in rows]
-        for n, rate, wall, returns in rows:
-            line = (f"{'PPO seed ' + str(seed):>16}: {spread(returns)} g per episode after {n} "
-                    f"steps; {rate:.0f} env steps/s, {wall:.0f} s training")
+        def checkpoint(model, steps, rate, wall, seed=seed, rows=rows):
+            returns = [episode_return(env, s, policy(model)) for s in eval_seeds]
+            rows.append({"steps": steps, "steps_per_s": rate, "wall_s": wall,
+                         "load": os.getloadavg()[0], "returns": returns})
+            line = (f"{'PPO seed ' + str(seed):>16}: {spread(returns)} g per episode after "
+                    f"{steps} steps; {rate:.0f} env steps/s, {wall:.0f} s training")
             if "best open-loop" in results:
                 diff = np.array(returns) - np.array(results["best open-loop"])
                 line += (f"; {diff.mean():+.2f} +- {diff.std(ddof=1) / np.sqrt(diff.size):.2f} g "
                          f"(paired, s.e.) vs best open-loop, better on {np.sum(diff > 0)} scenes")
             print(line, flush=True)
-        finals.append(statistics.fmean(rows[-1][3]))
+            save()
+
+        train_ppo(seed, sorted(set(args.eval_at) | {args.timesteps}), checkpoint)
+        finals.append(statistics.fmean(rows[-1]["returns"]))
     env.close()
     if finals:
         print(f"PPO over {len(finals)} seeds (mean of per-seed means): {spread(finals)} g")
     print(f"load average {load_start:.1f} at the start, {os.getloadavg()[0]:.1f} at the end, "
           f"{os.cpu_count()} cores")
-    if args.out:
-        args.out.write_text(json.dumps(results, indent=1))
+    save()
 
 
 if __name__ == "__main__":
