@@ -10,16 +10,17 @@ is best left on, a thick one must be pulsed (the thicker and slower, the shorter
 pulses), so one schedule for every scene is a compromise. A policy sees the inflow
 (the thickness and speed at the inlet cells) from the first step with the inlet on.
 
-The script (1) scores, on ``--eval-episodes`` held-out scenes, the open-loop family:
-always on and every periodic k-on/m-off pattern (k = 1..``--patterns``, m = 1..5);
-the *oracle* is the best member of the family chosen per scene (what a controller
-that knew the scene in advance would get from the family; it shows how much closed
-loop can gain); (2) searches the best single schedule on ``--search-episodes``
-training scenes: the periodic family, then ``--climb-passes`` passes of single-step
-bit flips; (3) trains SB3 PPO for each ``--seeds`` (4 envs in a ``DummyVecEnv``,
-rewards normalised by ``VecNormalize``), scoring it on the held-out scenes after
-each of ``--eval-at`` training steps; and prints returns (mean and spread over the
-scenes and over the PPO seeds), steps/s and wall times::
+The script (1) scores, on ``--eval-episodes`` held-out scenes, the periodic family of
+open-loop schedules: always on and every k-on/m-off pattern (k = 1..``--patterns``,
+m = 1..5); (2) searches the best single schedule on ``--search-episodes`` training
+scenes: the periodic family, then ``--climb-passes`` passes of single-step bit flips;
+the *oracle* is, per held-out scene, the best of the periodic family and that schedule
+(what a controller told the scene in advance would get from these schedules: a lower
+bound of the per-scene optimum, showing how much closed loop can gain over one
+schedule); (3) trains SB3 PPO for each ``--seeds`` (4 envs in a ``DummyVecEnv``,
+rewards normalised by ``VecNormalize``), scoring it on the held-out scenes after each
+of ``--eval-at`` training steps; and prints returns (mean and spread over the scenes
+and over the PPO seeds), steps/s and wall times::
 
     python examples/train_ppo.py --seeds                        # baselines and oracle
     python examples/train_ppo.py --skip-search --seeds 0 --schedule BITS \\
@@ -207,8 +208,8 @@ def main() -> None:
                              "family_size": len(family), "wall_s": time.perf_counter() - start}
         results["best periodic in hindsight"] = {"schedule": hindsight,
                                                  "returns": per_scene[hindsight]}
-        print(f"{'oracle':>16}: {spread(oracle)} g per episode (best of {len(family)} "
-              f"periodic schedules per scene, {results['oracle']['wall_s']:.0f} s)", flush=True)
+        print(f"best of {len(family)} periodic schedules per scene: {spread(oracle)} g per "
+              f"episode ({results['oracle']['wall_s']:.0f} s)", flush=True)
         print(f"best periodic schedule on the held-out scenes themselves: {hindsight}, "
               f"{spread(per_scene[hindsight])} g per episode", flush=True)
         start = time.perf_counter()
@@ -225,6 +226,11 @@ def main() -> None:
         returns = schedule_returns(env, schedule, eval_seeds)
         results[name] = returns
         print(f"{name:>16}: {spread(returns)} g per episode", flush=True)
+    if "oracle" in results:
+        oracle = np.maximum(results["oracle"]["returns"], results["best open-loop"]).tolist()
+        results["oracle"]["returns"] = oracle
+        print(f"{'oracle':>16}: {spread(oracle)} g per episode (per scene, the best periodic "
+              f"schedule or the best open-loop one)", flush=True)
     rng = np.random.default_rng(0)
     results["random"] = [episode_return(env, seed, lambda obs, k: int(rng.integers(2)))
                          for seed in eval_seeds]
