@@ -24,7 +24,7 @@ and over the PPO seeds), steps/s and wall times::
 
     python examples/train_ppo.py --seeds                        # baselines and oracle
     python examples/train_ppo.py --skip-search --seeds 0 --schedule BITS \\
-        --eval-at 50000 100000                                  # one PPO seed (docs/rl.md)
+        --timesteps 200000 --eval-at 25000 50000 100000 150000  # one PPO seed (docs/rl.md)
     python examples/train_ppo.py --timesteps 2000 --seeds 0 --eval-episodes 4 \\
         --search-episodes 2 --patterns 2                        # a smoke run, a minute
 
