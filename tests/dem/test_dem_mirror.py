@@ -103,8 +103,12 @@ def test_a_falling_pack_moves_as_the_half_of_its_symmetric_whole(threads):
         whole.advance(2e-4)
         pairs = half.neighbour_pairs()
         image_contacts += int((half.pairs.touching[:len(pairs)][pairs[:, 1] >= half.n] != 0).sum())
+        # round-off only: the force passes fuse multiply-adds (kernels.SAFE_FASTMATH), which
+        # round a pair and its mirror pair differently when their roles a, b differ, and the
+        # contacts of the pack amplify that to ~4e-12 of the largest value in 20 ms; a wrong
+        # image force moves the pack by order one
         for a, b in zip(_by_id(half, 30), _by_id(whole, 30), strict=True):
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * max(1.0, np.abs(b).max()))
     assert image_contacts >= 10 and half.list_builds >= 10
     assert half.n == 30 and half.n_images > 0
     assert (half.positions[:, 1] > 0.5 * R).all()  # no particle crossed the plane
