@@ -644,12 +644,12 @@ def dem_reading(dem: dict[str, dict], ref: DemReference) -> list[str]:
             f"time, V_pa(t) within {_pct(v_pa_history_error(half, full))}, h2 = {d_half['h2'] * 1e3:.1f} mm "
             f"and h1 = {d_half['h1'] * 1e3:.1f} mm against {d_full['h2'] * 1e3:.1f} and "
             f"{d_full['h1'] * 1e3:.1f} mm (paper DEM {t2['h2_mm'][col]:g} and {t2['h1_mm'][col]:g} mm). The "
-            "half domain's symmetry plane is, at this commit, a frictionless wall that parcels cannot "
-            "approach closer than their radius, so the centre-line layer, on which the shock in front of "
-            "the cylinder is read, differs; its errors against the whole-width reference include that. "
-            "Mirror-image particles across the plane replace the wall in another branch (issue 11, item 3); "
-            "the `dem-half-*` rows are to be re-run after it is merged "
-            "(`rm benchmarks/results/speed_accuracy/dem-half-*.json` and `--cases 'dem-half-*'`).")
+            "half domain's symmetry plane is made of mirror-image parcels (`solvers/dem/mirror.py`): the "
+            "exact mirror symmetry. A parcel cannot come closer to the plane than its radius without "
+            "overlapping its own image, so the centre-line layer, on which the shock in front of the "
+            "cylinder is read, still differs from the whole width's, where parcels cross the line "
+            "(docs/dem-reference.md, `benchmarks/dem_symmetry.py`); its errors against the whole-width "
+            "reference include that.")
     ladder = [r for r in (dem.get("dem-full-particle_scale-6"), dem.get("dem-full-baseline"),
                           dem.get("dem-full-particle_scale-3"), ref.result if ref.particle_resolved else None)
               if r is not None]
