@@ -40,9 +40,10 @@ class ContinuumConfig(BaseModel):
     from the exact circles, small cells merged with a neighbour; moves smoothly with the
     obstacle's position; muscl-hancock only). Cut cells converge to the exact slip-wall
     solutions where the staircase's steps act as a rough wall that does not (a wedge's oblique
-    jump; on the paper scene SSD/D tends to 0.145 with cut cells, 0.171 with the staircase:
-    docs/speed-accuracy.md); ObstaclePlacement-v0 uses them by default. The default here stays
-    the staircase, the only geometry kp-rk2 has."""
+    jump; on the paper scene SSD/D is converged at 0.1445 with cut cells at dx = 0.25 mm, where
+    the staircase's 0.162 still moves towards it: docs/speed-accuracy.md);
+    ObstaclePlacement-v0 uses them by default. The default here stays the staircase, the only
+    geometry kp-rk2 has."""
     limiter: Literal["minmod", "mc"] = "minmod"
     """Slope limiter: minmod (the paper's NOC choice) or the sharper monotonized-central."""
     fidelity: Literal["auto", "full"] = "auto"
