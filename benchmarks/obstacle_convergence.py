@@ -23,10 +23,8 @@ the section between its markers in ``docs/speed-accuracy.md`` (nothing else ther
 from __future__ import annotations
 
 import argparse
-import fnmatch
 import json
 import math
-import subprocess
 import sys
 from pathlib import Path
 
@@ -95,25 +93,6 @@ def analytic_section(rows: dict[str, dict]) -> list[str]:
                      f"{SA._fmt(w['beta_deg'], 2)} | {w['l1']:.4f} | {p['h']:.2%} | {p['velocity']:.2%} "
                      f"| {p['l1']:.2e} |")
     return lines
-
-
-def run_missing(pattern: str, timeout_s: float) -> None:
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    for case_id in CASES:
-        path = RESULTS / f"{case_id}.json"
-        if path.exists() or not fnmatch.fnmatch(case_id, pattern):
-            continue
-        print(f"running {case_id} ...", flush=True)
-        out = subprocess.run([sys.executable, __file__, "--case", case_id], check=True,
-                             capture_output=True, text=True, timeout=timeout_s).stdout
-        result = json.loads(out.strip().splitlines()[-1])
-        path.write_text(json.dumps(result))
-        print(f"  {result['cpu_s']:.1f} s CPU", flush=True)
-
-
-def load() -> dict[str, dict]:
-    return {c: json.loads((RESULTS / f"{c}.json").read_text()) for c in CASES
-            if (RESULTS / f"{c}.json").exists()}
 
 
 def richardson(coarse: float, mid: float, fine: float) -> tuple[float, float]:
@@ -196,8 +175,8 @@ def main() -> None:
         return
     analytic = run_analytic() if not args.report_only or (RESULTS / "analytic.json").exists() else {}
     if not args.report_only:
-        run_missing(args.cases, args.timeout)
-    lines = section(load(), analytic)
+        SA.run_cases_in_processes(__file__, CASES, RESULTS, args.cases, args.timeout)
+    lines = section(SA.load_cached(CASES, RESULTS), analytic)
     print("\n".join(lines))
     write_section(lines, Path(args.notes).read_text() if args.notes else "")
 

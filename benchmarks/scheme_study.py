@@ -18,8 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import speed_accuracy as SA
@@ -34,25 +32,6 @@ COMPARED = ("h1", "u1", "Fr1", "h2", "ssd_over_d", "vacuum_length")
 CASES = {f"{scheme}-dx{dx:g}": {"solver": "continuum", "config": {
     "dx": dx * 1e-3, "scheme": scheme, "limiter": "minmod", "fidelity": "auto", "threads": SA.THREADS}}
     for dx in GRIDS_MM for scheme in SCHEMES}
-
-
-def run_missing(timeout_s: float) -> None:
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    for case_id in CASES:
-        path = RESULTS / f"{case_id}.json"
-        if path.exists():
-            continue
-        print(f"running {case_id} ...", flush=True)
-        out = subprocess.run([sys.executable, __file__, "--case", case_id], check=True,
-                             capture_output=True, text=True, timeout=timeout_s).stdout
-        result = json.loads(out.strip().splitlines()[-1])
-        path.write_text(json.dumps(result))
-        print(f"  {result['cpu_s']:.1f} s CPU", flush=True)
-
-
-def load() -> dict[str, dict]:
-    return {c: json.loads((RESULTS / f"{c}.json").read_text()) for c in CASES
-            if (RESULTS / f"{c}.json").exists()}
 
 
 def reference(results: dict[str, dict]) -> str | None:
@@ -157,8 +136,8 @@ def main() -> None:
         print(json.dumps(SA.run_case(args.case)))
         return
     if not args.report_only:
-        run_missing(args.timeout)
-    lines = section(load())
+        SA.run_cases_in_processes(__file__, CASES, RESULTS, timeout_s=args.timeout)
+    lines = section(SA.load_cached(CASES, RESULTS))
     print("\n".join(lines))
     write_section(lines, Path(args.notes).read_text() if args.notes else "")
 

@@ -235,6 +235,30 @@ def source_commit() -> str:
     return head + ("+modified" if git("status", "--porcelain", "solvers") else "")
 
 
+def run_cases_in_processes(script: str, cases, results: Path, pattern: str = "*",
+                           timeout_s: float = 3600.0) -> None:
+    """Run every case id of ``cases`` matching ``pattern`` and not yet cached in ``results``
+    as ``python script --case ID`` in its own process (its last stdout line is the result's
+    JSON, with ``cpu_s``), caching it as ``results/ID.json``. For the studies beside this one."""
+    results.mkdir(parents=True, exist_ok=True)
+    for case_id in cases:
+        path = results / f"{case_id}.json"
+        if path.exists() or not fnmatch.fnmatch(case_id, pattern):
+            continue
+        print(f"running {case_id} ...", flush=True)
+        out = subprocess.run([sys.executable, script, "--case", case_id], check=True,
+                             capture_output=True, text=True, timeout=timeout_s).stdout
+        result = json.loads(out.strip().splitlines()[-1])
+        path.write_text(json.dumps(result))
+        print(f"  {result['cpu_s']:.1f} s CPU", flush=True)
+
+
+def load_cached(cases, results: Path) -> dict[str, dict]:
+    """The cached results of ``cases`` in ``results`` (cases not run are left out)."""
+    return {c: json.loads((results / f"{c}.json").read_text()) for c in cases
+            if (results / f"{c}.json").exists()}
+
+
 def run_missing(pattern: str, timeout_s: float) -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     for case_id in ORDER:
