@@ -14,7 +14,9 @@ Layout (format "granflow-run", version 1)::
 
 Every appended frame is flushed, so a run killed midway leaves a readable file with
 every finished frame; a run restarted from a checkpoint at time t reopens its file
-(``resume_at=t``), drops the frames from t on and appends from there. :func:`read_run` opens a file as a :class:`Run`.
+(``resume_at=t``), drops the frames from t on and appends from there (a file whose writer
+was killed is first made writable again, :func:`recover_killed_writer`). :func:`read_run`
+opens a file as a :class:`Run`.
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ import numpy as np
 from .observation import Observation
 from .scene import Scene
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "Run", "RunWriter", "read_run", "granflow_version"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "Run", "RunWriter", "read_run", "recover_killed_writer",
+           "granflow_version"]
 
 FORMAT = "granflow-run"
 FORMAT_VERSION = 1
@@ -112,7 +115,13 @@ class RunWriter:
 
     def _reopen(self, solver_kind: str, t: float, particles: bool) -> None:
         """Open an existing run file and drop its frames at and after time t (s)."""
-        f = self._file = h5py.File(self.path, "r+", libver="latest")
+        try:
+            f = self._file = h5py.File(self.path, "r+", libver="latest")
+        except OSError as error:
+            if "already open for write" not in str(error):
+                raise
+            recover_killed_writer(self.path)
+            f = self._file = h5py.File(self.path, "r+", libver="latest")
         if f.attrs.get("format") != FORMAT or f.attrs.get("solver") != solver_kind:
             f.close()
             raise ValueError(f"{self.path} is not a granflow {solver_kind} run file to resume")
@@ -188,6 +197,25 @@ class RunWriter:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def recover_killed_writer(path: str | Path) -> None:
+    """Make a run file whose writer was killed writable again.
+
+    A writer killed in SWMR mode leaves the file flagged as open for writing, and HDF5
+    refuses to open it again for writing (h5clear's job, not shipped with h5py). SWMR keeps
+    the file consistent for readers at every flush, so what a SWMR reader sees (every
+    finished frame) is copied, layout and attributes included, into a fresh file that
+    replaces it.
+    """
+    path = Path(path)
+    fresh = path.with_name(path.name + ".recovering")
+    with h5py.File(path, "r", libver="latest", swmr=True) as src, \
+            h5py.File(fresh, "w", libver="latest") as dst:
+        dst.attrs.update(src.attrs)
+        for name in src:
+            src.copy(src[name], dst, name=name)
+    fresh.replace(path)
 
 
 @dataclass

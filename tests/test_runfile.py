@@ -13,7 +13,7 @@ import h5py
 import numpy as np
 import pytest
 
-from solvers import Chute, InletSwitch, Obstacle, Scene, make_solver, read_run
+from solvers import Chute, InletSwitch, Obstacle, Scene, make_solver, preset, read_run
 from solvers.run import run_to_file
 
 SCENE = Scene(
@@ -52,11 +52,15 @@ def test_layout_and_frames_round_trip(tmp_path):
         assert stored.V_pa == obs.V_pa and run.diagnostics["mass"][k] == diag["mass"]
 
 
-def test_killed_run_leaves_every_finished_frame_readable(tmp_path):
-    path = tmp_path / "killed.h5"
+KILLED_SCENE = "preset('paper-2022').model_copy(update={'t_end': 1.3, 'output_interval': 0.005})"
+"""The killed writer's scene, as source for its subprocess (and eval'd by the resume test)."""
+
+
+def _kill_writer_after(path, frames: int) -> None:
+    """Run the paper scene at dx = 4 mm into ``path`` and SIGKILL it after ``frames`` frames."""
     code = (
         "import sys; from solvers import make_solver, preset; from solvers.run import run_to_file\n"
-        "s = preset('paper-2022').model_copy(update={'t_end': 1.3, 'output_interval': 0.005})\n"
+        f"s = {KILLED_SCENE}\n"
         f"run_to_file(make_solver('continuum', s, {{'dx': 4e-3}}), {str(path)!r}, progress=False,\n"
         "            on_frame=lambda k, o, d: print(k, flush=True))\n"
     )
@@ -64,14 +68,39 @@ def test_killed_run_leaves_every_finished_frame_readable(tmp_path):
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline:
         line = proc.stdout.readline()
-        if line and int(line) >= 5:
+        if line and int(line) >= frames:
             break
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
+
+
+def test_killed_run_leaves_every_finished_frame_readable(tmp_path):
+    path = tmp_path / "killed.h5"
+    _kill_writer_after(path, 5)
     run = read_run(path)
     assert len(run) >= 6
     last = run.frame(-1)
     assert np.isfinite(last.h).all() and last.t == pytest.approx(0.005 * (len(run) - 1))
+
+
+def test_killed_run_file_resumes_for_writing(tmp_path):
+    """A writer killed in SWMR mode leaves the file flagged open for writing; resuming from a
+    checkpoint must still reopen it, keep the frames before the resume time and append."""
+    path = tmp_path / "killed.h5"
+    _kill_writer_after(path, 5)
+    with pytest.raises(OSError, match="already open for write"):
+        h5py.File(path, "r+")
+    kept = read_run(path).frame(2)
+    solver = make_solver("continuum", eval(KILLED_SCENE, {"preset": preset}), {"dx": 4e-3})
+    solver_at_resume_h = solver.step(0.015).h.astype(np.float32)
+    assert run_to_file(solver, path, t_end=0.03, progress=False, resume=True) == 7
+    run = read_run(path)
+    np.testing.assert_allclose(run.t, np.arange(7) * 0.005, atol=1e-12)
+    np.testing.assert_array_equal(run.frame(2).h, kept.h)
+    np.testing.assert_array_equal(run.frame(3).h, solver_at_resume_h)
+    assert run.diagnostics["mass"].shape == (7,)
+    with h5py.File(path, "r+") as f:
+        assert f["h"].compression == "gzip" and f["h"].maxshape[0] is None
 
 
 def test_non_run_file_is_rejected(tmp_path):
