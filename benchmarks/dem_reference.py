@@ -54,12 +54,24 @@ def reference_config(stiffness_scale: float, threads: int | None) -> dict:
             "max_particles": MAX_PARTICLES, "threads": threads}
 
 
-def _session_cost(out_dir: Path, entry: dict) -> list[dict]:
-    path = out_dir / "cost.json"
-    sessions = json.loads(path.read_text()) if path.exists() else []
-    sessions.append(entry)
-    path.write_text(json.dumps(sessions, indent=2))
-    return sessions
+class SessionCost:
+    """This session's wall and CPU seconds, recorded in ``cost.json`` beside the earlier
+    sessions' at every checkpoint and at the end, so a killed session keeps its cost up to
+    its last checkpoint."""
+
+    def __init__(self, out_dir: Path, threads: int | None):
+        self.path = out_dir / "cost.json"
+        self.earlier = json.loads(self.path.read_text()) if self.path.exists() else []
+        self.entry = {"started": datetime.now(UTC).isoformat(timespec="seconds"),
+                      "threads": threads, "load_before": os.getloadavg()}
+        self._wall0, self._cpu0 = time.perf_counter(), time.process_time()
+
+    def record(self, t_reached: float) -> list[dict]:
+        self.entry |= {"t_reached": t_reached, "wall_s": time.perf_counter() - self._wall0,
+                       "cpu_s": time.process_time() - self._cpu0, "load_now": os.getloadavg()}
+        sessions = [*self.earlier, self.entry]
+        self.path.write_text(json.dumps(sessions, indent=2))
+        return sessions
 
 
 def summarise(run_path: Path, sessions: list[dict]) -> dict:
@@ -159,18 +171,22 @@ def main() -> None:
         solver.reset(seed=args.seed)
         print(f"starting: {solver.describe()['reductions']}, dt = {solver.system.dt:.3g} s")
     resumed = solver.t > 0.0
-    started, cpu0, load0 = time.perf_counter(), time.process_time(), os.getloadavg()
+    cost = SessionCost(out_dir, args.threads)
     checkpoints = Checkpointer(solver, ckpt, args.checkpoint_interval, run_file=run_path)
+
+    def on_frame(k, obs, diagnostics):
+        saved = checkpoints.saved
+        checkpoints(k, obs, diagnostics)
+        if checkpoints.saved > saved:
+            cost.record(solver.t)
+
     try:
         if solver.t < args.t_end - 1e-9:
             run_to_file(solver, run_path, t_end=args.t_end, output_interval=FRAME,
-                        resume=resumed, on_frame=checkpoints)
+                        resume=resumed, on_frame=on_frame)
             save_checkpoint(solver, ckpt, run_file=run_path)
     finally:
-        sessions = _session_cost(out_dir, {
-            "started": datetime.now(UTC).isoformat(timespec="seconds"), "t_reached": solver.t,
-            "wall_s": time.perf_counter() - started, "cpu_s": time.process_time() - cpu0,
-            "load_before": load0, "load_after": os.getloadavg(), "threads": args.threads})
+        sessions = cost.record(solver.t)
     write_summary(out_dir, run_path, sessions)
 
 
