@@ -493,10 +493,39 @@ def _reorder(p, order, m):
 
 
 @njit(cache=True)
+def _fill_holes(p, n, origin):
+    """Drop the ``REMOVED`` particles among 0..n-1 by moving the last kept particles into
+    their slots (the others stay where they are), set ``origin[i]`` to the slot particle i
+    came from and return the number kept. Costs O(removed), where a re-sort moves every
+    particle: at an outlet a few hundred leave between list builds of a million."""
+    for i in range(n):
+        origin[i] = i
+    lo, hi = 0, n
+    while True:
+        while hi > 0 and p.driven[hi - 1] == REMOVED:
+            hi -= 1
+        while lo < hi and p.driven[lo] != REMOVED:
+            lo += 1
+        if lo >= hi:
+            return hi
+        hi -= 1
+        _copy_particle(p, hi, lo)
+        origin[lo] = hi
+        lo += 1
+
+
+@njit(cache=True)
+def _copy_particle(p, src, dst):
+    """Copy particle ``src``'s row of every array to slot ``dst``."""
+    for arr in literal_unroll(p):
+        arr[dst] = arr[src]
+
+
+@njit(cache=True)
 def rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f, grid_i, params,
             counters, frame, mirrors, images):
-    """Drop removed particles, re-sort the arrays by cell when ``RESORT`` steps have
-    passed, choose the mirror images (planes ``mirrors``, :mod:`solvers.dem.mirror`) and
+    """Drop removed particles (re-sorting the arrays by cell when ``RESORT`` steps have
+    passed, else filling their slots from the end), choose the mirror images (planes ``mirrors``, :mod:`solvers.dem.mirror`) and
     build the half Verlet list (contact history carried over); returns (new list, spare
     list)."""
     n = counters[N]
@@ -505,16 +534,16 @@ def rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f, grid_i, p
     if resort:
         build_cells(p.pos, n, cell, period, y_origin, grid_f, grid_i, cell_of, cell_start,
                     order)
-    m = 0
-    for s in range(n):
-        i = order[s] if resort else s
-        if p.driven[i] != REMOVED:
-            origin[m] = i
-            m += 1
-    if resort or m < n:
+        m = 0
+        for s in range(n):
+            i = order[s]
+            if p.driven[i] != REMOVED:
+                origin[m] = i
+                m += 1
         _reorder(p, origin, m)
-    if resort:
         counters[SINCE_SORT] = 0
+    else:
+        m = _fill_holes(p, n, origin)
     counters[N] = m
     counters[N_GONE] = 0
     old_listed = counters[LISTED]

@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 
 from solvers.dem import ParticleSystem, PlaneWall
+from solvers.dem import kernels as K
+from solvers.dem.fields import allocate_particles
 from solvers.scene import Material
 
 TABLE_I = Material()
@@ -151,3 +153,28 @@ def test_a_bed_on_one_and_two_threads_is_bit_identical():
     assert len(one.contacts()["i"]) > len(one.positions)  # a dense bed
     for field in ("positions", "velocities", "angular_velocities", "ids"):
         assert np.array_equal(getattr(one, field), getattr(two, field)), field
+
+
+def test_a_list_build_fills_the_slots_of_removed_particles_from_the_end():
+    """Between re-sorts, particles gone through the outlet leave their slots to the last kept
+    ones: every other particle keeps its slot, every array's row moves with its particle,
+    and ``origin`` maps each slot to the row it came from (for the contact history)."""
+    n, walls = 40, 2
+    p = allocate_particles(n + 8, walls)
+    rng = np.random.default_rng(3)
+    for arr in p:
+        arr[:n] = rng.uniform(1.0, 2.0, arr[:n].shape).astype(arr.dtype)
+    p.pid[:n] = np.arange(n)
+    removed = np.zeros(n, dtype=bool)
+    removed[[0, 5, 6, 17, 36, 38, 39]] = True
+    p.driven[:n] = np.where(removed, K.REMOVED, 0)
+    before = [arr[:n].copy() for arr in p]
+    origin = np.full(n, -7, dtype=np.int64)
+    kept = K._fill_holes(p, n, origin)
+    assert kept == n - removed.sum()
+    assert sorted(p.pid[:kept].tolist()) == np.flatnonzero(~removed).tolist()
+    assert (p.driven[:kept] != K.REMOVED).all()
+    moved = origin[:kept] != np.arange(kept)
+    assert moved.sum() == np.count_nonzero(removed[:kept])  # one move per hole below the end
+    for arr, old in zip(p, before, strict=True):
+        np.testing.assert_array_equal(arr[:kept], old[origin[:kept]])
