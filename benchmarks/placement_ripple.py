@@ -4,7 +4,7 @@ A design optimiser sees the reward as a function of the obstacle's position; on 
 cells it should be smooth, not ripple with the cell size. One cylinder (the paper's 28 mm)
 at x = 0.30 m, y from 0.085 to 0.115 m in steps of 0.5 mm, ``granflow/ObstaclePlacement-v0``
 with its defaults (``protect_zone`` reward, run to steady state, the reward read over the
-steady window; the env's default continuum config, cut-cell obstacles, with ``--config``
+steady window; the continuum's defaults, cut-cell obstacles, with ``--config``
 on top) on the continuum at dx = 4, 2 and 1 mm. The ripple is the largest deviation of the reward from a quadratic
 least-squares fit along the line, over the mean |reward|. Then 7 placements spread over
 the admissible region (cell-aligned and off-grid) are ranked at dx = 2 and 1 mm.
@@ -26,7 +26,6 @@ import numpy as np
 from tqdm import tqdm
 
 import granflow_env  # noqa: F401  (registers the envs)
-from granflow_env.placement import ObstaclePlacementEnv
 
 X_OBSTACLE = 0.30
 Y_LINE = np.round(np.arange(0.085, 0.115 + 1e-9, 0.0005), 6)
@@ -61,7 +60,7 @@ def main() -> None:
     parser.add_argument("--config", default="{}", help="continuum config (JSON) besides dx")
     parser.add_argument("--json", help="also write the raw numbers here")
     args = parser.parse_args()
-    base = {**ObstaclePlacementEnv.default_configs["continuum"], **json.loads(args.config)}
+    base = json.loads(args.config)  # the env and solver defaults besides these fields
     print(f"load average at the start: {' '.join(f'{v:.2f}' for v in os.getloadavg())}; config {base}")
     raw: dict = {"line": {}, "rank": {}}
     print()

@@ -153,8 +153,9 @@ def _fail(out: Outcome, why: str) -> Outcome:
     return out
 
 
-SCHEMES = {"muscl-hancock": {"scheme": "muscl-hancock"}, "kp-rk2": {"scheme": "kp-rk2"}}
-"""The continuum discretisations swept (every sweep runs for each)."""
+SCHEMES = {"muscl-hancock": {"scheme": "muscl-hancock", "obstacles": "staircase"},
+           "kp-rk2": {"scheme": "kp-rk2"}}
+"""The continuum discretisations swept (every sweep runs for each), on staircase obstacles."""
 CUT_CELLS = {"scheme": "muscl-hancock", "obstacles": "cut-cell"}
 
 

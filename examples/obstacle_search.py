@@ -29,7 +29,6 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 import granflow_env
-from granflow_env.placement import ObstaclePlacementEnv
 from granflow_env.rewards import PLACEMENT_REWARDS, default_zone
 from solvers import Scene, load_scene
 
@@ -54,10 +53,9 @@ def main() -> None:
     base = load_scene(args.scene)
     scene = Scene.model_validate({**base.model_dump(), "t_end": args.t_end, "obs_dx": 0.005})
     zone = default_zone(scene)
-    # the env's default continuum config (cut-cell obstacles: the reward moves smoothly with
-    # the position) at the chosen grid spacing
-    config = ({**ObstaclePlacementEnv.default_configs["continuum"], "dx": args.dx}
-              if args.solver == "continuum" else None)
+    # the continuum's defaults (cut-cell obstacles: the reward moves smoothly with the
+    # position) at the chosen grid spacing
+    config = {"dx": args.dx} if args.solver == "continuum" else None
     env = gym.make(granflow_env.PLACEMENT_ID, scene=scene, solver=args.solver, config=config,
                    reward="protect_zone", reward_kwargs={"zone": zone})
     rng = np.random.default_rng(args.seed)

@@ -27,8 +27,8 @@ Designs that cannot run end the episode with ``reward = failure_reward`` (finite
 ``failure_reward`` defaults to the worst value of the named reward on the scene
 (:data:`~granflow_env.rewards.PLACEMENT_WORST`); a callable reward needs it given.
 
-Default continuum config: ``obstacles = "cut-cell"`` (with the default muscl-hancock
-scheme): the reward moves smoothly with the obstacles' positions (the staircase of whole
+Default continuum config: the solver's own, whose obstacles are cut cells (with the
+default muscl-hancock scheme): the reward moves smoothly with the obstacles' positions (the staircase of whole
 cells ripples with the cell size) and slip walls at an angle to the grid converge to the
 exact solutions (docs/speed-accuracy.md, obstacle representation).
 
@@ -109,8 +109,7 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
     finished run, so other objectives of the same run can be evaluated without rerunning.
     """
 
-    default_configs = {"continuum": {"obstacles": "cut-cell"},
-                       "dem": {"particle_scale": DEM_PARTICLE_SCALE}}
+    default_configs = {"dem": {"particle_scale": DEM_PARTICLE_SCALE}}
 
     def __init__(self, scene: Scene | str | Path = "paper-2022", solver: str = "continuum",
                  config: BaseModel | Mapping | None = None, n_obstacles: int = 1,

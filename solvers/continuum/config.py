@@ -34,16 +34,17 @@ class ContinuumConfig(BaseModel):
     """Courant number: dt = cfl / (max|a_x|/dx + max|a_y|/dy); None: the scheme's default
     (0.45 for kp-rk2, 0.9 for muscl-hancock); at most 0.5 for kp-rk2 (positivity), 1 for
     muscl-hancock (stability)."""
-    obstacles: Literal["staircase", "cut-cell"] = "staircase"
-    """Obstacle geometry: staircase (cells whose centres lie inside a cylinder are solid, slip
-    walls on their faces) or cut-cell (each cell's fluid fraction and each face's open fraction
+    obstacles: Literal["auto", "staircase", "cut-cell"] = "auto"
+    """Obstacle geometry: cut-cell (each cell's fluid fraction and each face's open fraction
     from the exact circles, small cells merged with a neighbour; moves smoothly with the
-    obstacle's position; muscl-hancock only). Cut cells converge to the exact slip-wall
-    solutions where the staircase's steps act as a rough wall that does not (a wedge's oblique
-    jump; on the paper scene SSD/D is converged at 0.1445 with cut cells at dx = 0.25 mm, where
-    the staircase's 0.162 still moves towards it: docs/speed-accuracy.md);
-    ObstaclePlacement-v0 uses them by default. The default here stays the staircase, the only
-    geometry kp-rk2 has."""
+    obstacle's position; muscl-hancock only), staircase (cells whose centres lie inside a
+    cylinder are solid, slip walls on their faces) or auto (the default: cut-cell with
+    muscl-hancock, staircase with kp-rk2, the only geometry it has; ``geometry`` says which).
+    Cut cells converge to the exact slip-wall solutions where the staircase's steps act as a
+    rough wall whose drag does not vanish under refinement (a wedge's oblique jump: h2 within
+    0.03 % from dx = 2 mm with cut cells, 84 % low at 1 mm with the staircase). On the paper
+    scene SSD/D converges to 0.1445 with cut cells (0.147 at dx = 1 mm) while the staircase's
+    moves from 0.206 at 2 mm to 0.162 at 0.25 mm (docs/speed-accuracy.md)."""
     limiter: Literal["minmod", "mc"] = "minmod"
     """Slope limiter: minmod (the paper's NOC choice) or the sharper monotonized-central."""
     fidelity: Literal["auto", "full"] = "auto"
@@ -68,6 +69,13 @@ class ContinuumConfig(BaseModel):
         if self.obstacles == "cut-cell" and self.scheme != "muscl-hancock":
             raise ValueError(f"obstacles = 'cut-cell' needs scheme = 'muscl-hancock', not {self.scheme!r}")
         return self
+
+    @property
+    def geometry(self) -> Literal["staircase", "cut-cell"]:
+        """The obstacle geometry the solver uses: ``obstacles``, or the scheme's (auto)."""
+        if self.obstacles != "auto":
+            return self.obstacles
+        return "cut-cell" if self.scheme == "muscl-hancock" else "staircase"
 
     @property
     def courant(self) -> float:

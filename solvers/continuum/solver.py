@@ -86,7 +86,7 @@ class ContinuumSolver(Solver):
             cells = grid.nx * grid.ny
             self._threads = 1 if cells < SERIAL_CELLS else numba.config.NUMBA_NUM_THREADS
         self._scheme = STEP.KP_RK2 if config.scheme == "kp-rk2" else STEP.MUSCL_HANCOCK
-        cut = config.obstacles == "cut-cell" and grid.mode != "1d" and bool(scene.obstacles)
+        cut = config.geometry == "cut-cell" and grid.mode != "1d" and bool(scene.obstacles)
         self._ws = Workspace.allocate(grid.shape, self._threads,
                                       two_stage=STEP.STAGES[self._scheme] == 2, cut=cut)
         ny_tot = grid.shape[0]

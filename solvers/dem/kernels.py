@@ -525,9 +525,9 @@ def _copy_particle(p, src, dst):
 def rebuild(p, lst, spare, cell_of, cell_start, order, origin, grid_f, grid_i, params,
             counters, frame, mirrors, images):
     """Drop removed particles (re-sorting the arrays by cell when ``RESORT`` steps have
-    passed, else filling their slots from the end), choose the mirror images (planes ``mirrors``, :mod:`solvers.dem.mirror`) and
-    build the half Verlet list (contact history carried over); returns (new list, spare
-    list)."""
+    passed, else filling their slots from the end), choose the mirror images (planes
+    ``mirrors``, :mod:`solvers.dem.mirror`) and build the half Verlet list (contact history
+    carried over); returns (new list, spare list)."""
     n = counters[N]
     period, y_origin, cell = params[Y_PERIOD], params[Y_ORIGIN], params[CELL_SIZE]
     resort = counters[SINCE_SORT] >= params[RESORT] or counters[LISTED] < 0

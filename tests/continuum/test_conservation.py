@@ -7,7 +7,8 @@ import pytest
 
 from solvers import Chute, InletSwitch, Obstacle, Scene, make_solver, preset
 
-NUMERICS = {"kp-rk2": {"scheme": "kp-rk2"}, "muscl-hancock": {"scheme": "muscl-hancock"},
+NUMERICS = {"kp-rk2": {"scheme": "kp-rk2"},
+            "muscl-hancock": {"scheme": "muscl-hancock", "obstacles": "staircase"},
             "cut-cell": {"scheme": "muscl-hancock", "obstacles": "cut-cell"}}
 """The continuum discretisations under test: both schemes, and cut-cell obstacles (which
 override the conftest's fixture of the schemes here)."""

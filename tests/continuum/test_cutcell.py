@@ -86,3 +86,15 @@ def test_a_layer_at_rest_stays_at_rest_around_an_off_grid_cylinder():
 def test_cut_cells_need_the_one_stage_scheme():
     with pytest.raises(ValidationError, match="obstacles = 'cut-cell' needs scheme"):
         make_solver("continuum", scene_with((0.21, 0.03)), {"scheme": "kp-rk2", "obstacles": "cut-cell"})
+
+
+def test_obstacles_auto_is_cut_cells_with_muscl_hancock_and_the_staircase_with_kp_rk2():
+    scene = scene_with((0.2103, 0.0317))
+    default = make_solver("continuum", scene, {})
+    assert default.config.obstacles == "auto" and default.config.geometry == "cut-cell"
+    assert default.describe()["obstacles"].startswith("cut cells")
+    kp = make_solver("continuum", scene, {"scheme": "kp-rk2"})
+    assert kp.config.geometry == "staircase" and kp.describe()["obstacles"].startswith("slip walls on the staircase")
+    staircase = make_solver("continuum", scene, {"obstacles": "staircase"})
+    assert staircase.describe()["obstacles"].startswith("slip walls on the staircase")
+    assert default._cut is not None and kp._cut is None and staircase._cut is None

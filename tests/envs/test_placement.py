@@ -151,7 +151,8 @@ def test_protect_zone_prefers_an_obstacle_right_upstream_of_the_zone(env_kwargs)
 
 def test_a_larger_cylinder_shelters_a_larger_vacuum(env_kwargs):
     kwargs = {"reward": "largest_vacuum_area", "diameter_range": (0.004, 0.012)}
-    small, _ = _objective(env_kwargs, [0.175, 0.02, 0.005], **kwargs)
+    # 3 cells of the 2 mm grid across: a 5 mm cylinder's cut-cell wake closes on this grid
+    small, _ = _objective(env_kwargs, [0.175, 0.02, 0.006], **kwargs)
     large, _ = _objective(env_kwargs, [0.175, 0.02, 0.012], **kwargs)
     assert large > small > 0.0
 
@@ -182,7 +183,7 @@ def test_the_reward_is_read_over_the_steady_window(env_kwargs, tiny_scene):
 
 def test_the_default_continuum_config_uses_cut_cells(tiny_scene):
     env = gym.make(granflow_env.PLACEMENT_ID, scene=tiny_scene, solver="continuum")
-    assert env.unwrapped.config.obstacles == "cut-cell"
+    assert env.unwrapped.config.geometry == "cut-cell"
     assert env.unwrapped.config.scheme == "muscl-hancock"
     env.close()
 

@@ -35,7 +35,8 @@ SMALL_CHUTE = Chute(x_min=0.150, x_max=0.270, y_min=0.0, y_max=0.060)
 CYLINDER = Obstacle(center=(0.210, 0.030), diameter=0.014)
 
 
-NUMERICS = {"kp-rk2": {"scheme": "kp-rk2"}, "muscl-hancock": {"scheme": "muscl-hancock"},
+NUMERICS = {"kp-rk2": {"scheme": "kp-rk2"},
+            "muscl-hancock": {"scheme": "muscl-hancock", "obstacles": "staircase"},
             "cut-cell": {"scheme": "muscl-hancock", "obstacles": "cut-cell"}}
 """The continuum discretisations under test: both schemes, and cut-cell obstacles."""
 
