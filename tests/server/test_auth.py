@@ -48,7 +48,9 @@ def test_token_required_everywhere_but_healthz(tmp_path):
             assert r.status_code == 422
             bodies.append(r.text)
         server.process.terminate()
-        server.process.wait(timeout=15)
+        # a graceful shutdown stops the job workers too: at a load of ~18 on 2 cores it took
+        # longer than 15 s; the log is complete only once the server has exited
+        server.process.wait(timeout=120)
         log = server.log()
     assert "401" in log  # the access log saw the refused requests ...
     assert TOKEN not in log  # ... but never the token
