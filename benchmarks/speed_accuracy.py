@@ -1103,7 +1103,10 @@ def write_report(all_results: dict[str, dict], dem_summary: Path = DEM_REFERENCE
             "computes the columns where every row holds the same inflow on one row (copied to the "
             "others); `full` computes every cell of the whole width. The issue asks for at most 1 % difference "
             "in the diagnostics and at least 2x speed-up; the speed-up is judged on CPU (process) time, "
-            "which other processes on the shared machine disturb far less than wall time.", "",
+            "which other processes on the shared machine disturb far less than wall time. With cut cells "
+            "(the default obstacles) the whole width's wake breaks the mirror symmetry from round-off, "
+            "which the half domain cannot, so the vacuum length read in the wake differs "
+            "(docs/continuum.md, reductions).", "",
             *fidelity_section(results, all_results), "",
             f"'Side by side': auto and full alternately in one process, {PAIR_REPEATS} times each, stepping frame "
             "by frame as the study does (ratio of the fastest runs); the single runs of the other columns "
