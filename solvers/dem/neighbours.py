@@ -18,9 +18,11 @@ the skin, relative to a frame moving at the free particles' mean velocity at the
 (two particles that each moved less than skin / 2 relative to any common frame cannot
 have closed a gap of more than ``skin``). A build carries every contact's tangential
 history over from the previous list through ``origin`` (the particle's index at the
-previous build), so a re-sort of the arrays loses nothing. Counting, filling and carrying
-are parallel over particles, each particle writing only its own pairs, in scan order: the
-list does not depend on the thread count.
+previous build), so a re-sort of the arrays loses nothing. One scan counts each
+particle's pairs and keeps the first ``SLAB`` of them in a scratch slab, copied into the
+list once the offsets are summed (a particle with more makes the build scan again).
+Scanning, filling and carrying are parallel over particles, each particle writing only its
+own pairs, in scan order: the list does not depend on the thread count.
 """
 
 from __future__ import annotations
@@ -44,6 +46,11 @@ LIST_GROWTH = 1.25
 
 GROWTH = 1.26
 """Factor on the cell size when the grid would exceed ``max_cells`` (about 2^(1/3))."""
+
+SLAB = 16
+"""Partners per particle the one-pass build holds before the list's offsets are known; a
+build where some particle has more (only in polydisperse packings: monosized spheres have
+at most 12 touching and few more within the skin) scans a second time into the list."""
 
 
 @njit(cache=True)
@@ -125,9 +132,9 @@ def new_list(n_particles, n_pairs):
 
 
 @njit(cache=True, inline="always")
-def _scan(a, pos, rad, skin, period, cell_of, cell_start, order, grid_i, partner, k0, fill):
+def _scan(a, pos, rad, skin, period, cell_of, cell_start, order, grid_i, partner, k0, limit):
     """Pairs (a, b > a) closer than r_a + r_b + skin, in cell-scan order: their count, and
-    with ``fill`` their b written to ``partner[k0:]``."""
+    the first ``limit`` of their b written to ``partner[k0:]``."""
     half_period = 0.5 * period
     nxc, nyc, nzc = grid_i[0], grid_i[1], grid_i[2]
     c = cell_of[a]
@@ -163,7 +170,7 @@ def _scan(a, pos, rad, skin, period, cell_of, cell_start, order, grid_i, partner
                         dy += period
                 reach = rad[a] + rad[b] + skin
                 if dx * dx + dy * dy + dz * dz < reach * reach:
-                    if fill:
+                    if count < limit:
                         partner[k0 + count] = b
                     count += 1
     return count
@@ -199,7 +206,25 @@ def _carry(k, a, b, touching, state, slot, share, old_first, old_partner, old_to
 def _fill(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, first, partner):
     for a in prange(n):
         _scan(a, pos, rad, skin, period, cell_of, cell_start, order, grid_i, partner, first[a],
-              True)
+              first[a + 1] - first[a])
+
+
+@njit(cache=True, parallel=True)
+def _count_into_slab(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, first,
+                     slab):
+    """Count each particle's pairs into ``first[a + 1]`` and write the first ``SLAB`` of
+    their b to ``slab[a * SLAB:]``."""
+    first[0] = 0
+    for a in prange(n):
+        first[a + 1] = _scan(a, pos, rad, skin, period, cell_of, cell_start, order, grid_i,
+                             slab, a * SLAB, SLAB)
+
+
+@njit(cache=True, parallel=True)
+def _from_slab(n, slab, first, partner):
+    for a in prange(n):
+        for k in range(first[a], first[a + 1]):
+            partner[k] = slab[a * SLAB + k - first[a]]
 
 
 @njit(cache=True, parallel=True)
@@ -215,14 +240,6 @@ def _carry_all(n, new, old, origin, old_listed):
                    old_touching, old_state, old_slot, old_share, origin, old_listed)
 
 
-@njit(cache=True, parallel=True)
-def _count(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, first):
-    first[0] = 0
-    for a in prange(n):
-        first[a + 1] = _scan(a, pos, rad, skin, period, cell_of, cell_start, order, grid_i,
-                             first, 0, False)
-
-
 @njit(cache=True)
 def build_list(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, spare, old,
                origin, old_listed):
@@ -236,16 +253,23 @@ def build_list(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, sp
     new = spare
     if new.first.shape[0] < n + 1:
         new = new_list(int(LIST_GROWTH * n) + 16, new.partner.shape[0])
-    _count(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, new.first)
+    slab = np.empty(n * SLAB, dtype=np.int32)
+    _count_into_slab(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, new.first,
+                     slab)
+    most = 0
     for a in range(n):
+        most = max(most, new.first[a + 1])
         new.first[a + 1] += new.first[a]
     n_pairs = new.first[n]
     if n_pairs > new.partner.shape[0]:
         grown = new_list(0, int(LIST_GROWTH * n_pairs) + 64)
         new = Verlet(new.first, grown.partner, grown.touching, grown.state, new.rev_first,
                      grown.slot, grown.share)
-    _fill(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, new.first,
-          new.partner)
+    if most <= SLAB:
+        _from_slab(n, slab, new.first, new.partner)
+    else:  # a particle with more pairs than the slab holds: scan again into the list
+        _fill(n, pos, rad, skin, period, cell_of, cell_start, order, grid_i, new.first,
+              new.partner)
     # b's view of the pairs: counting sort by b, a ascending within each b; partners in
     # rows >= n (mirror images) receive no forces: their places follow every real one's
     rev_first = new.rev_first

@@ -12,6 +12,7 @@ import pytest
 from solvers.dem import ParticleSystem, PlaneWall
 from solvers.dem import kernels as K
 from solvers.dem.fields import allocate_particles
+from solvers.dem.neighbours import SLAB
 from solvers.scene import Material
 
 TABLE_I = Material()
@@ -57,6 +58,25 @@ def test_the_half_list_holds_every_pair_within_the_skin_exactly_once():
     assert set(listed) == expected
     a, b = system.neighbour_pairs().T
     assert (a < b).all()
+
+
+def test_a_particle_with_more_pairs_than_the_slab_is_listed_whole():
+    """A small sphere inside a shell of 26 large ones has more list partners than the
+    one-pass build's slab holds (``SLAB``): the build scans again and loses none."""
+    big = 4.0 * R
+    k = np.array([-1, 0, 1])
+    shell = np.stack(np.meshgrid(k, k, k, indexing="ij"), axis=-1).reshape(-1, 3)
+    shell = shell[np.abs(shell).sum(axis=1) > 0] * 2.0 * big * 0.75
+    pos = np.vstack([[0.0, 0.0, 0.0], shell]) + 1.0
+    rad = np.concatenate([[0.5 * R], np.full(len(shell), big)])
+    skin = 1.5 * big
+    system = ParticleSystem(pos, rad, TABLE_I, skin=skin, resort_interval=10**6)
+    listed = _listed_ids(system)
+    assert sum(0 in pair for pair in listed) == len(shell)
+    first, _ = system.neighbour_pairs().T
+    assert np.bincount(first).max() > SLAB, "some particle lists more pairs than the slab"
+    assert len(listed) == len(set(listed))
+    assert set(listed) == _close_pairs(pos, rad, skin)
 
 
 def test_every_contact_of_a_flowing_pile_is_in_the_list_between_rebuilds():
