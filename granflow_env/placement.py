@@ -28,9 +28,9 @@ Designs that cannot run end the episode with ``reward = failure_reward`` (finite
 (:data:`~granflow_env.rewards.PLACEMENT_WORST`); a callable reward needs it given.
 
 Default continuum config: the solver's own, whose obstacles are cut cells (with the
-default muscl-hancock scheme): the reward moves smoothly with the obstacles' positions (the staircase of whole
-cells ripples with the cell size) and slip walls at an angle to the grid converge to the
-exact solutions (docs/speed-accuracy.md, obstacle representation).
+default muscl-hancock scheme): the reward moves smoothly with the obstacles' positions
+(the staircase of whole cells ripples with the cell size) and slip walls at an angle to
+the grid converge to the exact solutions (docs/speed-accuracy.md, obstacle representation).
 
 Default DEM config: ``particle_scale = 8`` (parcels of 8 particle diameters). A design
 study runs the scene once per candidate, and at the DEM's own default (4) a paper-2022

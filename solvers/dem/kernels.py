@@ -23,9 +23,8 @@ One step (kick-drift-kick velocity Verlet for translation and rotation):
 Every parameter arrives as an argument (``params`` holds the scalars, indices below);
 particle arrays come as one :class:`~solvers.dem.fields.Particles` tuple. The step loop
 allocates only at list builds (the scan's slab, the list's arrays when it outgrows them)
-and re-sorts. Status
-codes report a blow-up or a full particle array back to Python, which raises the error or
-grows the arrays.
+and re-sorts. Status codes report a blow-up or a full particle array back to Python, which
+raises the error or grows the arrays.
 """
 
 from __future__ import annotations
