@@ -112,18 +112,6 @@ def pareto_plot(results: dict[str, dict]) -> Path | None:
     return path
 
 
-def write_section(lines: list[str], extra: str) -> None:
-    text = SA.DOC.read_text()
-    block = "\n".join([MARK_START, *lines, "", extra.strip(), MARK_END]) if extra.strip() else \
-        "\n".join([MARK_START, *lines, MARK_END])
-    if MARK_START in text:
-        head, rest = text.split(MARK_START, 1)
-        text = head + block + rest.split(MARK_END, 1)[1]
-    else:
-        text = text.replace("\n## Pareto front", f"\n{block}\n\n## Pareto front", 1)
-    SA.DOC.write_text(text)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--report-only", action="store_true")
@@ -139,7 +127,8 @@ def main() -> None:
         SA.run_cases_in_processes(__file__, CASES, RESULTS, timeout_s=args.timeout)
     lines = section(SA.load_cached(CASES, RESULTS))
     print("\n".join(lines))
-    write_section(lines, Path(args.notes).read_text() if args.notes else "")
+    SA.write_study_block(MARK_START, MARK_END, lines,
+                         Path(args.notes).read_text() if args.notes else "")
 
 
 if __name__ == "__main__":

@@ -1063,6 +1063,20 @@ def kept_block(text: str, start: str, end: str) -> list[str] | None:
     return (start + text.split(start, 1)[1].split(end, 1)[0] + end).split("\n")
 
 
+def write_study_block(start: str, end: str, lines: list[str], extra: str) -> None:
+    """Write another study's block (``lines``, then the hand-written ``extra`` Markdown if
+    any) between the markers ``start`` and ``end`` of the report, replacing the block there
+    or, the first time, putting it before the continuum summary."""
+    text = DOC.read_text()
+    block = "\n".join([start, *lines, *(["", extra.strip()] if extra.strip() else []), end])
+    if start in text:
+        head, rest = text.split(start, 1)
+        text = head + block + rest.split(end, 1)[1]
+    else:
+        text = text.replace("\n## Pareto front", f"\n{block}\n\n## Pareto front", 1)
+    DOC.write_text(text)
+
+
 def other_studies(text: str) -> list[str]:
     """Names of the marked blocks other scripts write into the report (``<!-- NAME:start -->``,
     e.g. ``scheme-axis`` from ``scheme_study.py``), in document order."""
