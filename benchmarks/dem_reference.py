@@ -1,9 +1,10 @@
 """The particle-resolved DEM reference: ``paper-2022`` with the paper's 1 mm spheres.
 
 ``particle_scale = 1`` (1 mm spheres, about 460 000 in the domain at steady state), the
-whole width (``fidelity = "full"``), ``stiffness_scale`` from the stiffness convergence
-study (``benchmarks/dem_stiffness.py``; ``STIFFNESS_SCALE`` below, override with
-``--stiffness-scale``), to ``--t-end`` (default the preset's 1.3 s: run-up, steady state,
+whole width (``fidelity = "full"``), ``stiffness_scale`` and ``dt_fraction`` from the
+stiffness and time-step convergence study (``benchmarks/dem_stiffness.py``;
+``STIFFNESS_SCALE`` and ``DT_FRACTION`` below, override with ``--stiffness-scale`` and
+``--dt-fraction``), to ``--t-end`` (default the preset's 1.3 s: run-up, steady state,
 inlet off at 1.0 s, run-out; at least 1.0 s). It takes hours: run it in the background,
 
     nohup python benchmarks/dem_reference.py > ../granflow-data/dem-reference/log.txt 2>&1 &
@@ -44,14 +45,20 @@ STIFFNESS_SCALE = 0.1
 """Chosen with benchmarks/dem_stiffness.py (docs/dem-reference.md): the softest measured
 stiffness whose steady h, free-surface height, u and V_pa stay within the spread between
 seeds at Table I's E (2.5 %, 1.7 %, 1.0 %, 0.16 %); 0.03 is twice outside it."""
+DT_FRACTION = 0.4
+"""Time step / Rayleigh time, chosen with benchmarks/dem_stiffness.py --dt-fractions
+(docs/dem-reference.md): at stiffness_scale 0.1 the steady profiles at 0.3, 0.4 and 0.5 stay
+within the spread between seeds of those at 0.2; 0.4 is the upper end of common DEM
+practice (0.2-0.4) and halves the cost of the solver's default 0.2."""
 STEADY = (0.9, 1.0)
 FRAME = 0.01
 MAX_PARTICLES = 3_000_000
 
 
-def reference_config(stiffness_scale: float, threads: int | None) -> dict:
-    return {"particle_scale": 1.0, "stiffness_scale": stiffness_scale, "fidelity": "full",
-            "max_particles": MAX_PARTICLES, "threads": threads}
+def reference_config(stiffness_scale: float, dt_fraction: float, threads: int | None) -> dict:
+    return {"particle_scale": 1.0, "stiffness_scale": stiffness_scale,
+            "dt_fraction": dt_fraction, "fidelity": "full", "max_particles": MAX_PARTICLES,
+            "threads": threads}
 
 
 class SessionCost:
@@ -128,6 +135,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out-dir", type=Path, default=DEFAULT_OUT)
     parser.add_argument("--stiffness-scale", type=float, default=STIFFNESS_SCALE)
+    parser.add_argument("--dt-fraction", type=float, default=DT_FRACTION)
     parser.add_argument("--t-end", type=float, default=1.3)
     parser.add_argument("--checkpoint-interval", type=float, default=0.02,
                         help="simulated seconds between checkpoints (default 0.02)")
@@ -140,7 +148,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.t_end < 1.0:
         parser.error("--t-end must be at least 1.0 s (the steady state and the inlet stop)")
-    config = reference_config(args.stiffness_scale, args.threads)
+    config = reference_config(args.stiffness_scale, args.dt_fraction, args.threads)
     if args.estimate:
         estimate(config, args.estimate)
         return

@@ -1,18 +1,21 @@
-"""Stiffness convergence of the DEM on a small case, to choose the reference run's stiffness_scale.
+"""Stiffness and time-step convergence of the DEM, to choose the reference run's settings.
 
 The case: ``paper-2022-no-obstacle`` (the paper's inlet and material, no cylinder) on a
 periodic strip ``STRIP_WIDTH`` wide standing for the whole width, with parcels of
 ``--particle-scale`` particle diameters (default 2: 1/8 of the particle count at scale 1,
 the same layer depth and inlet), run to ``T_END`` for each ``stiffness_scale`` of
-``--scales``. Over the steady window ``WINDOW`` it records the time-averaged thickness h
+``--scales`` and each ``dt_fraction`` (time step / Rayleigh time) of ``--dt-fractions``.
+Over the steady window ``WINDOW`` it records the time-averaged thickness h
 (solid-equivalent), free-surface height and depth-averaged u along x, V_pa, and the mean
-and largest overlap / radius. Every scale's error is taken against the stiffest one
-(stiffness_scale 1, Table I's E = 5.17 MPa): the largest relative difference of the h and
-u profiles over x in ``X_RANGE`` and of V_pa. A scale whose errors sit within the
-run-to-run spread of seeds (``--seeds``) is converged.
+and largest overlap / radius. Every case's error is taken against the stiffest one
+at the shortest time step (stiffness_scale 1, Table I's E = 5.17 MPa; dt_fraction 0.2 in
+the study as run): the largest relative difference of the h and u profiles over x in
+``X_RANGE`` and of V_pa. A setting whose errors sit within the run-to-run spread of seeds
+(``--seeds``) is converged.
 
     python benchmarks/dem_stiffness.py                        # scales 1, 0.3, 0.1, 0.03, 0.01
     python benchmarks/dem_stiffness.py --scales 1,0.1 --seeds 0,1
+    python benchmarks/dem_stiffness.py --scales 1,0.1 --dt-fractions 0.2,0.3,0.4,0.5
     python benchmarks/dem_stiffness.py --report-only
 
 Each case is cached as JSON under ``benchmarks/results/dem_stiffness/`` (not in git), so an
@@ -38,20 +41,22 @@ FRAME = 0.01
 X_RANGE = (0.180, 0.460)
 
 
-def run_case(scale: float, seed: int, particle_scale: float, threads: int | None) -> dict:
+def run_case(scale: float, dt_fraction: float, seed: int, particle_scale: float,
+             threads: int | None) -> dict:
     from tqdm.auto import tqdm
 
     from solvers import make_solver
 
-    config = {"particle_scale": particle_scale, "stiffness_scale": scale, "fidelity": "full",
-              "lateral_width": STRIP_WIDTH, "threads": threads}
+    config = {"particle_scale": particle_scale, "stiffness_scale": scale,
+              "dt_fraction": dt_fraction, "fidelity": "full", "lateral_width": STRIP_WIDTH,
+              "threads": threads}
     solver = make_solver("dem", "paper-2022-no-obstacle", config)
     solver.reset(seed=seed)
     load_before = os.getloadavg()
     start, cpu0 = time.perf_counter(), time.process_time()
     h, hs, u, v_pa, overlap_mean, overlap_max = [], [], [], [], [], []
-    for k in tqdm(range(1, round(T_END / FRAME) + 1), desc=f"stiffness_scale={scale:g} seed={seed}",
-                  unit="frame"):
+    desc = f"stiffness_scale={scale:g} dt_fraction={dt_fraction:g} seed={seed}"
+    for k in tqdm(range(1, round(T_END / FRAME) + 1), desc=desc, unit="frame"):
         obs = solver.step(k * FRAME - solver.t)
         if obs.t < WINDOW[0] - 1e-9:
             continue
@@ -64,7 +69,8 @@ def run_case(scale: float, seed: int, particle_scale: float, threads: int | None
         overlap_mean.append(float(worst.mean()) if worst.size else 0.0)
         overlap_max.append(float(worst.max()) if worst.size else 0.0)
     return {
-        "stiffness_scale": scale, "seed": seed, "particle_scale": particle_scale,
+        "stiffness_scale": scale, "dt_fraction": dt_fraction, "seed": seed,
+        "particle_scale": particle_scale,
         "x": obs.x.tolist(), "h": np.mean(h, axis=0).tolist(),
         "surface_height": np.mean(hs, axis=0).tolist(), "u": np.mean(u, axis=0).tolist(),
         "V_pa": float(np.mean(v_pa)), "overlap_mean": float(np.mean(overlap_mean)),
@@ -75,8 +81,8 @@ def run_case(scale: float, seed: int, particle_scale: float, threads: int | None
     }
 
 
-def _key(scale: float, seed: int, particle_scale: float) -> str:
-    return f"ps{particle_scale:g}-E{scale:g}-seed{seed}"
+def _key(scale: float, dt_fraction: float, seed: int, particle_scale: float) -> str:
+    return f"ps{particle_scale:g}-E{scale:g}-dt{dt_fraction:g}-seed{seed}"
 
 
 def errors(case: dict, ref: dict) -> dict[str, float]:
@@ -91,32 +97,32 @@ def errors(case: dict, ref: dict) -> dict[str, float]:
 
 
 def report(results: dict[str, dict]) -> None:
-    by_scale: dict[float, list[dict]] = {}
-    for r in results.values():
-        by_scale.setdefault(r["stiffness_scale"], []).append(r)
-    if not by_scale:
+    if not results:
         print("no results yet")
         return
-    stiffest = max(by_scale)
-    ref = min(by_scale[stiffest], key=lambda r: r["seed"])
-    print(f"reference: stiffness_scale={stiffest:g}, seed {ref['seed']}; errors are the largest "
-          f"relative difference over x in {X_RANGE} m of the {WINDOW} s averages")
-    print("| stiffness_scale | seed | dt (us) | particles | mean / max overlap (r) | err h | "
-          "err h_surface | err u | err V_pa | wall (s) | CPU (s) | load before / after |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for scale in sorted(by_scale, reverse=True):
-        for r in sorted(by_scale[scale], key=lambda r: r["seed"]):
-            e = errors(r, ref)
-            print(f"| {scale:g} | {r['seed']} | {r['dt_s'] * 1e6:.2f} | {r['n_particles']:.0f} | "
-                  f"{r['overlap_mean']:.4f} / {r['overlap_max']:.3f} | {e['h']:.3f} | "
-                  f"{e['surface_height']:.3f} | {e['u']:.3f} | {e['V_pa']:.4f} | "
-                  f"{r['wall_s']:.0f} | {r['cpu_s']:.0f} | {r['load_before'][0]:.1f} / "
-                  f"{r['load_after'][0]:.1f} |")
+    cases = sorted(results.values(),
+                   key=lambda r: (-r["stiffness_scale"], r["dt_fraction"], r["seed"]))
+    ref = cases[0]
+    print(f"reference: stiffness_scale={ref['stiffness_scale']:g}, dt_fraction="
+          f"{ref['dt_fraction']:g}, seed {ref['seed']}; errors are the largest relative "
+          f"difference over x in {X_RANGE} m of the {WINDOW} s averages")
+    print("| stiffness_scale | dt_fraction | seed | dt (us) | particles | mean / max overlap (r) "
+          "| err h | err h_surface | err u | err V_pa | wall (s) | CPU (s) | load before / after |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in cases:
+        e = errors(r, ref)
+        print(f"| {r['stiffness_scale']:g} | {r['dt_fraction']:g} | {r['seed']} | "
+              f"{r['dt_s'] * 1e6:.2f} | {r['n_particles']:.0f} | "
+              f"{r['overlap_mean']:.4f} / {r['overlap_max']:.3f} | {e['h']:.3f} | "
+              f"{e['surface_height']:.3f} | {e['u']:.3f} | {e['V_pa']:.4f} | "
+              f"{r['wall_s']:.0f} | {r['cpu_s']:.0f} | {r['load_before'][0]:.1f} / "
+              f"{r['load_after'][0]:.1f} |")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scales", default="1,0.3,0.1,0.03,0.01")
+    parser.add_argument("--dt-fractions", default="0.2")
     parser.add_argument("--seeds", default="0")
     parser.add_argument("--particle-scale", type=float, default=2.0)
     parser.add_argument("--threads", type=int, default=1)
@@ -125,12 +131,13 @@ def main() -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     if not args.report_only:
         for scale in (float(s) for s in args.scales.split(",")):
-            for seed in (int(s) for s in args.seeds.split(",")):
-                path = RESULTS / f"{_key(scale, seed, args.particle_scale)}.json"
-                if path.exists():
-                    continue
-                path.write_text(json.dumps(run_case(scale, seed, args.particle_scale,
-                                                    args.threads)))
+            for dt_fraction in (float(s) for s in args.dt_fractions.split(",")):
+                for seed in (int(s) for s in args.seeds.split(",")):
+                    path = RESULTS / f"{_key(scale, dt_fraction, seed, args.particle_scale)}.json"
+                    if path.exists():
+                        continue
+                    path.write_text(json.dumps(run_case(scale, dt_fraction, seed,
+                                                        args.particle_scale, args.threads)))
     results = {p.stem: json.loads(p.read_text()) for p in sorted(RESULTS.glob("*.json"))}
     report({k: r for k, r in results.items() if r["particle_scale"] == args.particle_scale})
 
