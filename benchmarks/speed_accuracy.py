@@ -563,7 +563,8 @@ def select_dem_reference(dem_results: dict[str, dict], summary_path: Path = DEM_
         return DemReference(PARTICLE_RESOLVED, ref, (
             f"**Reference: the particle-resolved run** (`{PARTICLE_RESOLVED}`, read from `{shown}`: "
             f"particle_scale {cfg.get('particle_scale', '?')}, stiffness_scale "
-            f"{cfg.get('stiffness_scale', '?')}, fidelity {cfg.get('fidelity', '?')}, to "
+            f"{cfg.get('stiffness_scale', '?')}, dt_fraction {cfg.get('dt_fraction', '?')}, "
+            f"fidelity {cfg.get('fidelity', '?')}, to "
             f"t = {ref['frames'][-1]['t']:.3g} s; steady values are {steady_how})."))
     coarse = coarse_dem_reference(dem_results)
     if coarse is not None:
@@ -573,8 +574,8 @@ def select_dem_reference(dem_results: dict[str, dict], summary_path: Path = DEM_
             f"**Reference: the coarse reference `{coarse}`** ({scale:g} mm parcels on the whole width, "
             f"the finest whole-width DEM of this study{instead}), **not the particle-resolved run**: its summary "
             f"`{shown}` does not exist yet. The particle-resolved run (`benchmarks/dem_reference.py`: "
-            "`paper-2022`, particle_scale 1, whole width, stiffness_scale 0.1, to 1.3 s, about 10 h of "
-            "CPU on this machine, resumable from its checkpoints) is pending; once it has written its "
+            "`paper-2022`, particle_scale 1, whole width, stiffness_scale 0.1, dt_fraction 0.4, to at least "
+            "1.0 s, hours of CPU on this machine, resumable from its checkpoints) is pending; once it has written its "
             "summary, `python benchmarks/speed_accuracy.py --report-only` (`--dem-reference PATH` for a "
             "summary elsewhere) makes it the reference row of this section and of the DEM "
             "recommendation."))
@@ -606,7 +607,8 @@ def dem_section(dem: dict[str, dict], ref: DemReference) -> list[str]:
         "paper averaged 10 DEM solutions at 1.0 s); 'frames with a shock foot' says how often a single "
         "frame has one. h is the solid-equivalent depth (mass per area over rho_s), as in the continuum. "
         "Errors are |q - q_ref| / |q_ref| against the reference named above, RMS(V_pa - V_pa_ref) / "
-        "mean(V_pa_ref) over the frames of 0-1.3 s for the V_pa history; 'largest' is the largest of the "
+        "mean(V_pa_ref) over the frames of 0-1.3 s that lie within the reference's run for the V_pa "
+        "history; 'largest' is the largest of the "
         "seven. The paper columns compare h1, u1 and h2 with the paper's Table II DEM column on the "
         "mass-equivalent h, and h2 on the free-surface height (`surface_height`, the mean of the frames' "
         "diagnostics), the comparison `docs/validation.md` argues is like for like. Cost: CPU s of the "

@@ -347,10 +347,10 @@ def load_reference(path: Path) -> tuple[dict | None, str]:
 def reference_note(reference: dict | None, where: str = _shown(DEM_REFERENCE_SUMMARY)) -> str:
     if reference is None:
         return ("**The particle-resolved DEM is pending.** Its run (`benchmarks/dem_reference.py`: 1 mm "
-                "spheres, about 460 000 in the domain, whole width, stiffness_scale 0.1, to 1.3 s; about "
-                "10 h of CPU here, resumable from its checkpoints) has not written its summary "
-                f"`{where}` yet; `python benchmarks/validation.py --report-only` adds its column (and its "
-                "V_pa history) once it has.")
+                "spheres, about 1.55 million in the domain, whole width, stiffness_scale 0.1, dt_fraction "
+                "0.4, to at least 1.0 s; hours of CPU here, resumable from its checkpoints) has not "
+                f"written its summary `{where}` yet; `python benchmarks/validation.py --report-only` adds "
+                "its column (and its V_pa history) once it has.")
     return (f"The particle-resolved column is read from `{where}` ({reference['cpu_s'] / 3600:.1f} h CPU, "
             f"to t = {reference['frames'][-1]['t']:.3g} s).")
 
