@@ -74,6 +74,9 @@ time from it on the whole width (``fidelity="full"``, what the default ``"auto"`
 scene) and on the half domain (``fidelity="half"``, the cheapest model)."""
 DEM_FIDELITIES = ("full", "half")
 DEM_KNOBS = (("particle_scale", (6.0, 3.0)), ("stiffness_scale", (0.03, 0.3)), ("dt_fraction", (0.4, 0.5)))
+DEM_FINE_SCALE = 2.0
+"""particle_scale of the finest parcel model, run on the whole width only (8 times the
+baseline's parcels): the candidate nearest to the particle-resolved run."""
 DEM_SEEDS = (1, 2)
 """Inlet seeds of the repeated whole-width baseline (the baseline itself is seed 0)."""
 
@@ -92,7 +95,8 @@ def _continuum_cases() -> dict[str, dict]:
 
 def _dem_cases() -> dict[str, dict]:
     """``dem-<fidelity>-baseline`` and ``dem-<fidelity>-<knob>-<value>``, the whole width first,
-    then the whole-width baseline again with other inlet seeds (the run-to-run spread)."""
+    the finest parcels on the whole width, then the whole-width baseline again with other inlet
+    seeds (the run-to-run spread)."""
     cases = {}
     for fidelity in DEM_FIDELITIES:
         base = {**DEM_BASELINE, "fidelity": fidelity}
@@ -100,6 +104,8 @@ def _dem_cases() -> dict[str, dict]:
         for knob, values in DEM_KNOBS:
             for value in values:
                 cases[f"dem-{fidelity}-{knob}-{value:g}"] = {"solver": "dem", "config": {**base, knob: value}}
+    cases[f"dem-full-particle_scale-{DEM_FINE_SCALE:g}"] = {
+        "solver": "dem", "config": {**DEM_BASELINE, "fidelity": "full", "particle_scale": DEM_FINE_SCALE}}
     for seed in DEM_SEEDS:
         cases[f"dem-full-baseline-seed{seed}"] = {"solver": "dem", "seed": seed,
                                                   "config": {**DEM_BASELINE, "fidelity": "full"}}
@@ -134,8 +140,8 @@ DEM_ALL = (*QUANTITIES, "V_pa_history")
 """The diagnostics the DEM recommendation bounds: h1, u1, Fr1, h2, SSD/D, vacuum, V_pa history."""
 DEM_TOLERANCE = 0.15
 """The DEM recommendation's bound on the largest relative error against the reference."""
-COARSE_DEM_REFERENCE = "dem-full-particle_scale-3"
-"""The finest DEM of the study (parcels of 3 mm on the whole width; the paper's particles are
+COARSE_DEM_REFERENCE = f"dem-full-particle_scale-{DEM_FINE_SCALE:g}"
+"""The finest DEM of the study (parcels of 2 mm on the whole width; the paper's particles are
 1 mm): the DEM reference until the particle-resolved run's summary exists (if it has not run,
 the finest whole-width case cached, see ``coarse_dem_reference``)."""
 
@@ -677,7 +683,8 @@ def dem_reading(dem: dict[str, dict], ref: DemReference) -> list[str]:
             "(docs/dem-reference.md, `benchmarks/dem_symmetry.py`); its errors against the whole-width "
             "reference include that.")
     ladder = [r for r in (dem.get("dem-full-particle_scale-6"), dem.get("dem-full-baseline"),
-                          dem.get("dem-full-particle_scale-3"), ref.result if ref.particle_resolved else None)
+                          dem.get("dem-full-particle_scale-3"), dem.get(COARSE_DEM_REFERENCE),
+                          ref.result if ref.particle_resolved else None)
               if r is not None]
     if len(ladder) >= 3:
         scales = " -> ".join(f"{r['config']['particle_scale']:g}" for r in ladder)
@@ -816,7 +823,8 @@ def dem_v_pa_plot(dem: dict[str, dict], ref: DemReference) -> Path | None:
     import matplotlib.pyplot as plt
 
     chosen = {k: r for k, r in dem.items() if k in ("dem-full-baseline", "dem-half-baseline",
-                                                     "dem-full-particle_scale-6", "dem-full-particle_scale-3")}
+                                                     "dem-full-particle_scale-6", "dem-full-particle_scale-3",
+                                                     COARSE_DEM_REFERENCE)}
     if ref.particle_resolved:
         chosen[ref.case_id] = ref.result
     if not chosen:
