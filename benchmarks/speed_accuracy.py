@@ -77,6 +77,9 @@ DEM_KNOBS = (("particle_scale", (6.0, 3.0)), ("stiffness_scale", (0.03, 0.3)), (
 DEM_FINE_SCALE = 2.0
 """particle_scale of the finest parcel model, run on the whole width only (8 times the
 baseline's parcels): the candidate nearest to the particle-resolved run."""
+DEM_FINE_MAX_PARTICLES = 600_000
+"""Its capacity: the solver expects about 240 000 parcels of 2 mm in the domain (the default
+capacity, 200 000, is refused by name)."""
 DEM_SEEDS = (1, 2)
 """Inlet seeds of the repeated whole-width baseline (the baseline itself is seed 0)."""
 
@@ -105,7 +108,8 @@ def _dem_cases() -> dict[str, dict]:
             for value in values:
                 cases[f"dem-{fidelity}-{knob}-{value:g}"] = {"solver": "dem", "config": {**base, knob: value}}
     cases[f"dem-full-particle_scale-{DEM_FINE_SCALE:g}"] = {
-        "solver": "dem", "config": {**DEM_BASELINE, "fidelity": "full", "particle_scale": DEM_FINE_SCALE}}
+        "solver": "dem", "config": {**DEM_BASELINE, "fidelity": "full", "particle_scale": DEM_FINE_SCALE,
+                                    "max_particles": DEM_FINE_MAX_PARTICLES}}
     for seed in DEM_SEEDS:
         cases[f"dem-full-baseline-seed{seed}"] = {"solver": "dem", "seed": seed,
                                                   "config": {**DEM_BASELINE, "fidelity": "full"}}
