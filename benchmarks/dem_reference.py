@@ -1,6 +1,6 @@
 """The particle-resolved DEM reference: ``paper-2022`` with the paper's 1 mm spheres.
 
-``particle_scale = 1`` (1 mm spheres, about 460 000 in the domain at steady state), the
+``particle_scale = 1`` (1 mm spheres, about 1.55 million in the domain at steady state), the
 whole width (``fidelity = "full"``), ``stiffness_scale`` and ``dt_fraction`` from the
 stiffness and time-step convergence study (``benchmarks/dem_stiffness.py``;
 ``STIFFNESS_SCALE`` and ``DT_FRACTION`` below, override with ``--stiffness-scale`` and
@@ -47,9 +47,10 @@ stiffness whose steady h, free-surface height, u and V_pa stay within the spread
 seeds at Table I's E (2.5 %, 1.7 %, 1.0 %, 0.16 %); 0.03 is twice outside it."""
 DT_FRACTION = 0.4
 """Time step / Rayleigh time, chosen with benchmarks/dem_stiffness.py --dt-fractions
-(docs/dem-reference.md): at stiffness_scale 0.1 the steady profiles at 0.3, 0.4 and 0.5 stay
-within the spread between seeds of those at 0.2; 0.4 is the upper end of common DEM
-practice (0.2-0.4) and halves the cost of the solver's default 0.2."""
+(docs/dem-reference.md): at stiffness_scale 0.1 the steady profiles at 0.3 and 0.4 stay
+within the spread between seeds of those at 0.2 (0.5 just leaves it in the free-surface
+height); 0.4 is the upper end of common DEM practice (0.2-0.4) and halves the steps of the
+solver's default 0.2 (not the list builds, which the particles' displacement sets)."""
 STEADY = (0.9, 1.0)
 FRAME = 0.01
 MAX_PARTICLES = 3_000_000
