@@ -20,8 +20,14 @@ It writes, outside the repository (default ``../granflow-data/dem-reference/``, 
 * ``summary.json`` at the end (see ``summarise``): the steady diagnostics (mean over
   0.9-1.0 s of the frames' diagnostics and those of the mean field), every frame's
   diagnostics (the V_pa history, the vacuum) and the cost, the reference row of
-  ``docs/speed-accuracy.md`` (``benchmarks/speed_accuracy.py`` reads it) and a column of
-  ``docs/validation.md``. ``--summarise-only`` rewrites it from the run file.
+  ``docs/speed-accuracy.md`` and a column of ``docs/validation.md``. ``--summarise-only``
+  rewrites it from the run file.
+
+``--publish`` also writes the summary to ``docs/dem-reference-summary.json``
+(``PUBLISHED_SUMMARY``), the copy kept in git that ``benchmarks/speed_accuracy.py`` and
+``benchmarks/validation.py`` read by default: the run file and checkpoints stay outside the
+repository, so on a new machine the studies still have their reference. Publish only a
+finished run of the reference settings.
 
 ``--estimate`` instead times a few steps of the run from the start state, prints the
 particle count and extrapolates the cost, and writes nothing.
@@ -34,13 +40,15 @@ import json
 import math
 import os
 import time
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = ROOT.parent / "granflow-data" / "dem-reference"
+PUBLISHED_SUMMARY = ROOT / "docs" / "dem-reference-summary.json"
+"""The published summary (in git): the studies' default DEM reference."""
 STIFFNESS_SCALE = 0.1
 """Chosen with benchmarks/dem_stiffness.py (docs/dem-reference.md): the softest measured
 stiffness whose steady h, free-surface height, u and V_pa stay within the spread between
@@ -110,7 +118,16 @@ def summarise(run_path: Path, sessions: list[dict]) -> dict:
             "config": run.config, "describe": run.describe,
             "wall_s": sum(s["wall_s"] for s in sessions),
             "cpu_s": sum(s["cpu_s"] for s in sessions), "sessions": sessions,
-            "finished_utc": datetime.now(UTC).isoformat(timespec="seconds")}
+            "finished_utc": finished_utc(sessions)}
+
+
+def finished_utc(sessions: list[dict]) -> str:
+    """When the last session stopped (its start plus its wall time), else now."""
+    last = sessions[-1] if sessions else {}
+    if "started" not in last:
+        return datetime.now(UTC).isoformat(timespec="seconds")
+    end = datetime.fromisoformat(last["started"]) + timedelta(seconds=last["wall_s"])
+    return end.isoformat(timespec="seconds")
 
 
 def estimate(config: dict, steps: int) -> None:
@@ -146,6 +163,9 @@ def main() -> None:
                         help="time this many steps and extrapolate the cost; writes nothing")
     parser.add_argument("--summarise-only", action="store_true",
                         help="rewrite summary.json from the run file and cost.json; runs nothing")
+    parser.add_argument("--publish", action="store_true",
+                        help=f"also write the summary to {PUBLISHED_SUMMARY.relative_to(ROOT)}, the "
+                             "studies' default reference (a finished run of the reference settings only)")
     args = parser.parse_args()
     if args.t_end < 1.0:
         parser.error("--t-end must be at least 1.0 s (the steady state and the inlet stop)")
@@ -166,7 +186,8 @@ def main() -> None:
         if not run_path.exists():
             parser.error(f"--summarise-only: no run file {run_path}")
         cost = out_dir / "cost.json"
-        write_summary(out_dir, run_path, json.loads(cost.read_text()) if cost.exists() else [])
+        write_summary(out_dir, run_path, json.loads(cost.read_text()) if cost.exists() else [],
+                      args.publish)
         return
     out_dir.mkdir(parents=True, exist_ok=True)
     if ckpt.exists():
@@ -196,12 +217,17 @@ def main() -> None:
             save_checkpoint(solver, ckpt, run_file=run_path)
     finally:
         sessions = cost.record(solver.t)
-    write_summary(out_dir, run_path, sessions)
+    write_summary(out_dir, run_path, sessions, args.publish)
 
 
-def write_summary(out_dir: Path, run_path: Path, sessions: list[dict]) -> None:
+def write_summary(out_dir: Path, run_path: Path, sessions: list[dict], publish: bool) -> None:
+    """``summary.json`` in ``out_dir`` and, with ``publish``, ``PUBLISHED_SUMMARY``."""
     summary = summarise(run_path, sessions)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+    text = json.dumps(summary, indent=1, default=str)
+    (out_dir / "summary.json").write_text(text)
+    if publish:
+        PUBLISHED_SUMMARY.write_text(text + "\n")
+        print(f"published {PUBLISHED_SUMMARY.relative_to(ROOT)}")
     steady = summary["steady"]
     print(json.dumps({k: steady.get(k) for k in ("h1", "u1", "Fr1", "h2", "h2_surface",
                                                   "ssd_over_d", "vacuum_length", "n_particles")},

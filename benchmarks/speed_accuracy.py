@@ -17,8 +17,8 @@ fidelity="auto" runs on this scene) and on the half domain, and the whole-width 
 two more inlet seeds. The 1D reduction: ``paper-2022-no-obstacle`` at dx = 2 mm with fidelity
 auto (one row) and full.
 
-The DEM reference row is the particle-resolved run's summary (``benchmarks/dem_reference.py``,
-``../granflow-data/dem-reference/summary.json``; ``--dem-reference PATH``) when it exists, else
+The DEM reference row is the particle-resolved run's summary (``benchmarks/dem_reference.py
+--publish`` writes ``docs/dem-reference-summary.json``; ``--dem-reference PATH``) when it exists, else
 the finest DEM case here (``COARSE_DEM_REFERENCE``); the report says which.
 
 The steady diagnostics (h1, u1, Fr1, h2, SSD/D, vacuum length) are the mean over the
@@ -43,6 +43,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
+import dem_reference  # same directory
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -75,11 +76,17 @@ scene) and on the half domain (``fidelity="half"``, the cheapest model)."""
 DEM_FIDELITIES = ("full", "half")
 DEM_KNOBS = (("particle_scale", (6.0, 3.0)), ("stiffness_scale", (0.03, 0.3)), ("dt_fraction", (0.4, 0.5)))
 DEM_FINE_SCALE = 2.0
-"""particle_scale of the finest parcel model, run on the whole width only (8 times the
-baseline's parcels): the candidate nearest to the particle-resolved run."""
-DEM_FINE_MAX_PARTICLES = 600_000
-"""Its capacity: the solver expects about 240 000 parcels of 2 mm in the domain (the default
-capacity, 200 000, is refused by name)."""
+"""particle_scale of the coarse reference (8 times the baseline's parcels, whole width): the
+DEM reference while the particle-resolved run's summary is absent."""
+DEM_FINE = {
+    "particle_scale-2": {"particle_scale": DEM_FINE_SCALE, "max_particles": 600_000},
+    "particle_scale-2-stiffness_scale-0.03": {"particle_scale": DEM_FINE_SCALE, "stiffness_scale": 0.03,
+                                              "max_particles": 600_000},
+    "particle_scale-1.5": {"particle_scale": 1.5, "max_particles": 1_200_000},
+}
+"""Fine parcel models run on the whole width only, nearest to the particle-resolved run: the
+baseline with these changes. Their capacities: the solver expects about 240 000 parcels of
+2 mm and 570 000 of 1.5 mm in the domain (the default capacity, 200 000, is refused by name)."""
 DEM_SEEDS = (1, 2)
 """Inlet seeds of the repeated whole-width baseline (the baseline itself is seed 0)."""
 
@@ -107,9 +114,8 @@ def _dem_cases() -> dict[str, dict]:
         for knob, values in DEM_KNOBS:
             for value in values:
                 cases[f"dem-{fidelity}-{knob}-{value:g}"] = {"solver": "dem", "config": {**base, knob: value}}
-    cases[f"dem-full-particle_scale-{DEM_FINE_SCALE:g}"] = {
-        "solver": "dem", "config": {**DEM_BASELINE, "fidelity": "full", "particle_scale": DEM_FINE_SCALE,
-                                    "max_particles": DEM_FINE_MAX_PARTICLES}}
+    for name, changes in DEM_FINE.items():
+        cases[f"dem-full-{name}"] = {"solver": "dem", "config": {**DEM_BASELINE, "fidelity": "full", **changes}}
     for seed in DEM_SEEDS:
         cases[f"dem-full-baseline-seed{seed}"] = {"solver": "dem", "seed": seed,
                                                   "config": {**DEM_BASELINE, "fidelity": "full"}}
@@ -136,8 +142,9 @@ CASES = {**_continuum_cases(), **_dem_cases(), **_reduction_cases(), **_pair_cas
 """Case id -> solver kind and config, in the order they run (cheap and coarse first; the
 0.5 mm continuum runs go last)."""
 ORDER = sorted(CASES, key=lambda c: (c.startswith("continuum-dx0.5"), not c.startswith("continuum")))
-DEM_REFERENCE_SUMMARY = ROOT.parent / "granflow-data" / "dem-reference" / "summary.json"
-"""Where ``benchmarks/dem_reference.py`` writes the particle-resolved run's summary."""
+DEM_REFERENCE_SUMMARY = dem_reference.PUBLISHED_SUMMARY
+"""The particle-resolved run's summary as published in git by ``benchmarks/dem_reference.py
+--publish`` (``--dem-reference PATH`` reads another)."""
 PARTICLE_RESOLVED = "dem-reference-1mm"
 """Case id of the particle-resolved reference row (read from its summary, not run here)."""
 DEM_ALL = (*QUANTITIES, "V_pa_history")
@@ -516,11 +523,13 @@ class DemReference:
 
 
 def _shown(path: Path) -> str:
-    """``path`` as ``../...`` when it lies beside the repository, else as given."""
-    try:
-        return "../" + str(Path(path).resolve().relative_to(ROOT.parent))
-    except ValueError:
-        return str(path)
+    """``path`` relative to the repository, as ``../...`` when it lies beside it, else as given."""
+    path = Path(path).resolve()
+    if path.is_relative_to(ROOT):
+        return str(path.relative_to(ROOT))
+    if path.is_relative_to(ROOT.parent):
+        return "../" + str(path.relative_to(ROOT.parent))
+    return str(path)
 
 
 def reference_from_summary(summary: dict, path: Path) -> dict:
@@ -584,11 +593,12 @@ def select_dem_reference(dem_results: dict[str, dict], summary_path: Path = DEM_
             f"**Reference: the coarse reference `{coarse}`** ({scale:g} mm parcels on the whole width, "
             f"the finest whole-width DEM of this study{instead}), **not the particle-resolved run**: its summary "
             f"`{shown}` does not exist yet. The particle-resolved run (`benchmarks/dem_reference.py`: "
-            "`paper-2022`, particle_scale 1, whole width, stiffness_scale 0.1, dt_fraction 0.4, to at least "
-            "1.0 s, hours of CPU on this machine, resumable from its checkpoints) is pending; once it has written its "
-            "summary, `python benchmarks/speed_accuracy.py --report-only` (`--dem-reference PATH` for a "
-            "summary elsewhere) makes it the reference row of this section and of the DEM "
-            "recommendation."))
+            "`paper-2022`, particle_scale 1, whole width, stiffness_scale "
+            f"{dem_reference.STIFFNESS_SCALE:g}, dt_fraction {dem_reference.DT_FRACTION:g}, to at least "
+            "1.0 s, hours of CPU on this machine, resumable from its checkpoints) is pending; once it has "
+            "published its summary (`--publish`), `python benchmarks/speed_accuracy.py --report-only` "
+            "(`--dem-reference PATH` for a summary elsewhere) makes it the reference row of this section "
+            "and of the DEM recommendation."))
     return DemReference(None, None, (
         f"**No DEM reference**: neither the particle-resolved run's summary `{shown}` nor a whole-width "
         "DEM case exists, so no DEM errors are given."))

@@ -11,7 +11,7 @@ a finished file is reused, so the script resumes):
   ``paper-2022-tan-21.5``), continuum at dx = 2 mm, 0-1.0 s.
 
 Beside them, the particle-resolved DEM (1 mm spheres, ``benchmarks/dem_reference.py``) from
-its summary (``../granflow-data/dem-reference/summary.json``, ``--dem-reference PATH``) when
+its published summary (``docs/dem-reference-summary.json``, ``--dem-reference PATH``) when
 it exists; the report says when it does not.
 
     python benchmarks/validation.py              # run what is missing, write the report
@@ -34,6 +34,7 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
+import dem_reference  # noqa: E402  (same directory)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from speed_accuracy import (  # noqa: E402  (same directory)
@@ -347,9 +348,10 @@ def load_reference(path: Path) -> tuple[dict | None, str]:
 def reference_note(reference: dict | None, where: str = _shown(DEM_REFERENCE_SUMMARY)) -> str:
     if reference is None:
         return ("**The particle-resolved DEM is pending.** Its run (`benchmarks/dem_reference.py`: 1 mm "
-                "spheres, about 1.55 million in the domain, whole width, stiffness_scale 0.1, dt_fraction "
-                "0.4, to at least 1.0 s; hours of CPU here, resumable from its checkpoints) has not "
-                f"written its summary `{where}` yet; `python benchmarks/validation.py --report-only` adds "
+                f"spheres, about 1.55 million in the domain, whole width, stiffness_scale "
+                f"{dem_reference.STIFFNESS_SCALE:g}, dt_fraction {dem_reference.DT_FRACTION:g}, to at least "
+                "1.0 s; hours of CPU here, resumable from its checkpoints) has not published its summary "
+                f"`{where}` yet (`--publish`); `python benchmarks/validation.py --report-only` adds "
                 "its column (and its V_pa history) once it has.")
     return (f"The particle-resolved column is read from `{where}` ({reference['cpu_s'] / 3600:.1f} h CPU, "
             f"to t = {reference['frames'][-1]['t']:.3g} s).")

@@ -194,3 +194,25 @@ def test_validation_page_names_the_particle_resolved_column_or_says_it_is_pendin
     assert list(columns) == [validation.REFERENCE_COLUMN]
     assert columns[validation.REFERENCE_COLUMN]["h2"] == pytest.approx(STEADY_VALUES["h2"])
     assert "pending" not in validation.reference_note(reference, where)
+
+
+def test_the_published_summary_is_a_finished_particle_resolved_run_the_studies_read():
+    """docs/dem-reference-summary.json (dem_reference.py --publish), the studies' default DEM
+    reference: the reference settings, frames every 0.01 s through the steady window, a
+    mass-conserving supercritical run with a jump in front of the cylinder."""
+    import dem_reference
+
+    assert sa.DEM_REFERENCE_SUMMARY == dem_reference.PUBLISHED_SUMMARY
+    ref = sa.select_dem_reference({}, sa.DEM_REFERENCE_SUMMARY)
+    assert ref.particle_resolved and "docs/dem-reference-summary.json" in ref.source
+    cfg = ref.result["config"]
+    assert (cfg["particle_scale"], cfg["fidelity"]) == (1.0, "full")
+    assert (cfg["stiffness_scale"], cfg["dt_fraction"]) == (dem_reference.STIFFNESS_SCALE, dem_reference.DT_FRACTION)
+    t = np.array([f["t"] for f in ref.result["frames"]])
+    np.testing.assert_allclose(np.diff(t), sa.FRAME, atol=1e-9)
+    assert t[0] == 0.0 and t[-1] >= sa.STEADY[1] - 1e-9
+    steady = sa.steady(ref.result)
+    assert steady["Fr1"] > 1.0 and steady["h2"] > 1.5 * steady["h1"] > 0.0
+    assert 0.0 < steady["ssd_over_d"] < 1.0 and steady["vacuum_length"] > 0.0
+    balance = [abs(f["mass_balance"]) / max(f["mass_in"], 1e-12) for f in ref.result["frames"][1:]]
+    assert max(balance) < 1e-6
