@@ -696,10 +696,10 @@ def dem_reading(dem: dict[str, dict], ref: DemReference) -> list[str]:
             "cylinder is read, still differs from the whole width's, where parcels cross the line "
             "(docs/dem-reference.md, `benchmarks/dem_symmetry.py`); its errors against the whole-width "
             "reference include that.")
-    ladder = [r for r in (dem.get("dem-full-particle_scale-6"), dem.get("dem-full-baseline"),
-                          dem.get("dem-full-particle_scale-3"), dem.get(COARSE_DEM_REFERENCE),
-                          ref.result if ref.particle_resolved else None)
-              if r is not None]
+    ladder = [dem[k] for k in dem if k == "dem-full-baseline" or re.fullmatch(r"dem-full-particle_scale-[\d.]+", k)]
+    ladder.sort(key=lambda r: -r["config"]["particle_scale"])
+    if ref.particle_resolved:
+        ladder.append(ref.result)
     if len(ladder) >= 3:
         scales = " -> ".join(f"{r['config']['particle_scale']:g}" for r in ladder)
         moves = "; ".join(f"{q} " + " -> ".join(_fmt(steady(r)[q] * scale) for r in ladder) + unit
