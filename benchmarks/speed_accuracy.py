@@ -83,6 +83,7 @@ DEM_FINE = {
     "particle_scale-2-stiffness_scale-0.03": {"particle_scale": DEM_FINE_SCALE, "stiffness_scale": 0.03,
                                               "max_particles": 600_000},
     "particle_scale-1.5": {"particle_scale": 1.5, "max_particles": 1_200_000},
+    "particle_scale-1.5-dt_fraction-0.4": {"particle_scale": 1.5, "dt_fraction": 0.4, "max_particles": 1_200_000},
 }
 """Fine parcel models run on the whole width only, nearest to the particle-resolved run: the
 baseline with these changes. Their capacities: the solver expects about 240 000 parcels of
@@ -622,7 +623,9 @@ def dem_section(dem: dict[str, dict], ref: DemReference) -> list[str]:
         f"Baseline: {DEM_BASELINE} (the DEM defaults); particle_scale, stiffness_scale and dt_fraction "
         "are varied one at a time from it, on the whole width (`dem-full-*`, `fidelity=\"full\"`, what "
         "the default `\"auto\"` runs on this scene) and on the half domain (`dem-half-*`, "
-        "`fidelity=\"half\"`, the lower half with a symmetry plane at y = 100 mm). Steady quantities "
+        "`fidelity=\"half\"`, the lower half with a symmetry plane at y = 100 mm); the finer parcels "
+        f"({', '.join(f'`dem-full-{name}`' for name in DEM_FINE)}) run on the whole width only, and "
+        "a name with two knobs changes both. Steady quantities "
         "are the diagnostics of the field (h, h u, h v) averaged over the 11 frames of 0.9-1.0 s (the "
         "paper averaged 10 DEM solutions at 1.0 s); 'frames with a shock foot' says how often a single "
         "frame has one. h is the solid-equivalent depth (mass per area over rho_s), as in the continuum. "
@@ -724,11 +727,10 @@ def dem_reading(dem: dict[str, dict], ref: DemReference) -> list[str]:
     return out
 
 
-def cheapest_dem(dem: dict[str, dict], ref: DemReference, limit: float, keys: tuple[str, ...],
-                 paper: bool = False) -> str:
-    """The cheapest DEM case (CPU s) whose largest error over ``keys`` is within ``limit``."""
-    if not paper and ref.result is None:
-        return "no reference"
+def scored_dem(dem: dict[str, dict], ref: DemReference, keys: tuple[str, ...],
+               paper: bool = False) -> list[tuple[float, str, float]]:
+    """(CPU s, case id, largest error over ``keys``) of every DEM case with a finite error
+    against the reference (or the paper), the reference itself left out."""
     scored = []
     for case_id, r in dem.items():
         if case_id == ref.case_id and not paper:
@@ -736,6 +738,15 @@ def cheapest_dem(dem: dict[str, dict], ref: DemReference, limit: float, keys: tu
         err = headline(paper_errors(r) if paper else dem_errors(r, ref), keys=keys)
         if math.isfinite(err):
             scored.append((r["cpu_s"], case_id, err))
+    return scored
+
+
+def cheapest_dem(dem: dict[str, dict], ref: DemReference, limit: float, keys: tuple[str, ...],
+                 paper: bool = False) -> str:
+    """The cheapest DEM case (CPU s) whose largest error over ``keys`` is within ``limit``."""
+    if not paper and ref.result is None:
+        return "no reference"
+    scored = scored_dem(dem, ref, keys, paper)
     if not scored:
         return "none measured"
     ok = [s for s in scored if s[2] <= limit]
@@ -789,6 +800,13 @@ def dem_headlines(dem: dict[str, dict], ref: DemReference) -> list[str]:
         r = ref.result
         out.append(f"- The particle-resolved reference: {r['cpu_s'] / 3600:.1f} h CPU ({r['wall_s'] / 3600:.1f} h "
                    f"wall) for {r['simulated_s']:.2f} simulated s.")
+        ok = [s for s in scored_dem(dem, ref, DEM_ALL) if s[2] <= DEM_TOLERANCE]
+        if ok:
+            cpu, case_id, err = min(ok)
+            per_s, ref_per_s = cpu / dem[case_id]["simulated_s"], r["cpu_s"] / r["simulated_s"]
+            out.append(f"- The cheapest setting within {100 * DEM_TOLERANCE:.0f} % of it, `{case_id}`: "
+                       f"{per_s:.0f} s CPU per simulated s on one thread against the reference's "
+                       f"{ref_per_s:.0f} on two ({ref_per_s / per_s:.1f}x less CPU); largest error {_pct(err)}.")
     return out or ["No DEM case has finished yet."]
 
 
