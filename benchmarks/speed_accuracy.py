@@ -90,6 +90,10 @@ baseline with these changes. Their capacities: the solver expects about 240 000 
 2 mm and 570 000 of 1.5 mm in the domain (the default capacity, 200 000, is refused by name)."""
 DEM_SEEDS = (1, 2)
 """Inlet seeds of the repeated whole-width baseline (the baseline itself is seed 0)."""
+DEM_FINE_REPEATED = "particle_scale-1.5-dt_fraction-0.4"
+DEM_FINE_SEEDS = (1,)
+"""The fine case run again with these inlet seeds (about 50 CPU min each): its spread beside
+its error."""
 
 
 def _continuum_cases() -> dict[str, dict]:
@@ -106,8 +110,8 @@ def _continuum_cases() -> dict[str, dict]:
 
 def _dem_cases() -> dict[str, dict]:
     """``dem-<fidelity>-baseline`` and ``dem-<fidelity>-<knob>-<value>``, the whole width first,
-    the finest parcels on the whole width, then the whole-width baseline again with other inlet
-    seeds (the run-to-run spread)."""
+    the finer parcels on the whole width, then the whole-width baseline and ``DEM_FINE_REPEATED``
+    again with other inlet seeds (the run-to-run spread)."""
     cases = {}
     for fidelity in DEM_FIDELITIES:
         base = {**DEM_BASELINE, "fidelity": fidelity}
@@ -120,6 +124,10 @@ def _dem_cases() -> dict[str, dict]:
     for seed in DEM_SEEDS:
         cases[f"dem-full-baseline-seed{seed}"] = {"solver": "dem", "seed": seed,
                                                   "config": {**DEM_BASELINE, "fidelity": "full"}}
+    for seed in DEM_FINE_SEEDS:
+        cases[f"dem-full-{DEM_FINE_REPEATED}-seed{seed}"] = {
+            "solver": "dem", "seed": seed,
+            "config": {**DEM_BASELINE, "fidelity": "full", **DEM_FINE[DEM_FINE_REPEATED]}}
     return cases
 
 
@@ -557,7 +565,24 @@ def reference_from_summary(summary: dict, path: Path) -> dict:
             "describe": summary.get("describe", {}), "frames": frames, "mean_field": mean_field,
             "steady_from": steady_from, "simulated_s": float(summary.get("simulated_s", t_last)),
             "particle_steps": float(summary.get("particle_steps", math.nan)), "peak_rss_mb": math.nan,
-            "finished_utc": summary.get("finished_utc", ""), "summary_path": str(path), **cost}
+            "finished_utc": summary.get("finished_utc", ""), "summary_path": str(path),
+            "sessions": summary.get("sessions", []), **cost}
+
+
+def _sessions_text(ref: dict) -> str:
+    """``, run in N sessions on ... numba threads`` from the summary's sessions (or nothing)."""
+    sessions = ref.get("sessions") or []
+    if not sessions:
+        return ""
+    spans = ", ".join(f"to {s['t_reached']:.3g} s on {s['threads']} thread{'s' if s['threads'] != 1 else ''}"
+                      for s in sessions if "t_reached" in s and s.get("threads"))
+    return f", in {len(sessions)} session{'s' if len(sessions) > 1 else ''}" + (f" ({spans})" if spans else "")
+
+
+def _reference_threads(ref: dict) -> str:
+    """The numba thread counts of the reference's sessions, e.g. ``2`` or ``2 and 1``."""
+    counts = list(dict.fromkeys(s["threads"] for s in ref.get("sessions") or [] if s.get("threads")))
+    return " and ".join(str(c) for c in counts) or "?"
 
 
 def coarse_dem_reference(dem_results: dict[str, dict]) -> str | None:
@@ -585,7 +610,7 @@ def select_dem_reference(dem_results: dict[str, dict], summary_path: Path = DEM_
             f"particle_scale {cfg.get('particle_scale', '?')}, stiffness_scale "
             f"{cfg.get('stiffness_scale', '?')}, dt_fraction {cfg.get('dt_fraction', '?')}, "
             f"fidelity {cfg.get('fidelity', '?')}, to "
-            f"t = {ref['frames'][-1]['t']:.3g} s; steady values are {steady_how})."))
+            f"t = {ref['frames'][-1]['t']:.3g} s{_sessions_text(ref)}; steady values are {steady_how})."))
     coarse = coarse_dem_reference(dem_results)
     if coarse is not None:
         scale = dem_results[coarse]["config"]["particle_scale"]
@@ -713,17 +738,23 @@ def dem_reading(dem: dict[str, dict], ref: DemReference) -> list[str]:
                    "settings, so if the trend goes on to 1 mm the errors against the coarse reference "
                    "understate those against the particle-resolved run.")]
         out = [line for line in out if line is not None]
-    seeds = [r for k, r in dem.items() if k == "dem-full-baseline" or k.startswith("dem-full-baseline-seed")]
-    if len(seeds) >= 2:
+    for case_id, what in (("dem-full-baseline", "the whole-width baseline"),
+                          (f"dem-full-{DEM_FINE_REPEATED}", f"`dem-full-{DEM_FINE_REPEATED}`")):
+        seeds = [r for k, r in dem.items() if k == case_id or re.fullmatch(rf"{re.escape(case_id)}-seed\d+", k)]
+        if len(seeds) < 2:
+            continue
         spread = {q: max(rel_err(steady(a)[q], steady(b)[q]) for a in seeds for b in seeds if a is not b)
                   for q in QUANTITIES}
         spread["V_pa_history"] = max(v_pa_history_error(a, b) for a in seeds for b in seeds if a is not b)
+        errs = [headline(dem_errors(r, ref), keys=DEM_ALL) for r in seeds] if ref.result is not None else []
         out.append("")
         out.append(
-            f"Run-to-run spread: the whole-width baseline with {len(seeds)} inlet seeds differs between "
+            f"Run-to-run spread: {what} with {len(seeds)} inlet seeds differs between "
             "seeds by up to " + ", ".join(f"{_pct(v)} in {q}" for q, v in spread.items()) + " (largest "
-            "pairwise relative difference): a reduced setting's error of that size against the "
-            "reference is within the seed noise, not a measured effect of its knob.")
+            "pairwise relative difference)"
+            + (f"; its largest errors against the reference are {', '.join(_pct(e) for e in errs)}" if errs else "")
+            + (": a reduced setting's error of that size against the reference is within the seed noise, not "
+               "a measured effect of its knob." if case_id == "dem-full-baseline" else "."))
     return out
 
 
@@ -806,7 +837,9 @@ def dem_headlines(dem: dict[str, dict], ref: DemReference) -> list[str]:
             per_s, ref_per_s = cpu / dem[case_id]["simulated_s"], r["cpu_s"] / r["simulated_s"]
             out.append(f"- The cheapest setting within {100 * DEM_TOLERANCE:.0f} % of it, `{case_id}`: "
                        f"{per_s:.0f} s CPU per simulated s on one thread against the reference's "
-                       f"{ref_per_s:.0f} on two ({ref_per_s / per_s:.1f}x less CPU); largest error {_pct(err)}.")
+                       f"{ref_per_s:.0f} on {_reference_threads(r)} threads ({ref_per_s / per_s:.1f}x less "
+                       f"CPU, {r['particle_steps'] / dem[case_id]['particle_steps']:.1f}x fewer particle-steps); "
+                       f"largest error {_pct(err)}.")
     return out or ["No DEM case has finished yet."]
 
 
