@@ -772,6 +772,11 @@ def scored_dem(dem: dict[str, dict], ref: DemReference, keys: tuple[str, ...],
     return scored
 
 
+def cheapest_within(scored: list[tuple[float, str, float]], limit: float) -> tuple[float, str, float] | None:
+    """The least-CPU entry of ``scored_dem`` whose error is within ``limit``, else None."""
+    return min((entry for entry in scored if entry[2] <= limit), default=None)
+
+
 def cheapest_dem(dem: dict[str, dict], ref: DemReference, limit: float, keys: tuple[str, ...],
                  paper: bool = False) -> str:
     """The cheapest DEM case (CPU s) whose largest error over ``keys`` is within ``limit``."""
@@ -780,9 +785,9 @@ def cheapest_dem(dem: dict[str, dict], ref: DemReference, limit: float, keys: tu
     scored = scored_dem(dem, ref, keys, paper)
     if not scored:
         return "none measured"
-    ok = [s for s in scored if s[2] <= limit]
-    if ok:
-        cpu, case_id, err = min(ok)
+    best = cheapest_within(scored, limit)
+    if best:
+        cpu, case_id, err = best
         return f"`{case_id}` ({_seconds(cpu)} s CPU, largest error {_pct(err)})"
     err, case_id, cpu = min((s[2], s[1], s[0]) for s in scored)
     return f"none measured within it (closest: `{case_id}`, {_pct(err)}, {_seconds(cpu)} s CPU)"
@@ -831,9 +836,9 @@ def dem_headlines(dem: dict[str, dict], ref: DemReference) -> list[str]:
         r = ref.result
         out.append(f"- The particle-resolved reference: {r['cpu_s'] / 3600:.1f} h CPU ({r['wall_s'] / 3600:.1f} h "
                    f"wall) for {r['simulated_s']:.2f} simulated s.")
-        ok = [s for s in scored_dem(dem, ref, DEM_ALL) if s[2] <= DEM_TOLERANCE]
-        if ok:
-            cpu, case_id, err = min(ok)
+        best = cheapest_within(scored_dem(dem, ref, DEM_ALL), DEM_TOLERANCE)
+        if best:
+            cpu, case_id, err = best
             per_s, ref_per_s = cpu / dem[case_id]["simulated_s"], r["cpu_s"] / r["simulated_s"]
             out.append(f"- The cheapest setting within {100 * DEM_TOLERANCE:.0f} % of it, `{case_id}`: "
                        f"{per_s:.0f} s CPU per simulated s on one thread against the reference's "
