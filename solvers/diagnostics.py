@@ -21,6 +21,38 @@ Shock diagnostics are read on the centre line y = y_c of the *primary* obstacle
   and the peak (linear interpolation); ``ssd_over_d = (x_f - x_s) / D``.
 * ``h2_theory`` (m): the normal-shock prediction of Eq. (19) from h1 and Fr1.
 
+* ``ssd_over_d`` is therefore the **mid-height** reading; ``ssd_mid_over_d`` is the
+  same number under an explicit name. The **foot** reading is ``x_foot`` (m), the
+  downstream edge of the foot cell (where the rise begins), and
+  ``ssd_foot_over_d = (x_f - x_foot) / D``: the larger of the two, by the width of the
+  jump's upstream half.
+
+The upstream average (``*_upstream``): the paper reads its upstream state from profiles,
+not from one cell ("the upstream velocity u1 has used an averaged value according to the
+velocity profile given in Fig. 15", Sec. IV C; h1 from the thickness profiles of Fig. 14,
+"the flow thickness upstream of the shock ... around x = 270 mm", Sec. V A). On a diffuse
+jump (the DEM's, with the "upstream influence" region of its Figs. 11-13, where "the
+velocity of the flow becomes substantially lower than the rest of the upstream flow") the
+foot lies inside that region, where the flow is already slowed and thickened. So:
+
+* the undisturbed upstream state is the centre-line speed maximum between the domain's
+  upstream edge and the jump (the incoming flow accelerates down the chute until the
+  obstacle slows it; cells thinner than ``VACUUM_THICKNESS`` are not searched);
+* the upstream window is the contiguous band of centre-line cells around that maximum
+  whose speed is within ``UPSTREAM_TOLERANCE`` (2 %) of it: upstream it ends where the
+  accelerating flow was 2 % slower, downstream where the upstream influence has taken
+  2 % off the speed. Its edges are ``x_upstream_start`` and ``x_upstream_end`` (m);
+* ``h1_upstream`` (m) and ``u1_upstream`` (m/s) are the means of the centre-line
+  thickness and speed over the window, ``Fr1_upstream = u1_upstream /
+  sqrt(g h1_upstream cos zeta)``, ``h2_theory_upstream`` Eq. (19) from them.
+
+Given the DEM's free-surface height (``surface``), :func:`flow_diagnostics` also reads the
+same rules on it: ``h1_surface`` and ``h2_surface`` (foot and peak rules on the
+free-surface profile, whose jump is found on that profile), ``h1_upstream_surface`` (the
+mean free surface over the window found from the speed, the same window as
+``h1_upstream``) and ``Fr1_upstream_surface``; the names without ``_surface`` are read on
+the mass-equivalent depth h.
+
 They are NaN when there is no primary obstacle or no shock in front of it (peak
 thinner than ``VACUUM_THICKNESS``, or no jump by at least a factor 2 within the
 domain).
@@ -44,12 +76,15 @@ from .scene import Scene
 
 __all__ = [
     "FOOT_SCALE",
+    "UPSTREAM_TOLERANCE",
     "VACUUM_THICKNESS",
     "DIAGNOSTIC_NAMES",
+    "SURFACE_DIAGNOSTIC_NAMES",
     "flow_diagnostics",
     "mean_speeds",
     "normal_shock_ratio",
     "obstacle_mask",
+    "upstream_window",
 ]
 
 VACUUM_THICKNESS = 1.0e-3
@@ -57,6 +92,9 @@ VACUUM_THICKNESS = 1.0e-3
 FOOT_SCALE = 0.1
 """Length, m: the thickness varying over a shorter scale h / |dh/dx| counts as inside the
 shock (see the module docstring)."""
+UPSTREAM_TOLERANCE = 0.02
+"""Relative speed departure from the undisturbed upstream state (the centre-line speed
+maximum) that bounds the upstream window (see the module docstring)."""
 
 DIAGNOSTIC_NAMES = (
     "h1",
@@ -70,8 +108,19 @@ DIAGNOSTIC_NAMES = (
     "vacuum_length",
     "vacuum_open",
     "front_x",
+    "ssd_mid_over_d",
+    "ssd_foot_over_d",
+    "x_foot",
+    "h1_upstream",
+    "u1_upstream",
+    "Fr1_upstream",
+    "h2_theory_upstream",
+    "x_upstream_start",
+    "x_upstream_end",
 )
 """Names returned by :func:`flow_diagnostics`; solvers add V_pa, V_pa_wet and the masses."""
+SURFACE_DIAGNOSTIC_NAMES = ("h1_surface", "h2_surface", "h1_upstream_surface", "Fr1_upstream_surface")
+"""Names :func:`flow_diagnostics` adds when given the free-surface height (the DEM's)."""
 
 
 def normal_shock_ratio(fr1: float) -> float:
@@ -108,47 +157,107 @@ def _centre_line(field: np.ndarray, y: np.ndarray, yc: float) -> np.ndarray:
     return (1.0 - w) * field[j] + w * field[j + 1]
 
 
-def _shock(h: np.ndarray, u: np.ndarray, v: np.ndarray, x: np.ndarray, y: np.ndarray,
-           scene: Scene) -> dict[str, float]:
-    nan = dict.fromkeys(("h1", "u1", "Fr1", "h2", "h2_theory", "ssd_over_d", "x_shock"), math.nan)
-    if not scene.obstacles:
-        return nan
+_SHOCK_NAMES = ("h1", "u1", "Fr1", "h2", "h2_theory", "ssd_over_d", "x_shock", "ssd_mid_over_d",
+                "ssd_foot_over_d", "x_foot")
+_UPSTREAM_NAMES = ("h1_upstream", "u1_upstream", "Fr1_upstream", "h2_theory_upstream",
+                   "x_upstream_start", "x_upstream_end")
+
+
+def _jump(hc: np.ndarray, sc: np.ndarray, x: np.ndarray, scene: Scene) -> tuple[dict[str, float], int]:
+    """Foot, peak and mid-height readings on one centre-line thickness profile ``hc``
+    (speed ``sc``), and the index of the first cell inside the jump (-1 when there is none)."""
+    out = dict.fromkeys(_SHOCK_NAMES, math.nan)
     ob = scene.obstacles[0]
-    xc, yc = ob.center
-    x_front = xc - ob.radius
-    hc = _centre_line(h, y, yc)
-    sc = np.hypot(_centre_line(u, y, yc), _centre_line(v, y, yc))
+    x_front = ob.center[0] - ob.radius
     upstream = np.nonzero((x < x_front) & (x >= x_front - 2.0 * ob.diameter))[0]
     if upstream.size == 0:
-        return nan
+        return out, -1
     i2 = int(upstream[np.argmax(hc[upstream])])
     h2 = float(hc[i2])
     if h2 < VACUUM_THICKNESS:
-        return nan
+        return out, -1
     i_s = i2
     while i_s > 0 and hc[i_s] >= 0.5 * h2:
         i_s -= 1
     i1 = i_s
-    drop = (x[1] - x[0]) / FOOT_SCALE if len(x) > 1 else 0.0
+    dx = x[1] - x[0] if len(x) > 1 else 0.0
+    drop = dx / FOOT_SCALE
     while i1 > 0 and hc[i1 - 1] < hc[i1] * (1.0 - drop):
         i1 -= 1
     h1 = float(hc[i1])
-    out = dict(nan, h2=h2)
+    out["h2"] = h2
     if i_s == 0 or h1 <= 0.0:
-        return out
+        return out, -1
     u1 = float(sc[i1])
-    g_n = scene.chute.g * math.cos(scene.chute.zeta)
-    fr1 = u1 / math.sqrt(g_n * h1)
+    fr1 = u1 / math.sqrt(_g_normal(scene) * h1)
     h_mid = 0.5 * (h1 + h2)
     k = i1
     while hc[k + 1] < h_mid:
         k += 1
     frac = (h_mid - hc[k]) / (hc[k + 1] - hc[k])
     x_s = float(x[k] + frac * (x[k + 1] - x[k]))
+    x_foot = float(x[i1] + 0.5 * dx)
+    ssd = (x_front - x_s) / ob.diameter
     out.update(
         h1=h1, u1=u1, Fr1=fr1, h2_theory=h1 * normal_shock_ratio(fr1),
-        ssd_over_d=(x_front - x_s) / ob.diameter, x_shock=x_s,
+        ssd_over_d=ssd, x_shock=x_s, ssd_mid_over_d=ssd,
+        ssd_foot_over_d=(x_front - x_foot) / ob.diameter, x_foot=x_foot,
     )
+    return out, i_s
+
+
+def _g_normal(scene: Scene) -> float:
+    return scene.chute.g * math.cos(scene.chute.zeta)
+
+
+def upstream_window(hc: np.ndarray, sc: np.ndarray, end: int) -> tuple[int, int] | None:
+    """(first, last) index of the upstream window on a centre-line profile: the cells around
+    the speed maximum of the wet cells before index ``end`` whose speed is within
+    ``UPSTREAM_TOLERANCE`` of it (see the module docstring); None when no cell is wet."""
+    wet = np.nonzero(hc[:end] >= VACUUM_THICKNESS)[0]
+    if wet.size == 0:
+        return None
+    peak = int(wet[np.argmax(sc[wet])])
+    floor = (1.0 - UPSTREAM_TOLERANCE) * sc[peak]
+    first = last = peak
+    while first > 0 and sc[first - 1] >= floor and hc[first - 1] >= VACUUM_THICKNESS:
+        first -= 1
+    while last + 1 < end and sc[last + 1] >= floor and hc[last + 1] >= VACUUM_THICKNESS:
+        last += 1
+    return first, last
+
+
+def _upstream(hc: np.ndarray, sc: np.ndarray, x: np.ndarray, window: tuple[int, int] | None,
+              scene: Scene) -> dict[str, float]:
+    if window is None:
+        return dict.fromkeys(_UPSTREAM_NAMES, math.nan)
+    a, b = window
+    dx = x[1] - x[0] if len(x) > 1 else 0.0
+    h1 = float(hc[a:b + 1].mean())
+    u1 = float(sc[a:b + 1].mean())
+    fr1 = u1 / math.sqrt(_g_normal(scene) * h1)
+    return {"h1_upstream": h1, "u1_upstream": u1, "Fr1_upstream": fr1,
+            "h2_theory_upstream": h1 * normal_shock_ratio(fr1),
+            "x_upstream_start": float(x[a] - 0.5 * dx), "x_upstream_end": float(x[b] + 0.5 * dx)}
+
+
+def _shock(h: np.ndarray, u: np.ndarray, v: np.ndarray, x: np.ndarray, y: np.ndarray,
+           scene: Scene, surface: np.ndarray | None) -> dict[str, float]:
+    names = _SHOCK_NAMES + _UPSTREAM_NAMES + (SURFACE_DIAGNOSTIC_NAMES if surface is not None else ())
+    if not scene.obstacles:
+        return dict.fromkeys(names, math.nan)
+    yc = scene.obstacles[0].center[1]
+    hc = _centre_line(h, y, yc)
+    sc = np.hypot(_centre_line(u, y, yc), _centre_line(v, y, yc))
+    out, i_s = _jump(hc, sc, x, scene)
+    window = upstream_window(hc, sc, i_s + 1) if i_s > 0 else None
+    out.update(_upstream(hc, sc, x, window, scene))
+    if surface is not None:
+        zc = _centre_line(surface, y, yc)
+        on_surface = _jump(zc, sc, x, scene)[0]
+        up = _upstream(zc, sc, x, window, scene)
+        out.update(h1_surface=on_surface["h1"], h2_surface=on_surface["h2"],
+                   h1_upstream_surface=up["h1_upstream"], Fr1_upstream_surface=up["Fr1_upstream"])
     return out
 
 
@@ -178,9 +287,11 @@ def _vacuum(h: np.ndarray, x: np.ndarray, y: np.ndarray, solid: np.ndarray,
 
 
 def flow_diagnostics(h: np.ndarray, u: np.ndarray, v: np.ndarray, x: np.ndarray,
-                     y: np.ndarray, solid: np.ndarray, scene: Scene) -> dict[str, float]:
-    """Shock, vacuum and front diagnostics of one snapshot (see the module docstring)."""
-    out = _shock(h, u, v, x, y, scene)
+                     y: np.ndarray, solid: np.ndarray, scene: Scene,
+                     surface: np.ndarray | None = None) -> dict[str, float]:
+    """Shock, vacuum and front diagnostics of one snapshot (see the module docstring);
+    with ``surface`` (the free-surface height, m, same grid) also ``SURFACE_DIAGNOSTIC_NAMES``."""
+    out = _shock(h, u, v, x, y, scene, surface)
     out.update(_vacuum(h, x, y, solid, scene))
     wet_cols = np.nonzero((h >= VACUUM_THICKNESS).any(axis=0))[0]
     dx = float(x[1] - x[0]) if len(x) > 1 else scene.chute.length
