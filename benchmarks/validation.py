@@ -45,7 +45,13 @@ from speed_accuracy import (  # noqa: E402  (same directory)
 )
 
 from solvers import Observation, make_solver, preset, read_run  # noqa: E402
-from solvers.diagnostics import VACUUM_THICKNESS, flow_diagnostics, normal_shock_ratio  # noqa: E402
+from solvers.diagnostics import (  # noqa: E402
+    DIAGNOSTIC_NAMES,
+    SURFACE_DIAGNOSTIC_NAMES,
+    VACUUM_THICKNESS,
+    flow_diagnostics,
+    normal_shock_ratio,
+)
 from solvers.plotting import draw_overhead  # noqa: E402
 from solvers.run import run_to_file  # noqa: E402
 
@@ -123,11 +129,7 @@ def mean_frame(run, t0: float, t1: float) -> Observation:
 def mean_field_diagnostics(run, scene) -> dict[str, float]:
     """Shock and vacuum diagnostics of the 0.9-1.0 s mean field (see ``mean_frame``)."""
     f = mean_frame(run, *STEADY)
-    out = flow_diagnostics(f.h, f.u, f.v, f.x, f.y, f.solid, scene)
-    if f.surface_height is not None:
-        surface = flow_diagnostics(f.surface_height, f.u, f.v, f.x, f.y, f.solid, scene)
-        out |= {"h1_surface": surface["h1"], "h2_surface": surface["h2"]}
-    return out
+    return flow_diagnostics(f.h, f.u, f.v, f.x, f.y, f.solid, scene, surface=f.surface_height)
 
 
 # -- timeline ------------------------------------------------------------------------------
@@ -264,6 +266,38 @@ def fig_run_out(runs, scene) -> str:
     return save(fig, "validation_run_out.png")
 
 
+def fig_readings(runs, scene) -> str:
+    """Centre-line speed and thickness of the steady mean fields with the readings marked
+    (paper Fig. 15): the upstream window, the foot and the mid-height shock position."""
+    names = [n for n in ("continuum", "dem") if n in runs]
+    fig, axes = plt.subplots(2, len(names), figsize=(5.5 * len(names), 6), sharex=True, squeeze=False)
+    ob = scene.obstacles[0]
+    for j, name in enumerate(names):
+        f = mean_frame(runs[name], *STEADY)
+        d = flow_diagnostics(f.h, f.u, f.v, f.x, f.y, f.solid, scene, surface=f.surface_height)
+        rows = np.argsort(np.abs(f.y - ob.center[1]))[:2]
+        speed = np.hypot(f.u, f.v)[rows].mean(axis=0)
+        axes[0, j].plot(f.x * 1e3, speed, color="k")
+        axes[1, j].plot(f.x * 1e3, f.h[rows].mean(axis=0) * 1e3, color="k", label="h (mass-equivalent)")
+        if f.surface_height is not None:
+            axes[1, j].plot(f.x * 1e3, f.surface_height[rows].mean(axis=0) * 1e3, color="tab:red",
+                            label="free surface")
+        for ax in axes[:, j]:
+            ax.axvspan(d["x_upstream_start"] * 1e3, d["x_upstream_end"] * 1e3, color="tab:green", alpha=0.25,
+                       label="upstream window")
+            ax.axvline(d["x_foot"] * 1e3, color="tab:orange", ls="--", label="foot")
+            ax.axvline(d["x_shock"] * 1e3, color="tab:purple", ls=":", label="mid-height")
+            ax.axvspan((ob.center[0] - ob.radius) * 1e3, (ob.center[0] + ob.radius) * 1e3, color="0.85")
+            ax.grid(alpha=0.3)
+        axes[0, j].set_title(f"granflow {name}, centre line, mean over {STEADY[0]}-{STEADY[1]} s", fontsize=9)
+        axes[0, j].set_ylabel("|u| (m/s)")
+        axes[1, j].set_ylabel("h (mm)")
+        axes[1, j].set_xlabel("x (mm)")
+        axes[1, j].legend(fontsize=7)
+        axes[0, j].set_xlim(scene.chute.x_min * 1e3, (ob.center[0] + ob.radius) * 1e3)
+    return save(fig, "validation_readings.png")
+
+
 def save(fig, name: str) -> str:
     FIGURES.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
@@ -278,66 +312,155 @@ def fmt(x: float, scale: float = 1.0, digits: int = 3) -> str:
     return "-" if x is None or not math.isfinite(x) else f"{x * scale:.{digits}g}"
 
 
-def _shock_values(d: dict[str, float]) -> dict[str, float]:
-    h1, fr1 = d["h1"], d["Fr1"]
-    theory = h1 * normal_shock_ratio(fr1) if math.isfinite(fr1) else math.nan
-    return {"h1": h1, "u1": d["u1"], "Fr1": fr1, "h2": d["h2"], "ssd_over_d": d["ssd_over_d"],
-            "h2_theory": theory, "h1_surface": d.get("h1_surface", math.nan),
-            "h2_surface": d.get("h2_surface", math.nan)}
+def _reading_values(d: dict[str, float]) -> dict[str, float]:
+    """Every shock reading of one column (NaN where the source does not hold it; a source from
+    before ``ssd_mid_over_d`` was named gives it as ``ssd_over_d``, the same reading)."""
+    out = {k: float(d.get(k, math.nan)) for k in READING_KEYS}
+    if "ssd_mid_over_d" not in d:
+        out["ssd_mid_over_d"] = out["ssd_over_d"]
+    return out
 
+
+READING_KEYS = (*(n for n in DIAGNOSTIC_NAMES if not n.startswith(("vacuum", "front"))),
+                *SURFACE_DIAGNOSTIC_NAMES)
+"""The shock readings of ``solvers.diagnostics`` (foot, mid-height, upstream average, free surface)."""
 
 REFERENCE_COLUMN = "granflow DEM particle-resolved, 1 mm (diagnostics of the mean field)"
+CONTINUUM_COLUMN = "granflow continuum (mean of the frames' diagnostics)"
+DEM_FRAMES_COLUMN = "granflow dem (mean of the frames' diagnostics)"
+DEM_MEAN_COLUMN = "granflow dem (diagnostics of the mean field)"
+
+
+def dem_frame_diagnostics(run, scene) -> dict[str, float]:
+    """Mean over the steady frames of each frame's readings, recomputed from the run file's
+    fields with its free-surface height (the DEM reads its diagnostics on the observation
+    grid, so the file's float32 fields give them to single precision)."""
+    ks = np.nonzero((run.t >= STEADY[0] - 1e-9) & (run.t <= STEADY[1] + 1e-9))[0]
+    rows = []
+    for k in ks:
+        f = run.frame(int(k))
+        rows.append(flow_diagnostics(*(a.astype(float) for a in (f.h, f.u, f.v)), f.x, f.y, f.solid, scene,
+                                     surface=f.surface_height.astype(float)))
+    return {key: float(np.nanmean([r[key] for r in rows])) if any(math.isfinite(r[key]) for r in rows)
+            else math.nan for key in rows[0]}
 
 
 def granflow_columns(runs, scene, reference: dict | None = None) -> dict[str, dict[str, float]]:
-    """Column label -> steady shock values of each granflow run (and of the particle-resolved
+    """Column label -> steady shock readings of each granflow run (and of the particle-resolved
     reference, a study result from ``speed_accuracy.reference_from_summary``)."""
     cols = {}
-    for name in ("continuum", "dem"):
-        if name not in runs:
-            continue
-        r = runs[name]
-        frames = {k: steady(r, k) for k in ("h1", "u1", "Fr1", "h2", "ssd_over_d", "h1_surface",
-                                             "h2_surface") if k in r.diagnostics}
-        cols[f"granflow {name} (mean of the frames' diagnostics)"] = _shock_values(frames)
-        if name == "dem":
-            cols["granflow dem (diagnostics of the mean field)"] = _shock_values(
-                mean_field_diagnostics(r, scene))
+    if "continuum" in runs:
+        r = runs["continuum"]
+        cols[CONTINUUM_COLUMN] = _reading_values({k: steady(r, k) for k in READING_KEYS if k in r.diagnostics})
+    if "dem" in runs:
+        cols[DEM_FRAMES_COLUMN] = _reading_values(dem_frame_diagnostics(runs["dem"], scene))
+        cols[DEM_MEAN_COLUMN] = _reading_values(mean_field_diagnostics(runs["dem"], scene))
     if reference is not None:
         label = REFERENCE_COLUMN if reference["steady_from"] == "mean field" else \
             REFERENCE_COLUMN.replace("diagnostics of the mean field", "mean of the frames' diagnostics")
-        cols[label] = _shock_values({k: reference["mean_field"].get(k, math.nan) for k in (
-            "h1", "u1", "Fr1", "h2", "ssd_over_d", "h1_surface", "h2_surface")})
+        cols[label] = _reading_values(reference["mean_field"])
     return cols
 
 
-def table_ii(runs, scene, reference: dict | None) -> list[str]:
+def _is_dem(label: str) -> bool:
+    return "dem" in label.lower()
+
+
+LIKE_FOR_LIKE = (
+    ("h1 (mm)", "h1_mm", 1e3, "h1_upstream", "h1_upstream_surface",
+     "upstream average over the window (free surface for the DEM)"),
+    ("u1 (m/s)", "u1_m_per_s", 1.0, "u1_upstream", "u1_upstream",
+     "upstream average over the window (the paper: 'an averaged value according to the velocity profile')"),
+    ("Fr1", "Fr1", 1.0, "Fr1_upstream", "Fr1_upstream_surface", "u1 / sqrt(g h1 cos zeta) of the two rows above"),
+    ("h2 (mm)", "h2_mm", 1e3, "h2", "h2_surface", "peak within 2 D in front of the face (free surface for the DEM)"),
+    ("h2 by Eq. 19 (mm)", None, 1e3, "h2_theory_upstream", None, "Eq. 19 from the h1 and Fr1 rows"),
+    ("SSD / D, mid-height", "ssd_over_diameter", 1.0, "ssd_mid_over_d", "ssd_mid_over_d",
+     "x_face - (where h crosses (h1 + h2) / 2), over D; on the mass-equivalent h for the DEM"),
+    ("SSD / D, foot", "ssd_over_diameter", 1.0, "ssd_foot_over_d", "ssd_foot_over_d",
+     "x_face - (the foot of the jump), over D; on the mass-equivalent h for the DEM"),
+)
+"""Table II like for like: label, paper key, scale, the continuum's reading, the DEM's reading
+(None: computed from the other rows), the rule."""
+EXPERIMENT_TARGETS = (("h1 (mm)", 11.9e-3), ("u1 (m/s)", 1.53), ("Fr1", 5.11), ("h2 (mm)", 72e-3),
+                      ("SSD / D, mid-height", 0.21), ("SSD / D, foot", 0.21))
+
+
+def like_for_like(label: str, vals: dict[str, float]) -> dict[str, float]:
+    """Row label -> the column's reading of that row, as the paper reads it."""
+    out = {}
+    for row, _, _, key_c, key_d, _ in LIKE_FOR_LIKE:
+        out[row] = vals[key_d if _is_dem(label) and key_d else key_c]
+    if _is_dem(label):
+        h1, fr1 = out["h1 (mm)"], out["Fr1"]
+        out["h2 by Eq. 19 (mm)"] = h1 * normal_shock_ratio(fr1) if math.isfinite(fr1) else math.nan
+    return out
+
+
+def paper_value(paper_key: str | None, column: str) -> float | None:
+    """The paper's Table II value of a row (``None``: its Eq. 19 column) for one column."""
     t2 = PAPER["table_II"]
+    if paper_key is None:
+        theory = {"dem": "theory_from_dem", "continuum": "theory_from_continuum"}.get(column)
+        return None if theory is None else t2["h2_mm"][t2["columns"].index(theory)]
+    return t2[paper_key][t2["columns"].index(column)]
+
+
+def table_ii(runs, scene, reference: dict | None) -> list[str]:
     mine = granflow_columns(runs, scene, reference)
-    head, values = [], []
-    for label, vals in mine.items():
-        head += [label, "theory (Eq. 19) from it"]
-        values += [vals, {**vals, "h2": vals["h2_theory"], "ssd_over_d": math.nan,
-                          "h1_surface": math.nan, "h2_surface": math.nan}]
-    head += [f"paper {c.replace('_', ' ')}" for c in t2["columns"]]
-    lines = ["| quantity | " + " | ".join(head) + " |", "|---|" + "---:|" * len(head)]
-    for label, key, paper_key, scale in (("h1 (mm)", "h1", "h1_mm", 1e3), ("u1 (m/s)", "u1", "u1_m_per_s", 1.0),
-                                         ("Fr1", "Fr1", "Fr1", 1.0), ("h2 (mm)", "h2", "h2_mm", 1e3),
-                                         ("SSD / D", "ssd_over_d", "ssd_over_diameter", 1.0)):
-        cells = [fmt(v[key], scale) for v in values] + [fmt(v) if v is not None else "-" for v in t2[paper_key]]
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    for label, key in (("h1, DEM free surface (mm)", "h1_surface"),
-                       ("h2, DEM free surface (mm)", "h2_surface")):
-        cells = [fmt(v[key], 1e3) for v in values] + ["-"] * len(t2["columns"])
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    lines += ["", "A theory column is the normal-shock relation h2 = h1 (sqrt(1 + 8 Fr1^2) - 1) / 2 "
-              "(Eq. 19) applied to the h1 and Fr1 of the column before it (which it repeats, as the "
-              "paper's Table II does). Steady values: the mean over the frames of 0.9-1.0 s of each "
-              "frame's diagnostics, and for the DEM also the diagnostics of the time-averaged field. "
-              "h is mass per area over rho_s (the paper's Eq. 15 convention) for both solvers; the "
-              "DEM's free-surface rows read the same rules on its free-surface height (twice the "
-              "mean height of the particle centres), the depth a profilometer reads."]
+    lfl = {label: like_for_like(label, vals) for label, vals in mine.items()}
+    paper_cols = ("experiment", "dem", "continuum")
+    head = [f"paper {c}" for c in paper_cols] + list(mine)
+    lines = ["### As the paper reads it", "",
+             "| quantity | reading rule (granflow) | " + " | ".join(head) + " |",
+             "|---|---|" + "---:|" * len(head)]
+    for row, paper_key, scale, _, _, rule in LIKE_FOR_LIKE:
+        cells = [fmt(paper_value(paper_key, c)) for c in paper_cols]
+        cells += [fmt(lfl[label][row], scale) for label in mine]
+        lines.append(f"| {row} | {rule} | " + " | ".join(cells) + " |")
+    lines += ["", "The paper's SSD row gives one number per column without saying how the shock "
+              "position was read; it is repeated on both SSD rows. Its 'h2 by Eq. 19' are its "
+              "Theory-1 (from the DEM) and Theory-2 (from the continuum) columns.", "",
+              "### Every reading", "", "| diagnostic | " + " | ".join(mine) + " |",
+              "|---|" + "---:|" * len(mine)]
+    for key in READING_KEYS:
+        scale = 1.0 if key.startswith(("u1", "Fr1", "ssd")) else 1e3
+        unit = "" if key.startswith(("Fr1", "ssd")) else (" (m/s)" if key.startswith("u1") else " (mm)")
+        lines.append(f"| `{key}`{unit} | " + " | ".join(fmt(v[key], scale) for v in mine.values()) + " |")
+    lines += ["", *READING_NOTES]
     return lines
+
+
+READING_NOTES = [
+    "How each reading is made (`solvers/diagnostics.py`, all on the centre line y = 100 mm of the "
+    "primary cylinder): `h1`, `u1`, `Fr1` at the **foot** of the jump (the first cell upstream of "
+    "the half-height point where the thickness stops rising faster than 1 % per mm); `x_foot` the "
+    "foot cell's downstream edge; `x_shock` where h crosses (h1 + h2) / 2; `ssd_over_d` = "
+    "`ssd_mid_over_d` = (x_face - x_shock) / D, the **mid-height** reading; `ssd_foot_over_d` = "
+    "(x_face - x_foot) / D, the **foot** reading; `h2` the peak within 2 D in front of the face; "
+    "`*_upstream` the **upstream average**: the means of h and |u| over the band of cells around "
+    "the centre-line speed maximum between the inlet and the jump whose speed is within 2 % of it "
+    "(`x_upstream_start` to `x_upstream_end`), upstream of the region the obstacle slows; "
+    "`*_surface` the same rules on the DEM's free-surface height (twice the mean height of the "
+    "particle centres) with the window found from the speed; the names without `_surface` are "
+    "read on the mass-equivalent h (mass per area over rho_s). For the continuum h is both.",
+    "",
+    "The paper says how it read u1 ('the upstream velocity u1 has used an averaged value according "
+    "to the velocity profile given in Fig. 15'), that h1 is the thickness upstream of the shock "
+    "(read from the side-view thickness profiles, Fig. 14; 'around x = 270 mm', Sec. V A), h2 the "
+    "shock height at the front of the cylinder, and does not say how the shock position of its "
+    "SSD was read. The experiment's thicknesses are free-surface heights from side views, so the "
+    "like-for-like DEM readings are the free-surface ones.",
+    "",
+    "Columns: the continuum's are the mean over the frames of 0.9-1.0 s of the diagnostics the "
+    "solver read on its compute grid; the DEM's 'mean of the frames' are recomputed from the run "
+    "file's fields (float32) for the free-surface readings, 'mean field' are the readings of the "
+    "0.9-1.0 s time-averaged field (the paper averaged ten DEM solutions). The particle-resolved "
+    "column comes from `docs/dem-reference-summary.json`, which stores the mean field's foot, "
+    "mid-height and free-surface-foot readings only (h1, u1, Fr1, h2, h2_theory, ssd_over_d, "
+    "x_shock, h1_surface, h2_surface), not the fields: its upstream averages and foot standoff "
+    "cannot be read from it ('-') until the reference is re-run (`benchmarks/dem_reference.py` "
+    "now stores them in its summary through `mean_field_diagnostics`).",
+]
 
 
 def load_reference(path: Path) -> tuple[dict | None, str]:
@@ -363,7 +486,8 @@ def write_report(runs, timings, reference: dict | None = None,
     figs = {}
     if "continuum" in runs or "dem" in runs:
         figs = {"v_pa": fig_v_pa(runs, reference), "overhead": fig_overhead(runs, scene),
-                "centre": fig_centre_line(runs, scene), "run_out": fig_run_out(runs, scene)}
+                "centre": fig_centre_line(runs, scene), "run_out": fig_run_out(runs, scene),
+                "readings": fig_readings(runs, scene)}
     if "mu-ib" in runs or "tan-21.5" in runs:
         figs["mu_ib"] = fig_mu_ib(runs)
     paper_t = PAPER["timeline_s"]
@@ -386,6 +510,9 @@ def write_report(runs, timings, reference: dict | None = None,
                      f"{t['cpu_s']:.0f} | {t['load_average_after'][0]:.1f} | {'; '.join(map(str, red))} |")
     lines += ["", "## Table II: the shock at t = 1.0 s", "", *table_ii(runs, scene, reference), ""]
     lines += [reference_note(reference, where), ""]
+    if "readings" in figs:
+        lines += ["Where each reading is taken, on the centre-line profiles of the steady mean fields "
+                  "(the paper's Figs. 14 and 15):", "", f"![readings](figures/{figs['readings']})", ""]
     lines += ["## Timeline", "", "| event | granflow continuum | granflow DEM | paper |", "|---|---:|---:|---|"]
     arrival = {n: front_arrival(runs[n], scene) for n in ("continuum", "dem") if n in runs}
     deposit = {n: deposit_time(runs[n], scene) for n in ("continuum", "dem") if n in runs}
@@ -426,36 +553,52 @@ def write_report(runs, timings, reference: dict | None = None,
     print(f"wrote {DOC.relative_to(ROOT)}")
 
 
-def surface_findings(runs, scene, reference: dict | None) -> list[str]:
-    """The DEM's free-surface h1 and h2 against the experiment and the paper's DEM column."""
-    t2, cols = PAPER["table_II"], PAPER["table_II"]["columns"]
+TARGETS = ((CONTINUUM_COLUMN, 0.10, ("u1 (m/s)", "h2 (mm)")),
+           (DEM_MEAN_COLUMN, 0.25, ("h1 (mm)", "u1 (m/s)", "h2 (mm)", "SSD / D, mid-height", "SSD / D, foot")),
+           (REFERENCE_COLUMN, 0.15, ("h1 (mm)", "u1 (m/s)", "h2 (mm)", "SSD / D, mid-height", "SSD / D, foot")))
+"""Issue 23's targets against the experiment: column, tolerance, the rows it applies to."""
+
+
+def experiment_findings(runs, scene, reference: dict | None) -> list[str]:
+    """Each granflow column against the experiment, read like for like, and issue 23's targets."""
     out = []
+    tolerance = {label: (tol, rows) for label, tol, rows in TARGETS}
     for label, vals in granflow_columns(runs, scene, reference).items():
-        if "dem" not in label.lower() or not math.isfinite(vals["h2_surface"]):
-            continue
-        parts = []
-        for name, key, paper_key in (("h1", "h1_surface", "h1_mm"), ("h2", "h2_surface", "h2_mm")):
-            mm = vals[key] * 1e3
-            exp, dem = (t2[paper_key][cols.index(c)] for c in ("experiment", "dem"))
-            parts.append(f"{name} = {fmt(mm)} mm against the experiment's {exp:g} mm "
-                         f"({100 * (mm / exp - 1):+.0f} %) and the paper's DEM {dem:g} mm "
-                         f"({100 * (mm / dem - 1):+.0f} %)")
-        out.append(f"- {label}, free surface: " + "; ".join(parts) + ".")
+        lfl = like_for_like(label, vals)
+        parts, missed, unread = [], [], []
+        tol, rows = tolerance.get(label, (None, ()))
+        for row, target in EXPERIMENT_TARGETS:
+            v = lfl[row]
+            if not math.isfinite(v):
+                parts.append(f"{row} not readable")
+                unread += [row] if row in rows else []
+                continue
+            err = v / target - 1.0
+            parts.append(f"{row} {fmt(v, 1e3 if '(mm)' in row else 1.0)} ({100 * err:+.0f} %)")
+            if row in rows and abs(err) > tol:
+                missed.append(row)
+        verdict = "" if tol is None else (
+            f" Target (within {100 * tol:.0f} % on {', '.join(rows)}): "
+            + (f"missed on {', '.join(missed)}" if missed else "met")
+            + (f", not checkable on {', '.join(unread)}" if unread else "")
+            + (" where readable." if unread and not missed else "."))
+        out.append(f"- {label} against the experiment: " + "; ".join(parts) + "." + verdict)
     return out
 
 
 def findings(runs, scene, arrival, deposit, reference: dict | None = None) -> list[str]:
     """The measured differences, one line per comparison."""
     t2, cols = PAPER["table_II"], PAPER["table_II"]["columns"]
-    keys = (("h1", "h1_mm", 1e-3), ("u1", "u1_m_per_s", 1.0), ("Fr1", "Fr1", 1.0), ("h2", "h2_mm", 1e-3),
-            ("ssd_over_d", "ssd_over_diameter", 1.0))
-    out = []
+    keys = (("h1 (mm)", "h1_mm", 1e-3), ("u1 (m/s)", "u1_m_per_s", 1.0), ("Fr1", "Fr1", 1.0),
+            ("h2 (mm)", "h2_mm", 1e-3), ("SSD / D, mid-height", "ssd_over_diameter", 1.0),
+            ("SSD / D, foot", "ssd_over_diameter", 1.0))
+    out = experiment_findings(runs, scene, reference)
     for label, vals in granflow_columns(runs, scene, reference).items():
-        col = cols.index("continuum" if "continuum" in label else "dem")
-        parts = [f"{k} {100 * (vals[k] / (t2[pk][col] * sc) - 1):+.0f} %" for k, pk, sc in keys
-                 if math.isfinite(vals[k])]
-        on = "" if col == cols.index("continuum") else " (on the mass-equivalent h)"
-        out.append(f"- {label} against the paper's {cols[col]} column{on}: " + ", ".join(parts) + ".")
+        col = cols.index("dem" if _is_dem(label) else "continuum")
+        lfl = like_for_like(label, vals)
+        parts = [f"{row} {100 * (lfl[row] / (t2[pk][col] * sc) - 1):+.0f} %" for row, pk, sc in keys
+                 if math.isfinite(lfl[row])]
+        out.append(f"- {label} against the paper's {cols[col]} column, like for like: " + ", ".join(parts) + ".")
     if "dem" in runs:
         dem = runs["dem"]
         steady = (dem.t >= STEADY[0] - 1e-9) & (dem.t <= STEADY[1] + 1e-9)
@@ -485,7 +628,6 @@ def findings(runs, scene, arrival, deposit, reference: dict | None = None) -> li
                    f"paper's DEM u1 = {u1_paper} m/s is at least {depth * 1e3:.1f} mm deep in "
                    f"mass-equivalent depth, so the paper's DEM h1 of {h1_paper} mm is not a "
                    "mass-carrying depth of either kind; granflow is not tuned toward it.)")
-        out += surface_findings(runs, scene, reference)
     timeline = PAPER["timeline_s"]
     for name in arrival:
         paper_dep = timeline["upstream_deposit_at_cylinder_front"][
