@@ -171,7 +171,7 @@ def test_continuum_run_upstream_average_is_the_obstacle_free_stream():
     xs = solver.grid.x[(solver.grid.x > x0) & (solver.grid.x < x1)]
     exact = steady_1d_velocity(xs, scene, 18.0)
     q0 = scene.inlet.h0 * scene.inlet.u0
-    assert d["u1_upstream"] == pytest.approx(exact.mean(), rel=3e-3)
-    assert d["h1_upstream"] == pytest.approx(np.mean(q0 / exact), rel=3e-3)
+    assert d["u1_upstream"] == pytest.approx(exact.mean(), rel=1e-3)
+    assert d["h1_upstream"] == pytest.approx(np.mean(q0 / exact), rel=1e-3)
     assert d["u1_upstream"] == pytest.approx(d["u1"], rel=0.02)
     assert d["ssd_foot_over_d"] > d["ssd_mid_over_d"] == d["ssd_over_d"] > 0.0
