@@ -477,35 +477,44 @@ def table_ii(runs, scene, reference: dict | None) -> list[str]:
 
 
 READING_NOTES = [
-    "How each reading is made (`solvers/diagnostics.py`, all on the centre line y = 100 mm of the "
-    "primary cylinder): `h1`, `u1`, `Fr1` at the **foot** of the jump (the first cell upstream of "
-    "the half-height point where the thickness stops rising faster than 1 % per mm); `x_foot` the "
-    "foot cell's downstream edge; `x_shock` where h crosses (h1 + h2) / 2; `ssd_over_d` = "
-    "`ssd_mid_over_d` = (x_face - x_shock) / D, the **mid-height** reading; `ssd_foot_over_d` = "
-    "(x_face - x_foot) / D, the **foot** reading; `h2` the peak within 2 D in front of the face; "
-    "`*_upstream` the **upstream average**: the means of h and |u| over the band of cells around "
-    "the centre-line speed maximum between the inlet and the jump whose speed is within 2 % of it "
-    "(`x_upstream_start` to `x_upstream_end`), upstream of the region the obstacle slows; "
-    "`*_surface` the same rules on the DEM's free-surface height (twice the mean height of the "
-    "particle centres) with the window found from the speed; the names without `_surface` are "
-    "read on the mass-equivalent h (mass per area over rho_s). For the continuum h is both.",
+    "How each reading is made (`solvers/diagnostics.py`; all on the centre line y = 100 mm of the "
+    "primary cylinder, face x_face = 286 mm, D = 28 mm):",
     "",
-    "The paper says how it read u1 ('the upstream velocity u1 has used an averaged value according "
-    "to the velocity profile given in Fig. 15'), that h1 is the thickness upstream of the shock "
-    "(read from the side-view thickness profiles, Fig. 14; 'around x = 270 mm', Sec. V A), h2 the "
-    "shock height at the front of the cylinder, and does not say how the shock position of its "
-    "SSD was read. The experiment's thicknesses are free-surface heights from side views, so the "
-    "like-for-like DEM readings are the free-surface ones.",
+    "| name | unit | rule | the paper's reading |",
+    "|---|---|---|---|",
+    "| `h1`, `u1`, `Fr1` | m, m/s, - | at the **foot** of the jump: the first cell upstream of the half-height "
+    "point where the thickness stops rising faster than 1 % per mm; Fr1 = u1 / sqrt(g h1 cos zeta) | not the "
+    "paper's (a single cell, inside the DEM's upstream influence) |",
+    "| `h1_upstream`, `u1_upstream`, `Fr1_upstream` | m, m/s, - | the **upstream average**: means of h and \\|u\\| "
+    "over the band of cells around the centre-line speed maximum between the inlet and the jump whose speed is "
+    "within 2 % of it (`UPSTREAM_TOLERANCE`); Fr1 from the two means | u1: 'an averaged value according to the "
+    "velocity profile given in Fig. 15' (Sec. IV C); h1: the thickness 'upstream of the shock' from the "
+    "profiles of Fig. 14, 'around x = 270 mm' (Sec. V A) |",
+    "| `x_upstream_start`, `x_upstream_end` | m | the band's edges, found from each profile | - |",
+    "| `h2` | m | the peak thickness within 2 D in front of the face | the shock height at the cylinder's front "
+    "(Fig. 14) |",
+    "| `h2_theory`, `h2_theory_upstream` | m | Eq. 19 from the foot's and from the upstream average's h1 and Fr1 "
+    "| Theory-1 and Theory-2 columns (Eq. 19 from its h1 and Fr1) |",
+    "| `x_shock`, `ssd_over_d` = `ssd_mid_over_d` | m, - | the **mid-height** reading: where h crosses "
+    "(h1 + h2) / 2, SSD = (x_face - x_shock) / D | not stated |",
+    "| `x_foot`, `ssd_foot_over_d` | m, - | the **foot** reading: the foot cell's downstream edge, "
+    "(x_face - x_foot) / D | not stated |",
+    "| `h1_surface`, `h2_surface`, `h1_upstream_surface`, `Fr1_upstream_surface` | m, m, m, - | DEM only: the "
+    "same rules on the free-surface height (twice the mean height of the particle centres; the upstream window "
+    "is the speed's, the same as `h1_upstream`'s); the names without `_surface` are read on the "
+    "mass-equivalent h (mass per area over rho_s). For the continuum h is both | the experiment's thicknesses "
+    "are free-surface heights from side views (Fig. 4) |",
     "",
     "Columns: the continuum's are the mean over the frames of 0.9-1.0 s of the diagnostics the "
     "solver read on its compute grid; the DEM's 'mean of the frames' are recomputed from the run "
-    "file's fields (float32) for the free-surface readings, 'mean field' are the readings of the "
-    "0.9-1.0 s time-averaged field (the paper averaged ten DEM solutions). The particle-resolved "
-    "column comes from `docs/dem-reference-summary.json`, which stores the mean field's foot, "
-    "mid-height and free-surface-foot readings only (h1, u1, Fr1, h2, h2_theory, ssd_over_d, "
-    "x_shock, h1_surface, h2_surface), not the fields: its upstream averages and foot standoff "
-    "cannot be read from it ('-') until the reference is re-run (`benchmarks/dem_reference.py` "
-    "now stores them in its summary through `mean_field_diagnostics`).",
+    "file's float32 fields with its free surface (they equal the solver's own stored diagnostics "
+    "to 1e-8 relative where it has them), 'mean field' are the readings of the 0.9-1.0 s time-averaged "
+    "field (the paper averaged ten DEM solutions). The particle-resolved column comes from "
+    "`docs/dem-reference-summary.json`, which stores the mean field's foot, mid-height and "
+    "free-surface-foot readings only (h1, u1, Fr1, h2, h2_theory, ssd_over_d, x_shock, h1_surface, "
+    "h2_surface), not the fields: its upstream averages and foot standoff cannot be read from it ('-') "
+    "until the reference is re-run (`benchmarks/dem_reference.py` stores them in its summary through "
+    "`mean_field_diagnostics`).",
 ]
 
 
@@ -712,6 +721,12 @@ def against_experiment(runs, scene, reference: dict | None) -> list[str]:
         d = columns[DEM_MEAN_COLUMN]
         phi_window = d["h1_upstream"] / d["h1_upstream_surface"]
         depth = float(runs["dem"].describe.get("inlet_stream_depth_m", math.nan))
+        dem = runs["dem"]
+        in_window = (dem.t >= STEADY[0] - 1e-9) & (dem.t <= STEADY[1] + 1e-9)
+
+        def spread(key: str) -> float:
+            return float(np.nanstd(dem.diagnostics[key][in_window])) if key in dem.diagnostics else math.nan
+
         onset = influence_onset(runs, scene)
         face = scene.obstacles[0].center[0] - scene.obstacles[0].radius
         onset_text = ""
@@ -738,7 +753,9 @@ def against_experiment(runs, scene, reference: dict | None) -> list[str]:
             f"({100 * (d['h1_upstream_surface'] * 1e3 / exp['h1_mm'] - 1):+.0f} %), "
             f"SSD/D mid-height {d['ssd_mid_over_d']:.2f} and foot {d['ssd_foot_over_d']:.2f} against 0.21.** "
             f"The foot reading (u1 {d['u1']:.2f} m/s at x = {d['x_foot'] * 1e3:.0f} mm) lies in the region the "
-            "cylinder slows; the upstream average reads the stream ahead of it." + onset_text
+            "cylinder slows; the upstream average reads the stream ahead of it, and is steadier: from frame "
+            f"to frame over {STEADY[0]}-{STEADY[1]} s u1_upstream scatters by {spread('u1_upstream'):.3f} m/s "
+            f"(standard deviation), the foot's u1 by {spread('u1'):.3f} m/s." + onset_text
             + f" Over the window the layer's solid fraction is h1_upstream / h1_upstream_surface = "
             f"{phi_window:.2f}: the stream is still the loose one released at the inlet"
             + (f" ({depth * 1e3:.1f} mm deep)" if math.isfinite(depth) else "")
