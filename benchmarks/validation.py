@@ -489,7 +489,7 @@ READING_NOTES = [
     "over the band of cells around the centre-line speed maximum between the inlet and the jump whose speed is "
     "within 2 % of it (`UPSTREAM_TOLERANCE`); Fr1 from the two means | u1: 'an averaged value according to the "
     "velocity profile given in Fig. 15' (Sec. IV C); h1: the thickness 'upstream of the shock' from the "
-    "profiles of Fig. 14, 'around x = 270 mm' (Sec. V A) |",
+    "profiles of Fig. 14, 'the flow thickness upstream of the shock, say, around x = 270 mm' (Sec. V B) |",
     "| `x_upstream_start`, `x_upstream_end` | m | the band's edges, found from each profile | - |",
     "| `h2` | m | the peak thickness within 2 D in front of the face | the shock height at the cylinder's front "
     "(Fig. 14) |",
@@ -658,7 +658,8 @@ def centre_line_mean(run, scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 PAPER_UPSTREAM_X = 0.270
-"""Where the paper reads the flow 'upstream of the shock' (Sec. V A: 'around x = 270 mm'), m."""
+"""Where the paper reads the flow upstream of the shock, m (Sec. V B: 'the flow thickness upstream
+of the shock, say, around x = 270 mm')."""
 
 
 def influence_onset(runs, scene) -> tuple[float, float, float] | None:

@@ -20,7 +20,6 @@ Shock diagnostics are read on the centre line y = y_c of the *primary* obstacle
 * the shock position x_s: where the thickness crosses (h1 + h2) / 2 between the foot
   and the peak (linear interpolation); ``ssd_over_d = (x_f - x_s) / D``.
 * ``h2_theory`` (m): the normal-shock prediction of Eq. (19) from h1 and Fr1.
-
 * ``ssd_over_d`` is therefore the **mid-height** reading; ``ssd_mid_over_d`` is the
   same number under an explicit name. The **foot** reading is ``x_foot`` (m), the
   downstream edge of the foot cell (where the rise begins), and
@@ -30,7 +29,7 @@ Shock diagnostics are read on the centre line y = y_c of the *primary* obstacle
 The upstream average (``*_upstream``): the paper reads its upstream state from profiles,
 not from one cell ("the upstream velocity u1 has used an averaged value according to the
 velocity profile given in Fig. 15", Sec. IV C; h1 from the thickness profiles of Fig. 14,
-"the flow thickness upstream of the shock ... around x = 270 mm", Sec. V A). On a diffuse
+"the flow thickness upstream of the shock, say, around x = 270 mm", Sec. V B). On a diffuse
 jump (the DEM's, with the "upstream influence" region of its Figs. 11-13, where "the
 velocity of the flow becomes substantially lower than the rest of the upstream flow") the
 foot lies inside that region, where the flow is already slowed and thickened. So:
