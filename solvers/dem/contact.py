@@ -37,6 +37,7 @@ __all__ = [
     "damping_coefficient",
     "effective_moduli",
     "rayleigh_time",
+    "rolling_torque",
 ]
 
 
@@ -151,3 +152,23 @@ def contact_force(nx, ny, nz, delta, vx, vy, vz, r_star, m_star, e_star, g_star,
     xi[row, col + 1] = x1
     xi[row, col + 2] = x2
     return f_n, fx, fy, fz
+
+
+@njit(cache=True, inline="always")
+def rolling_torque(i, omg, nx, ny, nz, f_n, arm, mu_r, inv_inertia, dt):
+    """Constant rolling-friction torque on particle i at one contact (Eq. B8, capped at
+    the torque that stops the rolling within one step)."""
+    if mu_r <= 0.0:
+        return 0.0, 0.0, 0.0
+    wn = omg[i, 0] * nx + omg[i, 1] * ny + omg[i, 2] * nz
+    px = omg[i, 0] - wn * nx
+    py = omg[i, 1] - wn * ny
+    pz = omg[i, 2] - wn * nz
+    wp2 = px * px + py * py + pz * pz
+    if wp2 <= 0.0:
+        return 0.0, 0.0, 0.0
+    wp = math.sqrt(wp2)
+    stop = inv_inertia[i] * dt  # change of angular velocity per unit torque in one step
+    torque = mu_r * f_n * arm
+    s = -1.0 / stop if torque * stop > wp else -torque / wp
+    return s * px, s * py, s * pz

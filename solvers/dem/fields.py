@@ -28,6 +28,7 @@ events         ()        -            bookkeeping events of the step (scratch)
 wxi            (W, 3)    m            tangential displacement of each wall contact
 wfn            (W,)      N            normal force magnitude of each wall contact
 wft            (W, 3)    N            tangential force of each wall contact
+wkey           (W,)      -            the prism feature a prism contact slot holds (+1; 0 free)
 =============  ========  ===========  ========================================================
 
 The half Verlet list holds every pair (a, b), a < b, closer than r_a + r_b + skin at its
@@ -90,6 +91,7 @@ PARTICLE_FIELDS: tuple[tuple[str, tuple, type], ...] = (
     ("wxi", ("W", 3), np.float64),
     ("wfn", ("W",), np.float64),
     ("wft", ("W", 3), np.float64),
+    ("wkey", ("W",), np.int64),
 )
 """(name, trailing shape with ``"W"`` for the wall count, dtype) of every particle array."""
 

@@ -35,9 +35,12 @@ import numpy as np
 from numba import literal_unroll, njit, prange
 
 from .contact import contact_force
+from .contact import rolling_torque as _rolling
 from .fields import FN, PAIR_COLUMNS, SHARE_COLUMNS, XI
 from .mirror import fill_images, select_images
 from .neighbours import build_cells, build_list
+from .prism_walls import prism_forces
+from .walls import wall_response
 
 SAFE_FASTMATH = {"contract", "arcp", "nsz"}
 """LLVM fast-math flags of the force passes: fused multiply-adds, reciprocals for divisions
@@ -135,26 +138,6 @@ def kick_drift(n, dt, p, period, frame):
             ez = pos[i, 2] - ref[i, 2] - sz
             moved = max(moved, ex * ex + ey * ey + ez * ez)
     return moved
-
-
-@njit(cache=True, inline="always")
-def _rolling(i, omg, nx, ny, nz, f_n, arm, mu_r, inv_inertia, dt):
-    """Constant rolling-friction torque on particle i at one contact (Eq. B8, capped at
-    the torque that stops the rolling within one step)."""
-    if mu_r <= 0.0:
-        return 0.0, 0.0, 0.0
-    wn = omg[i, 0] * nx + omg[i, 1] * ny + omg[i, 2] * nz
-    px = omg[i, 0] - wn * nx
-    py = omg[i, 1] - wn * ny
-    pz = omg[i, 2] - wn * nz
-    wp2 = px * px + py * py + pz * pz
-    if wp2 <= 0.0:
-        return 0.0, 0.0, 0.0
-    wp = math.sqrt(wp2)
-    stop = inv_inertia[i] * dt  # change of angular velocity per unit torque in one step
-    torque = mu_r * f_n * arm
-    s = -1.0 / stop if torque * stop > wp else -torque / wp
-    return s * px, s * py, s * pz
 
 
 @njit(cache=True, inline="always")
@@ -329,22 +312,9 @@ def _wall(i, w, pos, vel, omg, rad, mass, inv_inertia, wxi, wfn, wft, planes, cy
                 wft[i, w, c] = 0.0
             wfn[i, w] = 0.0
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    arm = r_i - delta
-    wx, wy, wz = arm * omg[i, 0], arm * omg[i, 1], arm * omg[i, 2]
-    vx = vel[i, 0] + (wy * nz - wz * ny)
-    vy = vel[i, 1] + (wz * nx - wx * nz)
-    vz = vel[i, 2] + (wx * ny - wy * nx)
-    f_n, ftx, fty, ftz = contact_force(
-        nx, ny, nz, delta, vx, vy, vz, r_star, mass[i], params[E_STAR], params[G_STAR],
-        params[C_DAMP], mu[w], wxi[i], w, 0, dt)
-    wfn[i, w] = f_n
-    wft[i, w, 0] = ftx
-    wft[i, w, 1] = fty
-    wft[i, w, 2] = ftz
-    rx, ry, rz = _rolling(i, omg, nx, ny, nz, f_n, arm, mu_r[w], inv_inertia, dt)
-    return (delta / r_i, ftx - f_n * nx, fty - f_n * ny, ftz - f_n * nz,
-            arm * (ny * ftz - nz * fty) + rx, arm * (nz * ftx - nx * ftz) + ry,
-            arm * (nx * fty - ny * ftx) + rz)
+    return wall_response(i, w, nx, ny, nz, delta, r_star, mu[w], mu_r[w], vel, omg, rad,
+                         mass, inv_inertia, wxi, wfn, wft, params[E_STAR], params[G_STAR],
+                         params[C_DAMP], dt)
 
 
 @njit(cache=True, parallel=True, fastmath=SAFE_FASTMATH)
@@ -355,10 +325,16 @@ def particle_forces(n, dt, kick_dt, p, lst, walls, params):
     any particle."""
     pos, vel, omg, rad, mass, inv_inertia = p.pos, p.vel, p.omg, p.rad, p.mass, p.inv_inertia
     driven, worst_of, frc, trq, inv_mass = p.driven, p.worst, p.frc, p.trq, p.inv_mass
-    wxi, wfn, wft = p.wxi, p.wfn, p.wft  # unpacked: see pair_forces
+    wxi, wfn, wft, wkey = p.wxi, p.wfn, p.wft, p.wkey  # unpacked: see pair_forces
     rev_first, share = lst.rev_first, lst.share
     planes, cylinders, mu, mu_r = walls.planes, walls.cylinders, walls.mu, walls.mu_r
+    pv, pnxt, pprv, pface, pconvex = (walls.prisms.vert, walls.prisms.nxt, walls.prisms.prv,
+                                      walls.prisms.face, walls.prisms.convex)
+    pprism, pmu, pmu_r, pgrid = (walls.prisms.prism, walls.prisms.mu, walls.prisms.mu_r,
+                                 walls.prisms.grid)
+    pstart, pitems, slots = walls.prisms.start, walls.prisms.items, walls.prisms.slots
     n_walls = mu.shape[0]
+    e_star, g_star, c_damp = params[E_STAR], params[G_STAR], params[C_DAMP]
     worst_all = 0.0
     for j in prange(n):
         i = np.uint64(j)  # unsigned indices: no negative-index wraparound in the hot loop
@@ -382,6 +358,18 @@ def particle_forces(n, dt, kick_dt, p, lst, walls, params):
                 ratio, wfx, wfy, wfz, wtx, wty, wtz = _wall(
                     i, w, pos, vel, omg, rad, mass, inv_inertia, wxi, wfn, wft, planes,
                     cylinders, mu, mu_r, params, dt)
+                worst = max(worst, ratio)
+                fx += wfx
+                fy += wfy
+                fz += wfz
+                tx += wtx
+                ty += wty
+                tz += wtz
+            if slots > 0:
+                ratio, wfx, wfy, wfz, wtx, wty, wtz = prism_forces(
+                    i, n_walls, pos, vel, omg, rad, mass, inv_inertia, wxi, wfn, wft, wkey, pv,
+                    pnxt, pprv, pface, pconvex, pprism, pmu, pmu_r, pgrid, pstart, pitems, slots,
+                    e_star, g_star, c_damp, dt)
                 worst = max(worst, ratio)
                 fx += wfx
                 fy += wfy

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -26,9 +27,9 @@ from .fields import FN, Particles, allocate_particles
 from .inlet import InletStream
 from .mirror import MIRROR_COLUMNS, fill_images, mirror_array
 from .neighbours import CellGrid, new_list, pairs_from_v2, pairs_v2
-from .walls import CylinderWall, PlaneWall, wall_arrays
+from .walls import CylinderWall, PlaneWall, PrismWall, WallArrays, wall_arrays, wall_columns
 
-__all__ = ["ParticleSystem", "Box"]
+__all__ = ["Box", "ParticleSystem", "SystemModel", "build_model", "particle_arrays"]
 
 Box = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
 """((x0, x1), (y0, y1), (z0, z1)), m."""
@@ -60,6 +61,137 @@ def _listed_pairs(counters: np.ndarray, first: np.ndarray) -> int:
     """Pairs in use in the neighbour list with CSR offsets ``first`` that ``counters`` describe."""
     listed = int(counters[K.LISTED])
     return int(first[listed]) if listed >= 0 else 0
+
+
+Wall = PlaneWall | CylinderWall | PrismWall
+
+
+def particle_arrays(positions, radii, velocities=None, angular_velocities=None):
+    """Checked (pos (n, 3), rad (n,), vel (n, 3), omg (n, 3)) float64 arrays; the velocities
+    default to rest."""
+    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    n = len(pos)
+    rad = np.asarray(radii, dtype=np.float64).reshape(-1)
+    if rad.shape != (n,):
+        raise ValueError(f"radii must have one entry per particle ({n}), got {rad.shape}")
+    if n and not (rad > 0).all():
+        raise ValueError("radii must all be > 0 m")
+    vel = (np.zeros((n, 3)) if velocities is None
+           else np.asarray(velocities, float).reshape(n, 3))
+    omg = (np.zeros((n, 3)) if angular_velocities is None
+           else np.asarray(angular_velocities, float).reshape(n, 3))
+    for name, arr in (("positions", pos), ("velocities", vel), ("angular_velocities", omg)):
+        if not np.isfinite(arr).all():
+            raise ValueError(f"{name} must be finite")
+    return pos, rad, vel, omg
+
+
+@dataclass(frozen=True, eq=False)
+class SystemModel:
+    """What a :class:`ParticleSystem` simulates, fixed for its life: the material and its
+    contact constants, walls, time step, neighbour-list geometry, boundaries and the
+    kernels' scalar ``params`` (indices in :mod:`solvers.dem.kernels`). Built by
+    :func:`build_model`; the particles and their history are the system's state."""
+
+    material: Material
+    inlet: InletStream | None
+    walls: tuple
+    wall_arrays: WallArrays
+    wall_columns: int
+    r_min: float
+    r_max: float
+    rayleigh_time: float
+    dt: float
+    e_star: float
+    g_star: float
+    c_damp: float
+    skin: float
+    cell: float
+    mirrors: np.ndarray
+    periodic_y: tuple[float, float] | None
+    period: float | None
+    y_origin: float
+    params: np.ndarray
+    max_particles: int
+    resort_interval: int
+
+
+def build_model(radii: np.ndarray, lowest, material: Material, *, walls: Sequence[Wall] = (),
+                gravity=(0.0, 0.0, 0.0), dt: float | None = None, dt_fraction: float = 0.2,
+                periodic_y: tuple[float, float] | None = None, keep: Box | None = None,
+                domain: Box | None = None, inlet: InletStream | None = None,
+                drag: tuple[float, float] | None = None, max_overlap_fraction: float = 0.5,
+                max_particles: int = 1_000_000, resort_interval: int = 50,
+                skin: float | None = None,
+                mirrors: Sequence[tuple[float, float]] = ()) -> SystemModel:
+    """The :class:`SystemModel` of particles with ``radii`` (m) whose lowest corner is
+    ``lowest`` ((3,) m, None without particles), checked; the arguments are
+    :class:`ParticleSystem`'s."""
+    n = len(radii)
+    radii_all = [radii] if n else []
+    if inlet is not None:
+        radii_all.append(np.array([0.5 * inlet.diameter * (1 - inlet.dispersity),
+                                   0.5 * inlet.diameter * (1 + inlet.dispersity)]))
+    if not radii_all:
+        raise ValueError("a ParticleSystem needs particles or an inlet")
+    all_r = np.concatenate(radii_all)
+    r_min, r_max = float(all_r.min()), float(all_r.max())
+    t_rayleigh = rayleigh_time(r_min, material.density, material.youngs_modulus,
+                               material.poisson_ratio)
+    limit = DT_STABILITY_FRACTION * t_rayleigh
+    dt = dt_fraction * t_rayleigh if dt is None else float(dt)
+    if not (math.isfinite(dt) and 0.0 < dt <= limit):
+        raise StabilityLimitError(
+            f"time step dt={dt:.4g} s must be in (0, {limit:.4g}] s "
+            f"({DT_STABILITY_FRACTION} Rayleigh times of the smallest sphere, "
+            f"{t_rayleigh:.4g} s)"
+        )
+    e_star, g_star = effective_moduli(material.youngs_modulus, material.poisson_ratio)
+    c_damp = damping_coefficient(material.restitution)
+    walls = tuple(walls)
+    arrays = wall_arrays(walls, material.friction_wall, material.rolling_friction, r_max)
+    skin_m = SKIN_FRACTION * 2.0 * r_max if skin is None else float(skin)
+    if not (math.isfinite(skin_m) and skin_m > 0.0):
+        raise ValueError(f"skin must be a length > 0 m, got {skin!r}")
+    cell = 2.0 * r_max + skin_m
+    mirror_rows = mirror_array(mirrors)
+    if len(mirror_rows) == 2 and abs(mirror_rows[1, 0] - mirror_rows[0, 0]) < cell:
+        raise ValueError(f"mirrors {mirror_rows[:, 0].tolist()} m are closer than the image "
+                         f"halo 2 r_max + skin = {cell:.4g} m")
+    if periodic_y is not None and len(mirror_rows):
+        raise ValueError("mirrors and periodic_y exclude each other")
+    lo = lowest if n else np.array([inlet.x_spawn, inlet.y_span[0], 0.0])
+    far = _UNBOUNDED_CELLS * cell
+    if keep is None:
+        keep = tuple((float(c - far), float(c + far)) for c in lo)
+    if domain is None:
+        domain = keep
+    period, y_origin = None, 0.0
+    if periodic_y is not None:
+        y_origin, y1 = map(float, periodic_y)
+        if not y1 > y_origin:
+            raise ValueError(f"periodic_y {periodic_y} must be (y0, y1) with y1 > y0")
+        period = y1 - y_origin
+        keep = (keep[0], (-math.inf, math.inf), keep[2])
+    p = np.zeros(K.N_PARAMS)
+    p[K.GX:K.GZ + 1] = np.asarray(gravity, dtype=np.float64)
+    p[K.E_STAR], p[K.G_STAR], p[K.C_DAMP] = e_star, g_star, c_damp
+    p[K.MU_PP], p[K.MUR_PP] = material.friction_pp, material.rolling_friction
+    p[K.Y_PERIOD] = period or 0.0
+    p[K.Y_ORIGIN] = y_origin
+    if drag is not None:
+        p[K.DRAG], p[K.AIR_RHO], p[K.AIR_MU] = 1.0, drag[0], drag[1]
+    p[K.MAX_OVERLAP] = max_overlap_fraction
+    p[K.SKIN], p[K.CELL_SIZE], p[K.RESORT] = skin_m, cell, int(resort_interval)
+    p[K.X_RELEASE] = inlet.x_release if inlet is not None else math.inf
+    p[K.DOM_X0], p[K.DOM_X1] = domain[0]
+    p[K.DOM_Y0], p[K.DOM_Y1] = domain[1]
+    p[K.KEEP_X0], p[K.KEEP_X1] = keep[0]
+    p[K.KEEP_Y0], p[K.KEEP_Y1] = keep[1]
+    p[K.KEEP_Z0], p[K.KEEP_Z1] = keep[2]
+    return SystemModel(material, inlet, walls, arrays, wall_columns(arrays), r_min, r_max,
+                       t_rayleigh, dt, e_star, g_star, c_damp, skin_m, cell, mirror_rows,
+                       periodic_y, period, y_origin, p, int(max_particles), int(resort_interval))
 
 
 class ParticleSystem:
@@ -104,8 +236,7 @@ class ParticleSystem:
     """
 
     def __init__(self, positions, radii, material: Material, *, velocities=None,
-                 angular_velocities=None,
-                 walls: Sequence[PlaneWall | CylinderWall] = (), gravity=(0.0, 0.0, 0.0),
+                 angular_velocities=None, walls: Sequence[Wall] = (), gravity=(0.0, 0.0, 0.0),
                  dt: float | None = None, dt_fraction: float = 0.2,
                  periodic_y: tuple[float, float] | None = None, keep: Box | None = None,
                  domain: Box | None = None, inlet: InletStream | None = None,
@@ -113,93 +244,27 @@ class ParticleSystem:
                  max_particles: int = 1_000_000, resort_interval: int = 50, seed: int = 0,
                  fixed=None, threads: int | None = None, skin: float | None = None,
                  mirrors: Sequence[tuple[float, float]] = ()):
-        pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-        n = len(pos)
-        rad = np.asarray(radii, dtype=np.float64).reshape(-1)
-        if rad.shape != (n,):
-            raise ValueError(f"radii must have one entry per particle ({n}), got {rad.shape}")
-        if n and not (rad > 0).all():
-            raise ValueError("radii must all be > 0 m")
-        vel = (np.zeros((n, 3)) if velocities is None
-               else np.asarray(velocities, float).reshape(n, 3))
-        omg = (np.zeros((n, 3)) if angular_velocities is None
-               else np.asarray(angular_velocities, float).reshape(n, 3))
-        for name, arr in (("positions", pos), ("velocities", vel), ("angular_velocities", omg)):
-            if not np.isfinite(arr).all():
-                raise ValueError(f"{name} must be finite")
-        if n > max_particles:
-            raise ValueError(f"{n} particles exceed max_particles={max_particles}")
-        self.material = material
-        self.inlet = inlet
-        self.max_particles = int(max_particles)
-        self.resort_interval = int(resort_interval)
+        pos, rad, vel, omg = particle_arrays(positions, radii, velocities, angular_velocities)
+        model = build_model(
+            rad, pos.min(axis=0) if len(pos) else None, material, walls=walls, gravity=gravity,
+            dt=dt, dt_fraction=dt_fraction, periodic_y=periodic_y, keep=keep, domain=domain,
+            inlet=inlet, drag=drag, max_overlap_fraction=max_overlap_fraction,
+            max_particles=max_particles, resort_interval=resort_interval, skin=skin,
+            mirrors=mirrors)
+        self._start(model, pos, rad, vel, omg, fixed, seed, threads)
+
+    def _start(self, model: SystemModel, pos, rad, vel, omg, fixed, seed: int,
+               threads: int | None) -> None:
+        """The state at t = 0 of ``model`` with the checked particle arrays: storage, the
+        initial domain count and the forces for the first half kick."""
+        self.model = model
+        for name in SystemModel.__dataclass_fields__:
+            setattr(self, name, getattr(model, name))
+        n, inlet = len(pos), model.inlet
+        if n > model.max_particles:
+            raise ValueError(f"{n} particles exceed max_particles={model.max_particles}")
         self.t = 0.0
-        radii_all = [rad] if n else []
-        if inlet is not None:
-            radii_all.append(np.array([0.5 * inlet.diameter * (1 - inlet.dispersity),
-                                       0.5 * inlet.diameter * (1 + inlet.dispersity)]))
-        if not radii_all:
-            raise ValueError("a ParticleSystem needs particles or an inlet")
-        all_r = np.concatenate(radii_all)
-        self.r_min, self.r_max = float(all_r.min()), float(all_r.max())
-        self.rayleigh_time = rayleigh_time(self.r_min, material.density, material.youngs_modulus,
-                                           material.poisson_ratio)
-        limit = DT_STABILITY_FRACTION * self.rayleigh_time
-        self.dt = dt_fraction * self.rayleigh_time if dt is None else float(dt)
-        if not (math.isfinite(self.dt) and 0.0 < self.dt <= limit):
-            raise StabilityLimitError(
-                f"time step dt={self.dt:.4g} s must be in (0, {limit:.4g}] s "
-                f"({DT_STABILITY_FRACTION} Rayleigh times of the smallest sphere, "
-                f"{self.rayleigh_time:.4g} s)"
-            )
-        e_star, g_star = effective_moduli(material.youngs_modulus, material.poisson_ratio)
-        self.e_star, self.g_star = e_star, g_star
-        self.c_damp = damping_coefficient(material.restitution)
-        self.walls = tuple(walls)
-        self.wall_arrays = wall_arrays(self.walls, material.friction_wall,
-                                       material.rolling_friction)
-        self.skin = SKIN_FRACTION * 2.0 * self.r_max if skin is None else float(skin)
-        if not (math.isfinite(self.skin) and self.skin > 0.0):
-            raise ValueError(f"skin must be a length > 0 m, got {skin!r}")
-        cell = 2.0 * self.r_max + self.skin
-        self.mirrors = mirror_array(mirrors)
-        if len(self.mirrors) == 2 and abs(self.mirrors[1, 0] - self.mirrors[0, 0]) < cell:
-            raise ValueError(f"mirrors {self.mirrors[:, 0].tolist()} m are closer than the image "
-                             f"halo 2 r_max + skin = {cell:.4g} m")
-        if periodic_y is not None and len(self.mirrors):
-            raise ValueError("mirrors and periodic_y exclude each other")
-        lo = pos.min(axis=0) if n else np.array([inlet.x_spawn, inlet.y_span[0], 0.0])
-        far = _UNBOUNDED_CELLS * cell
-        if keep is None:
-            keep = tuple((float(c - far), float(c + far)) for c in lo)
-        if domain is None:
-            domain = keep
-        period, y_origin = None, 0.0
-        if periodic_y is not None:
-            y_origin, y1 = map(float, periodic_y)
-            if not y1 > y_origin:
-                raise ValueError(f"periodic_y {periodic_y} must be (y0, y1) with y1 > y0")
-            period = y1 - y_origin
-            keep = (keep[0], (-math.inf, math.inf), keep[2])
-        self.periodic_y = periodic_y
-        self.cells = CellGrid(self._rows(max(n, 16)), cell, period, y_origin)
-        self.params = np.zeros(K.N_PARAMS)
-        p = self.params
-        p[K.GX:K.GZ + 1] = np.asarray(gravity, dtype=np.float64)
-        p[K.E_STAR], p[K.G_STAR], p[K.C_DAMP] = e_star, g_star, self.c_damp
-        p[K.MU_PP], p[K.MUR_PP] = material.friction_pp, material.rolling_friction
-        p[K.Y_PERIOD] = period or 0.0
-        p[K.Y_ORIGIN] = y_origin
-        if drag is not None:
-            p[K.DRAG], p[K.AIR_RHO], p[K.AIR_MU] = 1.0, drag[0], drag[1]
-        p[K.MAX_OVERLAP] = max_overlap_fraction
-        p[K.SKIN], p[K.CELL_SIZE], p[K.RESORT] = self.skin, cell, self.resort_interval
-        p[K.X_RELEASE] = inlet.x_release if inlet is not None else math.inf
-        p[K.DOM_X0], p[K.DOM_X1] = domain[0]
-        p[K.DOM_Y0], p[K.DOM_Y1] = domain[1]
-        p[K.KEEP_X0], p[K.KEEP_X1] = keep[0]
-        p[K.KEEP_Y0], p[K.KEEP_Y1] = keep[1]
-        p[K.KEEP_Z0], p[K.KEEP_Z1] = keep[2]
+        self.cells = CellGrid(self._rows(max(n, 16)), model.cell, model.period, model.y_origin)
         self.counters = np.zeros(K.N_COUNTERS, dtype=np.int64)
         self.counters[K.LISTED] = -1
         self.floats = np.zeros(K.N_FLOATS)
@@ -209,14 +274,14 @@ class ParticleSystem:
         self._layer_phase = np.zeros(layers)
         self._layer_acc = np.zeros(layers)
         self._layer_blocked = np.zeros(layers, dtype=np.int8)
-        self.p = allocate_particles(self._rows(max(n, 16)), len(self.wall_arrays.mu))
+        self.p = allocate_particles(self._rows(max(n, 16)), model.wall_columns)
         self.images = np.zeros((len(self.p.pos), MIRROR_COLUMNS), dtype=np.int64)
         self.pairs, self._spare = new_list(len(self.p.pos), 0), new_list(len(self.p.pos), 0)
         self.counters[K.N] = n
         self.counters[K.NEXT_ID] = n
         q = self.p
         q.pos[:n], q.vel[:n], q.omg[:n], q.rad[:n] = pos, vel, omg, rad
-        q.mass[:n] = material.density * 4.0 / 3.0 * math.pi * rad**3
+        q.mass[:n] = model.material.density * 4.0 / 3.0 * math.pi * rad**3
         q.inv_mass[:n] = 1.0 / q.mass[:n]
         q.inv_inertia[:n] = 1.0 / (0.4 * q.mass[:n] * rad**2)
         q.pid[:n] = np.arange(n)
@@ -266,15 +331,18 @@ class ParticleSystem:
     def restore(self, state: dict) -> None:
         """Set the state returned by :meth:`state` (of a system built for the same scene);
         the image rows are refilled from their sources. States saved before mirror images
-        existed (no ``images``, fewer counters) load as states without images."""
+        existed (no ``images``, fewer counters) load as states without images, states saved
+        before prism walls (no ``wkey``) as states without prism contacts."""
         capacity = int(state["capacity"])
         if capacity > self._rows(self.max_particles):
             raise ValueError(f"the state holds arrays for {capacity} particles, more than "
                              f"max_particles={self.max_particles}")
         counters = np.asarray(state["counters"], dtype=np.int64)
         n = int(counters[K.N])
-        p = allocate_particles(capacity, len(self.wall_arrays.mu))
+        p = allocate_particles(capacity, self.wall_columns)
         for name in Particles._fields:
+            if name == "wkey" and name not in state["particles"]:
+                continue  # saved before prism walls: no prism contact slots
             saved, target = np.asarray(state["particles"][name]), getattr(p, name)
             if saved.shape != (n, *target.shape[1:]):
                 raise ValueError(f"state array {name!r} has shape {saved.shape}, expected "
@@ -309,7 +377,7 @@ class ParticleSystem:
                 t=self.t, where=f"{self.n} particles simulated")
         held = len(self.p.pos) // self._rows(1)
         capacity = self._rows(min(self.max_particles, max(needed, 2 * held)))
-        self.p = allocate_particles(capacity, len(self.wall_arrays.mu), self.p, self.n)
+        self.p = allocate_particles(capacity, self.wall_columns, self.p, self.n)
         images = np.zeros((capacity, MIRROR_COLUMNS), dtype=np.int64)
         images[:self.n_images] = self.images[:self.n_images]
         self.images = images

@@ -48,6 +48,7 @@ from .config import DEMConfig
 from .inlet import InletStream, mean_cube
 from .packing import pack_blocks
 from .particles import ParticleSystem
+from .prism_walls import prism_walls_from_polygons
 from .walls import CylinderWall, PlaneWall
 
 __all__ = ["DEMSolver"]
@@ -212,7 +213,9 @@ class DEMSolver(Solver):
                                        rolling_friction=0.0))
         reach = self.parcel_diameter
         for ob in self.scene.obstacles:
-            if ob.center[1] + ob.radius > s.lo - reach and ob.center[1] - ob.radius < s.hi + reach:
+            if getattr(ob, "vertices", None) is not None:  # a polygon prism (issue 24)
+                walls.extend(prism_walls_from_polygons([ob.vertices]))
+            elif ob.center[1] + ob.radius > s.lo - reach and ob.center[1] - ob.radius < s.hi + reach:
                 walls.append(CylinderWall(ob.center, ob.radius))
         return walls
 
