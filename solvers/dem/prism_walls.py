@@ -51,8 +51,9 @@ from numba import njit
 
 from .walls import PrismWall, wall_response
 
-__all__ = ["MAX_BINS", "PRISM_SLOTS", "PrismArrays", "brute_force_features", "features_near",
-           "prism_arrays", "prism_forces", "prism_walls_from_polygons"]
+__all__ = ["MAX_BINS", "PRISM_SLOTS", "PrismArrays", "brute_force_features", "feature_contact",
+           "features_near", "polygon_gaps", "prism_arrays", "prism_forces",
+           "prism_walls_from_polygons"]
 
 PRISM_SLOTS = 6
 """Prism contacts a particle may hold at once (wall columns after planes and cylinders)."""
@@ -72,12 +73,31 @@ feature ids (2 j face j, 2 j + 1 edge at vertex j); slots: PRISM_SLOTS, or 0 wit
 
 
 def prism_walls_from_polygons(polygons: Sequence, friction: float | None = None,
-                              rolling_friction: float | None = None) -> list[PrismWall]:
+                              rolling_friction: float | None = None,
+                              labels: Sequence[str] | None = None) -> list[PrismWall]:
     """A :class:`solvers.dem.walls.PrismWall` per polygon of ``polygons`` (each (n, 2)
     vertices, m), with the material's wall friction unless ``friction`` and
-    ``rolling_friction`` are given."""
+    ``rolling_friction`` are given; ``labels`` name them in errors (default ``prism k``)."""
+    labels = [f"prism {k}" for k in range(len(polygons))] if labels is None else labels
     return [PrismWall(tuple(map(tuple, np.asarray(v, dtype=np.float64).tolist())), friction,
-                      rolling_friction) for v in polygons]
+                      rolling_friction, label) for v, label in zip(polygons, labels, strict=True)]
+
+
+def polygon_gaps(points: np.ndarray, vertices) -> np.ndarray:
+    """Signed distance (m) of each of ``points`` ((m, 2) x, y) to the polygon ``vertices``:
+    positive outside, negative inside (even-odd rule)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    a = np.asarray(vertices, dtype=np.float64)
+    b = np.roll(a, -1, axis=0)
+    e = b - a
+    rel = p[:, None, :] - a[None, :, :]
+    t = np.clip((rel * e).sum(axis=2) / (e * e).sum(axis=1), 0.0, 1.0)
+    dist = np.hypot(*np.moveaxis(rel - t[..., None] * e, 2, 0)).min(axis=1)
+    y = p[:, 1, None]
+    crosses = (a[:, 1] > y) != (b[:, 1] > y)
+    x_at = a[:, 0] + (y - a[:, 1]) * e[:, 0] / np.where(e[:, 1] == 0.0, 1.0, e[:, 1])
+    inside = (crosses & (p[:, 0, None] < x_at)).sum(axis=1) % 2 == 1
+    return np.where(inside, -dist, dist)
 
 
 def _oriented(vertices: np.ndarray, k: int) -> np.ndarray:

@@ -212,9 +212,9 @@ class DEMSolver(Solver):
                 walls.append(PlaneWall((0.0, y, 0.0), (0.0, normal, 0.0), friction=0.0,
                                        rolling_friction=0.0))
         reach = self.parcel_diameter
-        for ob in self.scene.obstacles:
+        for k, ob in enumerate(self.scene.obstacles):
             if getattr(ob, "vertices", None) is not None:  # a polygon prism (issue 24)
-                walls.extend(prism_walls_from_polygons([ob.vertices]))
+                walls.extend(prism_walls_from_polygons([ob.vertices], labels=[f"obstacles[{k}]"]))
             elif ob.center[1] + ob.radius > s.lo - reach and ob.center[1] - ob.radius < s.hi + reach:
                 walls.append(CylinderWall(ob.center, ob.radius))
         return walls

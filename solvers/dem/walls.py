@@ -61,6 +61,8 @@ class PrismWall:
     vertices: tuple[tuple[float, float], ...]
     friction: float | None = None
     rolling_friction: float | None = None
+    label: str = "prism"
+    """What the prism is in the scene (``obstacles[k]``), for error messages."""
 
 
 def wall_arrays(walls: Sequence[PlaneWall | CylinderWall | PrismWall], friction: float,

@@ -13,7 +13,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..dem.walls import CylinderWall, PlaneWall
+from ..dem.prism_walls import polygon_gaps
+from ..dem.walls import CylinderWall, PlaneWall, PrismWall
 
 __all__ = ["worst_overlap"]
 
@@ -38,6 +39,8 @@ def worst_overlap(pos: np.ndarray, rad: np.ndarray, walls: Sequence[PlaneWall | 
     for w in walls:
         if isinstance(w, CylinderWall):
             d = np.hypot(pos[:, 0] - w.center[0], pos[:, 1] - w.center[1]) - w.radius
+        elif isinstance(w, PrismWall):
+            d = polygon_gaps(pos[:, :2], w.vertices)
         else:
             normal = np.asarray(w.normal, float) / np.linalg.norm(w.normal)
             d = (pos - np.asarray(w.point, float)) @ normal

@@ -50,11 +50,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..dem.contact import damping_coefficient, effective_moduli
-from ..dem.walls import CylinderWall, PlaneWall
+from ..dem.walls import CylinderWall, PlaneWall, PrismWall
+from ..errors import SceneNotSupportedError
 from ..scene import Material
 
 __all__ = ["LammpsModel", "lammps_restitution", "rolling_spring", "atoms_data",
-           "Box", "ZONE_GROUP", "MODEL_DIFFERENCES"]
+           "Box", "ZONE_GROUP", "MODEL_DIFFERENCES", "prism_regions"]
 
 ZONE_GROUP = "inlet_zone"
 """The dynamic group of particles upstream of x_min (moved kinematically)."""
@@ -72,9 +73,76 @@ MODEL_DIFFERENCES = {
                           "displacement (omega_i - omega_j) with its torque limit at the arm R; "
                           "granflow's is the paper's Eq. B8, a constant torque mu_r |f_n| |R_i| "
                           "against each particle's own omega parallel to the contact plane",
+    "prism_corners": "polygon prisms: LAMMPS's region walls miss the convex edges that an "
+                     "intersection of planes makes (its fix wall/gran/region documentation), so "
+                     "each convex corner is rounded with radius r (the parcel radius): the apex "
+                     "of a corner of interior angle theta is cut back by r (1/sin(theta/2) - 1) "
+                     "and the rounded edge has R* = 2r/3 (LAMMPS takes a cylinder region's radius of "
+                     "curvature as twice its radius: the apex impact's contact time is "
+                     "(2/3)^(-1/5) = 1.0845 times granflow's) where granflow's sharp edge has "
+                     "R* = r; "
+                     "the rolling limit is the faces' (R* = r). Concave polygons are refused",
 }
 """What the lammps kind cannot translate of granflow's contact law (no LAMMPS keyword
 changes it), by name; ``describe()["model_differences"]``."""
+
+
+def prism_regions(name: str, wall: PrismWall, corner_radius: float) -> list[str]:
+    """``region`` commands whose last one, ``name``, is the space outside the convex prism
+    ``wall`` with its convex corners rounded by ``corner_radius`` (m): outside the
+    intersection of the faces' planes and of a cut plane per corner (through the rounding's
+    tangent points), and outside a vertical cylinder per corner. The solid is the union of
+    that core and the cylinders, so its only convex edges are the cylinders' own, which
+    LAMMPS's region walls compute exactly (its fix wall/gran/region page warns that convex
+    edges made by an intersection are missed). The outside is written as an ``intersect``
+    of ``side out`` pieces: ``union ... side out`` gave no wall contacts at all in LAMMPS
+    22 Jul 2025 (two cylinders, a sphere driven through them). Raises
+    :class:`SceneNotSupportedError` naming the obstacle for a concave polygon or a face too
+    short for the rounding of its two corners."""
+    v = np.asarray(wall.vertices, dtype=np.float64)
+    area2 = float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
+    v = v if area2 > 0.0 else v[::-1]
+    to_next, to_prev = np.roll(v, -1, axis=0) - v, np.roll(v, 1, axis=0) - v
+    turn = to_prev[:, 0] * to_next[:, 1] - to_prev[:, 1] * to_next[:, 0]
+    if (turn > 0.0).any():
+        k = int(np.flatnonzero(turn > 0.0)[0])
+        raise SceneNotSupportedError(
+            f"the polygon is concave at vertex {k} {tuple(map(float, v[k]))}: LAMMPS's region walls would "
+            "need it as a union of convex pieces whose shared corners they cannot round; "
+            "granflow's dem kind takes it", field=wall.label)
+    length = np.hypot(to_next[:, 0], to_next[:, 1])
+    a = to_prev / np.roll(length, 1)[:, None]
+    b = to_next / length[:, None]
+    half = 0.5 * np.arccos(np.clip((a * b).sum(axis=1), -1.0, 1.0))
+    corner = turn < 0.0  # straight vertices are not rounded
+    setback = np.where(corner, corner_radius / np.tan(np.where(corner, half, 1.0)), 0.0)
+    short = setback + np.roll(setback, -1) > length * (1.0 - 1e-9)
+    if short.any():
+        k = int(np.flatnonzero(short)[0])
+        raise SceneNotSupportedError(
+            f"face {k} ({length[k]:.4g} m) is shorter than the rounding of its corners by the "
+            f"parcel radius {corner_radius:.4g} m in LAMMPS", field=wall.label)
+    out, parts = [], []
+    for k in range(len(v)):
+        inward = (-b[k, 1], b[k, 0])  # left of a counter-clockwise face
+        out.append(f"region {name}_f{k} plane {v[k, 0]:.17g} {v[k, 1]:.17g} 0 "
+                   f"{inward[0]:.17g} {inward[1]:.17g} 0 units box")
+        parts.append(f"{name}_f{k}")
+    for k in np.flatnonzero(corner):
+        u = a[k] + b[k]
+        u = u / np.linalg.norm(u)
+        tangent = v[k] + setback[k] * a[k]
+        centre = v[k] + u * corner_radius / np.sin(half[k])
+        out.append(f"region {name}_c{k} plane {tangent[0]:.17g} {tangent[1]:.17g} 0 "
+                   f"{u[0]:.17g} {u[1]:.17g} 0 units box")
+        parts.append(f"{name}_c{k}")
+        out.append(f"region {name}_r{k} cylinder z {centre[0]:.17g} {centre[1]:.17g} "
+                   f"{corner_radius:.17g} INF INF side out units box")
+    rounds = [f"{name}_r{k}" for k in np.flatnonzero(corner)]
+    out.append(f"region {name}_core intersect {len(parts)} {' '.join(parts)} side out units box")
+    out.append(f"region {name} intersect {1 + len(rounds)} {name}_core {' '.join(rounds)} "
+               "units box")
+    return out
 
 
 def lammps_restitution(restitution: float) -> float:
@@ -107,13 +175,14 @@ class LammpsModel:
     """Everything LAMMPS needs besides the particles: material, walls, gravity, box, inlet zone.
 
     ``material`` is the parcel material (diameter = parcel diameter, scaled E);
-    ``walls`` granflow's :class:`PlaneWall` / :class:`CylinderWall` list; ``box`` the
+    ``walls`` granflow's :class:`PlaneWall` / :class:`CylinderWall` / :class:`PrismWall`
+    list (convex prisms, corners rounded: :func:`prism_regions`); ``box`` the
     simulation box (particles leaving it are deleted: the outflow); ``periodic_y`` whether
     y is periodic; ``x_release`` the end of the inlet zone (None: no inlet zone).
     """
 
     material: Material
-    walls: Sequence[PlaneWall | CylinderWall]
+    walls: Sequence[PlaneWall | CylinderWall | PrismWall]
     gravity: tuple[float, float, float]
     box: Box
     periodic_y: bool
@@ -142,6 +211,11 @@ class LammpsModel:
             mu = m.friction_wall if w.friction is None else w.friction
             mu_r = m.rolling_friction if w.rolling_friction is None else w.rolling_friction
             name = f"wall{k}"
+            if isinstance(w, PrismWall):
+                out += prism_regions(name, w, r)
+                out.append(f"fix {name} all wall/gran/region granular "
+                           f"{self._contact(mu, mu_r)} region {name}")
+                continue
             if isinstance(w, CylinderWall):
                 (cx, cy), rc = w.center, w.radius
                 out.append(f"region {name} cylinder z {cx:.17g} {cy:.17g} {rc:.17g} INF INF "

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from solvers.dem import ParticleSystem, PlaneWall
+from solvers.dem.contact import rayleigh_time
 from solvers.dem.prism_walls import (
     PRISM_SLOTS,
     brute_force_features,
@@ -22,6 +23,10 @@ from solvers.dem.prism_walls import (
 )
 from solvers.dem.solver import DEMSolver
 from solvers.dem.walls import PrismWall
+from solvers.errors import SceneNotSupportedError
+from solvers.lammps.config import LammpsConfig
+from solvers.lammps.system import LammpsSystem
+from solvers.lammps.translate import LammpsModel, prism_regions
 from solvers.scene import Material
 
 TABLE_I = Material()
@@ -301,3 +306,80 @@ def test_prism_walls_from_polygons_and_the_solver_take_vertices():
                                                   "PrismWall"]
     with pytest.raises(ValueError, match="zero area"):
         prism_arrays([np.array([[0, 0], [1, 1], [2, 2.0]])], [0.5], [0.0], R)
+
+
+WEDGE_TAN = math.tan(math.radians(20.0))
+WEDGE = np.array([[0.0, 0.0], [0.006, -0.006 * WEDGE_TAN], [0.006, 0.006 * WEDGE_TAN]])
+
+
+def test_lammps_regions_of_a_convex_prism_round_its_corners_tangentially():
+    lines = prism_regions("wall0", PrismWall(WEDGE, label="obstacles[0]"), R)
+    assert lines[-1].startswith("region wall0 intersect 4 wall0_core")
+    cylinders = [ln.split() for ln in lines if " cylinder z " in ln]
+    assert len(cylinders) == 3
+    pr = prism_arrays([WEDGE], [0.5], [0.0], R)
+    for words in cylinders:  # each rounding touches its corner's two faces
+        centre = np.array([float(words[4]), float(words[5])])
+        gaps = sorted(-float((centre - pr.vert[j]) @ pr.face[j, 3:5]) for j in range(3))
+        assert gaps[0] == pytest.approx(R, rel=1e-9) and gaps[1] == pytest.approx(R, rel=1e-9)
+    notch = PrismWall(NOTCH, label="obstacles[2]")
+    with pytest.raises(SceneNotSupportedError, match=r"obstacles\[2\].*concave at vertex 3"):
+        prism_regions("wall1", notch, R)
+    with pytest.raises(SceneNotSupportedError, match=r"obstacles\[0\].*face \d"):
+        prism_regions("wall0", PrismWall(WEDGE, label="obstacles[0]"), 0.01)
+
+
+def _lammps_impact(walls, start, velocity, gap_of, steps):
+    """LAMMPS's run of :func:`_impact`'s sphere: (final velocity, contact time (s))."""
+    box = ((-0.01, 0.01), (-0.01, 0.01), (-0.01, 0.01))
+    dt = 0.01 * rayleigh_time(R, TABLE_I.density, TABLE_I.youngs_modulus, TABLE_I.poisson_ratio)
+    model = LammpsModel(material=TABLE_I, walls=walls, gravity=(0.0, 0.0, 0.0), box=box,
+                        periodic_y=False, x_release=None)
+    system = LammpsSystem(model, dt, LammpsConfig().launch_command())
+    try:
+        system.add(np.array([1]), np.array([start]), np.array([velocity]), np.zeros((1, 3)),
+                   np.array([R]))
+        rows = system.trace(steps, ["x[1]", "y[1]", "z[1]", "vx[1]", "vy[1]", "vz[1]"])
+    finally:
+        system.close()
+    gaps = np.array([gap_of(row[:3]) for row in rows])
+    inside = np.flatnonzero(gaps <= 0)
+    a, b = inside[0], inside[-1]
+    t_in = a - gaps[a] / (gaps[a] - gaps[a - 1])
+    t_out = b + gaps[b] / (gaps[b] - gaps[b + 1])
+    return rows[-1, 3:], (t_out - t_in) * dt
+
+
+def test_lammps_face_and_rounded_apex_impacts_match_granflows_prism():
+    """Through the lammps kind's translation: a face impact is granflow's (restitution and
+    contact time within 1 %); at the apex LAMMPS meets the corner rounded with radius R,
+    whose curvature radius it takes as 2 R (R* = 2R/3 against granflow's R), so the
+    restitution is the same and the Hertz contact time longer by (2/3)^(-1/5), within 1 %."""
+    speed = 0.8
+    normal = _unit([WEDGE[1, 1] - WEDGE[0, 1], -(WEDGE[1, 0] - WEDGE[0, 0])])  # face 0's, outward
+    mid = 0.5 * (WEDGE[0] + WEDGE[1])
+    start = (*(mid + (R + 2e-6) * normal), 0.0)
+    velocity = (*(-speed * normal), 0.0)
+
+    def face_gap(p):
+        return float((np.asarray(p)[:2] - mid) @ normal) - R
+
+    walls = [PrismWall(WEDGE, label="obstacles[0]")]
+    v_g, _, tc_g = _impact(walls, start, velocity, face_gap, steps=700)
+    v_l, tc_l = _lammps_impact(walls, start, velocity, face_gap, 700)
+    e_g, e_l = float(v_g[:2] @ normal) / speed, float(v_l[:2] @ normal) / speed
+    print(f"face: e granflow {e_g:.6f} LAMMPS {e_l:.6f}; t_c {tc_g:.6e} s vs {tc_l:.6e} s")
+    assert e_l == pytest.approx(e_g, rel=0.01) and tc_l == pytest.approx(tc_g, rel=0.01)
+    # head-on at the apex, from 2 um off each code's surface
+    setback = R * (1.0 / math.sin(math.radians(20.0)) - 1.0)
+    v_g, _, tc_g = _impact(walls, (-R - 2e-6, 0.0, 0.0), (speed, 0.0, 0.0),
+                           lambda p: float(np.linalg.norm(p[:2])) - R, steps=700)
+    centre = np.array([R / math.sin(math.radians(20.0)), 0.0])
+    v_l, tc_l = _lammps_impact(walls, (setback - R - 2e-6, 0.0, 0.0), (speed, 0.0, 0.0),
+                               lambda p: float(np.linalg.norm(np.asarray(p)[:2] - centre)) - 2 * R,
+                               800)
+    e_g, e_l = -v_g[0] / speed, -v_l[0] / speed
+    print(f"apex: e granflow {e_g:.6f} LAMMPS {e_l:.6f}; t_c {tc_g:.6e} s vs {tc_l:.6e} s "
+          f"(ratio {tc_l / tc_g:.5f}, Hertz (2/3)^(-1/5) = {1.5 ** 0.2:.5f})")
+    assert e_l == pytest.approx(e_g, rel=0.01)
+    assert tc_l / tc_g == pytest.approx(1.5 ** 0.2, rel=0.01)
