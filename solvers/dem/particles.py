@@ -27,6 +27,7 @@ from .fields import FN, Particles, allocate_particles
 from .inlet import InletStream
 from .mirror import MIRROR_COLUMNS, fill_images, mirror_array
 from .neighbours import CellGrid, new_list, pairs_from_v2, pairs_v2
+from .prism_walls import PRISM_SLOTS
 from .walls import CylinderWall, PlaneWall, PrismWall, WallArrays, wall_arrays, wall_columns
 
 __all__ = ["Box", "ParticleSystem", "SystemModel", "build_model", "particle_arrays"]
@@ -428,7 +429,10 @@ class ParticleSystem:
     def _raise(self, status: int, i: int) -> None:
         x, y, z = self.pos[i]
         where = f"particle id {int(self.pid[i])} at x={x:.5g} m, y={y:.5g} m, z={z:.5g} m"
-        if status == K.OVERLAP:
+        if status == K.OVERLAP and math.isinf(self.worst[i]):
+            msg = (f"the particle touches more than {PRISM_SLOTS} prism faces and edges at once "
+                   "(more than it keeps tangential histories for)")
+        elif status == K.OVERLAP:
             msg = (f"overlap of {self.worst[i]:.3g} radii exceeds max_overlap_fraction="
                    f"{self.params[K.MAX_OVERLAP]:.3g} (contacts too soft for the impact speed: "
                    "raise stiffness_scale or the material's youngs_modulus, or allow more "

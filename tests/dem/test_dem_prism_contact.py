@@ -383,3 +383,25 @@ def test_lammps_face_and_rounded_apex_impacts_match_granflows_prism():
           f"(ratio {tc_l / tc_g:.5f}, Hertz (2/3)^(-1/5) = {1.5 ** 0.2:.5f})")
     assert e_l == pytest.approx(e_g, rel=0.01)
     assert tc_l / tc_g == pytest.approx(1.5 ** 0.2, rel=0.01)
+
+
+def test_prism_contacts_continue_bit_for_bit_from_a_saved_state():
+    """The prism slots (keys and histories) are part of the state: a restored system
+    continues exactly; a state saved before prism walls existed (no ``wkey``) still loads."""
+    square = np.array([[0.0, 0.0], [0.01, 0.0], [0.01, 0.01], [0.0, 0.01]])
+    args = dict(velocities=[(0.05, 0.0, 0.0)], walls=[PrismWall(square)], dt_fraction=0.05,
+                gravity=(0.0, 50.0, 0.0))
+    start = [(0.01 - 3e-5, -(R - 0.002 * R), 0.0)]
+    straight = ParticleSystem(start, [R], TABLE_I, **args)
+    straight.advance(200 * straight.dt)
+    state = straight.state()
+    assert state["particles"]["wkey"].any()
+    straight.advance(200 * straight.dt)
+    again = ParticleSystem(start, [R], TABLE_I, **args)
+    again.restore(state)
+    again.advance(200 * again.dt)
+    for name in ("pos", "vel", "omg", "wxi", "wkey"):
+        assert np.array_equal(getattr(straight, name)[:1], getattr(again, name)[:1]), name
+    old = dict(state, particles={k: v for k, v in state["particles"].items() if k != "wkey"})
+    again.restore(old)
+    assert not again.wkey.any()
