@@ -55,7 +55,7 @@ from ..errors import SceneNotSupportedError
 from ..scene import Material
 
 __all__ = ["LammpsModel", "lammps_restitution", "rolling_spring", "atoms_data",
-           "Box", "ZONE_GROUP", "MODEL_DIFFERENCES", "prism_regions"]
+           "Box", "ZONE_GROUP", "MODEL_DIFFERENCES", "PRISM_CORNERS", "prism_regions"]
 
 ZONE_GROUP = "inlet_zone"
 """The dynamic group of particles upstream of x_min (moved kinematically)."""
@@ -73,48 +73,76 @@ MODEL_DIFFERENCES = {
                           "displacement (omega_i - omega_j) with its torque limit at the arm R; "
                           "granflow's is the paper's Eq. B8, a constant torque mu_r |f_n| |R_i| "
                           "against each particle's own omega parallel to the contact plane",
-    "prism_corners": "polygon prisms: LAMMPS's region walls miss the convex edges that an "
-                     "intersection of planes makes (its fix wall/gran/region documentation), so "
-                     "each convex corner is rounded with radius r (the parcel radius): the apex "
-                     "of a corner of interior angle theta is cut back by r (1/sin(theta/2) - 1) "
-                     "and the rounded edge has R* = 2r/3 (LAMMPS takes a cylinder region's radius of "
-                     "curvature as twice its radius: the apex impact's contact time is "
-                     "(2/3)^(-1/5) = 1.0845 times granflow's) where granflow's sharp edge has "
-                     "R* = r; "
-                     "the rolling limit is the faces' (R* = r). Concave polygons are refused",
 }
 """What the lammps kind cannot translate of granflow's contact law (no LAMMPS keyword
 changes it), by name; ``describe()["model_differences"]``."""
 
+PRISM_CORNERS = (
+    "polygon prisms: LAMMPS's region walls miss the convex edges that an intersection of "
+    "planes makes (its fix wall/gran/region documentation), so each convex corner is rounded "
+    "with radius r (the parcel radius): a corner of interior angle theta is cut back by "
+    "r (1/sin(theta/2) - 1) and the rounded edge has R* = 2r/3 (LAMMPS takes a cylinder "
+    "region's radius of curvature as twice its radius: the apex impact's contact time is "
+    "(2/3)^(-1/5) = 1.0845 times granflow's) where granflow's sharp edge has R* = r; the "
+    "rolling limit is the faces' (R* = r); a concave polygon is written as the triangles of "
+    "its cut outline")
+"""How the lammps kind's polygon prisms differ from granflow's (:func:`prism_regions`), for
+``describe()`` once scenes hold polygons."""
+
+
+def _ears(poly: np.ndarray) -> list[tuple[int, int, int]]:
+    """Triangles (vertex indices, counter-clockwise) of the simple counter-clockwise polygon
+    ``poly`` by ear clipping, O(n^2)."""
+    left = list(range(len(poly)))
+
+    def cross(o, p, q):
+        return (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
+
+    out = []
+    while len(left) > 3:
+        for k in range(len(left)):
+            i, j, m = left[k - 1], left[k], left[(k + 1) % len(left)]
+            a, b, c = poly[i], poly[j], poly[m]
+            if cross(a, b, c) <= 0.0:
+                continue
+            if any(cross(a, b, poly[q]) >= 0.0 and cross(b, c, poly[q]) >= 0.0
+                   and cross(c, a, poly[q]) >= 0.0 for q in left if q not in (i, j, m)):
+                continue
+            out.append((i, j, m))
+            del left[k]
+            break
+        else:
+            raise ValueError("ear clipping found no ear: the polygon is not simple")
+    out.append(tuple(left))
+    return out
+
 
 def prism_regions(name: str, wall: PrismWall, corner_radius: float) -> list[str]:
-    """``region`` commands whose last one, ``name``, is the space outside the convex prism
-    ``wall`` with its convex corners rounded by ``corner_radius`` (m): outside the
-    intersection of the faces' planes and of a cut plane per corner (through the rounding's
-    tangent points), and outside a vertical cylinder per corner. The solid is the union of
-    that core and the cylinders, so its only convex edges are the cylinders' own, which
-    LAMMPS's region walls compute exactly (its fix wall/gran/region page warns that convex
-    edges made by an intersection are missed). The outside is written as an ``intersect``
-    of ``side out`` pieces: ``union ... side out`` gave no wall contacts at all in LAMMPS
-    22 Jul 2025 (two cylinders, a sphere driven through them). Raises
-    :class:`SceneNotSupportedError` naming the obstacle for a concave polygon or a face too
-    short for the rounding of its two corners."""
+    """``region`` commands whose last one, ``name``, is the space outside the prism ``wall``
+    with its convex corners rounded by ``corner_radius`` (m). Each convex corner is cut by a
+    chord through the rounding's tangent points and covered by a vertical cylinder; the cut
+    polygon is one piece (the intersection of its edges' planes) when convex, else its
+    ear-clipping triangles. The solid is the union of the pieces and the cylinders, so its
+    only convex edges are the cylinders' own, which LAMMPS's region walls compute exactly
+    (its fix wall/gran/region page warns that convex edges made by an intersection are
+    missed; the pieces meet at the polygon's reflex corners, concave from outside, which it
+    computes). The outside is written as an ``intersect`` of ``side out`` pieces:
+    ``union ... side out`` gave no wall contacts at all in LAMMPS 22 Jul 2025 (two cylinders,
+    a sphere driven through them). Raises :class:`SceneNotSupportedError` naming the
+    obstacle for a face too short for the rounding of its corners."""
     v = np.asarray(wall.vertices, dtype=np.float64)
     area2 = float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
     v = v if area2 > 0.0 else v[::-1]
     to_next, to_prev = np.roll(v, -1, axis=0) - v, np.roll(v, 1, axis=0) - v
     turn = to_prev[:, 0] * to_next[:, 1] - to_prev[:, 1] * to_next[:, 0]
-    if (turn > 0.0).any():
-        k = int(np.flatnonzero(turn > 0.0)[0])
-        raise SceneNotSupportedError(
-            f"the polygon is concave at vertex {k} {tuple(map(float, v[k]))}: LAMMPS's region walls would "
-            "need it as a union of convex pieces whose shared corners they cannot round; "
-            "granflow's dem kind takes it", field=wall.label)
+    v = v[turn != 0.0]  # straight vertices change nothing
+    to_next, to_prev = np.roll(v, -1, axis=0) - v, np.roll(v, 1, axis=0) - v
+    turn = to_prev[:, 0] * to_next[:, 1] - to_prev[:, 1] * to_next[:, 0]
     length = np.hypot(to_next[:, 0], to_next[:, 1])
     a = to_prev / np.roll(length, 1)[:, None]
     b = to_next / length[:, None]
     half = 0.5 * np.arccos(np.clip((a * b).sum(axis=1), -1.0, 1.0))
-    corner = turn < 0.0  # straight vertices are not rounded
+    corner = turn < 0.0  # convex (counter-clockwise: the path turns left)
     setback = np.where(corner, corner_radius / np.tan(np.where(corner, half, 1.0)), 0.0)
     short = setback + np.roll(setback, -1) > length * (1.0 - 1e-9)
     if short.any():
@@ -122,26 +150,34 @@ def prism_regions(name: str, wall: PrismWall, corner_radius: float) -> list[str]
         raise SceneNotSupportedError(
             f"face {k} ({length[k]:.4g} m) is shorter than the rounding of its corners by the "
             f"parcel radius {corner_radius:.4g} m in LAMMPS", field=wall.label)
-    out, parts = [], []
+    cut, out, pieces = [], [], []
     for k in range(len(v)):
-        inward = (-b[k, 1], b[k, 0])  # left of a counter-clockwise face
-        out.append(f"region {name}_f{k} plane {v[k, 0]:.17g} {v[k, 1]:.17g} 0 "
-                   f"{inward[0]:.17g} {inward[1]:.17g} 0 units box")
-        parts.append(f"{name}_f{k}")
-    for k in np.flatnonzero(corner):
-        u = a[k] + b[k]
-        u = u / np.linalg.norm(u)
-        tangent = v[k] + setback[k] * a[k]
-        centre = v[k] + u * corner_radius / np.sin(half[k])
-        out.append(f"region {name}_c{k} plane {tangent[0]:.17g} {tangent[1]:.17g} 0 "
-                   f"{u[0]:.17g} {u[1]:.17g} 0 units box")
-        parts.append(f"{name}_c{k}")
-        out.append(f"region {name}_r{k} cylinder z {centre[0]:.17g} {centre[1]:.17g} "
-                   f"{corner_radius:.17g} INF INF side out units box")
-    rounds = [f"{name}_r{k}" for k in np.flatnonzero(corner)]
-    out.append(f"region {name}_core intersect {len(parts)} {' '.join(parts)} side out units box")
-    out.append(f"region {name} intersect {1 + len(rounds)} {name}_core {' '.join(rounds)} "
-               "units box")
+        if corner[k]:
+            cut += [v[k] + setback[k] * a[k], v[k] + setback[k] * b[k]]
+            centre = v[k] + (a[k] + b[k]) / np.linalg.norm(a[k] + b[k]) * (
+                corner_radius / np.sin(half[k]))
+            out.append(f"region {name}_r{k} cylinder z {centre[0]:.17g} {centre[1]:.17g} "
+                       f"{corner_radius:.17g} INF INF side out units box")
+            pieces.append(f"{name}_r{k}")
+        else:
+            cut.append(v[k])
+    cut = np.array(cut)
+    hull = np.roll(cut, -1, axis=0) - cut
+    convex = bool((np.roll(hull, 1, axis=0)[:, 0] * hull[:, 1]
+                   - np.roll(hull, 1, axis=0)[:, 1] * hull[:, 0] >= 0.0).all())
+    triangles = [tuple(range(len(cut)))] if convex else _ears(cut)
+    for t, tri in enumerate(triangles):
+        planes = []
+        for e in range(len(tri)):
+            p, q = cut[tri[e]], cut[tri[(e + 1) % len(tri)]]
+            d = (q - p) / np.linalg.norm(q - p)
+            out.append(f"region {name}_p{t}e{e} plane {p[0]:.17g} {p[1]:.17g} 0 {-d[1]:.17g} "
+                       f"{d[0]:.17g} 0 units box")
+            planes.append(f"{name}_p{t}e{e}")
+        out.append(f"region {name}_p{t} intersect {len(planes)} {' '.join(planes)} side out "
+                   "units box")
+        pieces.insert(t, f"{name}_p{t}")
+    out.append(f"region {name} intersect {len(pieces)} {' '.join(pieces)} units box")
     return out
 
 

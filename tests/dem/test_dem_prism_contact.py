@@ -314,7 +314,7 @@ WEDGE = np.array([[0.0, 0.0], [0.006, -0.006 * WEDGE_TAN], [0.006, 0.006 * WEDGE
 
 def test_lammps_regions_of_a_convex_prism_round_its_corners_tangentially():
     lines = prism_regions("wall0", PrismWall(WEDGE, label="obstacles[0]"), R)
-    assert lines[-1].startswith("region wall0 intersect 4 wall0_core")
+    assert lines[-1].startswith("region wall0 intersect 4 wall0_p0 ")  # one piece, 3 roundings
     cylinders = [ln.split() for ln in lines if " cylinder z " in ln]
     assert len(cylinders) == 3
     pr = prism_arrays([WEDGE], [0.5], [0.0], R)
@@ -322,18 +322,20 @@ def test_lammps_regions_of_a_convex_prism_round_its_corners_tangentially():
         centre = np.array([float(words[4]), float(words[5])])
         gaps = sorted(-float((centre - pr.vert[j]) @ pr.face[j, 3:5]) for j in range(3))
         assert gaps[0] == pytest.approx(R, rel=1e-9) and gaps[1] == pytest.approx(R, rel=1e-9)
-    notch = PrismWall(NOTCH, label="obstacles[2]")
-    with pytest.raises(SceneNotSupportedError, match=r"obstacles\[2\].*concave at vertex 3"):
-        prism_regions("wall1", notch, R)
+    # the notch: 4 convex corners cut (9 outline vertices), 7 ear-clipping triangles
+    lines = prism_regions("wall1", PrismWall(NOTCH, label="obstacles[2]"), R)
+    last = lines[-1].split()
+    assert last[2] == "intersect" and int(last[3]) == 4 + 7 == len(last) - 6
+    assert sum(" cylinder z " in ln for ln in lines) == 4
     with pytest.raises(SceneNotSupportedError, match=r"obstacles\[0\].*face \d"):
         prism_regions("wall0", PrismWall(WEDGE, label="obstacles[0]"), 0.01)
 
 
-def _lammps_impact(walls, start, velocity, gap_of, steps):
+def _lammps_impact(walls, start, velocity, gap_of, steps, material=TABLE_I):
     """LAMMPS's run of :func:`_impact`'s sphere: (final velocity, contact time (s))."""
     box = ((-0.01, 0.01), (-0.01, 0.01), (-0.01, 0.01))
     dt = 0.01 * rayleigh_time(R, TABLE_I.density, TABLE_I.youngs_modulus, TABLE_I.poisson_ratio)
-    model = LammpsModel(material=TABLE_I, walls=walls, gravity=(0.0, 0.0, 0.0), box=box,
+    model = LammpsModel(material=material, walls=walls, gravity=(0.0, 0.0, 0.0), box=box,
                         periodic_y=False, x_release=None)
     system = LammpsSystem(model, dt, LammpsConfig().launch_command())
     try:
@@ -405,3 +407,26 @@ def test_prism_contacts_continue_bit_for_bit_from_a_saved_state():
     old = dict(state, particles={k: v for k, v in state["particles"].items() if k != "wkey"})
     again.restore(old)
     assert not again.wkey.any()
+
+
+def test_lammps_notch_impact_matches_granflows_two_face_contact():
+    """A sphere driven into a concave polygon's 90-degree notch along its bisector touches
+    both faces at once, in granflow and through the lammps kind's triangles. Without
+    friction (the kinds' tangential laws differ by MODEL_DIFFERENCES) the two contacts act
+    as one along the bisector: the rebound is e times the impact speed in both, and the
+    contact times agree, within 1 %."""
+    smooth = TABLE_I.model_copy(update={"friction_wall": 0.0, "rolling_friction": 0.0})
+    notch = NOTCH - NOTCH[3]  # the reflex vertex at the origin, inside LAMMPS's box
+    walls = [PrismWall(notch, label="obstacles[0]")]
+    start, velocity = (0.0, math.sqrt(2.0) * (R + 2e-6), 0.0), (0.0, -0.8, 0.0)
+
+    def gap(p):
+        return float(np.asarray(p)[1]) / math.sqrt(2.0) - R
+
+    v_g, _, tc_g = _impact(walls, start, velocity, gap, material=smooth, steps=700)
+    v_l, tc_l = _lammps_impact(walls, start, velocity, gap, 700, material=smooth)
+    print(f"notch: vy granflow {v_g[1]:.6f} LAMMPS {v_l[1]:.6f} m/s; t_c {tc_g:.6e} s vs "
+          f"{tc_l:.6e} s")
+    assert v_g[1] / 0.8 == pytest.approx(TABLE_I.restitution, rel=0.01) and abs(v_g[0]) < 1e-9
+    assert v_l[1] == pytest.approx(v_g[1], rel=0.01) and abs(v_l[0]) < 1e-6
+    assert tc_l == pytest.approx(tc_g, rel=0.01)
