@@ -279,6 +279,7 @@ def feature_contact(g, x, y, r, vert, nxt, prv, face, convex):
 
 @njit(cache=True, inline="always")
 def _clear_slot(i, c, wxi, wfn, wft, wkey):
+    """Empty particle i's wall column c (history, forces, key)."""
     for k in range(3):
         wxi[i, c, k] = 0.0
         wft[i, c, k] = 0.0
@@ -293,10 +294,10 @@ def prism_forces(i, col0, pos, vel, omg, rad, mass, inv_inertia, wxi, wfn, wft, 
     """Particle i against the prism features of its bin, its contacts in wall columns
     ``col0 .. col0 + slots - 1``: matches each contact to its slot (same feature first, then
     a slot of the same prism, then a free one; see the module docstring), evaluates it and
-    clears the slots of ended contacts. The prisms come as the fields of :data:`PrismArrays`
-    (a named tuple cannot enter numba's parallel loops). Returns (largest overlap / radius, force (3) N,
-    torque (3) N m); the overlap is infinite when the particle touches more features than
-    it has slots."""
+    clears the slots of ended contacts. The prisms come as the fields of
+    :data:`PrismArrays` (a named tuple cannot enter numba's parallel loops). Returns
+    (largest overlap / radius, force (3) N, torque (3) N m); the overlap is infinite when
+    the particle touches more features than it has slots."""
     worst = 0.0
     fx = fy = fz = tx = ty = tz = 0.0
     x, y, r = pos[i, 0], pos[i, 1], rad[i]
