@@ -5,7 +5,8 @@ The kernels (:mod:`solvers.dem.kernels`) receive the particle arrays as one
 ``Verlet`` named tuple; both are built from the tables below, so a field is added,
 grown, re-sorted and documented in one place.
 
-Particles (leading dimension: particle capacity; ``W`` is the number of walls):
+Particles (leading dimension: particle capacity; ``W`` is the number of wall columns: one per
+plane and cylinder, then the prism contact slots of :mod:`solvers.dem.prism_walls`):
 
 =============  ========  ===========  ========================================================
 field          shape     unit         meaning

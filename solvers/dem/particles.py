@@ -203,7 +203,8 @@ class ParticleSystem:
             velocities default to rest); radii: (n,) m. n may be 0.
         material: density, E, nu, restitution, friction and rolling friction (Table I
             fields of :class:`solvers.scene.Material`; its diameter is not used here).
-        walls: planes and vertical cylinders (:mod:`solvers.dem.walls`).
+        walls: planes, vertical cylinders and vertical polygon prisms
+            (:mod:`solvers.dem.walls`, :mod:`solvers.dem.prism_walls`).
         gravity: (3,) m/s^2, may be zero.
         dt: time step, s; default ``dt_fraction`` x the Rayleigh time of the smallest
             sphere. A step above 0.5 Rayleigh times raises :class:`StabilityLimitError`.
@@ -594,8 +595,9 @@ class ParticleSystem:
                 "normal_force": np.where(swap, -fn, fn), "tangential_force": np.where(swap, -ft, ft)}
 
     def wall_forces(self) -> dict[str, np.ndarray]:
-        """Per particle and wall: ``normal_force`` magnitude (n, n_walls), N, and
-        ``tangential_force`` (n, n_walls, 3), N; walls ordered planes first, then cylinders."""
+        """Per particle and wall column: ``normal_force`` magnitude (n, W), N, and
+        ``tangential_force`` (n, W, 3), N; planes first, then cylinders, then the prism
+        contact slots (``wkey`` says which prism feature each holds)."""
         n = self.n
         return {"normal_force": self.wfn[:n].copy(), "tangential_force": self.wft[:n].copy()}
 
