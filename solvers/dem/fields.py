@@ -5,7 +5,8 @@ The kernels (:mod:`solvers.dem.kernels`) receive the particle arrays as one
 ``Verlet`` named tuple; both are built from the tables below, so a field is added,
 grown, re-sorted and documented in one place.
 
-Particles (leading dimension: particle capacity; ``W`` is the number of walls):
+Particles (leading dimension: particle capacity; ``W`` is the number of wall columns: one per
+plane and cylinder, then the prism contact slots of :mod:`solvers.dem.prism_walls`):
 
 =============  ========  ===========  ========================================================
 field          shape     unit         meaning
@@ -28,6 +29,7 @@ events         ()        -            bookkeeping events of the step (scratch)
 wxi            (W, 3)    m            tangential displacement of each wall contact
 wfn            (W,)      N            normal force magnitude of each wall contact
 wft            (W, 3)    N            tangential force of each wall contact
+wkey           (W,)      -            the prism feature a prism contact slot holds (+1; 0 free)
 =============  ========  ===========  ========================================================
 
 The half Verlet list holds every pair (a, b), a < b, closer than r_a + r_b + skin at its
@@ -90,6 +92,7 @@ PARTICLE_FIELDS: tuple[tuple[str, tuple, type], ...] = (
     ("wxi", ("W", 3), np.float64),
     ("wfn", ("W",), np.float64),
     ("wft", ("W", 3), np.float64),
+    ("wkey", ("W",), np.int64),
 )
 """(name, trailing shape with ``"W"`` for the wall count, dtype) of every particle array."""
 
