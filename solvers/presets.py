@@ -7,12 +7,15 @@ import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
-from .scene import CoulombFriction, InletSwitch, MuIbFriction, Obstacle, Scene
+from .scene import CoulombFriction, InletSwitch, Material, MuIbFriction, Obstacle, Scene
 
 __all__ = ["PRESETS", "load_scene", "preset"]
 
 _PAPER_CYLINDER = Obstacle(center=(0.300, 0.100), diameter=0.028)
 _PAPER_RUN_OUT = [InletSwitch(t=1.0, on=False)]
+BULK_SOLID_FRACTION = 0.46
+"""Solid fraction of the DEM's dense flowing layer on the obstacle-free chute (default
+reduced model, x = 0.28-0.32 m; ``benchmarks/dem_inlet.py``, ``docs/density.md``)."""
 
 
 def _paper_2022() -> Scene:
@@ -50,11 +53,21 @@ def _paper_2022_no_obstacle() -> Scene:
     )
 
 
+def _paper_2022_bulk() -> Scene:
+    """paper-2022 with rho_s = 811.54 kg/m^3 read as the bulk density of the flowing layer
+    (``docs/density.md``): h is that layer's depth and the DEM's spheres are rho_s / phi
+    dense, phi = ``BULK_SOLID_FRACTION``. The continuum is paper-2022's."""
+    return _paper_2022().model_copy(
+        update={"name": "paper-2022-bulk",
+                "material": Material(solid_fraction=BULK_SOLID_FRACTION)})
+
+
 PRESETS: dict[str, Callable[[], Scene]] = {
     "paper-2022": _paper_2022,
     "paper-2022-mu-ib": _paper_2022_mu_ib,
     "paper-2022-tan-21.5": _paper_2022_tan_21_5,
     "paper-2022-no-obstacle": _paper_2022_no_obstacle,
+    "paper-2022-bulk": _paper_2022_bulk,
 }
 
 

@@ -181,12 +181,27 @@ class InletSwitch(_Model):
 
 
 class Material(_Model):
-    """DEM particle properties (the paper's Table I) and the continuum density."""
+    """DEM particle properties (the paper's Table I) and the density carried by the depth h.
+
+    Density convention (``docs/density.md``): ``density`` rho_s is what the depth h of both
+    solvers carries (the continuum's mass rho_s h per area; the inlet's m_dot = rho_s h0 W u0,
+    Eq. 15). ``solid_fraction`` phi says what h is: None (the default, the presets'
+    meaning) makes rho_s the spheres' own density and h a solid-equivalent depth (solid
+    volume per area); a number makes rho_s the bulk density of a layer at solid fraction
+    phi, h that layer's depth, and the DEM's spheres rho_s / phi dense
+    (``particle_density``).
+    """
 
     diameter: Annotated[float, Field(gt=0.0, le=0.1)] = 0.001
     """Particle diameter d, m, in (0, 0.1]."""
     density: Annotated[float, Field(gt=0.0, le=30000.0)] = 811.54
-    """Particle density rho_s, kg/m^3 (also converts continuum volume to mass, Eq. 15)."""
+    """Density rho_s carried by the depth h, kg/m^3: the continuum's mass per area is
+    rho_s h and the inlet's mass flow rho_s h0 W u0 (Eq. 15); the spheres' own density
+    unless ``solid_fraction`` is set."""
+    solid_fraction: Annotated[float, Field(gt=0.0, le=0.74)] | None = None
+    """Solid fraction phi of the layer whose bulk density is ``density``, in (0, 0.74]
+    (0.74: the densest sphere packing); None: ``density`` is the spheres' own and h a
+    solid-equivalent depth."""
     youngs_modulus: Annotated[float, Field(gt=0.0, le=1e12)] = 5.17e6
     """Young's modulus E, Pa."""
     poisson_ratio: Annotated[float, Field(ge=0.0, lt=0.5)] = 0.25
@@ -201,6 +216,11 @@ class Material(_Model):
     """Constant-torque rolling friction coefficient mu_r (Eq. B8)."""
     size_dispersity: Annotated[float, Field(ge=0.0, le=0.5)] = 0.0
     """Half-width of a uniform diameter distribution relative to d, in [0, 0.5]."""
+
+    @property
+    def particle_density(self) -> float:
+        """The DEM spheres' own density, kg/m^3: rho_s, or rho_s / phi with a solid fraction."""
+        return self.density if self.solid_fraction is None else self.density / self.solid_fraction
 
 
 class CoulombFriction(_Model):

@@ -9,8 +9,8 @@ Boundaries: the inlet at x_min imposes (h0, h0 u0, h0 v0) over its span while it
 on and is a closed gate (reflecting wall: zero mass flux, zero velocity) while it
 is off or outside its span; x_max is a zero-gradient outflow; the sides are walls
 (slip), open (zero-gradient) or periodic as the scene says; a symmetry plane is a
-slip wall. Mass is density * h * area with the particle density of the scene
-(the paper's Eq. 15 convention).
+slip wall. Mass is density * h * area with the scene's ``material.density``, the
+density carried by h (the paper's Eq. 15 convention, ``docs/density.md``).
 """
 
 from __future__ import annotations

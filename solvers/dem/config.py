@@ -63,6 +63,12 @@ class DEMConfig(BaseModel):
     [0, 0.5]: parcels drawn from d (1 -/+ size_spread) at the scene's mass flow; used when
     wider than the scene's own ``material.size_dispersity``. A small spread keeps parcels
     from ordering into lattice layers."""
+    inlet_solid_fraction: Annotated[float, Field(gt=0.0, le=0.5)] | None = None
+    """Solid fraction at which the inlet stream enters, in (0, 0.5] (None: the loose
+    conveyor, about 0.32 for one size, several h0 deep, collapsing down the chute): a
+    settled stream of rows 1.01 d_max apart filled to this fraction (at most about 0.48 for
+    one size; :mod:`solvers.dem.inlet`). ``docs/density.md`` gives the dense flowing
+    layer's measured value on the obstacle-free chute."""
     air_drag: bool = False
     """Still-air drag on every particle (Schiller-Naumann), off by default."""
     air_density: Annotated[float, Field(gt=0.0, le=10.0)] = 1.204

@@ -3,7 +3,8 @@
 The blocks are laid on one lattice of columns of spacing a >= ``PACK_SPACING`` d_max
 (d_max the largest parcel diameter) spread evenly over the domain's x range and the
 simulated cross-slope span (at least a/2 from its edges, so no parcel crosses a side
-wall). Each column owes the mass rho_s h of the blocks over it, integrated on a
+wall). Each column owes the mass rho_s h of the blocks over it (rho_s the scene's
+``material.density``; parcels rho_p dense owe solid volume h rho_s / rho_p), integrated on a
 ``SUBSAMPLES`` x ``SUBSAMPLES`` grid of points (a later block replaces earlier ones where
 they overlap, as in the continuum; h is the continuum's solid-equivalent thickness), and
 moves at their mass-weighted velocity (u, v, 0), without spin. Parcels (diameters uniform
@@ -63,9 +64,12 @@ def _column_loads(blocks: Sequence[MaterialBlock], full_y: tuple[float, float],
 def pack_blocks(blocks: Sequence[MaterialBlock], x_range: tuple[float, float],
                 y_span: tuple[float, float], full_y: tuple[float, float],
                 obstacles: Sequence[Obstacle], diameter: float, dispersity: float,
-                seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                seed: int, solid_per_depth: float = 1.0
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Positions (n, 3), velocities (n, 3) and radii (n,) of the blocks' parcels over
-    ``x_range`` x ``y_span`` (``full_y`` stands for a block's missing y_range)."""
+    ``x_range`` x ``y_span`` (``full_y`` stands for a block's missing y_range);
+    ``solid_per_depth``: solid volume per block volume (the scene's solid fraction when
+    its h is a bulk depth, ``docs/density.md``; 1 when h is solid-equivalent)."""
     if not blocks:
         return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
     d_lo, d_hi = diameter * (1.0 - dispersity), diameter * (1.0 + dispersity)
@@ -85,7 +89,7 @@ def pack_blocks(blocks: Sequence[MaterialBlock], x_range: tuple[float, float],
     owed, d = 0.0, draw()
     for i, x in enumerate(xs):
         for j, y in enumerate(ys):
-            owed += volume[i, j] / mean_volume
+            owed += volume[i, j] * solid_per_depth / mean_volume
             if any(math.hypot(x - ob.center[0], y - ob.center[1]) < ob.radius + 0.5 * a
                    for ob in obstacles):
                 continue

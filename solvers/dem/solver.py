@@ -7,8 +7,11 @@ at the scene's mass flow rate (:mod:`solvers.dem.inlet`), the scene's ``initial`
 as an unsettled seeded packing (:mod:`solvers.dem.packing`) and removal past x_max (and
 through open sides). Observations are coarse-grained on the scene's grid with a Gaussian
 kernel of ``cg_width`` parcel diameters (:mod:`solvers.dem.coarse_grain`): ``h`` is the
-continuum's solid-equivalent thickness (mass / (rho_s area)), and the free-surface height
-and column solid fraction are the extra fields ``surface_height`` and ``solid_fraction``.
+continuum's depth, mass / (rho_s area) with rho_s the scene's ``material.density``
+(``docs/density.md``: the solid-equivalent thickness when the parcels carry rho_s
+themselves, the depth of a layer at ``material.solid_fraction`` when they are rho_s / phi
+dense), and the free-surface height and column solid fraction (solid volume over
+free-surface height) are the extra fields ``surface_height`` and ``solid_fraction``.
 The scene's ``friction`` law is the continuum's; the DEM's basal friction is the
 material's particle-wall friction. A scene feature the DEM cannot represent raises
 :class:`~solvers.errors.SceneNotSupportedError` naming the field.
@@ -33,7 +36,6 @@ the scene is one-dimensional). Particle counts in the diagnostics are simulated 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -45,8 +47,9 @@ from ..observation import Observation
 from ..scene import Scene
 from .coarse_grain import ColumnFields, column_fields, side_view
 from .config import DEMConfig
-from .inlet import InletStream, mean_cube
+from .inlet import InletStream
 from .packing import pack_blocks
+from .parcels import ParcelPlan
 from .particles import ParticleSystem
 from .walls import CylinderWall, PlaneWall
 
@@ -54,71 +57,6 @@ __all__ = ["DEMSolver"]
 
 UPSTREAM_KEEP = 10.0
 """Particles more than this many inlet spacings upstream of the inlet zone are removed."""
-
-
-@dataclass(frozen=True)
-class _Strip:
-    """The simulated cross-slope strip and how it stands for the scene."""
-
-    lo: float
-    hi: float
-    lo_side: str          # "wall" | "open" | "mirror" | "periodic"
-    hi_side: str
-    mirror_y: float | None
-    tiled: bool           # one-dimensional strip whose fields stand for the whole width
-    reasons: tuple[str, ...]
-
-    @property
-    def width(self) -> float:
-        return self.hi - self.lo
-
-
-def _plan_strip(scene: Scene, config: DEMConfig, images: bool = True) -> _Strip:
-    """The simulated strip; ``images``: a mirror side is a plane of mirror-image particles
-    (else a frictionless wall, which ``fidelity="auto"`` avoids when an obstacle sits on the
-    mirror line)."""
-    c = scene.chute
-    lo, hi = c.y_min, c.y_max
-    lo_side = hi_side = c.lateral
-    tiled = False
-    reasons = []
-    if config.lateral_width is not None and config.lateral_width < c.width:
-        centre = 0.5 * (lo + hi)
-        lo, hi = centre - 0.5 * config.lateral_width, centre + 0.5 * config.lateral_width
-        if scene.is_one_dimensional():
-            lo_side = hi_side = "periodic"
-            tiled = True
-            reasons.append(f"lateral_width={config.lateral_width} m: periodic strip of a "
-                           "one-dimensional scene, fields stand for the whole width")
-        else:
-            reasons.append(f"lateral_width={config.lateral_width} m: strip about the centre "
-                           f"line with the scene's '{c.lateral}' sides moved in; cells outside "
-                           "the strip are empty")
-    mirror = scene.mirror_line() if config.fidelity != "full" else None
-    reach = 0.5 * scene.material.diameter * config.particle_scale
-    on_line = [k for k, ob in enumerate(scene.obstacles)
-               if mirror is not None and abs(ob.center[1] - mirror) < ob.radius + reach]
-    if config.fidelity == "auto" and on_line:
-        plane = ("mirror images keep every parcel a radius off the plane and" if images
-                 else "a mirror wall would")
-        reasons.append(f"scene mirror-symmetric about y={mirror} m, but obstacle {on_line[0]} lies on "
-                       f"the mirror line: {plane} thin the centre-line layer its shock is "
-                       "read on, so the whole width is simulated (fidelity='half' forces the half domain)")
-        mirror = None
-    if mirror is not None and lo < mirror < hi:
-        if lo_side == "periodic":
-            hi_side = "mirror"
-        lo, lo_side = mirror, "mirror"
-        if images:
-            reasons.append(f"scene mirror-symmetric about y={mirror} m: half domain with "
-                           "mirror-image parcels across the plane (parcels within 2 r_max + "
-                           "skin of it interact with their images; solvers.dem.mirror)")
-        else:
-            reasons.append(f"scene mirror-symmetric about y={mirror} m: half domain behind a "
-                           "frictionless mirror wall")
-    else:
-        mirror = None
-    return _Strip(lo, hi, lo_side, hi_side, None if tiled else mirror, tiled, tuple(reasons))
 
 
 class DEMSolver(Solver):
@@ -131,24 +69,32 @@ class DEMSolver(Solver):
     def __init__(self, scene: Scene, config: DEMConfig):
         super().__init__(scene, config)
         m = scene.material
-        self.parcel_diameter = m.diameter * config.particle_scale
-        self.size_spread = max(m.size_dispersity, config.size_spread)
+        self.plan = ParcelPlan.of(scene, config, self.mirror_images)
+        """The parcel plan (size, spread, density, strip, expected count) of this run."""
+        self.parcel_diameter = self.plan.diameter
+        self.size_spread = self.plan.spread
+        self.parcel_density = self.plan.density
         self.parcel_material = m.model_copy(update={
             "diameter": self.parcel_diameter,
+            "density": self.parcel_density,
+            "solid_fraction": None,
             "youngs_modulus": m.youngs_modulus * config.stiffness_scale,
         })
-        self.strip = _plan_strip(scene, config, self.mirror_images)
+        self._depth_per_solid = self.parcel_density / m.density
+        """h per solid-equivalent depth: 1 / phi with a solid fraction, else 1."""
+        self.strip = self.plan.strip
         c = scene.chute
-        span_lo, span_hi = scene.inlet_span()
-        span = (max(span_lo, self.strip.lo), min(span_hi, self.strip.hi))
+        span = self.plan.inlet_span
         if not span[1] > span[0]:
             raise ValueError(f"the simulated strip y in [{self.strip.lo}, {self.strip.hi}] m "
                              f"misses the inlet span {scene.inlet_span()}; widen lateral_width")
         inlet = scene.inlet
         self._stream = InletStream(
             x_release=c.x_min, y_span=span, h0=inlet.h0, u0=inlet.u0, v0=inlet.v0,
-            profile=inlet.profile, basal_ratio=inlet.basal_velocity_ratio, density=m.density,
-            diameter=self.parcel_diameter, dispersity=self.size_spread)
+            profile=inlet.profile, basal_ratio=inlet.basal_velocity_ratio,
+            density=self.parcel_density, diameter=self.parcel_diameter,
+            dispersity=self.size_spread, carried_density=m.density,
+            solid_fraction=config.inlet_solid_fraction)
         self._check_initial_blocks()
         self.expected_particles = self._expected_particles()
         if self.expected_particles > config.max_particles:
@@ -161,6 +107,17 @@ class DEMSolver(Solver):
         self._x, self._y = scene.obs_axes()
         self._solid = obstacle_mask(self._x, self._y, scene)
         self.system: ParticleSystem
+
+    @property
+    def inlet_stream(self) -> InletStream:
+        """The inlet stream (geometry and schedule) the particle system is fed by."""
+        return self._stream
+
+    def set_clock(self, t: float) -> None:
+        """Set the solver's time to ``t`` s and the inlet to the scene's schedule there (for
+        drivers that load a state computed elsewhere, e.g. an imported LAMMPS dump)."""
+        self._t = float(t)
+        self._inlet_on = self.scene.inlet_on_at(self._t)
 
     def _check_initial_blocks(self) -> None:
         """Refuse, by field name, initial blocks the simulated strip cannot hold."""
@@ -177,31 +134,18 @@ class DEMSolver(Solver):
                     "material there would be lost; widen lateral_width or drop it",
                     field=f"initial[{k}].y_range")
 
-    def _block_particles(self) -> float:
-        """Parcels the initial blocks hold in the simulated strip (about)."""
-        c, s = self.scene.chute, self.strip
-        volume = math.pi / 6.0 * mean_cube(self.parcel_diameter, self.size_spread)
-        total = 0.0
-        for block in self.scene.initial:
-            y0, y1 = block.y_range or (c.y_min, c.y_max)
-            width = max(0.0, min(y1, s.hi) - max(y0, s.lo))
-            total += block.h * width * (block.x_range[1] - block.x_range[0]) / volume
-        return total
-
     def _expected_particles(self) -> int:
-        stream, u0 = self._stream, self.scene.inlet.u0
-        in_domain = 0.0
-        if u0 > 0.0:
-            in_domain = stream.mass_flow * self.scene.chute.length / u0 / stream.mean_mass
-        blocks = self._block_particles()
+        blocks = self.plan.block_parcels
         if blocks > self.config.max_particles:
             raise SceneNotSupportedError(
                 f"the initial blocks hold about {int(blocks)} parcels, more than max_particles="
                 f"{self.config.max_particles}; raise max_particles or particle_scale, or thin "
                 "initial[].h", field="initial")
-        return int(math.ceil(max(in_domain, blocks)))
+        return int(math.ceil(self.plan.expected_parcels))
 
-    def _walls(self) -> list[PlaneWall | CylinderWall]:
+    def walls(self) -> list[PlaneWall | CylinderWall]:
+        """The run's walls: the base, the strip's wall (and image-free mirror) sides and
+        the obstacles reaching into the strip."""
         s = self.strip
         walls: list[PlaneWall | CylinderWall] = [PlaneWall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))]
         for side, y, normal in ((s.lo_side, s.lo, 1.0), (s.hi_side, s.hi, -1.0)):
@@ -229,9 +173,10 @@ class DEMSolver(Solver):
                    if side == "mirror" and self.mirror_images]
         pos, vel, rad = pack_blocks(self.scene.initial, (c.x_min, c.x_max), (s.lo, s.hi),
                                     (c.y_min, c.y_max), self.scene.obstacles, self.parcel_diameter,
-                                    self.size_spread, 0 if seed is None else int(seed))
+                                    self.size_spread, 0 if seed is None else int(seed),
+                                    solid_per_depth=1.0 / self._depth_per_solid)
         self.system = ParticleSystem(
-            pos, rad, self.parcel_material, velocities=vel, walls=self._walls(),
+            pos, rad, self.parcel_material, velocities=vel, walls=self.walls(),
             gravity=(c.g * math.sin(zeta), 0.0, -c.g * math.cos(zeta)),
             dt_fraction=cfg.dt_fraction,
             periodic_y=(s.lo, s.hi) if s.lo_side == "periodic" else None,
@@ -280,8 +225,9 @@ class DEMSolver(Solver):
         width = self.config.cg_width if cg_width is None else float(cg_width)
         cols = self._columns(width * self.parcel_diameter)
         shape = self._solid.shape
+        depth = cols.thickness * self._depth_per_solid
         fields = [np.broadcast_to(f, shape).copy() for f in
-                  (cols.thickness, cols.u, cols.v, cols.surface, cols.solid_fraction)]
+                  (depth, cols.u, cols.v, cols.surface, cols.solid_fraction)]
         for f in fields:
             f[self._solid] = 0.0
         h, u, v, surface, phi = fields
@@ -353,8 +299,11 @@ class DEMSolver(Solver):
             "expected_particles": self.expected_particles,
             "cg_width_parcel_diameters": cfg.cg_width,
             "size_spread": self.size_spread,
-            "h": "solid-equivalent thickness mass / (rho_s area), as the continuum's; "
+            "h": "mass / (rho_s area), rho_s = material.density, as the continuum's; "
                  "surface_height: free-surface height",
+            "parcel_density_kg_m3": self.parcel_density,
+            "carried_density_kg_m3": self.scene.material.density,
+            "inlet_solid_fraction": self._stream.entry_solid_fraction,
             "basal_friction": "the material's particle-wall friction; the scene's friction "
                               "law is the continuum's",
             "initial_blocks": "unsettled seeded packing (solvers.dem.packing)",

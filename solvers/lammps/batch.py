@@ -142,8 +142,7 @@ def import_run(directory: str | Path, out: str | Path, progress: bool = False) -
                                           removed=g["n_inserted"] - len(state["id"]))
         if round(g["t"], 9) not in outputs:
             continue
-        solver._t = float(g["t"])
-        solver._inlet_on = scene.inlet_on_at(solver._t)
+        solver.set_clock(float(g["t"]))
         obs, diag = solver.observe(), solver.diagnostics()
         if writer is None:
             writer = RunWriter(out, solver_kind="lammps", scene=scene, config=config, x=obs.x,

@@ -62,16 +62,17 @@ def model_for(solver: DEMSolver, feed_reach: float, ranks: int) -> LammpsModel:
     sys_ = solver.system
     p = sys_.params
     c = solver.scene.chute
-    x0 = min(p[K.KEEP_X0], solver._stream.x_spawn - feed_reach)
+    stream = solver.inlet_stream
+    x0 = min(p[K.KEEP_X0], stream.x_spawn - feed_reach)
     if sys_.periodic_y is not None:
         y_box = tuple(map(float, sys_.periodic_y))
     else:
         y_box = (float(p[K.KEEP_Y0]), float(p[K.KEEP_Y1]))
-    z_top = min(float(p[K.KEEP_Z1]), max(0.05, 4.0 * solver._stream.depth))
+    z_top = min(float(p[K.KEEP_Z1]), max(0.05, 4.0 * stream.depth))
     box = ((float(x0), float(p[K.KEEP_X1])), y_box, (float(p[K.KEEP_Z0]), z_top))
     g = (c.g * math.sin(c.zeta), 0.0, -c.g * math.cos(c.zeta))
-    x_release = solver._stream.x_release if solver._stream.u0 > 0.0 else None
-    return LammpsModel(material=solver.parcel_material, walls=solver._walls(), gravity=g,
+    x_release = stream.x_release if stream.u0 > 0.0 else None
+    return LammpsModel(material=solver.parcel_material, walls=solver.walls(), gravity=g,
                        box=box, periodic_y=sys_.periodic_y is not None, x_release=x_release,
                        ranks=ranks)
 
@@ -103,7 +104,7 @@ class LammpsSolver(DEMSolver):
         cfg = self.config
         self._template = template
         n0 = template.n
-        self._feed = InletFeed(self._stream, self.parcel_material, template.dt,
+        self._feed = InletFeed(self.inlet_stream, self.parcel_material, template.dt,
                                0 if seed is None else int(seed), cfg.feed_window,
                                cfg.max_particles)
         self._id_offset = int(template.counters[K.NEXT_ID])
@@ -116,7 +117,7 @@ class LammpsSolver(DEMSolver):
                                     process=self._recorder)
         self._lammps.add(template.ids + 1, template.positions, template.velocities,
                          template.angular_velocities, template.radii)
-        self._feed.inlet_on = self._inlet_on
+        self._feed.inlet_on = self.inlet_on
         self._ledger = DomainLedger()
         self._ledger.inserted = n0
         self.timings = {"lammps_s": 0.0, "driver_s": 0.0}
@@ -152,10 +153,10 @@ class LammpsSolver(DEMSolver):
         start = time.perf_counter()
         busy0 = self._lammps.busy_s
         feed, lmp = self._feed, self._lammps
-        if self._inlet_on != feed.inlet_on:
-            if not self._inlet_on:
+        if self.inlet_on != feed.inlet_on:
+            if not self.inlet_on:
                 lmp.delete_inlet_zone()
-            feed.inlet_on = self._inlet_on
+            feed.inlet_on = self.inlet_on
         duration = t_stop - self.t
         steps = max(1, math.ceil(duration / self._template.dt - 1e-9))
         dt = duration / steps

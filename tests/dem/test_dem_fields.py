@@ -49,7 +49,7 @@ def test_inlet_positions_fill_the_span_instead_of_lattice_lanes():
     """Cross-slope positions are uniform over the span's interior: a lattice of rows would
     put every parcel within the jitter of its site (fraction 1 near the old sites)."""
     solver = _inlet_zone(0, duration=0.04)
-    stream = solver._stream
+    stream = solver.inlet_stream
     y = solver.system.positions[:, 1]
     lo, hi = stream.y_span
     n_row = len(stream.row_y)
@@ -67,7 +67,7 @@ def test_the_inlet_delivers_the_scene_mass_flow_exactly(spread):
     """Inserted mass = m_dot t minus what the layers still owe (rows not yet due, the owed
     remainder), to round-off; and what they owe is under one row per layer."""
     solver = _inlet_zone(1, LONG.model_copy(update={"material": Material(size_dispersity=spread)}))
-    sys_, stream = solver.system, solver._stream
+    sys_, stream = solver.system, solver.inlet_stream
     assert sys_.counts()["n_removed"] == 0
     inserted = sys_.mass[: sys_.n].sum()
     n_row, a = len(stream.row_y), stream.spacing
