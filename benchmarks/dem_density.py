@@ -29,6 +29,17 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "dem_density"
 KEYS = ("h1", "h1_surface", "u1", "Fr1", "h2", "h2_surface", "ssd_over_d", "mass",
         "n_particles", "solid_fraction")
+BAND = (0.20, 0.25)
+"""Centre-line band (x, m) of the upstream readings, ahead of the cylinder's influence."""
+
+
+def band_means(obs) -> tuple[float, float, float]:
+    """Free surface (m), h (m) and mass-weighted u (m/s) over ``BAND`` on the centre row."""
+    j = int(abs(obs.y - 0.5 * (obs.y[0] + obs.y[-1])).argmin())
+    cols = (obs.x >= BAND[0]) & (obs.x <= BAND[1])
+    h = obs.h[j, cols]
+    return (float(obs.surface_height[j, cols].mean()), float(h.mean()),
+            float((h * obs.u[j, cols]).sum() / h.sum()))
 
 
 def readings(preset: str, config: dict, t_end: float, window: tuple[float, float],
@@ -42,16 +53,18 @@ def readings(preset: str, config: dict, t_end: float, window: tuple[float, float
     solver.reset(seed=seed)
     rows, start, wall = [], time.process_time(), time.perf_counter()
     while solver.t < t_end - 1e-9:
-        solver.step(0.01)
+        obs = solver.step(0.01)
         if solver.t >= window[0] - 1e-9:
             d = solver.diagnostics()
-            rows.append([d.get(k, math.nan) for k in KEYS])
+            rows.append([d.get(k, math.nan) for k in KEYS] + list(band_means(obs)))
     values = np.array(rows)
     found = np.isfinite(values)
+    names = KEYS + ("band_surface", "band_h", "band_u")
     means = {k: float(np.nanmean(values[:, i])) if found[:, i].any() else math.nan
-             for i, k in enumerate(KEYS)}
+             for i, k in enumerate(names)}
     return {"preset": preset, "config": config, "seed": seed, "window_s": list(window),
-            "frames": len(rows), "found": {k: int(found[:, i].sum()) for i, k in enumerate(KEYS)},
+            "band_x_m": list(BAND), "frames": len(rows),
+            "found": {k: int(found[:, i].sum()) for i, k in enumerate(KEYS)},
             "means": means, "cpu_s": time.process_time() - start,
             "wall_s": time.perf_counter() - wall,
             "parcel_density_kg_m3": solver.parcel_density,
@@ -82,6 +95,8 @@ def main() -> None:
           f"h2_surface {m['h2_surface'] * 1e3:.1f} mm, SSD/D {m['ssd_over_d']:.3f}, "
           f"mass {m['mass']:.3f} kg, parcels {m['n_particles']:.0f}, phi_b {m['solid_fraction']:.3f}"
           f" (foot found in {result['found']['h1']} of {result['frames']})")
+    print(f"  centre line x in {BAND} m: free surface {m['band_surface'] * 1e3:.1f} mm, "
+          f"h {m['band_h'] * 1e3:.1f} mm, u {m['band_u']:.3f} m/s")
 
 
 if __name__ == "__main__":

@@ -32,7 +32,8 @@ class DEMConfig(BaseModel):
 
     particle_scale: Annotated[float, Field(ge=1.0, le=10.0)] = 4.0
     """Parcel diameter / particle diameter s, in [1, 10]: parcels of diameter s*d and the
-    scene's density, inserted at the scene's mass flow rate (so s^3 times fewer)."""
+    material's particle density, inserted at the scene's mass flow rate (so s^3 times
+    fewer)."""
     stiffness_scale: Annotated[float, Field(gt=0.0, le=1.0)] = 0.1
     """Factor on the Young's modulus E, in (0, 1]: softer contacts allow a time step
     larger by 1/sqrt(stiffness_scale) but overlap more (overlap ~ E^(-2/5))."""
