@@ -17,7 +17,7 @@ from solvers.dem import DEMConfig
 from solvers.dem.inlet import InletStream
 from solvers.dem.parcels import ParcelPlan
 from solvers.lammps.solver import model_for
-from solvers.scene import Chute, Inlet, Material
+from solvers.scene import Chute, Inlet, Material, MaterialBlock
 
 PAPER_MATERIAL = {"particle_scale": 2.0, "stiffness_scale": 1.0, "threads": 1}
 LONG = Scene(
@@ -125,3 +125,19 @@ def test_set_clock_follows_the_inlet_schedule():
     assert solver.t == 0.06 and not solver.inlet_on
     solver.set_clock(0.01)
     assert solver.inlet_on
+
+
+def test_initial_blocks_hold_the_bulk_mass_on_phi_times_the_parcels():
+    """A block of bulk depth h holds rho_s h area in both readings (as the continuum), on
+    phi times as many parcels in the bulk one."""
+    block = MaterialBlock(x_range=(0.01, 0.05), h=0.004, u=0.5)
+    solid = LONG.model_copy(update={"initial": [block], "inlet": Inlet(h0=0.004, u0=1.0,
+                                                                        on_at_start=False)})
+    bulk = solid.model_copy(update={"material": Material(solid_fraction=0.5)})
+    expected = 811.54 * 0.004 * 0.04 * LONG.chute.width
+    runs = [make_solver("dem", s, PAPER_MATERIAL) for s in (solid, bulk)]
+    for dem in runs:
+        parcel = dem.system.mass.max() * 2.0  # the half domain's parcels stand for two
+        assert dem.diagnostics()["mass"] == pytest.approx(expected, abs=parcel)
+    n_solid, n_bulk = (d.diagnostics()["n_particles"] for d in runs)
+    assert n_bulk == pytest.approx(0.5 * n_solid, rel=0.02)
