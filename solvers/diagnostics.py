@@ -40,6 +40,7 @@ import math
 import numpy as np
 from scipy import ndimage
 
+from .geometry import obstacle_mask
 from .scene import Scene
 
 __all__ = [
@@ -77,16 +78,6 @@ DIAGNOSTIC_NAMES = (
 def normal_shock_ratio(fr1: float) -> float:
     """h2 / h1 across a stationary normal shock, Eq. (19)."""
     return 0.5 * (math.sqrt(1.0 + 8.0 * fr1 * fr1) - 1.0)
-
-
-def obstacle_mask(x: np.ndarray, y: np.ndarray, scene: Scene, only: int | None = None) -> np.ndarray:
-    """Cells whose centres lie inside an obstacle (or only inside obstacle ``only``)."""
-    X, Y = np.meshgrid(x, y)
-    mask = np.zeros(X.shape, dtype=bool)
-    obstacles = scene.obstacles if only is None else [scene.obstacles[only]]
-    for ob in obstacles:
-        mask |= (X - ob.center[0]) ** 2 + (Y - ob.center[1]) ** 2 < ob.radius**2
-    return mask
 
 
 def mean_speeds(h: np.ndarray, u: np.ndarray, v: np.ndarray, solid: np.ndarray) -> tuple[float, float]:

@@ -17,15 +17,21 @@ import numpy as np
 from pydantic import (
     BaseModel,
     ConfigDict,
+    Discriminator,
     Field,
+    Tag,
     ValidationInfo,
     field_validator,
     model_validator,
 )
 
+from . import geometry
+
 __all__ = [
+    "AnyObstacle",
     "Chute",
     "CoulombFriction",
+    "Cylinder",
     "FrictionLaw",
     "Inlet",
     "InletSwitch",
@@ -34,11 +40,14 @@ __all__ = [
     "MAX_NAME_LENGTH",
     "MAX_OBSTACLES",
     "MAX_OBS_CELLS",
+    "MAX_POLYGON_VERTICES",
+    "MAX_SCENE_VERTICES",
     "TRUSTED",
     "Material",
     "MaterialBlock",
     "MuIbFriction",
     "Obstacle",
+    "Polygon",
     "PouliquenFriction",
     "Scene",
 ]
@@ -47,6 +56,12 @@ MAX_OBS_CELLS = 1.0e7
 """Largest observation grid (cells): 80 MB per float64 field, 0.1 mm over the paper's chute."""
 MAX_OBSTACLES = 1000
 """Most obstacles a scene may hold."""
+MAX_POLYGON_VERTICES = 512
+"""Most vertices a polygon obstacle may have (a 256-gon circle fits twice over)."""
+MAX_SCENE_VERTICES = 20_000
+"""Most polygon vertices a scene may hold over all its obstacles."""
+MIN_AREA_FRACTION = 1e-9
+"""A polygon's area must exceed this fraction of its extent squared (else it is a line)."""
 MAX_LIST_ITEMS = 1000
 """Most initial material blocks, and most inlet switches, a scene may hold."""
 MAX_NAME_LENGTH = 100
@@ -110,8 +125,11 @@ class Chute(_Model):
 
 
 class Obstacle(_Model):
-    """A vertical circular cylinder standing on the bed."""
+    """A vertical circular cylinder standing on the bed (``shape = "cylinder"``, the default:
+    an obstacle given without ``shape`` is a cylinder)."""
 
+    shape: Annotated[Literal["cylinder"], Field(exclude=True)] = "cylinder"
+    """The cross-section's kind; left out of dumps, so a cylinder's JSON is what it always was."""
     center: tuple[Coordinate, Coordinate]
     """Centre (x, y) of the cylinder, m."""
     diameter: Annotated[float, Field(gt=0.0, le=2 * MAX_EXTENT)] = 0.028
@@ -120,6 +138,117 @@ class Obstacle(_Model):
     @property
     def radius(self) -> float:
         return 0.5 * self.diameter
+
+
+Cylinder = Obstacle
+"""The cylinder obstacle (``Obstacle`` is its historical name)."""
+
+
+def _unit(heading_deg: float) -> np.ndarray:
+    a = math.radians(heading_deg)
+    return np.array([math.cos(a), math.sin(a)])
+
+
+class Polygon(_Model):
+    """A vertical prism standing on the bed whose cross-section is a simple polygon.
+
+    ``vertices``: (x, y) in m, 3 to ``MAX_POLYGON_VERTICES`` of them, in either order (stored
+    counter-clockwise), convex or concave, not self-intersecting, with positive area; the last
+    joins the first. Build common structures with :meth:`wedge`, :meth:`wall` and
+    :meth:`v_deflector`.
+    """
+
+    shape: Literal["polygon"] = "polygon"
+    vertices: Annotated[list[tuple[Coordinate, Coordinate]],
+                        Field(min_length=3, max_length=MAX_POLYGON_VERTICES)]
+    """Corners (x, y) of the cross-section, m; 3 to 512 of them."""
+
+    @field_validator("vertices")
+    @classmethod
+    def _simple(cls, vertices: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        from .geometry import first_self_intersection, signed_area
+
+        v = np.asarray(vertices, dtype=np.float64)
+        if (np.abs(v - np.roll(v, -1, axis=0)).max(axis=1) == 0.0).any():
+            k = int(np.flatnonzero(np.abs(v - np.roll(v, -1, axis=0)).max(axis=1) == 0.0)[0])
+            raise ValueError(f"vertices {k} and {(k + 1) % len(v)} coincide ({vertices[k]}); "
+                             "each vertex must differ from the next")
+        extent = float(np.ptp(v, axis=0).max())
+        if np.linalg.svd(v - v.mean(axis=0), compute_uv=False)[-1] <= MIN_AREA_FRACTION * extent:
+            raise ValueError("the polygon's area must be positive: its vertices lie on one line")
+        crossing = first_self_intersection(v)
+        if crossing is not None:
+            a, b = crossing
+            raise ValueError(f"the polygon intersects itself: edge {a} (vertex {a} to {(a + 1) % len(v)}) "
+                             f"meets edge {b} (vertex {b} to {(b + 1) % len(v)}); "
+                             "the vertices must trace a simple polygon")
+        area = signed_area(v)
+        if not abs(area) > MIN_AREA_FRACTION * extent * extent:
+            raise ValueError(f"the polygon's area ({abs(area):.3g} m^2) must be positive (more than "
+                             f"{MIN_AREA_FRACTION:g} of its extent squared); its vertices are collinear")
+        return [tuple(p) for p in (vertices if area > 0.0 else vertices[::-1])]
+
+    @classmethod
+    def wedge(cls, apex: tuple[float, float], half_angle_deg: float, length: float,
+              heading_deg: float = 0.0) -> Polygon:
+        """A triangular (splitting) wedge: apex (m), half-angle (degrees, in (0, 90)),
+        length from the apex to the base along the axis (m), and heading, the axis's
+        direction from the apex (degrees from +x; 0: the apex points upstream)."""
+        if not 0.0 < half_angle_deg < 90.0:
+            raise ValueError(f"half_angle_deg ({half_angle_deg}) must lie in (0, 90) degrees")
+        if not length > 0.0:
+            raise ValueError(f"length ({length}) must be > 0 m")
+        a, axis, side = np.asarray(apex, float), _unit(heading_deg), _unit(heading_deg + 90.0)
+        half = length * math.tan(math.radians(half_angle_deg))
+        base = a + length * axis
+        return cls(vertices=[tuple(a), tuple(base - half * side), tuple(base + half * side)])
+
+    @classmethod
+    def wall(cls, start: tuple[float, float], end: tuple[float, float], thickness: float) -> Polygon:
+        """A straight wall (a rectangle) of ``thickness`` (m) centred on the segment from
+        ``start`` to ``end`` (m)."""
+        p, q = np.asarray(start, float), np.asarray(end, float)
+        length = float(np.hypot(*(q - p)))
+        if not length > 0.0:
+            raise ValueError(f"the wall's start {start} and end {end} must differ")
+        if not thickness > 0.0:
+            raise ValueError(f"thickness ({thickness}) must be > 0 m")
+        n = 0.5 * thickness * np.array([-(q - p)[1], (q - p)[0]]) / length
+        return cls(vertices=[tuple(p - n), tuple(q - n), tuple(q + n), tuple(p + n)])
+
+    @classmethod
+    def v_deflector(cls, apex: tuple[float, float], half_angle_deg: float, arm_length: float,
+                    thickness: float, heading_deg: float = 0.0) -> Polygon:
+        """A V-shaped deflector: two walls of ``thickness`` (m) whose outer faces meet at
+        ``apex`` (m) and run ``arm_length`` (m) at ``half_angle_deg`` (degrees, in (0, 90))
+        either side of the axis at ``heading_deg`` (degrees from +x; 0: the V points
+        upstream and opens downstream). A concave hexagon."""
+        if not 0.0 < half_angle_deg < 90.0:
+            raise ValueError(f"half_angle_deg ({half_angle_deg}) must lie in (0, 90) degrees")
+        if not (arm_length > 0.0 and thickness > 0.0):
+            raise ValueError(f"arm_length ({arm_length}) and thickness ({thickness}) must be > 0 m")
+        a, axis = np.asarray(apex, float), _unit(heading_deg)
+        points = []
+        for sign in (-1.0, 1.0):
+            arm = _unit(heading_deg + sign * half_angle_deg)
+            inward = _unit(heading_deg + sign * half_angle_deg - sign * 90.0)
+            points.append((a + arm_length * arm, a + arm_length * arm + thickness * inward))
+        inner = a + thickness / math.sin(math.radians(half_angle_deg)) * axis
+        (p_lo, q_lo), (p_hi, q_hi) = points
+        return cls(vertices=[tuple(a), tuple(p_lo), tuple(q_lo), tuple(inner), tuple(q_hi), tuple(p_hi)])
+
+
+def _shape_tag(value: object) -> str:
+    if isinstance(value, dict):
+        return value.get("shape", "cylinder")
+    return getattr(value, "shape", "cylinder")
+
+
+AnyObstacle = Annotated[
+    Annotated[Obstacle, Tag("cylinder")] | Annotated[Polygon, Tag("polygon")],
+    Discriminator(_shape_tag),
+]
+"""An obstacle: a union on ``shape`` ("cylinder", the default, or "polygon")."""
 
 
 class Inlet(_Model):
@@ -269,8 +398,8 @@ class Scene(_Model):
     name: Annotated[str, Field(min_length=1, max_length=MAX_NAME_LENGTH)] = "custom"
     """Label of the scene (1 to 100 characters); it names nothing on disk."""
     chute: Chute = Chute()
-    obstacles: Annotated[list[Obstacle], Field(max_length=MAX_OBSTACLES)] = []
-    """At most 1000 cylinders."""
+    obstacles: Annotated[list[AnyObstacle], Field(max_length=MAX_OBSTACLES)] = []
+    """At most 1000 obstacles (cylinders and polygons, at most 20000 polygon vertices in all)."""
     inlet: Inlet = Inlet()
     initial: Annotated[list[MaterialBlock], Field(max_length=MAX_LIST_ITEMS)] = []
     """Material on the chute at t = 0; later blocks override earlier ones. Empty: an empty chute."""
@@ -299,7 +428,12 @@ class Scene(_Model):
         if info.context and info.context.get("trusted"):
             return self
         c = self.chute
+        vertices = 0
         for k, ob in enumerate(self.obstacles):
+            if ob.shape == "polygon":
+                vertices += len(ob.vertices)
+                _polygon_inside(k, ob, c)
+                continue
             x, y = ob.center
             if not (c.x_min <= x <= c.x_max and c.y_min <= y <= c.y_max):
                 raise ValueError(
@@ -311,7 +445,10 @@ class Scene(_Model):
                     f"obstacles[{k}].diameter {ob.diameter} must be smaller than the domain "
                     f"({min(c.length, c.width)} m)"
                 )
-        overlap = _first_overlap(self.obstacles)
+        if vertices > MAX_SCENE_VERTICES:
+            raise ValueError(f"obstacles hold {vertices} polygon vertices in all, more than "
+                             f"{MAX_SCENE_VERTICES}")
+        overlap = geometry.first_overlap(self.obstacles)
         if overlap is not None:
             k, j, gap = overlap
             raise ValueError(
@@ -402,14 +539,21 @@ class Scene(_Model):
             y0, y1 = block.y_range or (c.y_min, c.y_max)
             if block.v != 0.0 or abs((y0 + y1) - 2 * ym) > tol:
                 return None
-        if self.obstacles:
-            centres, diameters = _obstacle_arrays(self.obstacles)
+        cylinders = [ob for ob in self.obstacles if ob.shape == "cylinder"]
+        if cylinders:
+            centres = np.array([ob.center for ob in cylinders], dtype=np.float64).reshape(-1, 2)
+            diameters = np.array([ob.diameter for ob in cylinders], dtype=np.float64)
             from scipy.spatial import cKDTree
 
             twins = centres * (1.0, -1.0) + (0.0, 2 * ym)
             distance, nearest = cKDTree(centres).query(twins)
             twinned = (distance <= tol) & (np.abs(diameters[nearest] - diameters) <= tol)
             if not (twinned | (np.abs(centres[:, 1] - ym) <= tol)).all():
+                return None
+        polygons = [ob for ob in self.obstacles if ob.shape == "polygon"]
+        for ob in polygons:
+            twin = geometry.mirrored(ob, ym)
+            if not any(geometry.same_obstacle(twin, other, tol) for other in polygons):
                 return None
         return ym
 
@@ -427,28 +571,11 @@ class Scene(_Model):
         )
 
 
-def _obstacle_arrays(obstacles: list[Obstacle]) -> tuple[np.ndarray, np.ndarray]:
-    """Centres (n, 2) and diameters (n,) of ``obstacles``, m."""
-    centres = np.array([ob.center for ob in obstacles], dtype=np.float64).reshape(-1, 2)
-    diameters = np.array([ob.diameter for ob in obstacles], dtype=np.float64)
-    return centres, diameters
-
-
-def _first_overlap(obstacles: list[Obstacle]) -> tuple[int, int, float] | None:
-    """(k, j, gap) of the overlapping or touching pair with the smallest k, then smallest j < k,
-    or None; candidate pairs come from a k-d tree (O(N log N)), gaps in m."""
-    if len(obstacles) < 2:
-        return None
-    from scipy.spatial import cKDTree
-
-    centres, diameters = _obstacle_arrays(obstacles)
-    pairs = cKDTree(centres).query_pairs(r=float(diameters.max()), output_type="ndarray")
-    if not len(pairs):
-        return None
-    j, k = pairs.min(axis=1), pairs.max(axis=1)
-    gap = np.hypot(*(centres[k] - centres[j]).T) - 0.5 * (diameters[k] + diameters[j])
-    touching = np.flatnonzero(gap <= 0.0)
-    if not len(touching):
-        return None
-    first = touching[np.lexsort((j[touching], k[touching]))[0]]
-    return int(k[first]), int(j[first]), float(gap[first])
+def _polygon_inside(k: int, ob: Polygon, c: Chute) -> None:
+    """Raise naming ``obstacles[k].vertices[i]`` for the first vertex outside the domain."""
+    for i, (x, y) in enumerate(ob.vertices):
+        if not (c.x_min <= x <= c.x_max and c.y_min <= y <= c.y_max):
+            raise ValueError(
+                f"obstacles[{k}].vertices[{i}] {(x, y)} must lie inside the domain "
+                f"x in [{c.x_min}, {c.x_max}], y in [{c.y_min}, {c.y_max}]"
+            )

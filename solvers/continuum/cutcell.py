@@ -1,16 +1,20 @@
 """Cut cells: the obstacles' exact geometry on the compute grid, and how small cells merge.
 
 For ``ContinuumConfig.obstacles = "cut-cell"`` every cell carries its fluid area fraction
-(volume fraction) ``alpha`` and every face its open fraction (aperture), computed from
-the cylinders themselves, so they change continuously with an obstacle's position (the
+(volume fraction) ``alpha`` and every face its open fraction (aperture), computed from the
+obstacles themselves (:func:`solvers.geometry.solid_area` and
+:func:`~solvers.geometry.face_apertures`: exact for polygons, corners included; a circle's
+areas by 48-point quadrature), so they change continuously with an obstacle's position (the
 staircase of whole cells changes in steps of a cell). The finite-volume update of a cut
 cell (:func:`solvers.continuum.hancock.cut_update`) weights each face's flux by its
 aperture, adds the wall's pressure from a Riemann problem normal to the wall (the mirror
-state, as the staircase's wall faces do) and passes no mass through the wall. A cell whose
-fraction is below ``MERGE_BELOW`` is merged with its fullest neighbour: the pair shares one
-state, updated from the sum of their contents, so no step sees a tiny cell (the small-cell
-time-step limit). Cells with no fluid at all are solid, and so are the slivers that have no
-neighbour to merge into (gaps narrower than a cell).
+state, as the staircase's wall faces do) and passes no mass through the wall. The wall's
+normal times its length in a cell is the imbalance of the apertures (the divergence
+theorem), exact for any shape: in a cell holding a polygon's corner it is the sum of both
+faces' pieces. A cell whose fraction is below ``MERGE_BELOW`` is merged with its fullest
+neighbour: the pair shares one state, updated from the sum of their contents, so no step
+sees a tiny cell (the small-cell time-step limit). Cells with no fluid at all are solid,
+and so are the slivers that have no neighbour to merge into (gaps narrower than a cell).
 """
 
 from __future__ import annotations
@@ -19,69 +23,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry import face_apertures, solid_area
 from ..scene import Scene
 
-__all__ = ["MERGE_BELOW", "CutCells", "build_cut_cells"]
+__all__ = ["MERGE_BELOW", "CutCells", "build_cut_cells", "face_apertures", "solid_area"]
 
 MERGE_BELOW = 0.5
 """Cells with less fluid area than this fraction are merged into a neighbour."""
 EMPTY = 1e-9
 """Cells with less fluid area than this fraction are solid (all their faces closed)."""
-_GAUSS = np.polynomial.legendre.leggauss(48)
-
-
-def _blocked_length(a0: np.ndarray, a1: np.ndarray, centre: float, half: np.ndarray) -> np.ndarray:
-    """Length of [a0, a1] inside [centre - half, centre + half] (half = 0 where no chord)."""
-    return np.clip(np.minimum(a1, centre + half) - np.maximum(a0, centre - half), 0.0, None)
-
-
-def _chord(offset: np.ndarray, radius: float) -> np.ndarray:
-    """Half-length of the chord at ``offset`` from a circle's centre (0 outside it)."""
-    return np.sqrt(np.clip(radius * radius - offset * offset, 0.0, None))
-
-
-def solid_area(x_edges: np.ndarray, y_edges: np.ndarray, scene: Scene) -> np.ndarray:
-    """Area of each cell (ny, nx) inside the obstacles, m^2: per obstacle, the integral over
-    x of the blocked length of the cell's y-extent (48-point Gauss-Legendre in x, the blocked
-    length exact)."""
-    nodes, weights = _GAUSS
-    area = np.zeros((len(y_edges) - 1, len(x_edges) - 1))
-    for ob in scene.obstacles:
-        (cx, cy), r = ob.center, ob.radius
-        i0 = max(np.searchsorted(x_edges, cx - r) - 1, 0)
-        i1 = min(np.searchsorted(x_edges, cx + r) + 1, len(x_edges) - 1)
-        j0 = max(np.searchsorted(y_edges, cy - r) - 1, 0)
-        j1 = min(np.searchsorted(y_edges, cy + r) + 1, len(y_edges) - 1)
-        if i0 >= i1 or j0 >= j1:
-            continue
-        xa, xb = x_edges[i0:i1], x_edges[i0 + 1:i1 + 1]
-        # clip each cell's x-range to the circle's, where the integrand is smooth
-        lo, hi = np.clip(xa, cx - r, cx + r), np.clip(xb, cx - r, cx + r)
-        xs = 0.5 * (lo + hi)[:, None] + 0.5 * (hi - lo)[:, None] * nodes[None, :]  # (ni, q)
-        half = _chord(xs - cx, r)
-        ya, yb = y_edges[j0:j1], y_edges[j0 + 1:j1 + 1]
-        blocked = _blocked_length(ya[:, None, None], yb[:, None, None], cy, half[None, :, :])
-        area[j0:j1, i0:i1] += (blocked * weights).sum(axis=2) * 0.5 * (hi - lo)[None, :]
-    return area
-
-
-def face_apertures(x_edges, y_edges, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
-    """Open fractions of the x-faces (ny, nx + 1) and y-faces (ny + 1, nx), exact."""
-    yc = 0.5 * (y_edges[:-1] + y_edges[1:])
-    xc = 0.5 * (x_edges[:-1] + x_edges[1:])
-    blocked_x = np.zeros((len(yc), len(x_edges)))
-    blocked_y = np.zeros((len(y_edges), len(xc)))
-    for ob in scene.obstacles:
-        (cx, cy), r = ob.center, ob.radius
-        blocked_x += _blocked_length(y_edges[:-1, None], y_edges[1:, None], cy,
-                                     _chord(x_edges - cx, r)[None, :])
-        blocked_y += _blocked_length(x_edges[None, :-1], x_edges[None, 1:], cx,
-                                     _chord(y_edges - cy, r)[:, None])
-    dy = np.diff(y_edges)[:, None]
-    dx = np.diff(x_edges)[None, :]
-    return np.clip(1.0 - blocked_x / dy, 0.0, 1.0), np.clip(1.0 - blocked_y / dx, 0.0, 1.0)
-
-
 @dataclass(frozen=True)
 class CutCells:
     """Volume fractions, apertures and merge targets on the padded compute grid.

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..diagnostics import obstacle_mask
+from ..geometry import obstacle_mask
 from ..scene import Scene
 from .config import ContinuumConfig
 from .kernels import GHOST

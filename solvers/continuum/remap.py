@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..diagnostics import obstacle_mask
+from ..geometry import obstacle_mask
 from ..scene import Scene
 from .grid import ComputeGrid
 from .kernels import GHOST

@@ -1,0 +1,391 @@
+"""Obstacle geometry: every question a solver, diagnostic, env or plot asks of an obstacle.
+
+An obstacle (:mod:`solvers.scene`) is a vertical prism standing on the bed; its
+cross-section is a circle (``shape = "cylinder"``: ``center``, ``diameter``) or a simple
+polygon (``shape = "polygon"``: ``vertices``, counter-clockwise). The functions here take
+either and answer with one meaning for both, so no caller tests the shape:
+
+* :func:`obstacle_mask`: grid cells whose centres lie inside (the staircase, solid masks);
+* :func:`solid_area`, :func:`face_apertures`: the exact area of each cell and length of each
+  face inside the obstacles (the continuum's cut cells);
+* :func:`signed_distance`: distance to the boundary (negative inside) and outward normal;
+* :func:`bounding_box`, :func:`gap`, :func:`first_overlap`: extents and overlaps;
+* :func:`stagnation`: where the diagnostics read the shock and the vacuum;
+* :func:`outline`, :func:`patch`: what plots draw;
+* :func:`require_cylinders`: the refusal of a solver or env that models circles only.
+
+Lengths in m. Cylinders keep the arithmetic they always had (bit-identical results).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from . import polygon_kernels as PK
+from .errors import SceneNotSupportedError
+
+if TYPE_CHECKING:
+    from .scene import Scene
+
+__all__ = [
+    "Stagnation",
+    "bounding_box",
+    "face_apertures",
+    "first_overlap",
+    "first_self_intersection",
+    "gap",
+    "mirrored",
+    "obstacle_mask",
+    "outline",
+    "patch",
+    "require_cylinders",
+    "same_obstacle",
+    "signed_area",
+    "signed_distance",
+    "solid_area",
+    "stagnation",
+]
+
+_GAUSS = np.polynomial.legendre.leggauss(48)
+
+
+def _is_cylinder(ob: Any) -> bool:
+    return ob.shape == "cylinder"
+
+
+def _vertices(ob: Any) -> np.ndarray:
+    """(n, 2) vertex array of a polygon, m."""
+    return np.asarray(ob.vertices, dtype=np.float64).reshape(-1, 2)
+
+
+# -- polygons as vertex arrays ------------------------------------------------
+
+def signed_area(v: np.ndarray) -> float:
+    """Signed area (m^2) of the polygon with vertices v (n, 2): positive counter-clockwise."""
+    d = v - v.mean(axis=0)
+    x, y = d[:, 0], d[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _orient(ax, ay, bx, by, cx, cy):
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
+def _segments_cross(p, q, r, s) -> np.ndarray:
+    """Whether segments p-q and r-s (arrays of points (m, 2)) intersect or touch."""
+    o1 = _orient(*p.T, *q.T, *r.T)
+    o2 = _orient(*p.T, *q.T, *s.T)
+    o3 = _orient(*r.T, *s.T, *p.T)
+    o4 = _orient(*r.T, *s.T, *q.T)
+    proper = (o1 * o2 <= 0) & (o3 * o4 <= 0)
+    # collinear pairs cross only if their extents overlap
+    collinear = (o1 == 0) & (o2 == 0)
+    lo1, hi1 = np.minimum(p, q), np.maximum(p, q)
+    lo2, hi2 = np.minimum(r, s), np.maximum(r, s)
+    apart = ((hi1 < lo2) | (hi2 < lo1)).any(axis=1)
+    return np.where(collinear, ~apart, proper)
+
+
+def first_self_intersection(v: np.ndarray) -> tuple[int, int] | None:
+    """(a, b), a < b, of the first two non-adjacent edges (edge k runs from vertex k to
+    k + 1) that meet, or of two adjacent edges folding back on each other; None if the
+    polygon is simple."""
+    n = len(v)
+    w = np.roll(v, -1, axis=0)
+    a, b = np.triu_indices(n, k=1)
+    adjacent = (b == a + 1) | ((a == 0) & (b == n - 1))
+    far = ~adjacent
+    hits = np.zeros(len(a), dtype=bool)
+    hits[far] = _segments_cross(v[a[far]], w[a[far]], v[b[far]], w[b[far]])
+    # adjacent edges share a vertex; they intersect beyond it only if they fold back
+    ea, eb = w[a] - v[a], w[b] - v[b]
+    cross = ea[:, 0] * eb[:, 1] - ea[:, 1] * eb[:, 0]
+    dot = (ea * eb).sum(axis=1)
+    hits |= adjacent & (cross == 0) & (dot < 0)
+    k = np.flatnonzero(hits)
+    return (int(a[k[0]]), int(b[k[0]])) if len(k) else None
+
+
+def _point_segment(px, py, v: np.ndarray):
+    """Per point (px, py arrays), the distance to the nearest edge of polygon v, the
+    nearest point on it (qx, qy) and that edge's index."""
+    w = np.roll(v, -1, axis=0)
+    ex, ey = (w - v).T
+    length2 = np.where(ex * ex + ey * ey > 0.0, ex * ex + ey * ey, 1.0)
+    t = np.clip(((px[..., None] - v[:, 0]) * ex + (py[..., None] - v[:, 1]) * ey) / length2, 0.0, 1.0)
+    qx, qy = v[:, 0] + t * ex, v[:, 1] + t * ey
+    d2 = (px[..., None] - qx) ** 2 + (py[..., None] - qy) ** 2
+    k = np.argmin(d2, axis=-1)[..., None]
+    return (np.sqrt(np.take_along_axis(d2, k, -1)[..., 0]), np.take_along_axis(qx, k, -1)[..., 0],
+            np.take_along_axis(qy, k, -1)[..., 0], k[..., 0])
+
+
+def _inside_polygon(px, py, v: np.ndarray) -> np.ndarray:
+    """Even-odd test of the points (px, py arrays) against polygon v."""
+    w = np.roll(v, -1, axis=0)
+    crosses = (v[:, 1] <= py[..., None]) != (w[:, 1] <= py[..., None])
+    dy = np.where(w[:, 1] != v[:, 1], w[:, 1] - v[:, 1], 1.0)
+    xc = v[:, 0] + (py[..., None] - v[:, 1]) / dy * (w[:, 0] - v[:, 0])
+    return (crosses & (px[..., None] < xc)).sum(axis=-1) % 2 == 1
+
+
+# -- what every caller asks -----------------------------------------------------
+
+def bounding_box(ob: Any) -> tuple[float, float, float, float]:
+    """(x_min, y_min, x_max, y_max) of the obstacle's cross-section, m."""
+    if _is_cylinder(ob):
+        (cx, cy), r = ob.center, ob.radius
+        return cx - r, cy - r, cx + r, cy + r
+    v = _vertices(ob)
+    return float(v[:, 0].min()), float(v[:, 1].min()), float(v[:, 0].max()), float(v[:, 1].max())
+
+
+def signed_distance(ob: Any, px, py) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(d, n_x, n_y) at the points (px, py): distance to the obstacle's boundary, m,
+    negative inside, and the unit outward normal of the nearest boundary point (for a
+    point on a polygon's corner region, the direction from the corner to the point)."""
+    px, py = np.asarray(px, dtype=np.float64), np.asarray(py, dtype=np.float64)
+    if _is_cylinder(ob):
+        (cx, cy), r = ob.center, ob.radius
+        rho = np.hypot(px - cx, py - cy)
+        safe = np.where(rho > 0.0, rho, 1.0)
+        return rho - r, np.where(rho > 0.0, (px - cx) / safe, 1.0), np.where(rho > 0.0, (py - cy) / safe, 0.0)
+    v = _vertices(ob)
+    d, qx, qy, k = _point_segment(px, py, v)
+    sign = np.where(_inside_polygon(px, py, v), -1.0, 1.0)
+    # on the boundary: the outward normal of the nearest edge (v is counter-clockwise)
+    e = np.roll(v, -1, axis=0) - v
+    length = np.hypot(*e.T)
+    safe = np.where(d > 0.0, d, 1.0)
+    nx = np.where(d > 0.0, sign * (px - qx) / safe, e[k, 1] / length[k])
+    ny = np.where(d > 0.0, sign * (py - qy) / safe, -e[k, 0] / length[k])
+    return sign * d, nx, ny
+
+
+def _bounding_circle(ob: Any) -> tuple[float, float, float]:
+    if _is_cylinder(ob):
+        return ob.center[0], ob.center[1], ob.radius
+    x0, y0, x1, y1 = bounding_box(ob)
+    return 0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * math.hypot(x1 - x0, y1 - y0)
+
+
+def gap(a: Any, b: Any) -> float:
+    """Clear distance between two obstacles, m; <= 0 when they touch or overlap (for a
+    polygon overlapping another obstacle, minus the deepest vertex's penetration, or 0)."""
+    if _is_cylinder(a) and _is_cylinder(b):
+        return float(np.hypot(a.center[0] - b.center[0], a.center[1] - b.center[1])
+                     - 0.5 * (a.diameter + b.diameter))
+    if _is_cylinder(b):
+        a, b = b, a
+    if _is_cylinder(a):
+        d = signed_distance(b, np.array(a.center[0]), np.array(a.center[1]))[0]
+        return float(d) - a.radius
+    va, vb = _vertices(a), _vertices(b)
+    depth = min(0.0, float(signed_distance(a, vb[:, 0], vb[:, 1])[0].min()),
+                float(signed_distance(b, va[:, 0], va[:, 1])[0].min()))
+    if depth < 0.0:
+        return depth
+    n, m = len(va), len(vb)
+    ia, ib = np.repeat(np.arange(n), m), np.tile(np.arange(m), n)
+    wa, wb = np.roll(va, -1, axis=0), np.roll(vb, -1, axis=0)
+    if _segments_cross(va[ia], wa[ia], vb[ib], wb[ib]).any():
+        return 0.0
+    return float(min(_point_segment(va[:, 0], va[:, 1], vb)[0].min(),
+                     _point_segment(vb[:, 0], vb[:, 1], va)[0].min()))
+
+
+def first_overlap(obstacles: list) -> tuple[int, int, float] | None:
+    """(k, j, gap) of the touching or overlapping pair with the smallest k, then smallest
+    j < k, or None; candidates from a k-d tree of the bounding circles (O(N log N) for
+    obstacles of similar size), gaps in m."""
+    if len(obstacles) < 2:
+        return None
+    from scipy.spatial import cKDTree
+
+    circles = np.array([_bounding_circle(ob) for ob in obstacles], dtype=np.float64)
+    centres, radii = circles[:, :2], circles[:, 2]
+    pairs = cKDTree(centres).query_pairs(r=float(2.0 * radii.max()), output_type="ndarray")
+    if not len(pairs):
+        return None
+    j, k = pairs.min(axis=1), pairs.max(axis=1)
+    near = np.hypot(*(centres[k] - centres[j]).T) <= radii[k] + radii[j]
+    j, k = j[near], k[near]
+    order = np.lexsort((j, k))
+    for p in order:
+        g = gap(obstacles[k[p]], obstacles[j[p]])
+        if g <= 0.0:
+            return int(k[p]), int(j[p]), float(g)
+    return None
+
+
+def mirrored(ob: Any, y_line: float) -> Any:
+    """The obstacle reflected in the line y = y_line (a polygon's vertices kept CCW)."""
+    if _is_cylinder(ob):
+        return ob.model_copy(update={"center": (ob.center[0], 2.0 * y_line - ob.center[1])})
+    v = _vertices(ob)[::-1]
+    return ob.model_copy(update={"vertices": [(float(x), float(2.0 * y_line - y)) for x, y in v]})
+
+
+def same_obstacle(a: Any, b: Any, tol: float) -> bool:
+    """Whether a and b are the same shape in the same place, to tol (m) per coordinate
+    (polygons: the same vertices up to where the list starts)."""
+    if a.shape != b.shape:
+        return False
+    if _is_cylinder(a):
+        return (abs(a.center[0] - b.center[0]) <= tol and abs(a.center[1] - b.center[1]) <= tol
+                and abs(a.diameter - b.diameter) <= tol)
+    va, vb = _vertices(a), _vertices(b)
+    if len(va) != len(vb):
+        return False
+    return any(np.abs(np.roll(vb, -s, axis=0) - va).max() <= tol for s in range(len(vb)))
+
+
+def obstacle_mask(x: np.ndarray, y: np.ndarray, scene: Scene, only: int | None = None) -> np.ndarray:
+    """Cells (len(y), len(x)) whose centres (x, y) lie inside an obstacle (or only inside
+    obstacle ``only``)."""
+    X, Y = np.meshgrid(x, y)
+    mask = np.zeros(X.shape, dtype=bool)
+    obstacles = scene.obstacles if only is None else [scene.obstacles[only]]
+    for ob in obstacles:
+        if _is_cylinder(ob):
+            mask |= (X - ob.center[0]) ** 2 + (Y - ob.center[1]) ** 2 < ob.radius**2
+        else:
+            v = _vertices(ob)
+            PK.fill_mask(v[:, 0].copy(), v[:, 1].copy(), np.asarray(x, dtype=np.float64),
+                         np.asarray(y, dtype=np.float64), mask)
+    return mask
+
+
+def _blocked_length(a0: np.ndarray, a1: np.ndarray, centre: float, half: np.ndarray) -> np.ndarray:
+    """Length of [a0, a1] inside [centre - half, centre + half] (half = 0 where no chord)."""
+    return np.clip(np.minimum(a1, centre + half) - np.maximum(a0, centre - half), 0.0, None)
+
+
+def _chord(offset: np.ndarray, radius: float) -> np.ndarray:
+    """Half-length of the chord at ``offset`` from a circle's centre (0 outside it)."""
+    return np.sqrt(np.clip(radius * radius - offset * offset, 0.0, None))
+
+
+def _index_range(edges: np.ndarray, lo: float, hi: float) -> tuple[int, int]:
+    """Cells [i0, i1) of ``edges`` that [lo, hi] may touch, one cell of margin."""
+    return (max(int(np.searchsorted(edges, lo)) - 1, 0),
+            min(int(np.searchsorted(edges, hi)) + 1, len(edges) - 1))
+
+
+def solid_area(x_edges: np.ndarray, y_edges: np.ndarray, scene: Scene) -> np.ndarray:
+    """Area of each cell (ny, nx) inside the obstacles, m^2. Cylinders: per obstacle, the
+    integral over x of the blocked length of the cell's y-extent (48-point Gauss-Legendre
+    in x, the blocked length exact). Polygons: exact (the polygon clipped to each cell)."""
+    nodes, weights = _GAUSS
+    area = np.zeros((len(y_edges) - 1, len(x_edges) - 1))
+    for ob in scene.obstacles:
+        bx0, by0, bx1, by1 = bounding_box(ob)
+        i0, i1 = _index_range(x_edges, bx0, bx1)
+        j0, j1 = _index_range(y_edges, by0, by1)
+        if i0 >= i1 or j0 >= j1:
+            continue
+        if not _is_cylinder(ob):
+            v = _vertices(ob)
+            PK.cell_areas(v[:, 0].copy(), v[:, 1].copy(), x_edges, y_edges, i0, i1, j0, j1, area)
+            continue
+        (cx, cy), r = ob.center, ob.radius
+        xa, xb = x_edges[i0:i1], x_edges[i0 + 1:i1 + 1]
+        # clip each cell's x-range to the circle's, where the integrand is smooth
+        lo, hi = np.clip(xa, cx - r, cx + r), np.clip(xb, cx - r, cx + r)
+        xs = 0.5 * (lo + hi)[:, None] + 0.5 * (hi - lo)[:, None] * nodes[None, :]  # (ni, q)
+        half = _chord(xs - cx, r)
+        ya, yb = y_edges[j0:j1], y_edges[j0 + 1:j1 + 1]
+        blocked = _blocked_length(ya[:, None, None], yb[:, None, None], cy, half[None, :, :])
+        area[j0:j1, i0:i1] += (blocked * weights).sum(axis=2) * 0.5 * (hi - lo)[None, :]
+    return area
+
+
+def face_apertures(x_edges, y_edges, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """Open fractions of the x-faces (ny, nx + 1) and y-faces (ny + 1, nx), exact."""
+    yc = 0.5 * (y_edges[:-1] + y_edges[1:])
+    xc = 0.5 * (x_edges[:-1] + x_edges[1:])
+    blocked_x = np.zeros((len(yc), len(x_edges)))
+    blocked_y = np.zeros((len(y_edges), len(xc)))
+    for ob in scene.obstacles:
+        if not _is_cylinder(ob):
+            v = _vertices(ob)
+            vx, vy = v[:, 0].copy(), v[:, 1].copy()
+            PK.line_blocked(vx, vy, np.asarray(x_edges, dtype=np.float64), y_edges, blocked_x)
+            transposed = np.zeros((len(xc), len(y_edges)))
+            PK.line_blocked(vy, vx, np.asarray(y_edges, dtype=np.float64), x_edges, transposed)
+            blocked_y += transposed.T
+            continue
+        (cx, cy), r = ob.center, ob.radius
+        blocked_x += _blocked_length(y_edges[:-1, None], y_edges[1:, None], cy,
+                                     _chord(x_edges - cx, r)[None, :])
+        blocked_y += _blocked_length(x_edges[None, :-1], x_edges[None, 1:], cx,
+                                     _chord(y_edges - cy, r)[:, None])
+    dy = np.diff(y_edges)[:, None]
+    dx = np.diff(x_edges)[None, :]
+    return np.clip(1.0 - blocked_x / dy, 0.0, 1.0), np.clip(1.0 - blocked_y / dx, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Stagnation:
+    """Where the flow diagnostics read an obstacle (flow along +x).
+
+    ``y_line``: the upstream stagnation line y = const; ``x_front``: where it meets the
+    obstacle's upstream face; ``x_rear``: the obstacle's downstream end; ``width``: its
+    cross-slope extent (the length the stand-off distance is scaled by, D for a
+    cylinder), all m.
+    """
+
+    x_front: float
+    y_line: float
+    x_rear: float
+    width: float
+
+
+def stagnation(ob: Any) -> Stagnation:
+    """The obstacle's stagnation line and extents (:class:`Stagnation`). A cylinder: its
+    centre line, front x_c - D/2, rear x_c + D/2, width D. A polygon: the line through its
+    most upstream point (a wedge's apex; the middle of a face across the flow, when a face
+    is the most upstream part), front that point's x, rear the largest x, width the
+    cross-slope extent."""
+    if _is_cylinder(ob):
+        xc, yc = ob.center
+        return Stagnation(x_front=xc - ob.radius, y_line=yc, x_rear=xc + ob.radius, width=ob.diameter)
+    v = _vertices(ob)
+    x_front = float(v[:, 0].min())
+    tol = 1e-9 * max(1.0, float(np.abs(v).max()))
+    front = v[v[:, 0] <= x_front + tol]
+    return Stagnation(x_front=x_front, y_line=float(0.5 * (front[:, 1].min() + front[:, 1].max())),
+                      x_rear=float(v[:, 0].max()), width=float(v[:, 1].max() - v[:, 1].min()))
+
+
+def outline(ob: Any, n: int = 256) -> np.ndarray:
+    """Closed outline (m, 2) of the cross-section, m: a polygon's vertices, a cylinder
+    sampled at n points, the first point repeated at the end."""
+    if _is_cylinder(ob):
+        phi = np.linspace(0.0, 2.0 * math.pi, n + 1)
+        return np.column_stack([ob.center[0] + ob.radius * np.cos(phi), ob.center[1] + ob.radius * np.sin(phi)])
+    v = _vertices(ob)
+    return np.vstack([v, v[:1]])
+
+
+def patch(ob: Any, scale: float = 1.0, **style):
+    """A matplotlib patch of the cross-section with coordinates times ``scale`` (1e3: mm)."""
+    from matplotlib.patches import Circle, Polygon
+
+    if _is_cylinder(ob):
+        return Circle((ob.center[0] * scale, ob.center[1] * scale), ob.radius * scale, **style)
+    return Polygon(_vertices(ob) * scale, closed=True, **style)
+
+
+def require_cylinders(scene: Scene, what: str) -> None:
+    """Raise :class:`~solvers.errors.SceneNotSupportedError` naming ``obstacles[k].shape``
+    for the first obstacle that is not a cylinder (``what`` names the solver or env)."""
+    for k, ob in enumerate(scene.obstacles):
+        if not _is_cylinder(ob):
+            raise SceneNotSupportedError(
+                f"{what} models cylindrical obstacles only, not shape {ob.shape!r} "
+                "(the continuum solver takes polygons)", field=f"obstacles[{k}].shape")
