@@ -63,6 +63,7 @@ from gymnasium import spaces
 from pydantic import BaseModel
 
 from solvers import Scene, SolverDivergedError, make_solver
+from solvers.geometry import require_cylinders
 from solvers.steady import check_steady_settings, run_to_steady
 
 from .overrides import SceneOverrideError, override_scene
@@ -133,6 +134,7 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
             raise ValueError(f"n_obstacles must be an integer >= 1, got {n_obstacles!r}")
         check_steady_settings(check_interval, steady_tol, steady_window)
         base = self.base_scene
+        require_cylinders(base, "granflow/ObstaclePlacement-v0 (it places cylinders)")
         if failure_reward is None:
             if not isinstance(reward, str):
                 raise ValueError("failure_reward must be given with a callable reward: the "

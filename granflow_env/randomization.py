@@ -25,6 +25,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from solvers import CoulombFriction, Scene
+from solvers.geometry import require_cylinders
 
 from .overrides import override_scene
 
@@ -110,6 +111,7 @@ class SceneRandomization(BaseModel):
 
 def _obstacle_clearance(scene: Scene) -> float:
     """Smallest free distance (m) from an obstacle to a domain edge, or half the gap to another."""
+    require_cylinders(scene, "SceneRandomization.obstacle_jitter")
     c = scene.chute
     clearance = math.inf
     for k, ob in enumerate(scene.obstacles):

@@ -45,6 +45,7 @@ import numpy as np
 
 from solvers import Observation, Scene
 from solvers.bounds import thickness_bound
+from solvers.geometry import near_face
 
 __all__ = [
     "CHUTE_REWARDS",
@@ -155,7 +156,7 @@ def least_peak_thickness(o: StepOutcome) -> float:
     X, Y = np.meshgrid(o.obs.x, o.obs.y)
     near = np.zeros(X.shape, dtype=bool)
     for ob in o.scene.obstacles:
-        near |= np.hypot(X - ob.center[0], Y - ob.center[1]) <= ob.radius + ob.diameter
+        near |= near_face(ob, X, Y)
     near &= ~o.obs.solid
     return -float(o.obs.h[near].max()) if near.any() else 0.0
 

@@ -27,6 +27,7 @@ from .scene import (
     MaterialBlock,
     MuIbFriction,
     Obstacle,
+    Polygon,
     PouliquenFriction,
     Scene,
 )
@@ -60,6 +61,7 @@ __all__ = [
     "MuIbFriction",
     "Observation",
     "Obstacle",
+    "Polygon",
     "PouliquenFriction",
     "Run",
     "RunWriter",

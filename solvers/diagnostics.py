@@ -40,7 +40,7 @@ import math
 import numpy as np
 from scipy import ndimage
 
-from .geometry import obstacle_mask
+from .geometry import obstacle_mask, stagnation
 from .scene import Scene
 
 __all__ = [
@@ -104,12 +104,11 @@ def _shock(h: np.ndarray, u: np.ndarray, v: np.ndarray, x: np.ndarray, y: np.nda
     nan = dict.fromkeys(("h1", "u1", "Fr1", "h2", "h2_theory", "ssd_over_d", "x_shock"), math.nan)
     if not scene.obstacles:
         return nan
-    ob = scene.obstacles[0]
-    xc, yc = ob.center
-    x_front = xc - ob.radius
+    st = stagnation(scene.obstacles[0])
+    x_front, yc = st.x_front, st.y_line
     hc = _centre_line(h, y, yc)
     sc = np.hypot(_centre_line(u, y, yc), _centre_line(v, y, yc))
-    upstream = np.nonzero((x < x_front) & (x >= x_front - 2.0 * ob.diameter))[0]
+    upstream = np.nonzero((x < x_front) & (x >= x_front - 2.0 * st.width))[0]
     if upstream.size == 0:
         return nan
     i2 = int(upstream[np.argmax(hc[upstream])])
@@ -138,7 +137,7 @@ def _shock(h: np.ndarray, u: np.ndarray, v: np.ndarray, x: np.ndarray, y: np.nda
     x_s = float(x[k] + frac * (x[k + 1] - x[k]))
     out.update(
         h1=h1, u1=u1, Fr1=fr1, h2_theory=h1 * normal_shock_ratio(fr1),
-        ssd_over_d=(x_front - x_s) / ob.diameter, x_shock=x_s,
+        ssd_over_d=(x_front - x_s) / st.width, x_shock=x_s,
     )
     return out
 
@@ -147,14 +146,14 @@ def _vacuum(h: np.ndarray, x: np.ndarray, y: np.ndarray, solid: np.ndarray,
             scene: Scene) -> dict[str, float]:
     if not scene.obstacles:
         return {"vacuum_area": math.nan, "vacuum_length": math.nan, "vacuum_open": math.nan}
-    ob = scene.obstacles[0]
+    st = stagnation(scene.obstacles[0])
     dx = float(x[1] - x[0]) if len(x) > 1 else scene.chute.length
     dy = float(y[1] - y[0]) if len(y) > 1 else scene.chute.width
     vacuum = (h < VACUUM_THICKNESS) & ~solid
     labels, _ = ndimage.label(vacuum)
     body = obstacle_mask(x, y, scene, only=0)
     X, _ = np.meshgrid(x, y)
-    rim = ndimage.binary_dilation(body) & ~body & (X > ob.center[0])
+    rim = ndimage.binary_dilation(body) & ~body & (X > st.x_mid)
     ids = np.unique(labels[rim & vacuum])
     ids = ids[ids > 0]
     if ids.size == 0:
@@ -163,7 +162,7 @@ def _vacuum(h: np.ndarray, x: np.ndarray, y: np.ndarray, solid: np.ndarray,
     far = float(X[region].max() + 0.5 * dx)
     return {
         "vacuum_area": float(region.sum() * dx * dy),
-        "vacuum_length": max(0.0, far - (ob.center[0] + ob.radius)),
+        "vacuum_length": max(0.0, far - st.x_rear),
         "vacuum_open": float(region[:, -1].any()),
     }
 

@@ -11,6 +11,7 @@ either and answer with one meaning for both, so no caller tests the shape:
 * :func:`signed_distance`: distance to the boundary (negative inside) and outward normal;
 * :func:`bounding_box`, :func:`gap`, :func:`first_overlap`: extents and overlaps;
 * :func:`stagnation`: where the diagnostics read the shock and the vacuum;
+* :func:`near_face`, :func:`span_on_line`: neighbourhoods for rewards and side views;
 * :func:`outline`, :func:`patch`: what plots draw;
 * :func:`require_cylinders`: the refusal of a solver or env that models circles only.
 
@@ -39,6 +40,7 @@ __all__ = [
     "first_self_intersection",
     "gap",
     "mirrored",
+    "near_face",
     "obstacle_mask",
     "outline",
     "patch",
@@ -47,6 +49,7 @@ __all__ = [
     "signed_area",
     "signed_distance",
     "solid_area",
+    "span_on_line",
     "stagnation",
 ]
 
@@ -334,7 +337,8 @@ class Stagnation:
     """Where the flow diagnostics read an obstacle (flow along +x).
 
     ``y_line``: the upstream stagnation line y = const; ``x_front``: where it meets the
-    obstacle's upstream face; ``x_rear``: the obstacle's downstream end; ``width``: its
+    obstacle's upstream face; ``x_rear``: the obstacle's downstream end; ``x_mid``: the
+    middle of its downslope extent (the vacuum is sought behind it); ``width``: its
     cross-slope extent (the length the stand-off distance is scaled by, D for a
     cylinder), all m.
     """
@@ -342,24 +346,48 @@ class Stagnation:
     x_front: float
     y_line: float
     x_rear: float
+    x_mid: float
     width: float
 
 
 def stagnation(ob: Any) -> Stagnation:
     """The obstacle's stagnation line and extents (:class:`Stagnation`). A cylinder: its
-    centre line, front x_c - D/2, rear x_c + D/2, width D. A polygon: the line through its
+    centre line, front x_c - D/2, rear x_c + D/2, middle x_c, width D. A polygon: the line through its
     most upstream point (a wedge's apex; the middle of a face across the flow, when a face
     is the most upstream part), front that point's x, rear the largest x, width the
     cross-slope extent."""
     if _is_cylinder(ob):
         xc, yc = ob.center
-        return Stagnation(x_front=xc - ob.radius, y_line=yc, x_rear=xc + ob.radius, width=ob.diameter)
+        return Stagnation(x_front=xc - ob.radius, y_line=yc, x_rear=xc + ob.radius, x_mid=xc,
+                          width=ob.diameter)
     v = _vertices(ob)
-    x_front = float(v[:, 0].min())
+    x_front, x_rear = float(v[:, 0].min()), float(v[:, 0].max())
     tol = 1e-9 * max(1.0, float(np.abs(v).max()))
     front = v[v[:, 0] <= x_front + tol]
     return Stagnation(x_front=x_front, y_line=float(0.5 * (front[:, 1].min() + front[:, 1].max())),
-                      x_rear=float(v[:, 0].max()), width=float(v[:, 1].max() - v[:, 1].min()))
+                      x_rear=x_rear, x_mid=0.5 * (x_front + x_rear),
+                      width=float(v[:, 1].max() - v[:, 1].min()))
+
+
+def span_on_line(ob: Any, y_line: float) -> tuple[float, float] | None:
+    """(x_lo, x_hi), m, of the obstacle where the line y = y_line cuts it (a cylinder: its
+    whole diameter when the line passes within its radius of the centre), else None."""
+    if _is_cylinder(ob):
+        if abs(ob.center[1] - y_line) < ob.radius:
+            return ob.center[0] - ob.radius, ob.center[0] + ob.radius
+        return None
+    v = _vertices(ob)
+    cuts = np.empty(len(v))
+    c = PK.crossings(v[:, 1].copy(), v[:, 0].copy(), float(y_line), cuts)
+    return (float(cuts[0]), float(cuts[c - 1])) if c >= 2 else None
+
+
+def near_face(ob: Any, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """Points (X, Y) within one obstacle size of the obstacle's face or inside it: a
+    cylinder's diameter, a polygon's cross-slope width."""
+    if _is_cylinder(ob):
+        return np.hypot(X - ob.center[0], Y - ob.center[1]) <= ob.radius + ob.diameter
+    return signed_distance(ob, X, Y)[0] <= stagnation(ob).width
 
 
 def outline(ob: Any, n: int = 256) -> np.ndarray:

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle
 
 from .diagnostics import VACUUM_THICKNESS
+from .geometry import patch, span_on_line, stagnation
 from .observation import Observation
 from .runfile import read_run
 from .scene import Scene
@@ -50,25 +50,23 @@ def draw_vacuum_boundary(ax, obs: Observation):
 
 
 def draw_obstacles(ax, scene: Scene) -> None:
-    """The scene's cylinders as grey discs on an overhead map in mm."""
+    """The scene's obstacles as grey shapes on an overhead map in mm."""
     for ob in scene.obstacles:
-        ax.add_patch(Circle((ob.center[0] * 1e3, ob.center[1] * 1e3), ob.radius * 1e3,
-                            facecolor="0.6", edgecolor="black"))
+        ax.add_patch(patch(ob, 1e3, facecolor="0.6", edgecolor="black"))
 
 
 def centre_line_index(y: np.ndarray, scene: Scene) -> int:
     """Row of the observation grid nearest the primary obstacle's centre line (else the chute's)."""
     c = scene.chute
-    yc = scene.obstacles[0].center[1] if scene.obstacles else 0.5 * (c.y_min + c.y_max)
+    yc = stagnation(scene.obstacles[0]).y_line if scene.obstacles else 0.5 * (c.y_min + c.y_max)
     return int(np.argmin(np.abs(y - yc)))
 
 
 def mark_obstacles_on_line(ax, scene: Scene, y_line: float) -> None:
-    """Shade the x extent (mm) of the cylinders cut by the line y = ``y_line`` (m)."""
+    """Shade the x extent (mm) of the obstacles cut by the line y = ``y_line`` (m)."""
     for ob in scene.obstacles:
-        if abs(ob.center[1] - y_line) < ob.radius:
-            ax.axvspan((ob.center[0] - ob.radius) * 1e3, (ob.center[0] + ob.radius) * 1e3,
-                       color="0.7", label="cylinder")
+        if (span := span_on_line(ob, y_line)) is not None:
+            ax.axvspan(span[0] * 1e3, span[1] * 1e3, color="0.7", label=ob.shape)
 
 
 def draw_v_pa_history(ax, t: np.ndarray, v_pa: np.ndarray, inlet: np.ndarray) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["cell_areas", "fill_mask", "line_blocked"]
+__all__ = ["cell_areas", "crossings", "fill_mask", "line_blocked"]
 
 
 @njit(cache=True)
@@ -84,7 +84,7 @@ def cell_areas(vx, vy, x_edges, y_edges, i0, i1, j0, j1, out):
 
 
 @njit(cache=True)
-def _crossings(ux, uy, line, out):
+def crossings(ux, uy, line, out):
     """Sorted coordinates (along the other axis) where the polygon (ux, uy) crosses
     ux = line; returns their count (even)."""
     n = len(ux)
@@ -106,7 +106,7 @@ def line_blocked(ux, uy, lines, edges, out):
     that u is the line's normal axis)."""
     cuts = np.empty(len(ux))
     for k in range(len(lines)):
-        c = _crossings(ux, uy, lines[k], cuts)
+        c = crossings(ux, uy, lines[k], cuts)
         for p in range(0, c - 1, 2):
             a, b = cuts[p], cuts[p + 1]
             j = max(np.searchsorted(edges, a) - 1, 0)
@@ -123,7 +123,7 @@ def fill_mask(vx, vy, x, y, mask):
     intervals of each row's line y = y[j])."""
     cuts = np.empty(len(vx))
     for j in range(len(y)):
-        c = _crossings(vy, vx, y[j], cuts)
+        c = crossings(vy, vx, y[j], cuts)
         for p in range(0, c - 1, 2):
             a, b = cuts[p], cuts[p + 1]
             i = np.searchsorted(x, a, side="right")

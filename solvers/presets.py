@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import json
+import math
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
-from .scene import CoulombFriction, InletSwitch, MuIbFriction, Obstacle, Scene
+from .scene import CoulombFriction, InletSwitch, MuIbFriction, Obstacle, Polygon, Scene
 
 __all__ = ["PRESETS", "load_scene", "preset"]
 
@@ -50,11 +51,39 @@ def _paper_2022_no_obstacle() -> Scene:
     )
 
 
+def _paper_2022_wedge() -> Scene:
+    """The paper's chute and inflow with the cylinder replaced by a splitting wedge: apex
+    upstream at the cylinder's front point (0.286, 0.100) m, half-angle 20 deg, 40 mm long
+    (its base, 29 mm, about the cylinder's diameter). Gray, Tai & Noelle (2003) studied such
+    wedges on chutes: the attached oblique shocks from the apex, the dead zone and the
+    particle-free region behind the base; Gray & Cui (2007) the weak, strong and detached
+    shocks (at the incoming Fr ~ 5.5 a 20 deg face stays well below theta_max ~ 48 deg: a
+    weak attached jump); Khan et al. (2020) rows of such wedges, whose shocks interact."""
+    return _paper_2022().model_copy(update={
+        "name": "paper-2022-wedge",
+        "obstacles": [Polygon.wedge((0.286, 0.100), half_angle_deg=20.0, length=0.040)]})
+
+
+def _paper_2022_deflecting_wall() -> Scene:
+    """The paper's chute and inflow with the cylinder replaced by a straight deflecting wall,
+    5 mm thick, from (0.250, 0.140) to (0.350, 0.0823) m: 30 deg to the flow, turning the
+    stream below it towards the side y = 0. It models a deflecting dam: the oblique shock
+    attached to the wall's upstream end and the thickened flow along it (Hakonardottir &
+    Hogg 2005, cited by the paper as Ref. 17; Gray & Cui 2007), and the particle-free
+    region in its lee."""
+    return _paper_2022().model_copy(update={
+        "name": "paper-2022-deflecting-wall",
+        "obstacles": [Polygon.wall((0.250, 0.140), (0.350, 0.140 - 0.100 * math.tan(math.radians(30.0))),
+                                   thickness=0.005)]})
+
+
 PRESETS: dict[str, Callable[[], Scene]] = {
     "paper-2022": _paper_2022,
     "paper-2022-mu-ib": _paper_2022_mu_ib,
     "paper-2022-tan-21.5": _paper_2022_tan_21_5,
     "paper-2022-no-obstacle": _paper_2022_no_obstacle,
+    "paper-2022-wedge": _paper_2022_wedge,
+    "paper-2022-deflecting-wall": _paper_2022_deflecting_wall,
 }
 
 

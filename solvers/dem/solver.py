@@ -41,6 +41,7 @@ import numpy as np
 from ..base import Solver
 from ..diagnostics import flow_diagnostics, mean_speeds, obstacle_mask
 from ..errors import SceneNotSupportedError
+from ..geometry import require_cylinders
 from ..observation import Observation
 from ..scene import Scene
 from .coarse_grain import ColumnFields, column_fields, side_view
@@ -77,6 +78,7 @@ def _plan_strip(scene: Scene, config: DEMConfig, images: bool = True) -> _Strip:
     """The simulated strip; ``images``: a mirror side is a plane of mirror-image particles
     (else a frictionless wall, which ``fidelity="auto"`` avoids when an obstacle sits on the
     mirror line)."""
+    require_cylinders(scene, "granflow's DEM (kinds dem and lammps)")
     c = scene.chute
     lo, hi = c.y_min, c.y_max
     lo_side = hi_side = c.lateral

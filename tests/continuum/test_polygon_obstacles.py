@@ -1,0 +1,145 @@
+"""Polygon obstacles in the continuum: the cut cells' exact geometry, the oblique jump at a
+wedge against the exact shallow-water relations (``polygon_wedge``), its detachment at
+theta_max, conservation, the staircase, and the solvers that refuse polygons by name."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from polygon_wedge import H1, max_deflection, measure_jump, settle_time, standoff, weak_jump, wedge_scene
+
+from solvers import SceneNotSupportedError, geometry, make_solver, preset
+from solvers.continuum.cutcell import build_cut_cells
+from solvers.scene import Polygon
+
+DX = 2e-3
+"""Grid of the jump tests, m. At 2 mm benchmarks/oblique_shock.py measured jump angles
+within 0.1 deg and depth ratios within 0.4 % of the exact ones for the pairs below, and the
+detachment between 20 and 21 deg at F = 2 (theta_max 19.57 deg), docs/obstacles.md; the
+tolerances are the issue's (1 deg, 2 %), which the 1 mm benchmark meets by a factor 10."""
+
+
+def _sampled_fraction(ob, x0: float, y0: float, d: float, n: int = 300) -> float:
+    """Fraction of the square cell [x0, x0 + d] x [y0, y0 + d] inside ``ob``, by n x n points."""
+    s = (np.arange(n) + 0.5) / n * d
+    X, Y = np.meshgrid(x0 + s, y0 + s)
+    return float((geometry.signed_distance(ob, X, Y)[0] < 0.0).mean())
+
+
+@pytest.mark.parametrize("ob", [Polygon.wedge((0.2013, 0.0517), 17.3, 0.0713, heading_deg=23.0),
+                                Polygon.v_deflector((0.25, 0.1), 30.0, 0.05, 0.004, heading_deg=-11.0)])
+def test_cut_cell_fractions_and_apertures_are_the_polygons(ob):
+    # concave and convex, at angles to the grid: the areas sum to the polygon's, every cut
+    # cell's fraction and a sample of face apertures agree with a 300 x 300 point count
+    dx = 1e-3
+    scene = preset("paper-2022").model_copy(update={"obstacles": [ob]})
+    x = 0.150 + dx * (np.arange(330) + 0.5)
+    y = dx * (np.arange(200) + 0.5)
+    cut = build_cut_cells(scene, x, y, dx, dx, 2)
+    v = np.asarray(ob.vertices)
+    inner = (slice(2, -2), slice(2, -2))
+    assert ((1.0 - cut.alpha[inner]).sum() * dx * dx == pytest.approx(geometry.signed_area(v), rel=1e-12))
+    j, i = np.nonzero((cut.alpha[inner] > 0.0) & (cut.alpha[inner] < 1.0))
+    rng = np.random.default_rng(1)
+    for k in rng.choice(len(j), 25, replace=False):
+        frac = _sampled_fraction(ob, 0.150 + dx * i[k], dx * j[k], dx)
+        assert 1.0 - cut.alpha[2 + j[k], 2 + i[k]] == pytest.approx(frac, abs=2e-4)
+    # x-face i of row j lies at x = x_edges[i]; its open fraction by sampling along it
+    s = (np.arange(4000) + 0.5) / 4000 * dx
+    for k in rng.choice(len(j), 10, replace=False):
+        xe, ye = 0.150 + dx * i[k], dx * j[k]
+        d = geometry.signed_distance(ob, np.full_like(s, xe), ye + s)[0]
+        assert cut.ap_x[2 + j[k], 2 + i[k]] == pytest.approx((d > 0).mean(), abs=5e-4)
+
+
+def test_a_polygon_on_grid_lines_cuts_no_cell():
+    # a square whose edges lie on cell faces: whole cells solid, every face open or closed
+    dx = 1e-3
+    scene = preset("paper-2022").model_copy(update={"obstacles": [
+        Polygon(vertices=[(0.290, 0.090), (0.310, 0.090), (0.310, 0.110), (0.290, 0.110)])]})
+    x = 0.150 + dx * (np.arange(330) + 0.5)
+    y = dx * (np.arange(200) + 0.5)
+    cut = build_cut_cells(scene, x, y, dx, dx, 2)
+    assert set(np.unique(cut.alpha)) == {0.0, 1.0}
+    assert cut.solid.sum() == 400
+    assert set(np.unique(cut.ap_x)) <= {0.0, 1.0} and set(np.unique(cut.ap_y)) <= {0.0, 1.0}
+    assert not cut.merged[0].size
+
+
+def test_the_256_gon_cuts_the_cells_of_its_cylinder():
+    # vertices on the circle: per cell the solid area differs by the segments between the
+    # polygon and the circle, r (1 - cos(pi / 256)) = 1.05 um deep: under 1.5 um x 1 mm a cell
+    dx = 1e-3
+    paper = preset("paper-2022")
+    ob = paper.obstacles[0]
+    phi = 2 * math.pi * np.arange(256) / 256
+    gon = Polygon(vertices=[(ob.center[0] + ob.radius * math.cos(p), ob.center[1] + ob.radius * math.sin(p))
+                            for p in phi])
+    x = 0.150 + dx * (np.arange(330) + 0.5)
+    y = dx * (np.arange(200) + 0.5)
+    a = build_cut_cells(paper, x, y, dx, dx, 2)
+    b = build_cut_cells(paper.model_copy(update={"obstacles": [gon]}), x, y, dx, dx, 2)
+    assert np.abs(a.alpha - b.alpha).max() < 1.5e-3
+    assert (a.solid == b.solid).all()
+
+
+@pytest.mark.parametrize(("f", "theta_deg"), [(3.0, 10.0), (4.0, 15.0), (5.0, 20.0)])
+def test_attached_oblique_jump_matches_the_exact_relation(f, theta_deg):
+    theta = math.radians(theta_deg)
+    beta, ratio = weak_jump(f, theta)
+    solver = make_solver("continuum", wedge_scene(f, theta_deg, DX), {"dx": DX})
+    assert solver.grid.mode == "half" and solver.config.geometry == "cut-cell"
+    solver.step(settle_time(f))
+    o = solver.observe()
+    m = measure_jump(o.h, o.x, o.y, o.solid, theta)
+    assert abs(m["beta_deg"] - math.degrees(beta)) < 1.0, (m, math.degrees(beta))
+    assert m["ratio"] == pytest.approx(ratio, rel=0.02), (m, ratio)
+    assert standoff(o.h, o.x, o.y) <= 2 * DX
+    d = solver.diagnostics()
+    # the wall passes no mass: the domain's mass is what came in minus what left
+    assert abs(d["mass_balance"]) < 1e-12 * d["mass_in"]
+
+
+def test_the_jump_detaches_past_the_maximum_deflection():
+    # F = 2: theta_max = 19.57 deg; attached 1.5 deg below it, standing off the apex 1.5 deg above
+    f = 2.0
+    theta_max = math.degrees(max_deflection(f)[0])
+    assert theta_max == pytest.approx(19.566, abs=1e-3)
+    offs = {}
+    for theta_deg in (theta_max - 1.5, theta_max + 1.5):
+        solver = make_solver("continuum", wedge_scene(f, theta_deg, DX), {"dx": DX})
+        solver.step(settle_time(f, 24.0))
+        o = solver.observe()
+        offs[theta_deg] = standoff(o.h, o.x, o.y)
+    below, above = offs[theta_max - 1.5], offs[theta_max + 1.5]
+    assert below <= 2 * DX < 3 * DX <= above, offs
+
+
+def test_the_staircase_holds_a_polygon():
+    # kp-rk2 (staircase only): cells whose centres lie in the wedge are solid, mass exact
+    solver = make_solver("continuum", wedge_scene(4.0, 15.0, DX), {"dx": DX, "scheme": "kp-rk2"})
+    assert solver.config.geometry == "staircase"
+    solver.step(settle_time(4.0, 1.0))
+    o = solver.observe()
+    assert o.solid.any() and not o.h[o.solid].any()
+    assert (o.h[~o.solid] > 0.5 * H1).all()
+    d = solver.diagnostics()
+    assert abs(d["mass_balance"]) < 1e-12 * d["mass_in"]
+
+
+def test_diagnostics_read_the_wedge_on_its_apex_line():
+    st = geometry.stagnation(preset("paper-2022-wedge").obstacles[0])
+    assert (st.x_front, st.y_line, st.x_rear) == pytest.approx((0.286, 0.100, 0.326))
+    assert st.width == pytest.approx(0.08 * math.tan(math.radians(20.0)))
+    # a wall across the slope: its upstream face's middle
+    wall = Polygon.wall((0.3, 0.05), (0.3, 0.12), 0.004)
+    assert geometry.stagnation(wall).y_line == pytest.approx(0.085)
+
+
+@pytest.mark.parametrize("kind", ["dem", "lammps"])
+def test_the_particle_solvers_refuse_polygons_by_field(kind):
+    scene = preset("paper-2022-wedge")
+    with pytest.raises(SceneNotSupportedError, match=r"obstacles\[0\]\.shape"):
+        make_solver(kind, scene)
