@@ -190,3 +190,154 @@ def test_strict_overrides_refuse_other_types(value):
     with pytest.raises(SceneOverrideError) as err:
         override_scene(base, {"inlet.h0": value}, strict=True)
     assert [e["loc"] for e in err.value.errors] == [("inlet", "h0")]
+
+
+# -- obstacles of any shape ------------------------------------------------------
+
+def _with(obstacles: list) -> dict:
+    return preset("paper-2022").model_dump() | {"obstacles": obstacles}
+
+
+def test_an_obstacle_without_shape_is_the_cylinder_it_always_was():
+    scene = Scene.model_validate(_with([{"center": (0.3, 0.1), "diameter": 0.028}]))
+    assert scene.obstacles[0].shape == "cylinder"
+    # dumps (scene files, run files, job records) are what they were before shapes existed
+    assert scene.model_dump()["obstacles"] == [{"center": (0.3, 0.1), "diameter": 0.028}]
+    assert preset("paper-2022").model_dump_json() == Scene.model_validate_json(
+        preset("paper-2022").model_dump_json()).model_dump_json()
+    explicit = Scene.model_validate(_with([{"shape": "cylinder", "center": (0.3, 0.1), "diameter": 0.028}]))
+    assert explicit == scene
+
+
+def test_polygon_vertices_are_stored_counter_clockwise():
+    from solvers import Polygon
+    from solvers.geometry import signed_area
+
+    cw = [(0.2, 0.1), (0.2, 0.12), (0.23, 0.12), (0.23, 0.1)]
+    ob = Polygon(vertices=cw)
+    assert ob.vertices == cw[::-1]
+    assert signed_area(np.array(ob.vertices)) == pytest.approx(0.03 * 0.02)
+    back = Scene.model_validate_json(Scene.model_validate(_with([ob.model_dump()])).model_dump_json())
+    assert back.obstacles[0] == ob
+
+
+def test_structure_constructors_build_the_documented_polygons():
+    from solvers import Polygon
+    from solvers.geometry import signed_area
+
+    w = Polygon.wedge((0.28, 0.1), 20.0, 0.04)
+    assert w.vertices[0] == (0.28, 0.1)
+    assert signed_area(np.array(w.vertices)) == pytest.approx(0.04**2 * math.tan(math.radians(20)))
+    turned = Polygon.wedge((0.28, 0.1), 20.0, 0.04, heading_deg=90.0)
+    assert max(y for _, y in turned.vertices) == pytest.approx(0.14)
+    wall = Polygon.wall((0.2, 0.05), (0.3, 0.15), 0.005)
+    assert signed_area(np.array(wall.vertices)) == pytest.approx(0.005 * 0.1 * math.sqrt(2))
+    v = Polygon.v_deflector((0.25, 0.1), 30.0, 0.05, 0.004)
+    assert len(v.vertices) == 6
+    # each arm the quadrilateral (apex, outer end, inner end, inner apex): L t - t^2 / (2 tan theta)
+    assert signed_area(np.array(v.vertices)) == pytest.approx(
+        2 * 0.05 * 0.004 - 0.004**2 / math.tan(math.radians(30.0)), rel=1e-12)
+    with pytest.raises(ValueError, match="half_angle_deg"):
+        Polygon.wedge((0.28, 0.1), 95.0, 0.04)
+
+
+@pytest.mark.parametrize(("obstacles", "message"), [
+    ([{"shape": "polygon", "vertices": [(0.2, 0.05), (0.3, 0.15), (0.3, 0.05), (0.2, 0.15)]}],
+     r"obstacles\.0\.polygon\.vertices[\s\S]*intersects itself: edge 0"),
+    ([{"shape": "polygon", "vertices": [(0.2, 0.05), (0.25, 0.05), (0.3, 0.05)]}],
+     r"obstacles\.0\.polygon\.vertices[\s\S]*area must be positive"),
+    ([{"shape": "polygon", "vertices": [(0.2, 0.05), (0.2, 0.05), (0.3, 0.1)]}],
+     r"obstacles\.0\.polygon\.vertices[\s\S]*coincide"),
+    ([{"shape": "polygon", "vertices": [(0.2, 0.05)] * 2}],
+     r"obstacles\.0\.polygon\.vertices[\s\S]*at least 3"),
+    ([{"shape": "polygon", "vertices": [(0.3 + 0.01 * math.cos(p), 0.1 + 0.01 * math.sin(p))
+                                        for p in np.linspace(0, 2 * math.pi, 600, endpoint=False)]}],
+     r"obstacles\.0\.polygon\.vertices[\s\S]*at most 512"),
+    ([{"shape": "polygon", "vertices": [(0.2, 0.05), (0.25, 0.05), (0.3, 0.25)]}],
+     r"obstacles\[0\]\.vertices\[2\] \(0\.3, 0\.25\) must lie inside the domain"),
+    ([{"shape": "polygon", "vertices": [(0.2, 0.05), (0.25, 0.05), (0.25, 0.1)]},
+      {"center": (0.25, 0.1), "diameter": 0.01}], r"obstacles\[1\] overlaps obstacles\[0\]"),
+    ([{"shape": "polygon", "vertices": [(0.2, 0.05), (0.25, 0.05), (0.25, 0.1)]},
+      {"shape": "polygon", "vertices": [(0.24, 0.06), (0.3, 0.06), (0.3, 0.1)]}],
+     r"obstacles\[1\] overlaps obstacles\[0\]"),
+    # crossing edges, no vertex of either inside the other
+    ([{"shape": "polygon", "vertices": [(0.2, 0.09), (0.3, 0.09), (0.3, 0.11), (0.2, 0.11)]},
+      {"shape": "polygon", "vertices": [(0.24, 0.05), (0.26, 0.05), (0.26, 0.15), (0.24, 0.15)]}],
+     r"obstacles\[1\] overlaps obstacles\[0\] \(gap 0 m\)"),
+    ([{"shape": "hexagon", "center": (0.3, 0.1)}], r"obstacles\.0[\s\S]*'cylinder', 'polygon'"),
+])
+def test_bad_polygons_are_refused_naming_the_field(obstacles, message):
+    with pytest.raises(ValidationError, match=message):
+        Scene.model_validate(_with(obstacles))
+
+
+def test_scene_vertex_budget_is_enforced():
+    from solvers.scene import MAX_SCENE_VERTICES
+
+    n = MAX_SCENE_VERTICES // 500 + 1
+    gons = [{"shape": "polygon", "vertices": [(0.16 + 0.015 * (k % 20) + 0.005 * math.cos(p),
+                                               0.01 + 0.02 * (k // 20) + 0.005 * math.sin(p))
+                                              for p in np.linspace(0, 2 * math.pi, 500, endpoint=False)]}
+            for k in range(n)]
+    with pytest.raises(ValidationError, match=rf"{n * 500} polygon vertices in all, more than {MAX_SCENE_VERTICES}"):
+        Scene.model_validate(_with(gons))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_mixed_overlap_check_finds_the_pair_the_pairwise_definition_finds(seed):
+    # squares (polygons) and cylinders at random; the pairwise definition by point sampling
+    # of the exact gap function agrees with the tree's first pair
+    from solvers import geometry
+
+    rng = np.random.default_rng(seed)
+    n = 60
+    obstacles = []
+    for _ in range(n):
+        x, y, s = rng.uniform(0.17, 0.46), rng.uniform(0.02, 0.18), rng.uniform(0.002, 0.008)
+        if rng.random() < 0.5:
+            obstacles.append({"center": (x, y), "diameter": 2 * s})
+        else:
+            a = rng.uniform(0, math.pi)
+            obstacles.append({"shape": "polygon", "vertices": [
+                (x + s * math.cos(a + q), y + s * math.sin(a + q)) for q in (0, 2.1, 4.2)]})
+    items = [Scene.model_validate(_with([ob])).obstacles[0] for ob in obstacles]
+    expected = next(((k, j) for k in range(n) for j in range(k) if geometry.gap(items[k], items[j]) <= 0.0), None)
+    if expected is None:
+        assert len(Scene.model_validate(_with(obstacles)).obstacles) == n
+    else:
+        with pytest.raises(ValidationError, match=rf"obstacles\[{expected[0]}\] overlaps obstacles\[{expected[1]}\]"):
+            Scene.model_validate(_with(obstacles))
+
+
+def test_gap_between_polygons_and_cylinders():
+    from solvers import Obstacle, Polygon, geometry
+
+    square = Polygon(vertices=[(0.0, 0.0), (0.01, 0.0), (0.01, 0.01), (0.0, 0.01)])
+    assert geometry.gap(square, Obstacle(center=(0.02, 0.005), diameter=0.01)) == pytest.approx(0.005)
+    # off the corner: the distance to the corner, not to the face's plane
+    assert geometry.gap(square, Obstacle(center=(0.02, 0.02), diameter=0.002)) == pytest.approx(
+        math.hypot(0.01, 0.01) - 0.001)
+    other = Polygon(vertices=[(0.013, 0.0), (0.02, 0.0), (0.02, 0.01)])
+    assert geometry.gap(square, other) == pytest.approx(0.003)
+    d, nx, ny = geometry.signed_distance(square, np.array([0.005, 0.02]), np.array([0.004, 0.02]))
+    assert d == pytest.approx([-0.004, math.hypot(0.01, 0.01)])
+    assert (nx[0], ny[0]) == pytest.approx((0.0, -1.0))
+    assert (nx[1], ny[1]) == pytest.approx((math.sqrt(0.5), math.sqrt(0.5)))
+
+
+@pytest.mark.parametrize(("apex_y", "symmetric"), [(0.1, True), (0.09, False)])
+def test_a_wedge_on_the_centre_line_is_mirror_symmetric(apex_y, symmetric):
+    from solvers import Polygon
+
+    scene = Scene.model_validate(_with([Polygon.wedge((0.28, apex_y), 20.0, 0.04).model_dump()]))
+    assert (scene.mirror_line() is not None) == symmetric
+    pair = [Polygon.wall((0.25, 0.05), (0.3, 0.07), 0.004), Polygon.wall((0.25, 0.15), (0.3, 0.13), 0.004)]
+    assert Scene.model_validate(_with([p.model_dump() for p in pair])).mirror_line() == pytest.approx(0.1)
+    assert Scene.model_validate(_with([pair[0].model_dump()])).mirror_line() is None
+
+
+def test_polygon_presets_load():
+    for name in ("paper-2022-wedge", "paper-2022-deflecting-wall"):
+        scene = preset(name)
+        assert scene.obstacles[0].shape == "polygon"
+        assert Scene.model_validate_json(scene.model_dump_json()) == scene

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from polygon_wedge import H1, max_deflection, measure_jump, settle_time, standoff, weak_jump, wedge_scene
+from polygon_wedge import H1, X_APEX, max_deflection, measure_jump, settle_time, standoff, weak_jump, wedge_scene
 
 from solvers import SceneNotSupportedError, geometry, make_solver, preset
 from solvers.continuum.cutcell import build_cut_cells
@@ -55,16 +55,17 @@ def test_cut_cell_fractions_and_apertures_are_the_polygons(ob):
 
 
 def test_a_polygon_on_grid_lines_cuts_no_cell():
-    # a square whose edges lie on cell faces: whole cells solid, every face open or closed
+    # a square whose edges lie on cell faces (to round-off: 0.150 + 140 * 0.001 is not 0.290):
+    # whole cells solid, every face open or closed
     dx = 1e-3
     scene = preset("paper-2022").model_copy(update={"obstacles": [
         Polygon(vertices=[(0.290, 0.090), (0.310, 0.090), (0.310, 0.110), (0.290, 0.110)])]})
     x = 0.150 + dx * (np.arange(330) + 0.5)
     y = dx * (np.arange(200) + 0.5)
     cut = build_cut_cells(scene, x, y, dx, dx, 2)
-    assert set(np.unique(cut.alpha)) == {0.0, 1.0}
+    for fractions in (cut.alpha, cut.ap_x, cut.ap_y):
+        assert (np.minimum(fractions, 1.0 - fractions) < 1e-12).all()
     assert cut.solid.sum() == 400
-    assert set(np.unique(cut.ap_x)) <= {0.0, 1.0} and set(np.unique(cut.ap_y)) <= {0.0, 1.0}
     assert not cut.merged[0].size
 
 
@@ -123,8 +124,13 @@ def test_the_staircase_holds_a_polygon():
     assert solver.config.geometry == "staircase"
     solver.step(settle_time(4.0, 1.0))
     o = solver.observe()
-    assert o.solid.any() and not o.h[o.solid].any()
-    assert (o.h[~o.solid] > 0.5 * H1).all()
+    scene = wedge_scene(4.0, 15.0, DX)
+    assert (o.solid == geometry.obstacle_mask(o.x, o.y, scene)).all() and o.solid.sum() > 100
+    assert not o.h[o.solid].any()
+    # the stream ahead of the apex untouched, thickened along the faces
+    ahead = o.x < X_APEX - 3 * DX
+    assert np.abs(o.h[:, ahead] / H1 - 1.0).max() < 1e-9
+    assert o.h.max() > 1.5 * H1
     d = solver.diagnostics()
     assert abs(d["mass_balance"]) < 1e-12 * d["mass_in"]
 
