@@ -69,48 +69,16 @@ def _vertices(ob: Any) -> np.ndarray:
 
 def signed_area(v: np.ndarray) -> float:
     """Signed area (m^2) of the polygon with vertices v (n, 2): positive counter-clockwise."""
-    d = v - v.mean(axis=0)
-    x, y = d[:, 0], d[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-
-
-def _orient(ax, ay, bx, by, cx, cy):
-    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-
-
-def _segments_cross(p, q, r, s) -> np.ndarray:
-    """Whether segments p-q and r-s (arrays of points (m, 2)) intersect or touch."""
-    o1 = _orient(*p.T, *q.T, *r.T)
-    o2 = _orient(*p.T, *q.T, *s.T)
-    o3 = _orient(*r.T, *s.T, *p.T)
-    o4 = _orient(*r.T, *s.T, *q.T)
-    proper = (o1 * o2 <= 0) & (o3 * o4 <= 0)
-    # collinear pairs cross only if their extents overlap
-    collinear = (o1 == 0) & (o2 == 0)
-    lo1, hi1 = np.minimum(p, q), np.maximum(p, q)
-    lo2, hi2 = np.minimum(r, s), np.maximum(r, s)
-    apart = ((hi1 < lo2) | (hi2 < lo1)).any(axis=1)
-    return np.where(collinear, ~apart, proper)
+    return float(PK.polygon_summary(np.ascontiguousarray(v[:, 0], dtype=np.float64),
+                                    np.ascontiguousarray(v[:, 1], dtype=np.float64))[2])
 
 
 def first_self_intersection(v: np.ndarray) -> tuple[int, int] | None:
     """(a, b), a < b, of the first two non-adjacent edges (edge k runs from vertex k to
     k + 1) that meet, or of two adjacent edges folding back on each other; None if the
     polygon is simple."""
-    n = len(v)
-    w = np.roll(v, -1, axis=0)
-    a, b = np.triu_indices(n, k=1)
-    adjacent = (b == a + 1) | ((a == 0) & (b == n - 1))
-    far = ~adjacent
-    hits = np.zeros(len(a), dtype=bool)
-    hits[far] = _segments_cross(v[a[far]], w[a[far]], v[b[far]], w[b[far]])
-    # adjacent edges share a vertex; they intersect beyond it only if they fold back
-    ea, eb = w[a] - v[a], w[b] - v[b]
-    cross = ea[:, 0] * eb[:, 1] - ea[:, 1] * eb[:, 0]
-    dot = (ea * eb).sum(axis=1)
-    hits |= adjacent & (cross == 0) & (dot < 0)
-    k = np.flatnonzero(hits)
-    return (int(a[k[0]]), int(b[k[0]])) if len(k) else None
+    a, b = PK.first_self_crossing(np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1]))
+    return None if a < 0 else (int(a), int(b))
 
 
 def _point_segment(px, py, v: np.ndarray):
@@ -143,8 +111,8 @@ def bounding_box(ob: Any) -> tuple[float, float, float, float]:
     if _is_cylinder(ob):
         (cx, cy), r = ob.center, ob.radius
         return cx - r, cy - r, cx + r, cy + r
-    v = _vertices(ob)
-    return float(v[:, 0].min()), float(v[:, 1].min()), float(v[:, 0].max()), float(v[:, 1].max())
+    xs, ys = [p[0] for p in ob.vertices], [p[1] for p in ob.vertices]
+    return min(xs), min(ys), max(xs), max(ys)
 
 
 def signed_distance(ob: Any, px, py) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -188,17 +156,12 @@ def gap(a: Any, b: Any) -> float:
         d = signed_distance(b, np.array(a.center[0]), np.array(a.center[1]))[0]
         return float(d) - a.radius
     va, vb = _vertices(a), _vertices(b)
-    depth = min(0.0, float(signed_distance(a, vb[:, 0], vb[:, 1])[0].min()),
-                float(signed_distance(b, va[:, 0], va[:, 1])[0].min()))
-    if depth < 0.0:
-        return depth
-    n, m = len(va), len(vb)
-    ia, ib = np.repeat(np.arange(n), m), np.tile(np.arange(m), n)
-    wa, wb = np.roll(va, -1, axis=0), np.roll(vb, -1, axis=0)
-    if _segments_cross(va[ia], wa[ia], vb[ib], wb[ib]).any():
-        return 0.0
-    return float(min(_point_segment(va[:, 0], va[:, 1], vb)[0].min(),
-                     _point_segment(vb[:, 0], vb[:, 1], va)[0].min()))
+    ax, ay, bx, by = (np.ascontiguousarray(c) for c in (va[:, 0], va[:, 1], vb[:, 0], vb[:, 1]))
+    clear = PK.boundary_gap(ax, ay, bx, by)
+    if clear > 0.0 and not PK.contains_point(bx, by, ax[0], ay[0]) and not PK.contains_point(ax, ay, bx[0], by[0]):
+        return float(clear)
+    return min(0.0, float(signed_distance(a, vb[:, 0], vb[:, 1])[0].min()),
+               float(signed_distance(b, va[:, 0], va[:, 1])[0].min()))
 
 
 def first_overlap(obstacles: list) -> tuple[int, int, float] | None:
@@ -215,7 +178,11 @@ def first_overlap(obstacles: list) -> tuple[int, int, float] | None:
     if not len(pairs):
         return None
     j, k = pairs.min(axis=1), pairs.max(axis=1)
-    near = np.hypot(*(centres[k] - centres[j]).T) <= radii[k] + radii[j]
+    # bounding boxes that do not meet (by more than 1 nm, against round-off) hold no overlap
+    boxes = np.array([bounding_box(ob) for ob in obstacles], dtype=np.float64) + (-1e-9, -1e-9, 1e-9, 1e-9)
+    near = ((np.hypot(*(centres[k] - centres[j]).T) <= radii[k] + radii[j])
+            & (boxes[k, 0] <= boxes[j, 2]) & (boxes[j, 0] <= boxes[k, 2])
+            & (boxes[k, 1] <= boxes[j, 3]) & (boxes[j, 1] <= boxes[k, 3]))
     j, k = j[near], k[near]
     order = np.lexsort((j, k))
     for p in order:

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["cell_areas", "crossings", "fill_mask", "line_blocked"]
+__all__ = ["boundary_gap", "cell_areas", "contains_point", "crossings", "fill_mask", "first_self_crossing",
+           "line_blocked", "polygon_summary", "segments_meet"]
 
 
 @njit(cache=True)
@@ -130,3 +131,107 @@ def fill_mask(vx, vy, x, y, mask):
             while i < len(x) and x[i] < b:
                 mask[j, i] = True
                 i += 1
+
+
+@njit(cache=True)
+def _orient(ax, ay, bx, by, cx, cy):
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
+@njit(cache=True)
+def segments_meet(px, py, qx, qy, rx, ry, sx, sy):
+    """Whether segments p-q and r-s intersect or touch (collinear ones when their extents overlap)."""
+    o1 = _orient(px, py, qx, qy, rx, ry)
+    o2 = _orient(px, py, qx, qy, sx, sy)
+    o3 = _orient(rx, ry, sx, sy, px, py)
+    o4 = _orient(rx, ry, sx, sy, qx, qy)
+    if o1 == 0.0 and o2 == 0.0:
+        return not (max(px, qx) < min(rx, sx) or max(rx, sx) < min(px, qx)
+                    or max(py, qy) < min(ry, sy) or max(ry, sy) < min(py, qy))
+    return o1 * o2 <= 0.0 and o3 * o4 <= 0.0
+
+
+@njit(cache=True)
+def first_self_crossing(vx, vy):
+    """(a, b), a < b, of the first pair of non-adjacent edges of the polygon that meet, or of
+    adjacent edges folding back onto each other; (-1, -1) for a simple polygon. Edge k runs
+    from vertex k to vertex k + 1."""
+    n = len(vx)
+    for a in range(n):
+        a1 = (a + 1) % n
+        for b in range(a + 1, n):
+            b1 = (b + 1) % n
+            if b == a + 1 or (a == 0 and b == n - 1):
+                eax, eay = vx[a1] - vx[a], vy[a1] - vy[a]
+                ebx, eby = vx[b1] - vx[b], vy[b1] - vy[b]
+                if eax * eby - eay * ebx == 0.0 and eax * ebx + eay * eby < 0.0:
+                    return a, b
+            elif segments_meet(vx[a], vy[a], vx[a1], vy[a1], vx[b], vy[b], vx[b1], vy[b1]):
+                return a, b
+    return -1, -1
+
+
+@njit(cache=True)
+def _point_segment_distance(px, py, ax, ay, bx, by):
+    ex, ey = bx - ax, by - ay
+    length2 = ex * ex + ey * ey
+    t = 0.0 if length2 == 0.0 else min(max(((px - ax) * ex + (py - ay) * ey) / length2, 0.0), 1.0)
+    return np.hypot(px - ax - t * ex, py - ay - t * ey)
+
+
+@njit(cache=True)
+def boundary_gap(ax, ay, bx, by):
+    """Distance (m) between the boundaries of polygons a and b; 0 if they cross or touch."""
+    n, m = len(ax), len(bx)
+    best = np.inf
+    for i in range(n):
+        i1 = (i + 1) % n
+        for j in range(m):
+            j1 = (j + 1) % m
+            if segments_meet(ax[i], ay[i], ax[i1], ay[i1], bx[j], by[j], bx[j1], by[j1]):
+                return 0.0
+            best = min(best, _point_segment_distance(ax[i], ay[i], bx[j], by[j], bx[j1], by[j1]),
+                       _point_segment_distance(bx[j], by[j], ax[i], ay[i], ax[i1], ay[i1]))
+    return best
+
+
+@njit(cache=True)
+def contains_point(vx, vy, px, py):
+    """Even-odd test of the point (px, py) against the polygon."""
+    inside = False
+    n = len(vx)
+    for k in range(n):
+        k1 = (k + 1) % n
+        if (vy[k] <= py) != (vy[k1] <= py):
+            if px < vx[k] + (py - vy[k]) / (vy[k1] - vy[k]) * (vx[k1] - vx[k]):
+                inside = not inside
+    return inside
+
+
+@njit(cache=True)
+def polygon_summary(vx, vy):
+    """(k, spread, area) of a vertex list: k the first vertex equal to the next (-1 if none);
+    spread the largest |(v_i - v_0) x (v_j - v_0)| over the vertices relative to the extent
+    squared, i.e. 0 when all lie on one line; area the signed area (m^2, positive
+    counter-clockwise, shoelace about v_0 against cancellation)."""
+    n = len(vx)
+    first = -1
+    for k in range(n):
+        if vx[k] == vx[(k + 1) % n] and vy[k] == vy[(k + 1) % n]:
+            first = k
+            break
+    x0, y0 = vx[0], vy[0]
+    extent = max(vx.max() - vx.min(), vy.max() - vy.min())
+    far = 0
+    for k in range(n):
+        if abs(vx[k] - x0) + abs(vy[k] - y0) > abs(vx[far] - x0) + abs(vy[far] - y0):
+            far = k
+    dxf, dyf = vx[far] - x0, vy[far] - y0
+    spread = 0.0
+    area = 0.0
+    for k in range(n):
+        ax, ay = vx[k] - x0, vy[k] - y0
+        bx, by = vx[(k + 1) % n] - x0, vy[(k + 1) % n] - y0
+        area += ax * by - bx * ay
+        spread = max(spread, abs(dxf * ay - dyf * ax))
+    return first, (spread / (extent * extent) if extent > 0.0 else 0.0), 0.5 * area

@@ -61,7 +61,8 @@ MAX_POLYGON_VERTICES = 512
 MAX_SCENE_VERTICES = 20_000
 """Most polygon vertices a scene may hold over all its obstacles."""
 MIN_AREA_FRACTION = 1e-9
-"""A polygon's area must exceed this fraction of its extent squared (else it is a line)."""
+"""Some vertex must stand off the line through the first and farthest vertices by more than
+this fraction of the extent squared (cross product), else the polygon is a line of no area."""
 MAX_LIST_ITEMS = 1000
 """Most initial material blocks, and most inlet switches, a scene may hold."""
 MAX_NAME_LENGTH = 100
@@ -166,26 +167,21 @@ class Polygon(_Model):
     @field_validator("vertices")
     @classmethod
     def _simple(cls, vertices: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        from .geometry import first_self_intersection, signed_area
+        from . import polygon_kernels as PK
 
-        v = np.asarray(vertices, dtype=np.float64)
-        if (np.abs(v - np.roll(v, -1, axis=0)).max(axis=1) == 0.0).any():
-            k = int(np.flatnonzero(np.abs(v - np.roll(v, -1, axis=0)).max(axis=1) == 0.0)[0])
-            raise ValueError(f"vertices {k} and {(k + 1) % len(v)} coincide ({vertices[k]}); "
+        vx = np.array([p[0] for p in vertices], dtype=np.float64)
+        vy = np.array([p[1] for p in vertices], dtype=np.float64)
+        k, spread, area = PK.polygon_summary(vx, vy)
+        if k >= 0:
+            raise ValueError(f"vertices {k} and {(k + 1) % len(vx)} coincide ({vertices[k]}); "
                              "each vertex must differ from the next")
-        extent = float(np.ptp(v, axis=0).max())
-        if np.linalg.svd(v - v.mean(axis=0), compute_uv=False)[-1] <= MIN_AREA_FRACTION * extent:
+        if not spread > MIN_AREA_FRACTION:
             raise ValueError("the polygon's area must be positive: its vertices lie on one line")
-        crossing = first_self_intersection(v)
-        if crossing is not None:
-            a, b = crossing
-            raise ValueError(f"the polygon intersects itself: edge {a} (vertex {a} to {(a + 1) % len(v)}) "
-                             f"meets edge {b} (vertex {b} to {(b + 1) % len(v)}); "
+        a, b = PK.first_self_crossing(vx, vy)
+        if a >= 0:
+            raise ValueError(f"the polygon intersects itself: edge {a} (vertex {a} to {(a + 1) % len(vx)}) "
+                             f"meets edge {b} (vertex {b} to {(b + 1) % len(vx)}); "
                              "the vertices must trace a simple polygon")
-        area = signed_area(v)
-        if not abs(area) > MIN_AREA_FRACTION * extent * extent:
-            raise ValueError(f"the polygon's area ({abs(area):.3g} m^2) must be positive (more than "
-                             f"{MIN_AREA_FRACTION:g} of its extent squared); its vertices are collinear")
         return [tuple(p) for p in (vertices if area > 0.0 else vertices[::-1])]
 
     @classmethod
