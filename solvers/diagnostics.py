@@ -4,11 +4,17 @@ All functions take fields on a uniform cell-centred grid (arrays shaped (ny, nx)
 coordinates ``x`` (nx,) and ``y`` (ny,), m) so the continuum (on its compute grid)
 and the DEM (on its coarse-graining grid) are measured by the same code.
 
-Shock diagnostics are read on the centre line y = y_c of the *primary* obstacle
-(``scene.obstacles[0]``), from the fields interpolated linearly in y:
+Shock diagnostics are read on the upstream stagnation line y = y_c of the *primary*
+obstacle (``scene.obstacles[0]``; the others shape the flow but are not read), from the
+fields interpolated linearly in y. :func:`solvers.geometry.stagnation` gives the line, the
+front x_f, the rear and the size D per shape: a cylinder's centre line, x_f = x_c - D/2,
+D its diameter; a polygon's line through its most upstream point (a wedge's apex, the
+middle of a face across the flow), x_f that point, D its cross-slope width:
 
-* ``h2`` (m): the largest thickness within two diameters upstream of the cylinder's
-  forward face x_f = x_c - D/2 (the shock height at the obstacle's front).
+* ``h2`` (m): the largest thickness within two sizes D upstream of the obstacle's
+  forward point x_f (the shock height at the obstacle's front; ahead of a wedge whose
+  jumps stay attached to the apex it is the undisturbed thickness, and the quantities
+  below are NaN: there is no jump on the line).
 * the shock foot: scanning upstream from the position of ``h2`` past the first cell
   thinner than h2 / 2 (inside the jump), the first cell at which the thickness stops
   falling faster than one part in ``FOOT_SCALE`` (0.1 m) per metre, i.e. by more than
@@ -28,8 +34,8 @@ domain).
 The granular vacuum is the set of fluid cells with h < ``VACUUM_THICKNESS`` (the
 paper's h = 1 mm contour) that is connected (4-neighbour) to the downstream half of
 the primary obstacle: ``vacuum_area`` (m^2) and ``vacuum_length`` (m, from the rear
-face x_c + D/2 to the farthest vacuum cell edge); ``vacuum_open`` is 1 when the
-region reaches the outflow edge. ``front_x`` (m) is the downstream edge of the
+face x_c + D/2, a polygon's largest x, to the farthest vacuum cell edge);
+``vacuum_open`` is 1 when the region reaches the outflow edge. ``front_x`` (m) is the downstream edge of the
 farthest cell thicker than ``VACUUM_THICKNESS``.
 """
 

@@ -24,6 +24,7 @@ import numpy as np
 from ..base import Solver
 from ..diagnostics import flow_diagnostics, mean_speeds
 from ..errors import SolverDivergedError
+from ..geometry import stagnation
 from ..observation import Observation
 from ..scene import CoulombFriction, MuIbFriction, Scene
 from . import kernels as K
@@ -63,6 +64,15 @@ def _friction_params(scene: Scene) -> tuple[int, np.ndarray]:
         return K.MU_IB, np.array([law.mu1, law.mu2, law.I_b1, law.I_b2, scene.material.diameter])
     return K.POULIQUEN, np.array([math.tan(math.radians(law.delta1_deg)),
                                   math.tan(math.radians(law.delta2_deg)), law.beta, law.L])
+
+
+def _primary_text(scene: Scene) -> str | None:
+    """Which obstacle the shock and vacuum diagnostics are read on, and where."""
+    if not scene.obstacles:
+        return None
+    st = stagnation(scene.obstacles[0])
+    return (f"obstacles[0] ({scene.obstacles[0].shape}) of {len(scene.obstacles)}: stagnation line "
+            f"y = {st.y_line:.6g} m, front x = {st.x_front:.6g} m, size {st.width:.6g} m")
 
 
 class ContinuumSolver(Solver):
@@ -310,8 +320,9 @@ class ContinuumSolver(Solver):
             "threads": self._threads,
             "dry_threshold_m": self.config.h_dry,
             "friction": law.model_dump(),
-            "obstacles": ("slip walls on the staircase of cells whose centres lie inside a cylinder"
+            "obstacles": ("slip walls on the staircase of cells whose centres lie inside an obstacle"
                           if self._cut is None else
-                          "cut cells: fluid fractions and face apertures of the exact circles, "
-                          f"cells below {MERGE_BELOW:g} fluid merged with a neighbour, slip walls"),
+                          "cut cells: fluid fractions and face apertures of the exact obstacle "
+                          f"shapes, cells below {MERGE_BELOW:g} fluid merged with a neighbour, slip walls"),
+            "diagnostics_obstacle": _primary_text(self.scene),
         }

@@ -16,9 +16,11 @@ from solvers.scene import Polygon
 
 DX = 2e-3
 """Grid of the jump tests, m. At 2 mm benchmarks/oblique_shock.py measured jump angles
-within 0.1 deg and depth ratios within 0.4 % of the exact ones for the pairs below, and the
-detachment between 20 and 21 deg at F = 2 (theta_max 19.57 deg), docs/obstacles.md; the
-tolerances are the issue's (1 deg, 2 %), which the 1 mm benchmark meets by a factor 10."""
+within 0.04 deg and depth ratios within 0.5 % of the exact ones for the pairs below (0.03
+deg and 0.06 % at 1 mm), and the detachment at F = 2 between 19.5 and 20 deg (theta_max
+19.57 deg; docs/obstacles.md). The tolerances are the issue's 1 deg and 2 %: the 2 mm
+errors lie a factor 4 or more inside them, while the staircase's steps (F = 4, 15 deg)
+put the jump 3.8 deg too steep and 10.7 % too deep at 2 mm (3.1 deg, 4.1 % at 1 mm)."""
 
 
 def _sampled_fraction(ob, x0: float, y0: float, d: float, n: int = 300) -> float:
