@@ -283,14 +283,13 @@ def test_scene_vertex_budget_is_enforced():
         Scene.model_validate(_with(gons))
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_mixed_overlap_check_finds_the_pair_the_pairwise_definition_finds(seed):
-    # squares (polygons) and cylinders at random; the pairwise definition by point sampling
-    # of the exact gap function agrees with the tree's first pair
+@pytest.mark.parametrize(("seed", "n"), [(0, 15), (1, 15), (2, 15), (3, 15), (1, 60)])
+def test_mixed_overlap_check_finds_the_pair_the_pairwise_definition_finds(seed, n):
+    # triangles (polygons) and cylinders at random (seeds 1 and 2 of 15 overlap nowhere):
+    # the tree's first pair is the first pair by the O(N^2) scan of the exact gaps
     from solvers import geometry
 
     rng = np.random.default_rng(seed)
-    n = 60
     obstacles = []
     for _ in range(n):
         x, y, s = rng.uniform(0.17, 0.46), rng.uniform(0.02, 0.18), rng.uniform(0.002, 0.008)

@@ -151,3 +151,40 @@ def test_the_particle_solvers_refuse_polygons_by_field(kind):
     scene = preset("paper-2022-wedge")
     with pytest.raises(SceneNotSupportedError, match=r"obstacles\[0\]\.shape"):
         make_solver(kind, scene)
+
+
+def test_envs_refuse_what_they_cannot_place_or_move():
+    gym = pytest.importorskip("gymnasium")
+    import granflow_env
+    from granflow_env.randomization import SceneRandomization
+
+    scene = preset("paper-2022-wedge")
+    with pytest.raises(SceneNotSupportedError, match=r"obstacles\[0\]\.shape"):
+        gym.make(granflow_env.PLACEMENT_ID, scene=scene, config={"dx": 4e-3})
+    with pytest.raises(SceneNotSupportedError, match=r"obstacles\[0\]\.shape.*obstacle_jitter"):
+        SceneRandomization(obstacle_jitter=0.001).check(scene)
+
+
+def test_plots_draw_the_polygon_and_shade_its_span():
+    pytest.importorskip("matplotlib")
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle
+    from matplotlib.patches import Polygon as PolygonPatch
+
+    from solvers.plotting import draw_obstacles
+
+    scene = preset("paper-2022-wedge")
+    ax = Figure().add_subplot()
+    draw_obstacles(ax, scene)
+    (drawn,) = ax.patches
+    assert isinstance(drawn, PolygonPatch)
+    assert drawn.get_xy()[:3] == pytest.approx(1e3 * np.array(scene.obstacles[0].vertices))
+    ax = Figure().add_subplot()
+    draw_obstacles(ax, preset("paper-2022"))
+    assert isinstance(ax.patches[0], Circle)
+    # the side view along the apex line spans the wedge's whole length; off it, its chord
+    ob = scene.obstacles[0]
+    assert geometry.span_on_line(ob, 0.100) == pytest.approx((0.286, 0.326))
+    lo, hi = geometry.span_on_line(ob, 0.105)
+    assert lo == pytest.approx(0.286 + 0.005 / math.tan(math.radians(20.0))) and hi == pytest.approx(0.326)
+    assert geometry.span_on_line(ob, 0.13) is None
