@@ -145,6 +145,11 @@ Cylinder = Obstacle
 """The cylinder obstacle (``Obstacle`` is its historical name)."""
 
 
+def _shape_required(schema: dict) -> None:
+    """JSON schema of a polygon: ``shape`` is required there, as the union reads it."""
+    schema["required"] = ["shape", *[k for k in schema.get("required", []) if k != "shape"]]
+
+
 def _unit(heading_deg: float) -> np.ndarray:
     a = math.radians(heading_deg)
     return np.array([math.cos(a), math.sin(a)])
@@ -159,7 +164,10 @@ class Polygon(_Model):
     :meth:`v_deflector`.
     """
 
+    model_config = ConfigDict(**_Model.model_config, json_schema_extra=_shape_required)
+
     shape: Literal["polygon"] = "polygon"
+    """The cross-section's kind; required in JSON (an obstacle without it is a cylinder)."""
     vertices: Annotated[list[tuple[Coordinate, Coordinate]],
                         Field(min_length=3, max_length=MAX_POLYGON_VERTICES)]
     """Corners (x, y) of the cross-section, m; 3 to 512 of them."""
