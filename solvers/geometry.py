@@ -54,6 +54,8 @@ __all__ = [
 ]
 
 _GAUSS = np.polynomial.legendre.leggauss(48)
+_SLACK = 1e-9
+"""Margin (m) by which bounding shapes must miss each other to rule a pair out."""
 
 
 def _is_cylinder(ob: Any) -> bool:
@@ -174,13 +176,16 @@ def first_overlap(obstacles: list) -> tuple[int, int, float] | None:
 
     circles = np.array([_bounding_circle(ob) for ob in obstacles], dtype=np.float64)
     centres, radii = circles[:, :2], circles[:, 2]
-    pairs = cKDTree(centres).query_pairs(r=float(2.0 * radii.max()), output_type="ndarray")
+    pairs = cKDTree(centres).query_pairs(r=float(2.0 * radii.max()) + _SLACK, output_type="ndarray")
     if not len(pairs):
         return None
     j, k = pairs.min(axis=1), pairs.max(axis=1)
-    # bounding boxes that do not meet (by more than 1 nm, against round-off) hold no overlap
-    boxes = np.array([bounding_box(ob) for ob in obstacles], dtype=np.float64) + (-1e-9, -1e-9, 1e-9, 1e-9)
-    near = ((np.hypot(*(centres[k] - centres[j]).T) <= radii[k] + radii[j])
+    # bounding circles or boxes that do not meet hold no overlap; a cylinder pair's circles
+    # meet exactly when its gap is <= 0, polygons get _SLACK against round-off
+    round_ = np.array([_is_cylinder(ob) for ob in obstacles])
+    slack = np.where(round_[k] & round_[j], 0.0, _SLACK)
+    boxes = np.array([bounding_box(ob) for ob in obstacles], dtype=np.float64) + (-_SLACK, -_SLACK, _SLACK, _SLACK)
+    near = ((np.hypot(*(centres[k] - centres[j]).T) <= radii[k] + radii[j] + slack)
             & (boxes[k, 0] <= boxes[j, 2]) & (boxes[j, 0] <= boxes[k, 2])
             & (boxes[k, 1] <= boxes[j, 3]) & (boxes[j, 1] <= boxes[k, 3]))
     j, k = j[near], k[near]
