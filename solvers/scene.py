@@ -555,10 +555,17 @@ class Scene(_Model):
             if not (twinned | (np.abs(centres[:, 1] - ym) <= tol)).all():
                 return None
         polygons = [ob for ob in self.obstacles if ob.shape == "polygon"]
-        for ob in polygons:
-            twin = geometry.mirrored(ob, ym)
-            if not any(geometry.same_obstacle(twin, other, tol) for other in polygons):
-                return None
+        if polygons:
+            from scipy.spatial import cKDTree
+
+            boxes = np.array([geometry.bounding_box(ob) for ob in polygons])
+            centres = 0.5 * (boxes[:, :2] + boxes[:, 2:])
+            tree = cKDTree(centres)
+            for ob, (x, y) in zip(polygons, centres, strict=True):
+                twin = geometry.mirrored(ob, ym)
+                candidates = tree.query_ball_point((x, 2 * ym - y), r=2 * tol)
+                if not any(geometry.same_obstacle(twin, polygons[k], tol) for k in candidates):
+                    return None
         return ym
 
     def is_one_dimensional(self) -> bool:

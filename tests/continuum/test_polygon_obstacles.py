@@ -188,3 +188,15 @@ def test_plots_draw_the_polygon_and_shade_its_span():
     lo, hi = geometry.span_on_line(ob, 0.105)
     assert lo == pytest.approx(0.286 + 0.005 / math.tan(math.radians(20.0))) and hi == pytest.approx(0.326)
     assert geometry.span_on_line(ob, 0.13) is None
+
+
+def test_near_face_is_the_cylinders_old_neighbourhood_and_a_polygons_offset():
+    X, Y = np.meshgrid(np.linspace(0.2, 0.4, 81), np.linspace(0.0, 0.2, 81))
+    cyl = preset("paper-2022").obstacles[0]
+    assert (geometry.near_face(cyl, X, Y)
+            == (np.hypot(X - cyl.center[0], Y - cyl.center[1]) <= cyl.radius + cyl.diameter)).all()
+    wedge = preset("paper-2022-wedge").obstacles[0]
+    near = geometry.near_face(wedge, X, Y)
+    d = geometry.signed_distance(wedge, X, Y)[0]
+    width = geometry.stagnation(wedge).width
+    assert near[d < 0].all() and near[d <= width].all() and not near[d > width].any()
