@@ -127,7 +127,8 @@ def test_overrides_merge_and_validate():
     assert scene.inlet.u0 == 0.5 and scene.inlet.h0 == SCENE.inlet.h0
     assert scene.friction.law == "pouliquen"
     assert override_scene(SCENE, None) is SCENE
-    with pytest.raises(SceneOverrideError, match=r"obstacles\.0\.diameter"):
+    # the obstacle union's tag is part of the field's path
+    with pytest.raises(SceneOverrideError, match=r"obstacles\.0\.cylinder\.diameter"):
         override_scene(SCENE, {"obstacles": [{"center": [0.18, 0.02], "diameter": -1.0}]})
 
 
