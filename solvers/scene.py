@@ -584,6 +584,9 @@ class Scene(_Model):
 
 def _polygon_inside(k: int, ob: Polygon, c: Chute) -> None:
     """Raise naming ``obstacles[k].vertices[i]`` for the first vertex outside the domain."""
+    x0, y0, x1, y1 = geometry.bounding_box(ob)
+    if c.x_min <= x0 and x1 <= c.x_max and c.y_min <= y0 and y1 <= c.y_max:
+        return
     for i, (x, y) in enumerate(ob.vertices):
         if not (c.x_min <= x <= c.x_max and c.y_min <= y <= c.y_max):
             raise ValueError(
