@@ -4,11 +4,17 @@ All functions take fields on a uniform cell-centred grid (arrays shaped (ny, nx)
 coordinates ``x`` (nx,) and ``y`` (ny,), m) so the continuum (on its compute grid)
 and the DEM (on its coarse-graining grid) are measured by the same code.
 
-Shock diagnostics are read on the centre line y = y_c of the *primary* obstacle
-(``scene.obstacles[0]``), from the fields interpolated linearly in y:
+Shock diagnostics are read on the upstream stagnation line y = y_c of the *primary*
+obstacle (``scene.obstacles[0]``; the others shape the flow but are not read), from the
+fields interpolated linearly in y. :func:`solvers.geometry.stagnation` gives the line, the
+front x_f, the rear and the size D per shape: a cylinder's centre line, x_f = x_c - D/2,
+D its diameter; a polygon's line through its most upstream point (a wedge's apex, the
+middle of a face across the flow), x_f that point, D its cross-slope width:
 
-* ``h2`` (m): the largest thickness within two diameters upstream of the cylinder's
-  forward face x_f = x_c - D/2 (the shock height at the obstacle's front).
+* ``h2`` (m): the largest thickness within two sizes D upstream of the obstacle's
+  forward point x_f (the shock height at the obstacle's front; ahead of a wedge whose
+  jumps stay attached to the apex it is the undisturbed thickness, and the quantities
+  below are NaN: there is no jump on the line).
 * the shock foot: scanning upstream from the position of ``h2`` past the first cell
   thinner than h2 / 2 (inside the jump), the first cell at which the thickness stops
   falling faster than one part in ``FOOT_SCALE`` (0.1 m) per metre, i.e. by more than
@@ -59,8 +65,8 @@ domain).
 The granular vacuum is the set of fluid cells with h < ``VACUUM_THICKNESS`` (the
 paper's h = 1 mm contour) that is connected (4-neighbour) to the downstream half of
 the primary obstacle: ``vacuum_area`` (m^2) and ``vacuum_length`` (m, from the rear
-face x_c + D/2 to the farthest vacuum cell edge); ``vacuum_open`` is 1 when the
-region reaches the outflow edge. ``front_x`` (m) is the downstream edge of the
+face x_c + D/2, a polygon's largest x, to the farthest vacuum cell edge);
+``vacuum_open`` is 1 when the region reaches the outflow edge. ``front_x`` (m) is the downstream edge of the
 farthest cell thicker than ``VACUUM_THICKNESS``.
 """
 
@@ -71,6 +77,7 @@ import math
 import numpy as np
 from scipy import ndimage
 
+from .geometry import obstacle_mask, stagnation
 from .scene import Scene
 
 __all__ = [
@@ -127,16 +134,6 @@ def normal_shock_ratio(fr1: float) -> float:
     return 0.5 * (math.sqrt(1.0 + 8.0 * fr1 * fr1) - 1.0)
 
 
-def obstacle_mask(x: np.ndarray, y: np.ndarray, scene: Scene, only: int | None = None) -> np.ndarray:
-    """Cells whose centres lie inside an obstacle (or only inside obstacle ``only``)."""
-    X, Y = np.meshgrid(x, y)
-    mask = np.zeros(X.shape, dtype=bool)
-    obstacles = scene.obstacles if only is None else [scene.obstacles[only]]
-    for ob in obstacles:
-        mask |= (X - ob.center[0]) ** 2 + (Y - ob.center[1]) ** 2 < ob.radius**2
-    return mask
-
-
 def mean_speeds(h: np.ndarray, u: np.ndarray, v: np.ndarray, solid: np.ndarray) -> tuple[float, float]:
     """(V_pa, V_pa_wet), m/s: mean speed over all fluid cells, and over cells with h >= 1 mm."""
     speed = np.hypot(u, v)
@@ -166,9 +163,9 @@ def _jump(hc: np.ndarray, sc: np.ndarray, x: np.ndarray, scene: Scene) -> tuple[
     """Foot, peak and mid-height readings on one centre-line thickness profile ``hc``
     (speed ``sc``), and the index of the first cell inside the jump (-1 when there is none)."""
     out = dict.fromkeys(_SHOCK_NAMES, math.nan)
-    ob = scene.obstacles[0]
-    x_front = ob.center[0] - ob.radius
-    upstream = np.nonzero((x < x_front) & (x >= x_front - 2.0 * ob.diameter))[0]
+    st = stagnation(scene.obstacles[0])
+    x_front = st.x_front
+    upstream = np.nonzero((x < x_front) & (x >= x_front - 2.0 * st.width))[0]
     if upstream.size == 0:
         return out, -1
     i2 = int(upstream[np.argmax(hc[upstream])])
@@ -196,11 +193,11 @@ def _jump(hc: np.ndarray, sc: np.ndarray, x: np.ndarray, scene: Scene) -> tuple[
     frac = (h_mid - hc[k]) / (hc[k + 1] - hc[k])
     x_s = float(x[k] + frac * (x[k + 1] - x[k]))
     x_foot = float(x[i1] + 0.5 * dx)
-    ssd = (x_front - x_s) / ob.diameter
+    ssd = (x_front - x_s) / st.width
     out.update(
         h1=h1, u1=u1, Fr1=fr1, h2_theory=h1 * normal_shock_ratio(fr1),
         ssd_over_d=ssd, x_shock=x_s, ssd_mid_over_d=ssd,
-        ssd_foot_over_d=(x_front - x_foot) / ob.diameter, x_foot=x_foot,
+        ssd_foot_over_d=(x_front - x_foot) / st.width, x_foot=x_foot,
     )
     return out, i_s
 
@@ -245,7 +242,7 @@ def _shock(h: np.ndarray, u: np.ndarray, v: np.ndarray, x: np.ndarray, y: np.nda
     names = _SHOCK_NAMES + _UPSTREAM_NAMES + (SURFACE_DIAGNOSTIC_NAMES if surface is not None else ())
     if not scene.obstacles:
         return dict.fromkeys(names, math.nan)
-    yc = scene.obstacles[0].center[1]
+    yc = stagnation(scene.obstacles[0]).y_line
     hc = _centre_line(h, y, yc)
     sc = np.hypot(_centre_line(u, y, yc), _centre_line(v, y, yc))
     out, i_s = _jump(hc, sc, x, scene)
@@ -264,14 +261,14 @@ def _vacuum(h: np.ndarray, x: np.ndarray, y: np.ndarray, solid: np.ndarray,
             scene: Scene) -> dict[str, float]:
     if not scene.obstacles:
         return {"vacuum_area": math.nan, "vacuum_length": math.nan, "vacuum_open": math.nan}
-    ob = scene.obstacles[0]
+    st = stagnation(scene.obstacles[0])
     dx = float(x[1] - x[0]) if len(x) > 1 else scene.chute.length
     dy = float(y[1] - y[0]) if len(y) > 1 else scene.chute.width
     vacuum = (h < VACUUM_THICKNESS) & ~solid
     labels, _ = ndimage.label(vacuum)
     body = obstacle_mask(x, y, scene, only=0)
     X, _ = np.meshgrid(x, y)
-    rim = ndimage.binary_dilation(body) & ~body & (X > ob.center[0])
+    rim = ndimage.binary_dilation(body) & ~body & (X > st.x_mid)
     ids = np.unique(labels[rim & vacuum])
     ids = ids[ids > 0]
     if ids.size == 0:
@@ -280,7 +277,7 @@ def _vacuum(h: np.ndarray, x: np.ndarray, y: np.ndarray, solid: np.ndarray,
     far = float(X[region].max() + 0.5 * dx)
     return {
         "vacuum_area": float(region.sum() * dx * dy),
-        "vacuum_length": max(0.0, far - (ob.center[0] + ob.radius)),
+        "vacuum_length": max(0.0, far - st.x_rear),
         "vacuum_open": float(region[:, -1].any()),
     }
 

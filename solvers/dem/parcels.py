@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..geometry import require_cylinders
 from ..scene import Scene
 from .config import DEMConfig
 from .inlet import mean_cube
@@ -43,6 +44,7 @@ def plan_strip(scene: Scene, config: DEMConfig, images: bool = True) -> Strip:
     """The simulated strip; ``images``: a mirror side is a plane of mirror-image particles
     (else a frictionless wall, which ``fidelity="auto"`` avoids when an obstacle sits on the
     mirror line)."""
+    require_cylinders(scene, "granflow's DEM (kinds dem and lammps)")
     c = scene.chute
     lo, hi = c.y_min, c.y_max
     lo_side = hi_side = c.lateral

@@ -51,7 +51,7 @@ from .inlet import InletStream
 from .packing import pack_blocks
 from .parcels import ParcelPlan
 from .particles import ParticleSystem
-from .prism_walls import prism_walls_from_polygons
+from .prism_walls import PrismWall, prism_walls_from_polygons
 from .walls import CylinderWall, PlaneWall
 
 __all__ = ["DEMSolver"]
@@ -144,11 +144,11 @@ class DEMSolver(Solver):
                 "initial[].h", field="initial")
         return int(math.ceil(self.plan.expected_parcels))
 
-    def walls(self) -> list[PlaneWall | CylinderWall]:
+    def walls(self) -> list[PlaneWall | CylinderWall | PrismWall]:
         """The run's walls: the base, the strip's wall (and image-free mirror) sides and
         the obstacles reaching into the strip."""
         s = self.strip
-        walls: list[PlaneWall | CylinderWall] = [PlaneWall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))]
+        walls: list[PlaneWall | CylinderWall | PrismWall] = [PlaneWall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))]
         for side, y, normal in ((s.lo_side, s.lo, 1.0), (s.hi_side, s.hi, -1.0)):
             if side == "wall":
                 walls.append(PlaneWall((0.0, y, 0.0), (0.0, normal, 0.0)))
@@ -253,9 +253,8 @@ class DEMSolver(Solver):
     def diagnostics(self) -> dict[str, float]:
         obs, cols = self._coarse_grained(None)
         h, u, v = obs.h, obs.u, obs.v
-        out = flow_diagnostics(h, u, v, self._x, self._y, self._solid, self.scene)
-        by_surface = flow_diagnostics(obs.surface_height, u, v, self._x, self._y, self._solid,
-                                      self.scene)
+        out = flow_diagnostics(h, u, v, self._x, self._y, self._solid, self.scene,
+                               surface=obs.surface_height)
         sys_ = self.system
         n = sys_.n
         inside = sys_.in_domain_mask
@@ -264,8 +263,6 @@ class DEMSolver(Solver):
         counts = sys_.counts()
         phi_b = cols.bulk_solid_fraction(self.parcel_diameter)
         out.update(
-            h1_surface=by_surface["h1"],
-            h2_surface=by_surface["h2"],
             V_pa=self.particle_speed(),
             V_pa_wet=mean_speeds(h, u, v, self._solid)[1],
             mass=mass,

@@ -301,7 +301,7 @@ def test_prism_walls_from_polygons_and_the_solver_take_vertices():
     strip = SimpleNamespace(lo_side="wall", hi_side="wall", lo=0.0, hi=0.2)
     fake = SimpleNamespace(strip=strip, parcel_diameter=1e-3, mirror_images=False,
                            scene=SimpleNamespace(obstacles=[SimpleNamespace(vertices=triangle)]))
-    walls = DEMSolver._walls(fake)
+    walls = DEMSolver.walls(fake)
     assert [type(w).__name__ for w in walls] == ["PlaneWall", "PlaneWall", "PlaneWall",
                                                   "PrismWall"]
     with pytest.raises(ValueError, match="zero area"):
