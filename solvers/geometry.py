@@ -388,4 +388,4 @@ def require_cylinders(scene: Scene, what: str) -> None:
         if not _is_cylinder(ob):
             raise SceneNotSupportedError(
                 f"{what} models cylindrical obstacles only, not shape {ob.shape!r} "
-                "(the continuum solver takes polygons)", field=f"obstacles[{k}].shape")
+                "(the solvers take polygons)", field=f"obstacles[{k}].shape")

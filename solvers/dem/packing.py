@@ -27,6 +27,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..geometry import signed_distance
 from ..scene import MaterialBlock, Obstacle
 from .inlet import mean_cube
 
@@ -36,6 +37,13 @@ PACK_SPACING = 1.02
 """Smallest lattice spacing of the packing / largest parcel diameter."""
 SUBSAMPLES = 8
 """Points per column side at which the blocks' thickness is sampled."""
+
+
+def _blocks(ob: Obstacle, x: float, y: float, clearance: float) -> bool:
+    """Whether a parcel at (x, y) would lie within ``clearance`` (m) of the obstacle."""
+    if ob.shape == "cylinder":
+        return math.hypot(x - ob.center[0], y - ob.center[1]) < ob.radius + clearance
+    return float(signed_distance(ob, x, y)[0]) < clearance
 
 
 def _column_loads(blocks: Sequence[MaterialBlock], full_y: tuple[float, float],
@@ -51,7 +59,11 @@ def _column_loads(blocks: Sequence[MaterialBlock], full_y: tuple[float, float],
         inside = np.outer((px >= x0) & (px <= x1), (py >= y0) & (py <= y1))
         h[inside], u[inside], v[inside] = block.h, block.u, block.v
     for ob in obstacles:
-        h[np.hypot(px[:, None] - ob.center[0], py[None, :] - ob.center[1]) < ob.radius] = 0.0
+        if ob.shape == "cylinder":
+            h[np.hypot(px[:, None] - ob.center[0], py[None, :] - ob.center[1]) < ob.radius] = 0.0
+        else:
+            PX, PY = np.meshgrid(px, py, indexing="ij")
+            h[signed_distance(ob, PX, PY)[0] < 0.0] = 0.0
     shape = (len(xs), SUBSAMPLES, len(ys), SUBSAMPLES)
     area = dx * dy / SUBSAMPLES**2
     volume = (h * area).reshape(shape).sum(axis=(1, 3))
@@ -90,8 +102,7 @@ def pack_blocks(blocks: Sequence[MaterialBlock], x_range: tuple[float, float],
     for i, x in enumerate(xs):
         for j, y in enumerate(ys):
             owed += volume[i, j] * solid_per_depth / mean_volume
-            if any(math.hypot(x - ob.center[0], y - ob.center[1]) < ob.radius + 0.5 * a
-                   for ob in obstacles):
+            if any(_blocks(ob, x, y, 0.5 * a) for ob in obstacles):
                 continue
             k = 0
             while math.pi / 6.0 * d**3 / mean_volume <= owed + 1e-9:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..geometry import require_cylinders
+from ..geometry import bounding_box
 from ..scene import Scene
 from .config import DEMConfig
 from .inlet import mean_cube
@@ -40,11 +40,18 @@ class Strip:
         return self.hi - self.lo
 
 
+def _reaches_line(ob, y_line: float, reach: float) -> bool:
+    """Whether the obstacle comes within ``reach`` (m) of the line y = y_line."""
+    if ob.shape == "cylinder":
+        return abs(ob.center[1] - y_line) < ob.radius + reach
+    _, y_lo, _, y_hi = bounding_box(ob)
+    return y_lo - reach < y_line < y_hi + reach
+
+
 def plan_strip(scene: Scene, config: DEMConfig, images: bool = True) -> Strip:
     """The simulated strip; ``images``: a mirror side is a plane of mirror-image particles
     (else a frictionless wall, which ``fidelity="auto"`` avoids when an obstacle sits on the
     mirror line)."""
-    require_cylinders(scene, "granflow's DEM (kinds dem and lammps)")
     c = scene.chute
     lo, hi = c.y_min, c.y_max
     lo_side = hi_side = c.lateral
@@ -65,7 +72,7 @@ def plan_strip(scene: Scene, config: DEMConfig, images: bool = True) -> Strip:
     mirror = scene.mirror_line() if config.fidelity != "full" else None
     reach = 0.5 * scene.material.diameter * config.particle_scale
     on_line = [k for k, ob in enumerate(scene.obstacles)
-               if mirror is not None and abs(ob.center[1] - mirror) < ob.radius + reach]
+               if mirror is not None and _reaches_line(ob, mirror, reach)]
     if config.fidelity == "auto" and on_line:
         plane = ("mirror images keep every parcel a radius off the plane and" if images
                  else "a mirror wall would")

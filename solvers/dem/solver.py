@@ -43,6 +43,7 @@ import numpy as np
 from ..base import Solver
 from ..diagnostics import flow_diagnostics, mean_speeds, obstacle_mask
 from ..errors import SceneNotSupportedError
+from ..geometry import stagnation
 from ..observation import Observation
 from ..scene import Scene
 from .coarse_grain import ColumnFields, column_fields, side_view
@@ -352,7 +353,7 @@ class DEMSolver(Solver):
         sys_, scene = self.system, self.scene
         n = sys_.n
         c = scene.chute
-        y_c = scene.obstacles[0].center[1] if scene.obstacles else 0.5 * (c.y_min + c.y_max)
+        y_c = stagnation(scene.obstacles[0]).y_line if scene.obstacles else 0.5 * (c.y_min + c.y_max)
         if self.strip.mirror_y is not None and y_c < self.strip.lo:
             y_c = 2.0 * self.strip.mirror_y - y_c
         if self.strip.tiled:

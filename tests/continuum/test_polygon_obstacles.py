@@ -146,11 +146,9 @@ def test_diagnostics_read_the_wedge_on_its_apex_line():
     assert geometry.stagnation(wall).y_line == pytest.approx(0.085)
 
 
-@pytest.mark.parametrize("kind", ["dem", "lammps"])
-def test_the_particle_solvers_refuse_polygons_by_field(kind):
-    scene = preset("paper-2022-wedge")
-    with pytest.raises(SceneNotSupportedError, match=r"obstacles\[0\]\.shape"):
-        make_solver(kind, scene)
+def test_the_dem_takes_the_wedge_preset_as_a_prism_wall():
+    solver = make_solver("dem", preset("paper-2022-wedge"))
+    assert [type(w).__name__ for w in solver.walls()].count("PrismWall") == 1
 
 
 def test_envs_refuse_what_they_cannot_place_or_move():

@@ -55,9 +55,9 @@ def test_bad_polygons_are_a_422_naming_the_field(api, obstacles, says):
     print(f"{says}: {elapsed * 1e3:.1f} ms")
 
 
-def test_a_dem_job_with_a_polygon_is_a_422_naming_the_shape_and_a_continuum_one_queues(api):
+def test_dem_and_continuum_jobs_with_a_polygon_queue(api):
     body = {"scene": TINY_SCENE | {"obstacles": [WEDGE]}}
-    refused = api.post("/v1/jobs", json=body | {"solver": "dem"})
-    assert refused.status_code == 422 and "obstacles[0].shape" in refused.text
+    dem = api.post("/v1/jobs", json=body | {"solver": "dem"})
+    assert dem.status_code == 201, dem.text
     queued = api.post("/v1/jobs", json=body | {"solver": "continuum", "config": {"dx": 0.002}})
     assert queued.status_code == 201, queued.text
