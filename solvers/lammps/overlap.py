@@ -13,17 +13,20 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..dem.prism_walls import polygon_gaps
 from ..dem.walls import CylinderWall, PlaneWall, PrismWall
+from .translate import RoundedPrism
 
 __all__ = ["worst_overlap"]
 
 
-def worst_overlap(pos: np.ndarray, rad: np.ndarray, walls: Sequence[PlaneWall | CylinderWall],
+def worst_overlap(pos: np.ndarray, rad: np.ndarray,
+                  walls: Sequence[PlaneWall | CylinderWall | PrismWall], corner_radius: float,
                   at_least: float = 0.0) -> tuple[float, int]:
     """(largest overlap / radius, index of that particle) among the particle pairs
     overlapping by at least ``at_least`` radii (only those are searched, which keeps the
-    per-frame check cheap) and all wall contacts; (0, -1) without such contacts."""
+    per-frame check cheap) and all wall contacts; (0, -1) without such contacts. Prisms are
+    measured as LAMMPS holds them, their convex corners rounded by ``corner_radius`` (m;
+    :class:`~solvers.lammps.translate.RoundedPrism`)."""
     n = len(pos)
     if n == 0:
         return 0.0, -1
@@ -40,7 +43,7 @@ def worst_overlap(pos: np.ndarray, rad: np.ndarray, walls: Sequence[PlaneWall | 
         if isinstance(w, CylinderWall):
             d = np.hypot(pos[:, 0] - w.center[0], pos[:, 1] - w.center[1]) - w.radius
         elif isinstance(w, PrismWall):
-            d = polygon_gaps(pos[:, :2], w.vertices)
+            d = RoundedPrism.of(w, corner_radius).gaps(pos[:, :2])
         else:
             normal = np.asarray(w.normal, float) / np.linalg.norm(w.normal)
             d = (pos - np.asarray(w.point, float)) @ normal

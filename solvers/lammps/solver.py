@@ -128,6 +128,7 @@ class LammpsSolver(DEMSolver):
         self.system = GatheredParticles(state, self._domain, self._ledger, self._template,
                                         removed=self._ledger.inserted - len(state["id"]))
         worst, k = worst_overlap(state["pos"], state["radius"], self.model.walls,
+                                 0.5 * self.model.material.diameter,
                                  at_least=self.config.max_overlap_fraction)
         if worst > self.config.max_overlap_fraction:
             x, y, z = state["pos"][k]

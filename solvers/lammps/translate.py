@@ -50,6 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..dem.contact import damping_coefficient, effective_moduli
+from ..dem.prism_walls import polygon_gaps
 from ..dem.walls import CylinderWall, PlaneWall, PrismWall
 from ..errors import SceneNotSupportedError
 from ..scene import Material
@@ -117,6 +118,72 @@ def _ears(poly: np.ndarray) -> list[tuple[int, int, int]]:
     return out
 
 
+@dataclass(frozen=True)
+class RoundedPrism:
+    """A prism's cross-section with its convex corners rounded by ``corner_radius`` (m), as
+    the LAMMPS kind builds it: counter-clockwise vertices ``v`` (straight ones dropped),
+    ``convex`` corners, their ``setback`` along each face, the unit directions to the
+    previous (``a``) and next (``b``) vertex, and the roundings' ``centres``."""
+
+    v: np.ndarray
+    convex: np.ndarray
+    setback: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    centres: np.ndarray
+    corner_radius: float
+
+    @classmethod
+    def of(cls, wall: PrismWall, corner_radius: float) -> RoundedPrism:
+        """Raises :class:`SceneNotSupportedError` naming the obstacle for a face too short
+        for the rounding of its corners."""
+        v = np.asarray(wall.vertices, dtype=np.float64)
+        area2 = float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
+        v = v if area2 > 0.0 else v[::-1]
+        to_next, to_prev = np.roll(v, -1, axis=0) - v, np.roll(v, 1, axis=0) - v
+        turn = to_prev[:, 0] * to_next[:, 1] - to_prev[:, 1] * to_next[:, 0]
+        v = v[turn != 0.0]  # straight vertices change nothing
+        to_next, to_prev = np.roll(v, -1, axis=0) - v, np.roll(v, 1, axis=0) - v
+        turn = to_prev[:, 0] * to_next[:, 1] - to_prev[:, 1] * to_next[:, 0]
+        length = np.hypot(to_next[:, 0], to_next[:, 1])
+        a = to_prev / np.roll(length, 1)[:, None]
+        b = to_next / length[:, None]
+        half = 0.5 * np.arccos(np.clip((a * b).sum(axis=1), -1.0, 1.0))
+        corner = turn < 0.0  # convex (counter-clockwise: the path turns left)
+        setback = np.where(corner, corner_radius / np.tan(np.where(corner, half, 1.0)), 0.0)
+        short = setback + np.roll(setback, -1) > length * (1.0 - 1e-9)
+        if short.any():
+            k = int(np.flatnonzero(short)[0])
+            raise SceneNotSupportedError(
+                f"face {k} ({length[k]:.4g} m) is shorter than the rounding of its corners by the "
+                f"parcel radius {corner_radius:.4g} m in LAMMPS", field=wall.label)
+        centres = v + (a + b) / np.linalg.norm(a + b, axis=1)[:, None] * (
+            corner_radius / np.sin(np.where(corner, half, 0.5 * np.pi)))[:, None]
+        return cls(v, corner, setback, a, b, centres, corner_radius)
+
+    def gaps(self, points: np.ndarray) -> np.ndarray:
+        """Distance (m) of each of ``points`` ((m, 2) x, y) outside the rounded
+        cross-section to it: the trimmed faces and the corner arcs; negative inside the
+        sharp polygon but outside a rounding only where the arc is nearer."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        v, nxt = self.v, np.roll(self.v, -1, axis=0)
+        start = v + self.setback[:, None] * self.b
+        end = nxt - np.roll(self.setback, -1)[:, None] * self.b
+        e = end - start
+        rel = p[:, None, :] - start[None, :, :]
+        t = np.clip((rel * e).sum(axis=2) / (e * e).sum(axis=1), 0.0, 1.0)
+        faces = np.hypot(*np.moveaxis(rel - t[..., None] * e, 2, 0)).min(axis=1)
+        sharp = polygon_gaps(p, v)
+        gap = np.where(sharp >= 0.0, faces, -faces)
+        for k in np.flatnonzero(self.convex):
+            rel_c = p - self.centres[k]
+            # the arc spans the corner's exterior between the two tangent points
+            beyond = ((rel_c @ -self.a[k]) >= 0.0) & ((rel_c @ -self.b[k]) >= 0.0)
+            arc = np.hypot(rel_c[:, 0], rel_c[:, 1]) - self.corner_radius
+            gap = np.where(beyond, arc, gap)
+        return gap
+
+
 def prism_regions(name: str, wall: PrismWall, corner_radius: float) -> list[str]:
     """``region`` commands whose last one, ``name``, is the space outside the prism ``wall``
     with its convex corners rounded by ``corner_radius`` (m). Each convex corner is cut by a
@@ -130,32 +197,13 @@ def prism_regions(name: str, wall: PrismWall, corner_radius: float) -> list[str]
     ``union ... side out`` gave no wall contacts at all in LAMMPS 22 Jul 2025 (two cylinders,
     a sphere driven through them). Raises :class:`SceneNotSupportedError` naming the
     obstacle for a face too short for the rounding of its corners."""
-    v = np.asarray(wall.vertices, dtype=np.float64)
-    area2 = float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
-    v = v if area2 > 0.0 else v[::-1]
-    to_next, to_prev = np.roll(v, -1, axis=0) - v, np.roll(v, 1, axis=0) - v
-    turn = to_prev[:, 0] * to_next[:, 1] - to_prev[:, 1] * to_next[:, 0]
-    v = v[turn != 0.0]  # straight vertices change nothing
-    to_next, to_prev = np.roll(v, -1, axis=0) - v, np.roll(v, 1, axis=0) - v
-    turn = to_prev[:, 0] * to_next[:, 1] - to_prev[:, 1] * to_next[:, 0]
-    length = np.hypot(to_next[:, 0], to_next[:, 1])
-    a = to_prev / np.roll(length, 1)[:, None]
-    b = to_next / length[:, None]
-    half = 0.5 * np.arccos(np.clip((a * b).sum(axis=1), -1.0, 1.0))
-    corner = turn < 0.0  # convex (counter-clockwise: the path turns left)
-    setback = np.where(corner, corner_radius / np.tan(np.where(corner, half, 1.0)), 0.0)
-    short = setback + np.roll(setback, -1) > length * (1.0 - 1e-9)
-    if short.any():
-        k = int(np.flatnonzero(short)[0])
-        raise SceneNotSupportedError(
-            f"face {k} ({length[k]:.4g} m) is shorter than the rounding of its corners by the "
-            f"parcel radius {corner_radius:.4g} m in LAMMPS", field=wall.label)
+    rp = RoundedPrism.of(wall, corner_radius)
+    v = rp.v
     cut, out, pieces = [], [], []
     for k in range(len(v)):
-        if corner[k]:
-            cut += [v[k] + setback[k] * a[k], v[k] + setback[k] * b[k]]
-            centre = v[k] + (a[k] + b[k]) / np.linalg.norm(a[k] + b[k]) * (
-                corner_radius / np.sin(half[k]))
+        if rp.convex[k]:
+            cut += [v[k] + rp.setback[k] * rp.a[k], v[k] + rp.setback[k] * rp.b[k]]
+            centre = rp.centres[k]
             out.append(f"region {name}_r{k} cylinder z {centre[0]:.17g} {centre[1]:.17g} "
                        f"{corner_radius:.17g} INF INF side out units box")
             pieces.append(f"{name}_r{k}")

@@ -18,6 +18,7 @@ from solvers.dem.prism_walls import (
     brute_force_features,
     feature_contact,
     features_near,
+    polygon_gaps,
     prism_arrays,
     prism_walls_from_polygons,
 )
@@ -430,3 +431,24 @@ def test_lammps_notch_impact_matches_granflows_two_face_contact():
     assert v_g[1] / 0.8 == pytest.approx(TABLE_I.restitution, rel=0.01) and abs(v_g[0]) < 1e-9
     assert v_l[1] == pytest.approx(v_g[1], rel=0.01) and abs(v_l[0]) < 1e-6
     assert tc_l == pytest.approx(tc_g, rel=0.01)
+
+
+def test_the_lammps_overlap_check_measures_the_rounded_corner_lammps_holds():
+    """A sphere resting on the rounding of a wedge's apex is not an overlap, though its
+    centre is nearer the sharp apex than a radius (the LAMMPS kind rounds convex corners)."""
+    from solvers.lammps.overlap import worst_overlap
+    from solvers.lammps.translate import RoundedPrism
+
+    rp = RoundedPrism.of(PrismWall(WEDGE), R)
+    apex = int(np.argmin(rp.v[:, 0]))
+    outward = -(rp.a[apex] + rp.b[apex]) / np.linalg.norm(rp.a[apex] + rp.b[apex])
+    touching = rp.centres[apex] + 2.0 * R * outward  # touches the rounding's arc
+    assert rp.gaps(touching[None])[0] == pytest.approx(R, rel=1e-9)
+    sharp = polygon_gaps(touching[None], WEDGE)[0]
+    assert sharp < 0.5 * R  # the sharp wedge would read an overlap of more than half a radius
+    pos = np.array([[*touching, 0.01]])
+    worst, _ = worst_overlap(pos, np.array([R]), [PrismWall(WEDGE)], R)
+    assert worst == pytest.approx(0.0, abs=1e-9)
+    # along a face, away from the corners, the rounded and the sharp gaps agree
+    mid = 0.5 * (WEDGE[1] + WEDGE[2]) + np.array([0.5 * R, 0.0])
+    assert rp.gaps(mid[None])[0] == pytest.approx(polygon_gaps(mid[None], WEDGE)[0], rel=1e-12)

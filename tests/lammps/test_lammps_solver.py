@@ -134,9 +134,9 @@ def test_worst_overlap_of_two_spheres_and_a_wall():
 
     pos = np.array([[0.0, 0.0, 0.01], [0.0019, 0.0, 0.01], [0.1, 0.0, 0.0008]])
     rad = np.full(3, 0.001)
-    worst, k = worst_overlap(pos, rad, [PlaneWall((0, 0, 0), (0, 0, 1))])
+    worst, k = worst_overlap(pos, rad, [PlaneWall((0, 0, 0), (0, 0, 1))], 0.0)
     assert (worst, k) == (pytest.approx(0.2), 2)
-    worst, k = worst_overlap(pos[:2], rad[:2], [])
+    worst, k = worst_overlap(pos[:2], rad[:2], [], 0.0)
     assert worst == pytest.approx(0.1) and k in (0, 1)
 
 
