@@ -532,12 +532,11 @@ class DemReference:
 
 
 def _shown(path: Path) -> str:
-    """``path`` relative to the repository, as ``../...`` when it lies beside it, else as given."""
+    """``path`` relative to the repository when it lies inside it, else absolute (a clone's
+    parent directory is nothing the report can name)."""
     path = Path(path).resolve()
     if path.is_relative_to(ROOT):
         return str(path.relative_to(ROOT))
-    if path.is_relative_to(ROOT.parent):
-        return "../" + str(path.relative_to(ROOT.parent))
     return str(path)
 
 

@@ -240,6 +240,7 @@ class _FrameFollower:
     def frame(self, event: FrameEvent) -> Frame:
         self.last = event.index
         self._failing_since, self._delay = None, _FIRST_BACKOFF
+        assert self.grid is not None, "the grid is read before the first frame"
         return _frame(event, self.grid)
 
     def backoff(self, exc: Exception | None) -> float:
@@ -293,7 +294,7 @@ def _request_of(exc: Exception | None) -> httpx.Request | None:
         return None
 
 
-def _connection_error(what: str, exc: httpx.TransportError) -> GranflowConnectionError:
+def _connection_error(what: str, exc: Exception | None) -> GranflowConnectionError:
     return GranflowConnectionError(f"{what}: {type(exc).__name__}: {exc}", request=_request_of(exc))
 
 
@@ -361,7 +362,7 @@ class Client(_BaseClient):
         pages through the listing."""
         jobs: list[JobStatus] = []
         url: str | None = "/v1/jobs"
-        params = self._jobs_query(status, limit)
+        params: dict[str, Any] | None = self._jobs_query(status, limit)
         while url is not None and (limit is None or len(jobs) < limit):
             response = self._request("GET", url, params=params)
             jobs += [JobStatus.model_validate(j) for j in response.json()["jobs"]]
@@ -578,7 +579,7 @@ class AsyncClient(_BaseClient):
     async def jobs(self, status: str | None = None, *, limit: int | None = None) -> list[JobStatus]:
         jobs: list[JobStatus] = []
         url: str | None = "/v1/jobs"
-        params = self._jobs_query(status, limit)
+        params: dict[str, Any] | None = self._jobs_query(status, limit)
         while url is not None and (limit is None or len(jobs) < limit):
             response = await self._request("GET", url, params=params)
             jobs += [JobStatus.model_validate(j) for j in response.json()["jobs"]]
@@ -719,9 +720,9 @@ def _frame(event: FrameEvent, grid: tuple[np.ndarray, np.ndarray, np.ndarray]) -
     fields = {name: decode_array(value.model_dump()) for name, value in event.fields.items()}
     obs = Observation(
         t=event.t,
-        h=fields.get("h"),
-        u=fields.get("u"),
-        v=fields.get("v"),
+        h=fields.get("h"),  # type: ignore[arg-type]  # None: a field the stream did not send
+        u=fields.get("u"),  # type: ignore[arg-type]  # None: a field the stream did not send
+        v=fields.get("v"),  # type: ignore[arg-type]  # None: a field the stream did not send
         V_pa=float("nan") if event.V_pa is None else event.V_pa,
         x=x,
         y=y,

@@ -55,7 +55,7 @@ def decode_array(obj: Mapping[str, Any]) -> np.ndarray:
     return np.frombuffer(raw, dtype=dt).reshape(shape).astype(dt.newbyteorder("="))
 
 
-def finite_or_none(value: float) -> float | None:
+def finite_or_none(value: float | np.floating) -> float | None:
     """A float for JSON: NaN and infinities (undefined diagnostics) become null."""
     value = float(value)
     return value if math.isfinite(value) else None

@@ -34,9 +34,9 @@ FIELD_NAMES = ("h", "u", "v")
 JOB_STATES = ("queued", "running", "done", "failed", "cancelled", "interrupted")
 TERMINAL_STATES = frozenset({"done", "failed", "cancelled", "interrupted"})
 
-FieldName = Literal[FIELD_NAMES]
-JobState = Literal[JOB_STATES]
-SolverKind = Literal[SOLVER_KINDS]
+FieldName = Literal[FIELD_NAMES]  # type: ignore[valid-type]  # pydantic reads the tuple; mypy needs literals
+JobState = Literal[JOB_STATES]  # type: ignore[valid-type]  # pydantic reads the tuple; mypy needs literals
+SolverKind = Literal[SOLVER_KINDS]  # type: ignore[valid-type]  # pydantic reads the tuple; mypy needs literals
 """The solver kinds of :data:`solvers.registry.SOLVERS`."""
 
 

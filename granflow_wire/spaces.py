@@ -81,7 +81,7 @@ def action_from_json(space: spaces.Space, value: Any) -> Any:
             raise ValueError(f"action {value!r} is not a number or a regular list") from None
     if isinstance(space, spaces.Discrete) and np.ndim(raw) != 0:
         raise ValueError(f"action must be one integer in [{space.start}, {space.start + space.n})")
-    action = raw.astype(space.dtype)
+    action: Any = raw.astype(space.dtype)
     if not np.array_equal(action.astype(np.float64), raw.astype(np.float64)):
         raise ValueError(f"action {value!r} does not fit the action dtype {np.dtype(space.dtype)}")
     if isinstance(space, spaces.Discrete):
