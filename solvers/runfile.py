@@ -276,11 +276,12 @@ class Run:
             return "particles" in f
 
     def to_xarray(self):
-        """The run as an :class:`xarray.Dataset` with CF-style names, units and coordinates.
+        """The run as an :class:`xarray.Dataset` with CF names, units and coordinates.
 
-        Coordinates x, y (m, cell centres) and t (s); variables h, u, v (t, y, x), V_pa and
-        inlet (t), every diagnostic (t), the solid mask (y, x); the scene, solver and config
-        in the attributes. Loaded into memory. See :mod:`solvers.export`.
+        Coordinates x, y (m, cell centres) and t (seconds); variables h, u, v (t, y, x; the
+        DEM's surface_height and solid_fraction too), obstacle cells NaN; V_pa and inlet (t),
+        every diagnostic (t), the solid flag (y, x); the scene, solver and config in the
+        attributes. Lazy: the fields are read from the file when used. See :mod:`solvers.export`.
         """
         from .export import run_dataset
 

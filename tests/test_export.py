@@ -3,6 +3,8 @@ particle snapshots as extended XYZ (read back by OVITO's Python module)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import h5py
 import numpy as np
 import pytest
@@ -31,30 +33,70 @@ def _stored(path, name):
         return f[name][:]
 
 
+def _masked(path, name):
+    """The stored field with the obstacle cells as NaN (the run file holds 0 there)."""
+    values = _stored(path, name)
+    with h5py.File(path, "r") as f:
+        solid = f["solid"][:].astype(bool)
+    assert np.all(values[:, solid] == 0.0), "the run file keeps 0 in obstacle cells (DESIGN contract)"
+    return np.where(solid, np.float32(np.nan), values)
+
+
 def test_to_xarray_has_cf_coordinates_units_and_every_series(continuum_path):
     run = read_run(continuum_path)
     ds = run.to_xarray()
     assert dict(ds.sizes) == {"t": len(run), "y": len(run.y), "x": len(run.x)}
-    assert (ds.x.attrs["axis"], ds.y.attrs["axis"], ds.t.attrs["axis"]) == ("X", "Y", "T")
-    assert ds.t.attrs["standard_name"] == "time" and ds.t.attrs["units"] == "s"
+    assert ds.t.attrs["units"] == "seconds"  # CF/UDUNITS time units (VTK reads them as its time axis)
     assert ds.x.attrs["units"] == ds.y.attrs["units"] == "m"
     assert ds.attrs["Conventions"].startswith("CF-")
     for name, units in (("h", "m"), ("u", "m s-1"), ("v", "m s-1"), ("V_pa", "m s-1")):
         assert ds[name].attrs["units"] == units
     for name in ("h", "u", "v"):
         assert ds[name].dims == ("t", "y", "x")
-        np.testing.assert_array_equal(ds[name].values, _stored(continuum_path, name))
+        np.testing.assert_array_equal(ds[name].values, _masked(continuum_path, name))
+    assert np.isnan(ds.h.values[:, run.solid]).all() and not np.isnan(ds.h.values[:, ~run.solid]).any()
     np.testing.assert_array_equal(ds.x, run.x)
     np.testing.assert_array_equal(ds.t, run.t)
     np.testing.assert_array_equal(ds.solid, run.solid)
     assert ds.solid.values.any(), "the cylinder's cells are in the mask"
     np.testing.assert_array_equal(ds.inlet, run.inlet)
+    for name, meanings in (("solid", "flow_cell obstacle_cell"), ("inlet", "closed open")):
+        assert ds[name].dtype == np.int8 and ds[name].attrs["flag_meanings"] == meanings
+        np.testing.assert_array_equal(ds[name].attrs["flag_values"], [0, 1])
     # every diagnostic is there (V_pa, which repeats the per-frame series, once)
     for name, series in run.diagnostics.items():
         np.testing.assert_array_equal(ds[name].values, series)
         assert ds[name].attrs["units"] == DIAGNOSTIC_ATTRS[name][1]
     # the scene travels with the data
     assert run.scene.model_validate_json(ds.attrs["granflow_scene"]) == run.scene
+
+
+def test_to_xarray_is_lazy_and_reads_only_the_frames_used(continuum_path, monkeypatch):
+    from solvers.export import _masked_field_type
+
+    reads = []
+    field = _masked_field_type()
+    read = field._read
+    monkeypatch.setattr(field, "_read", lambda self, key: reads.append((self.name, key)) or read(self, key))
+    ds = read_run(continuum_path).to_xarray()
+    assert reads == [], "opening the run reads no field"
+    h = ds.h.isel(t=3).values
+    assert [(name, key[0]) for name, key in reads] == [("h", 3)], "one frame of h read, once"
+    np.testing.assert_array_equal(h, _masked(continuum_path, "h")[3])
+
+
+def test_dem_dataset_keeps_its_fields_and_every_variable_has_units(dem, tmp_path):
+    path, _ = dem
+    (nc,) = export_run(path, "netcdf", tmp_path / "dem.nc", particles=False)
+    with xr.open_dataset(nc, engine="h5netcdf") as ds:
+        for name in ("surface_height", "solid_fraction"):
+            np.testing.assert_array_equal(ds[name].values, _masked(path, name))
+        assert ds.surface_height.attrs["units"] == "m" and ds.solid_fraction.attrs["units"] == "1"
+        # the diagnostic solid_fraction (a series) does not shadow the field of that name
+        np.testing.assert_array_equal(ds.diagnostics_solid_fraction, read_run(path).diagnostics["solid_fraction"])
+        no_units = [name for name, var in ds.variables.items() if "units" not in var.attrs
+                    and "flag_values" not in var.attrs]
+        assert no_units == []
 
 
 def test_netcdf_opens_in_xarray_identical_to_to_xarray(continuum_path, tmp_path):
@@ -64,6 +106,72 @@ def test_netcdf_opens_in_xarray_identical_to_to_xarray(continuum_path, tmp_path)
         # selecting by coordinates, the way a notebook does
         h = ds.h.sel(t=0.05, method="nearest").sel(x=0.17, y=0.01, method="nearest")
         assert float(h) > 1e-3, "the chute upstream of the cylinder is covered at t = 0.05 s"
+        for name in ("t", "x", "y"):
+            assert "_FillValue" not in ds[name].encoding, f"coordinate {name} has no fill value (CF 2.5.1)"
+
+
+@pytest.fixture(params=["continuum", "dem"])
+def netcdf_export(request, continuum_path, dem, tmp_path):
+    path = continuum_path if request.param == "continuum" else dem[0]
+    return path, export_run(path, "netcdf", tmp_path / f"{request.param}.nc", particles=False)[0]
+
+
+def test_netcdf_passes_compliance_checker_cf_1_8(netcdf_export, tmp_path):
+    pytest.importorskip("compliance_checker", reason="compliance-checker (PyPI, in the dev extra)")
+    from compliance_checker.runner import CheckSuite, ComplianceChecker
+
+    CheckSuite().load_all_available_checkers()
+    report = tmp_path / "cc.json"
+    passed, errors = ComplianceChecker.run_checker(str(netcdf_export[1]), ["cf:1.8"], 0, "strict",
+                                                   output_filename=str(report), output_format="json")
+    assert not errors
+    assert passed, report.read_text()  # strict: no error and no warning
+
+
+def test_netcdf_passes_cfchecks(netcdf_export, tmp_path):
+    """cfchecks (the CF checker of cfconventions.org) with the standard-name table
+    compliance-checker ships; the export uses no area types or region names, so their tables
+    are empty (cfchecks would download them)."""
+    pytest.importorskip("compliance_checker", reason="compliance-checker ships the standard-name table")
+    try:
+        from cfchecker.cfchecks import CFChecker
+    except (ImportError, FileNotFoundError) as error:  # FileNotFoundError: no UDUNITS-2 C library
+        pytest.skip(f"cfchecker (PyPI) with UDUNITS-2 (Debian libudunits2-0) is needed: {error}")
+    import compliance_checker
+
+    table = Path(compliance_checker.__file__).parent / "data" / "cf-standard-name-table.xml"
+    for name, root in (("area.xml", "area_type_table"), ("region.xml", "standardized_region_list")):
+        (tmp_path / name).write_text(f'<?xml version="1.0"?>\n<{root}><version_number>0</version_number>'
+                                     f"<date>none</date></{root}>\n")
+    checker = CFChecker(cfStandardNamesXML=str(table), cfAreaTypesXML=str(tmp_path / "area.xml"),
+                        cfRegionNamesXML=str(tmp_path / "region.xml"), silent=True)
+    result = checker.checker(str(netcdf_export[1]))
+    assert result["global"]["FATAL"] == result["global"]["ERROR"] == []
+    problems = {name: v for name, v in result["variables"].items() if v["FATAL"] or v["ERROR"] or v["WARN"]}
+    assert problems == {}
+    counts = checker.get_total_counts()
+    assert counts["FATAL"] == counts["ERROR"] == counts["WARN"] == 0, counts
+
+
+def test_vtk_netcdf_reader_sees_every_time_step(netcdf_export):
+    vtk = pytest.importorskip("vtk", reason="VTK (PyPI 'vtk', in the dev extra): ParaView's netCDF reader")
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    path, nc = netcdf_export
+    run = read_run(path)
+    reader = vtk.vtkNetCDFCFReader()
+    reader.SetFileName(str(nc))
+    reader.UpdateInformation()
+    info = reader.GetExecutive().GetOutputInformation(0)
+    steps = info.Get(vtk.vtkStreamingDemandDrivenPipeline.TIME_STEPS())
+    np.testing.assert_allclose(steps, run.t, atol=1e-12)
+    h = _masked(path, "h")
+    for k in (1, len(run) - 1):
+        reader.UpdateTimeStep(run.t[k])
+        grid = reader.GetOutput()
+        assert grid.GetDimensions()[:2] == (len(run.x), len(run.y))
+        values = vtk_to_numpy(grid.GetPointData().GetArray("h")).reshape(h[k].shape)
+        np.testing.assert_array_equal(values, h[k])  # obstacle cells NaN, the flow bit for bit
 
 
 def test_xdmf_time_series_reads_back_with_meshio(continuum_path, tmp_path):
