@@ -69,7 +69,8 @@ def add_commands(sub) -> None:
     p = sub.add_parser("export", help="export a run file for xarray/ParaView (netCDF, XDMF) and OVITO (particles)")
     p.add_argument("run", help="run file (.h5)")
     p.add_argument("--to", required=True, choices=EXPORT_CHOICES,
-                   help="netcdf: CF-style netCDF-4 (xarray, ParaView); xdmf: XDMF + HDF5 (ParaView)")
+                   help="netcdf: CF-1.8 netCDF-4 (xarray, ParaView); xdmf: XDMF + HDF5 (ParaView)")
     p.add_argument("--out", help="output path (default: RUN.nc or RUN.fields.xdmf beside the run file)")
-    _particle_flags(p, "also write RUN.particles.xyz (extended XYZ, for OVITO) from")
+    _particle_flags(p, "beside the output OUT, also write OUT.particles.xyz (extended XYZ: OVITO, ASE) and "
+                       "OUT.particles.pvd + OUT.geometry.vtu (ParaView) from")
     p.set_defaults(func=_cmd_export)

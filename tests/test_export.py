@@ -222,23 +222,105 @@ def test_run_file_stores_particle_velocities_and_radii(dem):
         np.testing.assert_allclose(snapshot[name], expected[name], rtol=1e-6, atol=1e-9)
 
 
-def test_particle_snapshots_read_back_with_ovito(dem, tmp_path):
+@pytest.fixture(scope="module")
+def particle_exports(dem, tmp_path_factory):
+    """The DEM run exported to another directory than the run file's (``--out`` elsewhere)."""
+    path, _ = dem
+    out = tmp_path_factory.mktemp("elsewhere") / "dem.nc"
+    return out, export_run(path, "netcdf", out)
+
+
+def test_particles_are_written_where_out_points(dem, particle_exports):
+    path, _ = dem
+    out, written = particle_exports
+    assert written == [out, out.with_name("dem.particles.xyz"), out.with_name("dem.particles.pvd"),
+                       out.with_name("dem.geometry.vtu")]
+    assert all(p.is_file() for p in written)
+    assert not path.with_suffix(".particles.xyz").exists(), "nothing written beside the run file"
+
+
+def test_particle_snapshots_read_back_with_ovito_in_the_chutes_box(dem, particle_exports):
     pytest.importorskip("ovito", reason="OVITO's Python module (PyPI 'ovito', in the dev extra)")
     from ovito.io import import_file
 
     path, _ = dem
     run = read_run(path)
-    written = export_run(path, "netcdf", tmp_path / "dem.nc")
-    xyz = path.with_suffix(".particles.xyz")
-    assert written[-1] == xyz
-    pipeline = import_file(str(xyz))
+    c = run.scene.chute
+    pipeline = import_file(str(particle_exports[1][1]))
     assert pipeline.num_frames == len(run)
     for k in range(len(run)):
         data = pipeline.compute(k)
         snapshot = run.particle_snapshot(k)
         assert data.particles.count == len(snapshot["positions"])
         assert data.attributes["Time"] == pytest.approx(run.t[k], rel=1e-8)
+        cell = np.asarray(data.cell[...])
+        np.testing.assert_allclose(cell[:, 3], [c.x_min, c.y_min, 0.0], atol=1e-12)  # the origin
+        np.testing.assert_allclose(np.diag(cell[:, :3])[:2], [c.x_max - c.x_min, c.y_max - c.y_min], atol=1e-12)
         if data.particles.count:
-            np.testing.assert_allclose(data.particles.positions[...], snapshot["positions"], rtol=1e-6, atol=1e-9)
+            pos = data.particles.positions[...]
+            assert np.all((pos >= cell[:, 3] - 1e-9) & (pos <= cell[:, 3] + np.diag(cell[:, :3]) + 1e-9))
+            np.testing.assert_allclose(pos, snapshot["positions"], rtol=1e-6, atol=1e-9)
             np.testing.assert_allclose(data.particles["Radius"][...], snapshot["radii"], rtol=1e-6)
             np.testing.assert_allclose(data.particles["Velocity"][...], snapshot["velocities"], rtol=1e-6, atol=1e-9)
+
+
+def test_particle_snapshots_read_back_with_ase(dem, particle_exports):
+    ase_io = pytest.importorskip("ase.io", reason="ASE (PyPI 'ase', in the dev extra)")
+    path, _ = dem
+    run = read_run(path)
+    c = run.scene.chute
+    frames = ase_io.read(particle_exports[1][1], index=":")
+    assert len(frames) == len(run)
+    for k, atoms in enumerate(frames):
+        snapshot = run.particle_snapshot(k)
+        assert len(atoms) == len(snapshot["positions"]) and atoms.info["Time"] == pytest.approx(run.t[k])
+        np.testing.assert_allclose(atoms.cell.lengths()[:2], [c.x_max - c.x_min, c.y_max - c.y_min])
+        np.testing.assert_allclose(atoms.info["Origin"], [c.x_min, c.y_min, 0.0])
+        np.testing.assert_allclose(atoms.positions, snapshot["positions"], rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(atoms.arrays["radius"], snapshot["radii"], rtol=1e-6)
+        np.testing.assert_allclose(atoms.arrays["velo"], snapshot["velocities"], rtol=1e-6, atol=1e-9)
+
+
+def test_paraview_particle_series_reads_back_with_vtk(dem, particle_exports):
+    """The .pvd collection names one compressed VTU file per frame with its time; VTK's XML
+    reader (ParaView's) reads every frame's particles, radius and velocity; the geometry file
+    holds the bed, the two side walls and the capped cylinder."""
+    vtk = pytest.importorskip("vtk", reason="VTK (PyPI 'vtk', in the dev extra): ParaView's readers")
+    import xml.etree.ElementTree as ET
+
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    path, _ = dem
+    run = read_run(path)
+    pvd = particle_exports[1][2]
+    datasets = ET.parse(pvd).getroot().find("Collection").findall("DataSet")
+    np.testing.assert_allclose([float(d.get("timestep")) for d in datasets], run.t, atol=1e-12)
+    for k, entry in enumerate(datasets):
+        file = pvd.parent / entry.get("file")
+        assert 'compressor="vtkZLibDataCompressor"' in file.read_text(errors="replace")[:2000]
+        reader = vtk.vtkXMLUnstructuredGridReader()
+        reader.SetFileName(str(file))
+        reader.Update()
+        grid = reader.GetOutput()
+        snapshot = run.particle_snapshot(k)
+        assert grid.GetNumberOfPoints() == grid.GetNumberOfCells() == len(snapshot["positions"])
+        if len(snapshot["positions"]):
+            np.testing.assert_allclose(vtk_to_numpy(grid.GetPoints().GetData()), snapshot["positions"], rtol=1e-6)
+            for name, stored in (("radius", "radii"), ("velocity", "velocities")):
+                np.testing.assert_allclose(vtk_to_numpy(grid.GetPointData().GetArray(name)), snapshot[stored],
+                                           rtol=1e-6, atol=1e-9)
+    reader = vtk.vtkXMLUnstructuredGridReader()
+    reader.SetFileName(str(particle_exports[1][3]))
+    reader.Update()
+    geometry = reader.GetOutput()
+    c, (obstacle,) = run.scene.chute, run.scene.obstacles
+    bounds = geometry.GetBounds()
+    np.testing.assert_allclose(bounds[:5], [c.x_min, c.x_max, c.y_min, c.y_max, 0.0], atol=1e-12)
+    part = vtk_to_numpy(geometry.GetCellData().GetArray("part"))
+    assert sorted(set(part.tolist())) == [0, 1, 2] and (part == 1).sum() == 2
+    points = vtk_to_numpy(geometry.GetPoints().GetData())
+    ids = vtk_to_numpy(geometry.GetCells().GetConnectivityArray())
+    on_cylinder = np.unique(ids[np.repeat(part, [geometry.GetCell(i).GetNumberOfPoints()
+                                                 for i in range(geometry.GetNumberOfCells())]) == 2])
+    r = np.hypot(points[on_cylinder, 0] - obstacle.center[0], points[on_cylinder, 1] - obstacle.center[1])
+    assert np.all((np.abs(r - obstacle.radius) < 1e-12) | (r < 1e-12))  # on its circle, or the cap's centre
