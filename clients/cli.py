@@ -86,7 +86,7 @@ def _plot(args: argparse.Namespace, out: Path) -> int:
 def _cmd_plot(args: argparse.Namespace) -> int:
     from solvers.plotting import plot_run
 
-    png = plot_run(args.run, args.out, t=args.t, particles=args.particles)
+    png = plot_run(args.run, args.out, t=args.t, particles=args.particles, **view_commands.map_options(args))
     print(f"wrote {png}")
     return 0
 
@@ -131,12 +131,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "is bit-identical to an uninterrupted run")
     p.set_defaults(func=_cmd_run)
 
-    p = sub.add_parser("plot", help="draw a run file: overhead h map, centre-line profile, V_pa history")
+    p = sub.add_parser("plot", help="draw a run file: overhead map (h or --field), centre-line free surface, "
+                                   "V_pa history")
     p.add_argument("run", help="run file (.h5)")
     p.add_argument("--out", help="PNG path (default: beside the run file)")
     p.add_argument("--t", type=float,
                    help="time of the snapshot, s (default: the last frame with the inlet open)")
     p.add_argument("--particles", action="store_true", help="DEM runs: overlay stored particles")
+    view_commands.add_map_arguments(p)
     p.set_defaults(func=_cmd_plot)
 
     p = sub.add_parser("diagnose", help="print the diagnostics of a run file")

@@ -6,10 +6,27 @@ import argparse
 import functools
 import sys
 
-__all__ = ["EXPORT_CHOICES", "add_commands"]
+__all__ = ["EXPORT_CHOICES", "FIELD_CHOICES", "add_commands", "add_map_arguments", "map_options"]
 
 EXPORT_CHOICES = ("netcdf", "xdmf")
 """The formats of ``solvers.export.EXPORT_FORMATS`` (listed here so the parser does not import solvers)."""
+FIELD_CHOICES = ("h", "surface_height", "u", "v", "speed", "solid_fraction")
+"""The fields of ``solvers.plotting.PLOT_FIELDS`` (listed here so the parser does not import solvers)."""
+
+
+def add_map_arguments(p: argparse.ArgumentParser) -> None:
+    """The overhead map's options of ``granflow plot`` and ``granflow animate``."""
+    p.add_argument("--field", choices=FIELD_CHOICES, default="h",
+                   help="field on the map (default h; surface_height and solid_fraction: DEM runs)")
+    p.add_argument("--vmin", type=float, help="colour scale minimum, in the field's unit (mm, m/s or 1)")
+    p.add_argument("--vmax", type=float, help="colour scale maximum (default: the 99th percentile over "
+                                              "the wet cells, h >= 1 mm, of the frames shown)")
+    p.add_argument("--cmap", help="matplotlib colour map (default viridis; RdBu_r for v)")
+
+
+def map_options(args: argparse.Namespace) -> dict:
+    """The keyword arguments of :func:`add_map_arguments` for plot_run / animate_run."""
+    return {"field": args.field, "vmin": args.vmin, "vmax": args.vmax, "cmap": args.cmap}
 
 
 def _needing_viz_extra(command):
@@ -33,7 +50,8 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
     particles = True if args.particles else (False if args.no_particles else None)
     out = animate_run(args.run, args.out, fps=args.fps, dpi=args.dpi, particles=particles,
-                      progress=not args.quiet)
+                      progress=not args.quiet, t_range=args.t_range, stride=args.stride,
+                      frames_dir=args.frames_dir, **map_options(args))
     print(f"wrote {out}")
     return 0
 
@@ -63,6 +81,11 @@ def add_commands(sub) -> None:
     p.add_argument("--fps", type=float, default=10.0, help="video frames per second (default 10)")
     p.add_argument("--dpi", type=float, default=100.0, help="resolution of the 12.8 x 7.2 in frame (default 100)")
     _particle_flags(p, "overlay")
+    add_map_arguments(p)
+    p.add_argument("--t-range", type=float, nargs=2, metavar=("T_START", "T_END"),
+                   help="animate only the frames with T_START <= t <= T_END, s")
+    p.add_argument("--stride", type=int, default=1, help="animate every STRIDE-th frame (default 1)")
+    p.add_argument("--frames-dir", help="also write each frame as DIR/frame_NNNNN.png (NNNNN: the run frame)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_animate)
 

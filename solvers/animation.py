@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import h5py
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -18,11 +17,20 @@ from matplotlib.patches import Polygon
 from tqdm.auto import tqdm
 
 from .plotting import (
+    MAP_PARTICLES,
+    PLOT_FIELDS,
     centre_line_index,
+    colour_label,
+    colour_limits,
+    default_cmap,
     draw_obstacles,
     draw_v_pa_history,
     draw_vacuum_boundary,
+    field_values,
+    literal,
     mark_obstacles_on_line,
+    select_frames,
+    side_surface,
 )
 from .runfile import Run, read_run
 
@@ -34,10 +42,22 @@ FIGURE_INCHES = (12.8, 7.2)
 macroblocks of H.264)."""
 
 
-def _max_thickness(run: Run) -> float:
-    """Largest h of the run, m (frame by frame, so long runs never sit in memory at once)."""
-    with h5py.File(run.path, "r", swmr=True) as f:
-        return max((float(f["h"][k].max()) for k in range(len(run))), default=0.0)
+def _side_top(run: Run, frames: np.ndarray, j: int, band: float, particles: bool) -> float:
+    """Top of the side view, m: the highest free surface on row ``j`` and, with
+    ``particles``, the highest particle top (z + radius) within ``band`` of the row, over
+    ``frames`` (read frame by frame, so long runs never sit in memory at once)."""
+    top = 0.0
+    for k in frames:
+        top = max(top, float(side_surface(run.frame(k), j)[0].max()))
+        if particles:
+            snap = run.particle_snapshot(k)
+            if snap is not None and len(snap["positions"]):
+                pos = snap["positions"]
+                near = np.abs(pos[:, 1] - run.y[j]) < band
+                if near.any():
+                    radii = snap.get("radii", np.zeros(len(pos)))
+                    top = max(top, float((pos[near, 2] + radii[near]).max()))
+    return top
 
 
 def _frame_writer(out: Path, fps: float):
@@ -52,49 +72,61 @@ def _frame_writer(out: Path, fps: float):
 class _Frames:
     """The animation's figure and the artists that change from one run frame to the next."""
 
-    def __init__(self, run: Run, dpi: float, particles: bool):
+    def __init__(self, run: Run, dpi: float, particles: bool, *, field: str = "h",
+                 vmin: float | None = None, vmax: float | None = None, cmap: str | None = None,
+                 frames: np.ndarray | None = None):
         scene = run.scene
         mm = 1e3
-        self.run, self.scene = run, scene
+        self.run, self.scene, self.field = run, scene, field
         self.particles = particles
+        self.frames = np.arange(len(run)) if frames is None else np.asarray(frames)
         self.j = centre_line_index(run.y, scene)
-        hmax_mm = max(_max_thickness(run) * mm, 1.0)
         ny, nx = run.solid.shape
         dx = (run.x[1] - run.x[0]) * mm if nx > 1 else 1.0
         dy = (run.y[1] - run.y[0]) * mm if ny > 1 else 1.0
         extent = (run.x[0] * mm - dx / 2, run.x[-1] * mm + dx / 2, run.y[0] * mm - dy / 2, run.y[-1] * mm + dy / 2)
+        self.vmin, self.vmax = colour_limits((run.frame(k) for k in self.frames), field, vmin, vmax)
+        self.band = max(abs(run.y[1] - run.y[0]) if len(run.y) > 1 else 0.0, 2e-3)
+        side_top_mm = max(_side_top(run, self.frames, self.j, self.band, particles) * mm, 1.0)
 
         self.fig = fig = Figure(figsize=FIGURE_INCHES, dpi=dpi, layout="constrained")
         self.canvas = FigureCanvasAgg(fig)
         left, right = fig.subfigures(1, 2, width_ratios=(1.45, 1))
         self.ax_map = left.subplots()
         self.image = self.ax_map.imshow(np.ma.masked_all((ny, nx)), origin="lower", extent=extent,
-                                        cmap="viridis", aspect="equal", vmin=0.0, vmax=hmax_mm,
-                                        interpolation="nearest")
+                                        cmap=cmap or default_cmap(field), aspect="equal", vmin=self.vmin,
+                                        vmax=self.vmax, interpolation="nearest")
         draw_obstacles(self.ax_map, scene)
-        left.colorbar(self.image, ax=self.ax_map, label="h (mm)", location="bottom", fraction=0.05, shrink=0.6)
+        left.colorbar(self.image, ax=self.ax_map, label=colour_label(field), location="bottom", fraction=0.05,
+                      shrink=0.6, extend="both" if field == "v" else "max")
         self.ax_map.set_xlabel("x (mm)")
         self.ax_map.set_ylabel("y (mm)")
-        self.ax_map.set_title(f"{scene.name} ({run.solver}): thickness h, white: h = 1 mm vacuum boundary")
+        self.ax_map.set_title(f"{literal(scene.name)} ({run.solver}): {PLOT_FIELDS[field][0]}, "
+                              "white: h = 1 mm vacuum boundary")
         self.clock = self.ax_map.text(0.01, 0.98, "", transform=self.ax_map.transAxes, ha="left", va="top",
                                       bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"})
-        self.scatter_map = self.ax_map.scatter([], [], s=0.3, c="white", alpha=0.4) if particles else None
+        self.scatter_map = (self.ax_map.scatter([], [], s=0.2, c="k", alpha=0.25, linewidths=0)
+                            if particles else None)
         self.contour = None
 
         self.ax_side, self.ax_v = right.subplots(2, 1)
         x_mm = run.x * mm
         self.side = Polygon(np.zeros((2 * nx, 2)), closed=True, facecolor="C0", alpha=0.35, edgecolor="none")
         self.ax_side.add_patch(self.side)
-        (self.surface,) = self.ax_side.plot(x_mm, np.zeros(nx), color="C0", label="free surface (h)")
+        first = run.frame(int(self.frames[0]))
+        (self.surface,) = self.ax_side.plot(x_mm, np.zeros(nx), color="C0", label=side_surface(first, self.j)[1])
+        self.thickness = (self.ax_side.plot(x_mm, np.zeros(nx), color="C0", linestyle=":",
+                                            label="h (mass per area over particle density)")[0]
+                          if first.surface_height is not None else None)
         mark_obstacles_on_line(self.ax_side, scene, run.y[self.j])
         self.scatter_side = (self.ax_side.scatter([], [], s=1.0, c="k", alpha=0.5, label="particles")
                              if particles else None)
         self.ax_side.set_xlim(extent[0], extent[1])
-        self.ax_side.set_ylim(0.0, 1.15 * hmax_mm)
+        self.ax_side.set_ylim(0.0, 1.1 * side_top_mm)
         self.ax_side.set_xlabel("x (mm)")
         self.ax_side.set_ylabel("z (mm)")
         self.ax_side.set_title(f"side view on the centre line y = {run.y[self.j] * mm:.0f} mm")
-        self.ax_side.legend(loc="upper right")
+        self.ax_side.legend(loc="upper right", fontsize="small")
 
         draw_v_pa_history(self.ax_v, run.t, run.V_pa, run.inlet)
         self.ax_v.set_title("average particle speed V_pa")
@@ -103,7 +135,7 @@ class _Frames:
         self._x_mm = x_mm
         # blitting: everything else is drawn once, these are drawn over it frame by frame
         self._moving = [self.image, *self.ax_map.patches, self.scatter_map, self.clock, self.side,
-                        self.surface, self.scatter_side, self.time_line, self.time_dot]
+                        self.surface, self.thickness, self.scatter_side, self.time_line, self.time_dot]
         self._moving = [artist for artist in self._moving if artist is not None]
         for artist in self._moving:
             artist.set_animated(True)
@@ -116,21 +148,22 @@ class _Frames:
         mm = 1e3
         run = self.run
         obs = run.frame(k)
-        self.image.set_data(np.ma.masked_where(obs.solid, obs.h * mm))
+        self.image.set_data(field_values(obs, self.field))
         if self.contour is not None:
             self.contour.remove()
         self.contour = draw_vacuum_boundary(self.ax_map, obs)
         self.clock.set_text(f"t = {obs.t:.3f} s, inlet {'on' if obs.inlet else 'off'}")
-        profile = np.where(obs.solid[self.j], 0.0, obs.h[self.j]) * mm
+        profile = side_surface(obs, self.j)[0] * mm
         self.surface.set_ydata(profile)
+        if self.thickness is not None:
+            self.thickness.set_ydata(np.where(obs.solid[self.j], 0.0, obs.h[self.j]) * mm)
         self.side.set_xy(np.column_stack([np.concatenate([self._x_mm, self._x_mm[::-1]]),
                                           np.concatenate([profile, np.zeros_like(profile)])]))
         if self.particles:
             snapshot = run.particle_snapshot(k)
             pos = snapshot["positions"] if snapshot is not None else np.zeros((0, 3))
-            self.scatter_map.set_offsets(pos[:, :2] * mm)
-            band = max(abs(run.y[1] - run.y[0]) if len(run.y) > 1 else 0.0, 2e-3)
-            near = np.abs(pos[:, 1] - run.y[self.j]) < band
+            self.scatter_map.set_offsets(pos[:: max(1, -(-len(pos) // MAP_PARTICLES)), :2] * mm)
+            near = np.abs(pos[:, 1] - run.y[self.j]) < self.band
             self.scatter_side.set_offsets(pos[near][:, [0, 2]] * mm)
         self.time_line.set_xdata([obs.t, obs.t])
         self.time_dot.set_data([obs.t], [obs.V_pa])
@@ -142,16 +175,24 @@ class _Frames:
 
 
 def animate_run(path: str | Path, out: str | Path | None = None, *, fps: float = 10.0,
-                dpi: float = 100.0, particles: bool | None = None, progress: bool = True) -> Path:
+                dpi: float = 100.0, particles: bool | None = None, progress: bool = True,
+                field: str = "h", vmin: float | None = None, vmax: float | None = None,
+                cmap: str | None = None, t_range: tuple[float, float] | None = None, stride: int = 1,
+                frames_dir: str | Path | None = None) -> Path:
     """Write an animation (``.mp4`` or ``.gif``) of a run file, one video frame per run frame.
 
-    Each frame: the overhead h map (mm) with the obstacles and the h = 1 mm vacuum
-    boundary, a side view along the primary obstacle's centre line (the free surface
-    z = h(x) of the depth-averaged field, and for DEM runs stored with ``--particles`` the
-    particles within one observation cell or 2 mm of that line), and the V_pa history
-    with a marker at the frame's time. ``fps`` frames per second of video; ``dpi`` scales
-    the 12.8 x 7.2 in figure; ``particles`` overlays stored particles (None: when the
-    run has them; True on a run without raises ValueError). Returns the path written.
+    Each frame: the overhead map of ``field`` (:data:`solvers.plotting.PLOT_FIELDS`, default
+    h in mm) with the obstacles and the h = 1 mm vacuum boundary, a side view along the
+    primary obstacle's centre line (the free surface: the DEM's surface_height, with h
+    dotted, or the continuum's h; for DEM runs stored with ``--particles`` the particles
+    within one observation cell or 2 mm of that line), and the V_pa history with a marker
+    at the frame's time. ``fps`` frames per second of video; ``dpi`` scales the 12.8 x 7.2
+    in figure; ``particles`` overlays stored particles (None: when the run has them; True on
+    a run without raises ValueError). ``vmin``/``vmax`` fix the colour scale (display units;
+    default 0 to the 99th percentile over the wet cells of the frames shown), ``cmap`` names
+    a matplotlib colour map; ``t_range`` (s) and ``stride`` choose the frames; ``frames_dir``
+    also writes each frame as ``frame_NNNNN.png`` there (NNNNN the run frame). Returns the
+    path written.
     """
     run = read_run(path)
     out = Path(out) if out else Path(path).with_suffix(".mp4")
@@ -165,9 +206,25 @@ def animate_run(path: str | Path, out: str | Path | None = None, *, fps: float =
         raise ValueError(f"{path} holds no frames")
     if particles and not run.has_particles:
         raise ValueError(f"{path} stores no particles (run the DEM with granflow run --particles)")
-    frames = _Frames(run, dpi, run.has_particles if particles is None else particles)
+    if cmap is not None:
+        import matplotlib
+
+        if cmap not in matplotlib.colormaps:
+            raise ValueError(f"cmap {cmap!r} is not a matplotlib colour map (e.g. viridis, magma, RdBu_r)")
+    field_values(run.frame(0), field)  # an unknown field, or one the run lacks, fails before any work
+    chosen = select_frames(run.t, t_range, stride)
+    frames = _Frames(run, dpi, run.has_particles if particles is None else particles, field=field,
+                     vmin=vmin, vmax=vmax, cmap=cmap, frames=chosen)
     out.parent.mkdir(parents=True, exist_ok=True)
+    pictures = Path(frames_dir) if frames_dir is not None else None
+    if pictures is not None:
+        pictures.mkdir(parents=True, exist_ok=True)
     with _frame_writer(out, fps) as writer:
-        for k in tqdm(range(len(run)), unit="frame", desc=f"animating {Path(path).name}", disable=not progress):
-            writer.append_data(frames.draw(k))
+        for k in tqdm(chosen, unit="frame", desc=f"animating {Path(path).name}", disable=not progress):
+            picture = frames.draw(int(k))
+            writer.append_data(picture)
+            if pictures is not None:
+                from PIL import Image
+
+                Image.fromarray(picture).save(pictures / f"frame_{int(k):05d}.png")
     return out

@@ -96,3 +96,115 @@ def test_cli_names_the_viz_extra_when_a_library_is_missing(continuum_path, tmp_p
     monkeypatch.setitem(sys.modules, "imageio.v2", None)
     assert main(["animate", str(continuum_path), "--out", str(tmp_path / "x.mp4"), "--quiet"]) == 2
     assert "granflow[viz]" in capsys.readouterr().err
+
+
+def _renamed(path, tmp_path, name):
+    """A copy of the run file whose scene is called ``name``."""
+    import shutil
+
+    import h5py
+
+    from solvers import Scene
+
+    copy = tmp_path / "renamed.h5"
+    shutil.copy(path, copy)
+    with h5py.File(copy, "r+") as f:
+        scene = Scene.model_validate_json(f.attrs["scene"])
+        f.attrs["scene"] = scene.model_copy(update={"name": name}).model_dump_json()
+    return copy
+
+
+@pytest.mark.parametrize("name", [r"bad $\frac{$ name", "cost $5 and $6"])
+def test_scene_names_are_drawn_literally(continuum_path, tmp_path, name):
+    """A scene name with ``$`` is text, not mathtext: ``bad $\\frac{$ name`` used to crash
+    the animation (ValueError), ``cost $5 and $6`` was drawn as an italic 5and6."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from solvers.plotting import plot_run
+
+    path = _renamed(continuum_path, tmp_path, name)
+    run = read_run(path)
+    frames = _Frames(run, dpi=50, particles=False)
+    frames.draw(0)
+    title = frames.ax_map.title
+    assert title.get_text().startswith(name.replace("$", r"\$"))
+    # drawn exactly as the same text with mathtext off
+    fig = Figure(dpi=50)
+    canvas = FigureCanvasAgg(fig)
+    plain = fig.subplots().set_title(name + title.get_text()[len(name.replace("$", r"\$")):], parse_math=False)
+    canvas.draw()
+    assert title.get_window_extent().width == pytest.approx(plain.get_window_extent().width, abs=0.5)
+    assert animate_run(path, tmp_path / "named.gif", dpi=20, progress=False).is_file()
+    assert plot_run(path, tmp_path / "named.png").is_file()
+
+
+def test_dem_side_view_draws_the_surface_height_and_every_particle(dem_path, monkeypatch):
+    """The DEM's free surface is its surface_height (h, the mass-equivalent thickness, is
+    dotted); the side view's top holds every particle in the band and the surface."""
+    import solvers.animation as animation
+
+    run = read_run(dem_path)
+    monkeypatch.setattr(animation, "MAP_PARTICLES", 50)
+    frames = _Frames(run, dpi=50, particles=True)
+    assert frames.surface.get_label() == "free surface (surface_height)"
+    top = frames.ax_side.get_ylim()[1]
+    for k in range(len(run)):
+        frames.draw(k)
+        obs = run.frame(k)
+        np.testing.assert_allclose(frames.surface.get_ydata(),
+                                   1e3 * np.where(run.solid[frames.j], 0.0, obs.surface_height[frames.j]))
+        np.testing.assert_allclose(frames.thickness.get_ydata(),
+                                   1e3 * np.where(run.solid[frames.j], 0.0, obs.h[frames.j]))
+        snap = run.particle_snapshot(k)
+        near = np.abs(snap["positions"][:, 1] - run.y[frames.j]) < frames.band
+        assert len(frames.scatter_side.get_offsets()) == near.sum()
+        if near.any():
+            assert 1e3 * (snap["positions"][near, 2] + snap["radii"][near]).max() <= top
+        assert 1e3 * obs.surface_height[frames.j][~run.solid[frames.j]].max() <= top
+        # the map shows a thinned, translucent sample of the particles, not all of them
+        n = len(snap["positions"])
+        assert len(frames.scatter_map.get_offsets()) == (len(snap["positions"][:: max(1, -(-n // 50))]) if n else 0)
+        assert len(frames.scatter_map.get_offsets()) <= 50
+    assert frames.scatter_map.get_alpha() <= 0.3
+
+
+def test_default_colour_scale_is_the_bulk_flow_not_the_shock():
+    """1000 wet cells at 15 mm and a 5-cell 82 mm shock: the scale ends at 15 mm."""
+    from solvers import Observation
+    from solvers.plotting import colour_limits
+
+    ny, nx = 10, 101
+    h = np.full((ny, nx), 0.015)
+    h[0, :5] = 0.082
+    h[-1, -6:] = 0.0  # dry cells do not count
+    obs = Observation(t=0.0, h=h, u=np.ones_like(h), v=np.zeros_like(h), V_pa=1.0, x=np.arange(nx) * 1e-3,
+                      y=np.arange(ny) * 1e-3, solid=np.zeros((ny, nx), bool), inlet=True)
+    assert colour_limits([obs], "h") == (0.0, pytest.approx(15.0))
+    assert colour_limits([obs], "h", vmax=82.0) == (0.0, 82.0)
+    assert colour_limits([obs], "v") == (-1.0, 1.0)  # no cross-slope flow: the empty scale
+    assert colour_limits([obs], "speed", vmin=0.5) == (0.5, pytest.approx(1.0))
+    with pytest.raises(ValueError, match="vmin must be below vmax"):
+        colour_limits([obs], "h", vmin=20.0, vmax=10.0)
+
+
+def test_cli_animate_field_scale_frames_and_pngs(continuum_path, tmp_path, capsys):
+    out, pngs = tmp_path / "speed.mp4", tmp_path / "pngs"
+    assert main(["animate", str(continuum_path), "--out", str(out), "--quiet", "--dpi", "40",
+                 "--field", "speed", "--vmin", "0", "--vmax", "2", "--cmap", "magma",
+                 "--t-range", "0.02", "0.06", "--stride", "2", "--frames-dir", str(pngs)]) == 0
+    assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == 3
+    assert sorted(p.name for p in pngs.iterdir()) == ["frame_00002.png", "frame_00004.png", "frame_00006.png"]
+    from PIL import Image
+
+    with Image.open(pngs / "frame_00004.png") as png:
+        assert png.size == (512, 288)
+        picture = np.asarray(png.convert("RGB"))
+    with imageio.get_reader(out) as reader:  # the PNG is the video's frame (before H.264's losses)
+        assert np.abs(reader.get_data(1).astype(float) - picture.astype(float)).mean() < 6.0
+    for bad, message in ((["--field", "surface_height"], "surface_height"), (["--cmap", "nope"], "cmap"),
+                         (["--t-range", "5", "6"], "t_range"), (["--stride", "0"], "stride"),
+                         (["--vmin", "3", "--vmax", "1"], "vmin")):
+        capsys.readouterr()
+        assert main(["animate", str(continuum_path), "--out", str(tmp_path / "x.mp4"), "--quiet", *bad]) == 2
+        assert message in capsys.readouterr().err

@@ -57,3 +57,26 @@ def test_plots_default_to_the_last_frame_with_the_inlet_open(inlet, index):
     from solvers.plotting import default_snapshot
 
     assert default_snapshot(np.array(inlet)) == index
+
+
+def test_plot_field_choices_are_the_plotting_fields():
+    from clients.view_commands import FIELD_CHOICES
+    from solvers.plotting import PLOT_FIELDS
+
+    assert set(FIELD_CHOICES) == set(PLOT_FIELDS)
+
+
+def test_plot_with_a_field_its_scale_and_colour_map(tmp_path, scene_file, capsys):
+    out = tmp_path / "tiny.h5"
+    assert main(["run", str(scene_file), "--dx", "0.002", "--out", str(out), "--quiet"]) == 0
+    default, chosen = tmp_path / "h.png", tmp_path / "v.png"
+    assert main(["plot", str(out), "--out", str(default)]) == 0
+    assert main(["plot", str(out), "--out", str(chosen), "--field", "v", "--vmin", "-0.5", "--vmax", "0.5",
+                 "--cmap", "RdBu_r"]) == 0
+    from PIL import Image
+
+    with Image.open(default) as a, Image.open(chosen) as b:
+        assert np.abs(np.asarray(a.convert("RGB"), float) - np.asarray(b.convert("RGB"), float)).mean() > 1.0
+    capsys.readouterr()
+    assert main(["plot", str(out), "--field", "solid_fraction"]) == 2  # a continuum run has none
+    assert "solid_fraction" in capsys.readouterr().err
