@@ -12,12 +12,25 @@
   const JOBS_PERIOD_MS = 1000;   // job list refresh
   const RETRY_MS = [250, 500, 1000, 2000, 4000];  // reconnection back-off
   const VACUUM_MM = 1.0;         // the paper's h = 1 mm vacuum boundary
-  const MAP_MAX = [640, 400];    // largest h map on the page, CSS pixels
+  const MAP_MAX = [640, 400];    // largest map on the page, CSS pixels (the image, without the axes)
+  const AXES = { left: 44, right: 8, top: 8, bottom: 34 };  // the map's axis margins, px
+  const PAGE = 200;              // jobs per request; the list follows the API's Link: rel="next"
+  const MAX_JOBS = 2000;         // most jobs listed (10 pages)
+  const TERMINAL = new Set(["done", "failed", "cancelled", "interrupted"]);
+  // what the map can show: its colour-scale label and the stream's fields it needs
+  const FIELDS = {
+    h: { label: "h (mm)", stream: "h" },
+    speed: { label: "speed (m/s)", stream: "h,u,v" },
+  };
   // viridis at 17 equally spaced stops (matplotlib's colour map), interpolated linearly
   const VIRIDIS = [[68, 1, 84], [72, 24, 106], [71, 45, 123], [66, 64, 134], [59, 82, 139],
     [51, 99, 141], [44, 114, 142], [38, 130, 142], [33, 145, 140], [31, 160, 136], [40, 174, 128],
     [63, 188, 115], [94, 201, 98], [132, 212, 75], [173, 220, 48], [216, 226, 25], [253, 231, 37]];
   const LUT = buildLut(256);
+  // the same colours as 32-bit RGBA pixels (little-endian: alpha in the top byte)
+  const rgba = (r, g, b) => ((255 << 24) | (b << 16) | (g << 8) | r) >>> 0;
+  const LUT32 = Uint32Array.from({ length: 256 }, (_, i) => rgba(LUT[3 * i], LUT[3 * i + 1], LUT[3 * i + 2]));
+  const GREY = rgba(150, 150, 150), WHITE = rgba(255, 255, 255);
 
   const state = {
     token: "",
@@ -26,12 +39,15 @@
     grid: null,         // {x, y, solid, nx, ny}
     lastIndex: -1,      // last frame drawn (the stream's resume point)
     history: [],        // [[t, V_pa], ...]
-    vmaxMm: 1.0,
+    vmax: 1.0,          // top of the colour scale (the field's unit), only grows
+    field: "h",         // the map's field (FIELDS)
+    inletOff: null,     // time the inlet first turned off, s
     controller: null,   // AbortController of the open stream
     session: 0,         // bumps when another job is selected
   };
   // what the page did, for people and for the browser test
-  const stats = { frames: 0, indices: [], renderMs: [], reconnects: 0, resumedFrom: [], ended: null };
+  const stats = { frames: 0, indices: [], renderMs: [], reconnects: 0, resumedFrom: [], ended: null,
+    failure: null, jobRequests: 0 };
 
   const $ = (id) => document.getElementById(id);
 
@@ -58,23 +74,38 @@
     return h;
   }
 
-  async function api(path) {
+  async function request(path) {
     const response = await fetch(path, { headers: headers(), cache: "no-store" });
     if (response.status === 401) throw new Error("the server wants an API token (wrong or missing)");
     if (!response.ok) {
       const body = await response.json().catch(() => ({}));
       const error = new Error(`${path}: ${response.status} ${JSON.stringify(body.detail ?? "")}`);
       error.status = response.status;
+      error.detail = typeof body.detail === "string" ? body.detail : JSON.stringify(body.detail ?? "");
       throw error;
     }
-    return response.json();
+    return response;
+  }
+
+  async function api(path) {
+    return (await request(path)).json();
+  }
+
+  // The URL of a listing's next page, from its Link: <...>; rel="next" header (null: the last page).
+  function nextPage(response) {
+    const match = /<([^>]+)>\s*;\s*rel="?next"?/.exec(response.headers.get("Link") || "");
+    return match ? match[1] : null;
   }
 
   // -- arrays as the server encodes them: {shape, dtype, data: base64 little-endian} --------
   function decodeArray(enc) {
-    const raw = atob(enc.data);
-    const bytes = new Uint8Array(raw.length);
-    for (let i = 0; i < raw.length; i++) bytes[i] = raw.charCodeAt(i);
+    let bytes;
+    if (Uint8Array.fromBase64) bytes = Uint8Array.fromBase64(enc.data);
+    else {
+      const raw = atob(enc.data);
+      bytes = new Uint8Array(raw.length);
+      for (let i = 0; i < raw.length; i++) bytes[i] = raw.charCodeAt(i);
+    }
     const types = { "<f4": Float32Array, "<f8": Float64Array, "|b1": Uint8Array, "|u1": Uint8Array,
       "<i4": Int32Array, "<i8": BigInt64Array };
     const Type = types[enc.dtype];
@@ -83,9 +114,17 @@
   }
 
   // -- job list ----------------------------------------------------------------------------
+  // Every job, newest first as the API lists them, page after page (at most MAX_JOBS).
   async function refreshJobs() {
     try {
-      const { jobs } = await api("/v1/jobs?limit=200");
+      const jobs = [];
+      let url = `/v1/jobs?limit=${PAGE}`;
+      while (url && jobs.length < MAX_JOBS) {
+        const response = await request(url);
+        stats.jobRequests += 1;
+        jobs.push(...(await response.json()).jobs);
+        url = nextPage(response);
+      }
       state.jobs = jobs;
       renderJobs();
       if (!$("message").classList.contains("error") || $("message").textContent.includes("token")) say("");
@@ -99,7 +138,7 @@
 
   function renderJobs() {
     const body = document.querySelector("#jobs tbody");
-    const order = state.jobs.slice().reverse().map((job) => {
+    const order = state.jobs.map((job) => {
       let row = rows.get(job.id);
       if (!row) {
         row = document.createElement("tr");
@@ -133,40 +172,55 @@
   async function select(jobId) {
     if (state.controller) state.controller.abort();
     state.session += 1;
-    Object.assign(state, { selected: jobId, grid: null, lastIndex: -1, history: [], vmaxMm: 1.0 });
-    Object.assign(stats, { frames: 0, indices: [], renderMs: [], reconnects: 0, resumedFrom: [], ended: null });
+    Object.assign(state, { selected: jobId, grid: null, lastIndex: -1, history: [], vmax: 1.0, inletOff: null });
+    Object.assign(stats, { frames: 0, indices: [], renderMs: [], reconnects: 0, resumedFrom: [], ended: null,
+      failure: null });
+    say("");
     renderJobs();
     const job = state.jobs.find((j) => j.id === jobId);
     $("view-title").textContent = `Job ${jobId}` + (job ? `: ${job.scene} (${job.solver})` : "");
     $("frame-info").textContent = "waiting for the first frame";
-    follow(state.session);
+    drawHistory();
+    follow(state.session, jobId);
   }
 
-  async function loadGrid(session) {
+  // The job's grid; null when another job was selected meanwhile or the job ended without a
+  // run file (then its reason, the 409's detail, is shown and nothing more is asked).
+  async function loadGrid(session, jobId) {
     while (session === state.session) {
       try {
-        const grid = await api(`/v1/jobs/${state.selected}/grid`);
+        const grid = await api(`/v1/jobs/${jobId}/grid`);
         const x = decodeArray(grid.x).values, y = decodeArray(grid.y).values;
         const solid = decodeArray(grid.solid);
         return { x, y, solid: solid.values, ny: solid.shape[0], nx: solid.shape[1] };
       } catch (error) {
-        if (error.status !== 409) throw error;  // 409: the job has not started yet
+        if (error.status !== 409) throw error;  // 409: not started yet, or ended without a run file
+        const job = await api(`/v1/jobs/${jobId}`);
+        if (session !== state.session) return null;
+        if (TERMINAL.has(job.status)) {
+          stats.failure = error.detail;
+          $("frame-info").textContent = `job ${job.status}: ${error.detail}`;
+          $("frame-info").className = "failure";
+          return null;
+        }
         await sleep(500);
       }
     }
     return null;
   }
 
-  async function follow(session) {
+  async function follow(session, jobId) {
     let attempt = 0;
+    $("frame-info").className = "";
     while (session === state.session) {
       try {
         if (!state.grid) {
-          state.grid = await loadGrid(session);
-          if (!state.grid) return;
-          sizeMap(state.grid);
+          const grid = await loadGrid(session, jobId);
+          if (!grid || session !== state.session) return;  // another job's loop never touches this one's grid
+          state.grid = grid;
+          sizeMap(grid);
         }
-        const finished = await readStream(session);
+        const finished = await readStream(session, jobId);
         if (finished) return;
         attempt = 0;  // the stream closed without an end event: reconnect at once
       } catch (error) {
@@ -181,7 +235,7 @@
   }
 
   // Read the SSE stream until it ends (true) or drops (false or a thrown error).
-  async function readStream(session) {
+  async function readStream(session, jobId) {
     const controller = new AbortController();
     state.controller = controller;
     const extra = { Accept: "text/event-stream" };
@@ -189,7 +243,8 @@
       extra["Last-Event-ID"] = String(state.lastIndex);
       stats.resumedFrom.push(state.lastIndex);
     }
-    const response = await fetch(`/v1/jobs/${state.selected}/stream?fields=h`,
+    const fields = FIELDS[state.field].stream.split(",").map((f) => `fields=${f}`).join("&");
+    const response = await fetch(`/v1/jobs/${jobId}/stream?${fields}`,
       { headers: headers(extra), signal: controller.signal, cache: "no-store" });
     if (response.status === 401) throw new Error("the server wants an API token (wrong or missing)");
     if (!response.ok) throw new Error(`stream answered ${response.status}`);
@@ -239,6 +294,7 @@
     stats.indices.push(frame.index);
     state.lastIndex = frame.index;
     if (frame.V_pa !== null) state.history.push([frame.t, frame.V_pa]);
+    if (!frame.inlet && state.inletOff === null) state.inletOff = frame.t;
     drawHistory();
     const vpa = frame.V_pa === null ? "n/a" : frame.V_pa.toFixed(3);
     $("frame-info").textContent =
@@ -254,65 +310,132 @@
   // -- drawing -----------------------------------------------------------------------------
   const offscreen = document.createElement("canvas");
 
+  // Ticks at a round step (1, 2 or 5 x 10^n) covering [lo, hi]; the decimals that step needs.
+  function ticks(lo, hi, count) {
+    const raw = (hi - lo) / count;
+    const power = 10 ** Math.floor(Math.log10(raw));
+    const step = [1, 2, 5, 10].map((m) => m * power).find((s) => s >= raw);
+    const values = [];
+    for (let v = Math.ceil(lo / step - 1e-9) * step; v <= hi + 1e-9 * step; v += step) values.push(v);
+    return { values, digits: Math.max(0, -Math.floor(Math.log10(step) + 1e-9)) };
+  }
+
+  // v rounded up to a half of its decade (82 -> 85, 1.3 -> 1.5); 0 stays 0.
+  function roundUp(v) {
+    if (!(v > 0)) return 0;
+    const power = 10 ** Math.floor(Math.log10(v));
+    return Math.ceil(2 * v / power - 1e-9) * power / 2;
+  }
+
   function sizeMap(grid) {
     const map = $("h-map");
     const scale = Math.min(MAP_MAX[0] / grid.nx, MAP_MAX[1] / grid.ny);
-    map.width = Math.max(grid.nx, Math.round(grid.nx * scale));
-    map.height = Math.max(grid.ny, Math.round(grid.ny * scale));
+    const width = Math.max(grid.nx, Math.round(grid.nx * scale));
+    const height = Math.max(grid.ny, Math.round(grid.ny * scale));
+    map.width = width + AXES.left + AXES.right;
+    map.height = height + AXES.top + AXES.bottom;
+    state.plot = { width, height };
     $("h-scale").height = map.height;
     offscreen.width = grid.nx;
     offscreen.height = grid.ny;
+    drawMapAxes(grid);
   }
 
-  // h (m) of one frame onto the map: colour in mm on a scale that only grows, obstacle
-  // cells grey, cells at the h = 1 mm vacuum boundary white; y up.
+  // x and y in mm along the map's edges (cell edges: centres -+ half a cell), drawn once per job.
+  function drawMapAxes(grid) {
+    const ctx = $("h-map").getContext("2d");
+    const { width, height } = state.plot;
+    const half = (a) => (a.length > 1 ? (a[1] - a[0]) / 2 : 0.5e-3);
+    const x0 = (grid.x[0] - half(grid.x)) * 1e3, x1 = (grid.x[grid.nx - 1] + half(grid.x)) * 1e3;
+    const y0 = (grid.y[0] - half(grid.y)) * 1e3, y1 = (grid.y[grid.ny - 1] + half(grid.y)) * 1e3;
+    ctx.clearRect(0, 0, ctx.canvas.width, ctx.canvas.height);
+    ctx.fillStyle = "#222";
+    ctx.strokeStyle = "#222";
+    ctx.font = "11px sans-serif";
+    ctx.textAlign = "center";
+    const tx = ticks(x0, x1, 6);
+    for (const v of tx.values) {
+      const px = AXES.left + width * (v - x0) / (x1 - x0);
+      ctx.fillRect(px, AXES.top + height, 1, 4);
+      ctx.fillText(v.toFixed(tx.digits), px, AXES.top + height + 15);
+    }
+    ctx.fillText("x (mm)", AXES.left + width / 2, AXES.top + height + 29);
+    ctx.textAlign = "right";
+    const ty = ticks(y0, y1, 4);
+    for (const v of ty.values) {
+      const py = AXES.top + height - height * (v - y0) / (y1 - y0);
+      ctx.fillRect(AXES.left - 4, py, 4, 1);
+      ctx.fillText(v.toFixed(ty.digits), AXES.left - 6, py + 4);
+    }
+    ctx.save();
+    ctx.translate(10, AXES.top + height / 2);
+    ctx.rotate(-Math.PI / 2);
+    ctx.textAlign = "center";
+    ctx.fillText("y (mm)", 0, 0);
+    ctx.restore();
+    ctx.textAlign = "left";
+  }
+
+  // One frame of the chosen field onto the map: colour on a scale that only grows, obstacle
+  // cells grey, cells at the h = 1 mm vacuum boundary white; y up. One 32-bit write per pixel.
   function drawFrame(frame) {
     const grid = state.grid;
-    const h = decodeArray(frame.fields.h).values;
+    if (!grid) return;
+    const spec = FIELDS[state.field];
+    const f = {};
+    for (const name of spec.stream.split(",")) f[name] = decodeArray(frame.fields[name]).values;
+    const h = f.h;
     const { nx, ny, solid } = grid;
-    let hmax = 0;
-    for (let i = 0; i < h.length; i++) if (!solid[i] && h[i] > hmax) hmax = h[i];
-    const vmax = Math.max(state.vmaxMm, Math.ceil(hmax * 1e3 / 5) * 5);
-    state.vmaxMm = vmax;
-    const image = new ImageData(nx, ny);
-    const px = image.data;
-    const toIndex = 255 / (vmax * 1e-3);
-    const vac = VACUUM_MM * 1e-3;
+    let values = h, unit = 1e3;  // h in m, drawn in mm
+    if (state.field === "speed") {
+      values = new Float32Array(h.length);
+      for (let k = 0; k < h.length; k++) values[k] = Math.hypot(f.u[k], f.v[k]);
+      unit = 1;
+    }
+    const n = nx * ny;
+    if (!state.wet || state.wet.length !== n) state.wet = new Uint8Array(n);
+    const wet = state.wet, vac = VACUUM_MM * 1e-3;
+    let top = 0;
+    for (let k = 0; k < n; k++) {
+      wet[k] = h[k] >= vac ? 1 : 0;
+      if (values[k] > top && !solid[k]) top = values[k];
+    }
+    const vmax = Math.max(state.vmax, roundUp(top * unit));
+    state.vmax = vmax;
+    if (!state.image || state.image.width !== nx || state.image.height !== ny) state.image = new ImageData(nx, ny);
+    const px = new Uint32Array(state.image.data.buffer);
+    const toIndex = 255 * unit / vmax;
     for (let j = 0; j < ny; j++) {
-      const row = (ny - 1 - j) * nx;  // image rows run downwards, y upwards
-      for (let i = 0; i < nx; i++) {
-        const k = j * nx + i;
-        const o = 4 * (row + i);
-        px[o + 3] = 255;
+      const row = (ny - 1 - j) * nx - j * nx;  // pixel = row + k: image rows run downwards, y upwards
+      const last = j + 1 < ny;
+      for (let k = j * nx, end = k + nx; k < end; k++) {
         if (solid[k]) {
-          px[o] = px[o + 1] = px[o + 2] = 150;
+          px[row + k] = GREY;
           continue;
         }
-        const wet = h[k] >= vac;
-        const edge = (i + 1 < nx && !solid[k + 1] && (h[k + 1] >= vac) !== wet) ||
-          (j + 1 < ny && !solid[k + nx] && (h[k + nx] >= vac) !== wet);
-        if (edge) {
-          px[o] = px[o + 1] = px[o + 2] = 255;
+        const w = wet[k];
+        if ((k + 1 < end && w !== wet[k + 1] && !solid[k + 1]) || (last && w !== wet[k + nx] && !solid[k + nx])) {
+          px[row + k] = WHITE;
           continue;
         }
-        const c = 3 * Math.min(255, Math.max(0, Math.round(h[k] * toIndex)));
-        px[o] = LUT[c];
-        px[o + 1] = LUT[c + 1];
-        px[o + 2] = LUT[c + 2];
+        const c = values[k] * toIndex;
+        px[row + k] = LUT32[c >= 255 ? 255 : c > 0 ? (c + 0.5) | 0 : 0];
       }
     }
-    offscreen.getContext("2d").putImageData(image, 0, 0);
-    const map = $("h-map");
-    const ctx = map.getContext("2d");
+    offscreen.getContext("2d").putImageData(state.image, 0, 0);
+    const ctx = $("h-map").getContext("2d");
     ctx.imageSmoothingEnabled = false;
-    ctx.drawImage(offscreen, 0, 0, map.width, map.height);
-    drawScale(vmax);
+    ctx.drawImage(offscreen, AXES.left, AXES.top, state.plot.width, state.plot.height);
+    drawScale(vmax, spec.label);
   }
 
-  function drawScale(vmaxMm) {
+  function drawScale(vmax, label) {
     const canvas = $("h-scale");
+    const key = `${vmax} ${label} ${canvas.height}`;
+    if (state.scaleKey === key) return;  // unchanged: the scale stays as drawn
+    state.scaleKey = key;
     const ctx = canvas.getContext("2d");
-    const top = 10, bottom = canvas.height - 24, left = 8, width = 18;
+    const top = AXES.top, bottom = canvas.height - AXES.bottom, left = 8, width = 18;
     ctx.clearRect(0, 0, canvas.width, canvas.height);
     for (let y = top; y <= bottom; y++) {
       const c = 3 * Math.round(255 * (bottom - y) / (bottom - top));
@@ -321,12 +444,12 @@
     }
     ctx.fillStyle = "#222";
     ctx.font = "11px sans-serif";
-    for (let s = 0; s <= 4; s++) {
-      const v = vmaxMm * s / 4;
-      const y = bottom - (bottom - top) * s / 4;
-      ctx.fillText(v.toFixed(v < 10 ? 1 : 0), left + width + 4, y + 4);
+    const { values, digits } = ticks(0, vmax, 4);
+    for (const v of values) {
+      const y = bottom - (bottom - top) * v / vmax;
+      ctx.fillText(v.toFixed(digits), left + width + 4, y + 4);
     }
-    ctx.fillText("h (mm)", left, canvas.height - 6);
+    ctx.fillText(label, left, canvas.height - 6);
   }
 
   function drawHistory() {
@@ -342,12 +465,21 @@
     ctx.strokeRect(L, T, W - L - R, H - T - B);
     ctx.fillStyle = "#222";
     ctx.font = "11px sans-serif";
-    for (let s = 0; s <= 4; s++) {
-      ctx.fillText((tEnd * s / 4).toFixed(2), X(tEnd * s / 4) - 10, H - B + 14);
-      ctx.fillText((vTop * s / 4).toFixed(2), 8, Y(vTop * s / 4) + 4);
-    }
+    const tt = ticks(0, tEnd, 5), tv = ticks(0, vTop, 4);
+    for (const t of tt.values) ctx.fillText(t.toFixed(tt.digits), X(t) - 10, H - B + 14);
+    for (const v of tv.values) ctx.fillText(v.toFixed(tv.digits), 8, Y(v) + 4);
     ctx.fillText("t (s)", W / 2, H - 4);
     ctx.fillText("V_pa (m/s)", L + 6, T + 12);
+    if (state.inletOff !== null) {
+      ctx.strokeStyle = "#777";
+      ctx.setLineDash([5, 4]);
+      ctx.beginPath();
+      ctx.moveTo(X(state.inletOff), T);
+      ctx.lineTo(X(state.inletOff), H - B);
+      ctx.stroke();
+      ctx.setLineDash([]);
+      ctx.fillText("inlet off", X(state.inletOff) + 4, T + 24);
+    }
     if (!state.history.length) return;
     ctx.strokeStyle = "#ff7f0e";
     ctx.lineWidth = 1.5;
@@ -369,8 +501,10 @@
   // (base64 decoding, colouring, drawing); returns the times in ms. The map is redrawn by the
   // next streamed frame.
   function benchmarkRender(nx, ny, repeats) {
-    const saved = { grid: state.grid, vmaxMm: state.vmaxMm };
-    state.grid = { nx, ny, solid: new Uint8Array(nx * ny), x: null, y: null };
+    const saved = { grid: state.grid, vmax: state.vmax, plot: state.plot, field: state.field };
+    state.field = "h";
+    state.grid = { nx, ny, solid: new Uint8Array(nx * ny), x: new Float64Array(nx).map((_, i) => 1e-3 * i),
+      y: new Float64Array(ny).map((_, j) => 1e-3 * j) };
     sizeMap(state.grid);
     const h = new Float32Array(nx * ny);
     const times = [];
@@ -389,22 +523,31 @@
     return times;
   }
 
+  function chooseField(field) {
+    if (!FIELDS[field]) throw new Error(`unknown field ${field}`);
+    state.field = field;
+    if (state.selected) select(state.selected);  // the stream again, with the fields this map needs
+  }
+
   $("token-form").addEventListener("submit", (event) => {
     event.preventDefault();
     state.token = $("token").value.trim();
     refreshJobs();
     if (state.selected) select(state.selected);
   });
+  $("field").addEventListener("change", (event) => chooseField(event.target.value));
 
   // for the browser test and the console: what has happened, and a way to drop the stream
   window.granflowLive = {
     stats,
     select,
+    chooseField,
     benchmarkRender,
+    inletOff: () => state.inletOff,
     dropStream: () => state.controller && state.controller.abort(),
   };
 
-  drawScale(1.0);
+  drawScale(1.0, FIELDS[state.field].label);
   drawHistory();
   refreshJobs();
   setInterval(refreshJobs, JOBS_PERIOD_MS);

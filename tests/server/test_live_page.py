@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import json
 import statistics
+import time
 
 import browser
 import httpx
 import pytest
-from service_cases import TINY_SCENE, serve, wait_until
+from service_cases import TINY_JOB, TINY_SCENE, serve, wait_until
 
 TOKEN = "granflow-live-page-token-4d81"
 LIVE_JOB = {
@@ -107,3 +108,90 @@ def test_live_page_follows_a_job_with_token_and_resume(driver, tmp_path):
     assert any(q["headers"].get("Last-Event-ID") for q in streams[1:])
     assert TOKEN not in server_log
     assert all(0 < t < 1000 for t in render_ms)
+
+
+# the DEM's strip misses the inlet: the solver refuses to start, the job fails without a run file
+FAILING_JOB = {"scene": TINY_SCENE | {"inlet": {"y_range": [0.0, 0.01]}}, "solver": "dem",
+               "config": {"lateral_width": 0.01}}
+DONE_JOB = {"scene": TINY_SCENE | {"inlet_schedule": [{"t": 0.1, "on": False}]}, "config": {"dx": 0.002}}
+
+
+def _grid_requests(driver, job_id, sent):
+    sent += _requests(driver)
+    return sum(f"/v1/jobs/{job_id}/grid" in q["url"] for q in sent)
+
+
+def test_failed_job_shows_why_and_switching_jobs_is_race_free(driver, tmp_path):
+    """A failed job says why (the /grid 409's reason) and stops polling; switching between it and
+    a finished job any number of times, at any moment, ends on the job last chosen, drawn whole,
+    with no error left on the page; the V_pa history marks the inlet switch-off; the map's
+    field selector restreams the job with u and v for the speed."""
+    from selenium.webdriver.common.by import By
+
+    with serve(tmp_path / "data", workers=1) as server:
+        ids = {}
+        for name, body in (("failed", FAILING_JOB), ("done", DONE_JOB)):
+            r = httpx.post(server.url + "/v1/jobs", json=body)
+            assert r.status_code == 201, r.text
+            ids[name] = r.json()["id"]
+        for name in ids:
+            wait_until(lambda n=name: httpx.get(f"{server.url}/v1/jobs/{ids[n]}").json()["status"] == n, 120,
+                       what=f"{name} job")
+
+        driver.get(server.url + "/")
+        wait_until(lambda: driver.find_elements(By.CSS_SELECTOR, f'tr[data-job-id="{ids["done"]}"]'), 10,
+                   what="job rows")
+        driver.find_element(By.CSS_SELECTOR, f'tr[data-job-id="{ids["failed"]}"]').click()
+        info = wait_until(lambda: "misses the inlet span" in (t := driver.find_element(By.ID, "frame-info").text)
+                          and t, 30, what="the failure's reason")
+        assert info.startswith("job failed: ") and "waiting" not in info
+        sent: list[dict] = []
+        polled = _grid_requests(driver, ids["failed"], sent)
+        time.sleep(2.0)
+        assert _grid_requests(driver, ids["failed"], sent) == polled, "a failed job's grid is not polled"
+
+        stats = "return window.granflowLive.stats"
+        for k, delay_ms in enumerate((0, 30, 120, 0, 60, 250)):
+            first, last = ("failed", "done") if k % 2 == 0 else ("done", "failed")
+            driver.execute_script(f"window.granflowLive.select('{ids[first]}');"
+                                  f"setTimeout(() => window.granflowLive.select('{ids[last]}'), {delay_ms});")
+            if last == "done":
+                final = wait_until(lambda: (s := driver.execute_script(stats))["ended"] and s, 60,
+                                   what=f"switch {k}: the finished job drawn")
+                assert final["indices"] == list(range(final["ended"]["frames"])) and final["failure"] is None
+            else:
+                wait_until(lambda: driver.execute_script(stats)["failure"], 60, what=f"switch {k}: the reason")
+                assert "misses the inlet span" in driver.find_element(By.ID, "frame-info").text
+            assert driver.find_element(By.ID, "message").text == "", f"switch {k}: an error was left on the page"
+            assert driver.find_element(By.CSS_SELECTOR, "tr.selected").get_attribute("data-job-id") == ids[last]
+
+        driver.execute_script(f"window.granflowLive.select('{ids['done']}')")
+        wait_until(lambda: driver.execute_script(stats)["ended"], 60, what="the finished job")
+        assert driver.execute_script("return window.granflowLive.inletOff()") == pytest.approx(0.1, abs=0.021)
+        h_map = _canvas(driver)
+        driver.execute_script("window.granflowLive.chooseField('speed')")
+        wait_until(lambda: driver.execute_script(stats)["ended"], 60, what="the speed map")
+        assert _canvas(driver) != h_map
+        streams = [q["url"] for q in _requests(driver) if f"/v1/jobs/{ids['done']}/stream" in q["url"]]
+        assert "fields=u" in streams[-1] and "fields=v" in streams[-1]
+        render_ms = driver.execute_script("return window.granflowLive.benchmarkRender(660, 400, 20)")
+    print(f"\nrender of a 660 x 400 frame: median {statistics.median(render_ms):.2f} ms, "
+          f"max {max(render_ms):.2f} ms over {len(render_ms)}")
+    assert all(0 < t < 1000 for t in render_ms)
+
+
+def test_job_list_pages_newest_first(driver, tmp_path):
+    """213 jobs: the page follows the API's Link: rel="next" and lists them all, newest first."""
+    from selenium.webdriver.common.by import By
+
+    hold = {"scene": TINY_SCENE | {"t_end": 20.0}, "config": {"dx": 0.002}}  # keeps the others queued
+    with serve(tmp_path / "data", workers=1) as server, httpx.Client(base_url=server.url, timeout=30) as api:
+        ids = [api.post("/v1/jobs", json=hold).json()["id"]]
+        ids += [api.post("/v1/jobs", json=TINY_JOB).json()["id"] for _ in range(212)]
+        driver.get(server.url + "/")
+        rows = wait_until(lambda: len(r := driver.find_elements(By.CSS_SELECTOR, "#jobs tbody tr")) == 213 and r,
+                          30, what="213 rows")
+        listed = [row.get_attribute("data-job-id") for row in rows]
+        api.post(f"/v1/jobs/{ids[0]}/cancel")
+    assert listed == ids[::-1]
+    assert driver.execute_script("return window.granflowLive.stats")["jobRequests"] >= 2
