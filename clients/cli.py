@@ -86,6 +86,16 @@ def _plot(args: argparse.Namespace, out: Path) -> int:
 def _cmd_plot(args: argparse.Namespace) -> int:
     from solvers.plotting import plot_run
 
+    if not args.frames_dir and (args.t_range is not None or args.stride != 1):
+        raise ValueError("--t-range and --stride choose the frames of --frames-dir (one PNG per frame); "
+                         "for one picture use --t")
+    if args.frames_dir:
+        from solvers.plotting import plot_frames
+
+        pngs = plot_frames(args.run, args.frames_dir, t_range=args.t_range, stride=args.stride,
+                           particles=args.particles, **view_commands.map_options(args))
+        print(f"wrote {len(pngs)} PNG files to {args.frames_dir}")
+        return 0
     png = plot_run(args.run, args.out, t=args.t, particles=args.particles, **view_commands.map_options(args))
     print(f"wrote {png}")
     return 0
@@ -139,6 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="time of the snapshot, s (default: the last frame with the inlet open)")
     p.add_argument("--particles", action="store_true", help="DEM runs: overlay stored particles")
     view_commands.add_map_arguments(p)
+    view_commands.add_frame_arguments(p, "plot", "instead of one PNG, write")
     p.set_defaults(func=_cmd_plot)
 
     p = sub.add_parser("diagnose", help="print the diagnostics of a run file")

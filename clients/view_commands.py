@@ -6,7 +6,8 @@ import argparse
 import functools
 import sys
 
-__all__ = ["EXPORT_CHOICES", "FIELD_CHOICES", "add_commands", "add_map_arguments", "map_options"]
+__all__ = ["EXPORT_CHOICES", "FIELD_CHOICES", "add_commands", "add_frame_arguments", "add_map_arguments",
+           "map_options"]
 
 EXPORT_CHOICES = ("netcdf", "xdmf")
 """The formats of ``solvers.export.EXPORT_FORMATS`` (listed here so the parser does not import solvers)."""
@@ -22,6 +23,15 @@ def add_map_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vmax", type=float, help="colour scale maximum (default: the 99th percentile over "
                                               "the wet cells, h >= 1 mm, of the frames shown)")
     p.add_argument("--cmap", help="matplotlib colour map (default viridis; RdBu_r for v)")
+
+
+def add_frame_arguments(p: argparse.ArgumentParser, verb: str, frames_dir: str) -> None:
+    """The frame choice of ``granflow animate`` and ``granflow plot --frames-dir``."""
+    p.add_argument("--t-range", type=float, nargs=2, metavar=("T_START", "T_END"),
+                   help=f"{verb} only the frames with T_START <= t <= T_END, s")
+    p.add_argument("--stride", type=int, default=1, help=f"{verb} every STRIDE-th frame (default 1)")
+    p.add_argument("--frames-dir", metavar="DIR",
+                   help=f"{frames_dir} each frame as DIR/frame_NNNNN.png (NNNNN: the run frame)")
 
 
 def map_options(args: argparse.Namespace) -> dict:
@@ -82,10 +92,7 @@ def add_commands(sub) -> None:
     p.add_argument("--dpi", type=float, default=100.0, help="resolution of the 12.8 x 7.2 in frame (default 100)")
     _particle_flags(p, "overlay")
     add_map_arguments(p)
-    p.add_argument("--t-range", type=float, nargs=2, metavar=("T_START", "T_END"),
-                   help="animate only the frames with T_START <= t <= T_END, s")
-    p.add_argument("--stride", type=int, default=1, help="animate every STRIDE-th frame (default 1)")
-    p.add_argument("--frames-dir", help="also write each frame as DIR/frame_NNNNN.png (NNNNN: the run frame)")
+    add_frame_arguments(p, "animate", "also write")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_animate)
 

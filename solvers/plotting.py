@@ -19,7 +19,7 @@ from .scene import Scene
 
 __all__ = ["PLOT_FIELDS", "centre_line_index", "colour_limits", "draw_obstacles", "draw_overhead",
            "draw_v_pa_history", "draw_vacuum_boundary", "field_values", "literal", "mark_obstacles_on_line",
-           "plot_run", "select_frames", "side_surface"]
+           "plot_frames", "plot_run", "select_frames", "side_surface"]
 
 PLOT_FIELDS = {
     "h": ("thickness h", "mm", 1e3),
@@ -233,3 +233,17 @@ def plot_run(path: str | Path, out: str | Path | None = None, *, t: float | None
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
     return out
+
+
+def plot_frames(path: str | Path, frames_dir: str | Path, *, t_range: tuple[float, float] | None = None,
+                stride: int = 1, particles: bool = False, field: str = "h", vmin: float | None = None,
+                vmax: float | None = None, cmap: str | None = None) -> list[Path]:
+    """:func:`plot_run` of every chosen frame (``t_range`` in s, every ``stride``-th) as
+    ``frames_dir/frame_NNNNN.png`` (NNNNN the run frame), all on one colour scale (by default
+    :func:`colour_limits` over the chosen frames). Returns the files written."""
+    run = read_run(path)
+    chosen = select_frames(run.t, t_range, stride)
+    vmin, vmax = colour_limits((run.frame(int(k)) for k in chosen), field, vmin, vmax)
+    frames_dir = Path(frames_dir)
+    return [plot_run(path, frames_dir / f"frame_{int(k):05d}.png", t=float(run.t[k]), particles=particles,
+                     field=field, vmin=vmin, vmax=vmax, cmap=cmap) for k in chosen]

@@ -80,3 +80,14 @@ def test_plot_with_a_field_its_scale_and_colour_map(tmp_path, scene_file, capsys
     capsys.readouterr()
     assert main(["plot", str(out), "--field", "solid_fraction"]) == 2  # a continuum run has none
     assert "solid_fraction" in capsys.readouterr().err
+
+
+def test_plot_frames_dir_writes_one_png_per_chosen_frame(tmp_path, scene_file, capsys):
+    out = tmp_path / "tiny.h5"
+    assert main(["run", str(scene_file), "--dx", "0.002", "--out", str(out), "--quiet"]) == 0
+    pngs = tmp_path / "pngs"
+    assert main(["plot", str(out), "--frames-dir", str(pngs), "--t-range", "0.02", "0.06", "--stride", "2"]) == 0
+    assert sorted(p.name for p in pngs.iterdir()) == ["frame_00001.png", "frame_00003.png"]
+    assert "wrote 2 PNG files" in capsys.readouterr().out
+    assert main(["plot", str(out), "--t-range", "0.0", "0.02"]) == 2
+    assert "--frames-dir" in capsys.readouterr().err
