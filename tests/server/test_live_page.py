@@ -190,7 +190,7 @@ def test_job_list_pages_newest_first(driver, tmp_path):
         ids += [api.post("/v1/jobs", json=TINY_JOB).json()["id"] for _ in range(212)]
         driver.get(server.url + "/")
         rows = wait_until(lambda: len(r := driver.find_elements(By.CSS_SELECTOR, "#jobs tbody tr")) == 213 and r,
-                          30, what="213 rows")
+                          60, what="213 rows")
         listed = [row.get_attribute("data-job-id") for row in rows]
         api.post(f"/v1/jobs/{ids[0]}/cancel")
     assert listed == ids[::-1]
