@@ -199,8 +199,9 @@ def _cell_corners(centres: np.ndarray) -> np.ndarray:
 
 
 def write_xdmf(run: Run, path: str | Path) -> Path:
-    """Write h, u, v (m, m/s) and the solid mask as cell data on the observation grid, one
-    XDMF time step per frame; the heavy data go to an HDF5 file beside ``path`` (same stem)."""
+    """Write h, u, v (m, m/s), the DEM's surface_height (m) and solid_fraction where the run
+    has them, and the solid mask as cell data on the observation grid, one XDMF time step per
+    frame; the heavy data go to an HDF5 file beside ``path`` (same stem)."""
     import h5py
     import meshio
 
@@ -220,8 +221,9 @@ def write_xdmf(run: Run, path: str | Path) -> Path:
     with (h5py.File(run.path.resolve(), "r", swmr=True) as f, contextlib.chdir(path.parent),
           meshio.xdmf.TimeSeriesWriter(path.name) as writer):
         writer.write_points_cells(points, [("quad", quads)])
+        names = [name for name in _FIELD_ATTRS if name in f]
         for k, t in enumerate(run.t):
-            cell_data = {name: [f[name][k].ravel()] for name in ("h", "u", "v")}
+            cell_data = {name: [f[name][k].ravel()] for name in names}
             cell_data["solid"] = [solid]
             writer.write_data(float(t), cell_data=cell_data)
     return path

@@ -196,6 +196,17 @@ def test_xdmf_time_series_reads_back_with_meshio(continuum_path, tmp_path):
             np.testing.assert_array_equal(cell_data["solid"][0].reshape(ny, nx), run.solid)
 
 
+def test_dem_xdmf_carries_surface_height_and_solid_fraction(dem, tmp_path):
+    meshio = pytest.importorskip("meshio")
+    path, _ = dem
+    xdmf, _ = export_run(path, "xdmf", tmp_path / "dem.fields.xdmf", particles=False)
+    with meshio.xdmf.TimeSeriesReader(xdmf) as reader:
+        reader.read_points_cells()
+        _, _, cell_data = reader.read_data(reader.num_steps - 1)
+    for name in ("surface_height", "solid_fraction"):
+        np.testing.assert_array_equal(cell_data[name][0], _stored(path, name)[-1].ravel())
+
+
 def test_xdmf_never_overwrites_the_run_file(continuum_path):
     with pytest.raises(ValueError, match="overwrite the run file"):
         write_xdmf(read_run(continuum_path), continuum_path.with_suffix(".xdmf"))
