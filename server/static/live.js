@@ -13,7 +13,7 @@
   const RETRY_MS = [250, 500, 1000, 2000, 4000];  // reconnection back-off
   const VACUUM_MM = 1.0;         // the paper's h = 1 mm vacuum boundary
   const MAP_MAX = [640, 400];    // largest map on the page, CSS pixels (the image, without the axes)
-  const AXES = { left: 44, right: 8, top: 8, bottom: 34 };  // the map's axis margins, px
+  const AXES = { left: 44, right: 18, top: 8, bottom: 34 };  // the map's axis margins, px
   const PAGE = 200;              // jobs per request; the list follows the API's Link: rel="next"
   const MAX_JOBS = 2000;         // most jobs listed (10 pages)
   const TERMINAL = new Set(["done", "failed", "cancelled", "interrupted"]);
@@ -445,6 +445,7 @@
     ctx.fillStyle = "#222";
     ctx.font = "11px sans-serif";
     const { values, digits } = ticks(0, vmax, 4);
+    if (vmax - values[values.length - 1] > 0.25 * (values[1] - values[0])) values.push(vmax);  // label the top
     for (const v of values) {
       const y = bottom - (bottom - top) * v / vmax;
       ctx.fillText(v.toFixed(digits), left + width + 4, y + 4);
