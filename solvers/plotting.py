@@ -122,8 +122,7 @@ def draw_overhead(ax, obs: Observation, scene: Scene, *, vmax: float | None = No
     draw_vacuum_boundary(ax, obs)
     draw_obstacles(ax, scene)
     if particles is not None and len(particles):
-        shown = particles[:: max(1, -(-len(particles) // MAP_PARTICLES))]
-        ax.scatter(shown[:, 0] * mm, shown[:, 1] * mm, s=0.2, c="k", alpha=0.25, linewidths=0)
+        ax.scatter(particles[:, 0] * mm, particles[:, 1] * mm, s=0.2, c="white", alpha=0.3)
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     return image
@@ -204,6 +203,8 @@ def plot_run(path: str | Path, out: str | Path | None = None, *, t: float | None
     obs = run.frame(k)
     scene = run.scene
     positions = run.particles(k) if particles else None
+    if positions is not None:  # a thinned sample marks where they are without hiding the map
+        positions = positions[:: max(1, -(-len(positions) // MAP_PARTICLES))]
 
     fig = Figure(figsize=(11, 8.5), layout="constrained")
     top, bottom = fig.subfigures(2, 1, height_ratios=(1.3, 1))
