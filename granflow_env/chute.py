@@ -1,4 +1,4 @@
-"""``granflow/Chute-v0``: inlet control of a granular chute flow.
+"""``granflow/Chute-v1`` (and ``-v0``): inlet control of a granular chute flow.
 
 Each step advances ``control_dt`` simulated seconds (default 0.01 s) with the inlet on
 (action 1) or off (action 0), so a policy produces run-up, steady state and run-out.
@@ -7,11 +7,13 @@ preset's "inlet off at 1.0 s" does not apply) and ``reset(options=...)`` may not
 
 Episode length: an episode covers the episode scene's ``t_end`` in
 ``episode_steps(t_end, control_dt) = ceil(t_end / control_dt)`` steps (the last one
-shortened to end exactly at t_end), after which the env reports ``truncated``. This is
-the only truncation: the registration declares no ``max_episode_steps`` (a fixed step
-count would be right for one scene and one control_dt only), so ``gym.make`` adds no
-``TimeLimit``; ``env.unwrapped.max_steps`` is the current episode's length. A
-``max_episode_steps`` passed to ``gym.make`` still cuts episodes shorter.
+shortened to end exactly at t_end), after which the env reports ``truncated``;
+``env.unwrapped.max_steps`` is the current episode's length. Chute-v1 registers
+``max_episode_steps`` = that count for its default scene and control_dt (paper-2022 at
+0.01 s: 130), so ``TimeAwareObservation`` works out of the box; an episode longer than
+the spec's ``max_episode_steps`` (another scene or control_dt) raises at ``reset`` naming
+the count to pass to ``gym.make`` (the ``TimeLimit`` would silently cut it). Chute-v0
+registers none (its only truncation is t_end's).
 
 Termination happens only when the solver reports an invalid state
 (:class:`~solvers.SolverDivergedError`): that step returns the last valid observation,
@@ -92,12 +94,19 @@ class ChuteEnv(SolverEnv[np.int64]):
             raise SceneOverrideError("Chute: the action is the inlet schedule, so options must "
                                      "not set inlet_schedule")
         self._start_episode(seed, options)
+        limit = None if self.spec is None else self.spec.max_episode_steps
+        if limit is not None and limit < self.max_steps:
+            raise ValueError(
+                f"this episode takes {self.max_steps} steps (t_end {self.scene.t_end:g} s, "
+                f"control_dt {self.control_dt:g} s) but the env's spec has max_episode_steps="
+                f"{limit}, which would cut it: pass max_episode_steps={self.max_steps} to gym.make")
         self._steps = 0
         self._ended = False
         observation, clipped = self._adapter(self._obs)
         return observation, self._info(self._obs, self._diagnostics, clipped)
 
     def step(self, action):
+        self._check_open()
         if not self.action_space.contains(action):
             raise ValueError(f"action must be 0 (inlet off) or 1 (inlet on), got {action!r}")
         if self._ended:

@@ -1,11 +1,11 @@
-"""``granflow/ObstaclePlacement-v0``: where to put obstacles, as a one-step episode.
+"""``granflow/ObstaclePlacement-v1`` (and ``-v0``): where to put obstacles, as a one-step episode.
 
 The action places ``n_obstacles`` cylinders: ``[x_1, y_1, x_2, y_2, ...]`` inside the
 admissible ``region = (x_lo, x_hi, y_lo, y_hi)`` (m), or ``[x_1, y_1, d_1, ...]`` with
 diameters in ``diameter_range`` (m) when it is given (otherwise every obstacle has
-``diameter``). The action space is a float32 ``Box`` in metres, or with
-``normalized_actions=True`` the ``Box(-1, 1)`` that RL libraries expect, mapped
-affinely onto the region (-1: x_lo, y_lo, d_lo; +1: x_hi, y_hi, d_hi). The step
+``diameter``). The action space is the ``Box(-1, 1)`` that RL libraries expect, mapped
+affinely onto the region (-1: x_lo, y_lo, d_lo; +1: x_hi, y_hi, d_hi), the default; or
+with ``normalized_actions=False`` (v0's default) a float32 ``Box`` in metres. The step
 replaces the scene's obstacles with that placement, runs the scene (its inlet schedule
 included) from an empty chute until the thickness field is steady or t_end
 (:func:`solvers.steady.run_to_steady`), and returns the objective of the final state.
@@ -24,8 +24,29 @@ Designs that cannot run end the episode with ``reward = failure_reward`` (finite
 * ``"diverged"``: the solver could not finish the run
   (:class:`~solvers.SolverDivergedError`, naming time and place).
 
-``failure_reward`` defaults to the worst value of the named reward on the scene
-(:data:`~granflow_env.rewards.PLACEMENT_WORST`); a callable reward needs it given.
+``failure_reward`` defaults to ``r_ref - failure_scale * |r_ref|`` (``failure_scale``
+default 1: a failure scores one objective range below the reference design, the range
+taken as |r_ref|, from the reference to zero): ``r_ref`` is the objective of the
+*reference design* on the base scene (its own obstacles when it has ``n_obstacles`` of
+them, else the obstacles spread across the region's centre line x), run once when the
+first failure happens (protect_zone on paper-2022: twice the reference's mass in the
+zone, about -30 g where v0's worst case was -3.65 kg). With ``failure_scale=None`` (v0)
+it is the worst value of the named reward on the scene
+(:data:`~granflow_env.rewards.PLACEMENT_WORST`), and a callable reward needs it given.
+
+Lattice smoothing (``lattice``, default on for the continuum): the continuum's obstacle
+geometry is a function of the obstacle's position relative to the compute grid, and cut
+cells merge small cells with a neighbour in discrete events as the cylinder moves, so a
+single run's objective jumps by up to ~1 % between placements 0.1 mm apart (with 1 um
+apart it moves by 1e-4 %; benchmarks/placement_ripple.py). Placements that differ by
+whole cells have the same geometry relative to the grid, so the env runs the placements
+whose centres lie on the compute cells' centres around the requested one (up to 4 per
+obstacle: both neighbours along x and along y) and returns the multilinear interpolation
+of their objectives: continuous, exact on the lattice, smooth within a cell. Runs are
+cached (the last ``LATTICE_CACHE`` lattice designs of a scene), so an optimiser
+converging within a few cells pays about one run per evaluation. ``info["lattice"]``
+lists the designs run and their weights; the observation, ``last_outcome`` and
+``info["diagnostics"]`` are the heaviest one's.
 
 Default continuum config: the solver's own, whose obstacles are cut cells (with the
 default muscl-hancock scheme): the reward moves smoothly with the obstacles' positions
@@ -37,14 +58,20 @@ study runs the scene once per candidate, and at the DEM's own default (4) a pape
 candidate costs about 16 times more (the cost goes as particle_scale^-4): about 2 CPU
 minutes instead of 7 CPU seconds here. Pass ``config={}`` for the DEM's own defaults.
 The DEM's parcel noise keeps its h from settling to ``steady_tol``, so its runs go to
-t_end.
+the scoring window's end (lattice smoothing is off: the DEM has no grid geometry).
 
-Steady state: every ``check_interval`` s (default 0.05) the relative L1 change of h,
-sum|h(t) - h(t - check_interval)| / sum h(t), is compared with ``steady_tol`` (default
-0.01); ``info["steady"]`` says whether the run got steady or ended at t_end. The reward is
+Scoring window: the run stops at the scene's first inlet shut-off (paper-2022: 1.0 s,
+not its t_end of 1.3 s), since after it the chute drains and every design scores the
+run-out; ``stop_at_shutoff=False`` (v0) runs to t_end. Steady state: every
+``check_interval`` s (default 0.05) the relative L1 change of h, sum|h(t) - h(t -
+check_interval)| / sum h(t), is compared with ``steady_tol`` (default 0.01);
+``info["steady"]`` says whether the run got steady or ended. The reward is
 then read from the time mean over the next ``steady_window`` s (default 0.1, sampled every
 ``check_interval``; :func:`solvers.steady.run_to_steady`): the observation averaged, the
-diagnostics the mean of the samples'. Read at the detecting check itself (``steady_window =
+diagnostics the mean of the samples'. A run not steady ``steady_window`` s before its
+end (the DEM, whose parcel noise keeps h from settling) is scored over the last
+``steady_window`` s before the shut-off, [t_stop - steady_window, t_stop] (v0: the final
+state at t_end). Read at the detecting check itself (``steady_window =
 0``) the reward jumps where that check moves from one to the next along a line of
 placements: on the paper scene at dx = 2 mm the protect-zone reward is still 2.2 % from
 its steady value at the detecting check, 0.6 % one check later and 0.13 % two checks later.
@@ -52,8 +79,10 @@ its steady value at the detecting check, 0.6 % one check later and 0.13 % two ch
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
+from collections import OrderedDict
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -63,19 +92,50 @@ from gymnasium import spaces
 from pydantic import BaseModel
 
 from solvers import Scene, SolverDivergedError, make_solver
-from solvers.steady import check_steady_settings, run_to_steady
+from solvers.steady import check_steady_settings, mean_observation, run_to_steady
 
 from .overrides import SceneOverrideError, override_scene
 from .randomization import SceneRandomization
-from .rewards import PLACEMENT_REWARDS, PLACEMENT_WORST, RewardFn, StepOutcome, resolve_reward
+from .rewards import (
+    PLACEMENT_REWARDS,
+    PLACEMENT_WORST,
+    RewardFn,
+    StepOutcome,
+    placement_objectives,
+    resolve_reward,
+)
 from .solver_env import SolverEnv
 
-__all__ = ["ObstaclePlacementEnv", "default_region"]
+__all__ = ["FAILURE_SCALE", "ObstaclePlacementEnv", "default_region", "scoring_end"]
 
 DEFAULT_DIAMETER = 0.028
 """Obstacle diameter, m, when neither the keyword nor the scene gives one (the paper's)."""
 DEM_PARTICLE_SCALE = 8.0
 """The env's default DEM parcel size, in particle diameters (a screening model)."""
+FAILURE_SCALE = 1.0
+"""Default ``failure_scale``: a failed design scores |r_ref| below the reference design."""
+LATTICE_CACHE = 64
+"""Lattice designs (runs) kept per env for reuse."""
+
+
+def scoring_end(scene: Scene) -> float:
+    """The scene's first inlet shut-off (the inlet on before it), else its t_end, s."""
+    on = scene.inlet.on_at_start
+    for switch in sorted(scene.inlet_schedule, key=lambda sw: sw.t):
+        if on and not switch.on:
+            return min(switch.t, scene.t_end)
+        on = switch.on
+    return scene.t_end
+
+
+def _lattice_nodes(centres: np.ndarray, value: float) -> list[tuple[float, float]]:
+    """(node, weight) pairs interpolating ``value`` linearly between the two cell centres
+    around it (one node of weight 1 on a centre; clamped to the outermost pair)."""
+    spacing = float(centres[1] - centres[0])
+    s = (value - float(centres[0])) / spacing
+    k = min(max(math.floor(s), 0), len(centres) - 2)
+    w = min(max(s - k, 0.0), 1.0)
+    return [(float(centres[k + i]), wi) for i, wi in ((0, 1.0 - w), (1, w)) if wi > 0.0]
 
 
 def _mean_diagnostics(samples: list[dict[str, float]]) -> dict[str, float]:
@@ -116,29 +176,49 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
                  region: tuple[float, float, float, float] | None = None,
                  diameter: float | None = None,
                  diameter_range: tuple[float, float] | None = None,
-                 normalized_actions: bool = False,
+                 normalized_actions: bool = True,
                  reward: str | RewardFn = "protect_zone",
                  reward_kwargs: Mapping[str, Any] | None = None,
                  steady_tol: float = 0.01, check_interval: float = 0.05,
                  steady_window: float = 0.1, failure_reward: float | None = None,
+                 failure_scale: float | None = FAILURE_SCALE, lattice: bool | None = None,
+                 zone_weights: str = "area", stop_at_shutoff: bool = True,
                  obs_shape: tuple[int, int] | None = None, h_max: float | None = None,
                  speed_max: float | None = None,
                  randomize: SceneRandomization | Mapping | None = None,
                  report_timing: bool = False, render_mode: str | None = None):
+        if zone_weights not in ("area", "centres"):
+            raise ValueError(f"zone_weights must be 'area' or 'centres', got {zone_weights!r}")
+        reward_kwargs = dict(reward_kwargs or {})
+        if reward == "protect_zone":
+            reward_kwargs.setdefault("weights", zone_weights)
+        self._zone = (reward_kwargs.get("zone"), reward_kwargs.get("weights", zone_weights))
         self._reward = resolve_reward(reward, PLACEMENT_REWARDS, reward_kwargs)
         super().__init__(scene=scene, solver=solver, config=config, obs_shape=obs_shape,
                          h_max=h_max, speed_max=speed_max, randomize=randomize,
                          report_timing=report_timing, render_mode=render_mode)
+        if lattice is None:
+            lattice = solver == "continuum"
+        if lattice and solver != "continuum":
+            raise ValueError("lattice smoothing needs the continuum solver (its grid), "
+                             f"not solver={solver!r}")
+        self.lattice = bool(lattice)
+        self.stop_at_shutoff = bool(stop_at_shutoff)
+        self._runs: OrderedDict[str, tuple] = OrderedDict()
         if not (isinstance(n_obstacles, int) and n_obstacles >= 1):
             raise ValueError(f"n_obstacles must be an integer >= 1, got {n_obstacles!r}")
         check_steady_settings(check_interval, steady_tol, steady_window)
         base = self.base_scene
-        if failure_reward is None:
+        if failure_scale is not None and not (math.isfinite(failure_scale) and failure_scale > 0):
+            raise ValueError(f"failure_scale must be a finite number > 0 or None, got "
+                             f"{failure_scale!r}")
+        self.failure_scale = failure_scale
+        if failure_reward is None and failure_scale is None:
             if not isinstance(reward, str):
                 raise ValueError("failure_reward must be given with a callable reward: the "
                                  "(finite) score of a design that cannot run")
             failure_reward = PLACEMENT_WORST[reward](self.extreme_scene)
-        if not math.isfinite(failure_reward):
+        if failure_reward is not None and not math.isfinite(failure_reward):
             raise ValueError(f"failure_reward must be a finite number, got {failure_reward!r}")
         if diameter is None:
             diameter = base.obstacles[0].diameter if base.obstacles else DEFAULT_DIAMETER
@@ -150,7 +230,7 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
         self.steady_tol = float(steady_tol)
         self.check_interval = float(check_interval)
         self.steady_window = float(steady_window)
-        self.failure_reward = float(failure_reward)
+        self._failure_reward = None if failure_reward is None else float(failure_reward)
         self.normalized_actions = bool(normalized_actions)
         per_low, per_high = [self.region[0], self.region[2]], [self.region[1], self.region[3]]
         if self.diameter_range is not None:
@@ -212,6 +292,105 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
         observation, clipped = self._adapter(self._obs)
         return observation, self._info(self._obs, self._diagnostics, clipped)
 
+    @property
+    def failure_reward(self) -> float:
+        """The reward of a design that cannot run (see the module docstring); with
+        ``failure_scale`` it is computed on first use, from one run of the reference design."""
+        if self._failure_reward is None:
+            self._failure_reward = self._reference_failure()
+        return self._failure_reward
+
+    def reference_design(self) -> list[tuple[float, float, float]]:
+        """The base scene's obstacles if it has ``n_obstacles``, else that many spread along
+        y at the region's centre x (evenly, each in its own strip), as (x, y, d), m."""
+        base = self.base_scene.obstacles
+        if len(base) == self.n_obstacles:
+            return [(ob.center[0], ob.center[1], ob.diameter) for ob in base]
+        x_lo, x_hi, y_lo, y_hi = self.region
+        d = self.diameter if self.diameter_range is None else 0.5 * sum(self.diameter_range)
+        n = self.n_obstacles
+        return [(0.5 * (x_lo + x_hi), y_lo + (k + 0.5) * (y_hi - y_lo) / n, d) for k in range(n)]
+
+    def _reference_failure(self) -> float:
+        """r_ref - failure_scale * |r_ref| for the reference design's objective r_ref."""
+        kept = self._solver
+        try:
+            scene = self._placed(self.base_scene, self.reference_design())
+            first, obs, diagnostics, _ = self._run(scene, seed=0)
+        except (SceneOverrideError, SolverDivergedError) as err:
+            raise RuntimeError("the reference design (for the default failure_reward) could not "
+                               f"run: {err}; give failure_reward explicitly") from err
+        finally:
+            self._solver = kept
+        r_ref = float(self._reward(StepOutcome(obs, diagnostics, first, {}, scene)))
+        return r_ref - self.failure_scale * abs(r_ref)
+
+    def _placed(self, scene: Scene, obstacles) -> Scene:
+        """``scene`` with its obstacles replaced (SceneOverrideError if they cannot be)."""
+        return override_scene(scene, {"obstacles": [
+            {"center": [x, y], "diameter": d} for x, y, d in obstacles]}, source="the placement")
+
+    def _lattice_designs(self, obstacles) -> list[tuple[list[tuple[float, float, float]], float]]:
+        """The designs on the compute grid's cell centres around ``obstacles`` and their
+        multilinear weights (summing to 1)."""
+        grid = self._solver.grid
+        per_coordinate = []
+        for x, y, _ in obstacles:
+            per_coordinate += [_lattice_nodes(grid.x, x), _lattice_nodes(grid.full_y, y)]
+        designs = []
+        for corner in itertools.product(*per_coordinate):
+            weight = math.prod(w for _, w in corner)
+            design = [(corner[2 * k][0], corner[2 * k + 1][0], d)
+                      for k, (_, _, d) in enumerate(obstacles)]
+            designs.append((design, weight))
+        return designs
+
+    def _settle(self, solver) -> tuple[Any, dict[str, float], bool]:
+        """Run ``solver`` to the scoring window and average over it: (observation,
+        diagnostics, steady)."""
+        window: list[dict[str, float]] = []
+
+        def sample(_) -> None:
+            window.append(solver.diagnostics())
+
+        if not self.stop_at_shutoff:
+            obs, steady = run_to_steady(solver, self.check_interval, self.steady_tol,
+                                        window=self.steady_window, on_sample=sample)
+        else:
+            t_stop = scoring_end(solver.scene)
+            obs, steady = run_to_steady(solver, self.check_interval, self.steady_tol,
+                                        t_end=max(t_stop - self.steady_window, 0.0))
+            samples = []
+            t_stop = min(obs.t + self.steady_window, t_stop)
+            while obs.t < t_stop - 1e-9:
+                obs = solver.step(min(self.check_interval, t_stop - obs.t))
+                samples.append(obs)
+                sample(obs)
+            obs = mean_observation(samples) if samples else obs
+        diagnostics = _mean_diagnostics(window) if window else solver.diagnostics()
+        return obs, diagnostics, steady
+
+    def _run(self, scene: Scene, seed: int):
+        """One run of ``scene`` from an empty chute: (first observation, observation,
+        diagnostics, steady); the solver becomes the env's."""
+        self._solver = make_solver(self.solver_kind, scene, self.config)
+        first = self._solver.reset(seed=seed)
+        return (first, *self._settle(self._solver))
+
+    def _run_cached(self, scene: Scene):
+        """:meth:`_run` with the episode's seed, reused for a design run before (lattice)."""
+        if not self.lattice:
+            return self._run(scene, self._seed)[1:]
+        key = scene.model_dump_json()
+        if key in self._runs:
+            self._runs.move_to_end(key)
+            return self._runs[key]
+        result = self._run(scene, self._seed)[1:]
+        self._runs[key] = result
+        if len(self._runs) > LATTICE_CACHE:
+            self._runs.popitem(last=False)
+        return result
+
     def _failed(self, failure: str, err: Exception, extra: dict[str, Any]):
         """The step result of a design that cannot run: failure_reward, the reason in info."""
         observation, clipped = self._adapter(self._obs)
@@ -220,32 +399,40 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
         return observation, self.failure_reward, True, False, info
 
     def step(self, action):
+        self._check_open()
         if self._ended:
             raise RuntimeError("each placement is one episode: call reset() before the next step")
         obstacles, was_clipped = self.placement(action)
         self._ended = True
         start = time.perf_counter()
         extra: dict[str, Any] = {"placement": obstacles, "clipped": was_clipped}
-        try:
-            scene = override_scene(self.scene, {"obstacles": [
-                {"center": [x, y], "diameter": d} for x, y, d in obstacles]},
-                source="the placement")
-        except SceneOverrideError as err:
-            return self._failed("infeasible", err, extra)
+        episode_scene = self.scene
+        designs = self._lattice_designs(obstacles) if self.lattice else [(obstacles, 1.0)]
         previous_obs, previous_diagnostics = self._obs, self._diagnostics
-        try:
-            self._solver = make_solver(self.solver_kind, scene, self.config)
-            self._solver.reset(seed=self._seed)
-            window: list[dict[str, float]] = []
-            obs, extra["steady"] = run_to_steady(
-                self._solver, self.check_interval, self.steady_tol, window=self.steady_window,
-                on_sample=lambda _: window.append(self._solver.diagnostics()))
-            diagnostics = _mean_diagnostics(window) if window else self._solver.diagnostics()
-            observation, clipped = self._adapter(obs)
-        except SolverDivergedError as err:
-            return self._failed("diverged", err, extra)
-        self._obs, self._diagnostics = obs, diagnostics
-        self.last_outcome = StepOutcome(obs, diagnostics, previous_obs, previous_diagnostics, scene)
-        reward = float(self._reward(self.last_outcome))
-        info = self._info(obs, diagnostics, clipped, {"wall_time": time.perf_counter() - start})
+        runs = []
+        for design, weight in designs:
+            try:
+                scene = self._placed(episode_scene, design)
+            except SceneOverrideError as err:
+                return self._failed("infeasible", err, extra)
+            try:
+                obs, diagnostics, steady = self._run_cached(scene)
+                observation, clipped = self._adapter(obs)
+            except SolverDivergedError as err:
+                return self._failed("diverged", err, extra)
+            outcome = StepOutcome(obs, diagnostics, previous_obs, previous_diagnostics, scene)
+            runs.append((weight, outcome, steady, observation, clipped, design))
+        heaviest = max(runs, key=lambda run: run[0])
+        _, self.last_outcome, _, observation, clipped, _ = heaviest
+        self._obs, self._diagnostics = self.last_outcome.obs, self.last_outcome.diagnostics
+        reward = sum(w * float(self._reward(o)) for w, o, *_ in runs)
+        objectives = [placement_objectives(o, *self._zone) for _, o, *_ in runs]
+        extra["objectives"] = {name: sum(w * obj[name] for (w, *_), obj in zip(runs, objectives,
+                                                                              strict=True))
+                               for name in objectives[0]}
+        extra["steady"] = all(run[2] for run in runs)
+        if self.lattice:
+            extra["lattice"] = [(run[5], run[0]) for run in runs]
+        info = self._info(self._obs, self._diagnostics, clipped,
+                          {"wall_time": time.perf_counter() - start})
         return observation, reward, True, False, info | extra

@@ -18,10 +18,16 @@ Chute (inlet control, per step):
 
 ObstaclePlacement (design, on the state the run ends in):
 
-* ``protect_zone(zone)``: minus the mass, kg, inside the rectangle
+* ``protect_zone(zone, weights)``: minus the mass, kg, inside the rectangle
   ``zone = (x_lo, x_hi, y_lo, y_hi)`` (m) at the end of the run: the avalanche-defence
   objective, least material reaching the protected area. Default zone: the last
-  quarter of the chute, a quarter of its width wide, on its centre line.
+  quarter of the chute, a quarter of its width wide, on its centre line (bounds rounded
+  to the nanometre, so 0.1 - 0.025 is 0.075, not 0.07500000000000001).
+  ``weights="area"`` (default): each observation cell counts with the fraction of its
+  area inside the zone (:func:`zone_weights`), so the objective is continuous in the
+  zone's bounds and a bound on a cell centre takes half the cell; ``"centres"``: the
+  cells whose centres lie in the zone count wholly (:func:`zone_mask`, the v0 rule, in
+  which a bound rounded 1e-17 m past a cell centre drops a row).
 * ``least_peak_thickness``: minus the largest thickness, m, within one diameter of
   any obstacle's face (the load on the obstacles).
 * ``largest_vacuum_area``: the area of granular vacuum (h < 1 mm) sheltered behind the
@@ -61,7 +67,9 @@ __all__ = [
     "resolve_reward",
     "shock_height_penalty",
     "supplied_mass",
+    "placement_objectives",
     "zone_mask",
+    "zone_weights",
 ]
 
 
@@ -118,15 +126,32 @@ def default_zone(scene: Scene) -> tuple[float, float, float, float]:
     """The last quarter of the chute, a quarter of its width wide, on its centre line, m."""
     c = scene.chute
     yc = 0.5 * (c.y_min + c.y_max)
-    return (c.x_max - 0.25 * c.length, c.x_max, yc - 0.125 * c.width, yc + 0.125 * c.width)
+    zone = (c.x_max - 0.25 * c.length, c.x_max, yc - 0.125 * c.width, yc + 0.125 * c.width)
+    return tuple(round(v, ZONE_DIGITS) for v in zone)
 
 
-def zone_mask(x: np.ndarray, y: np.ndarray, zone: tuple[float, float, float, float]) -> np.ndarray:
-    """Cells (ny, nx) whose centres lie in ``zone = (x_lo, x_hi, y_lo, y_hi)``; at least one."""
+ZONE_DIGITS = 9
+"""Decimals (m) the default zone's bounds are rounded to: nanometres, far below any cell."""
+
+
+def _check_zone(zone) -> tuple[float, float, float, float]:
     x_lo, x_hi, y_lo, y_hi = (float(z) for z in zone)
     if not (x_hi > x_lo and y_hi > y_lo):
         raise ValueError(f"zone {zone} must be (x_lo, x_hi, y_lo, y_hi) with x_hi > x_lo "
                          "and y_hi > y_lo (m)")
+    return x_lo, x_hi, y_lo, y_hi
+
+
+def _overlap(centres: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Fraction of each cell (uniform spacing, given by its centres) inside [lo, hi]."""
+    width = float(centres[1] - centres[0]) if len(centres) > 1 else 2.0 * (hi - lo)
+    left = centres - 0.5 * width
+    return np.clip(np.minimum(left + width, hi) - np.maximum(left, lo), 0.0, None) / width
+
+
+def zone_mask(x: np.ndarray, y: np.ndarray, zone: tuple[float, float, float, float]) -> np.ndarray:
+    """Cells (ny, nx) whose centres lie in ``zone = (x_lo, x_hi, y_lo, y_hi)``; at least one."""
+    x_lo, x_hi, y_lo, y_hi = _check_zone(zone)
     X, Y = np.meshgrid(x, y)
     mask = (X >= x_lo) & (X <= x_hi) & (Y >= y_lo) & (Y <= y_hi)
     if not mask.any():
@@ -137,16 +162,39 @@ def zone_mask(x: np.ndarray, y: np.ndarray, zone: tuple[float, float, float, flo
     return mask
 
 
+def zone_weights(x: np.ndarray, y: np.ndarray, zone: tuple[float, float, float, float],
+                 ) -> np.ndarray:
+    """Fraction (ny, nx) of each cell's area inside ``zone = (x_lo, x_hi, y_lo, y_hi)`` (m),
+    for the uniform grid of cell centres x (nx,), y (ny,); some cell must overlap it."""
+    x_lo, x_hi, y_lo, y_hi = _check_zone(zone)
+    weights = np.outer(_overlap(np.asarray(y), y_lo, y_hi), _overlap(np.asarray(x), x_lo, x_hi))
+    if not weights.any():
+        raise ValueError(
+            f"zone {zone} overlaps no observation cell (x from {x[0]:.4g} to {x[-1]:.4g} m, "
+            f"y from {y[0]:.4g} to {y[-1]:.4g} m, cell centres)"
+        )
+    return weights
+
+
 def _cell_area(obs: Observation, scene: Scene) -> float:
     ny, nx = obs.h.shape
     return (scene.chute.length / nx) * (scene.chute.width / ny)
 
 
-def protect_zone(o: StepOutcome, zone: tuple[float, float, float, float] | None = None) -> float:
-    """Minus the mass inside ``zone`` (m; default :func:`default_zone`) at the run's end, kg."""
+def protect_zone(o: StepOutcome, zone: tuple[float, float, float, float] | None = None,
+                 weights: str = "area") -> float:
+    """Minus the mass inside ``zone`` (m; default :func:`default_zone`) at the run's end, kg.
+
+    ``weights``: "area" (cells weighted by their area inside the zone) or "centres" (cells
+    whose centres lie inside, the v0 rule)."""
     zone = default_zone(o.scene) if zone is None else zone
-    inside = zone_mask(o.obs.x, o.obs.y, zone) & ~o.obs.solid
-    volume = float(o.obs.h[inside].sum()) * _cell_area(o.obs, o.scene)
+    if weights == "area":
+        w = zone_weights(o.obs.x, o.obs.y, zone) * ~o.obs.solid
+    elif weights == "centres":
+        w = (zone_mask(o.obs.x, o.obs.y, zone) & ~o.obs.solid).astype(float)
+    else:
+        raise ValueError(f"protect_zone weights must be 'area' or 'centres', got {weights!r}")
+    volume = float((o.obs.h * w).sum()) * _cell_area(o.obs, o.scene)
     return -o.scene.material.density * volume
 
 
@@ -202,7 +250,15 @@ PLACEMENT_WORST: dict[str, Callable[[Scene], float]] = {
     "least_peak_thickness": _thickest_flow,
     "largest_vacuum_area": _no_vacuum,
 }
-"""Worst value of each placement reward on a scene (the score of a failed design)."""
+"""Worst value of each placement reward on a scene (the v0 score of a failed design)."""
+
+
+def placement_objectives(o: StepOutcome, zone: tuple[float, float, float, float] | None = None,
+                         weights: str = "area") -> dict[str, float]:
+    """Every placement objective of one outcome, by name (protect_zone over ``zone``)."""
+    return {"protect_zone": protect_zone(o, zone, weights),
+            "least_peak_thickness": least_peak_thickness(o),
+            "largest_vacuum_area": largest_vacuum_area(o)}
 
 
 def resolve_reward(reward: str | RewardFn, known: Mapping[str, RewardFn],

@@ -101,6 +101,17 @@ class SolverEnv(gym.Env[ObsType, ActType], Generic[ActType]):
         """The solver running the current episode."""
         return self._solver
 
+    def close(self) -> None:
+        """Release the solver (its work arrays); stepping or resetting afterwards raises."""
+        self._solver = None
+        self._closed = True
+        super().close()
+
+    def _check_open(self) -> None:
+        if getattr(self, "_closed", False):
+            raise RuntimeError(f"{type(self).__name__} is closed (close() released its solver): "
+                               "make a new env")
+
     def _randomization(self, randomize: SceneRandomization | Mapping | None,
                        ) -> SceneRandomization | None:
         """``randomize`` as a model checked against the base scene (None: no randomisation)."""
@@ -120,6 +131,7 @@ class SolverEnv(gym.Env[ObsType, ActType], Generic[ActType]):
 
     def _start_episode(self, seed: int | None, options: Mapping[str, Any] | None) -> int:
         """Seed, build the episode's scene and solver, reset it; returns the solver's seed."""
+        self._check_open()
         super().reset(seed=seed)
         options = dict(options or {})
         randomize = self.randomize

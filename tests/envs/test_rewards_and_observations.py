@@ -37,9 +37,34 @@ def test_protect_zone_is_minus_the_mass_in_the_zone():
     cells = int(rewards.zone_mask(X, Y, zone).sum())
     assert cells == 4 * 2, "x centres 0.196 to 0.208 m, y centres 0.018 and 0.022 m"
     expected = -SCENE.material.density * 0.002 * cells * CELL_AREA
-    assert rewards.protect_zone(outcome(snapshot(h)), zone=zone) == pytest.approx(expected)
+    assert rewards.protect_zone(outcome(snapshot(h)), zone=zone,
+                                weights="centres") == pytest.approx(expected)
     h_outside = np.where(rewards.zone_mask(X, Y, zone), 0.0, 0.01)
-    assert rewards.protect_zone(outcome(snapshot(h_outside)), zone=zone) == 0.0
+    assert rewards.protect_zone(outcome(snapshot(h_outside)), zone=zone, weights="centres") == 0.0
+
+
+def test_protect_zone_weights_cells_by_their_area_inside():
+    """Cells 4 mm from x = 0.15 m: x in [0.195, 0.21] covers 3/4 of one column and 3 whole
+    ones, y in [0.015, 0.025] a quarter of two rows and 2 whole ones: 3.75 x 2.5 cells."""
+    h = np.full(SCENE.obs_shape(), 0.002)
+    zone = (0.195, 0.21, 0.015, 0.025)
+    expected = -SCENE.material.density * 0.002 * 3.75 * 2.5 * CELL_AREA
+    assert rewards.protect_zone(outcome(snapshot(h)), zone=zone) == pytest.approx(expected, rel=1e-12)
+    shifted = (0.195 + 1e-6, 0.21, 0.015, 0.025)
+    change = rewards.protect_zone(outcome(snapshot(h)), zone=shifted) - expected
+    assert change == pytest.approx(SCENE.material.density * 0.002 * 1e-6 * 0.01, rel=1e-6), \
+        "continuous in the bounds: 1 um less zone, 1 um x 10 mm less material"
+
+
+def test_default_zone_bounds_are_exact_and_symmetric():
+    from solvers import load_scene
+    scene = load_scene("paper-2022")
+    zone = rewards.default_zone(scene)
+    assert zone == (0.3975, 0.48, 0.075, 0.125)
+    x, y = scene.obs_axes()
+    w = rewards.zone_weights(x, y, zone)
+    np.testing.assert_array_equal(w, w[::-1], "mirror-symmetric about the centre line y = 0.1 m")
+    assert w.sum() == pytest.approx(0.0825 * 0.05 / 0.002**2, rel=1e-12)
 
 
 def test_zone_must_hold_a_cell():
