@@ -94,29 +94,42 @@ class ChuteEnv(SolverEnv[np.int64]):
             raise SceneOverrideError("Chute: the action is the inlet schedule, so options must "
                                      "not set inlet_schedule")
         self._start_episode(seed, options)
-        limit = None if self.spec is None else self.spec.max_episode_steps
-        if limit is not None and limit < self.max_steps:
-            raise ValueError(
-                f"this episode takes {self.max_steps} steps (t_end {self.scene.t_end:g} s, "
-                f"control_dt {self.control_dt:g} s) but the env's spec has max_episode_steps="
-                f"{limit}, which would cut it: pass max_episode_steps={self.max_steps} to gym.make")
+        self._check_episode_limit(None if self.spec is None else self.spec.max_episode_steps)
         self._steps = 0
         self._ended = False
         observation, clipped = self._adapter(self._obs)
         return observation, self._info(self._obs, self._diagnostics, clipped)
 
+    def _check_episode_limit(self, limit: int | None) -> None:
+        """Raise ValueError when a ``max_episode_steps`` limit would cut this episode short."""
+        if limit is not None and limit < self.max_steps:
+            raise ValueError(
+                f"this episode takes {self.max_steps} steps (t_end {self.scene.t_end:g} s, "
+                f"control_dt {self.control_dt:g} s) but max_episode_steps is {limit}, which "
+                f"would cut it: pass max_episode_steps={self.max_steps} to gym.make")
+
     def step(self, action):
+        duration, inlet = self._begin_step(action)
+        return self._end_step(lambda: self._solver.step(duration, inlet=inlet))
+
+    def _begin_step(self, action) -> tuple[float, bool]:
+        """Check the action and count the step: (duration to advance, s; inlet on)."""
         self._check_open()
         if not self.action_space.contains(action):
             raise ValueError(f"action must be 0 (inlet off) or 1 (inlet on), got {action!r}")
         if self._ended:
             raise RuntimeError("the episode has ended (terminated or at t_end): call reset()")
-        previous_obs, previous_diagnostics = self._obs, self._diagnostics
         self._steps += 1
         t_target = min(self.scene.t_end, self._steps * self.control_dt)
+        return t_target - self._obs.t, bool(action)
+
+    def _end_step(self, advance):
+        """The step's result once ``advance()`` has moved the solver (returning its
+        observation, or raising :class:`~solvers.SolverDivergedError`)."""
+        previous_obs, previous_diagnostics = self._obs, self._diagnostics
         start = time.perf_counter()
         try:
-            obs = self._solver.step(t_target - previous_obs.t, inlet=bool(action))
+            obs = advance()
             diagnostics = self._solver.diagnostics()
             solver_wall_time = time.perf_counter() - start
             observation, clipped = self._adapter(obs)

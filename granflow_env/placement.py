@@ -128,6 +128,15 @@ def scoring_end(scene: Scene) -> float:
     return scene.t_end
 
 
+def _multilinear(values: list[float], shape: tuple[int, ...], fractions: list[float]) -> float:
+    """Interpolate corner values (C order over ``shape``, each axis 1 or 2 nodes) by nested
+    lerps v0 + f (v1 - v0), exact where the corners agree."""
+    v = np.asarray(values, dtype=float).reshape(shape)
+    for f in reversed(fractions):
+        v = v[..., 0] + f * (v[..., 1] - v[..., 0]) if v.shape[-1] == 2 else v[..., 0]
+    return float(v)
+
+
 def _lattice_nodes(centres: np.ndarray, value: float) -> list[tuple[float, float]]:
     """(node, weight) pairs interpolating ``value`` linearly between the two cell centres
     around it (one node of weight 1 on a centre; clamped to the outermost pair)."""
@@ -330,20 +339,20 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
         return override_scene(scene, {"obstacles": [
             {"center": [x, y], "diameter": d} for x, y, d in obstacles]}, source="the placement")
 
-    def _lattice_designs(self, obstacles) -> list[tuple[list[tuple[float, float, float]], float]]:
-        """The designs on the compute grid's cell centres around ``obstacles`` and their
-        multilinear weights (summing to 1)."""
+    def _lattice_designs(self, obstacles) -> tuple[list, tuple[int, ...], list[float]]:
+        """The designs on the compute grid's cell centres around ``obstacles`` (C order over
+        the coordinates x_1, y_1, x_2, ...), the shape of that product and, per coordinate,
+        the interpolation fraction towards its second node (0 with one node)."""
         grid = self._solver.grid
         per_coordinate = []
         for x, y, _ in obstacles:
             per_coordinate += [_lattice_nodes(grid.x, x), _lattice_nodes(grid.full_y, y)]
-        designs = []
-        for corner in itertools.product(*per_coordinate):
-            weight = math.prod(w for _, w in corner)
-            design = [(corner[2 * k][0], corner[2 * k + 1][0], d)
-                      for k, (_, _, d) in enumerate(obstacles)]
-            designs.append((design, weight))
-        return designs
+        designs = [[(corner[2 * k][0], corner[2 * k + 1][0], d)
+                    for k, (_, _, d) in enumerate(obstacles)]
+                   for corner in itertools.product(*per_coordinate)]
+        shape = tuple(len(nodes) for nodes in per_coordinate)
+        fractions = [nodes[-1][1] if len(nodes) == 2 else 0.0 for nodes in per_coordinate]
+        return designs, shape, fractions
 
     def _settle(self, solver) -> tuple[Any, dict[str, float], bool]:
         """Run ``solver`` to the scoring window and average over it: (observation,
@@ -407,10 +416,11 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
         start = time.perf_counter()
         extra: dict[str, Any] = {"placement": obstacles, "clipped": was_clipped}
         episode_scene = self.scene
-        designs = self._lattice_designs(obstacles) if self.lattice else [(obstacles, 1.0)]
+        designs, shape, fractions = (self._lattice_designs(obstacles) if self.lattice
+                                     else ([obstacles], (), []))
         previous_obs, previous_diagnostics = self._obs, self._diagnostics
         runs = []
-        for design, weight in designs:
+        for design in designs:
             try:
                 scene = self._placed(episode_scene, design)
             except SceneOverrideError as err:
@@ -421,18 +431,19 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
             except SolverDivergedError as err:
                 return self._failed("diverged", err, extra)
             outcome = StepOutcome(obs, diagnostics, previous_obs, previous_diagnostics, scene)
-            runs.append((weight, outcome, steady, observation, clipped, design))
-        heaviest = max(runs, key=lambda run: run[0])
-        _, self.last_outcome, _, observation, clipped, _ = heaviest
+            runs.append((outcome, steady, observation, clipped, design))
+        weights = [math.prod(f if i else 1.0 - f for f, i in zip(fractions, index, strict=True))
+                   for index in itertools.product(*(range(n) for n in shape))]
+        k_max = int(np.argmax(weights))
+        self.last_outcome, _, observation, clipped, _ = runs[k_max]
         self._obs, self._diagnostics = self.last_outcome.obs, self.last_outcome.diagnostics
-        reward = sum(w * float(self._reward(o)) for w, o, *_ in runs)
-        objectives = [placement_objectives(o, *self._zone) for _, o, *_ in runs]
-        extra["objectives"] = {name: sum(w * obj[name] for (w, *_), obj in zip(runs, objectives,
-                                                                              strict=True))
-                               for name in objectives[0]}
-        extra["steady"] = all(run[2] for run in runs)
+        reward = _multilinear([float(self._reward(run[0])) for run in runs], shape, fractions)
+        objectives = [placement_objectives(run[0], *self._zone) for run in runs]
+        extra["objectives"] = {name: _multilinear([obj[name] for obj in objectives], shape,
+                                                  fractions) for name in objectives[0]}
+        extra["steady"] = all(run[1] for run in runs)
         if self.lattice:
-            extra["lattice"] = [(run[5], run[0]) for run in runs]
+            extra["lattice"] = [(run[4], w) for run, w in zip(runs, weights, strict=True)]
         info = self._info(self._obs, self._diagnostics, clipped,
                           {"wall_time": time.perf_counter() - start})
         return observation, reward, True, False, info | extra

@@ -173,9 +173,9 @@ class ContinuumSolver(Solver):
             numba.set_num_threads(previous)
         self._cache_key = None
 
-    def _march(self, t_stop: float) -> None:
-        """The time loop: one CFL-limited step (:func:`solvers.continuum.step.advance`) after
-        another until ``t_stop``."""
+    def kernel_params(self) -> tuple[np.ndarray, np.ndarray]:
+        """(float, integer) parameter arrays of :func:`solvers.continuum.step.advance` for this
+        scene and config (:mod:`solvers.continuum.params`)."""
         grid, inlet, cfg = self.grid, self.scene.inlet, self.config
         fparams = pack_floats(theta=self._theta, g_n=self._g_n, g_x=self._g_x, h_dry=cfg.h_dry,
                               cfl=cfg.courant, dx=grid.dx, dy=grid.dy, h_in=inlet.h0,
@@ -187,6 +187,12 @@ class ContinuumSolver(Solver):
                             wrap=self.scene.chute.lateral == "periodic" and grid.mode == "full",
                             law=self._law, rep=self._uniform_rep, scheme=self._scheme,
                             cut=self._cut is not None)
+        return fparams, iparams
+
+    def _march(self, t_stop: float) -> None:
+        """The time loop: one CFL-limited step (:func:`solvers.continuum.step.advance`) after
+        another until ``t_stop``."""
+        fparams, iparams = self.kernel_params()
         rows = self._inlet_rows if self._inlet_on else self._no_rows
         ws = self._ws
         out = ws.out
@@ -202,23 +208,37 @@ class ContinuumSolver(Solver):
                                   rows, fparams, iparams, self._law_params, t_stop - t)
                 if dt == 0.0:  # nothing moves and nothing comes in
                     break
-                if dt < 0.0:
-                    j = int(np.argmax(ws.bad >= 0))
-                    raise SolverDivergedError("non-finite or negative thickness", t=t,
-                                              where=self._cell_text(j, int(ws.bad[j])))
-                if dt < 1e-12 * (t if t > 1.0 else 1.0):
-                    raise SolverDivergedError("time step collapsed (dt < 1e-12 s)", t=t,
-                                              where=self._where_fastest())
+                error = self._step_error(dt, t)
+                if error is not None:
+                    raise error
                 ws.U, ws.U2 = ws.U2, ws.U
                 t = t + dt if t_stop - t > dt else t_stop
                 steps += 1
         finally:
-            area = grid.area_factor
-            self._t = t
-            self.steps += steps
-            self._volume_in += out[0] * area
-            self._volume_out += out[1] * area
-            self.cell_updates += int(out[2])
+            self._account(t, steps, out)
+
+    def _step_error(self, dt: float, t: float) -> SolverDivergedError | None:
+        """The error of a time step ``dt`` (s) taken at ``t`` (s) that failed (negative: a bad
+        thickness in the workspace's ``bad``; collapsed: below 1e-12 s), else None."""
+        if dt < 0.0:
+            j = int(np.argmax(self._ws.bad >= 0))
+            return SolverDivergedError("non-finite or negative thickness", t=t,
+                                       where=self._cell_text(j, int(self._ws.bad[j])))
+        if dt < 1e-12 * (t if t > 1.0 else 1.0):
+            return SolverDivergedError("time step collapsed (dt < 1e-12 s)", t=t,
+                                       where=self._where_fastest())
+        return None
+
+    def _account(self, t: float, steps: int, out: np.ndarray) -> None:
+        """Book a march that reached ``t`` (s) in ``steps`` time steps with the accumulators
+        ``out`` (inflow, outflow volumes per area factor, cells computed)."""
+        area = self.grid.area_factor
+        self._t = t
+        self.steps += steps
+        self._volume_in += out[0] * area
+        self._volume_out += out[1] * area
+        self.cell_updates += int(out[2])
+        self._cache_key = None
 
     def _cell_text(self, j: int, i: int) -> str:
         g = K.GHOST

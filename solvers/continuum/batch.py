@@ -1,0 +1,176 @@
+"""Many continuum solvers advanced together: one numba call per control step, threads over scenes.
+
+A vector env of small scenes spends most of a step in Python around a few hundred
+microseconds of kernel work per scene. :class:`SolverBatch` takes N
+:class:`~solvers.continuum.solver.ContinuumSolver` (any scenes, grids and configs) and
+advances them all to their own stop times in one call of :func:`advance_scenes`, whose
+``prange`` runs one scene per thread and, inside it, the scene's whole time loop with the
+very step kernel a single solver uses (:func:`solvers.continuum.step.advance`, on one thread:
+a tiny grid gains nothing from row threads), so each scene's state is bit for bit the one
+its solver alone computes. The solvers keep their own work arrays (the batch holds numba
+typed lists of references to them), so every other method of a solver (observe,
+diagnostics, mass) works on the batch's results.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numba import njit, prange
+from numba.typed import List
+
+from ..base import _TIME_EPS
+from ..errors import SolverDivergedError
+from .solver import ContinuumSolver
+from .step import advance
+
+__all__ = ["SolverBatch", "advance_scenes"]
+
+OK, BAD_STATE = 0, 1
+"""Per-scene status codes of :func:`advance_scenes`: finished, or a step that failed (its dt
+in ``dt_fail``: negative for a bad thickness, tiny for a collapsed step)."""
+
+WORK_FIELDS = ("U", "U1", "U2", "vel", "faces", "fx", "fy", "content", "share", "drain", "rest",
+               "row_buffers", "lo", "hi", "copied", "ax", "ay", "speed_x", "speed_y", "bad", "out")
+"""The :class:`~solvers.continuum.workspace.Workspace` arrays a step reads or writes, in
+:func:`~solvers.continuum.step.advance`'s order."""
+
+
+@njit(cache=True, parallel=True)
+def advance_scenes(U, U1, U2, vel, faces, fx, fy, content, share, drain, rest, row_buffers, lo, hi,
+                   copied, ax, ay, speed_x, speed_y, bad, out, solid, blocked, alpha, ap_x, ap_y,
+                   merge_from, merge_to, rows_on, rows_off, inlet, fparams, iparams, law_params,
+                   t, t_stop, steps, status, dt_fail):
+    """Advance scene k from ``t[k]`` to ``t_stop[k]`` (s) for every k, one scene per thread.
+
+    Every array argument but the last seven is a typed list with one entry per scene, the
+    arrays of that scene's solver (``out`` zeroed in its first three slots by the caller);
+    ``inlet[k]`` picks ``rows_on[k]`` or ``rows_off[k]`` as the inlet rows; ``fparams`` and
+    ``iparams`` (N, ...) hold each scene's kernel parameters. On return ``t[k]`` is the
+    time reached, ``steps[k]`` the time steps taken, ``status[k]`` OK or BAD_STATE (then
+    ``t[k]`` is the time before the failing step and ``dt_fail[k]`` its dt). The time loop is
+    :meth:`ContinuumSolver._march`'s: the same dt sequence, the state copied from the
+    step's result (rather than swapped) so each solver keeps its arrays.
+    """
+    n = len(U)
+    for k in prange(n):
+        tk = t[k]
+        count = 0
+        status[k] = OK
+        rows = rows_on[k] if inlet[k] else rows_off[k]
+        while tk < t_stop[k]:
+            dt = advance(U[k], U1[k], U2[k], vel[k], faces[k], fx[k], fy[k], content[k], share[k],
+                         drain[k], rest[k], row_buffers[k], lo[k], hi[k], copied[k], ax[k], ay[k],
+                         speed_x[k], speed_y[k], bad[k], out[k], solid[k], blocked[k], alpha[k],
+                         ap_x[k], ap_y[k], merge_from[k], merge_to[k], rows, fparams[k], iparams[k],
+                         law_params[k], t_stop[k] - tk)
+            if dt == 0.0:
+                break
+            if dt < 0.0 or dt < 1e-12 * (tk if tk > 1.0 else 1.0):
+                status[k] = BAD_STATE
+                dt_fail[k] = dt
+                break
+            U[k][:] = U2[k]
+            tk = tk + dt if t_stop[k] - tk > dt else t_stop[k]
+            count += 1
+        t[k] = tk
+        steps[k] = count
+
+
+def _geometry(solver: ContinuumSolver) -> tuple:
+    """The solver's read-only step arguments: masks, cut-cell geometry, inlet rows, law."""
+    return (solver._solid, solver._blocked, solver._alpha, solver._ap[0], solver._ap[1],
+            solver._merge[0], solver._merge[1], solver._inlet_rows, solver._no_rows,
+            solver._law_params)
+
+
+class SolverBatch:
+    """N continuum solvers stepped by one :func:`advance_scenes` call (see the module docstring).
+
+    ``solvers`` may be replaced one by one (:meth:`bind`), e.g. when an env resets into a new
+    scene; the batch re-reads a solver's arrays whenever they are not the ones it holds.
+    """
+
+    def __init__(self, solvers: Sequence[ContinuumSolver]):
+        n = len(solvers)
+        if n < 1:
+            raise ValueError("a SolverBatch needs at least one solver")
+        self._solvers: list[ContinuumSolver | None] = [None] * n
+        self._held: list[tuple] = [()] * n
+        self._work = [List() for _ in WORK_FIELDS]
+        self._geom = [List() for _ in range(10)]
+        self._fparams = np.zeros((n, 0))
+        self._iparams = np.zeros((n, 0), dtype=np.int64)
+        for k, solver in enumerate(solvers):
+            self.bind(k, solver)
+
+    def __len__(self) -> int:
+        return len(self._solvers)
+
+    def bind(self, k: int, solver: ContinuumSolver) -> None:
+        """Make ``solver`` the batch's scene ``k`` (its arrays, geometry and parameters)."""
+        if not isinstance(solver, ContinuumSolver):
+            raise TypeError(f"a SolverBatch holds continuum solvers, got {type(solver).__name__}")
+        if solver.scene.inlet_schedule:
+            raise ValueError("a SolverBatch steps with the inlet given per call: the scenes must "
+                             "have no inlet_schedule")
+        arrays = tuple(getattr(solver._ws, name) for name in WORK_FIELDS) + _geometry(solver)
+        fparams, iparams = solver.kernel_params()
+        n = len(self._solvers)
+        if self._fparams.shape[1] != len(fparams):
+            self._fparams = np.zeros((n, len(fparams)))
+            self._iparams = np.zeros((n, len(iparams)), dtype=np.int64)
+        self._fparams[k] = fparams
+        self._iparams[k] = iparams
+        for lst, array in zip(self._work + self._geom, arrays, strict=True):
+            if len(lst) <= k:
+                lst.append(array)
+            else:
+                lst[k] = array
+        self._solvers[k] = solver
+        self._held[k] = arrays
+
+    def _refresh(self, k: int) -> None:
+        """Re-bind solver k if it swapped its state arrays (a step taken on its own)."""
+        solver = self._solvers[k]
+        if solver._ws.U is not self._held[k][0] or solver._ws.U2 is not self._held[k][2]:
+            self.bind(k, solver)
+
+    def advance(self, durations: np.ndarray, inlet: np.ndarray,
+                active: np.ndarray | None = None) -> list[SolverDivergedError | None]:
+        """Advance solver k by ``durations[k]`` s (> 0) with its inlet ``inlet[k]``, as
+        ``solver.step(durations[k], inlet=inlet[k])`` does, for the ``active`` ones (default:
+        all). Returns per solver the error of a failed step (None: it reached its stop time);
+        a failed solver stays at the time step before the failure, as a single one would."""
+        n = len(self._solvers)
+        active = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
+        t = np.zeros(n)
+        t_stop = np.zeros(n)
+        for k, solver in enumerate(self._solvers):
+            self._refresh(k)
+            solver._ws.out[:3] = 0.0
+            t[k] = solver._t
+            if active[k]:
+                solver._inlet_on = bool(inlet[k])
+                stop = solver._t + float(durations[k])
+                t_stop[k] = stop if stop > solver._t + _TIME_EPS else solver._t
+            else:
+                t_stop[k] = solver._t
+        t_reached = t.copy()
+        steps = np.zeros(n, dtype=np.int64)
+        status = np.zeros(n, dtype=np.int64)
+        dt_fail = np.zeros(n)
+        rows_inlet = np.array([s._inlet_on for s in self._solvers], dtype=np.bool_)
+        advance_scenes(*self._work, *self._geom[:7], self._geom[7], self._geom[8], rows_inlet,
+                       self._fparams, self._iparams, self._geom[9], t_reached, t_stop, steps,
+                       status, dt_fail)
+        errors: list[SolverDivergedError | None] = []
+        for k, solver in enumerate(self._solvers):
+            solver._account(float(t_reached[k]), int(steps[k]), solver._ws.out)
+            error = solver._step_error(float(dt_fail[k]), float(t_reached[k])) \
+                if status[k] != OK else None
+            if error is None and active[k]:
+                solver._t = float(t[k]) + float(durations[k])
+            errors.append(error)
+        return errors

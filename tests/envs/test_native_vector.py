@@ -1,0 +1,103 @@
+"""granflow/Chute-v1's native vector env: the same trajectories as N independent envs."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from env_cases import SOLVER_CONFIGS, SOLVER_KINDS, tiny_scene
+
+import granflow_env
+from granflow_env.vector import MODES, ChuteVectorEnv
+
+RANDOMIZE = {"h0": (0.003, 0.010), "u0": (0.6, 1.4), "delta_deg": (16.0, 20.0),
+             "obstacle_jitter": 0.004}
+"""Every per-scene parameter the batch carries: inlet, friction, obstacle position."""
+
+
+def kwargs(kind="continuum", t_end=0.05):
+    return {"scene": tiny_scene().model_copy(update={"t_end": t_end}), "solver": kind,
+            "config": SOLVER_CONFIGS[kind], "randomize": RANDOMIZE}
+
+
+def rollout(envs, steps, seed=3):
+    rng = np.random.default_rng(0)
+    obs, info = envs.reset(seed=seed)
+    out = [(obs, info)]
+    for _ in range(steps):
+        out.append(envs.step(rng.integers(0, 2, size=envs.num_envs)))
+    return out
+
+
+def assert_same(a, b):
+    """Bitwise: the same kernels on the same arrays in the same order."""
+    if isinstance(a, dict):
+        assert a.keys() == b.keys()
+        for key in a:
+            assert_same(a[key], b[key])
+    elif isinstance(a, tuple | list):
+        assert len(a) == len(b)
+        for x, y in zip(a, b, strict=True):
+            assert_same(x, y)
+    elif isinstance(a, np.ndarray) and a.dtype == object:
+        for x, y in zip(a, b, strict=True):
+            assert_same(x, y)
+    else:
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+def test_native_trajectories_equal_independent_envs(mode):
+    """3 randomised scenes (each its own inlet, friction and obstacle offset) over 12 steps of
+    5-step episodes, autoresets included: observations, rewards, flags and infos bitwise equal
+    to SyncVectorEnv's N gym.make envs seeded seed + i."""
+    native = gym.make_vec(granflow_env.CHUTE_V1, num_envs=3, vectorization_mode="vector_entry_point",
+                          autoreset_mode=mode, **kwargs())
+    assert isinstance(native, ChuteVectorEnv)
+    assert native.metadata["autoreset_mode"] == MODES[mode]
+    sync = gym.make_vec(granflow_env.CHUTE_V1, num_envs=3, vectorization_mode="sync",
+                        vector_kwargs={"autoreset_mode": MODES[mode]}, **kwargs())
+    assert native.single_observation_space == sync.single_observation_space
+    assert native.action_space == sync.action_space
+    a, b = rollout(native, 12), rollout(sync, 12)
+    assert_same(a, b)
+    h0 = {round(float(env.scene.inlet.h0), 9) for env in native.unwrapped.envs}
+    assert len(h0) == 3, "the scenes of one batch differ"
+    assert any(step[3].any() for step in a[1:]), "an episode ended within the rollout"
+    native.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        native.step(np.ones(3, dtype=np.int64))
+
+
+@pytest.mark.parametrize("kind", SOLVER_KINDS)
+def test_native_matches_single_envs_on_both_solvers(kind):
+    """Sub-env i equals gym.make reset with seed + i (the DEM loops over its sub-envs)."""
+    native = gym.make_vec(granflow_env.CHUTE_V1, num_envs=2, vectorization_mode="vector_entry_point",
+                          **kwargs(kind, t_end=0.03))
+    obs, _ = native.reset(seed=7)
+    singles = [gym.make(granflow_env.CHUTE_V1, **kwargs(kind, t_end=0.03)) for _ in range(2)]
+    for i, env in enumerate(singles):
+        single_obs, _ = env.reset(seed=7 + i)
+        np.testing.assert_array_equal(obs["h"][i], single_obs["h"])
+    for step in range(3):
+        actions = np.array([1, step % 2])
+        obs, rewards, *_ = native.step(actions)
+        for i, env in enumerate(singles):
+            single_obs, reward, *_ = env.step(int(actions[i]))
+            np.testing.assert_array_equal(obs["h"][i], single_obs["h"])
+            assert rewards[i] == reward
+
+
+def test_native_vector_env_checks_its_arguments():
+    with pytest.raises(ValueError, match="num_envs must be"):
+        ChuteVectorEnv(0, **kwargs())
+    with pytest.raises(ValueError, match="autoreset_mode must be"):
+        ChuteVectorEnv(2, autoreset_mode="disabled", **kwargs())
+    with pytest.raises(ValueError, match="num_envs must be at most"):
+        ChuteVectorEnv(10**6, **kwargs())
+    envs = ChuteVectorEnv(2, **kwargs())
+    envs.reset(seed=0)
+    with pytest.raises(ValueError, match="actions must have shape"):
+        envs.step(np.ones(3, dtype=np.int64))
+    with pytest.raises(ValueError, match="action must be 0"):
+        envs.step(np.array([1.5, 0.0]))
