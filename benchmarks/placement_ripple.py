@@ -57,19 +57,23 @@ def ripple(y: np.ndarray, r: np.ndarray) -> tuple[float, np.ndarray]:
     return float(np.max(np.abs(r - fit)) / np.mean(np.abs(r))), fit
 
 
-def smoothness(y: np.ndarray, r: np.ndarray, cell: float) -> dict:
+def smoothness(y: np.ndarray, r: np.ndarray, cell: float, rtol: float = 1e-9) -> dict:
     """The issue's criteria for a line of rewards r(y) (y in m, uniform steps; ``cell``: the
     compute cell, m): interior local maxima (a flat top counts once); finite differences of
     the opposite sign to the quadratic fit's slope at their midpoint (a zero difference, a
     flat top, is not opposite), counted where the fitted change over one cell exceeds the
     fit's largest residual; the fit's axis (vertex), m; the largest mirror difference
-    |r(y) - r(2 y_mid - y)| over mean |r|."""
+    |r(y) - r(2 y_mid - y)| over mean |r|. Differences between neighbours below ``rtol``
+    times mean |r| (round-off of the interpolation) count as zero."""
     coef = np.polyfit(y, r, 2)
     residual = float(np.max(np.abs(r - np.polyval(coef, y))))
-    maxima = int(np.sum((r[1:-1] >= r[:-2]) & (r[1:-1] > r[2:])))
+    step = np.diff(r)
+    step[np.abs(step) <= rtol * np.mean(np.abs(r))] = 0.0
+    signs = np.sign(step[step != 0.0])
+    maxima = int(np.sum((signs[:-1] > 0) & (signs[1:] < 0)))  # a rise, then a fall
     mid = 0.5 * (y[1:] + y[:-1])
     slope = np.polyval(np.polyder(coef), mid)
-    fd = np.diff(r) / np.diff(y)
+    fd = step / np.diff(y)
     checked = np.abs(slope) * cell > residual
     return {"local_maxima": maxima, "fd_checked": int(checked.sum()),
             "fd_wrong_sign": int(np.sum(checked & (fd * slope < 0.0))),

@@ -10,10 +10,11 @@ Episode length: an episode covers the episode scene's ``t_end`` in
 shortened to end exactly at t_end), after which the env reports ``truncated``;
 ``env.unwrapped.max_steps`` is the current episode's length. Chute-v1 registers
 ``max_episode_steps`` = that count for its default scene and control_dt (paper-2022 at
-0.01 s: 130), so ``TimeAwareObservation`` works out of the box; an episode longer than
-the spec's ``max_episode_steps`` (another scene or control_dt) raises at ``reset`` naming
-the count to pass to ``gym.make`` (the ``TimeLimit`` would silently cut it). Chute-v0
-registers none (its only truncation is t_end's).
+0.01 s: 130), so ``TimeAwareObservation`` works out of the box; for another scene or
+control_dt pass ``max_episode_steps=episode_steps(t_end, control_dt)`` to ``gym.make``
+(Gymnasium's ``TimeLimit`` is outside the env, which cannot see it: a longer episode is
+cut at 130 steps; the native vector env checks and raises). Chute-v0 registers none (its
+only truncation is t_end's).
 
 Termination happens only when the solver reports an invalid state
 (:class:`~solvers.SolverDivergedError`): that step returns the last valid observation,
@@ -94,7 +95,6 @@ class ChuteEnv(SolverEnv[np.int64]):
             raise SceneOverrideError("Chute: the action is the inlet schedule, so options must "
                                      "not set inlet_schedule")
         self._start_episode(seed, options)
-        self._check_episode_limit(None if self.spec is None else self.spec.max_episode_steps)
         self._steps = 0
         self._ended = False
         observation, clipped = self._adapter(self._obs)

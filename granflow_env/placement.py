@@ -28,7 +28,7 @@ Designs that cannot run end the episode with ``reward = failure_reward`` (finite
 default 1: a failure scores one objective range below the reference design, the range
 taken as |r_ref|, from the reference to zero): ``r_ref`` is the objective of the
 *reference design* on the base scene (its own obstacles when it has ``n_obstacles`` of
-them, else the obstacles spread across the region's centre line x), run once when the
+them, else the obstacles spread along the region's diagonal), run once when the
 first failure happens (protect_zone on paper-2022: twice the reference's mass in the
 zone, about -30 g where v0's worst case was -3.65 kg). With ``failure_scale=None`` (v0)
 it is the worst value of the named reward on the scene
@@ -116,6 +116,8 @@ FAILURE_SCALE = 1.0
 """Default ``failure_scale``: a failed design scores |r_ref| below the reference design."""
 LATTICE_CACHE = 64
 """Lattice designs (runs) kept per env for reuse."""
+LATTICE_SNAP = 1e-9
+"""A coordinate this close to a cell centre (in cells, i.e. ~1e-12 m) is on it: round-off."""
 
 
 def scoring_end(scene: Scene) -> float:
@@ -139,9 +141,12 @@ def _multilinear(values: list[float], shape: tuple[int, ...], fractions: list[fl
 
 def _lattice_nodes(centres: np.ndarray, value: float) -> list[tuple[float, float]]:
     """(node, weight) pairs interpolating ``value`` linearly between the two cell centres
-    around it (one node of weight 1 on a centre; clamped to the outermost pair)."""
+    around it (one node of weight 1 on a centre, within ``LATTICE_SNAP`` cells of it;
+    clamped to the outermost pair)."""
     spacing = float(centres[1] - centres[0])
     s = (value - float(centres[0])) / spacing
+    if abs(s - round(s)) < LATTICE_SNAP:
+        s = float(round(s))
     k = min(max(math.floor(s), 0), len(centres) - 2)
     w = min(max(s - k, 0.0), 1.0)
     return [(float(centres[k + i]), wi) for i, wi in ((0, 1.0 - w), (1, w)) if wi > 0.0]
@@ -310,15 +315,16 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
         return self._failure_reward
 
     def reference_design(self) -> list[tuple[float, float, float]]:
-        """The base scene's obstacles if it has ``n_obstacles``, else that many spread along
-        y at the region's centre x (evenly, each in its own strip), as (x, y, d), m."""
+        """The base scene's obstacles if it has ``n_obstacles``, else that many on the
+        region's diagonal at fractions (k + 1/2) / n of it, as (x, y, d), m."""
         base = self.base_scene.obstacles
         if len(base) == self.n_obstacles:
             return [(ob.center[0], ob.center[1], ob.diameter) for ob in base]
         x_lo, x_hi, y_lo, y_hi = self.region
         d = self.diameter if self.diameter_range is None else 0.5 * sum(self.diameter_range)
         n = self.n_obstacles
-        return [(0.5 * (x_lo + x_hi), y_lo + (k + 0.5) * (y_hi - y_lo) / n, d) for k in range(n)]
+        return [(x_lo + (k + 0.5) * (x_hi - x_lo) / n, y_lo + (k + 0.5) * (y_hi - y_lo) / n, d)
+                for k in range(n)]
 
     def _reference_failure(self) -> float:
         """r_ref - failure_scale * |r_ref| for the reference design's objective r_ref."""
