@@ -10,9 +10,13 @@ steps, as a trainer sees them). ``single`` is one env stepped alone (N = 1 only)
 ``async`` Gymnasium's ``make_vec`` modes (async with at most ``--async-max`` workers: more than
 the cores only share them), ``native`` the vector_entry_point env on 1 and 2 numba threads.
 Per core: env-steps/s over the threads (native) or the busy workers (async, at most the cores).
+Every configuration is timed over the same calls from a fresh reset (``--calls``; default a
+whole tiny episode plus its autoreset, 31, and the first 10 steps of a paper episode, its
+run-up), so all of them see the same phase of the flow (an empty chute steps faster than a
+full one).
 
     NUMBA_NUM_THREADS=2 python benchmarks/vector_env.py                 # both tasks
-    NUMBA_NUM_THREADS=2 python benchmarks/vector_env.py --tasks tiny --n 1 8 64 --seconds 2
+    NUMBA_NUM_THREADS=2 python benchmarks/vector_env.py --tasks tiny --n 1 8 64
 """
 
 from __future__ import annotations
@@ -51,17 +55,19 @@ def task_kwargs(name: str) -> dict:
     return {**kwargs, "max_episode_steps": steps}
 
 
-def timed(step, n_envs: int, seconds: float) -> float:
-    """env-steps/s of ``step()`` (one call = n_envs env-steps) over about ``seconds`` s."""
-    step()
-    calls, start = 0, time.perf_counter()
-    while calls < 3 or time.perf_counter() - start < seconds:
+CALLS = {"tiny": 31, "paper": 10}
+"""Timed calls per configuration, from a fresh reset."""
+
+
+def timed(step, n_envs: int, calls: int) -> float:
+    """env-steps/s of ``calls`` calls of ``step()`` (one call = n_envs env-steps)."""
+    start = time.perf_counter()
+    for _ in range(calls):
         step()
-        calls += 1
     return calls * n_envs / (time.perf_counter() - start)
 
 
-def single_rate(kwargs: dict, seconds: float) -> float:
+def single_rate(kwargs: dict, calls: int) -> float:
     env = gym.make(granflow_env.CHUTE_V1, **kwargs)
     rng = np.random.default_rng(0)
     env.reset(seed=0)
@@ -71,12 +77,12 @@ def single_rate(kwargs: dict, seconds: float) -> float:
         if terminated or truncated:
             env.reset()
 
-    rate = timed(step, 1, seconds)
+    rate = timed(step, 1, calls)
     env.close()
     return rate
 
 
-def vector_rate(kwargs: dict, n: int, mode: str, seconds: float, threads: int | None = None) -> float:
+def vector_rate(kwargs: dict, n: int, mode: str, calls: int, threads: int | None = None) -> float:
     envs = gym.make_vec(granflow_env.CHUTE_V1, num_envs=n, vectorization_mode=mode, **kwargs)
     rng = np.random.default_rng(0)
     envs.reset(seed=0)
@@ -84,7 +90,7 @@ def vector_rate(kwargs: dict, n: int, mode: str, seconds: float, threads: int | 
     if threads is not None:
         numba.set_num_threads(threads)
     try:
-        rate = timed(lambda: envs.step(rng.integers(0, 2, size=n)), n, seconds)
+        rate = timed(lambda: envs.step(rng.integers(0, 2, size=n)), n, calls)
     finally:
         numba.set_num_threads(previous)
         envs.close()
@@ -97,24 +103,27 @@ def main() -> None:
     parser.add_argument("--n", type=int, nargs="+", default=[1, 8, 64, 256])
     parser.add_argument("--async-n", type=int, nargs="+", default=[2, 8])
     parser.add_argument("--sync-max", type=int, default=256)
-    parser.add_argument("--seconds", type=float, default=3.0, help="timed wall per configuration")
+    parser.add_argument("--calls", type=int, default=None,
+                        help=f"timed calls per configuration (default per task: {CALLS})")
     args = parser.parse_args()
     cores = os.cpu_count() or 1
     print(f"load average at the start: {' '.join(f'{v:.2f}' for v in os.getloadavg())}; "
           f"{cores} cores, NUMBA_NUM_THREADS={numba.config.NUMBA_NUM_THREADS}")
     for task in args.tasks:
         kwargs = task_kwargs(task)
-        rows = [("single", 1, single_rate(kwargs, args.seconds), 1)]
+        calls = args.calls or CALLS[task]
+        rows = [("single", 1, single_rate(kwargs, calls), 1)]
         for n in sorted(set(args.async_n)):
-            rows.append(("async", n, vector_rate(kwargs, n, "async", args.seconds), min(n, cores)))
+            rows.append(("async", n, vector_rate(kwargs, n, "async", calls), min(n, cores)))
         for n in args.n:
             if n <= args.sync_max:
-                rows.append(("sync", n, vector_rate(kwargs, n, "sync", args.seconds), 1))
+                rows.append(("sync", n, vector_rate(kwargs, n, "sync", calls), 1))
             for threads in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
                 rows.append((f"native, {threads} thread{'s' if threads > 1 else ''}", n,
-                             vector_rate(kwargs, n, "vector_entry_point", args.seconds, threads),
+                             vector_rate(kwargs, n, "vector_entry_point", calls, threads),
                              threads))
-        print(f"\n{task}: {kwargs['max_episode_steps']} steps per episode\n")
+        print(f"\n{task}: {kwargs['max_episode_steps']} steps per episode, {calls} calls timed "
+              f"from a reset\n")
         print("| env | N | env-steps/s | per core |")
         print("| --- | ---: | ---: | ---: |")
         for name, n, rate, busy in rows:

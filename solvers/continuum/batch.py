@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numba
 import numpy as np
 from numba import njit, prange
 from numba.typed import List
@@ -141,8 +142,9 @@ class SolverBatch:
                 active: np.ndarray | None = None) -> list[SolverDivergedError | None]:
         """Advance solver k by ``durations[k]`` s (> 0) with its inlet ``inlet[k]``, as
         ``solver.step(durations[k], inlet=inlet[k])`` does, for the ``active`` ones (default:
-        all). Returns per solver the error of a failed step (None: it reached its stop time);
-        a failed solver stays at the time step before the failure, as a single one would."""
+        all), on numba's current thread count (at most one thread per active scene).
+        Returns per solver the error of a failed step (None: it reached its stop time); a
+        failed solver stays at the time step before the failure, as a single one would."""
         n = len(self._solvers)
         active = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
         t = np.zeros(n)
@@ -162,9 +164,14 @@ class SolverBatch:
         status = np.zeros(n, dtype=np.int64)
         dt_fail = np.zeros(n)
         rows_inlet = np.array([s._inlet_on for s in self._solvers], dtype=np.bool_)
-        advance_scenes(*self._work, *self._geom[:7], self._geom[7], self._geom[8], rows_inlet,
-                       self._fparams, self._iparams, self._geom[9], t_reached, t_stop, steps,
-                       status, dt_fail)
+        previous = numba.get_num_threads()
+        numba.set_num_threads(min(previous, int(active.sum()) or 1))
+        try:
+            advance_scenes(*self._work, *self._geom[:7], self._geom[7], self._geom[8], rows_inlet,
+                           self._fparams, self._iparams, self._geom[9], t_reached, t_stop, steps,
+                           status, dt_fail)
+        finally:
+            numba.set_num_threads(previous)
         errors: list[SolverDivergedError | None] = []
         for k, solver in enumerate(self._solvers):
             solver._account(float(t_reached[k]), int(steps[k]), solver._ws.out)
