@@ -1,7 +1,7 @@
 """Closed-loop inlet control with PPO on a randomised chute, against open-loop schedules.
 
-The task (:data:`TASK`): ``granflow/Chute-v0`` on the env tests' 60 x 40 mm chute with its
-10 mm cylinder (continuum, dx = 2 mm), 0.3 s episodes of 30 decisions (control_dt =
+The task (:data:`TASK`): ``granflow/Chute-v1`` (the dynamics of today's v0) on the env
+tests' 60 x 40 mm chute with its 10 mm cylinder (continuum, dx = 2 mm), 0.3 s episodes of 30 decisions (control_dt =
 0.01 s), reward ``delivery_with_shock_limit`` with a fixed 12 mm limit on the shock
 height at the cylinder, in grams. Every reset draws the inlet anew (``randomize``) over
 a wide range: h0 uniform in [2, 12] mm and u0 in [0.5, 1.5] m/s. The range is chosen so
@@ -62,7 +62,7 @@ TASK = {
     "reward": "delivery_with_shock_limit", "reward_kwargs": {"limit": 0.012},
     "randomize": {"h0": (0.002, 0.012), "u0": (0.5, 1.5)},
 }
-"""Keywords of ``gym.make(granflow_env.CHUTE_ID, ...)`` for the randomised task."""
+"""Keywords of ``gym.make(granflow_env.CHUTE_V1, ...)`` for the randomised task."""
 STEPS = 30
 """Decisions per episode: t_end / control_dt."""
 EVAL_SEED = 10_000
@@ -73,7 +73,7 @@ SEARCH_SEED = 20_000
 def make_env() -> gym.Env:
     """The task for an agent: observation plus elapsed time, flattened and scaled to
     [-1, 1] by its bounds; reward in grams."""
-    env = gym.make(granflow_env.CHUTE_ID, max_episode_steps=STEPS, **TASK)
+    env = gym.make(granflow_env.CHUTE_V1, max_episode_steps=STEPS, **TASK)
     env = gym.wrappers.TimeAwareObservation(env, flatten=True, normalize_time=True)
     ones = np.ones(env.observation_space.shape, dtype=np.float32)
     env = gym.wrappers.RescaleObservation(env, -ones, ones)
