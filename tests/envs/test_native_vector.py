@@ -101,3 +101,26 @@ def test_native_vector_env_checks_its_arguments():
         envs.step(np.ones(3, dtype=np.int64))
     with pytest.raises(ValueError, match="action must be 0"):
         envs.step(np.array([1.5, 0.0]))
+
+
+def test_a_diverging_scene_terminates_alone_with_time_and_place():
+    """A non-finite thickness in scene 1's state: its sub-env terminates with the solver's
+    message (time and cell), reward 0; scene 0 goes on as if alone."""
+    native = gym.make_vec(granflow_env.CHUTE_V1, num_envs=2, vectorization_mode="vector_entry_point",
+                          **kwargs(t_end=0.1))
+    single = gym.make(granflow_env.CHUTE_V1, **kwargs(t_end=0.1))
+    native.reset(seed=0)
+    single.reset(seed=0)
+    for _ in range(3):
+        native.step(np.ones(2, dtype=np.int64))
+        single.step(1)
+    solver = native.unwrapped.envs[1].solver
+    solver._ws.U[0][solver._ws.U[0] > 0.0] = np.nan
+    obs, rewards, terminated, truncated, info = native.step(np.ones(2, dtype=np.int64))
+    single_obs, single_reward, *_ = single.step(1)
+    assert terminated.tolist() == [False, True] and rewards[1] == 0.0
+    assert info["_termination"].tolist() == [False, True]
+    assert "non-finite or negative thickness at t=0.03" in info["termination"][1]
+    assert "cell (i=" in info["termination"][1]
+    np.testing.assert_array_equal(obs["h"][0], single_obs["h"])
+    assert rewards[0] == single_reward
