@@ -124,3 +124,43 @@ def test_a_diverging_scene_terminates_alone_with_time_and_place():
     assert "cell (i=" in info["termination"][1]
     np.testing.assert_array_equal(obs["h"][0], single_obs["h"])
     assert rewards[0] == single_reward
+
+
+def test_sb3_adapter_steps_like_dummy_vec_env():
+    """SB3VecEnv over the native env (same-step autoreset) against SB3's DummyVecEnv over
+    gym.make envs: the same observations, rewards, dones and terminal observations for the
+    same seeds and actions; and PPO trains on it."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from granflow_env.sb3 import SB3VecEnv
+
+    native = SB3VecEnv(gym.make_vec(granflow_env.CHUTE_V1, num_envs=2,
+                                    vectorization_mode="vector_entry_point",
+                                    autoreset_mode="same_step", **kwargs()))
+    dummy = DummyVecEnv([lambda: gym.make(granflow_env.CHUTE_V1, **kwargs()) for _ in range(2)])
+    native.seed(4)
+    dummy.seed(4)
+    assert_same(native.reset(), dummy.reset())
+    rng = np.random.default_rng(1)
+    ended = 0
+    for _ in range(8):
+        actions = rng.integers(0, 2, size=2)
+        native.step_async(actions)
+        dummy.step_async(actions)
+        (obs_a, rew_a, done_a, info_a), (obs_b, rew_b, done_b, info_b) = native.step_wait(), dummy.step_wait()
+        assert_same(obs_a, obs_b)
+        assert_same(rew_a, rew_b)
+        assert_same(done_a, done_b)
+        ended += int(done_a.sum())
+        for a, b in zip(info_a, info_b, strict=True):
+            assert a["TimeLimit.truncated"] == b["TimeLimit.truncated"]
+            assert ("terminal_observation" in a) == ("terminal_observation" in b)
+            if "terminal_observation" in a:
+                assert_same(a["terminal_observation"], b["terminal_observation"])
+    assert ended == 2, "both 5-step episodes ended within the 8 steps"
+    model = PPO("MultiInputPolicy", native, n_steps=16, batch_size=16, n_epochs=1, seed=0)
+    model.learn(total_timesteps=32)
+    assert model.num_timesteps >= 32
+    native.close()
