@@ -19,8 +19,9 @@ the *oracle* is, per held-out scene, the best of the periodic family and that sc
 bound of the per-scene optimum, showing how much closed loop can gain over one
 schedule); (3) trains SB3 PPO for each ``--seeds`` (4 envs in a ``DummyVecEnv``,
 rewards normalised by ``VecNormalize``), scoring it on the held-out scenes after each
-of ``--eval-at`` training steps; and prints returns (mean and spread over the scenes
-and over the PPO seeds), steps/s and wall times::
+of ``--eval-at`` training steps (``--native``: on granflow's native vector env through
+``granflow_env.sb3.SB3VecEnv``, the same observations and rewards); and prints returns
+(mean and spread over the scenes and over the PPO seeds), steps/s and wall times::
 
     python examples/train_ppo.py --seeds                        # baselines and oracle
     python examples/train_ppo.py --skip-search --seeds 0 --schedule BITS \\
@@ -80,6 +81,47 @@ def make_env() -> gym.Env:
     return gym.wrappers.TransformReward(env, lambda r: 1e3 * r)
 
 
+class NativeTask(gym.vector.VectorWrapper):
+    """The task's observation and reward (those of :func:`make_env`, computed by its own
+    wrappers) on granflow's native vector env, for :class:`granflow_env.sb3.SB3VecEnv`."""
+
+    def __init__(self, envs: gym.vector.VectorEnv):
+        super().__init__(envs)
+        single = make_env()
+        self._rescale, self._time = single.env, single.env.env
+        self.single_observation_space = single.observation_space
+        self.observation_space = gym.vector.utils.batch_space(single.observation_space,
+                                                              envs.num_envs)
+
+    def _one(self, obs: dict, steps: int) -> np.ndarray:
+        self._time.timesteps = steps
+        return self._rescale.observation(self._time.observation(obs))
+
+    def _all(self, obs: dict) -> np.ndarray:
+        return np.stack([self._one({k: v[i] for k, v in obs.items()}, env._steps)
+                         for i, env in enumerate(self.env.unwrapped.envs)])
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return self._all(obs), info
+
+    def step(self, actions):
+        obs, rewards, terminated, truncated, info = self.env.step(actions)
+        for i in np.flatnonzero(info.get("_final_obs", [])):
+            steps = round(info["final_info"]["t"][i] / TASK["control_dt"])
+            info["final_obs"][i] = self._one(info["final_obs"][i], steps)
+        return self._all(obs), 1e3 * rewards, terminated, truncated, info
+
+
+def make_native_vec(n_envs: int):
+    """The task on n_envs scenes of the native vector env, as an SB3 ``VecEnv``."""
+    from granflow_env.sb3 import SB3VecEnv
+
+    envs = gym.make_vec(granflow_env.CHUTE_V1, num_envs=n_envs, vectorization_mode="vector_entry_point",
+                        autoreset_mode="same_step", max_episode_steps=STEPS, **TASK)
+    return SB3VecEnv(NativeTask(envs))
+
+
 def episode_return(env: gym.Env, seed: int, act) -> float:
     """Return (g) of one episode from reset(seed); ``act(obs, k)`` gives step k's action."""
     obs, _ = env.reset(seed=seed)
@@ -128,8 +170,9 @@ def search_open_loop(env: gym.Env, seeds: range, patterns: int,
     return best, scored[best], len(scored)
 
 
-def train_ppo(seed: int, eval_at: list[int], checkpoint) -> None:
-    """PPO on 4 DummyVecEnv copies of the task, rewards normalised (``VecNormalize``).
+def train_ppo(seed: int, eval_at: list[int], checkpoint, native: bool = False) -> None:
+    """PPO on 4 DummyVecEnv copies of the task (``native``: on 4 scenes of the native vector
+    env through :class:`granflow_env.sb3.SB3VecEnv`), rewards normalised (``VecNormalize``).
 
     Trains up to each step count of ``eval_at`` in turn and there calls
     ``checkpoint(model, steps, env steps/s so far, training wall time s)``.
@@ -140,8 +183,12 @@ def train_ppo(seed: int, eval_at: list[int], checkpoint) -> None:
     from stable_baselines3.common.vec_env import VecNormalize
 
     torch.set_num_threads(1)
-    vec_env = VecNormalize(make_vec_env(make_env, n_envs=4, seed=seed), norm_obs=False,
-                           norm_reward=True, gamma=0.99)
+    if native:
+        inner = make_native_vec(4)
+        inner.seed(seed)
+    else:
+        inner = make_vec_env(make_env, n_envs=4, seed=seed)
+    vec_env = VecNormalize(inner, norm_obs=False, norm_reward=True, gamma=0.99)
     model = PPO("MlpPolicy", vec_env, n_steps=256, batch_size=256, n_epochs=10, gamma=0.99,
                 learning_rate=3e-4, ent_coef=0.01, seed=seed, verbose=0)
     wall = 0.0
@@ -184,6 +231,9 @@ def main() -> None:
     parser.add_argument("--schedule", default=None,
                         help="a 30-character 0/1 schedule to score as the best open-loop one "
                              "(the result of an earlier search)")
+    parser.add_argument("--native", action="store_true",
+                        help="train on granflow's native vector env (SB3VecEnv) instead of "
+                             "SB3's DummyVecEnv; the training wall time is printed either way")
     parser.add_argument("--out", type=Path, default=None, help="write the results as JSON")
     args = parser.parse_args()
     load_start = os.getloadavg()[0]
@@ -257,7 +307,7 @@ def main() -> None:
             print(line, flush=True)
             save()
 
-        train_ppo(seed, sorted(set(args.eval_at) | {args.timesteps}), checkpoint)
+        train_ppo(seed, sorted(set(args.eval_at) | {args.timesteps}), checkpoint, native=args.native)
         finals.append(statistics.fmean(rows[-1]["returns"]))
     env.close()
     if finals:
