@@ -67,3 +67,34 @@ def test_train_ppo_task_has_no_best_schedule_for_every_scene():
     env.close()
     assert thin_on > 1.5 * thin_pulsed > 0.0, (thin_on, thin_pulsed)
     assert thick_pulsed > thick_on + 50.0 and thick_pulsed > 0.0, (thick_on, thick_pulsed)
+
+
+def test_train_ppo_native_training_envs_equal_dummy_vec_env():
+    """--native trains on SB3VecEnv(native vector env): step for step the observations,
+    rewards, dones and terminal observations of make_vec_env(make_env) with the same seeds,
+    over 35 steps (an episode end and its reset included)."""
+    import numpy as np
+    from stable_baselines3.common.env_util import make_vec_env
+
+    example = runpy.run_path(str(ROOT / "examples" / "train_ppo.py"), run_name="train_ppo")
+    native = example["make_native_vec"](2)
+    native.seed(3)
+    dummy = make_vec_env(example["make_env"], n_envs=2, seed=3)
+    np.testing.assert_array_equal(native.reset(), dummy.reset())
+    rng = np.random.default_rng(0)
+    ended = 0
+    for _ in range(35):
+        actions = rng.integers(0, 2, size=2)
+        native.step_async(actions)
+        dummy.step_async(actions)
+        (obs_a, rew_a, done_a, info_a), (obs_b, rew_b, done_b, info_b) = native.step_wait(), dummy.step_wait()
+        np.testing.assert_array_equal(obs_a, obs_b)
+        np.testing.assert_array_equal(rew_a, rew_b)
+        np.testing.assert_array_equal(done_a, done_b)
+        for a, b, done in zip(info_a, info_b, done_a, strict=True):
+            if done:
+                np.testing.assert_array_equal(a["terminal_observation"], b["terminal_observation"])
+        ended += int(done_a.sum())
+    assert ended == 2
+    native.close()
+    dummy.close()
