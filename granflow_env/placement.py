@@ -175,9 +175,12 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
     (default "protect_zone", whose ``zone`` goes in ``reward_kwargs``) or is a callable
     ``fn(outcome) -> float``. Info after the step: ``t``, ``inlet``, ``diagnostics``,
     ``clipped_cells``, ``placement`` (list of (x, y, diameter), m), ``clipped``,
-    ``steady`` (runs that finished), ``failure`` and ``termination`` (designs that
-    could not run) and, with ``report_timing``, ``wall_time`` (s). Other keywords:
-    :class:`SolverEnv`.
+    ``steady`` (runs that finished), ``objectives`` (every placement objective by name,
+    interpolated as the reward), ``lattice`` (the designs run and their weights),
+    ``failure`` and ``termination`` (designs that could not run) and, with
+    ``report_timing``, ``wall_time`` (s). v1's keywords (``-v0`` registers the
+    others): ``normalized_actions``, ``failure_scale``, ``lattice``, ``zone_weights``,
+    ``stop_at_shutoff`` (module docstring). Other keywords: :class:`SolverEnv`.
 
     ``last_outcome`` keeps the :class:`~granflow_env.rewards.StepOutcome` of the last
     finished run, so other objectives of the same run can be evaluated without rerunning.
