@@ -13,7 +13,7 @@ Per core: env-steps/s over the threads (native) or the busy workers (async, at m
 Every configuration is timed over the same calls from a fresh reset (``--calls``; default a
 whole tiny episode plus its autoreset, 31, and the first 10 steps of a paper episode, its
 run-up), so all of them see the same phase of the flow (an empty chute steps faster than a
-full one).
+full one), after an untimed warm-up that loads the compiled kernels into the process.
 
     NUMBA_NUM_THREADS=2 python benchmarks/vector_env.py                 # both tasks
     NUMBA_NUM_THREADS=2 python benchmarks/vector_env.py --tasks tiny --n 1 8 64
@@ -112,6 +112,8 @@ def main() -> None:
     for task in args.tasks:
         kwargs = task_kwargs(task)
         calls = args.calls or CALLS[task]
+        single_rate(kwargs, 2)  # untimed: loads the compiled kernels into this process (and
+        vector_rate(kwargs, 1, "vector_entry_point", 2)  # the workers forked from it)
         rows = [("single", 1, single_rate(kwargs, calls), 1)]
         for n in sorted(set(args.async_n)):
             rows.append(("async", n, vector_rate(kwargs, n, "async", calls), min(n, cores)))
