@@ -1,4 +1,4 @@
-"""``granflow/Chute-v0``: inlet control of a granular chute flow.
+"""``granflow/Chute-v1`` (and ``-v0``): inlet control of a granular chute flow.
 
 Each step advances ``control_dt`` simulated seconds (default 0.01 s) with the inlet on
 (action 1) or off (action 0), so a policy produces run-up, steady state and run-out.
@@ -7,11 +7,14 @@ preset's "inlet off at 1.0 s" does not apply) and ``reset(options=...)`` may not
 
 Episode length: an episode covers the episode scene's ``t_end`` in
 ``episode_steps(t_end, control_dt) = ceil(t_end / control_dt)`` steps (the last one
-shortened to end exactly at t_end), after which the env reports ``truncated``. This is
-the only truncation: the registration declares no ``max_episode_steps`` (a fixed step
-count would be right for one scene and one control_dt only), so ``gym.make`` adds no
-``TimeLimit``; ``env.unwrapped.max_steps`` is the current episode's length. A
-``max_episode_steps`` passed to ``gym.make`` still cuts episodes shorter.
+shortened to end exactly at t_end), after which the env reports ``truncated``;
+``env.unwrapped.max_steps`` is the current episode's length. Chute-v1 registers
+``max_episode_steps`` = that count for its default scene and control_dt (paper-2022 at
+0.01 s: 130), so ``TimeAwareObservation`` works out of the box; for another scene or
+control_dt pass ``max_episode_steps=episode_steps(t_end, control_dt)`` to ``gym.make``
+(Gymnasium's ``TimeLimit`` is outside the env, which cannot see it: a longer episode is
+cut at 130 steps; the native vector env checks and raises). Chute-v0 registers none (its
+only truncation is t_end's).
 
 Termination happens only when the solver reports an invalid state
 (:class:`~solvers.SolverDivergedError`): that step returns the last valid observation,
@@ -97,17 +100,36 @@ class ChuteEnv(SolverEnv[np.int64]):
         observation, clipped = self._adapter(self._obs)
         return observation, self._info(self._obs, self._diagnostics, clipped)
 
+    def _check_episode_limit(self, limit: int | None) -> None:
+        """Raise ValueError when a ``max_episode_steps`` limit would cut this episode short."""
+        if limit is not None and limit < self.max_steps:
+            raise ValueError(
+                f"this episode takes {self.max_steps} steps (t_end {self.scene.t_end:g} s, "
+                f"control_dt {self.control_dt:g} s) but max_episode_steps is {limit}, which "
+                f"would cut it: pass max_episode_steps={self.max_steps} to gym.make")
+
     def step(self, action):
+        duration, inlet = self._begin_step(action)
+        return self._end_step(lambda: self._solver.step(duration, inlet=inlet))
+
+    def _begin_step(self, action) -> tuple[float, bool]:
+        """Check the action and count the step: (duration to advance, s; inlet on)."""
+        self._check_open()
         if not self.action_space.contains(action):
             raise ValueError(f"action must be 0 (inlet off) or 1 (inlet on), got {action!r}")
         if self._ended:
             raise RuntimeError("the episode has ended (terminated or at t_end): call reset()")
-        previous_obs, previous_diagnostics = self._obs, self._diagnostics
         self._steps += 1
         t_target = min(self.scene.t_end, self._steps * self.control_dt)
+        return t_target - self._obs.t, bool(action)
+
+    def _end_step(self, advance):
+        """The step's result once ``advance()`` has moved the solver (returning its
+        observation, or raising :class:`~solvers.SolverDivergedError`)."""
+        previous_obs, previous_diagnostics = self._obs, self._diagnostics
         start = time.perf_counter()
         try:
-            obs = self._solver.step(t_target - previous_obs.t, inlet=bool(action))
+            obs = advance()
             diagnostics = self._solver.diagnostics()
             solver_wall_time = time.perf_counter() - start
             observation, clipped = self._adapter(obs)
