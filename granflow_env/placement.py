@@ -227,7 +227,7 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
             raise ValueError(f"n_obstacles must be an integer >= 1, got {n_obstacles!r}")
         check_steady_settings(check_interval, steady_tol, steady_window)
         base = self.base_scene
-        require_cylinders(base, "granflow/ObstaclePlacement (it places cylinders)")
+        cylinders = require_cylinders(base, "granflow/ObstaclePlacement (it places cylinders)")
         if failure_scale is not None and not (math.isfinite(failure_scale) and failure_scale > 0):
             raise ValueError(f"failure_scale must be a finite number > 0 or None, got "
                              f"{failure_scale!r}")
@@ -240,7 +240,7 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
         if failure_reward is not None and not math.isfinite(failure_reward):
             raise ValueError(f"failure_reward must be a finite number, got {failure_reward!r}")
         if diameter is None:
-            diameter = base.obstacles[0].diameter if base.obstacles else DEFAULT_DIAMETER
+            diameter = cylinders[0].diameter if cylinders else DEFAULT_DIAMETER
         self.n_obstacles = n_obstacles
         self.diameter = float(diameter)
         self.diameter_range = None if diameter_range is None else tuple(map(float, diameter_range))
@@ -322,7 +322,7 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
     def reference_design(self) -> list[tuple[float, float, float]]:
         """The base scene's obstacles if it has ``n_obstacles``, else that many on the
         region's diagonal at fractions (k + 1/2) / n of it, as (x, y, d), m."""
-        base = self.base_scene.obstacles
+        base = require_cylinders(self.base_scene, "granflow/ObstaclePlacement (it places cylinders)")
         if len(base) == self.n_obstacles:
             return [(ob.center[0], ob.center[1], ob.diameter) for ob in base]
         x_lo, x_hi, y_lo, y_hi = self.region
@@ -343,6 +343,7 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
         finally:
             self._solver = kept
         r_ref = float(self._reward(StepOutcome(obs, diagnostics, first, {}, scene)))
+        assert self.failure_scale is not None  # the scaled failure reward is asked for only then
         return r_ref - self.failure_scale * abs(r_ref)
 
     def _placed(self, scene: Scene, obstacles) -> Scene:

@@ -90,11 +90,12 @@ class SceneRandomization(BaseModel):
         if self.delta_deg is not None:
             overrides["friction"] = {"law": "coulomb", "delta_deg": value(self.delta_deg)}
         if self.obstacle_jitter > 0.0 and scene.obstacles and rng is not None:
+            cylinders = require_cylinders(scene, "SceneRandomization.obstacle_jitter")
             offsets = rng.uniform(-self.obstacle_jitter, self.obstacle_jitter,
-                                  size=(len(scene.obstacles), 2))
+                                  size=(len(cylinders), 2))
             overrides["obstacles"] = [
                 {"center": [ob.center[0] + dx, ob.center[1] + dy], "diameter": ob.diameter}
-                for ob, (dx, dy) in zip(scene.obstacles, offsets, strict=True)]
+                for ob, (dx, dy) in zip(cylinders, offsets, strict=True)]
         return overrides
 
     def draw(self, scene: Scene, rng: np.random.Generator) -> dict[str, Any]:
@@ -111,14 +112,14 @@ class SceneRandomization(BaseModel):
 
 def _obstacle_clearance(scene: Scene) -> float:
     """Smallest free distance (m) from an obstacle to a domain edge, or half the gap to another."""
-    require_cylinders(scene, "SceneRandomization.obstacle_jitter")
+    cylinders = require_cylinders(scene, "SceneRandomization.obstacle_jitter")
     c = scene.chute
     clearance = math.inf
-    for k, ob in enumerate(scene.obstacles):
+    for k, ob in enumerate(cylinders):
         x, y = ob.center
         clearance = min(clearance, x - c.x_min - ob.radius, c.x_max - x - ob.radius,
                         y - c.y_min - ob.radius, c.y_max - y - ob.radius)
-        for other in scene.obstacles[:k]:
+        for other in cylinders[:k]:
             gap = math.dist(ob.center, other.center) - ob.radius - other.radius
             clearance = min(clearance, 0.5 * gap)
     return clearance

@@ -128,7 +128,8 @@ def default_zone(scene: Scene) -> tuple[float, float, float, float]:
     c = scene.chute
     yc = 0.5 * (c.y_min + c.y_max)
     zone = (c.x_max - 0.25 * c.length, c.x_max, yc - 0.125 * c.width, yc + 0.125 * c.width)
-    return tuple(round(v, ZONE_DIGITS) for v in zone)
+    x0, x1, y0, y1 = (round(v, ZONE_DIGITS) for v in zone)
+    return x0, x1, y0, y1
 
 
 ZONE_DIGITS = 9

@@ -99,7 +99,7 @@ class SB3VecEnv(VecEnv):
                 for env in self._sub_envs(indices)]
 
     def env_is_wrapped(self, wrapper_class: type, indices=None) -> list[bool]:
-        return [False] * len(self._get_indices(indices))
+        return [False] * len(list(self._get_indices(indices)))
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None] * self.num_envs

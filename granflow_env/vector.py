@@ -22,7 +22,7 @@ subset. ``max_episode_steps`` (default: the registration's) truncates like ``Tim
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -32,6 +32,9 @@ from solvers import estimate_cost
 from solvers.scene import MAX_OBS_CELLS
 
 from .chute import ChuteEnv
+
+if TYPE_CHECKING:
+    from solvers.continuum.solver import ContinuumSolver
 
 __all__ = ["ChuteVectorEnv"]
 
@@ -50,7 +53,7 @@ class ChuteVectorEnv(VectorEnv):
                  max_episode_steps: int | None = None, **env_kwargs: Any):
         if not (isinstance(num_envs, int | np.integer) and num_envs >= 1):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        mode = MODES.get(autoreset_mode, autoreset_mode)
+        mode = MODES.get(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ValueError(f"autoreset_mode must be AutoresetMode.NEXT_STEP or SAME_STEP (or "
                              f"'next_step', 'same_step'), got {autoreset_mode!r}")
@@ -71,13 +74,14 @@ class ChuteVectorEnv(VectorEnv):
         self.single_action_space = first.action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._obs = create_empty_array(self.single_observation_space, self.num_envs)
+        self._obs: dict[str, np.ndarray] = cast(
+            dict, create_empty_array(self.single_observation_space, self.num_envs))
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._batch = None
         if first.solver_kind == "continuum":
             from solvers.continuum.batch import SolverBatch
 
-            self._batch = SolverBatch([env.solver for env in self.envs])
+            self._batch = SolverBatch([cast("ContinuumSolver", env.solver) for env in self.envs])
         self._closed = False
 
     @staticmethod
@@ -104,7 +108,7 @@ class ChuteVectorEnv(VectorEnv):
         observation, info = self.envs[i].reset(seed=seed, options=options)
         self.envs[i]._check_episode_limit(self.max_episode_steps)
         if self._batch is not None:
-            self._batch.bind(i, self.envs[i].solver)
+            self._batch.bind(i, cast("ContinuumSolver", self.envs[i].solver))
         self._put(i, observation)
         return info
 

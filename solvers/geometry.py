@@ -30,7 +30,7 @@ from . import polygon_kernels as PK
 from .errors import SceneNotSupportedError
 
 if TYPE_CHECKING:
-    from .scene import Scene
+    from .scene import Obstacle, Scene
 
 __all__ = [
     "Stagnation",
@@ -381,11 +381,15 @@ def patch(ob: Any, scale: float = 1.0, **style):
     return Polygon(_vertices(ob) * scale, closed=True, **style)
 
 
-def require_cylinders(scene: Scene, what: str) -> None:
-    """Raise :class:`~solvers.errors.SceneNotSupportedError` naming ``obstacles[k].shape``
-    for the first obstacle that is not a cylinder (``what`` names the solver or env)."""
+def require_cylinders(scene: Scene, what: str) -> list[Obstacle]:
+    """The scene's obstacles, all cylinders; else raise
+    :class:`~solvers.errors.SceneNotSupportedError` naming ``obstacles[k].shape`` for the
+    first that is not (``what`` names the solver or env)."""
+    from .scene import Obstacle  # the scene module imports this one
+
     for k, ob in enumerate(scene.obstacles):
-        if not _is_cylinder(ob):
+        if not isinstance(ob, Obstacle):
             raise SceneNotSupportedError(
                 f"{what} models cylindrical obstacles only, not shape {ob.shape!r} "
                 "(the solvers take polygons)", field=f"obstacles[{k}].shape")
+    return [ob for ob in scene.obstacles if isinstance(ob, Obstacle)]
