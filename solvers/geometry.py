@@ -26,7 +26,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import polygon_kernels as PK
 from .errors import SceneNotSupportedError
 
 if TYPE_CHECKING:
@@ -58,6 +57,14 @@ _SLACK = 1e-9
 """Margin (m) by which bounding shapes must miss each other to rule a pair out."""
 
 
+def _kernels():
+    """The numba polygon kernels (:mod:`solvers.polygon_kernels`), imported on first use so
+    that importing the scene schema, as the client does, does not load numba."""
+    from . import polygon_kernels
+
+    return polygon_kernels
+
+
 def _is_cylinder(ob: Any) -> bool:
     return ob.shape == "cylinder"
 
@@ -71,7 +78,7 @@ def _vertices(ob: Any) -> np.ndarray:
 
 def signed_area(v: np.ndarray) -> float:
     """Signed area (m^2) of the polygon with vertices v (n, 2): positive counter-clockwise."""
-    return float(PK.polygon_summary(np.ascontiguousarray(v[:, 0], dtype=np.float64),
+    return float(_kernels().polygon_summary(np.ascontiguousarray(v[:, 0], dtype=np.float64),
                                     np.ascontiguousarray(v[:, 1], dtype=np.float64))[2])
 
 
@@ -79,7 +86,7 @@ def first_self_intersection(v: np.ndarray) -> tuple[int, int] | None:
     """(a, b), a < b, of the first two non-adjacent edges (edge k runs from vertex k to
     k + 1) that meet, or of two adjacent edges folding back on each other; None if the
     polygon is simple."""
-    a, b = PK.first_self_crossing(np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1]))
+    a, b = _kernels().first_self_crossing(np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1]))
     return None if a < 0 else (int(a), int(b))
 
 
@@ -159,8 +166,9 @@ def gap(a: Any, b: Any) -> float:
         return float(d) - a.radius
     va, vb = _vertices(a), _vertices(b)
     ax, ay, bx, by = (np.ascontiguousarray(c) for c in (va[:, 0], va[:, 1], vb[:, 0], vb[:, 1]))
-    clear = PK.boundary_gap(ax, ay, bx, by)
-    if clear > 0.0 and not PK.contains_point(bx, by, ax[0], ay[0]) and not PK.contains_point(ax, ay, bx[0], by[0]):
+    pk = _kernels()
+    clear = pk.boundary_gap(ax, ay, bx, by)
+    if clear > 0.0 and not pk.contains_point(bx, by, ax[0], ay[0]) and not pk.contains_point(ax, ay, bx[0], by[0]):
         return float(clear)
     return min(0.0, float(signed_distance(a, vb[:, 0], vb[:, 1])[0].min()),
                float(signed_distance(b, va[:, 0], va[:, 1])[0].min()))
@@ -230,7 +238,7 @@ def obstacle_mask(x: np.ndarray, y: np.ndarray, scene: Scene, only: int | None =
             mask |= (X - ob.center[0]) ** 2 + (Y - ob.center[1]) ** 2 < ob.radius**2
         else:
             v = _vertices(ob)
-            PK.fill_mask(v[:, 0].copy(), v[:, 1].copy(), np.asarray(x, dtype=np.float64),
+            _kernels().fill_mask(v[:, 0].copy(), v[:, 1].copy(), np.asarray(x, dtype=np.float64),
                          np.asarray(y, dtype=np.float64), mask)
     return mask
 
@@ -265,7 +273,7 @@ def solid_area(x_edges: np.ndarray, y_edges: np.ndarray, scene: Scene) -> np.nda
             continue
         if not _is_cylinder(ob):
             v = _vertices(ob)
-            PK.cell_areas(v[:, 0].copy(), v[:, 1].copy(), x_edges, y_edges, i0, i1, j0, j1, area)
+            _kernels().cell_areas(v[:, 0].copy(), v[:, 1].copy(), x_edges, y_edges, i0, i1, j0, j1, area)
             continue
         (cx, cy), r = ob.center, ob.radius
         xa, xb = x_edges[i0:i1], x_edges[i0 + 1:i1 + 1]
@@ -289,9 +297,9 @@ def face_apertures(x_edges, y_edges, scene: Scene) -> tuple[np.ndarray, np.ndarr
         if not _is_cylinder(ob):
             v = _vertices(ob)
             vx, vy = v[:, 0].copy(), v[:, 1].copy()
-            PK.line_blocked(vx, vy, np.asarray(x_edges, dtype=np.float64), y_edges, blocked_x)
+            _kernels().line_blocked(vx, vy, np.asarray(x_edges, dtype=np.float64), y_edges, blocked_x)
             transposed = np.zeros((len(xc), len(y_edges)))
-            PK.line_blocked(vy, vx, np.asarray(y_edges, dtype=np.float64), x_edges, transposed)
+            _kernels().line_blocked(vy, vx, np.asarray(y_edges, dtype=np.float64), x_edges, transposed)
             blocked_y += transposed.T
             continue
         (cx, cy), r = ob.center, ob.radius
@@ -350,7 +358,7 @@ def span_on_line(ob: Any, y_line: float) -> tuple[float, float] | None:
         return None
     v = _vertices(ob)
     cuts = np.empty(len(v))
-    c = PK.crossings(v[:, 1].copy(), v[:, 0].copy(), float(y_line), cuts)
+    c = _kernels().crossings(v[:, 1].copy(), v[:, 0].copy(), float(y_line), cuts)
     return (float(cuts[0]), float(cuts[c - 1])) if c >= 2 else None
 
 

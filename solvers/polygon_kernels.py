@@ -1,4 +1,5 @@
-"""numba kernels of polygon geometry on a rectilinear grid (used by :mod:`solvers.geometry`).
+"""numba kernels of polygon geometry on a rectilinear grid (used by :mod:`solvers.geometry`;
+plain Python where numba is not installed, as in a client-only install).
 
 A polygon is given by its vertex coordinates ``vx``, ``vy`` (m, a simple polygon, either
 orientation, not closed: the last vertex joins the first). Crossings of a line with the
@@ -9,7 +10,13 @@ y <= Y), so a line through a vertex counts it once and the even-odd intervals ar
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+try:
+    from numba import njit
+except ImportError:  # a client-only install (no numba): the same kernels in plain Python
+
+    def njit(*args, **kwargs):
+        return args[0] if args and callable(args[0]) else (lambda function: function)
 
 __all__ = ["boundary_gap", "cell_areas", "contains_point", "crossings", "fill_mask", "first_self_crossing",
            "line_blocked", "polygon_summary", "segments_meet"]
