@@ -9,6 +9,7 @@ __all__ = [
     "BadRequestError",
     "ClientError",
     "ConflictError",
+    "EpisodeEndedError",
     "GranflowConnectionError",
     "JobFailedError",
     "LimitExceededError",
@@ -62,6 +63,12 @@ class NotFoundError(ApiError):
 
 class ConflictError(ApiError):
     """409: not possible in the resource's state (e.g. downloading a running job)."""
+
+
+class EpisodeEndedError(ConflictError, RuntimeError):
+    """409 to a session step: the episode has ended (terminated or at t_end); reset the env.
+
+    A RuntimeError too, as the local env raises for the same step."""
 
 
 class LimitExceededError(ApiError):

@@ -24,7 +24,7 @@ from granflow_wire.encoding import decode_value
 from granflow_wire.spaces import space_from_json
 
 from .client import Client
-from .errors import GranflowConnectionError, SessionStateUnknownError
+from .errors import ConflictError, EpisodeEndedError, GranflowConnectionError, SessionStateUnknownError
 
 __all__ = ["RemoteEnv"]
 
@@ -70,6 +70,9 @@ class RemoteEnv(gymnasium.Env):
                 break
             except GranflowConnectionError as exc:
                 failure = exc
+            except ConflictError as exc:
+                raise EpisodeEndedError(str(exc), request=exc.request, response=exc.response,
+                                        detail=exc.detail) from None
         else:
             self._unknown_state = (
                 f"step {step_id} of session {self.session_id} got no answer in {self.step_retries + 1} attempts "

@@ -78,7 +78,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         settings=settings,
         store=store,
         dispatcher=dispatcher,
-        sessions=SessionManager(settings.max_sessions, settings.session_idle_timeout),
+        sessions=SessionManager(settings.max_sessions, settings.session_idle_timeout, settings.numba_threads),
         readers=readers,
     )
 
@@ -124,8 +124,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return FileResponse(_STATIC / "index.html", media_type="text/html")
 
     @app.get("/healthz", tags=["service"])
-    def healthz() -> dict[str, str]:
-        """Liveness probe; never needs a token."""
+    async def healthz() -> dict[str, str]:
+        """Liveness probe; never needs a token. Answered on the event loop, never waiting for
+        the thread pool that runs session steps and file reads."""
         return {"status": "ok"}
 
     @app.get("/openapi.json", include_in_schema=False, dependencies=protected)

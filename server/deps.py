@@ -124,5 +124,6 @@ ERROR_RESPONSES = {
         (413, "the body is larger than the server limit max_request_bytes"),
         (422, "invalid request: the detail names the field or the limit"),
         (429, "a server limit on queued jobs or open sessions is reached"),
+        (503, "the session's worker process died (the detail says how); create a new session"),
     )
 }

@@ -274,6 +274,9 @@ def resolve_env_kwargs(env_id: str, kwargs: dict[str, Any]) -> tuple[dict[str, A
         except (RequestError, TypeError, ValueError) as exc:
             errors.extend(exc.errors if isinstance(exc, RequestError)
                           else [{"loc": ["kwargs", name], "msg": str(exc), "type": "value_error"}])
+    if not errors and resolved.get("reward_kwargs"):
+        errors = _reward_kwargs_errors(resolved.get("reward", defaults.get("reward")), defaults.get("reward"),
+                                       resolved["reward_kwargs"])
     if errors:
         raise RequestError(errors)
     kind = resolved.get("solver", defaults.get("solver", "continuum"))
@@ -285,6 +288,33 @@ def resolve_env_kwargs(env_id: str, kwargs: dict[str, Any]) -> tuple[dict[str, A
                              "fields", "type": "dict_type"}])
     config = strict_config(kind, config or {}, "kwargs", "config")
     return resolved | {"scene": scene, "config": config}, EnvRun(kind, scene, config)
+
+
+def _reward_kwargs_errors(reward: Any, default: Any, reward_kwargs: dict[str, Any]) -> list[dict[str, Any]]:
+    """Errors at ``["kwargs", "reward_kwargs", name]`` for each keyword the named reward does
+    not take or of the wrong type (the env binds them at construction but calls the reward
+    only at its first step). Unknown reward names are the env's to refuse."""
+    from granflow_env.rewards import CHUTE_REWARDS, PLACEMENT_REWARDS
+
+    known = next((m for m in (CHUTE_REWARDS, PLACEMENT_REWARDS) if default in m), {})
+    if not isinstance(reward, str) or reward not in known:
+        return []
+    fn = known[reward]
+    params = list(inspect.signature(fn).parameters)[1:]  # the first is the step's outcome
+    hints = typing.get_type_hints(fn)
+    errors: list[dict[str, Any]] = []
+    for name, value in reward_kwargs.items():
+        loc = ["kwargs", "reward_kwargs", name]
+        if name not in params:
+            taken = ", ".join(params) or "no keywords"
+            errors.append({"loc": loc, "type": "extra_forbidden",
+                           "msg": f"not a parameter of reward {reward!r}; it takes {taken}"})
+            continue
+        try:
+            TypeAdapter(hints.get(name, Any)).validate_json(json.dumps(value), strict=True)
+        except ValidationError as exc:
+            errors.extend(_errors(exc, *loc))
+    return errors
 
 
 class SessionCreate(_Body):

@@ -1,8 +1,10 @@
-"""Interactive sessions: Gymnasium envs living in the server, stepped over HTTP.
+"""Interactive sessions: Gymnasium envs stepped over HTTP, each in its own host process.
 
 Only envs registered under the ``granflow/`` namespace can be made (``gymnasium.make``
-would otherwise import any module a request names). Each session has its own lock;
-sessions unused for ``idle_timeout`` seconds are closed by :meth:`SessionManager.reap`.
+would otherwise import any module a request names). Each env runs in a
+:class:`~server.session_host.EnvHost` process, so solver code never runs in the API
+process; each session has its own lock; sessions unused for ``idle_timeout`` seconds
+are closed by :meth:`SessionManager.reap`; a session whose host died is dropped.
 """
 
 from __future__ import annotations
@@ -12,15 +14,15 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-import gymnasium
+from pydantic import BaseModel
 
-from granflow_wire.encoding import encode_value
-from granflow_wire.spaces import action_from_json, space_to_json
+from solvers import Scene
 
 from .schemas import ENV_NAMESPACE, granflow_env_ids
+from .session_host import EnvHost, HostDiedError, SessionStateError
 from .store import new_id
 
-__all__ = ["ENV_NAMESPACE", "Session", "SessionLimitError", "SessionManager"]
+__all__ = ["ENV_NAMESPACE", "HostDiedError", "Session", "SessionLimitError", "SessionManager", "SessionStateError"]
 
 
 class SessionLimitError(Exception):
@@ -31,7 +33,12 @@ class SessionLimitError(Exception):
 class Session:
     id: str
     env_id: str
-    env: gymnasium.Env
+    host: EnvHost
+    spaces: dict[str, Any]
+    """observation_space, action_space and metadata as JSON."""
+    solver_kind: str
+    base_scene: Scene
+    config: BaseModel
     lock: threading.Lock = field(default_factory=threading.Lock)
     last_used: float = field(default_factory=time.monotonic)
     has_reset: bool = False
@@ -42,9 +49,10 @@ class Session:
 class SessionManager:
     """Open sessions, at most ``max_sessions``, closed after ``idle_timeout`` s without use."""
 
-    def __init__(self, max_sessions: int, idle_timeout: float):
+    def __init__(self, max_sessions: int, idle_timeout: float, numba_threads: int = 1):
         self.max_sessions = max_sessions
         self.idle_timeout = idle_timeout
+        self.numba_threads = numba_threads
         self._sessions: dict[str, Session] = {}
         self._lock = threading.Lock()
 
@@ -60,14 +68,21 @@ class SessionManager:
         with self._lock:
             if len(self._sessions) >= self.max_sessions:
                 raise SessionLimitError(f"max_sessions ({self.max_sessions}) sessions are open")
+        host = EnvHost(env_id, kwargs, self.numba_threads)
         try:
-            env = gymnasium.make(env_id, **kwargs)
-        except (TypeError, ValueError, KeyError) as exc:
+            made = host.call("make")
+        except HostDiedError:
+            host.kill()
+            raise
+        except Exception as exc:
+            host.close()
             raise ValueError(f"cannot make {env_id} with kwargs {sorted(kwargs)}: {exc}") from None
-        session = Session(id=new_id(), env_id=env_id, env=env)
+        spaces = {k: made[k] for k in ("observation_space", "action_space", "metadata")}
+        session = Session(id=new_id(), env_id=env_id, host=host, spaces=spaces, solver_kind=made["solver_kind"],
+                          base_scene=made["base_scene"], config=made["config"])
         with self._lock:
             if len(self._sessions) >= self.max_sessions:
-                env.close()
+                host.close()
                 raise SessionLimitError(f"max_sessions ({self.max_sessions}) sessions are open")
             self._sessions[session.id] = session
         return session
@@ -80,26 +95,29 @@ class SessionManager:
         return session
 
     def describe(self, session: Session) -> dict[str, Any]:
-        env = session.env
-        return {
-            "id": session.id,
-            "env_id": session.env_id,
-            "observation_space": space_to_json(env.observation_space),
-            "action_space": space_to_json(env.action_space),
-            "metadata": encode_value(dict(env.metadata)),
-            "idle_timeout": self.idle_timeout,
-        }
+        return {"id": session.id, "env_id": session.env_id, **session.spaces, "idle_timeout": self.idle_timeout}
+
+    def _call(self, session: Session, method: str, *args: Any) -> Any:
+        """``method`` in the session's host (under the session's lock); a dead host drops the session."""
+        try:
+            return session.host.call(method, *args)
+        except HostDiedError:
+            with self._lock:
+                self._sessions.pop(session.id, None)
+            raise
 
     def reset(self, session: Session, seed: int | None, options: dict | None) -> dict[str, Any]:
         with session.lock:
-            obs, info = session.env.reset(seed=seed, options=options)
+            answer = self._call(session, "reset", seed, options)
             session.has_reset = True
             session.last_step = None
             session.last_used = time.monotonic()
-        return {"observation": encode_value(obs), "info": encode_value(info)}
+        return answer
 
     def step(self, session: Session, action_json: Any, step_id: str | None = None) -> dict[str, Any]:
-        """One env step; ValueError for a malformed action or a step before reset.
+        """One env step; ValueError for a malformed action or a step before reset,
+        SessionStateError for a step after the episode ended, HostDiedError if the session's
+        process died.
 
         A step with the ``step_id`` of the last step is not taken again: its answer is
         returned (a client retrying after a timeout, while or after the step ran).
@@ -110,16 +128,8 @@ class SessionManager:
                 return session.last_step[1]
             if not session.has_reset:
                 raise ValueError("reset the session before stepping it")
-            action = action_from_json(session.env.action_space, action_json)
-            obs, reward, terminated, truncated, info = session.env.step(action)
+            answer = self._call(session, "step", action_json)
             session.last_used = time.monotonic()
-            answer = {
-                "observation": encode_value(obs),
-                "reward": encode_value(float(reward)),
-                "terminated": bool(terminated),
-                "truncated": bool(truncated),
-                "info": encode_value(info),
-            }
             if step_id is not None:
                 session.last_step = (step_id, answer)
         return answer
@@ -130,7 +140,7 @@ class SessionManager:
         if session is None:
             return False
         with session.lock:
-            session.env.close()
+            session.host.close()
         return True
 
     def reap(self) -> int:
@@ -141,7 +151,9 @@ class SessionManager:
         return sum(self.close(session_id) for session_id in stale)
 
     def close_all(self) -> None:
+        """End every session's host at once (server shutdown: a host may be mid-step)."""
         with self._lock:
-            ids = list(self._sessions)
-        for session_id in ids:
-            self.close(session_id)
+            sessions = list(self._sessions.values())
+            self._sessions.clear()
+        for session in sessions:
+            session.host.kill()

@@ -11,13 +11,11 @@ from __future__ import annotations
 
 import abc
 import concurrent.futures as cf
-import ctypes
 import math
 import multiprocessing
 import multiprocessing.context
 import multiprocessing.popen_spawn_posix
 import os
-import signal
 import sys
 import threading
 import time
@@ -27,6 +25,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from .numba_process import init_numba_process
 from .schemas import JobSpec
 
 __all__ = ["Backend", "DaskBackend", "JobError", "LocalBackend", "execute_job", "make_backend"]
@@ -122,20 +121,6 @@ class Backend(abc.ABC):
 # -- local processes ---------------------------------------------------------------
 
 
-def _init_worker(numba_threads: int) -> None:
-    """Worker start-up: die with the server (Linux), ignore Ctrl-C, size numba's thread pool."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        pr_set_pdeathsig = 1
-        libc.prctl(pr_set_pdeathsig, signal.SIGKILL)
-    except OSError:
-        pass
-    import numba
-
-    numba.set_num_threads(min(numba_threads, numba.config.NUMBA_NUM_THREADS))
-
-
 _SPAWNING = threading.Lock()
 
 
@@ -195,7 +180,7 @@ class LocalBackend(Backend):
         return cf.ProcessPoolExecutor(
             max_workers=self.slots,
             mp_context=_WorkerContext(),
-            initializer=_init_worker,
+            initializer=init_numba_process,
             initargs=(self._numba_threads,),
         )
 

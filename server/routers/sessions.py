@@ -20,7 +20,7 @@ from ..schemas import (
     StepResponse,
     resolve_env_kwargs,
 )
-from ..sessions import Session, SessionLimitError
+from ..sessions import HostDiedError, Session, SessionLimitError, SessionStateError
 
 __all__ = ["router"]
 
@@ -43,6 +43,11 @@ def get_session(
 SessionDep = Annotated[Session, Depends(get_session)]
 
 
+def _host_died(exc: HostDiedError) -> HTTPException:
+    """503: the session's process died (the server and other sessions are unaffected)."""
+    return HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE, str(exc))
+
+
 @router.post(
     "",
     status_code=status.HTTP_201_CREATED,
@@ -62,6 +67,8 @@ def create_session(body: json_body(SessionCreate), services: ServicesDep) -> Ses
         session = services.sessions.create(body.env_id, kwargs)
     except SessionLimitError as exc:
         raise HTTPException(status.HTTP_429_TOO_MANY_REQUESTS, str(exc)) from None
+    except HostDiedError as exc:
+        raise _host_died(exc) from None
     except ValueError as exc:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(exc)) from None
     return SessionInfo(**services.sessions.describe(session))
@@ -76,16 +83,17 @@ def get_session_info(session: SessionDep, services: ServicesDep) -> SessionInfo:
 def reset_session(body: json_body(ResetRequest), session: SessionDep, services: ServicesDep) -> ResetResponse:
     """``env.reset(seed=, options=)``: the first observation and info; the episode's scene
     (``options`` override its fields) passes the same limit checks as a job."""
-    env = session.env.unwrapped
     try:
-        scene = override_scene(env.base_scene, body.options, "options", strict=True)
-        check_run_limits(env.solver_kind, scene, env.config, services.settings)
+        scene = override_scene(session.base_scene, body.options, "options", strict=True)
+        check_run_limits(session.solver_kind, scene, session.config, services.settings)
     except SceneOverrideError as exc:
         raise unprocessable(RequestError([dict(e, loc=["options", *e["loc"]]) for e in exc.errors])) from None
     except ValueError as exc:
         raise unprocessable(exc) from None
     try:
         return ResetResponse(**services.sessions.reset(session, body.seed, body.options))
+    except HostDiedError as exc:
+        raise _host_died(exc) from None
     except (TypeError, ValueError) as exc:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"reset failed: {exc}") from None
 
@@ -109,7 +117,11 @@ def step_session(
     """
     try:
         return StepResponse(**services.sessions.step(session, body.action, idempotency_key))
-    except ValueError as exc:
+    except SessionStateError as exc:
+        raise HTTPException(status.HTTP_409_CONFLICT, str(exc)) from None
+    except HostDiedError as exc:
+        raise _host_died(exc) from None
+    except (TypeError, ValueError) as exc:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(exc)) from None
 
 

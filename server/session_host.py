@@ -1,0 +1,151 @@
+"""A session's env in its own process: the API process never runs solver code.
+
+numba kernels and native libraries can abort the interpreter (issue 25: an LLVM
+error loading a cached parallel DEM kernel took the whole server down). Each
+session's env therefore lives in a spawned host process started like a job worker
+(:func:`~server.numba_process.init_numba_process`); the server talks to it over a
+pipe, one request at a time. A host that dies fails only its own session, with the
+reason (exit code or signal).
+"""
+
+from __future__ import annotations
+
+import multiprocessing.connection
+import signal
+from typing import Any
+
+from .workers import _WorkerContext
+
+__all__ = ["EnvHost", "HostDiedError", "SessionStateError"]
+
+
+class HostDiedError(RuntimeError):
+    """The session's host process died (the message says how); the session is gone."""
+
+
+class SessionStateError(RuntimeError):
+    """The env refused the call in its current state (e.g. a step after the episode ended)."""
+
+
+_KINDS = {"value": ValueError, "type": TypeError, "state": SessionStateError}
+
+
+def _host_main(conn: multiprocessing.connection.Connection, env_id: str, kwargs: dict[str, Any],
+               numba_threads: int) -> None:
+    """The host process: make the env, then answer ``(method, args)`` requests until ``close``."""
+    from .numba_process import init_numba_process
+
+    init_numba_process(numba_threads)
+    import gymnasium
+
+    from granflow_wire.encoding import encode_value
+    from granflow_wire.spaces import action_from_json, space_to_json
+
+    def make() -> dict[str, Any]:
+        env = state["env"] = gymnasium.make(env_id, **kwargs)
+        inner = env.unwrapped
+        return {
+            "observation_space": space_to_json(env.observation_space),
+            "action_space": space_to_json(env.action_space),
+            "metadata": encode_value(dict(env.metadata)),
+            "solver_kind": inner.solver_kind,
+            "base_scene": inner.base_scene,
+            "config": inner.config,
+        }
+
+    def reset(seed, options) -> dict[str, Any]:
+        obs, info = state["env"].reset(seed=seed, options=options)
+        return {"observation": encode_value(obs), "info": encode_value(info)}
+
+    def step(action_json) -> dict[str, Any]:
+        env = state["env"]
+        obs, reward, terminated, truncated, info = env.step(action_from_json(env.action_space, action_json))
+        return {
+            "observation": encode_value(obs),
+            "reward": encode_value(float(reward)),
+            "terminated": bool(terminated),
+            "truncated": bool(truncated),
+            "info": encode_value(info),
+        }
+
+    state: dict[str, Any] = {}
+    methods = {"make": make, "reset": reset, "step": step}
+    while True:
+        try:
+            method, args = conn.recv()
+        except EOFError:
+            return
+        if method == "close":
+            if "env" in state:
+                state["env"].close()
+            conn.send(("ok", None))
+            return
+        try:
+            conn.send(("ok", methods[method](*args)))
+        except (ValueError, KeyError) as exc:
+            conn.send(("value", f"{type(exc).__name__}: {exc}" if isinstance(exc, KeyError) else str(exc)))
+        except TypeError as exc:
+            conn.send(("type", str(exc)))
+        except RuntimeError as exc:
+            conn.send(("state", str(exc)))
+        except Exception as exc:  # noqa: BLE001 - the server reports it as the session's failure
+            conn.send(("error", f"{type(exc).__name__}: {exc}"))
+
+
+def _how_it_died(exitcode: int | None) -> str:
+    if exitcode is None:
+        return "it stopped answering"
+    if exitcode < 0:
+        try:
+            return f"killed by signal {signal.Signals(-exitcode).name}"
+        except ValueError:
+            return f"killed by signal {-exitcode}"
+    return f"exit code {exitcode}"
+
+
+class EnvHost:
+    """The parent's end of a host process; ``call`` is not thread-safe (the session locks it)."""
+
+    def __init__(self, env_id: str, kwargs: dict[str, Any], numba_threads: int):
+        ctx = _WorkerContext()
+        self._conn, child = ctx.Pipe()
+        self.process = ctx.Process(target=_host_main, args=(child, env_id, kwargs, numba_threads),
+                                   name=f"granflow-session-{env_id}", daemon=True)
+        self.process.start()
+        child.close()
+
+    def call(self, method: str, *args: Any) -> Any:
+        """The answer of ``method(*args)`` in the host; ValueError/TypeError/SessionStateError
+        as the env raised them, HostDiedError if the host died, RuntimeError for anything else."""
+        try:
+            self._conn.send((method, args))
+            kind, value = self._conn.recv()
+        except (EOFError, OSError, BrokenPipeError):
+            self.process.join(timeout=5.0)
+            raise HostDiedError(f"the session's worker process died ({_how_it_died(self.process.exitcode)}) "
+                                "while running its env; the session is closed, create a new one") from None
+        if kind == "ok":
+            return value
+        raise _KINDS.get(kind, RuntimeError)(value)
+
+    def close(self, timeout: float = 2.0) -> None:
+        """Ask the host to close its env and exit; killed if it has not within ``timeout`` s."""
+        if self.process.is_alive():
+            try:
+                self._conn.send(("close", ()))
+                if self._conn.poll(timeout):
+                    self._conn.recv()
+            except (EOFError, OSError):
+                pass
+        self.process.join(timeout=timeout)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join(timeout=timeout)
+        self._conn.close()
+
+    def kill(self) -> None:
+        """End the host at once (server shutdown)."""
+        if self.process.is_alive():
+            self.process.kill()
+        self.process.join(timeout=2.0)
+        self._conn.close()
