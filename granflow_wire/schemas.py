@@ -51,12 +51,12 @@ class JobStatus(BaseModel):
 
     id: str
     status: JobState
-    solver: SolverKind
+    solver: SolverKind | None = Field(description="null when the job's stored record is unreadable")
     scene: str = Field(description="scene name")
     sweep_id: str | None = None
     created_at: float = Field(description="submission time, Unix seconds")
     t: float = Field(description="simulated time reached, s")
-    t_end: float = Field(description="simulated end time, s")
+    t_end: float | None = Field(description="simulated end time, s; null when the job's stored record is unreadable")
     progress: float = Field(ge=0.0, le=1.0, description="t / t_end")
     frames: int = Field(ge=0, description="frames on disk")
     wall_time: float | None = Field(default=None, description="seconds since the job started running")

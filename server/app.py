@@ -24,7 +24,7 @@ from .datadir import DataDirLock
 from .deps import REQUEST_BODIES, Services
 from .dispatcher import Dispatcher
 from .routers import jobs, scenes, sessions, sweeps
-from .runfiles import RunReaders, seal
+from .runfiles import RunFileError, RunReaders, settle
 from .schemas import FrameEvent, NDJSONEnd, StreamEnd
 from .sessions import SessionManager
 from .settings import Settings
@@ -64,9 +64,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for job_id in settled if not settings.requeue_interrupted else []:
         # the writer died mid-run: its last frame may be partial, keep the ones before it
         path = dispatcher.run_path(job_id)
-        frames, t = readers.frames_on_disk(path, writer_active=True)
-        if path.is_file():
-            seal(path, frames)
+        try:
+            frames, t = settle(path) if path.is_file() else (0, 0.0)
+        except RunFileError as exc:
+            store.fail_settled(job_id, f"the server stopped while this job was running, and {exc}")
+            log.error("job %s failed: %s", job_id, exc)
+            continue
         store.record_frames(job_id, t, frames)
     if settled:
         log.warning(

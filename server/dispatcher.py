@@ -13,7 +13,7 @@ import threading
 import time
 from pathlib import Path
 
-from .runfiles import RunReaders, seal
+from .runfiles import RunFileError, RunReaders, check_run_file, seal
 from .store import JobRecord, JobStore
 from .workers import Backend, JobError
 
@@ -113,6 +113,9 @@ class Dispatcher:
             self._start(job)
 
     def _start(self, job: JobRecord) -> None:
+        if job.spec is None:  # its stored record is unreadable
+            self.store.finish(job.id, "failed", t=0.0, frames=0, error=job.error)
+            return
         path = self.run_path(job.id)
         path.unlink(missing_ok=True)
         try:
@@ -146,11 +149,17 @@ class Dispatcher:
             log.info("job %s failed: %s", job_id, exc)
         except Exception as exc:
             # the worker died: its last frame may be unfinished and the file marked open
-            frames, t = self.readers.frames_on_disk(path, writer_active=True)
-            if path.is_file():
-                seal(path, frames)
-            self.store.finish(job_id, "failed", t=t, frames=frames, error=f"{type(exc).__name__}: {exc}")
-            log.info("job %s failed: %s", job_id, exc)
+            error = f"{type(exc).__name__}: {exc}"
+            try:
+                if path.is_file():
+                    check_run_file(path)
+                frames, t = self.readers.frames_on_disk(path, writer_active=True)
+                if path.is_file():
+                    seal(path, frames)
+            except (RunFileError, OSError) as bad:
+                frames, t, error = 0, 0.0, f"{error}; {bad}"
+            self.store.finish(job_id, "failed", t=t, frames=frames, error=error)
+            log.info("job %s failed: %s", job_id, error)
         else:
             self._record_result(job_id, job, path, result)
         with self._lock:
@@ -169,7 +178,7 @@ class Dispatcher:
             self.store.finish(job_id, "failed", t=result["t"], frames=0, error=error)
             log.error("job %s failed: %s", job_id, error)
             return
-        stopped_early = result["t"] < (job.spec.scene.t_end if job else 0.0) - 1e-9
+        stopped_early = result["t"] < (job.spec.scene.t_end if job and job.spec else 0.0) - 1e-9
         if not stopped_early:
             outcome = "done"
         elif job is not None and job.cancel_requested:

@@ -9,6 +9,7 @@ out by :class:`RunReaders` and used under its lock.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import threading
 from collections.abc import Iterator, Sequence
@@ -20,9 +21,44 @@ import h5py
 
 from granflow_wire.encoding import encode_array, finite_or_none
 
-__all__ = ["LiveRun", "RunReaders", "seal"]
+__all__ = ["LiveRun", "RunFileError", "RunReaders", "check_run_file", "seal", "settle"]
 
 _PER_FRAME = ("t", "inlet", "V_pa", "h", "u", "v")
+
+
+class RunFileError(Exception):
+    """A run file that cannot be read as one (overwritten header, truncated); the message says which."""
+
+
+_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+_EOF_OFFSET = {0: (13, 24), 1: (13, 28), 2: (9, 12), 3: (9, 12)}
+"""Superblock version: (offset of the "size of offsets" byte, offset of the base address)."""
+
+
+def check_run_file(path: Path) -> None:
+    """RunFileError unless ``path`` starts with an HDF5 superblock and is as long as that
+    superblock says; for a file no writer is appending to.
+
+    HDF5 retries reading a truncated file in SWMR mode for minutes, so files are checked
+    before h5py opens them. The end-of-file address follows the base address (and, before
+    superblock version 2, the free-space address) in the superblock.
+    """
+    with open(path, "rb") as f:
+        head = f.read(64)
+        size = os.fstat(f.fileno()).st_size
+    if head[:8] != _SIGNATURE:
+        raise RunFileError(f"the run file {path.name} is not an HDF5 file (its header is overwritten)")
+    version = head[8]
+    if version not in _EOF_OFFSET:
+        raise RunFileError(f"the run file {path.name} has an unknown HDF5 superblock version {version}")
+    size_at, base_at = _EOF_OFFSET[version]
+    width = head[size_at]
+    eof_at = base_at + 2 * width
+    if width not in (4, 8) or len(head) < eof_at + width:
+        raise RunFileError(f"the run file {path.name} has a damaged HDF5 superblock")
+    eof = int.from_bytes(head[eof_at:eof_at + width], "little")
+    if eof != 2 ** (8 * width) - 1 and size < eof:
+        raise RunFileError(f"the run file {path.name} is truncated: {size} of its {eof} bytes are on disk")
 
 
 class LiveRun:
@@ -90,6 +126,48 @@ def seal(path: Path, frames: int) -> None:
     os.replace(sealing, path)
 
 
+def _settle_in_child(path: Path, conn) -> None:
+    try:
+        readers = RunReaders()
+        frames, t = readers.frames_on_disk(path, writer_active=True, missing_ok=False)
+        seal(path, frames)
+        conn.send(("ok", (frames, t)))
+    except Exception as exc:  # noqa: BLE001 - reported as the job's error
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+
+
+def settle(path: Path, timeout: float = 10.0) -> tuple[int, float]:
+    """Seal the run file of a writer that died (:func:`seal` of its complete frames) and
+    return (frames, t of the last); RunFileError if it is damaged or takes over ``timeout`` s.
+
+    The file is checked first (:func:`check_run_file`), then read and rewritten in a forked
+    child, so a file HDF5 would retry reading for minutes costs the start-up ``timeout`` s.
+    """
+    check_run_file(path)
+    ctx = multiprocessing.get_context("fork")
+    receive, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_settle_in_child, args=(path, send), daemon=True)
+    child.start()
+    send.close()
+    try:
+        if not receive.poll(timeout):
+            raise RunFileError(f"the run file {path.name} could not be read within {timeout:g} s")
+        kind, value = receive.recv()
+    except EOFError:
+        raise RunFileError(f"reading the run file {path.name} crashed its reader "
+                           f"(exit code {child.exitcode})") from None
+    finally:
+        if child.is_alive():
+            child.kill()
+        child.join()
+        receive.close()
+        if child.exitcode != 0:
+            path.with_name(path.name + ".sealing").unlink(missing_ok=True)
+    if kind != "ok":
+        raise RunFileError(f"the run file {path.name} is damaged: {value}")
+    return value
+
+
 class RunReaders:
     """The shared :class:`LiveRun` of each run file in use, opened on demand, closed when unused."""
 
@@ -121,10 +199,25 @@ class RunReaders:
                         del self._open[path]
                         entry[0].close()
 
-    def frames_on_disk(self, path: Path, writer_active: bool) -> tuple[int, float]:
-        """(complete frames, simulated time of the last one); (0, 0.0) if not readable yet."""
+    def damage(self, path: Path) -> str | None:
+        """Why the run file at ``path``, which no writer appends to any more, cannot be read
+        (None if it can, or if there is none)."""
+        if not path.is_file():
+            return None
+        try:
+            check_run_file(path)
+        except (RunFileError, OSError) as exc:
+            return str(exc)
+        with self.open(path) as run:
+            return None if run is not None else f"the run file {path.name} cannot be opened by HDF5"
+
+    def frames_on_disk(self, path: Path, writer_active: bool, missing_ok: bool = True) -> tuple[int, float]:
+        """(complete frames, simulated time of the last one); (0, 0.0) if not readable yet
+        (RunFileError instead unless ``missing_ok``)."""
         with self.open(path) as run:
             if run is None:
+                if not missing_ok:
+                    raise RunFileError(f"the run file {path.name} cannot be opened by HDF5")
                 return 0, 0.0
             n = run.refresh(writer_active)
             return n, run.last_time(n)

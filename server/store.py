@@ -62,7 +62,8 @@ class JobRecord:
 
     id: str
     status: str
-    spec: JobSpec
+    spec: JobSpec | None
+    """None when the stored row is unreadable (the job is then ``failed``, ``error`` says why)."""
     sweep_id: str | None
     sweep_index: int | None
     sweep_params: dict[str, Any] | None
@@ -182,6 +183,10 @@ class JobStore:
         """Set the complete frames of a job whatever its status (used after a crash)."""
         self._run("UPDATE jobs SET t = ?, frames = ? WHERE id = ?", (t, frames, job_id))
 
+    def fail_settled(self, job_id: str, error: str) -> None:
+        """Fail a job that :meth:`recover` settled, whose run file turned out damaged."""
+        self._run("UPDATE jobs SET status = 'failed', error = ?, t = 0, frames = 0 WHERE id = ?", (error, job_id))
+
     def request_cancel(self, job_id: str) -> str | None:
         """Cancel a queued job at once, or flag a running one; returns the status after."""
         with self._lock:
@@ -248,19 +253,37 @@ class JobStore:
 
 
 def _record(row: sqlite3.Row) -> JobRecord:
-    return JobRecord(
-        id=row["id"],
-        status=row["status"],
-        spec=JobSpec.model_validate_json(row["spec"], context=TRUSTED),
-        sweep_id=row["sweep_id"],
-        sweep_index=row["sweep_index"],
-        sweep_params=json.loads(row["sweep_params"]) if row["sweep_params"] else None,
-        created_at=row["created_at"],
-        started_at=row["started_at"],
-        finished_at=row["finished_at"],
-        t=row["t"],
-        frames=row["frames"],
-        cancel_requested=bool(row["cancel_requested"]),
-        error=row["error"],
-        summary=json.loads(row["summary"]) if row["summary"] else None,
-    )
+    """The row as a record; a row that cannot be read (a damaged store) is a failed job
+    without a spec, its error saying why, so that it never breaks a listing."""
+    try:
+        return JobRecord(
+            id=row["id"],
+            status=row["status"],
+            spec=JobSpec.model_validate_json(row["spec"], context=TRUSTED),
+            sweep_id=row["sweep_id"],
+            sweep_index=row["sweep_index"],
+            sweep_params=json.loads(row["sweep_params"]) if row["sweep_params"] else None,
+            created_at=float(row["created_at"]),
+            started_at=row["started_at"],
+            finished_at=row["finished_at"],
+            t=float(row["t"]),
+            frames=int(row["frames"]),
+            cancel_requested=bool(row["cancel_requested"]),
+            error=row["error"],
+            summary=json.loads(row["summary"]) if row["summary"] else None,
+        )
+    except Exception as exc:  # noqa: BLE001 - any damage to the row fails that job alone
+        reason = str(exc).splitlines()[0][:200]
+        return JobRecord(
+            id=str(row["id"]), status="failed", spec=None, sweep_id=None, sweep_index=None, sweep_params=None,
+            created_at=_number(row["created_at"]), started_at=None, finished_at=None, t=0.0, frames=0,
+            cancel_requested=False, summary=None,
+            error=f"the stored record of this job is unreadable ({type(exc).__name__}: {reason})",
+        )
+
+
+def _number(value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return 0.0

@@ -33,20 +33,20 @@ HDF5 = "application/x-hdf5"
 
 def job_status(job: JobRecord) -> JobStatus:
     """The public view of a stored job."""
-    t_end = job.spec.scene.t_end
+    t_end = job.spec.scene.t_end if job.spec else None
     wall = None
     if job.started_at is not None:
         wall = (job.finished_at or time.time()) - job.started_at
     return JobStatus(
         id=job.id,
         status=job.status,
-        solver=job.spec.solver,
-        scene=job.spec.scene.name,
+        solver=job.spec.solver if job.spec else None,
+        scene=job.spec.scene.name if job.spec else "",
         sweep_id=job.sweep_id,
         created_at=job.created_at,
         t=job.t,
         t_end=t_end,
-        progress=min(1.0, max(0.0, job.t / t_end)),
+        progress=min(1.0, max(0.0, job.t / t_end)) if t_end else 0.0,
         frames=job.frames,
         wall_time=wall,
         error=job.error,
@@ -158,6 +158,7 @@ def download_result(job: JobDep, services: ServicesDep) -> FileResponse:
             status.HTTP_409_CONFLICT,
             f"job {job.id} is {job.status}; the run file is available once it is over (stream it meanwhile)",
         )
+    _refuse_damaged(job, services)
     if not path.is_file():
         raise HTTPException(status.HTTP_409_CONFLICT, f"job {job.id} ended ({job.status}) without a run file")
     return FileResponse(path, media_type=HDF5, filename=f"granflow-{job.id}.h5")
@@ -166,6 +167,7 @@ def download_result(job: JobDep, services: ServicesDep) -> FileResponse:
 @router.get("/{job_id}/grid", response_model=Grid)
 def get_grid(job: JobDep, services: ServicesDep) -> Grid:
     """x (nx), y (ny) in m and the solid mask (ny, nx) of the run; 409 before the job starts."""
+    _refuse_damaged(job, services)
     with services.readers.open(services.dispatcher.run_path(job.id)) as run:
         if run is None:
             if job.status in TERMINAL_STATES:
@@ -174,6 +176,14 @@ def get_grid(job: JobDep, services: ServicesDep) -> Grid:
                                     f"job {job.id} ended ({job.status}) without a run file{reason}")
             raise HTTPException(status.HTTP_409_CONFLICT, f"job {job.id} ({job.status}) has no run file yet")
         return Grid(**run.grid())
+
+
+def _refuse_damaged(job: JobRecord, services) -> None:
+    """409 naming the damage when the run file of a job that is over cannot be read."""
+    if job.status in TERMINAL_STATES:
+        damage = services.readers.damage(services.dispatcher.run_path(job.id))
+        if damage is not None:
+            raise HTTPException(status.HTTP_409_CONFLICT, f"job {job.id} ({job.status}): {damage}")
 
 
 def _resume_index(last_event_id: str | None, every: int) -> int:
@@ -220,6 +230,9 @@ def stream_job(
     ``Last-Event-ID: <index>`` to continue after that frame.
     """
     start = _resume_index(last_event_id, every)
+    _refuse_damaged(job, services)
+    if job.spec is None:
+        raise HTTPException(status.HTTP_409_CONFLICT, f"job {job.id} cannot be streamed: {job.error}")
     chosen = list(dict.fromkeys(fields or job.spec.fields))
     store = services.store
 
