@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import sqlite3
 from pathlib import Path
 from typing import Any
 
@@ -56,7 +57,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     data_lock = DataDirLock(settings.data_dir)
     store = JobStore(settings.store_path)
     readers = RunReaders()
-    dispatcher = Dispatcher(store, make_backend(settings), settings.runs_dir, readers)
+    dispatcher = Dispatcher(store, make_backend(settings), settings.runs_dir, readers, settings)
     settled = store.recover(requeue=settings.requeue_interrupted)
     for job_id in settled if settings.dask_scheduler else []:
         # a Dask task outlives the server: tell it to stop (a re-run waits for it to end)
@@ -116,6 +117,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(_BodyLimit, limit=settings.max_request_bytes)
     app.add_exception_handler(RequestValidationError, _invalid_request)
     app.add_exception_handler(StarletteHTTPException, _http_error)
+    app.add_exception_handler(sqlite3.OperationalError, _store_unavailable)
     for module in (jobs, sweeps, sessions, scenes):
         app.include_router(module.router, dependencies=protected)
 
@@ -188,6 +190,14 @@ async def _invalid_request(request: Request, exc: RequestValidationError) -> JSO
     if any(e["type"] == "json_invalid" for e in detail):
         return JSONResponse({"detail": detail}, status_code=400)
     return JSONResponse({"detail": detail}, status_code=422)
+
+
+async def _store_unavailable(request: Request, exc: sqlite3.OperationalError) -> JSONResponse:
+    """507 when the job store cannot take a write (``database or disk is full``), 503 otherwise."""
+    full = "full" in str(exc)
+    log.error("job store: %s (%s %s)", exc, request.method, request.url.path)
+    return JSONResponse({"detail": f"the job store cannot be written now: {exc}"},
+                        status_code=507 if full else 503)
 
 
 async def _http_error(request: Request, exc: StarletteHTTPException):

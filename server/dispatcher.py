@@ -13,7 +13,9 @@ import threading
 import time
 from pathlib import Path
 
+from .limits import DiskSpaceError, check_disk_space, disk_free_bytes
 from .runfiles import RunFileError, RunReaders, check_run_file, seal
+from .settings import Settings
 from .store import JobRecord, JobStore
 from .workers import Backend, JobError
 
@@ -27,11 +29,19 @@ _PROGRESS_PERIOD = 0.5
 class Dispatcher:
     """Runs the jobs of ``store`` on ``backend``, writing run files to ``runs_dir/<id>.h5``."""
 
-    def __init__(self, store: JobStore, backend: Backend, runs_dir: Path, readers: RunReaders):
+    def __init__(self, store: JobStore, backend: Backend, runs_dir: Path, readers: RunReaders,
+                 settings: Settings | None = None):
         self.store = store
         self.readers = readers
         self.backend = backend
         self.runs_dir = runs_dir
+        self.settings = settings
+        """When given, free disk is checked before a job starts and while jobs run."""
+        self._fail_reasons: dict[str, str] = {}
+        """Jobs stopped by the dispatcher (the disk filled up): their error."""
+        self._unrecorded: list[tuple] = []
+        """Outcomes the store could not take yet (a full disk): (job id, status, kwargs)."""
+        self._last_error: str | None = None
         self.runs_dir.mkdir(parents=True, exist_ok=True)
         self._running: dict[str, cf.Future] = {}
         self._lock = threading.Lock()
@@ -98,8 +108,13 @@ class Dispatcher:
                 if time.monotonic() - last_progress >= _PROGRESS_PERIOD:
                     last_progress = time.monotonic()
                     self._refresh_progress()
-            except Exception:  # the loop must survive anything a job or the disk throws at it
-                log.exception("dispatcher iteration failed")
+                self._record_pending()
+                self._last_error = None
+            except Exception as exc:  # the loop must survive anything a job or the disk throws at it
+                # logged once while it repeats (a full disk fails every iteration)
+                if repr(exc) != self._last_error:
+                    self._last_error = repr(exc)
+                    log.exception("dispatcher iteration failed (logged once while it repeats)")
             self._wake.wait(0.1)
 
     def _fill_slots(self) -> None:
@@ -116,6 +131,13 @@ class Dispatcher:
         if job.spec is None:  # its stored record is unreadable
             self.store.finish(job.id, "failed", t=0.0, frames=0, error=job.error)
             return
+        if self.settings is not None:
+            try:
+                check_disk_space(job.spec.scene, self.settings)
+            except DiskSpaceError as exc:
+                self.store.finish(job.id, "failed", t=0.0, frames=0, error=f"could not start: {exc}")
+                log.warning("job %s failed: %s", job.id, exc)
+                return
         path = self.run_path(job.id)
         path.unlink(missing_ok=True)
         try:
@@ -131,6 +153,15 @@ class Dispatcher:
     def _refresh_progress(self) -> None:
         with self._lock:
             running = list(self._running)
+        if running and self.settings is not None:
+            free = disk_free_bytes(self.settings)
+            if free < self.settings.disk_reserve_bytes:
+                reason = (f"stopped: the data directory's disk is full ({free / 2**20:.3g} MiB free, under the "
+                          f"reserve disk_reserve_bytes = {self.settings.disk_reserve_bytes})")
+                for job_id in running:
+                    if self._fail_reasons.setdefault(job_id, reason) is reason:
+                        log.error("job %s %s", job_id, reason)
+                        self.backend.cancel(job_id)
         for job_id in running:
             frames, t = self.readers.frames_on_disk(self.run_path(job_id), writer_active=True)
             self.store.set_progress(job_id, t, frames)
@@ -139,14 +170,45 @@ class Dispatcher:
                 self.backend.cancel(job_id)
 
     def _finished(self, job_id: str, future: cf.Future) -> None:
+        """Record the outcome of a job; its slot is freed whatever happens (an outcome the
+        store cannot take now, on a full disk, is recorded once it can)."""
+        try:
+            self._record_outcome(job_id, future)
+        except Exception:
+            log.exception("job %s: recording its outcome failed", job_id)
+        finally:
+            with self._lock:
+                self._running.pop(job_id, None)
+            self._fail_reasons.pop(job_id, None)
+            self.backend.forget(job_id)
+            self._wake.set()
+
+    def _finish(self, job_id: str, status: str, **kwargs) -> None:
+        try:
+            self.store.finish(job_id, status, **{k: v for k, v in kwargs.items() if k != "retried"})
+        except Exception as exc:  # e.g. sqlite3.OperationalError: database or disk is full
+            if not kwargs.pop("retried", False):
+                log.error("job %s: the store cannot record %s now (%s); retrying", job_id, status, exc)
+            with self._lock:
+                self._unrecorded.append((job_id, status, kwargs | {"retried": True}))
+
+    def _record_pending(self) -> None:
+        with self._lock:
+            pending, self._unrecorded = self._unrecorded, []
+        for job_id, status, kwargs in pending:
+            self._finish(job_id, status, **kwargs)
+
+    def _record_outcome(self, job_id: str, future: cf.Future) -> None:
         path = self.run_path(job_id)
         job = self.store.get(job_id)
+        reason = self._fail_reasons.get(job_id)
         try:
             result = future.result()
         except JobError as exc:
             frames, t = self.readers.frames_on_disk(path, writer_active=False)
-            self.store.finish(job_id, "failed", t=t, frames=frames, error=str(exc))
-            log.info("job %s failed: %s", job_id, exc)
+            error = str(exc) if reason is None else f"{reason}; {exc}"
+            self._finish(job_id, "failed", t=t, frames=frames, error=error)
+            log.info("job %s failed: %s", job_id, error)
         except Exception as exc:
             # the worker died: its last frame may be unfinished and the file marked open
             error = f"{type(exc).__name__}: {exc}"
@@ -158,14 +220,15 @@ class Dispatcher:
                     seal(path, frames)
             except (RunFileError, OSError) as bad:
                 frames, t, error = 0, 0.0, f"{error}; {bad}"
-            self.store.finish(job_id, "failed", t=t, frames=frames, error=error)
+            self._finish(job_id, "failed", t=t, frames=frames, error=error)
             log.info("job %s failed: %s", job_id, error)
         else:
-            self._record_result(job_id, job, path, result)
-        with self._lock:
-            self._running.pop(job_id, None)
-        self.backend.forget(job_id)
-        self._wake.set()
+            if reason is not None:
+                self._finish(job_id, "failed", t=result["t"], frames=result["frames"], error=reason,
+                             summary=result["summary"])
+                log.info("job %s failed: %s", job_id, reason)
+            else:
+                self._record_result(job_id, job, path, result)
 
     def _record_result(self, job_id: str, job: JobRecord | None, path: Path, result: dict) -> None:
         """The outcome of a job whose worker returned: done, cancelled or interrupted, or
@@ -175,7 +238,7 @@ class Dispatcher:
                 f"the worker reported {result['frames']} frames, but the run file {path} does not exist "
                 "(do the workers see the data directory at the same absolute path?)"
             )
-            self.store.finish(job_id, "failed", t=result["t"], frames=0, error=error)
+            self._finish(job_id, "failed", t=result["t"], frames=0, error=error)
             log.error("job %s failed: %s", job_id, error)
             return
         stopped_early = result["t"] < (job.spec.scene.t_end if job and job.spec else 0.0) - 1e-9
@@ -185,7 +248,7 @@ class Dispatcher:
             outcome = "cancelled"
         else:
             outcome = "interrupted"
-        self.store.finish(
+        self._finish(
             job_id,
             outcome,
             t=result["t"],

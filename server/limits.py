@@ -7,6 +7,8 @@ through :func:`check_run_limits`; the refusal names the setting (``GRANFLOW_<NAM
 
 from __future__ import annotations
 
+import shutil
+
 from pydantic import BaseModel
 
 from solvers import Scene, estimate_cost
@@ -14,7 +16,8 @@ from solvers import Scene, estimate_cost
 from .schemas import JobSpec
 from .settings import Settings
 
-__all__ = ["LimitError", "check_job_limits", "check_run_limits", "check_scene_limits"]
+__all__ = ["DiskSpaceError", "LimitError", "check_disk_space", "check_job_limits", "check_run_limits",
+           "check_scene_limits", "disk_free_bytes", "run_file_bytes"]
 
 
 class LimitError(ValueError):
@@ -24,6 +27,43 @@ class LimitError(ValueError):
 def _over(what: str, setting: str, settings: Settings) -> LimitError:
     limit = getattr(settings, setting)
     return LimitError(f"{what}, over the server limit {setting} = {limit} (GRANFLOW_{setting.upper()})")
+
+
+class DiskSpaceError(LimitError):
+    """The data directory has not the free disk a job's run file needs (the message says how much)."""
+
+
+_FIELD_BYTES = 3 * 4
+"""h, u, v per observation cell and frame, float32."""
+_FRAME_BYTES = 512
+"""t, inlet, V_pa and the diagnostics of one frame, with HDF5's chunk overhead, bytes (generous)."""
+_FILE_BYTES = 64 * 1024
+"""The run file's header, attributes and grid datasets beyond the cells, bytes (generous)."""
+
+
+def run_file_bytes(scene: Scene) -> float:
+    """Estimated size of a job's run file, bytes: frames x observation cells x fields x 4 bytes,
+    plus per-frame scalars and the grid (x, y, solid)."""
+    frames = scene.t_end / scene.output_interval + 1
+    nx, ny = scene.chute.length / scene.obs_dx, scene.chute.width / scene.obs_dx
+    return frames * (nx * ny * _FIELD_BYTES + _FRAME_BYTES) + nx * ny * 9 + _FILE_BYTES
+
+
+def disk_free_bytes(settings: Settings) -> int:
+    """Free bytes of the data directory's file system, available to this user."""
+    return shutil.disk_usage(settings.data_dir).free
+
+
+def check_disk_space(scene: Scene, settings: Settings, free: int | None = None) -> None:
+    """DiskSpaceError unless the run file of ``scene`` fits in the data directory's free disk
+    (``free`` bytes, default: measured now) above ``disk_reserve_bytes``."""
+    free = disk_free_bytes(settings) if free is None else free
+    needed = run_file_bytes(scene)
+    if not needed + settings.disk_reserve_bytes <= free:
+        raise DiskSpaceError(
+            f"the run file needs about {needed / 2**20:.4g} MiB but {settings.data_dir} has "
+            f"{free / 2**20:.4g} MiB free, less the server's reserve disk_reserve_bytes = "
+            f"{settings.disk_reserve_bytes} (GRANFLOW_DISK_RESERVE_BYTES)")
 
 
 def check_scene_limits(scene: Scene, settings: Settings) -> None:
@@ -52,5 +92,6 @@ def check_run_limits(kind: str, scene: Scene, config: BaseModel, settings: Setti
 
 
 def check_job_limits(spec: JobSpec, settings: Settings) -> None:
-    """Raise LimitError naming the first limit ``spec`` exceeds."""
+    """Raise LimitError naming the first limit ``spec`` exceeds, the free disk included."""
     check_run_limits(spec.solver, spec.scene, spec.config, settings)
+    check_disk_space(spec.scene, settings)

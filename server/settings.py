@@ -62,6 +62,11 @@ class Settings(BaseSettings):
     """Most points one sweep may expand to."""
     max_request_bytes: Annotated[int, Field(ge=1024)] = 1_000_000
     """Largest request body, bytes; larger ones get 413 before they are read."""
+    disk_reserve_bytes: Annotated[int, Field(ge=0)] = 32 * 2**20
+    """Free disk kept in the data directory beyond every run file's estimated size: a job is
+    refused (or fails before starting) when its run file would eat into it, and running jobs
+    are stopped (failed, reason given) when free space falls below it, so that the job store
+    can always record what happened."""
 
     @field_validator("data_dir", mode="after")
     @classmethod

@@ -38,6 +38,11 @@ class JobError(Exception):
     """
 
 
+class RetireWorkerError(JobError):
+    """The job failed while running into its run file (a full disk, a diverged solver): the
+    worker, whose HDF5 state is suspect after a failed write, must not run another job."""
+
+
 _STOP_POLL = 0.1
 """Seconds between looks at a running job's stop flag."""
 
@@ -91,9 +96,36 @@ def execute_job(spec: dict[str, Any], run_path: str, should_stop: Callable[[], b
     try:
         run_to_file(solver, run_path, progress=False, on_frame=on_frame, should_stop=_StopCheck(should_stop))
     except Exception as exc:
-        raise JobError(f"{type(exc).__name__}: {exc}") from None
+        _close_hdf5_files(run_path)
+        raise RetireWorkerError(f"{type(exc).__name__}: {exc}") from None
     summary = {k: None if v is None or not math.isfinite(v) else float(v) for k, v in last.items()}
     return {"frames": frames, "t": t, "summary": summary}
+
+
+def _close_hdf5_files(run_path: str) -> None:
+    """Close every HDF5 file this worker still holds: a write that failed on a full disk
+    leaves the run file open (HDF5 cannot close a file it cannot flush), and the worker lives
+    on to run the next job. A descriptor of ``run_path`` that is still open after that is
+    pointed at /dev/null, so the file is released whatever HDF5 does with it later."""
+    import h5py
+
+    for file_id in h5py.h5f.get_obj_ids(types=h5py.h5f.OBJ_FILE):
+        try:
+            file_id._close_open_objects(h5py.h5f.OBJ_ALL)  # its datasets and groups, then the file
+            if file_id.valid:
+                file_id.close()
+        except Exception:  # noqa: BLE001 - closing is best effort, the job has failed already
+            pass
+    target = os.path.realpath(run_path)
+    fds = Path("/proc/self/fd")
+    for fd in fds.iterdir() if fds.is_dir() else []:
+        try:
+            if os.path.realpath(fd) == target:
+                null = os.open(os.devnull, os.O_RDWR)
+                os.dup2(null, int(fd.name))
+                os.close(null)
+        except OSError:
+            pass
 
 
 class Backend(abc.ABC):
@@ -175,6 +207,7 @@ class LocalBackend(Backend):
         self._flags.mkdir(parents=True, exist_ok=True)
         self._numba_threads = numba_threads
         self._pool = self._new_pool()
+        self._pool_lock = threading.Lock()
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
         return cf.ProcessPoolExecutor(
@@ -190,16 +223,29 @@ class LocalBackend(Backend):
     def submit(self, job_id: str, spec: JobSpec, run_path: Path) -> cf.Future:
         """Start a job; a pool broken by a worker that died (its jobs failed) is replaced."""
         self._flag(job_id).unlink(missing_ok=True)
-        if self._pool._broken:
-            self._pool.shutdown(wait=False)
-            self._pool = self._new_pool()
-        return self._pool.submit(
+        with self._pool_lock:
+            if self._pool._broken:
+                self._pool.shutdown(wait=False)
+                self._pool = self._new_pool()
+            pool = self._pool
+        future = pool.submit(
             _execute_local,
             spec.model_dump(mode="json"),
             str(run_path),
             str(self._flag(job_id)),
             os.getpid(),
         )
+        future.add_done_callback(lambda f: self._retire_if_asked(pool, f))
+        return future
+
+    def _retire_if_asked(self, pool: cf.ProcessPoolExecutor, future: cf.Future) -> None:
+        """A worker that asks to retire (:class:`RetireWorkerError`) ends with its pool: new
+        jobs go to a fresh pool, the old one's other jobs run to their end."""
+        if isinstance(future.exception(), RetireWorkerError):
+            with self._pool_lock:
+                if self._pool is pool:
+                    self._pool = self._new_pool()
+            pool.shutdown(wait=False)
 
     def cancel(self, job_id: str) -> None:
         self._flag(job_id).touch()
@@ -208,7 +254,9 @@ class LocalBackend(Backend):
         self._flag(job_id).unlink(missing_ok=True)
 
     def close(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        with self._pool_lock:
+            pool = self._pool
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 # -- Dask distributed --------------------------------------------------------------

@@ -60,10 +60,12 @@ def serve(
     workers: int = 2,
     env: dict[str, str] | None = None,
     args: tuple[str, ...] = (),
+    log_dir: Path | None = None,
 ) -> Iterator[ServerProcess]:
-    """Run ``granflow serve`` on a free 127.0.0.1 port until the block ends (SIGTERM, then SIGKILL)."""
+    """Run ``granflow serve`` on a free 127.0.0.1 port until the block ends (SIGTERM, then
+    SIGKILL); its log goes beside ``data_dir`` unless ``log_dir`` is given."""
     port = free_port()
-    log_path = data_dir.with_name(data_dir.name + f"-server-{port}.log")
+    log_path = (log_dir or data_dir.parent) / f"{data_dir.name}-server-{port}.log"
     data_dir.mkdir(parents=True, exist_ok=True)
     full_env = {k: v for k, v in os.environ.items() if not k.startswith("GRANFLOW_")}
     full_env |= env or {}
