@@ -31,10 +31,9 @@ def _reporting_client_errors(command):
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
-    import uvicorn
-
     from server import Settings, create_app
     from server.datadir import DataDirInUseError
+    from server.serving import run
 
     given = {
         "host": args.host,
@@ -45,7 +44,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         "requeue_interrupted": True if args.requeue_interrupted else None,
     }
     settings = Settings(**{k: v for k, v in given.items() if v is not None})
-    # sessions run numba kernels in this process too: no more threads than cores per worker
+    # inherited by the workers and session hosts: no more threads than cores per worker
     os.environ.setdefault("NUMBA_NUM_THREADS", str(settings.numba_threads))
     backend = (
         f"Dask scheduler {settings.dask_scheduler}"
@@ -62,7 +61,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     except DataDirInUseError as exc:
         print(f"granflow serve: error: {exc}", file=sys.stderr)
         return 2
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level)
+    run(app, settings.host, settings.port, log_level=args.log_level)
     return 0
 
 

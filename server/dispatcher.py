@@ -57,9 +57,10 @@ class Dispatcher:
     def start(self) -> None:
         self._thread.start()
 
-    def stop(self, grace: float = 5.0) -> None:
+    def stop(self, grace: float = 1.5) -> None:
         """Stop taking jobs; running ones stop after their current solver step (recorded as
-        ``interrupted``, frames kept), waiting at most ``grace`` s before the workers go.
+        ``interrupted``, frames kept), waiting at most ``grace`` s before the workers go
+        (a job still running then stays ``running`` and is settled at the next start).
 
         The dispatcher thread outlives the workers: local workers are spawned from it and
         die with it (parent-death signal).

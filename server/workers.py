@@ -254,9 +254,17 @@ class LocalBackend(Backend):
         self._flag(job_id).unlink(missing_ok=True)
 
     def close(self) -> None:
+        """Stop the pool now: workers still running a job (one building its solver does not
+        look at its stop flag) are killed; their run files are settled at the next start."""
         with self._pool_lock:
             pool = self._pool
-        pool.shutdown(wait=True, cancel_futures=True)
+        processes = list((pool._processes or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.join(timeout=0.5)
+            if process.is_alive():
+                process.kill()
+                process.join(timeout=1.0)
 
 
 # -- Dask distributed --------------------------------------------------------------
