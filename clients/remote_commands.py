@@ -61,7 +61,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     except DataDirInUseError as exc:
         print(f"granflow serve: error: {exc}", file=sys.stderr)
         return 2
-    run(app, settings.host, settings.port, log_level=args.log_level)
+    run(app, settings, log_level=args.log_level)
     return 0
 
 

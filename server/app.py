@@ -31,6 +31,7 @@ from .sessions import SessionManager
 from .settings import Settings
 from .shutdown import on_exit_signals
 from .store import JobStore
+from .websafety import add_web_safety
 from .workers import make_backend
 
 __all__ = ["create_app"]
@@ -115,6 +116,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.services = services
     app.add_middleware(_BodyLimit, limit=settings.max_request_bytes)
+    add_web_safety(app, settings.allowed_hosts, settings.cors_origins)
     app.add_exception_handler(RequestValidationError, _invalid_request)
     app.add_exception_handler(StarletteHTTPException, _http_error)
     app.add_exception_handler(sqlite3.OperationalError, _store_unavailable)

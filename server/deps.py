@@ -77,10 +77,10 @@ def json_body(model: type[BaseModel]) -> Any:
     """
 
     async def parse(request: Request) -> BaseModel:
-        media_type = request.headers.get("content-type", "application/json").split(";")[0].strip()
+        media_type = request.headers.get("content-type", "").split(";")[0].strip().lower()
         if media_type != "application/json" and not media_type.endswith("+json"):
-            raise RequestValidationError([{"loc": ["body"], "type": "model_attributes_type",
-                                           "msg": f"the body must be application/json, not {media_type}"}])
+            raise HTTPException(status.HTTP_415_UNSUPPORTED_MEDIA_TYPE,
+                                f"the body must be sent as Content-Type: application/json, not {media_type or 'none'}")
         body = await request.body()
         try:
             return await run_in_threadpool(model.model_validate_json, body or b"null", strict=True)
@@ -122,6 +122,7 @@ ERROR_RESPONSES = {
         (404, "no such resource"),
         (409, "not possible in the resource's current state"),
         (413, "the body is larger than the server limit max_request_bytes"),
+        (415, "the body is not sent as application/json"),
         (422, "invalid request: the detail names the field or the limit"),
         (429, "a server limit on queued jobs or open sessions is reached"),
         (503, "the session's worker process died (the detail says how); create a new session"),

@@ -3,8 +3,8 @@
 uvicorn's HTTP/1.1 protocol (h11) waits for a request's headers and body as long as
 the client keeps the connection open, so a client that half-sends requests can hold
 connections indefinitely. :class:`TimedH11Protocol` closes a connection whose request
-(headers and body) has not fully arrived within ``read_timeout`` s of its first byte
-or of the connection's start; keep-alive idling is uvicorn's ``timeout_keep_alive``.
+(headers and body) has not fully arrived within ``request_read_timeout`` s of its first
+byte or of the connection's start; keep-alive idling is uvicorn's ``timeout_keep_alive``.
 """
 
 from __future__ import annotations
@@ -15,10 +15,8 @@ import h11
 import uvicorn
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
-__all__ = ["GRACEFUL_SHUTDOWN", "MAX_HEADER_BYTES", "READ_TIMEOUT", "TimedH11Protocol", "run"]
+__all__ = ["GRACEFUL_SHUTDOWN", "MAX_HEADER_BYTES", "TimedH11Protocol", "run"]
 
-READ_TIMEOUT = 10.0
-"""Seconds a client has to send a whole request (headers and body)."""
 MAX_HEADER_BYTES = 64 * 1024
 """Largest request head (request line and headers), bytes (h11's incomplete-event limit)."""
 GRACEFUL_SHUTDOWN = 2
@@ -26,9 +24,9 @@ GRACEFUL_SHUTDOWN = 2
 
 
 class TimedH11Protocol(H11Protocol):
-    """h11 protocol whose requests must arrive whole within ``READ_TIMEOUT`` s."""
+    """h11 protocol whose requests must arrive whole within ``read_timeout`` s."""
 
-    read_timeout = READ_TIMEOUT
+    read_timeout = 10.0
 
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
         super().connection_made(transport)
@@ -62,9 +60,10 @@ class TimedH11Protocol(H11Protocol):
         super().connection_lost(exc)
 
 
-def run(app, host: str, port: int, log_level: str = "info") -> None:
-    """uvicorn with the request read timeout, a bounded request head, keep-alive of 5 s and a
-    graceful shutdown of at most ``GRACEFUL_SHUTDOWN`` s."""
-    uvicorn.run(app, host=host, port=port, log_level=log_level, http=TimedH11Protocol,
+def run(app, settings, log_level: str = "info") -> None:
+    """uvicorn for ``settings`` (host, port, request_read_timeout) with a bounded request head,
+    keep-alive of 5 s and a graceful shutdown of at most ``GRACEFUL_SHUTDOWN`` s."""
+    protocol = type("TimedH11Protocol", (TimedH11Protocol,), {"read_timeout": settings.request_read_timeout})
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level=log_level, http=protocol,
                 h11_max_incomplete_event_size=MAX_HEADER_BYTES, timeout_keep_alive=5,
                 timeout_graceful_shutdown=GRACEFUL_SHUTDOWN)

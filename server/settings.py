@@ -62,6 +62,17 @@ class Settings(BaseSettings):
     """Most points one sweep may expand to."""
     max_request_bytes: Annotated[int, Field(ge=1024)] = 1_000_000
     """Largest request body, bytes; larger ones get 413 before they are read."""
+    request_read_timeout: Annotated[float, Field(gt=0.0, le=3600.0)] = 10.0
+    """Seconds a client has to send a whole request (headers and body) once it has started,
+    or once it has connected; the connection is closed after that."""
+    allowed_hosts: list[str] = ["127.0.0.1", "localhost", "::1"]
+    """Host names (``Host`` header, port ignored) the server answers; others get 400, so a
+    web page on a foreign domain that resolves to this machine (DNS rebinding) is refused.
+    ``*.example.org`` matches subdomains, ``*`` any host. Set it when serving beyond
+    loopback, e.g. ``GRANFLOW_ALLOWED_HOSTS='["sim.example.org"]'``."""
+    cors_origins: list[str] = []
+    """Origins (``https://app.example.org``) whose pages may call the API from a browser;
+    requests carrying any other ``Origin`` than the server's own get 403."""
     disk_reserve_bytes: Annotated[int, Field(ge=0)] = 32 * 2**20
     """Free disk kept in the data directory beyond every run file's estimated size: a job is
     refused (or fails before starting) when its run file would eat into it, and running jobs

@@ -24,7 +24,7 @@ def api():
         if scope["type"] != "lifespan":
             await app(scope, receive, send)
 
-    return TestClient(queue_only)
+    return TestClient(queue_only, base_url="http://127.0.0.1")
 
 
 def detail_text(response) -> str:
@@ -132,7 +132,7 @@ def test_scenes(api):
 def test_open_session_limit_answers_429_naming_it():
     pytest.importorskip("granflow_env")
     app = create_app(Settings(data_dir=_DATA / "sessions", max_sessions=1))
-    client = TestClient(app)
+    client = TestClient(app, base_url="http://127.0.0.1")
     body = {"env_id": "granflow/Chute-v0", "kwargs": {"scene": TINY_SCENE, "config": TINY_CONFIG}}
     first = client.post("/v1/sessions", json=body)
     assert first.status_code == 201
@@ -186,7 +186,7 @@ def test_malformed_json_gets_400(api):
 
 def test_unauthenticated_malformed_or_invalid_request_gets_401():
     app = create_app(Settings(data_dir=_DATA / "token", api_token="s3cret"))
-    client = TestClient(app)
+    client = TestClient(app, base_url="http://127.0.0.1")
     for content in ('{"preset": ', '{"preset": "paper-2099"}'):
         response = client.post("/v1/jobs", content=content, headers={"Content-Type": "application/json"})
         assert response.status_code == 401, response.text

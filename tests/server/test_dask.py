@@ -26,7 +26,7 @@ def cluster():
 def api(cluster, tmp_path_factory):
     data = tmp_path_factory.mktemp("dask") / "data"
     app = create_app(Settings(data_dir=data, dask_scheduler=cluster.scheduler_address))
-    with TestClient(app) as client:
+    with TestClient(app, base_url="http://127.0.0.1") as client:
         yield client, data
 
 
