@@ -185,3 +185,21 @@ def test_sigterm_with_a_stream_reader_closes_the_stream_and_stops_the_job_within
     assert job.status == "interrupted" and job.t < 20.0
     with h5py.File(data / "runs" / f"{job_id}.h5", "r") as f:  # closed cleanly, frames kept
         assert f["t"].shape[0] == job.frames >= 3
+
+
+def test_deleting_the_lock_file_does_not_let_a_second_server_in(tmp_path):
+    """Issue 25, finding 9: the second server started and marked the first one's job interrupted."""
+    data = tmp_path / "data"
+    with serve(data, workers=1) as first, Client(first.url) as client:
+        job_id = client.submit(LONG_SCENE, config=LONG_CONFIG).id
+        wait_until(lambda: client.status(job_id).frames >= 1, 120, what="a frame")
+        (data / "server.lock").unlink()
+        second = subprocess.run(
+            [sys.executable, "-m", "clients.cli", "serve", "--port", str(free_port()), "--data-dir", str(data)],
+            cwd=REPO, capture_output=True, text=True, timeout=60,
+        )
+        assert second.returncode == 2
+        assert f"data directory {data} is in use by another granflow server" in second.stderr
+        job = client.status(job_id)
+        assert job.status == "running" and job.error is None
+        client.cancel(job_id)
