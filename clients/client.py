@@ -22,6 +22,7 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import re
 import tempfile
 import time
 from collections.abc import AsyncIterator, Iterator, Mapping, Sequence
@@ -45,6 +46,17 @@ DEFAULT_URL = "http://127.0.0.1:8000"
 NDJSON = "application/x-ndjson"
 IDEMPOTENCY_KEY = "Idempotency-Key"
 """Header naming a session step; the server answers a repeated key with the first answer."""
+
+_ID = re.compile(r"[0-9a-f]{32}")
+
+
+def _id(value: str, what: str) -> str:
+    """``value`` if it is an id as the server makes them (32 lowercase hex digits), else
+    ValueError: an id goes into a URL path, where ``../`` would reach another resource."""
+    if not isinstance(value, str) or not _ID.fullmatch(value):
+        raise ValueError(f"{what} must be an id as the server gives them (32 lowercase hex digits), got {value!r:.80}")
+    return value
+
 
 _PAGE = 500
 """Jobs asked for per page when listing."""
@@ -210,7 +222,7 @@ class _FrameFollower:
         self, job_id: str, fields: Sequence[str] | None, every: int, after: int | None, reconnect_for: float
     ):
         self.job_id = job_id
-        self.path = f"/v1/jobs/{job_id}/stream"
+        self.path = f"/v1/jobs/{_id(job_id, 'job_id')}/stream"
         self.params: dict[str, Any] = {"every": every} | ({"fields": list(fields)} if fields is not None else {})
         self.last = after
         self.grid: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -354,7 +366,7 @@ class Client(_BaseClient):
         return JobStatus.model_validate(self._request("POST", "/v1/jobs", json=body).json())
 
     def status(self, job_id: str) -> JobStatus:
-        return JobStatus.model_validate(self._request("GET", f"/v1/jobs/{job_id}").json())
+        return JobStatus.model_validate(self._request("GET", f"/v1/jobs/{_id(job_id, 'job_id')}").json())
 
     def jobs(self, status: str | None = None, *, limit: int | None = None) -> list[JobStatus]:
         """Jobs newest first (all, or the newest ``limit``), optionally only those in ``status``;
@@ -370,7 +382,7 @@ class Client(_BaseClient):
 
     def cancel(self, job_id: str) -> JobStatus:
         """Stop a job (a running one between two solver time steps; its frames are kept)."""
-        return JobStatus.model_validate(self._request("POST", f"/v1/jobs/{job_id}/cancel").json())
+        return JobStatus.model_validate(self._request("POST", f"/v1/jobs/{_id(job_id, 'job_id')}/cancel").json())
 
     def wait(
         self,
@@ -394,7 +406,7 @@ class Client(_BaseClient):
 
     def grid(self, job_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x, y, solid) of the job's observation grid (m, m, bool mask)."""
-        data = self._request("GET", f"/v1/jobs/{job_id}/grid").json()
+        data = self._request("GET", f"/v1/jobs/{_id(job_id, 'job_id')}/grid").json()
         return decode_array(data["x"]), decode_array(data["y"]), decode_array(data["solid"])
 
     def frames(
@@ -452,7 +464,7 @@ class Client(_BaseClient):
         The file appears complete or not at all (written beside it, then renamed)."""
         path = Path(path or f"{job_id}.h5")
         try:
-            with self._http.stream("GET", f"/v1/jobs/{job_id}/result") as response:
+            with self._http.stream("GET", f"/v1/jobs/{_id(job_id, 'job_id')}/result") as response:
                 if response.status_code >= 400:
                     response.read()
                     raise error_for_response(response)
@@ -478,7 +490,12 @@ class Client(_BaseClient):
         return SweepStatus.model_validate(self._request("POST", "/v1/sweeps", json=body).json())
 
     def sweep_status(self, sweep_id: str) -> SweepStatus:
-        return SweepStatus.model_validate(self._request("GET", f"/v1/sweeps/{sweep_id}").json())
+        return SweepStatus.model_validate(self._request("GET", f"/v1/sweeps/{_id(sweep_id, 'sweep_id')}").json())
+
+    def cancel_sweep(self, sweep_id: str) -> SweepStatus:
+        """Cancel every job of the sweep (running ones stop after their current frame)."""
+        path = f"/v1/sweeps/{_id(sweep_id, 'sweep_id')}/cancel"
+        return SweepStatus.model_validate(self._request("POST", path).json())
 
     def wait_sweep(
         self,
@@ -506,14 +523,15 @@ class Client(_BaseClient):
         self, session_id: str, seed: int | None = None, options: Mapping[str, Any] | None = None
     ) -> dict[str, Any]:
         body = self._reset_body(seed, options)
-        return self._request("POST", f"/v1/sessions/{session_id}/reset", json=body).json()
+        return self._request("POST", f"/v1/sessions/{_id(session_id, 'session_id')}/reset", json=body).json()
 
     def step_session(self, session_id: str, action: Any, *, step_id: str | None = None) -> dict[str, Any]:
         """One env step; a repeated ``step_id`` gets the answer of the step that first had it."""
-        return self._request("POST", f"/v1/sessions/{session_id}/step", **self._step_request(action, step_id)).json()
+        path = f"/v1/sessions/{_id(session_id, 'session_id')}/step"
+        return self._request("POST", path, **self._step_request(action, step_id)).json()
 
     def close_session(self, session_id: str) -> None:
-        self._request("DELETE", f"/v1/sessions/{session_id}")
+        self._request("DELETE", f"/v1/sessions/{_id(session_id, 'session_id')}")
 
 
 class AsyncClient(_BaseClient):
@@ -573,7 +591,7 @@ class AsyncClient(_BaseClient):
         return JobStatus.model_validate((await self._request("POST", "/v1/jobs", json=body)).json())
 
     async def status(self, job_id: str) -> JobStatus:
-        return JobStatus.model_validate((await self._request("GET", f"/v1/jobs/{job_id}")).json())
+        return JobStatus.model_validate((await self._request("GET", f"/v1/jobs/{_id(job_id, 'job_id')}")).json())
 
     async def jobs(self, status: str | None = None, *, limit: int | None = None) -> list[JobStatus]:
         jobs: list[JobStatus] = []
@@ -586,7 +604,8 @@ class AsyncClient(_BaseClient):
         return jobs[:limit]
 
     async def cancel(self, job_id: str) -> JobStatus:
-        return JobStatus.model_validate((await self._request("POST", f"/v1/jobs/{job_id}/cancel")).json())
+        path = f"/v1/jobs/{_id(job_id, 'job_id')}/cancel"
+        return JobStatus.model_validate((await self._request("POST", path)).json())
 
     async def wait(
         self,
@@ -605,7 +624,7 @@ class AsyncClient(_BaseClient):
         return waiting.result(job, check)
 
     async def grid(self, job_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        data = (await self._request("GET", f"/v1/jobs/{job_id}/grid")).json()
+        data = (await self._request("GET", f"/v1/jobs/{_id(job_id, 'job_id')}/grid")).json()
         return decode_array(data["x"]), decode_array(data["y"]), decode_array(data["solid"])
 
     async def frames(
@@ -652,7 +671,7 @@ class AsyncClient(_BaseClient):
     async def download(self, job_id: str, path: str | Path | None = None) -> Path:
         path = Path(path or f"{job_id}.h5")
         try:
-            async with self._http.stream("GET", f"/v1/jobs/{job_id}/result") as response:
+            async with self._http.stream("GET", f"/v1/jobs/{_id(job_id, 'job_id')}/result") as response:
                 if response.status_code >= 400:
                     await response.aread()
                     raise error_for_response(response)
@@ -677,7 +696,8 @@ class AsyncClient(_BaseClient):
         return SweepStatus.model_validate((await self._request("POST", "/v1/sweeps", json=body)).json())
 
     async def sweep_status(self, sweep_id: str) -> SweepStatus:
-        return SweepStatus.model_validate((await self._request("GET", f"/v1/sweeps/{sweep_id}")).json())
+        path = f"/v1/sweeps/{_id(sweep_id, 'sweep_id')}"
+        return SweepStatus.model_validate((await self._request("GET", path)).json())
 
     async def wait_sweep(
         self,
@@ -704,14 +724,14 @@ class AsyncClient(_BaseClient):
         self, session_id: str, seed: int | None = None, options: Mapping[str, Any] | None = None
     ) -> dict[str, Any]:
         body = self._reset_body(seed, options)
-        return (await self._request("POST", f"/v1/sessions/{session_id}/reset", json=body)).json()
+        return (await self._request("POST", f"/v1/sessions/{_id(session_id, 'session_id')}/reset", json=body)).json()
 
     async def step_session(self, session_id: str, action: Any, *, step_id: str | None = None) -> dict[str, Any]:
         request = self._step_request(action, step_id)
-        return (await self._request("POST", f"/v1/sessions/{session_id}/step", **request)).json()
+        return (await self._request("POST", f"/v1/sessions/{_id(session_id, 'session_id')}/step", **request)).json()
 
     async def close_session(self, session_id: str) -> None:
-        await self._request("DELETE", f"/v1/sessions/{session_id}")
+        await self._request("DELETE", f"/v1/sessions/{_id(session_id, 'session_id')}")
 
 
 def _frame(event: FrameEvent, grid: tuple[np.ndarray, np.ndarray, np.ndarray]) -> Frame:

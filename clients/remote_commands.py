@@ -110,8 +110,15 @@ def _cmd_jobs(args: argparse.Namespace) -> int:
     print(f"{'id':<32}  {'status':<11} {'progress':>8} {'wall s':>8}  solver     scene")
     for j in jobs:
         wall = f"{j.wall_time:8.1f}" if j.wall_time is not None else f"{'-':>8}"
-        print(f"{j.id:<32}  {j.status:<11} {100 * j.progress:7.1f}% {wall}  {j.solver:<10} {j.scene}")
+        solver = j.solver or "?"
+        print(f"{j.id:<32}  {j.status:<11} {100 * j.progress:7.1f}% {wall}  {solver:<10} {printable(j.scene)}")
     return 0
+
+
+def printable(text: str) -> str:
+    """``text`` safe to print on a terminal: control characters (escape sequences, newlines)
+    shown as ``\\x..`` escapes instead of acting on the terminal."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 @_reporting_client_errors
@@ -121,9 +128,9 @@ def _cmd_watch(args: argparse.Namespace) -> int:
     with _client(args) as client:
         job = client.status(args.id)
         with tqdm(
-            total=round(job.t_end, 6),
+            total=round(job.t_end or 0.0, 6),
             unit="sim s",
-            desc=f"{job.solver} {job.scene}",
+            desc=f"{job.solver} {printable(job.scene)}",
             bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s{postfix}",
         ) as bar:
             for frame in client.frames(args.id, fields=["h"], every=args.every):

@@ -12,10 +12,12 @@ import fcntl
 import os
 from pathlib import Path
 
+from solvers.errors import GranflowError
+
 __all__ = ["DataDirInUseError", "DataDirLock"]
 
 
-class DataDirInUseError(RuntimeError):
+class DataDirInUseError(GranflowError, RuntimeError):
     """Another granflow server holds the data directory."""
 
 

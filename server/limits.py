@@ -12,6 +12,7 @@ import shutil
 from pydantic import BaseModel
 
 from solvers import Scene, estimate_cost
+from solvers.errors import GranflowError
 
 from .schemas import JobSpec
 from .settings import Settings
@@ -20,7 +21,7 @@ __all__ = ["DiskSpaceError", "LimitError", "check_disk_space", "check_job_limits
            "check_scene_limits", "disk_free_bytes", "run_file_bytes"]
 
 
-class LimitError(ValueError):
+class LimitError(GranflowError, ValueError):
     """A request exceeds one of the server's configured limits (the message names it)."""
 
 

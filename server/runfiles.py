@@ -20,13 +20,14 @@ from typing import Any
 import h5py
 
 from granflow_wire.encoding import encode_array, finite_or_none
+from solvers.errors import GranflowError
 
 __all__ = ["LiveRun", "RunFileError", "RunReaders", "check_run_file", "seal", "settle"]
 
 _PER_FRAME = ("t", "inlet", "V_pa", "h", "u", "v")
 
 
-class RunFileError(Exception):
+class RunFileError(GranflowError):
     """A run file that cannot be read as one (overwritten header, truncated); the message says which."""
 
 

@@ -45,8 +45,10 @@ from granflow_wire.schemas import (
 )
 from solvers import PRESETS, InletSwitch, Scene, preset
 from solvers.diagnostics import DIAGNOSTIC_NAMES
+from solvers.errors import GranflowError
 from solvers.overrides import SceneOverrideError, override_scene
 from solvers.registry import SOLVER_KINDS, SOLVERS, config_model
+from solvers.scene import MAX_OBSTACLES
 
 __all__ = [
     "ENV_NAMESPACE",
@@ -93,7 +95,7 @@ Key = Annotated[str, Field(min_length=1, max_length=200)]
 """A field name or dotted scene path in a request."""
 
 
-class RequestError(ValueError):
+class RequestError(GranflowError, ValueError):
     """A request that names something invalid; ``errors`` are pydantic-style errors whose
     ``loc`` starts at the request body."""
 
@@ -274,6 +276,10 @@ def resolve_env_kwargs(env_id: str, kwargs: dict[str, Any]) -> tuple[dict[str, A
         except (RequestError, TypeError, ValueError) as exc:
             errors.extend(exc.errors if isinstance(exc, RequestError)
                           else [{"loc": ["kwargs", name], "msg": str(exc), "type": "value_error"}])
+    n_obstacles = resolved.get("n_obstacles")
+    if isinstance(n_obstacles, int) and n_obstacles > MAX_OBSTACLES:
+        errors.append({"loc": ["kwargs", "n_obstacles"], "type": "less_than_equal",
+                       "msg": f"at most {MAX_OBSTACLES} obstacles (as in a scene), got {n_obstacles}"})
     if not errors and resolved.get("reward_kwargs"):
         errors = _reward_kwargs_errors(resolved.get("reward", defaults.get("reward")), defaults.get("reward"),
                                        resolved["reward_kwargs"])

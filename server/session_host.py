@@ -14,16 +14,18 @@ import multiprocessing.connection
 import signal
 from typing import Any
 
+from solvers.errors import GranflowError
+
 from .workers import _WorkerContext
 
 __all__ = ["EnvHost", "HostDiedError", "SessionStateError"]
 
 
-class HostDiedError(RuntimeError):
+class HostDiedError(GranflowError, RuntimeError):
     """The session's host process died (the message says how); the session is gone."""
 
 
-class SessionStateError(RuntimeError):
+class SessionStateError(GranflowError, RuntimeError):
     """The env refused the call in its current state (e.g. a step after the episode ended)."""
 
 

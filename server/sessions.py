@@ -17,6 +17,7 @@ from typing import Any
 from pydantic import BaseModel
 
 from solvers import Scene
+from solvers.errors import GranflowError
 
 from .schemas import ENV_NAMESPACE, granflow_env_ids
 from .session_host import EnvHost, HostDiedError, SessionStateError
@@ -25,7 +26,7 @@ from .store import new_id
 __all__ = ["ENV_NAMESPACE", "HostDiedError", "Session", "SessionLimitError", "SessionManager", "SessionStateError"]
 
 
-class SessionLimitError(Exception):
+class SessionLimitError(GranflowError):
     """Too many open sessions."""
 
 

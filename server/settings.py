@@ -60,6 +60,9 @@ class Settings(BaseSettings):
     """Most open sessions; further creations get 429."""
     max_sweep_points: Annotated[int, Field(ge=1)] = 1000
     """Most points one sweep may expand to."""
+    max_sweep_obstacles: Annotated[int, Field(ge=1)] = 20_000
+    """Most obstacles one sweep may carry in all its points together (each is checked for
+    overlaps when the sweep is created and read back with every listing of it)."""
     max_request_bytes: Annotated[int, Field(ge=1024)] = 1_000_000
     """Largest request body, bytes; larger ones get 413 before they are read."""
     request_read_timeout: Annotated[float, Field(gt=0.0, le=3600.0)] = 10.0

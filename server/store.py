@@ -247,6 +247,22 @@ class JobStore:
 
     # -- sweeps -------------------------------------------------------------------
 
+    def cancel_sweep(self, sweep_id: str) -> list[str]:
+        """Cancel the sweep's queued jobs and flag its running ones, in one transaction;
+        returns the ids of the running ones."""
+        with self._lock:
+            self._db.execute("BEGIN IMMEDIATE")
+            self._db.execute(
+                "UPDATE jobs SET status = 'cancelled', finished_at = ? WHERE sweep_id = ? AND status = 'queued'",
+                (time.time(), sweep_id),
+            )
+            rows = self._db.execute(
+                "UPDATE jobs SET cancel_requested = 1 WHERE sweep_id = ? AND status = 'running' RETURNING id",
+                (sweep_id,),
+            ).fetchall()
+            self._db.execute("COMMIT")
+        return [r["id"] for r in rows]
+
     def sweep_objective(self, sweep_id: str) -> str | None:
         rows = self._run("SELECT objective FROM sweeps WHERE id = ?", (sweep_id,))
         return rows[0]["objective"] if rows else None

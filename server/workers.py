@@ -25,13 +25,15 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from solvers.errors import GranflowError
+
 from .numba_process import init_numba_process
 from .schemas import JobSpec
 
 __all__ = ["Backend", "DaskBackend", "JobError", "LocalBackend", "execute_job", "make_backend"]
 
 
-class JobError(Exception):
+class JobError(GranflowError):
     """The job itself failed (bad input, a diverged solver): its run file was closed cleanly.
 
     Any other exception from a backend future means the worker died mid-write.

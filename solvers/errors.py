@@ -1,4 +1,13 @@
-"""granflow's exception tree for solver failures."""
+"""granflow's exception tree: every error granflow raises derives from :class:`GranflowError`.
+
+Solvers: SolverDivergedError, StabilityLimitError, SceneNotSupportedError; scenes:
+``solvers.overrides.SceneOverrideError``; LAMMPS: ``solvers.lammps.process.LammpsError``;
+the server: ``server.limits.LimitError`` (and DiskSpaceError), ``server.schemas.RequestError``,
+``server.sessions.SessionLimitError``, ``server.workers.JobError``,
+``server.session_host.HostDiedError`` and SessionStateError, ``server.runfiles.RunFileError``,
+``server.datadir.DataDirInUseError``. Each keeps its builtin base (ValueError, RuntimeError)
+where it had one, so existing handlers still catch it.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +15,7 @@ __all__ = ["GranflowError", "SceneNotSupportedError", "SolverDivergedError", "So
 
 
 class GranflowError(Exception):
-    """Base class of errors raised by granflow solvers."""
+    """Base class of every error granflow raises (solvers, scenes, LAMMPS, the server)."""
 
 
 class SolverDivergedError(GranflowError):

@@ -16,12 +16,13 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from .errors import GranflowError
 from .scene import Scene
 
 __all__ = ["SceneOverrideError", "override_scene"]
 
 
-class SceneOverrideError(ValueError):
+class SceneOverrideError(GranflowError, ValueError):
     """Overrides that do not make a valid scene.
 
     ``errors`` holds pydantic's errors (``loc``, ``msg``, ``type``) when the schema refused

@@ -79,7 +79,8 @@ def sweep_status(sweep_id: str, services) -> SweepStatus:
 )
 def create_sweep(body: json_body(SweepRequest), services: ServicesDep) -> SweepStatus:
     """Queue one job per point; 422 names the point and field that does not make a valid scene,
-    or the limit (``max_sweep_points``, checked before any point is built)."""
+    or the limit (``max_sweep_points`` and ``max_sweep_obstacles``, checked before any point
+    is built)."""
     count = count_points(body)
     limit = services.settings.max_sweep_points
     if count > limit:
@@ -90,6 +91,15 @@ def create_sweep(body: json_body(SweepRequest), services: ServicesDep) -> SweepS
         )
     base = validated_spec(body.base, services, "base")
     points = expand_points(body)
+    obstacles = sum(len(p["obstacles"]) if isinstance(p.get("obstacles"), list) else len(base.scene.obstacles)
+                    for p in points)
+    limit = services.settings.max_sweep_obstacles
+    if obstacles > limit:
+        raise HTTPException(
+            status.HTTP_422_UNPROCESSABLE_CONTENT,
+            f"the sweep's points carry {obstacles} obstacles in all, over the server limit "
+            f"max_sweep_obstacles = {limit} (GRANFLOW_MAX_SWEEP_OBSTACLES)",
+        )
     specs = [point_spec(base, point, k, services) for k, point in enumerate(points)]
     _, sweep_id = queue_jobs(services, specs, sweep_objective=body.objective, params=points)
     return sweep_status(sweep_id, services)
@@ -101,4 +111,19 @@ def get_sweep(
     services: ServicesDep,
 ) -> SweepStatus:
     """Each point's parameters, job status, objective and last-frame diagnostics."""
+    return sweep_status(sweep_id, services)
+
+
+@router.post("/{sweep_id}/cancel", response_model=SweepStatus)
+def cancel_sweep(
+    sweep_id: Annotated[str, Path(pattern=ID_PATTERN, description="sweep id")],
+    services: ServicesDep,
+) -> SweepStatus:
+    """Cancel every job of the sweep in one request: queued ones at once, running ones after
+    their current frame (frames are kept); finished ones are unchanged."""
+    if services.store.sweep_objective(sweep_id) is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no sweep with id {sweep_id}")
+    for job_id in services.store.cancel_sweep(sweep_id):
+        services.dispatcher.cancel(job_id)
+    services.dispatcher.wake()
     return sweep_status(sweep_id, services)

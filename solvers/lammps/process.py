@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import GranflowError
+
 __all__ = ["LammpsError", "LammpsProcess", "DUMP_COLUMNS", "read_dump"]
 
 DUMP_COLUMNS = ("id", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz", "radius",
@@ -29,7 +31,7 @@ DUMP_COLUMNS = ("id", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omeg
 _MARKER = "GRANFLOW_READY"
 
 
-class LammpsError(RuntimeError):
+class LammpsError(GranflowError, RuntimeError):
     """LAMMPS stopped with an error (its message is in the text)."""
 
 
