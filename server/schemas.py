@@ -13,6 +13,7 @@ import gymnasium
 from gymnasium.envs.registration import load_env_creator
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Discriminator,
     Field,
@@ -199,6 +200,12 @@ class JobRequest(_Body):
     """Simulated time between frames, s."""
     fields: list[FieldName] = Field(default_factory=lambda: list(FIELD_NAMES), min_length=1, max_length=3)
 
+    # the rule of _one_source, for clients that validate against the OpenAPI schema
+    model_config = ConfigDict(json_schema_extra={"oneOf": [
+        {"required": ["scene"], "properties": {"scene": {"type": "object"}, "preset": {"type": "null"}}},
+        {"required": ["preset"], "properties": {"preset": {"type": "string"}, "scene": {"type": "null"}}},
+    ]})
+
     @model_validator(mode="after")
     def _one_source(self) -> JobRequest:
         if (self.scene is None) == (self.preset is None):
@@ -332,8 +339,13 @@ class SessionCreate(_Body):
     )
 
 
+def _integral(value: Any) -> Any:
+    """A JSON number with no fractional part (``956090.0``) as an int: JSON Schema's integer."""
+    return int(value) if isinstance(value, float) and value.is_integer() and abs(value) < 2**63 else value
+
+
 class ResetRequest(_Body):
-    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] | None = None
+    seed: Annotated[int, BeforeValidator(_integral), Field(ge=0, le=2**63 - 1)] | None = None
     options: dict[Key, Any] | None = None
 
 
