@@ -115,6 +115,14 @@ def _errors(exc: ValidationError, *prefix: str | int) -> list[dict[str, Any]]:
 def strict_config(kind: str, config: dict[str, Any], *prefix: str | int) -> BaseModel:
     """``config`` validated strictly into solver ``kind``'s config model; RequestError whose
     locations start with ``prefix`` (e.g. ``("config",)``)."""
+    infinite = []
+    for name, value in config.items():
+        try:
+            json.dumps(value, allow_nan=False)
+        except ValueError:
+            infinite.append({"loc": [*prefix, name], "msg": "Input should be a finite number", "type": "finite_number"})
+    if infinite:
+        raise RequestError(infinite)
     try:
         return config_model(kind).model_validate_json(json.dumps(config, allow_nan=False), strict=True)
     except ValidationError as exc:

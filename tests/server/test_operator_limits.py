@@ -99,3 +99,22 @@ def test_granflow_errors_have_one_root():
     # the builtin bases existing handlers catch are kept
     assert issubclass(SceneOverrideError, ValueError) and issubclass(LimitError, ValueError)
     assert issubclass(LammpsError, RuntimeError) and issubclass(DataDirInUseError, RuntimeError)
+
+
+@pytest.mark.parametrize("number", ["Infinity", "-Infinity", "NaN", "1e999"])
+def test_a_non_finite_config_value_is_refused_naming_the_field(api, number):
+    body = '{"preset": "paper-2022", "config": {"dx": ' + number + "}}"
+    answer = api.post("/v1/jobs", content=body, headers={"Content-Type": "application/json"})
+    assert answer.status_code == 422
+    assert answer.json()["detail"] == [{"loc": ["body", "config", "dx"], "msg": "Input should be a finite number",
+                                        "type": "finite_number"}]
+
+
+def test_a_reset_seed_may_be_an_integral_json_number_and_the_job_schema_says_scene_or_preset():
+    from server.schemas import JobRequest, ResetRequest
+
+    assert ResetRequest.model_validate_json('{"seed": 956090.0}', strict=True).seed == 956090
+    with pytest.raises(ValueError, match="valid integer"):
+        ResetRequest.model_validate_json('{"seed": 1.5}', strict=True)
+    rule = JobRequest.model_json_schema()["oneOf"]
+    assert [branch["required"] for branch in rule] == [["scene"], ["preset"]]
