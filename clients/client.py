@@ -699,6 +699,10 @@ class AsyncClient(_BaseClient):
         path = f"/v1/sweeps/{_id(sweep_id, 'sweep_id')}"
         return SweepStatus.model_validate((await self._request("GET", path)).json())
 
+    async def cancel_sweep(self, sweep_id: str) -> SweepStatus:
+        path = f"/v1/sweeps/{_id(sweep_id, 'sweep_id')}/cancel"
+        return SweepStatus.model_validate((await self._request("POST", path)).json())
+
     async def wait_sweep(
         self,
         sweep_id: str,

@@ -184,20 +184,22 @@ class Dispatcher:
             self.backend.forget(job_id)
             self._wake.set()
 
-    def _finish(self, job_id: str, status: str, **kwargs) -> None:
+    def _finish(self, job_id: str, status: str, *, retry: bool = False, **kwargs) -> None:
+        """``store.finish``; an outcome the store cannot take now is kept and retried by the
+        loop (logged the first time only)."""
         try:
-            self.store.finish(job_id, status, **{k: v for k, v in kwargs.items() if k != "retried"})
+            self.store.finish(job_id, status, **kwargs)
         except Exception as exc:  # e.g. sqlite3.OperationalError: database or disk is full
-            if not kwargs.pop("retried", False):
+            if not retry:
                 log.error("job %s: the store cannot record %s now (%s); retrying", job_id, status, exc)
             with self._lock:
-                self._unrecorded.append((job_id, status, kwargs | {"retried": True}))
+                self._unrecorded.append((job_id, status, kwargs))
 
     def _record_pending(self) -> None:
         with self._lock:
             pending, self._unrecorded = self._unrecorded, []
         for job_id, status, kwargs in pending:
-            self._finish(job_id, status, **kwargs)
+            self._finish(job_id, status, retry=True, **kwargs)
 
     def _record_outcome(self, job_id: str, future: cf.Future) -> None:
         path = self.run_path(job_id)

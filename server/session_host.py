@@ -11,12 +11,11 @@ reason (exit code or signal).
 from __future__ import annotations
 
 import multiprocessing.connection
-import signal
 from typing import Any
 
 from solvers.errors import GranflowError
 
-from .workers import _WorkerContext
+from .workers import _WorkerContext, how_it_died
 
 __all__ = ["EnvHost", "HostDiedError", "SessionStateError"]
 
@@ -94,17 +93,6 @@ def _host_main(conn: multiprocessing.connection.Connection, env_id: str, kwargs:
             conn.send(("error", f"{type(exc).__name__}: {exc}"))
 
 
-def _how_it_died(exitcode: int | None) -> str:
-    if exitcode is None:
-        return "it stopped answering"
-    if exitcode < 0:
-        try:
-            return f"killed by signal {signal.Signals(-exitcode).name}"
-        except ValueError:
-            return f"killed by signal {-exitcode}"
-    return f"exit code {exitcode}"
-
-
 class EnvHost:
     """The parent's end of a host process; ``call`` is not thread-safe (the session locks it)."""
 
@@ -124,7 +112,7 @@ class EnvHost:
             kind, value = self._conn.recv()
         except (EOFError, OSError, BrokenPipeError):
             self.process.join(timeout=5.0)
-            raise HostDiedError(f"the session's worker process died ({_how_it_died(self.process.exitcode)}) "
+            raise HostDiedError(f"the session's worker process died ({how_it_died(self.process.exitcode)}) "
                                 "while running its env; the session is closed, create a new one") from None
         if kind == "ok":
             return value

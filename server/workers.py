@@ -16,6 +16,7 @@ import multiprocessing
 import multiprocessing.context
 import multiprocessing.popen_spawn_posix
 import os
+import signal
 import sys
 import threading
 import time
@@ -155,6 +156,18 @@ class Backend(abc.ABC):
 # -- local processes ---------------------------------------------------------------
 
 
+def how_it_died(exitcode: int | None) -> str:
+    """A dead process's exit as words: ``killed by signal SIGABRT``, ``exit code 1``."""
+    if exitcode is None:
+        return "it stopped answering"
+    if exitcode < 0:
+        try:
+            return f"killed by signal {signal.Signals(-exitcode).name}"
+        except ValueError:
+            return f"killed by signal {-exitcode}"
+    return f"exit code {exitcode}"
+
+
 _SPAWNING = threading.Lock()
 
 
@@ -238,7 +251,23 @@ class LocalBackend(Backend):
             os.getpid(),
         )
         future.add_done_callback(lambda f: self._retire_if_asked(pool, f))
-        return future
+        workers = list((pool._processes or {}).values())
+        relayed: cf.Future = cf.Future()
+        relayed.set_running_or_notify_cancel()
+
+        def relay(done: cf.Future) -> None:
+            exc = done.exception()
+            if isinstance(exc, cf.process.BrokenProcessPool):
+                dead = {how_it_died(w.exitcode) for w in workers if w.exitcode not in (None, 0)}
+                if dead:
+                    exc = cf.process.BrokenProcessPool(f"{exc} (worker: {', '.join(sorted(dead))})")
+            if exc is None:
+                relayed.set_result(done.result())
+            else:
+                relayed.set_exception(exc)
+
+        future.add_done_callback(relay)
+        return relayed
 
     def _retire_if_asked(self, pool: cf.ProcessPoolExecutor, future: cf.Future) -> None:
         """A worker that asks to retire (:class:`RetireWorkerError`) ends with its pool: new

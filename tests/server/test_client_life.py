@@ -46,7 +46,7 @@ def _queue_only_app(data_dir):
 def test_jobs_are_listed_newest_first_with_a_next_link(tmp_path):
     async def scenario():
         transport = httpx.ASGITransport(_queue_only_app(tmp_path / "data"))
-        async with httpx.AsyncClient(transport=transport, base_url="http://granflow.test") as http:
+        async with httpx.AsyncClient(transport=transport, base_url="http://127.0.0.1") as http:
             ids = [(await http.post("/v1/jobs", json=TINY_JOB)).json()["id"] for _ in range(7)]
             newest_first = ids[::-1]
             seen, url, pages = [], "/v1/jobs?limit=3", 0
@@ -68,7 +68,7 @@ def test_jobs_are_listed_newest_first_with_a_next_link(tmp_path):
     newest_first, transport = asyncio.run(scenario())
 
     async def through_the_client():
-        async with AsyncClient("http://granflow.test", transport=transport) as client:
+        async with AsyncClient("http://127.0.0.1", transport=transport) as client:
             return [j.id for j in await client.jobs()], [j.id for j in await client.jobs(limit=5)]
 
     with pytest.MonkeyPatch.context() as patch:
@@ -91,7 +91,7 @@ def test_a_repeated_step_id_is_answered_without_stepping_again(tmp_path):
 
     async def scenario():
         transport = httpx.ASGITransport(_queue_only_app(tmp_path / "data"))
-        async with AsyncClient("http://granflow.test", transport=transport) as client:
+        async with AsyncClient("http://127.0.0.1", transport=transport) as client:
             session = await client.create_session(ENV_ID, **ENV_KWARGS)
             await client.reset_session(session.id, seed=0)
             first = await client.step_session(session.id, 1, step_id="step-a")
@@ -208,7 +208,7 @@ def test_frames_give_up_after_reconnect_for_seconds_without_a_server():
             return httpx.Response(200, content=b"", headers={"Content-Type": "application/x-ndjson"})
         raise httpx.ConnectError("connection refused", request=request)
 
-    with Client("http://granflow.test", transport=httpx.MockTransport(opens_once_then_refuses)) as client:
+    with Client("http://127.0.0.1", transport=httpx.MockTransport(opens_once_then_refuses)) as client:
         t0 = time.monotonic()
         with pytest.raises(GranflowConnectionError, match="no frame for 0.5 s of reconnecting"):
             list(client.frames("0" * 32, reconnect_for=0.5))
@@ -219,7 +219,7 @@ def test_frames_of_a_server_never_reached_fail_at_once():
     def refuse(request):
         raise httpx.ConnectError("connection refused", request=request)
 
-    with Client("http://granflow.test", transport=httpx.MockTransport(refuse)) as client:
+    with Client("http://127.0.0.1", transport=httpx.MockTransport(refuse)) as client:
         t0 = time.monotonic()
         with pytest.raises(GranflowConnectionError, match="stream of job"):
             list(client.frames("0" * 32))
@@ -237,7 +237,7 @@ def test_a_broken_download_leaves_no_partial_file(tmp_path):
     target = tmp_path / "runs" / "paper.h5"
     target.parent.mkdir()
     target.write_bytes(b"an earlier complete download")
-    with Client("http://granflow.test", transport=httpx.MockTransport(answer)) as client:
+    with Client("http://127.0.0.1", transport=httpx.MockTransport(answer)) as client:
         with pytest.raises(GranflowConnectionError, match="download"):
             client.download("0" * 32, target)
     assert target.read_bytes() == b"an earlier complete download"
@@ -247,7 +247,7 @@ def test_a_broken_download_leaves_no_partial_file(tmp_path):
 def test_a_download_appears_complete(tmp_path):
     payload = os.urandom(3 << 20)
     transport = httpx.MockTransport(lambda request: httpx.Response(200, content=payload))
-    with Client("http://granflow.test", transport=transport) as client:
+    with Client("http://127.0.0.1", transport=transport) as client:
         path = client.download("0" * 32, tmp_path / "new" / "run.h5")
     assert path.read_bytes() == payload and sorted(p.name for p in path.parent.iterdir()) == ["run.h5"]
 
@@ -266,7 +266,7 @@ def test_the_async_client_has_the_same_surface_and_errors():
 
     async def missing():
         transport = httpx.MockTransport(lambda r: httpx.Response(404, json={"detail": "no job"}))
-        async with AsyncClient("http://granflow.test", transport=transport) as client:
+        async with AsyncClient("http://127.0.0.1", transport=transport) as client:
             await client.status("0" * 32)
 
     with pytest.raises(NotFoundError) as info:

@@ -100,6 +100,7 @@ def test_a_worker_killed_mid_job_fails_that_job_and_the_next_one_runs(tmp_path):
             what="the job of the killed worker failed",
         )
         assert "BrokenProcessPool" in failed.error and failed.frames >= 2
+        assert "killed by signal SIGKILL" in failed.error  # the reason (issue 25)
         with h5py.File(server.data_dir / "runs" / f"{doomed}.h5", "r") as f:  # sealed
             assert f["t"].shape[0] == failed.frames
         after = client.submit(TINY_SCENE, config=TINY_CONFIG).id
