@@ -258,6 +258,8 @@ class LocalBackend(Backend):
         def relay(done: cf.Future) -> None:
             exc = done.exception()
             if isinstance(exc, cf.process.BrokenProcessPool):
+                for worker in workers:  # a broken pool's workers are all ended: wait for their exit status
+                    worker.join(timeout=1.0)
                 dead = {how_it_died(w.exitcode) for w in workers if w.exitcode not in (None, 0)}
                 if dead:
                     exc = cf.process.BrokenProcessPool(f"{exc} (worker: {', '.join(sorted(dead))})")
