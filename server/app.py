@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import sqlite3
 from pathlib import Path
 from typing import Any
 
@@ -24,12 +25,13 @@ from .datadir import DataDirLock
 from .deps import REQUEST_BODIES, Services
 from .dispatcher import Dispatcher
 from .routers import jobs, scenes, sessions, sweeps
-from .runfiles import RunReaders, seal
+from .runfiles import RunFileError, RunReaders, settle
 from .schemas import FrameEvent, NDJSONEnd, StreamEnd
 from .sessions import SessionManager
 from .settings import Settings
 from .shutdown import on_exit_signals
 from .store import JobStore
+from .websafety import add_web_safety
 from .workers import make_backend
 
 __all__ = ["create_app"]
@@ -56,7 +58,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     data_lock = DataDirLock(settings.data_dir)
     store = JobStore(settings.store_path)
     readers = RunReaders()
-    dispatcher = Dispatcher(store, make_backend(settings), settings.runs_dir, readers)
+    dispatcher = Dispatcher(store, make_backend(settings), settings.runs_dir, readers, settings)
     settled = store.recover(requeue=settings.requeue_interrupted)
     for job_id in settled if settings.dask_scheduler else []:
         # a Dask task outlives the server: tell it to stop (a re-run waits for it to end)
@@ -64,9 +66,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for job_id in settled if not settings.requeue_interrupted else []:
         # the writer died mid-run: its last frame may be partial, keep the ones before it
         path = dispatcher.run_path(job_id)
-        frames, t = readers.frames_on_disk(path, writer_active=True)
-        if path.is_file():
-            seal(path, frames)
+        try:
+            frames, t = settle(path) if path.is_file() else (0, 0.0)
+        except RunFileError as exc:
+            store.fail_settled(job_id, f"the server stopped while this job was running, and {exc}")
+            log.error("job %s failed: %s", job_id, exc)
+            continue
         store.record_frames(job_id, t, frames)
     if settled:
         log.warning(
@@ -78,7 +83,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         settings=settings,
         store=store,
         dispatcher=dispatcher,
-        sessions=SessionManager(settings.max_sessions, settings.session_idle_timeout),
+        sessions=SessionManager(settings.max_sessions, settings.session_idle_timeout, settings.numba_threads),
         readers=readers,
     )
 
@@ -111,8 +116,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.services = services
     app.add_middleware(_BodyLimit, limit=settings.max_request_bytes)
+    add_web_safety(app, settings.allowed_hosts, settings.cors_origins)
     app.add_exception_handler(RequestValidationError, _invalid_request)
     app.add_exception_handler(StarletteHTTPException, _http_error)
+    app.add_exception_handler(sqlite3.OperationalError, _store_unavailable)
     for module in (jobs, sweeps, sessions, scenes):
         app.include_router(module.router, dependencies=protected)
 
@@ -124,8 +131,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return FileResponse(_STATIC / "index.html", media_type="text/html")
 
     @app.get("/healthz", tags=["service"])
-    def healthz() -> dict[str, str]:
-        """Liveness probe; never needs a token."""
+    async def healthz() -> dict[str, str]:
+        """Liveness probe; never needs a token. Answered on the event loop, never waiting for
+        the thread pool that runs session steps and file reads."""
         return {"status": "ok"}
 
     @app.get("/openapi.json", include_in_schema=False, dependencies=protected)
@@ -184,6 +192,14 @@ async def _invalid_request(request: Request, exc: RequestValidationError) -> JSO
     if any(e["type"] == "json_invalid" for e in detail):
         return JSONResponse({"detail": detail}, status_code=400)
     return JSONResponse({"detail": detail}, status_code=422)
+
+
+async def _store_unavailable(request: Request, exc: sqlite3.OperationalError) -> JSONResponse:
+    """507 when the job store cannot take a write (``database or disk is full``), 503 otherwise."""
+    full = "full" in str(exc)
+    log.error("job store: %s (%s %s)", exc, request.method, request.url.path)
+    return JSONResponse({"detail": f"the job store cannot be written now: {exc}"},
+                        status_code=507 if full else 503)
 
 
 async def _http_error(request: Request, exc: StarletteHTTPException):

@@ -13,6 +13,7 @@ import gymnasium
 from gymnasium.envs.registration import load_env_creator
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Discriminator,
     Field,
@@ -45,8 +46,10 @@ from granflow_wire.schemas import (
 )
 from solvers import PRESETS, InletSwitch, Scene, preset
 from solvers.diagnostics import DIAGNOSTIC_NAMES
+from solvers.errors import GranflowError
 from solvers.overrides import SceneOverrideError, override_scene
 from solvers.registry import SOLVER_KINDS, SOLVERS, config_model
+from solvers.scene import MAX_OBSTACLES
 
 __all__ = [
     "ENV_NAMESPACE",
@@ -93,7 +96,7 @@ Key = Annotated[str, Field(min_length=1, max_length=200)]
 """A field name or dotted scene path in a request."""
 
 
-class RequestError(ValueError):
+class RequestError(GranflowError, ValueError):
     """A request that names something invalid; ``errors`` are pydantic-style errors whose
     ``loc`` starts at the request body."""
 
@@ -112,6 +115,14 @@ def _errors(exc: ValidationError, *prefix: str | int) -> list[dict[str, Any]]:
 def strict_config(kind: str, config: dict[str, Any], *prefix: str | int) -> BaseModel:
     """``config`` validated strictly into solver ``kind``'s config model; RequestError whose
     locations start with ``prefix`` (e.g. ``("config",)``)."""
+    infinite = []
+    for name, value in config.items():
+        try:
+            json.dumps(value, allow_nan=False)
+        except ValueError:
+            infinite.append({"loc": [*prefix, name], "msg": "Input should be a finite number", "type": "finite_number"})
+    if infinite:
+        raise RequestError(infinite)
     try:
         return config_model(kind).model_validate_json(json.dumps(config, allow_nan=False), strict=True)
     except ValidationError as exc:
@@ -197,6 +208,12 @@ class JobRequest(_Body):
     """Simulated time between frames, s."""
     fields: list[FieldName] = Field(default_factory=lambda: list(FIELD_NAMES), min_length=1, max_length=3)
 
+    # the rule of _one_source, for clients that validate against the OpenAPI schema
+    model_config = ConfigDict(json_schema_extra={"oneOf": [
+        {"required": ["scene"], "properties": {"scene": {"type": "object"}, "preset": {"type": "null"}}},
+        {"required": ["preset"], "properties": {"preset": {"type": "string"}, "scene": {"type": "null"}}},
+    ]})
+
     @model_validator(mode="after")
     def _one_source(self) -> JobRequest:
         if (self.scene is None) == (self.preset is None):
@@ -274,6 +291,13 @@ def resolve_env_kwargs(env_id: str, kwargs: dict[str, Any]) -> tuple[dict[str, A
         except (RequestError, TypeError, ValueError) as exc:
             errors.extend(exc.errors if isinstance(exc, RequestError)
                           else [{"loc": ["kwargs", name], "msg": str(exc), "type": "value_error"}])
+    n_obstacles = resolved.get("n_obstacles")
+    if isinstance(n_obstacles, int) and n_obstacles > MAX_OBSTACLES:
+        errors.append({"loc": ["kwargs", "n_obstacles"], "type": "less_than_equal",
+                       "msg": f"at most {MAX_OBSTACLES} obstacles (as in a scene), got {n_obstacles}"})
+    if not errors and resolved.get("reward_kwargs"):
+        errors = _reward_kwargs_errors(resolved.get("reward", defaults.get("reward")), defaults.get("reward"),
+                                       resolved["reward_kwargs"])
     if errors:
         raise RequestError(errors)
     kind = resolved.get("solver", defaults.get("solver", "continuum"))
@@ -287,6 +311,33 @@ def resolve_env_kwargs(env_id: str, kwargs: dict[str, Any]) -> tuple[dict[str, A
     return resolved | {"scene": scene, "config": config}, EnvRun(kind, scene, config)
 
 
+def _reward_kwargs_errors(reward: Any, default: Any, reward_kwargs: dict[str, Any]) -> list[dict[str, Any]]:
+    """Errors at ``["kwargs", "reward_kwargs", name]`` for each keyword the named reward does
+    not take or of the wrong type (the env binds them at construction but calls the reward
+    only at its first step). Unknown reward names are the env's to refuse."""
+    from granflow_env.rewards import CHUTE_REWARDS, PLACEMENT_REWARDS
+
+    known = next((m for m in (CHUTE_REWARDS, PLACEMENT_REWARDS) if default in m), {})
+    if not isinstance(reward, str) or reward not in known:
+        return []
+    fn = known[reward]
+    params = list(inspect.signature(fn).parameters)[1:]  # the first is the step's outcome
+    hints = typing.get_type_hints(fn)
+    errors: list[dict[str, Any]] = []
+    for name, value in reward_kwargs.items():
+        loc = ["kwargs", "reward_kwargs", name]
+        if name not in params:
+            taken = ", ".join(params) or "no keywords"
+            errors.append({"loc": loc, "type": "extra_forbidden",
+                           "msg": f"not a parameter of reward {reward!r}; it takes {taken}"})
+            continue
+        try:
+            TypeAdapter(hints.get(name, Any)).validate_json(json.dumps(value), strict=True)
+        except ValidationError as exc:
+            errors.extend(_errors(exc, *loc))
+    return errors
+
+
 class SessionCreate(_Body):
     env_id: EnvId = Field(description="a registered granflow env")
     kwargs: dict[Key, Any] = Field(
@@ -296,8 +347,13 @@ class SessionCreate(_Body):
     )
 
 
+def _integral(value: Any) -> Any:
+    """A JSON number with no fractional part (``956090.0``) as an int: JSON Schema's integer."""
+    return int(value) if isinstance(value, float) and value.is_integer() and abs(value) < 2**63 else value
+
+
 class ResetRequest(_Body):
-    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] | None = None
+    seed: Annotated[int, BeforeValidator(_integral), Field(ge=0, le=2**63 - 1)] | None = None
     options: dict[Key, Any] | None = None
 
 

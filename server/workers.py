@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import abc
 import concurrent.futures as cf
-import ctypes
 import math
 import multiprocessing
 import multiprocessing.context
@@ -27,16 +26,24 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from solvers.errors import GranflowError
+
+from .numba_process import init_numba_process
 from .schemas import JobSpec
 
 __all__ = ["Backend", "DaskBackend", "JobError", "LocalBackend", "execute_job", "make_backend"]
 
 
-class JobError(Exception):
+class JobError(GranflowError):
     """The job itself failed (bad input, a diverged solver): its run file was closed cleanly.
 
     Any other exception from a backend future means the worker died mid-write.
     """
+
+
+class RetireWorkerError(JobError):
+    """The job failed while running into its run file (a full disk, a diverged solver): the
+    worker, whose HDF5 state is suspect after a failed write, must not run another job."""
 
 
 _STOP_POLL = 0.1
@@ -92,9 +99,36 @@ def execute_job(spec: dict[str, Any], run_path: str, should_stop: Callable[[], b
     try:
         run_to_file(solver, run_path, progress=False, on_frame=on_frame, should_stop=_StopCheck(should_stop))
     except Exception as exc:
-        raise JobError(f"{type(exc).__name__}: {exc}") from None
+        _close_hdf5_files(run_path)
+        raise RetireWorkerError(f"{type(exc).__name__}: {exc}") from None
     summary = {k: None if v is None or not math.isfinite(v) else float(v) for k, v in last.items()}
     return {"frames": frames, "t": t, "summary": summary}
+
+
+def _close_hdf5_files(run_path: str) -> None:
+    """Close every HDF5 file this worker still holds: a write that failed on a full disk
+    leaves the run file open (HDF5 cannot close a file it cannot flush), and the worker lives
+    on to run the next job. A descriptor of ``run_path`` that is still open after that is
+    pointed at /dev/null, so the file is released whatever HDF5 does with it later."""
+    import h5py
+
+    for file_id in h5py.h5f.get_obj_ids(types=h5py.h5f.OBJ_FILE):
+        try:
+            file_id._close_open_objects(h5py.h5f.OBJ_ALL)  # its datasets and groups, then the file
+            if file_id.valid:
+                file_id.close()
+        except Exception:  # noqa: BLE001 - closing is best effort, the job has failed already
+            pass
+    target = os.path.realpath(run_path)
+    fds = Path("/proc/self/fd")
+    for fd in fds.iterdir() if fds.is_dir() else []:
+        try:
+            if os.path.realpath(fd) == target:
+                null = os.open(os.devnull, os.O_RDWR)
+                os.dup2(null, int(fd.name))
+                os.close(null)
+        except OSError:
+            pass
 
 
 class Backend(abc.ABC):
@@ -122,18 +156,16 @@ class Backend(abc.ABC):
 # -- local processes ---------------------------------------------------------------
 
 
-def _init_worker(numba_threads: int) -> None:
-    """Worker start-up: die with the server (Linux), ignore Ctrl-C, size numba's thread pool."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        pr_set_pdeathsig = 1
-        libc.prctl(pr_set_pdeathsig, signal.SIGKILL)
-    except OSError:
-        pass
-    import numba
-
-    numba.set_num_threads(min(numba_threads, numba.config.NUMBA_NUM_THREADS))
+def how_it_died(exitcode: int | None) -> str:
+    """A dead process's exit as words: ``killed by signal SIGABRT``, ``exit code 1``."""
+    if exitcode is None:
+        return "it stopped answering"
+    if exitcode < 0:
+        try:
+            return f"killed by signal {signal.Signals(-exitcode).name}"
+        except ValueError:
+            return f"killed by signal {-exitcode}"
+    return f"exit code {exitcode}"
 
 
 _SPAWNING = threading.Lock()
@@ -190,12 +222,13 @@ class LocalBackend(Backend):
         self._flags.mkdir(parents=True, exist_ok=True)
         self._numba_threads = numba_threads
         self._pool = self._new_pool()
+        self._pool_lock = threading.Lock()
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
         return cf.ProcessPoolExecutor(
             max_workers=self.slots,
             mp_context=_WorkerContext(),
-            initializer=_init_worker,
+            initializer=init_numba_process,
             initargs=(self._numba_threads,),
         )
 
@@ -205,16 +238,47 @@ class LocalBackend(Backend):
     def submit(self, job_id: str, spec: JobSpec, run_path: Path) -> cf.Future:
         """Start a job; a pool broken by a worker that died (its jobs failed) is replaced."""
         self._flag(job_id).unlink(missing_ok=True)
-        if self._pool._broken:
-            self._pool.shutdown(wait=False)
-            self._pool = self._new_pool()
-        return self._pool.submit(
+        with self._pool_lock:
+            if self._pool._broken:
+                self._pool.shutdown(wait=False)
+                self._pool = self._new_pool()
+            pool = self._pool
+        future = pool.submit(
             _execute_local,
             spec.model_dump(mode="json"),
             str(run_path),
             str(self._flag(job_id)),
             os.getpid(),
         )
+        future.add_done_callback(lambda f: self._retire_if_asked(pool, f))
+        workers = list((pool._processes or {}).values())
+        relayed: cf.Future = cf.Future()
+        relayed.set_running_or_notify_cancel()
+
+        def relay(done: cf.Future) -> None:
+            exc = done.exception()
+            if isinstance(exc, cf.process.BrokenProcessPool):
+                for worker in workers:  # a broken pool's workers are all ended: wait for their exit status
+                    worker.join(timeout=1.0)
+                dead = {how_it_died(w.exitcode) for w in workers if w.exitcode not in (None, 0)}
+                if dead:
+                    exc = cf.process.BrokenProcessPool(f"{exc} (worker: {', '.join(sorted(dead))})")
+            if exc is None:
+                relayed.set_result(done.result())
+            else:
+                relayed.set_exception(exc)
+
+        future.add_done_callback(relay)
+        return relayed
+
+    def _retire_if_asked(self, pool: cf.ProcessPoolExecutor, future: cf.Future) -> None:
+        """A worker that asks to retire (:class:`RetireWorkerError`) ends with its pool: new
+        jobs go to a fresh pool, the old one's other jobs run to their end."""
+        if isinstance(future.exception(), RetireWorkerError):
+            with self._pool_lock:
+                if self._pool is pool:
+                    self._pool = self._new_pool()
+            pool.shutdown(wait=False)
 
     def cancel(self, job_id: str) -> None:
         self._flag(job_id).touch()
@@ -223,7 +287,17 @@ class LocalBackend(Backend):
         self._flag(job_id).unlink(missing_ok=True)
 
     def close(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        """Stop the pool now: workers still running a job (one building its solver does not
+        look at its stop flag) are killed; their run files are settled at the next start."""
+        with self._pool_lock:
+            pool = self._pool
+        processes = list((pool._processes or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.join(timeout=0.5)
+            if process.is_alive():
+                process.kill()
+                process.join(timeout=1.0)
 
 
 # -- Dask distributed --------------------------------------------------------------
