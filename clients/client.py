@@ -164,7 +164,7 @@ class _JobWait:
         self.timeout = timeout
         self._deadline = None if timeout is None else time.monotonic() + timeout
         self._bar = tqdm(
-            total=round(job.t_end, 6),
+            total=None if job.t_end is None else round(job.t_end, 6),  # None: an unreadable job
             unit="sim s",
             disable=not progress,
             desc=f"{job.solver} {job.scene}",
