@@ -148,7 +148,7 @@
         row.addEventListener("click", () => select(job.id));
         rows.set(job.id, row);
       }
-      const texts = [job.id.slice(0, 8), job.scene, job.solver, job.status, `${Math.round(100 * job.progress)} %`];
+      const texts = [job.id.slice(0, 8), job.scene, job.solver ?? "?", job.status, `${Math.round(100 * job.progress)} %`];
       texts.forEach((text, c) => {
         if (row.children[c].textContent !== text) row.children[c].textContent = text;
       });
@@ -459,7 +459,7 @@
     const W = canvas.width, H = canvas.height, L = 50, R = 12, T = 12, B = 32;
     ctx.clearRect(0, 0, W, H);
     const job = state.jobs.find((j) => j.id === state.selected);
-    const tEnd = job ? job.t_end : Math.max(1e-9, ...state.history.map((p) => p[0]));
+    const tEnd = job && job.t_end != null ? job.t_end : Math.max(1e-9, ...state.history.map((p) => p[0]));
     const vTop = Math.max(0.1, ...state.history.map((p) => p[1])) * 1.1;
     const X = (t) => L + (W - L - R) * t / tEnd, Y = (v) => H - B - (H - T - B) * v / vTop;
     ctx.strokeStyle = "#888";
