@@ -23,7 +23,7 @@ def api():
         if scope["type"] != "lifespan":
             await app(scope, receive, send)
 
-    return TestClient(no_lifespan)
+    return TestClient(no_lifespan, base_url="http://127.0.0.1")
 
 
 def test_polygons_are_in_the_openapi_schema(api):
