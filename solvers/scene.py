@@ -11,7 +11,7 @@ chute axes is ``g * (sin zeta, 0, -cos zeta)``.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 from pydantic import (
@@ -40,6 +40,7 @@ __all__ = [
     "MuIbFriction",
     "Obstacle",
     "PouliquenFriction",
+    "SavageHutterPressure",
     "Scene",
 ]
 
@@ -203,19 +204,84 @@ class Material(_Model):
     """Half-width of a uniform diameter distribution relative to d, in [0, 0.5]."""
 
 
-class CoulombFriction(_Model):
+class SavageHutterPressure(_Model):
+    """Savage and Hutter's (1989) active / passive earth-pressure coefficient.
+
+    The depth-integrated in-plane pressures are K_x g cos(zeta) h^2 / 2 (along x) and
+    K_y g cos(zeta) h^2 / 2 (along y) instead of the hydrostatic g cos(zeta) h^2 / 2, with
+    K_x = 2 (1 -+ sqrt(1 - cos^2(phi) / cos^2(delta))) / cos^2(phi) - 1, the upper sign (active)
+    where the flow extends along x, the lower (passive) where it is compressed, and
+    K_y = (K_x + 1 -+ sqrt((K_x - 1)^2 + 4 tan^2(delta))) / 2 by the strain along y
+    (Gray, Wieland and Hutter 1999; Pudasaini and Hutter 2007). phi is ``internal_deg``; delta
+    is the basal friction law's static angle (:attr:`CoulombFriction.basal_angle_deg` and its
+    siblings). K is active where the dimensionless strain rate (du/dx) sqrt(h / (g cos zeta))
+    is >= 0 and passive where it is <= -``ramp``, linear in between (docs/continuum.md).
+    """
+
+    model: Literal["savage-hutter"] = "savage-hutter"
+    internal_deg: Annotated[float, Field(gt=0.0, lt=90.0)] = 26.0
+    """Internal friction angle phi, degrees, in (0, 90); must be >= the basal angle. The
+    default is the paper's static inter-particle angle of its grains (Sec. III A)."""
+    ramp: Annotated[float, Field(gt=0.0, le=1.0)] = 0.01
+    """Dimensionless compressive strain rate -(du/dx) sqrt(h / (g cos zeta)) over which K goes
+    from its active to its passive value, in (0, 1] (a continuous switch)."""
+
+    def coefficients(self, basal_deg: float) -> tuple[float, float]:
+        """(active, passive) K_x for the basal friction angle ``basal_deg`` (degrees, <= phi)."""
+        cos2_phi = math.cos(math.radians(self.internal_deg)) ** 2
+        root = math.sqrt(max(1.0 - cos2_phi / math.cos(math.radians(basal_deg)) ** 2, 0.0))
+        return 2.0 * (1.0 - root) / cos2_phi - 1.0, 2.0 * (1.0 + root) / cos2_phi - 1.0
+
+
+class _BasalFriction(_Model):
+    """A basal friction law with the earth-pressure model of the continuum that goes with it."""
+
+    earth_pressure: SavageHutterPressure | None = None
+    """Earth-pressure coefficient of the continuum: None for hydrostatic (K = 1, the paper's
+    Eqs. 2-6), or Savage-Hutter's active / passive K from ``internal_deg`` and the law's static
+    basal angle (``basal_angle_deg``)."""
+
+    basal_field: ClassVar[str] = ""
+    """The field the static basal angle comes from (named in errors)."""
+
+    @property
+    def basal_angle_deg(self) -> float:
+        """The static basal friction angle, degrees: the delta of Savage-Hutter's K."""
+        raise NotImplementedError
+
+    @model_validator(mode="after")
+    def _basal_within_internal(self):
+        ep = self.earth_pressure
+        if ep is not None and self.basal_angle_deg > ep.internal_deg:
+            raise ValueError(
+                f"friction.earth_pressure.internal_deg ({ep.internal_deg:g} deg) must be at least "
+                f"the basal friction angle ({self.basal_angle_deg:.4g} deg, from friction."
+                f"{self.basal_field}): Savage-Hutter's K = 2 (1 -+ sqrt(1 - cos^2 phi / cos^2 "
+                f"delta)) / cos^2 phi - 1 has no real value for delta > phi (allowed: "
+                f"{self.basal_angle_deg:.4g} <= internal_deg < 90)")
+        return self
+
+
+class CoulombFriction(_BasalFriction):
     """Constant basal friction mu = tan(delta)."""
 
     law: Literal["coulomb"] = "coulomb"
     delta_deg: Annotated[float, Field(ge=0.0, lt=90.0)] = 18.0
     """Basal friction angle delta, degrees, in [0, 90)."""
 
+    basal_field: ClassVar[str] = "delta_deg"
+
     @property
     def mu(self) -> float:
         return math.tan(math.radians(self.delta_deg))
 
+    @property
+    def basal_angle_deg(self) -> float:
+        """delta."""
+        return self.delta_deg
 
-class MuIbFriction(_Model):
+
+class MuIbFriction(_BasalFriction):
     """The paper's mu(I_b) law, Eqs. (20)-(21).
 
     I_b = sqrt(2) (d / h) Fr with Fr = |u| / sqrt(g h cos zeta); mu = mu1 for
@@ -228,14 +294,21 @@ class MuIbFriction(_Model):
     I_b1: Annotated[float, Field(ge=0.0, le=1e3)] = 1.0
     I_b2: Annotated[float, Field(ge=0.0, le=1e3)] = 1.1
 
+    basal_field: ClassVar[str] = "mu1"
+
     @model_validator(mode="after")
     def _order(self) -> MuIbFriction:
         if self.I_b2 < self.I_b1:
             raise ValueError(f"friction.I_b2 ({self.I_b2}) must be >= friction.I_b1 ({self.I_b1})")
         return self
 
+    @property
+    def basal_angle_deg(self) -> float:
+        """atan(mu1): the dense regime's angle (I_b <= I_b1, where a flow stops)."""
+        return math.degrees(math.atan(self.mu1))
 
-class PouliquenFriction(_Model):
+
+class PouliquenFriction(_BasalFriction):
     """Pouliquen and Forterre's mu(h, Fr) law for rough beds.
 
     mu = tan(delta1) + (tan(delta2) - tan(delta1)) / (beta h / (L Fr) + 1),
@@ -249,6 +322,8 @@ class PouliquenFriction(_Model):
     L: Annotated[float, Field(gt=0.0, le=1.0)] = 0.00065
     """Characteristic length of the bed roughness, m."""
 
+    basal_field: ClassVar[str] = "delta1_deg"
+
     @model_validator(mode="after")
     def _order(self) -> PouliquenFriction:
         if self.delta2_deg < self.delta1_deg:
@@ -256,6 +331,11 @@ class PouliquenFriction(_Model):
                 f"friction.delta2_deg ({self.delta2_deg}) must be >= friction.delta1_deg ({self.delta1_deg})"
             )
         return self
+
+    @property
+    def basal_angle_deg(self) -> float:
+        """delta1: the static value (Fr -> 0)."""
+        return self.delta1_deg
 
 
 FrictionLaw = Annotated[

@@ -44,15 +44,16 @@ def _neighbour(h, u, v, solid, j, i, h0, u0, v0, normal_is_u):
 
 @njit(cache=True, parallel=True)
 def predict_faces(h, u, v, solid, inlet_rows, lo, hi, theta, g_n, g_x, h_dry, dt, dx, dy, use_y,
-                  law, law_params, faces):
+                  law, law_params, kx, ky, faces):
     """Half-step face states of the cells around every row's active range.
 
     ``faces`` (12, NY, NX) receives (h, u, v) on the west (0:3), east (3:6), south (6:9)
     and north (9:12) face of each computed cell, from h, u, v (m, m/s) at the start of the
     step: the state advanced by dt/2 with the quasi-linear equations
-    h_t = -(u h_x + h u_x + v h_y + h v_y), u_t = -(u u_x + g_n h_x + v u_y) + g_x,
-    v_t = -(u v_x + v v_y + g_n h_y), then basal friction over dt/2 (projected, never
-    reversing), plus or minus half its limited slopes; thicknesses clipped at 0. The inlet's
+    h_t = -(u h_x + h u_x + v h_y + h v_y), u_t = -(u u_x + K_x g_n h_x + v u_y) + g_x,
+    v_t = -(u v_x + v v_y + K_y g_n h_y) with the cell's earth-pressure coefficients ``kx``,
+    ``ky`` (frozen over the step; 1 when hydrostatic), then basal friction over dt/2 (projected,
+    never reversing), plus or minus half its limited slopes; thicknesses clipped at 0. The inlet's
     ghost cells (``inlet_rows``, west of the interior) hold the imposed state: they are not
     advanced.
     """
@@ -88,8 +89,8 @@ def predict_faces(h, u, v, solid, inlet_rows, lo, hi, theta, g_n, g_x, h_dry, dt
                 tu = 0.5 * _slope(us, u0, un, theta)
                 tv = 0.5 * _slope(vs, v0, vn, theta)
             hp = h0 - rx * (u0 * sh + h0 * su) - ry * (v0 * th + h0 * tv)
-            up = u0 - rx * (u0 * su + g_n * sh) - ry * v0 * tu + half * g_x
-            vp = v0 - rx * u0 * sv - ry * (v0 * tv + g_n * th)
+            up = u0 - rx * (u0 * su + kx[j, i] * g_n * sh) - ry * v0 * tu + half * g_x
+            vp = v0 - rx * u0 * sv - ry * (v0 * tv + ky[j, i] * g_n * th)
             speed = math.sqrt(up * up + vp * vp)
             if i < GHOST and inlet_rows[j]:
                 hp, up, vp = h0, u0, v0
@@ -116,10 +117,11 @@ def predict_faces(h, u, v, solid, inlet_rows, lo, hi, theta, g_n, g_x, h_dry, dt
 
 
 @njit(cache=True, parallel=True)
-def face_fluxes(faces, solid, rest, lo, hi, copied, inlet_rows, g_n, use_y, ap_x, ap_y, cut, fx, fy,
-                speed_x, speed_y):
+def face_fluxes(faces, solid, rest, lo, hi, copied, inlet_rows, g_n, kx, ky, use_y, ap_x, ap_y, cut,
+                fx, fy, speed_x, speed_y):
     """HLL fluxes through the x-faces and (``use_y``) y-faces of the active cells, times the
-    faces' open fractions ``ap_x`` / ``ap_y`` when ``cut`` (cut cells).
+    faces' open fractions ``ap_x`` / ``ap_y`` when ``cut`` (cut cells), with each side's
+    earth-pressure coefficient ``kx`` (x-faces) or ``ky`` (y-faces), 1 when hydrostatic.
 
     x-face i of row j (``fx[:, j, i]``) separates cells i - 1 and i, y-face j of column i
     (``fy[:, j, i]``) rows j - 1 and j; a solid cell on one side makes the face a slip
@@ -141,7 +143,8 @@ def face_fluxes(faces, solid, rest, lo, hi, copied, inlet_rows, g_n, use_y, ap_x
                 wall_w = solid[j, i - 1] or (i == GHOST and not inlet_rows[j])
                 a, b, c, s = _pair_flux(wall_w, solid[j, i], rest[j, i - 1] and rest[j, i],
                                         faces[3, j, i - 1], faces[4, j, i - 1], faces[5, j, i - 1],
-                                        faces[0, j, i], faces[1, j, i], faces[2, j, i], g_n)
+                                        faces[0, j, i], faces[1, j, i], faces[2, j, i],
+                                        kx[j, i - 1] * g_n, kx[j, i] * g_n)
                 if i == west or i == east:
                     a, b, c = 0.0, 0.0, 0.0
                 if cut:
@@ -162,7 +165,8 @@ def face_fluxes(faces, solid, rest, lo, hi, copied, inlet_rows, g_n, use_y, ap_x
             # along y the normal velocity is v and the tangential one u
             a, b, c, s = _pair_flux(solid[j - 1, i], solid[j, i], rest[j - 1, i] and rest[j, i],
                                     faces[9, j - 1, i], faces[11, j - 1, i], faces[10, j - 1, i],
-                                    faces[6, j, i], faces[8, j, i], faces[7, j, i], g_n)
+                                    faces[6, j, i], faces[8, j, i], faces[7, j, i],
+                                    ky[j - 1, i] * g_n, ky[j, i] * g_n)
             if i < b_lo or i > b_hi:  # one side is a held cell: a wall
                 a, b, c = 0.0, 0.0, 0.0
             if cut:
@@ -262,15 +266,19 @@ def limit_draining(fx, fy, lo, hi, drain, use_y):
 
 @njit(cache=True, parallel=True)
 def cut_contents(h, m, n, fx, fy, lo, hi, solid, alpha, ap_x, ap_y, dt, dx, dy, g_x, g_n, h_dry,
-                 use_y, content):
+                 use_y, kx, ky, content):
     """Per active fluid cell, its content after the step before merging and friction: alpha U
     + dt (minus the aperture-weighted flux divergence, plus alpha (0, g_x h, 0), plus the wall's
     pressure force), per unit cell area (m, m^2/s) into ``content`` (3, NY, NX).
 
     The wall's share of the cell's boundary, by the divergence theorem, has the outward
-    normal times length -(ap_e - ap_w) dy, -(ap_n - ap_s) dx; its pressure is that of the
-    mirror-state Riemann problem normal to it (as on a staircase wall face):
-    h u_n^2 + g_n h^2 / 2 + (|u_n| + c) h u_n with u_n the velocity into the wall.
+    normal times length -(ap_e - ap_w) dy, -(ap_n - ap_s) dx; its force is that of the
+    mirror-state Riemann problem normal to it (as on a staircase wall face): along x
+    h u_n^2 + K_x g_n h^2 / 2 + (|u_n| + c) h u_n times the normal's x-part, along y the same
+    with K_y, where u_n is the velocity into the wall and c = sqrt(K_n g_n h) with
+    K_n = K_x n_x^2 + K_y n_y^2 (``kx``, ``ky``: the cell's earth-pressure coefficients, 1 when
+    hydrostatic). The depth-integrated stress is diag(K_x, K_y) g_n h^2 / 2, so a layer at rest
+    stays in balance with the faces' pressures.
     """
     ny_tot = h.shape[0]
     for j in prange(GHOST, ny_tot - GHOST):
@@ -293,9 +301,11 @@ def cut_contents(h, m, n, fx, fy, lo, hi, solid, alpha, ap_x, ap_y, dt, dx, dy, 
                 u = m[j, i] / hc
                 v = n[j, i] / hc
                 un = -(u * wx + v * wy) / size
-                pressure = hc * un * un + 0.5 * g_n * hc * hc + (abs(un) + math.sqrt(g_n * hc)) * hc * un
-                dm += pressure * wx
-                dn += pressure * wy
+                gx, gy = kx[j, i] * g_n, ky[j, i] * g_n
+                g_wall = gx if gx == gy else (gx * wx * wx + gy * wy * wy) / (size * size)
+                c = math.sqrt(g_wall * hc)
+                dm += (hc * un * un + 0.5 * gx * hc * hc + (abs(un) + c) * hc * un) * wx
+                dn += (hc * un * un + 0.5 * gy * hc * hc + (abs(un) + c) * hc * un) * wy
             content[0, j, i] = a * hc + dt * dh
             content[1, j, i] = a * m[j, i] + dt * dm
             content[2, j, i] = a * n[j, i] + dt * dn

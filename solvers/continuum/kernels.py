@@ -71,21 +71,23 @@ def _velocity(h, q, h_dry):
 
 
 @njit(cache=True, inline="always")
-def _face_flux(hl, ul, vl, hr, ur, vr, locked, g_n):
+def _face_flux(hl, ul, vl, hr, ur, vr, locked, gl, gr):
     """Central-upwind flux through a face from left/right states (h, u normal, v along).
 
-    Returns (F_h, F_p, F_q, local wave speed) for the mass, normal-momentum and
-    transverse-momentum equations. ``locked`` faces pass no mass and only the central
-    momentum flux.
+    ``gl`` and ``gr`` are each side's K g cos(zeta) (m/s^2; K the earth-pressure coefficient
+    normal to the face, 1 when hydrostatic): pressure K g cos(zeta) h^2 / 2, wave speeds
+    u +- sqrt(K g cos(zeta) h). Returns (F_h, F_p, F_q, local wave speed) for the mass,
+    normal-momentum and transverse-momentum equations. ``locked`` faces pass no mass and only
+    the central momentum flux.
     """
     pl = hl * ul
     ql = hl * vl
     pr = hr * ur
     qr = hr * vr
-    cl = math.sqrt(g_n * hl)
-    cr = math.sqrt(g_n * hr)
-    fpl = pl * ul + 0.5 * g_n * hl * hl
-    fpr = pr * ur + 0.5 * g_n * hr * hr
+    cl = math.sqrt(gl * hl)
+    cr = math.sqrt(gr * hr)
+    fpl = pl * ul + 0.5 * gl * hl * hl
+    fpr = pr * ur + 0.5 * gr * hr * hr
     if locked:
         return 0.0, 0.5 * (fpl + fpr), 0.5 * (ql * ul + qr * ur), max(cl, cr)
     ap = max(ul + cl, ur + cr, 0.0)
@@ -129,19 +131,20 @@ def _cell_faces(h, up, uq, solid, j0, i0, dj, di, theta):
 
 
 @njit(cache=True, inline="always")
-def _pair_flux(solid_l, solid_r, locked, hl, ul, vl, hr, ur, vr, g_n):
-    """Flux through a face from the left cell's +side state to the right cell's -side state.
+def _pair_flux(solid_l, solid_r, locked, hl, ul, vl, hr, ur, vr, gl, gr):
+    """Flux through a face from the left cell's +side state to the right cell's -side state
+    (``gl``, ``gr``: each cell's K g cos(zeta), see :func:`_face_flux`).
 
     A solid cell on one side makes the face a slip wall: the state beyond it is the
-    mirror (h, -u, v) of the fluid side's, so no mass crosses.
+    mirror (h, -u, v) of the fluid side's, with its K, so no mass crosses.
     """
     if solid_l and solid_r:
         return 0.0, 0.0, 0.0, 0.0
     if solid_r:
-        return _face_flux(hl, ul, vl, hl, -ul, vl, False, g_n)
+        return _face_flux(hl, ul, vl, hl, -ul, vl, False, gl, gl)
     if solid_l:
-        return _face_flux(hr, -ur, vr, hr, ur, vr, False, g_n)
-    return _face_flux(hl, ul, vl, hr, ur, vr, locked, g_n)
+        return _face_flux(hr, -ur, vr, hr, ur, vr, False, gr, gr)
+    return _face_flux(hl, ul, vl, hr, ur, vr, locked, gl, gr)
 
 
 @njit(cache=True, parallel=True)
@@ -169,8 +172,9 @@ def mean_speed(h, m, n, fluid, h_dry):
 
 
 @njit(cache=True, parallel=True)
-def x_fluxes(h, u, v, solid, rest, lo, hi, copied, theta, g_n, fh, fm, fn, speed):
-    """Fluxes through the x-faces of the active cells of every interior row.
+def x_fluxes(h, u, v, solid, rest, lo, hi, copied, theta, g_n, kx, fh, fm, fn, speed):
+    """Fluxes through the x-faces of the active cells of every interior row, with the cells'
+    earth-pressure coefficients ``kx`` (1 when hydrostatic).
 
     Face i of row j (stored at ``f*[j, i]``) separates cells i - 1 and i; row j's
     active cells are ``lo[j] <= i <= hi[j]`` (none when lo > hi). Each cell is
@@ -189,7 +193,7 @@ def x_fluxes(h, u, v, solid, rest, lo, hi, copied, theta, g_n, fh, fm, fn, speed
             for i in range(lo[j], hi[j] + 2):
                 wh, wu, wv, nh, nu, nv = _cell_faces(h, u, v, solid, j, i, 0, 1, theta)
                 a, b, c, s = _pair_flux(solid[j, i - 1], solid[j, i], rest[j, i - 1] and rest[j, i],
-                                        eh, eu, ev, wh, wu, wv, g_n)
+                                        eh, eu, ev, wh, wu, wv, kx[j, i - 1] * g_n, kx[j, i] * g_n)
                 if i == west or i == east:
                     a, b, c = 0.0, 0.0, 0.0
                 fh[j, i] = a
@@ -215,8 +219,9 @@ def _row_faces(h, u, v, solid, j, lo, hi, theta, out):
 
 
 @njit(cache=True, parallel=True)
-def y_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, gh, gm, gn, speed, rows):
-    """Fluxes through the y-faces: face j of column i (``g*[j, i]``) separates rows j - 1 and j.
+def y_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, ky, gh, gm, gn, speed, rows):
+    """Fluxes through the y-faces: face j of column i (``g*[j, i]``) separates rows j - 1 and j;
+    ``ky`` holds the cells' cross-slope earth-pressure coefficients (1 when hydrostatic).
 
     Computed for the union of the active ranges of the two rows; ``speed[j]`` gets
     the largest wave speed over face row j, m/s. Face rows are split into
@@ -249,7 +254,8 @@ def y_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, gh, gm, gn, speed, rows):
             for i in range(a_lo, a_hi + 1):
                 a, b, c, s = _pair_flux(solid[j - 1, i], solid[j, i], rest[j - 1, i] and rest[j, i],
                                         below[3, i], below[4, i], below[5, i],
-                                        above[0, i], above[1, i], above[2, i], g_n)
+                                        above[0, i], above[1, i], above[2, i],
+                                        ky[j - 1, i] * g_n, ky[j, i] * g_n)
                 if i < b_lo or i > b_hi:  # one side is a held cell: a wall
                     a, b, c = 0.0, 0.0, 0.0
                 gh[j, i] = a
@@ -346,8 +352,9 @@ def rk_update(h0, m0, n0, hs, ms, ns, fh, fm, fn, gh, gm, gn, lo, hi, solid,
 
 
 @njit(cache=True, parallel=True)
-def wave_speeds(h, m, n, lo, hi, h_dry, g_n, ax, ay):
-    """Largest |u| + c and |v| + c per row over the active cells (including ghosts), m/s."""
+def wave_speeds(h, m, n, lo, hi, h_dry, g_n, kx, ky, ax, ay):
+    """Largest |u| + c_x and |v| + c_y per row over the active cells (including ghosts), m/s,
+    with c_x = sqrt(K_x g_n h), c_y = sqrt(K_y g_n h) (``kx``, ``ky``: 1 when hydrostatic)."""
     ny_tot, nx_tot = h.shape
     for j in prange(ny_tot):
         sx = 0.0
@@ -358,9 +365,8 @@ def wave_speeds(h, m, n, lo, hi, h_dry, g_n, ax, ay):
             hc = h[j, i]
             if hc <= 0.0:
                 continue
-            c = math.sqrt(g_n * hc)
-            sx = max(sx, abs(_velocity(hc, m[j, i], h_dry)) + c)
-            sy = max(sy, abs(_velocity(hc, n[j, i], h_dry)) + c)
+            sx = max(sx, abs(_velocity(hc, m[j, i], h_dry)) + math.sqrt(kx[j, i] * g_n * hc))
+            sy = max(sy, abs(_velocity(hc, n[j, i], h_dry)) + math.sqrt(ky[j, i] * g_n * hc))
         ax[j] = sx
         ay[j] = sy
 
@@ -410,8 +416,8 @@ def uniform_columns(h, m, n, solid, rep, tol):
 
     West of it every row evolves like ``rep``: identical rows with n = 0 make every
     y-face carry the same flux (zero mass and along-slope momentum, the pressure
-    0.5 g_n h^2 across), so the y-flux differences vanish in floating point, under any
-    of the lateral ghost rules.
+    0.5 K_y g_n h^2 across, K_y alike in alike rows), so the y-flux differences vanish in
+    floating point, under any of the lateral ghost rules.
     """
     ny_tot, nx_tot = h.shape
     for i in range(GHOST, nx_tot - GHOST):

@@ -24,7 +24,11 @@ H_IN = 7         # inlet thickness, m
 M_IN = 8         # inlet momentum h0 u0, m^2/s
 N_IN = 9         # inlet momentum h0 v0, m^2/s
 UNIFORM_TOL = 10  # relative tolerance of the uniform-row block
-N_FLOATS = 11
+K_ACT = 11       # Savage-Hutter active K_x (earth pressure on)
+K_PASS = 12      # Savage-Hutter passive K_x
+TAN2_DELTA = 13  # tan^2 of the basal angle in K_y
+K_RAMP = 14      # compressive strain rate over which K goes from active to passive
+N_FLOATS = 15
 
 # integer parameters
 SOUTH = 0        # ghost rule of the y_min border (MIRROR, COPY, WRAP)
@@ -37,11 +41,13 @@ LAW = 6          # friction law code (COULOMB, MU_IB, POULIQUEN)
 REP = 7          # representative row of the uniform block, -1 for none
 SCHEME = 8       # KP_RK2 or MUSCL_HANCOCK
 CUT = 9          # 1: cut-cell obstacles (apertures, fluid fractions, merged small cells)
-N_INTS = 10
+EARTH = 10       # 1: Savage-Hutter earth pressure (K per cell), 0: hydrostatic (K = 1)
+N_INTS = 11
 
 FLOAT_NAMES = ("theta", "g_n", "g_x", "h_dry", "cfl", "dx", "dy", "h_in", "m_in", "n_in",
-               "uniform_tol")
-INT_NAMES = ("south", "north", "use_y", "skip_dry", "reach", "wrap", "law", "rep", "scheme", "cut")
+               "uniform_tol", "k_act", "k_pass", "tan2_delta", "k_ramp")
+INT_NAMES = ("south", "north", "use_y", "skip_dry", "reach", "wrap", "law", "rep", "scheme", "cut",
+             "earth")
 
 
 def _pack(names: tuple[str, ...], values: dict, dtype) -> np.ndarray:

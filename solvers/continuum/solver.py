@@ -55,6 +55,18 @@ UNIFORM_TOL = 1e-12
 any discretisation error."""
 
 
+def _earth_pressure_params(scene: Scene) -> dict[str, float]:
+    """The kernels' earth-pressure slots: K_x active and passive, tan^2 of the basal angle and
+    the switching ramp (all 1, 1, 0, 1 for hydrostatic pressure, where they are not read)."""
+    law = scene.friction
+    ep = law.earth_pressure
+    if ep is None:
+        return {"k_act": 1.0, "k_pass": 1.0, "tan2_delta": 0.0, "k_ramp": 1.0}
+    k_act, k_pass = ep.coefficients(law.basal_angle_deg)
+    return {"k_act": k_act, "k_pass": k_pass,
+            "tan2_delta": math.tan(math.radians(law.basal_angle_deg)) ** 2, "k_ramp": ep.ramp}
+
+
 def _friction_params(scene: Scene) -> tuple[int, np.ndarray]:
     law = scene.friction
     if isinstance(law, CoulombFriction):
@@ -180,13 +192,14 @@ class ContinuumSolver(Solver):
         fparams = pack_floats(theta=self._theta, g_n=self._g_n, g_x=self._g_x, h_dry=cfg.h_dry,
                               cfl=cfg.courant, dx=grid.dx, dy=grid.dy, h_in=inlet.h0,
                               m_in=inlet.h0 * inlet.u0, n_in=inlet.h0 * inlet.v0,
-                              uniform_tol=UNIFORM_TOL)
+                              uniform_tol=UNIFORM_TOL, **_earth_pressure_params(self.scene))
         iparams = pack_ints(south=self._ghost_rules[0], north=self._ghost_rules[1],
                             use_y=grid.mode != "1d", skip_dry=self._skip_dry,
                             reach=STENCIL_REACH * STEP.STAGES[self._scheme],
                             wrap=self.scene.chute.lateral == "periodic" and grid.mode == "full",
                             law=self._law, rep=self._uniform_rep, scheme=self._scheme,
-                            cut=self._cut is not None)
+                            cut=self._cut is not None,
+                            earth=self.scene.friction.earth_pressure is not None)
         rows = self._inlet_rows if self._inlet_on else self._no_rows
         ws = self._ws
         out = ws.out
@@ -195,7 +208,7 @@ class ContinuumSolver(Solver):
         try:
             while t < t_stop:
                 self._stop_point(t)
-                dt = STEP.advance(ws.U, ws.U1, ws.U2, ws.vel, ws.faces, ws.fx, ws.fy, ws.content,
+                dt = STEP.advance(ws.U, ws.U1, ws.U2, ws.vel, ws.earth, ws.faces, ws.fx, ws.fy, ws.content,
                                   ws.share, ws.drain, ws.rest, ws.row_buffers, ws.lo, ws.hi,
                                   ws.copied, ws.ax, ws.ay, ws.speed_x, ws.speed_y, ws.bad, out,
                                   self._solid, self._blocked, self._alpha, *self._ap, *self._merge,
@@ -288,13 +301,24 @@ class ContinuumSolver(Solver):
                    mass_balance=mass - self._mass0 - rho * (self._volume_in - self._volume_out))
         return out
 
+    def _earth_pressure_text(self) -> str:
+        law = self.scene.friction
+        if law.earth_pressure is None:
+            return "earth pressure 0.5 g h^2 cos(zeta)"
+        k = _earth_pressure_params(self.scene)
+        return (f"earth pressure 0.5 K g h^2 cos(zeta) with Savage-Hutter's K (internal angle "
+                f"{law.earth_pressure.internal_deg:g} deg, basal {law.basal_angle_deg:.4g} deg): "
+                f"K_x {k['k_act']:.4f} active (du/dx >= 0) to {k['k_pass']:.4f} passive "
+                f"(compressive strain rate -(du/dx) sqrt(h / (g cos zeta)) >= "
+                f"{law.earth_pressure.ramp:g}), K_y likewise by dv/dy")
+
     def describe(self) -> dict[str, Any]:
         grid = self.grid
         law = self.scene.friction
         return {
             "solver": "continuum",
-            "model": "depth-averaged mass and momentum (Eqs. 2-6), earth pressure "
-                     "0.5 g h^2 cos(zeta), basal friction as a non-reversing projection",
+            "model": f"depth-averaged mass and momentum (Eqs. 2-6), {self._earth_pressure_text()}, "
+                     "basal friction as a non-reversing projection",
             "scheme": SCHEME_TEXT[self.config.scheme],
             "limiter": self.config.limiter,
             "cfl": self.config.courant,

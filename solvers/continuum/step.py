@@ -4,7 +4,9 @@ The step fills the ghost cells, chooses the active cells (dry-cell skipping, the
 uniform-row block), takes dt from the CFL condition, advances the state with the
 chosen scheme (``KP_RK2``: two central-upwind stages, :mod:`solvers.continuum.kernels`;
 ``MUSCL_HANCOCK``: one predictor-corrector stage, :mod:`solvers.continuum.hancock`)
-and accounts the mass through the borders.
+and accounts the mass through the borders. With Savage-Hutter's earth pressure (``EARTH``)
+every flux evaluation first sets each cell's K (:mod:`solvers.continuum.earth`) from the
+state it starts from.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 from numba import njit
 
 from . import params as P
+from .earth import earth_pressure
 from .hancock import cut_contents, cut_states, drain_fractions, face_fluxes, limit_draining, predict_faces
 from .kernels import GHOST, _set_active, fill_ghosts, rk_update, velocities, wave_speeds, x_fluxes, y_fluxes
 
@@ -56,16 +59,27 @@ def _copy_uniform_block(dst, copied, rep, block_end):
 
 
 @njit(cache=True)
-def advance(U, U1, U2, vel, faces, fx, fy, content, share, drain, rest, row_buffers, lo, hi, copied,
-            ax, ay, speed_x, speed_y, bad, out, solid, blocked, alpha, ap_x, ap_y, merge_from, merge_to,
-            inlet_rows, fparams, iparams, law_params, dt_max):
+def _set_earth_pressure(h, m, n, vel, earth, solid, fparams, iparams):
+    """Each cell's K_x, K_y into ``earth`` from the state (h, m, n), its ghosts filled."""
+    velocities(h, m, n, fparams[P.H_DRY], vel[0], vel[1])
+    earth_pressure(h, vel[0], vel[1], solid, fparams[P.K_ACT], fparams[P.K_PASS],
+                   fparams[P.TAN2_DELTA], fparams[P.K_RAMP], fparams[P.G_N], fparams[P.H_DRY],
+                   fparams[P.DX], fparams[P.DY], iparams[P.SOUTH], iparams[P.NORTH],
+                   earth[0], earth[1])
+
+
+@njit(cache=True)
+def advance(U, U1, U2, vel, earth, faces, fx, fy, content, share, drain, rest, row_buffers, lo, hi,
+            copied, ax, ay, speed_x, speed_y, bad, out, solid, blocked, alpha, ap_x, ap_y, merge_from,
+            merge_to, inlet_rows, fparams, iparams, law_params, dt_max):
     """One time step from ``U`` into ``U2`` (the workspace's arrays, see
     :class:`solvers.continuum.workspace.Workspace`), friction included.
 
     ``solid`` marks the cells without fluid, ``blocked`` those that are not wholly fluid (the
     uniform-row block ends at them); ``alpha``, ``ap_x``, ``ap_y``, ``merge_from`` and
     ``merge_to`` are the cut-cell geometry (:mod:`solvers.continuum.cutcell`; read only with
-    cut cells). ``fparams`` / ``iparams`` are named by :mod:`solvers.continuum.params`. The step is
+    cut cells). ``earth`` (2, NY, NX) holds the cells' K_x, K_y (all 1 and never written unless
+    ``iparams[EARTH]``). ``fparams`` / ``iparams`` are named by :mod:`solvers.continuum.params`. The step is
     dt = min(cfl / (max(|u|+c)/dx + max(|v|+c)/dy), dt_max). Returns dt (0 when nothing
     moves and nothing flows in; then nothing changed), or -1 when a stage produced a
     non-finite or negative thickness (``bad`` holds the cells, ``out[3]`` the stage). Adds
@@ -77,12 +91,16 @@ def advance(U, U1, U2, vel, faces, fx, fy, content, share, drain, rest, row_buff
     h_in, m_in, n_in = fparams[P.H_IN], fparams[P.M_IN], fparams[P.N_IN]
     south, north = iparams[P.SOUTH], iparams[P.NORTH]
     use_y, rep, law = iparams[P.USE_Y] != 0, iparams[P.REP], iparams[P.LAW]
+    with_k = iparams[P.EARTH] != 0
+    kx, ky = earth[0], earth[1]
     h, m, n = U[0], U[1], U[2]
     fill_ghosts(h, m, n, inlet_rows, h_in, m_in, n_in, south, north)
     block_end = _set_active(h, m, n, blocked, iparams[P.SKIP_DRY] != 0, h_dry, iparams[P.REACH],
                             iparams[P.WRAP] != 0, south, north, rep, fparams[P.UNIFORM_TOL],
                             lo, hi, copied)
-    wave_speeds(h, m, n, lo, hi, h_dry, g_n, ax, ay)
+    if with_k:
+        _set_earth_pressure(h, m, n, vel, earth, solid, fparams, iparams)
+    wave_speeds(h, m, n, lo, hi, h_dry, g_n, kx, ky, ax, ay)
     # a 1D row takes the step of the 2D grid it stands for (|v| + c across), so the
     # reduction reproduces the whole grid's solution
     rate = ax.max() / dx + ay.max() / dy
@@ -98,9 +116,9 @@ def advance(U, U1, U2, vel, faces, fx, fy, content, share, drain, rest, row_buff
     if iparams[P.SCHEME] == MUSCL_HANCOCK:
         velocities(h, m, n, h_dry, vel[0], vel[1])
         predict_faces(h, vel[0], vel[1], solid, inlet_rows, lo, hi, theta, g_n, g_x, h_dry, dt, dx, dy, use_y,
-                      law, law_params, faces)
+                      law, law_params, kx, ky, faces)
         cut = iparams[P.CUT] != 0
-        face_fluxes(faces, solid, rest, lo, hi, copied, inlet_rows, g_n, use_y, ap_x, ap_y, cut,
+        face_fluxes(faces, solid, rest, lo, hi, copied, inlet_rows, g_n, kx, ky, use_y, ap_x, ap_y, cut,
                     fx, fy, speed_x, speed_y)
         if drain_fractions(h, fx, fy, lo, hi, solid, alpha, cut, merge_from, merge_to, dt, dx, dy,
                            use_y, share, drain) > 0:
@@ -108,7 +126,7 @@ def advance(U, U1, U2, vel, faces, fx, fy, content, share, drain, rest, row_buff
         U2[:] = U
         if cut:
             cut_contents(h, m, n, fx, fy, lo, hi, solid, alpha, ap_x, ap_y, dt, dx, dy, g_x, g_n,
-                         h_dry, use_y, content)
+                         h_dry, use_y, kx, ky, content)
             cut_states(content, lo, hi, solid, alpha, merge_from, merge_to, share, dt, g_n, h_dry,
                        law, law_params, U2[0], U2[1], U2[2], bad)
         else:
@@ -129,11 +147,13 @@ def advance(U, U1, U2, vel, faces, fx, fy, content, share, drain, rest, row_buff
             hs, ms, ns = src[0], src[1], src[2]
             if stage == 1:
                 fill_ghosts(hs, ms, ns, inlet_rows, h_in, m_in, n_in, south, north)
+                if with_k:
+                    _set_earth_pressure(hs, ms, ns, vel, earth, solid, fparams, iparams)
             velocities(hs, ms, ns, h_dry, vel[0], vel[1])
-            x_fluxes(hs, vel[0], vel[1], solid, rest, lo, hi, copied, theta, g_n, fx[0], fx[1],
+            x_fluxes(hs, vel[0], vel[1], solid, rest, lo, hi, copied, theta, g_n, kx, fx[0], fx[1],
                      fx[2], speed_x)
             if use_y:
-                y_fluxes(hs, vel[0], vel[1], solid, rest, lo, hi, theta, g_n, fy[0], fy[1], fy[2],
+                y_fluxes(hs, vel[0], vel[1], solid, rest, lo, hi, theta, g_n, ky, fy[0], fy[1], fy[2],
                          speed_y, row_buffers)
             dst[:] = src
             rk_update(h, m, n, hs, ms, ns, fx[0], fx[1], fx[2], fy[0], fy[1], fy[2], lo, hi, solid,

@@ -1,0 +1,91 @@
+"""Numba kernel of the Savage-Hutter earth-pressure coefficients, per cell (both schemes).
+
+With ``friction.earth_pressure`` set (:class:`solvers.scene.SavageHutterPressure`) the
+pressures in the fluxes are K_x g cos(zeta) h^2 / 2 across x-faces and K_y g cos(zeta) h^2 / 2
+across y-faces, and the wave speeds u +- sqrt(K_x g cos(zeta) h), v +- sqrt(K_y g cos(zeta) h).
+K is frozen over a flux evaluation: each cell's K is computed from its state at the start of
+the stage, and a face's flux takes each side's own K (the pressure stays inside the
+x-derivative, so the scheme stays conservative and a jump between two uniform states obeys
+the Rankine-Hugoniot relation with their K).
+
+Switching (docs/continuum.md): from the dimensionless strain rates
+s_x = (du/dx) sqrt(h / g_n) and s_y = (dv/dy) sqrt(h / g_n) (central differences of the cell
+velocities; a solid neighbour is the mirror of the cell, a dry one, h < h_dry, the cell
+itself), K_x = K_act for s_x >= 0 (extending or unstrained), K_pass for s_x <= -ramp,
+linear in between; K_y between its active and passive values for that K_x by s_y the same way.
+Without the option every K is 1 and the kernels' arithmetic is the hydrostatic one bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+from .kernels import GHOST, _ghost_source
+
+__all__ = ["cross_slope_coefficients", "earth_pressure", "switched"]
+
+
+@njit(cache=True, inline="always")
+def switched(strain, k_act, k_pass, ramp):
+    """K for the dimensionless strain rate ``strain``: ``k_act`` at strain >= 0, ``k_pass`` at
+    strain <= -``ramp``, linear in between."""
+    w = min(max(-strain / ramp, 0.0), 1.0)
+    return k_act + w * (k_pass - k_act)
+
+
+@njit(cache=True, inline="always")
+def cross_slope_coefficients(k_x, tan2_delta):
+    """(active, passive) K_y for K_x: (K_x + 1 -+ sqrt((K_x - 1)^2 + 4 tan^2 delta)) / 2."""
+    root = math.sqrt((k_x - 1.0) * (k_x - 1.0) + 4.0 * tan2_delta)
+    return 0.5 * (k_x + 1.0 - root), 0.5 * (k_x + 1.0 + root)
+
+
+@njit(cache=True, inline="always")
+def _neighbour_normal(h, q, solid, j, i, q0, h_dry):
+    """Velocity component q of cell (j, i) normal to its face with the centre cell: the mirror
+    -q0 if solid, q0 if dry (no gradient across a wet/dry front)."""
+    if solid[j, i]:
+        return -q0
+    if h[j, i] < h_dry:
+        return q0
+    return q[j, i]
+
+
+@njit(cache=True, parallel=True)
+def earth_pressure(h, u, v, solid, k_act, k_pass, tan2_delta, ramp, g_n, h_dry, dx, dy,
+                   south, north, kx, ky):
+    """K_x and K_y (NY, NX) of every interior cell from h (m) and the cell velocities u, v
+    (m/s), then the ghost cells': a copy of the interior cell each ghost layer stands for
+    (west and east borders: the edge column; south and north: the ``south`` / ``north`` rule of
+    :func:`solvers.continuum.kernels.fill_ghosts`). Solid cells get 1 (never read)."""
+    ny_tot, nx_tot = h.shape
+    for j in prange(GHOST, ny_tot - GHOST):
+        for i in range(GHOST, nx_tot - GHOST):
+            if solid[j, i]:
+                kx[j, i] = 1.0
+                ky[j, i] = 1.0
+                continue
+            h0, u0, v0 = h[j, i], u[j, i], v[j, i]
+            scale = math.sqrt(max(h0, 0.0) / g_n)
+            ue = _neighbour_normal(h, u, solid, j, i + 1, u0, h_dry)
+            uw = _neighbour_normal(h, u, solid, j, i - 1, u0, h_dry)
+            vn = _neighbour_normal(h, v, solid, j + 1, i, v0, h_dry)
+            vs = _neighbour_normal(h, v, solid, j - 1, i, v0, h_dry)
+            k_x = switched((ue - uw) / (2.0 * dx) * scale, k_act, k_pass, ramp)
+            ky_act, ky_pass = cross_slope_coefficients(k_x, tan2_delta)
+            kx[j, i] = k_x
+            ky[j, i] = switched((vn - vs) / (2.0 * dy) * scale, ky_act, ky_pass, ramp)
+    ny = ny_tot - 2 * GHOST
+    for k in range(GHOST):
+        for side in range(2):
+            ghost, src = _ghost_source(south if side == 0 else north, side, k, ny)
+            kx[ghost, :] = kx[src, :]
+            ky[ghost, :] = ky[src, :]
+    for j in range(ny_tot):
+        for k in range(GHOST):
+            kx[j, GHOST - 1 - k] = kx[j, GHOST]
+            ky[j, GHOST - 1 - k] = ky[j, GHOST]
+            kx[j, nx_tot - GHOST + k] = kx[j, nx_tot - GHOST - 1]
+            ky[j, nx_tot - GHOST + k] = ky[j, nx_tot - GHOST - 1]
