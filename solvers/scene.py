@@ -222,7 +222,7 @@ class SavageHutterPressure(_Model):
     internal_deg: Annotated[float, Field(gt=0.0, lt=90.0)] = 26.0
     """Internal friction angle phi, degrees, in (0, 90); must be >= the basal angle. The
     default is the paper's static inter-particle angle of its grains (Sec. III A)."""
-    ramp: Annotated[float, Field(gt=0.0, le=1.0)] = 0.01
+    ramp: Annotated[float, Field(gt=0.0, le=10.0)] = 1.0
     """Dimensionless compressive strain rate -(du/dx) sqrt(h / (g cos zeta)) over which K goes
     from its active to its passive value, in (0, 1] (a continuous switch)."""
 

@@ -55,28 +55,44 @@ def _neighbour_normal(h, q, solid, j, i, q0, h_dry):
 
 @njit(cache=True, parallel=True)
 def earth_pressure(h, u, v, solid, k_act, k_pass, tan2_delta, ramp, g_n, h_dry, dx, dy,
-                   south, north, kx, ky):
+                   south, north, kx, ky, rate):
     """K_x and K_y (NY, NX) of every interior cell from h (m) and the cell velocities u, v
     (m/s), then the ghost cells': a copy of the interior cell each ghost layer stands for
     (west and east borders: the edge column; south and north: the ``south`` / ``north`` rule of
-    :func:`solvers.continuum.kernels.fill_ghosts`). Solid cells get 1 (never read)."""
+    :func:`solvers.continuum.kernels.fill_ghosts`). Solid cells get 1 (never read).
+
+    ``rate[j]`` (1/s) receives row j's largest nu_x / dx^2 + nu_y / dy^2 over the cells on the
+    ramp (-ramp < s < 0), where K depends on the strain rate and so acts as a bulk viscosity
+    nu = |dK/ds| sqrt(g_n h) h / 2 (m^2/s): an explicit step is stable for dt <= 1 / rate.
+    """
     ny_tot, nx_tot = h.shape
     for j in prange(GHOST, ny_tot - GHOST):
+        row_rate = 0.0
         for i in range(GHOST, nx_tot - GHOST):
             if solid[j, i]:
                 kx[j, i] = 1.0
                 ky[j, i] = 1.0
                 continue
-            h0, u0, v0 = h[j, i], u[j, i], v[j, i]
-            scale = math.sqrt(max(h0, 0.0) / g_n)
+            h0, u0, v0 = max(h[j, i], 0.0), u[j, i], v[j, i]
+            scale = math.sqrt(h0 / g_n)
             ue = _neighbour_normal(h, u, solid, j, i + 1, u0, h_dry)
             uw = _neighbour_normal(h, u, solid, j, i - 1, u0, h_dry)
             vn = _neighbour_normal(h, v, solid, j + 1, i, v0, h_dry)
             vs = _neighbour_normal(h, v, solid, j - 1, i, v0, h_dry)
-            k_x = switched((ue - uw) / (2.0 * dx) * scale, k_act, k_pass, ramp)
+            s_x = (ue - uw) / (2.0 * dx) * scale
+            s_y = (vn - vs) / (2.0 * dy) * scale
+            k_x = switched(s_x, k_act, k_pass, ramp)
             ky_act, ky_pass = cross_slope_coefficients(k_x, tan2_delta)
             kx[j, i] = k_x
-            ky[j, i] = switched((vn - vs) / (2.0 * dy) * scale, ky_act, ky_pass, ramp)
+            ky[j, i] = switched(s_y, ky_act, ky_pass, ramp)
+            viscosity = 0.5 * math.sqrt(g_n * h0) * h0 / ramp
+            cell_rate = 0.0
+            if -ramp < s_x < 0.0:
+                cell_rate += (k_pass - k_act) * viscosity / (dx * dx)
+            if -ramp < s_y < 0.0:
+                cell_rate += (ky_pass - ky_act) * viscosity / (dy * dy)
+            row_rate = max(row_rate, cell_rate)
+        rate[j] = row_rate
     ny = ny_tot - 2 * GHOST
     for k in range(GHOST):
         for side in range(2):

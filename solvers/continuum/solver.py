@@ -208,7 +208,7 @@ class ContinuumSolver(Solver):
         try:
             while t < t_stop:
                 self._stop_point(t)
-                dt = STEP.advance(ws.U, ws.U1, ws.U2, ws.vel, ws.earth, ws.faces, ws.fx, ws.fy, ws.content,
+                dt = STEP.advance(ws.U, ws.U1, ws.U2, ws.vel, ws.earth, ws.k_rate, ws.faces, ws.fx, ws.fy, ws.content,
                                   ws.share, ws.drain, ws.rest, ws.row_buffers, ws.lo, ws.hi,
                                   ws.copied, ws.ax, ws.ay, ws.speed_x, ws.speed_y, ws.bad, out,
                                   self._solid, self._blocked, self._alpha, *self._ap, *self._merge,
@@ -310,7 +310,8 @@ class ContinuumSolver(Solver):
                 f"{law.earth_pressure.internal_deg:g} deg, basal {law.basal_angle_deg:.4g} deg): "
                 f"K_x {k['k_act']:.4f} active (du/dx >= 0) to {k['k_pass']:.4f} passive "
                 f"(compressive strain rate -(du/dx) sqrt(h / (g cos zeta)) >= "
-                f"{law.earth_pressure.ramp:g}), K_y likewise by dv/dy")
+                f"{law.earth_pressure.ramp:g}), K_y likewise by dv/dy; dt also bounded by the "
+                f"switch's bulk viscosity, dt <= dx^2 / nu")
 
     def describe(self) -> dict[str, Any]:
         grid = self.grid

@@ -5,8 +5,8 @@ uniform-row block), takes dt from the CFL condition, advances the state with the
 chosen scheme (``KP_RK2``: two central-upwind stages, :mod:`solvers.continuum.kernels`;
 ``MUSCL_HANCOCK``: one predictor-corrector stage, :mod:`solvers.continuum.hancock`)
 and accounts the mass through the borders. With Savage-Hutter's earth pressure (``EARTH``)
-every flux evaluation first sets each cell's K (:mod:`solvers.continuum.earth`) from the
-state it starts from.
+the step first sets each cell's K (:mod:`solvers.continuum.earth`) from the state it starts
+from, frozen over the step's stages.
 """
 
 from __future__ import annotations
@@ -59,17 +59,19 @@ def _copy_uniform_block(dst, copied, rep, block_end):
 
 
 @njit(cache=True)
-def _set_earth_pressure(h, m, n, vel, earth, solid, fparams, iparams):
-    """Each cell's K_x, K_y into ``earth`` from the state (h, m, n), its ghosts filled."""
+def _set_earth_pressure(h, m, n, vel, earth, k_rate, solid, fparams, iparams):
+    """Each cell's K_x, K_y into ``earth`` from the state (h, m, n), its ghosts filled; the
+    rows' diffusive rates of the switch into ``k_rate`` (see
+    :func:`solvers.continuum.earth.earth_pressure`)."""
     velocities(h, m, n, fparams[P.H_DRY], vel[0], vel[1])
     earth_pressure(h, vel[0], vel[1], solid, fparams[P.K_ACT], fparams[P.K_PASS],
                    fparams[P.TAN2_DELTA], fparams[P.K_RAMP], fparams[P.G_N], fparams[P.H_DRY],
                    fparams[P.DX], fparams[P.DY], iparams[P.SOUTH], iparams[P.NORTH],
-                   earth[0], earth[1])
+                   earth[0], earth[1], k_rate)
 
 
 @njit(cache=True)
-def advance(U, U1, U2, vel, earth, faces, fx, fy, content, share, drain, rest, row_buffers, lo, hi,
+def advance(U, U1, U2, vel, earth, k_rate, faces, fx, fy, content, share, drain, rest, row_buffers, lo, hi,
             copied, ax, ay, speed_x, speed_y, bad, out, solid, blocked, alpha, ap_x, ap_y, merge_from,
             merge_to, inlet_rows, fparams, iparams, law_params, dt_max):
     """One time step from ``U`` into ``U2`` (the workspace's arrays, see
@@ -79,8 +81,10 @@ def advance(U, U1, U2, vel, earth, faces, fx, fy, content, share, drain, rest, r
     uniform-row block ends at them); ``alpha``, ``ap_x``, ``ap_y``, ``merge_from`` and
     ``merge_to`` are the cut-cell geometry (:mod:`solvers.continuum.cutcell`; read only with
     cut cells). ``earth`` (2, NY, NX) holds the cells' K_x, K_y (all 1 and never written unless
-    ``iparams[EARTH]``). ``fparams`` / ``iparams`` are named by :mod:`solvers.continuum.params`. The step is
-    dt = min(cfl / (max(|u|+c)/dx + max(|v|+c)/dy), dt_max). Returns dt (0 when nothing
+    ``iparams[EARTH]``; then set once per step, from ``U``) and ``k_rate`` (NY,) the rows' rates
+    of the switch's bulk viscosity. ``fparams`` / ``iparams`` are named by
+    :mod:`solvers.continuum.params`. The step is dt = min(cfl / (max(|u|+c)/dx + max(|v|+c)/dy),
+    dt_max), and with the earth-pressure switch at most 1 / max(k_rate). Returns dt (0 when nothing
     moves and nothing flows in; then nothing changed), or -1 when a stage produced a
     non-finite or negative thickness (``bad`` holds the cells, ``out[3]`` the stage). Adds
     the step's inflow and outflow volume per unit area factor (m^3) to ``out[0]`` and
@@ -99,7 +103,7 @@ def advance(U, U1, U2, vel, earth, faces, fx, fy, content, share, drain, rest, r
                             iparams[P.WRAP] != 0, south, north, rep, fparams[P.UNIFORM_TOL],
                             lo, hi, copied)
     if with_k:
-        _set_earth_pressure(h, m, n, vel, earth, solid, fparams, iparams)
+        _set_earth_pressure(h, m, n, vel, earth, k_rate, solid, fparams, iparams)
     wave_speeds(h, m, n, lo, hi, h_dry, g_n, kx, ky, ax, ay)
     # a 1D row takes the step of the 2D grid it stands for (|v| + c across), so the
     # reduction reproduces the whole grid's solution
@@ -107,6 +111,8 @@ def advance(U, U1, U2, vel, earth, faces, fx, fy, content, share, drain, rest, r
     if rate == 0.0:
         return 0.0
     dt = min(fparams[P.CFL] / rate, dt_max)
+    if with_k and k_rate.max() > 0.0:
+        dt = min(dt, 1.0 / k_rate.max())
     ny_tot, nx_tot = h.shape
     for j in range(ny_tot):
         for i in range(nx_tot):
@@ -147,8 +153,6 @@ def advance(U, U1, U2, vel, earth, faces, fx, fy, content, share, drain, rest, r
             hs, ms, ns = src[0], src[1], src[2]
             if stage == 1:
                 fill_ghosts(hs, ms, ns, inlet_rows, h_in, m_in, n_in, south, north)
-                if with_k:
-                    _set_earth_pressure(hs, ms, ns, vel, earth, solid, fparams, iparams)
             velocities(hs, ms, ns, h_dry, vel[0], vel[1])
             x_fluxes(hs, vel[0], vel[1], solid, rest, lo, hi, copied, theta, g_n, kx, fx[0], fx[1],
                      fx[2], speed_x)

@@ -26,6 +26,8 @@ class Workspace:
     """Desingularised cell velocities u, v (2, NY, NX), m/s."""
     earth: np.ndarray
     """Earth-pressure coefficients K_x, K_y per cell (2, NY, NX); 1 unless Savage-Hutter's."""
+    k_rate: np.ndarray
+    """Per row, the largest rate nu / dx^2 of the earth-pressure switch's bulk viscosity (NY,), 1/s."""
     faces: np.ndarray
     """Face states of every cell (12, NY, NX): (h, u, v) on its west, east, south and
     north faces (muscl-hancock's half-step predictor; empty for kp-rk2)."""
@@ -72,7 +74,7 @@ class Workspace:
         stage = (3, ny, nx) if two_stage else (3, 0, 0)
         return cls(
             U=np.zeros((3, ny, nx)), U1=np.zeros(stage), U2=np.zeros((3, ny, nx)),
-            vel=np.zeros((2, ny, nx)), earth=np.ones((2, ny, nx)),
+            vel=np.zeros((2, ny, nx)), earth=np.ones((2, ny, nx)), k_rate=np.zeros(ny),
             faces=np.zeros((0, 0, 0) if two_stage else (12, ny, nx)),
             fx=np.zeros((3, ny, nx + 1)), fy=np.zeros((3, ny + 1, nx)),
             content=np.zeros((3, ny, nx) if cut else (3, 0, 0)),
