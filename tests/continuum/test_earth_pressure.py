@@ -238,7 +238,9 @@ def test_paper_scene_stays_finite_and_conservative_at_the_extremes(phi, delta, s
     kx = solver._ws.earth[0][solver.grid.interior][~solver._solid[solver.grid.interior]]
     assert kx.min() >= k_act - 1e-12 and kx.max() <= k_pass + 1e-12
     # a bow wave stands in front of the cylinder (at phi = 60 deg, K_pass = 13.9, only 2 h1 high)
-    assert np.isfinite(d["h2"]) and d["h2"] > 1.5 * d["h1"]
+    hc = solver._full_fields()[0][solver.grid.full_y.size // 2]
+    upstream = hc[np.searchsorted(solver.grid.x, 0.22)]
+    assert np.isfinite(d["h2"]) and d["h2"] > 1.5 * upstream
 
 
 def test_half_domain_and_uniform_rows_agree_with_the_full_grid():
