@@ -26,6 +26,10 @@ the staircase of solid cells: the state beyond a wall face is the mirror of the
 state before it (normal momentum reversed), which makes the mass flux through
 the face exactly zero.
 
+The pressure across a face is K g cos(zeta) h^2 / 2 with each side's earth-pressure
+coefficient K (``kx`` / ``ky`` per cell, all 1 unless Savage-Hutter's, see
+:mod:`solvers.continuum.earth`), and the wave speeds u +- sqrt(K g cos(zeta) h).
+
 Basal friction is a projection inside every Runge-Kutta stage (see
 :func:`rk_update`): it opposes the momentum and at most stops it, never reverses it.
 
