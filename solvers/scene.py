@@ -219,12 +219,14 @@ class SavageHutterPressure(_Model):
     """
 
     model: Literal["savage-hutter"] = "savage-hutter"
-    internal_deg: Annotated[float, Field(gt=0.0, lt=90.0)] = 26.0
-    """Internal friction angle phi, degrees, in (0, 90); must be >= the basal angle. The
+    internal_deg: Annotated[float, Field(gt=0.0, le=60.0)] = 26.0
+    """Internal friction angle phi, degrees, in (0, 60] (granular materials lie well below 60;
+    K_pass grows as 4 / cos^2 phi and the time step with it); must be >= the basal angle. The
     default is the paper's static inter-particle angle of its grains (Sec. III A)."""
-    ramp: Annotated[float, Field(gt=0.0, le=10.0)] = 1.0
+    ramp: Annotated[float, Field(ge=0.01, le=10.0)] = 1.0
     """Dimensionless compressive strain rate -(du/dx) sqrt(h / (g cos zeta)) over which K goes
-    from its active to its passive value, in (0, 1] (a continuous switch)."""
+    from its active to its passive value, in [0.01, 10]. The switch acts as a bulk viscosity
+    that bounds the time step by dx^2 / nu, nu proportional to 1 / ramp (docs/continuum.md)."""
 
     def coefficients(self, basal_deg: float) -> tuple[float, float]:
         """(active, passive) K_x for the basal friction angle ``basal_deg`` (degrees, <= phi)."""
@@ -258,7 +260,7 @@ class _BasalFriction(_Model):
                 f"the basal friction angle ({self.basal_angle_deg:.4g} deg, from friction."
                 f"{self.basal_field}): Savage-Hutter's K = 2 (1 -+ sqrt(1 - cos^2 phi / cos^2 "
                 f"delta)) / cos^2 phi - 1 has no real value for delta > phi (allowed: "
-                f"{self.basal_angle_deg:.4g} <= internal_deg < 90)")
+                f"{self.basal_angle_deg:.4g} <= internal_deg <= 60)")
         return self
 
 

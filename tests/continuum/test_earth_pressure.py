@@ -59,7 +59,7 @@ def test_paper_angles_give_the_coefficients_by_hand():
 
 
 def test_cross_slope_coefficients_stay_between_zero_and_bracket_one():
-    for phi in (5.0, 26.0, 60.0, 85.0):
+    for phi in (5.0, 26.0, 45.0, 60.0):
         for delta in np.linspace(0.0, phi, 9):
             t2 = math.tan(math.radians(delta)) ** 2
             for k_x in k_pair(phi, delta):
@@ -101,7 +101,7 @@ def test_delta_equal_to_phi_is_accepted_and_the_rules_pick_the_static_angle():
     assert MuIbFriction(mu1=0.3939).basal_angle_deg == pytest.approx(21.5, abs=1e-3)
     assert PouliquenFriction().basal_angle_deg == 21.0
     with pytest.raises(ValidationError, match="internal_deg"):
-        SavageHutterPressure(internal_deg=90.0)
+        SavageHutterPressure(internal_deg=61.0)
     with pytest.raises(ValidationError, match="ramp"):
         SavageHutterPressure(ramp=0.0)
 
