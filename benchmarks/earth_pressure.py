@@ -27,6 +27,8 @@ from solvers.scene import SavageHutterPressure
 KEYS = (("h1 (mm)", "h1", 1e3), ("u1 (m/s)", "u1", 1.0), ("Fr1", "Fr1", 1.0), ("h2 (mm)", "h2", 1e3),
         ("SSD / D", "ssd_over_d", 1.0))
 EXPERIMENT = {"h1": 0.0119, "u1": 1.53, "Fr1": 5.11, "h2": 0.072, "ssd_over_d": 0.21}
+PRESETS = {"paper-2022": "tan 18", "paper-2022-tan-21.5": "tan 21.5"}
+"""The scenes read, by the basal friction they carry."""
 STEADY = (0.9, 1.0)
 FRAME = 0.01
 
@@ -53,18 +55,23 @@ def main() -> None:
     parser.add_argument("--ramp", type=float, nargs="+", default=[SavageHutterPressure().ramp],
                         help="Savage-Hutter switching ramp(s) (default: the schema's)")
     parser.add_argument("--internal-deg", type=float, default=26.0)
+    parser.add_argument("--presets", nargs="+", default=list(PRESETS), choices=list(PRESETS),
+                        help="scenes to read (default: both)")
     args = parser.parse_args()
     print(f"dx = {args.dx * 1e3:g} mm, internal angle {args.internal_deg:g} deg, machine "
           f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start")
     columns = {}
-    for name, label in (("paper-2022", "tan 18"), ("paper-2022-tan-21.5", "tan 21.5")):
+    for name in args.presets:
+        label = PRESETS[name]
         columns[f"{label}, K = 1"] = reading(name, None, args.dx)
+        print(f"{label}, K = 1: {columns[f'{label}, K = 1']}", flush=True)
         for ramp in args.ramp:
             earth = SavageHutterPressure(internal_deg=args.internal_deg, ramp=ramp)
             delta = preset(name).friction.delta_deg
             k_act, k_pass = earth.coefficients(delta)
-            columns[f"{label}, Savage-Hutter K {k_act:.3f}/{k_pass:.3f} (ramp {ramp:g})"] = reading(
-                name, earth, args.dx)
+            column = f"{label}, Savage-Hutter K {k_act:.3f}/{k_pass:.3f} (ramp {ramp:g})"
+            columns[column] = reading(name, earth, args.dx)
+            print(f"{column}: {columns[column]}", flush=True)
     head = list(columns) + ["experiment"]
     print("\n| quantity | " + " | ".join(head) + " |")
     print("|---|" + "---:|" * len(head))
