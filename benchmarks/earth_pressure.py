@@ -41,9 +41,9 @@ def reading(preset_name: str, earth: SavageHutterPressure | None, dx: float) -> 
     solver = make_solver("continuum", scene, {"dx": dx, "threads": 1})
     start = time.process_time()
     solver.step(STEADY[0])
-    frames = []
-    for t in np.arange(STEADY[0], STEADY[1] + 1e-9, FRAME):
-        solver.step(float(t))
+    frames = [solver.diagnostics()]
+    for _ in range(round((STEADY[1] - STEADY[0]) / FRAME)):
+        solver.step(FRAME)  # a duration
         frames.append(solver.diagnostics())
     out = {key: float(np.nanmean([f[key] for f in frames])) for _, key, _ in KEYS}
     return out | {"steps": solver.steps, "cpu_s": time.process_time() - start}

@@ -230,7 +230,7 @@ def test_paper_scene_stays_finite_and_conservative_at_the_extremes(phi, delta, s
     solver = make_solver("continuum", scene, {"scheme": scheme, "dx": 4e-3})
     k_act, k_pass = k_pair(phi, delta)
     for _ in range(3):
-        solver.step(solver.t + 0.1)
+        solver.step(0.1)
         d = solver.diagnostics()
         h = solver.observe().h
         assert np.isfinite(h).all() and h.min() >= 0.0
