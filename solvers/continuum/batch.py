@@ -32,14 +32,15 @@ OK, BAD_STATE = 0, 1
 """Per-scene status codes of :func:`advance_scenes`: finished, or a step that failed (its dt
 in ``dt_fail``: negative for a bad thickness, tiny for a collapsed step)."""
 
-WORK_FIELDS = ("U", "U1", "U2", "vel", "faces", "fx", "fy", "content", "share", "drain", "rest",
+WORK_FIELDS = ("U", "U1", "U2", "vel", "earth", "k_rate", "faces", "fx", "fy", "content", "share", "drain", "rest",
                "row_buffers", "lo", "hi", "copied", "ax", "ay", "speed_x", "speed_y", "bad", "out")
 """The :class:`~solvers.continuum.workspace.Workspace` arrays a step reads or writes, in
 :func:`~solvers.continuum.step.advance`'s order."""
 
 
 @njit(cache=True, parallel=True)
-def advance_scenes(U, U1, U2, vel, faces, fx, fy, content, share, drain, rest, row_buffers, lo, hi,
+def advance_scenes(U, U1, U2, vel, earth, k_rate, faces, fx, fy, content, share, drain, rest,
+                   row_buffers, lo, hi,
                    copied, ax, ay, speed_x, speed_y, bad, out, solid, blocked, alpha, ap_x, ap_y,
                    merge_from, merge_to, rows_on, rows_off, inlet, fparams, iparams, law_params,
                    t, t_stop, steps, status, dt_fail):
@@ -61,7 +62,8 @@ def advance_scenes(U, U1, U2, vel, faces, fx, fy, content, share, drain, rest, r
         status[k] = OK
         rows = rows_on[k] if inlet[k] else rows_off[k]
         while tk < t_stop[k]:
-            dt = advance(U[k], U1[k], U2[k], vel[k], faces[k], fx[k], fy[k], content[k], share[k],
+            dt = advance(U[k], U1[k], U2[k], vel[k], earth[k], k_rate[k], faces[k], fx[k], fy[k],
+                         content[k], share[k],
                          drain[k], rest[k], row_buffers[k], lo[k], hi[k], copied[k], ax[k], ay[k],
                          speed_x[k], speed_y[k], bad[k], out[k], solid[k], blocked[k], alpha[k],
                          ap_x[k], ap_y[k], merge_from[k], merge_to[k], rows, fparams[k], iparams[k],
