@@ -88,7 +88,10 @@ class SceneRandomization(BaseModel):
         if inlet:
             overrides["inlet"] = inlet
         if self.delta_deg is not None:
-            overrides["friction"] = {"law": "coulomb", "delta_deg": value(self.delta_deg)}
+            # the law is replaced whole (solvers.overrides): carry its earth-pressure model over
+            ep = scene.friction.earth_pressure
+            overrides["friction"] = {"law": "coulomb", "delta_deg": value(self.delta_deg)} | (
+                {} if ep is None else {"earth_pressure": ep.model_dump()})
         if self.obstacle_jitter > 0.0 and scene.obstacles and rng is not None:
             cylinders = require_cylinders(scene, "SceneRandomization.obstacle_jitter")
             offsets = rng.uniform(-self.obstacle_jitter, self.obstacle_jitter,

@@ -10,6 +10,8 @@ import granflow_env
 from granflow_env.overrides import SceneOverrideError
 from granflow_env.randomization import SceneRandomization
 from solvers.bounds import speed_bound, thickness_bound
+from solvers.overrides import override_scene
+from solvers.scene import SavageHutterPressure
 
 RANGES = {"h0": (0.004, 0.008), "u0": (0.6, 1.4), "delta_deg": (16.0, 20.0),
           "obstacle_jitter": 0.003}
@@ -91,3 +93,12 @@ def test_friction_angle_needs_a_coulomb_law(tiny_scene):
     mu_ib = tiny_scene.model_validate({**tiny_scene.model_dump(), "friction": {"law": "mu_ib"}})
     with pytest.raises(ValueError, match="Coulomb"):
         SceneRandomization(delta_deg=(16.0, 20.0)).check(mu_ib)
+
+
+def test_a_drawn_friction_angle_keeps_the_scenes_earth_pressure(tiny_scene):
+    scene = tiny_scene.model_validate({**tiny_scene.model_dump(), "friction": {
+        "law": "coulomb", "delta_deg": 18.0, "earth_pressure": {"internal_deg": 26.0}}})
+    drawn = SceneRandomization(delta_deg=(16.0, 20.0)).draw(scene, np.random.default_rng(3))
+    friction = override_scene(scene, drawn).friction
+    assert 16.0 <= friction.delta_deg <= 20.0 and friction.delta_deg != 18.0
+    assert friction.earth_pressure == SavageHutterPressure(internal_deg=26.0)
