@@ -701,8 +701,10 @@ def against_experiment(runs, scene, reference: dict | None) -> list[str]:
             f"{100 * (own / exp['h2_mm'] - 1):+.0f} % above the experiment's measured shock; from granflow's "
             f"upstream average it gives {c['h2_theory_upstream'] * 1e3:.1f} mm. So the overshoot is the "
             "depth-averaged jump itself (K = 1 pressure, plus the friction and gravity source over the "
-            "heap), not the upstream state and not the numerics; the remaining cause is the model's earth "
-            "pressure, which issue 23's Savage-Hutter option addresses (not in this branch; not measured here).")
+            "heap), not the upstream state and not the numerics. Savage-Hutter's earth pressure "
+            "(`friction.earth_pressure`, docs/continuum.md, its Table II readings there) does not close "
+            "the gap: the zone in front of the face sits at the passive coefficient and the jump overshoots "
+            "the other way (h2 about 55 mm at 1 mm, SSD/D about 0.44).")
         mid, foot = c["ssd_mid_over_d"], c["ssd_foot_over_d"]
         path = RESULTS / "refinement.json"
         grids = json.loads(path.read_text()) if path.exists() else {}
@@ -763,8 +765,9 @@ def against_experiment(runs, scene, reference: dict | None) -> list[str]:
             + ", collapsing down the chute (the free-surface curve of the readings figure), so its free "
             "surface is three times the experiment's; and the spheres carry the whole 2.80 kg/s at "
             "rho_s = 811.54 kg/m3, a bulk density used as a particle density (issue 23's density "
-            "convention). Remaining causes, both measured in issue 23 and owned by other changes (not in "
-            "this branch): the loose inlet stream and the density convention; for the standoff, the "
+            "convention). Remaining causes: the loose inlet stream and the density convention, each "
+            "an option now (`DEMConfig.inlet_solid_fraction`, preset `paper-2022-bulk`; their "
+            "readings in docs/density.md, not yet columns of this table); for the standoff, the "
             "diffuse jump of 4 mm parcels"
             + (f" (the particle-resolved run's mid-height SSD/D is {columns[REFERENCE_COLUMN]['ssd_mid_over_d']:.2f})"
                if REFERENCE_COLUMN in columns else "") + ".")
