@@ -70,6 +70,12 @@ class DEMConfig(BaseModel):
     settled stream of rows 1.01 d_max apart filled to this fraction (at most about 0.48 for
     one size; :mod:`solvers.dem.inlet`). ``docs/density.md`` gives the dense flowing
     layer's measured value on the obstacle-free chute."""
+    inlet_jam_release: bool = True
+    """True: an inlet-zone parcel a free parcel touches is released at once and a layer
+    whose entry free parcels occupy skips its rows, so a jam backing up into the zone is not
+    rammed and a choked inlet delivers less than m_dot. False: the conveyor keeps its
+    schedule whatever the flow does and releases at x_min only (the ``lammps`` kind's inlet:
+    both kinds then insert the same parcels at the same steps)."""
     air_drag: bool = False
     """Still-air drag on every particle (Schiller-Naumann), off by default."""
     air_density: Annotated[float, Field(gt=0.0, le=10.0)] = 1.204

@@ -33,7 +33,10 @@ keeps the depth average at u0 (the paper's Sec. V A).
 Particles become free when they cross x_min, or earlier when a free particle touches
 them: a jam that backs up into the zone (an obstacle close to the inlet) is then not
 rammed by the conveyor, and a layer whose entry free particles occupy skips its rows, so
-a choked inlet delivers less than m_dot (the particle counts stay exact).
+a choked inlet delivers less than m_dot (the particle counts stay exact). With
+``jam_release=False`` (``DEMConfig.inlet_jam_release``) neither happens: particles are
+released at x_min only and every row is placed on schedule, as the ``lammps`` kind's inlet
+does.
 """
 
 from __future__ import annotations
@@ -80,6 +83,9 @@ class InletStream:
         carried_density: density carried by h0 in m_dot = rho_s h0 W u0, kg/m^3 (None:
             ``density``).
         solid_fraction: the settled stream's solid fraction phi_in (None: the loose one).
+        jam_release: release zone particles a free particle touches and skip the rows of
+            layers whose entry free particles occupy (False: the conveyor keeps its
+            schedule and releases at x_min only, whatever the flow does).
     """
 
     x_release: float
@@ -94,6 +100,7 @@ class InletStream:
     dispersity: float
     carried_density: float | None = None
     solid_fraction: float | None = None
+    jam_release: bool = True
     layer_z: np.ndarray = field(init=False)
     layer_u: np.ndarray = field(init=False)
     layer_fill: np.ndarray = field(init=False)
@@ -181,7 +188,7 @@ class InletStream:
         d_hi = self.diameter * (1.0 + self.dispersity)
         return np.array([1.0 if on else 0.0, self.spacing, self.jitter, self.x_spawn, self.v0,
                          d_lo, d_hi, self.density, self.y_span[0], self.y_span[1],
-                         self.mean_mass], dtype=np.float64)
+                         self.mean_mass, 1.0 if self.jam_release else 0.0], dtype=np.float64)
 
     @property
     def depth(self) -> float:

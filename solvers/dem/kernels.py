@@ -87,7 +87,7 @@ OK, NEED_CAPACITY, OVERLAP, NOT_FINITE, TOO_FAST = 0, 1, 2, 3, 4
 
 # -- inlet parameters (indices into ``inlet_params``) ---------------------------------
 (IN_ON, IN_SPACING, IN_JITTER, IN_X_SPAWN, IN_V0, IN_D_LO, IN_D_HI, IN_DENSITY, IN_Y_LO, IN_Y_HI,
- IN_MEAN_MASS) = range(11)
+ IN_MEAN_MASS, IN_JAM_RELEASE) = range(12)
 
 
 @njit(cache=True, inline="always")
@@ -598,6 +598,7 @@ def _mark(n, dt, p, params, inlet_params, layer_blocked, events):
     n_layers = layer_blocked.shape[0]
     spacing = inlet_params[IN_SPACING]
     entry = inlet_params[IN_X_SPAWN] + 1.5 * spacing
+    jam = inlet_params[IN_JAM_RELEASE] != 0.0
     bad = 0
     for i in prange(n):
         d = driven[i]
@@ -610,9 +611,9 @@ def _mark(n, dt, p, params, inlet_params, layer_blocked, events):
             wrapped = y_origin + (y - y_origin) % period
         if ok and wrapped != y:
             pos[i, 1] = wrapped
-        release = d == TOUCHED or (d == INLET and x >= x_release)
+        release = (d == TOUCHED and jam) or ((d == INLET or d == TOUCHED) and x >= x_release)
         free = d == 0 or release
-        if ok and free and n_layers > 0 and x < entry:
+        if jam and ok and free and n_layers > 0 and x < entry:
             k = int(z / spacing)
             for kk in range(max(k - 1, 0), min(k + 2, n_layers)):
                 layer_blocked[kk] = 1  # only ever set to 1 here: order-free

@@ -391,7 +391,7 @@ class ParticleSystem:
         inlet = self.inlet
         if inlet is None:
             empty = np.zeros(0)
-            return (np.zeros(8), empty, empty, empty, empty, empty, np.zeros(1))
+            return (np.zeros(12), empty, empty, empty, empty, empty, np.zeros(1))
         return (inlet.kernel_params(self._inlet_on), inlet.layer_z, inlet.layer_u,
                 inlet.layer_fill, self._layer_phase, self._layer_acc, inlet.row_y)
 

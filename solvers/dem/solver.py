@@ -96,7 +96,7 @@ class DEMSolver(Solver):
             profile=inlet.profile, basal_ratio=inlet.basal_velocity_ratio,
             density=self.parcel_density, diameter=self.parcel_diameter,
             dispersity=self.size_spread, carried_density=m.density,
-            solid_fraction=config.inlet_solid_fraction)
+            solid_fraction=config.inlet_solid_fraction, jam_release=config.inlet_jam_release)
         self._check_initial_blocks()
         self.expected_particles = self._expected_particles()
         if self.expected_particles > config.max_particles:

@@ -56,6 +56,10 @@ class LammpsConfig(DEMConfig):
     ``mpirun -np {ranks}``."""
     executable: str | None = None
     """The LAMMPS binary; None: the environment's ``lmp``."""
+    inlet_jam_release: bool = False
+    """Always False: LAMMPS's inlet zone is decided by position and granflow's feed runs
+    without the flow, so rows are never skipped nor zone particles released early (run the
+    ``dem`` kind with ``inlet_jam_release=False`` for the same inlet schedule)."""
     feed_window: Annotated[float, Field(gt=0.0, le=1.0)] = FEED_WINDOW_S
     """Longest simulated time (s) between inlet insertions; the inlet zone upstream of x_min
     is lengthened by u0 x feed_window to hold the particles inserted ahead of time."""
@@ -65,6 +69,10 @@ class LammpsConfig(DEMConfig):
         if self.threads is not None:
             raise ValueError("threads is a numba-DEM option; LAMMPS parallelises over ranks "
                              "(set ranks instead)")
+        if self.inlet_jam_release:
+            raise ValueError("inlet_jam_release=True: the lammps kind's inlet zone is decided by "
+                             "position and its feed runs without the flow, so it cannot release "
+                             "touched zone parcels or skip blocked rows; leave it False")
         if self.air_drag:
             raise ValueError("air_drag=True: the Schiller-Naumann air drag has no LAMMPS "
                              "granular equivalent; run it with solver 'dem'")
