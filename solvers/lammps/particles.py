@@ -34,42 +34,38 @@ class Domain:
 class DomainLedger:
     """Masses that entered and left the domain, kg, and particle counts, by id.
 
-    A particle has entered once it has been seen inside the domain; it has left when it
-    is no longer inside (outside the box or deleted at the outflow). States are compared
-    at each gather: a particle that enters and leaves between two gathers is in neither
-    sum, and the ledger closes exactly (mass = in - out, to rounding).
+    Counted as granflow's DEM counts them, by event: each time a particle is inside the
+    domain and was not at the previous gather it has entered (its mass is added to the
+    mass in), each time it was inside and is not any more (outside the box, deleted at the
+    outflow, or back upstream of x_min) it has left. The DEM compares every step, this
+    ledger every gather: a particle that crosses the boundary twice between two gathers is
+    in neither sum, and the ledger closes exactly (mass = in - out, to rounding).
     """
 
     def __init__(self) -> None:
         self.inserted = 0
+        self.mass_in = 0.0
+        self.mass_out = 0.0
+        self.n_entered = 0
+        self.n_left = 0
+        self._ids = np.zeros(0, dtype=np.int64)
         self._mass = np.zeros(0)
-        self._seen = np.zeros(0, dtype=bool)
-        self._inside = np.zeros(0, dtype=bool)
 
     def record(self, ids: np.ndarray, mass: np.ndarray, inside: np.ndarray) -> None:
-        top = int(ids.max()) + 1 if len(ids) else 0
-        if top > len(self._mass):
-            grow = top - len(self._mass)
-            self._mass = np.concatenate([self._mass, np.zeros(grow)])
-            self._seen = np.concatenate([self._seen, np.zeros(grow, bool)])
-        now = ids[inside]
-        self._seen[now] = True
-        self._mass[now] = mass[inside]
-        self._inside = np.zeros(len(self._mass), dtype=bool)
-        self._inside[now] = True
+        """Compare the particles ``ids`` (with ``mass``, kg) ``inside`` the domain now with
+        those inside at the previous call."""
+        now, m_now = ids[inside], mass[inside]
+        entered = ~np.isin(now, self._ids)
+        left = ~np.isin(self._ids, now)
+        self.mass_in += float(m_now[entered].sum())
+        self.mass_out += float(self._mass[left].sum())
+        self.n_entered += int(entered.sum())
+        self.n_left += int(left.sum())
+        self._ids, self._mass = now.copy(), m_now.copy()
 
     def flows(self) -> tuple[float, float]:
         """(mass entered, mass left), kg."""
-        left = self._seen & ~self._inside
-        return float(self._mass[self._seen].sum()), float(self._mass[left].sum())
-
-    @property
-    def n_entered(self) -> int:
-        return int(self._seen.sum())
-
-    @property
-    def n_left(self) -> int:
-        return int((self._seen & ~self._inside).sum())
+        return self.mass_in, self.mass_out
 
 
 class GatheredParticles:
