@@ -27,6 +27,7 @@ import numpy as np
 from ..dem import kernels as K
 from ..dem.cost import expected_parcels
 from ..dem.solver import DEMSolver
+from ..dem.walls import PrismWall
 from ..errors import SolverDivergedError, SolverStopped
 from ..registry import SolverCost
 from ..scene import Scene
@@ -36,7 +37,7 @@ from .overlap import worst_overlap
 from .particles import Domain, DomainLedger, GatheredParticles
 from .process import LammpsError
 from .system import LammpsSystem
-from .translate import MODEL_DIFFERENCES, LammpsModel, lammps_restitution
+from .translate import MODEL_DIFFERENCES, PRISM_CORNERS, LammpsModel, lammps_restitution
 
 __all__ = ["LammpsSolver", "estimate_cost", "model_for"]
 
@@ -239,4 +240,6 @@ class LammpsSolver(DEMSolver):
                        "LAMMPS's kinematic inlet zone every "
                        f"{cfg.feed_window} s of simulated time",
         )
+        if any(isinstance(w, PrismWall) for w in self.model.walls):
+            out["prism_corners"] = PRISM_CORNERS
         return out

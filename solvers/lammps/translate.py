@@ -36,7 +36,8 @@ The inlet zone upstream of x_min is a dynamic group whose summed force (gravity,
 walls) ``fix setforce`` zeroes every step, so its particles move at their inlet velocity
 and push free ones, like granflow's kinematic inlet zone; LAMMPS's ``nve/noforce`` would be
 exact but refuses dynamic groups. Differences: a free particle touching a zone particle
-gives it a torque (granflow releases a touched zone particle at the next step instead), and
+gives it a torque (granflow releases a touched zone particle at the next step instead,
+unless ``inlet_jam_release`` is off), and
 the split is decided by position (a free particle thrown back upstream of x_min moves on
 kinematically; granflow keeps it free).
 """
@@ -87,8 +88,8 @@ PRISM_CORNERS = (
     "(2/3)^(-1/5) = 1.0845 times granflow's) where granflow's sharp edge has R* = r; the "
     "rolling limit is the faces' (R* = r); a concave polygon is written as the triangles of "
     "its cut outline")
-"""How the lammps kind's polygon prisms differ from granflow's (:func:`prism_regions`), for
-``describe()`` once scenes hold polygons."""
+"""How the lammps kind's polygon prisms differ from granflow's (:func:`prism_regions`);
+``describe()["prism_corners"]`` of a scene holding polygons."""
 
 
 def _ears(poly: np.ndarray) -> list[tuple[int, int, int]]:

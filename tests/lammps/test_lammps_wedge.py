@@ -79,5 +79,9 @@ def test_both_kinds_insert_the_same_parcels_and_close_their_ledgers_past_a_wedge
             for d in (d_d, d_l):
                 assert abs(d["mass_balance"]) < 1e-12 * max(d["mass_in"], 1e-9)
         assert d_l["mass_out"] > 0.0 and d_l["n_inserted"] > 800
+        assert "rounded" in lam.describe()["prism_corners"]
+        bare = make_solver("lammps", WEDGE.model_copy(update={"obstacles": []}))
+        assert "prism_corners" not in bare.describe()
+        bare.close()
     finally:
         lam.close()
