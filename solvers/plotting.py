@@ -14,12 +14,12 @@ from matplotlib.figure import Figure
 from .diagnostics import VACUUM_THICKNESS
 from .geometry import patch, span_on_line, stagnation
 from .observation import Observation
-from .runfile import read_run
+from .runfile import Run, read_run
 from .scene import Scene
 
 __all__ = ["PLOT_FIELDS", "centre_line_index", "colour_limits", "draw_obstacles", "draw_overhead",
            "draw_v_pa_history", "draw_vacuum_boundary", "field_values", "literal", "mark_obstacles_on_line",
-           "plot_frames", "plot_run", "select_frames", "side_surface"]
+           "plot_figure", "plot_frames", "plot_run", "select_frames", "side_surface"]
 
 PLOT_FIELDS = {
     "h": ("thickness h", "mm", 1e3),
@@ -195,8 +195,16 @@ def plot_run(path: str | Path, out: str | Path | None = None, *, t: float | None
     ``vmin``/``vmax`` its colour limits in display units (default :func:`colour_limits`),
     ``cmap`` a matplotlib colour map name.
     """
-    run = read_run(path)
     out = Path(out) if out else Path(path).with_suffix(".png")
+    fig = plot_figure(read_run(path), t=t, particles=particles, field=field, vmin=vmin, vmax=vmax, cmap=cmap)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    return out
+
+
+def plot_figure(run: Run, *, t: float | None = None, particles: bool = False, field: str = "h",
+                vmin: float | None = None, vmax: float | None = None, cmap: str | None = None) -> Figure:
+    """The figure :func:`plot_run` writes, of a read :class:`~solvers.runfile.Run`."""
     k = default_snapshot(run.inlet) if t is None else run.index_at(t)
     obs = run.frame(k)
     scene = run.scene
@@ -229,9 +237,7 @@ def plot_run(path: str | Path, out: str | Path | None = None, *, t: float | None
     draw_v_pa_history(ax_v, run.t, run.V_pa, run.inlet)
     ax_v.axvline(obs.t, color="C0", linewidth=0.8)
     ax_v.set_title("average particle speed (run-up, steady state, run-out)")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    return out
+    return fig
 
 
 def plot_frames(path: str | Path, frames_dir: str | Path, *, t_range: tuple[float, float] | None = None,

@@ -208,3 +208,33 @@ def test_cli_animate_field_scale_frames_and_pngs(continuum_path, tmp_path, capsy
         capsys.readouterr()
         assert main(["animate", str(continuum_path), "--out", str(tmp_path / "x.mp4"), "--quiet", *bad]) == 2
         assert message in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def wedge_paths(tmp_path_factory):
+    return viz_runs.wedge_runs(tmp_path_factory.mktemp("wedge"))
+
+
+@pytest.mark.parametrize("solver", ["continuum", "dem"])
+def test_plot_and_animation_draw_a_wedge_as_its_polygon(wedge_paths, solver):
+    """The overhead maps of granflow plot and granflow animate draw the wedge as a polygon
+    patch with its vertices (mm); the side views shade its chord on the centre line."""
+    from matplotlib.patches import Polygon as PolygonPatch
+
+    from solvers.geometry import span_on_line
+    from solvers.plotting import centre_line_index, plot_figure
+
+    run = read_run(wedge_paths[solver == "dem"])
+    (wedge,) = run.scene.obstacles
+    vertices = 1e3 * np.array(wedge.vertices)
+    frames = _Frames(run, dpi=40, particles=solver == "dem")
+    frames.draw(len(run) - 1)
+    fig = plot_figure(run, particles=solver == "dem")
+    ax_map, ax_prof = fig.subfigs[0].axes[0], fig.subfigs[1].axes[0]  # (the map, the side view)
+    for ax, side in ((ax_map, ax_prof), (frames.ax_map, frames.ax_side)):
+        (drawn,) = [p for p in ax.patches if isinstance(p, PolygonPatch)]
+        np.testing.assert_allclose(drawn.get_xy()[:3], vertices)
+        lo, hi = span_on_line(wedge, run.y[centre_line_index(run.y, run.scene)])
+        assert lo > vertices[0, 0] / 1e3 and hi == pytest.approx(0.195)  # a chord off the apex line
+        (span,) = [p for p in side.patches if p.get_label() == "polygon"]
+        assert (span.get_bbox().x0, span.get_bbox().x1) == pytest.approx((1e3 * lo, 1e3 * hi))

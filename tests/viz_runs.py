@@ -1,4 +1,5 @@
-"""Tiny run files for the animation and export tests: a continuum run and a DEM run with particles.
+"""Tiny run files for the animation and export tests: a continuum run and a DEM run with
+particles, and both past a wedge.
 
 Both use a 60 mm x 40 mm window of the paper's chute with a 10 mm cylinder, 4 mm
 observation cells (15 x 10), the inlet switched off before the end.
@@ -8,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from solvers import Chute, InletSwitch, Obstacle, Scene, make_solver
+from solvers import Chute, InletSwitch, Obstacle, Polygon, Scene, make_solver
 from solvers.run import run_to_file
 
 SCENE = Scene(
@@ -34,3 +35,18 @@ def dem_run(path: Path):
     solver = make_solver("dem", DEM_SCENE, {"particle_scale": 3.0, "threads": 1})
     run_to_file(solver, path, progress=False, particles=True)
     return path, solver
+
+
+WEDGE_SCENE = SCENE.model_copy(update={
+    "name": "viz-window-wedge", "t_end": 0.04, "inlet_schedule": [InletSwitch(t=0.03, on=False)],
+    "obstacles": [Polygon.wedge(apex=(0.175, 0.02), half_angle_deg=20.0, length=0.02)]})
+
+
+def wedge_runs(directory: Path) -> tuple[Path, Path]:
+    """5 frames each of the continuum (dx = 2 mm) and the DEM (3 mm parcels, particles
+    stored) past a 20 degree wedge of 20 mm with its apex upstream on the window's centre line."""
+    continuum, dem = directory / "wedge.h5", directory / "wedge-dem.h5"
+    run_to_file(make_solver("continuum", WEDGE_SCENE, {"dx": 2e-3}), continuum, progress=False)
+    run_to_file(make_solver("dem", WEDGE_SCENE, {"particle_scale": 3.0, "threads": 1}), dem, progress=False,
+                particles=True)
+    return continuum, dem
