@@ -11,12 +11,14 @@ from solvers.registry import SOLVER_KINDS
 __all__ = [
     "FIELD_NAMES",
     "JOB_STATES",
+    "STREAM_FIELD_NAMES",
     "TERMINAL_STATES",
     "EncodedArray",
     "ErrorBody",
     "FieldName",
     "FrameEvent",
     "Grid",
+    "GridObstacle",
     "JobList",
     "JobState",
     "JobStatus",
@@ -26,15 +28,19 @@ __all__ = [
     "SolverKind",
     "StepResponse",
     "StreamEnd",
+    "StreamFieldName",
     "SweepRow",
     "SweepStatus",
 ]
 
 FIELD_NAMES = ("h", "u", "v")
+STREAM_FIELD_NAMES = (*FIELD_NAMES, "surface_height", "solid_fraction")
+"""Fields a stream can send: every run's h, u, v and the DEM's extra per-frame fields."""
 JOB_STATES = ("queued", "running", "done", "failed", "cancelled", "interrupted")
 TERMINAL_STATES = frozenset({"done", "failed", "cancelled", "interrupted"})
 
 FieldName = Literal[FIELD_NAMES]  # type: ignore[valid-type]  # pydantic reads the tuple; mypy needs literals
+StreamFieldName = Literal[STREAM_FIELD_NAMES]  # type: ignore[valid-type]  # pydantic reads the tuple; mypy needs literals
 JobState = Literal[JOB_STATES]  # type: ignore[valid-type]  # pydantic reads the tuple; mypy needs literals
 SolverKind = Literal[SOLVER_KINDS]  # type: ignore[valid-type]  # pydantic reads the tuple; mypy needs literals
 """The solver kinds of :data:`solvers.registry.SOLVERS`."""
@@ -80,12 +86,27 @@ class EncodedArray(BaseModel):
     data: str = Field(description="base64 of the array's bytes in C order")
 
 
+class GridObstacle(BaseModel):
+    """One obstacle's cross-section as the scene gives it, m: a cylinder's ``center`` and
+    ``diameter``, or a polygon's ``vertices`` (counter-clockwise)."""
+
+    shape: Literal["cylinder", "polygon"]
+    center: tuple[float, float] | None = None
+    diameter: float | None = None
+    vertices: list[tuple[float, float]] | None = None
+
+
 class Grid(BaseModel):
-    """Cell-centre coordinates x (nx,) and y (ny,), m, and the obstacle mask (ny, nx) of a run."""
+    """Cell-centre coordinates x (nx,) and y (ny,), m, and the obstacle mask (ny, nx) of a
+    run; the obstacles' shapes and the per-frame fields the run file holds (what a stream of
+    this run can send)."""
 
     x: EncodedArray
     y: EncodedArray
     solid: EncodedArray
+    obstacles: list[GridObstacle] = Field(default_factory=list, description="the scene's obstacles, in scene order")
+    fields: list[StreamFieldName] = Field(default_factory=lambda: list(FIELD_NAMES),
+                                          description="per-frame fields in the run file")
 
 
 class FrameEvent(BaseModel):

@@ -22,6 +22,7 @@ from typing import Any
 import h5py
 
 from granflow_wire.encoding import encode_array, finite_or_none
+from granflow_wire.schemas import STREAM_FIELD_NAMES
 from solvers.errors import GranflowError
 
 __all__ = ["LiveRun", "RunFileError", "RunReaders", "check_run_file", "seal", "settle"]
@@ -74,7 +75,9 @@ class LiveRun:
     def __init__(self, path: Path):
         self.lock = threading.Lock()
         self.file = h5py.File(path, "r", swmr=True)
-        self._datasets = [self.file[name] for name in _PER_FRAME]
+        self.fields = [name for name in STREAM_FIELD_NAMES if name in self.file]
+        """The per-frame fields this run file holds (h, u, v and the DEM's extra fields)."""
+        self._datasets = [self.file[name] for name in dict.fromkeys((*_PER_FRAME, *self.fields))]
         self._datasets += list(self.file["diagnostics"].values())
         self._extent: tuple[float, int] | None = None
         """(monotonic time, frames started) of the last refresh while a writer appends."""
@@ -129,9 +132,10 @@ class LiveRun:
             return frame
 
     def grid(self) -> dict[str, Any]:
-        """x, y and solid as encoded arrays."""
+        """x, y and solid as encoded arrays, and the names of the per-frame fields held."""
         with self.lock:
-            return {name: encode_array(self.file[name][:]) for name in ("x", "y", "solid")}
+            grid: dict[str, Any] = {name: encode_array(self.file[name][:]) for name in ("x", "y", "solid")}
+        return grid | {"fields": list(self.fields)}
 
     def close(self) -> None:
         with self.lock:

@@ -9,11 +9,14 @@ from urllib.parse import urlencode
 from fastapi import APIRouter, Header, HTTPException, Query, Request, Response, status
 from fastapi.responses import FileResponse, StreamingResponse
 
+from granflow_wire.schemas import GridObstacle, StreamFieldName
+from solvers.scene import Scene
+
 from ..deps import ERROR_RESPONSES, ID_PATTERN, JobDep, ServicesDep, documented_body, json_body, unprocessable
 from ..limits import check_job_limits
 from ..schemas import (
+    FIELD_NAMES,
     TERMINAL_STATES,
-    FieldName,
     Grid,
     JobList,
     JobRequest,
@@ -164,9 +167,18 @@ def download_result(job: JobDep, services: ServicesDep) -> FileResponse:
     return FileResponse(path, media_type=HDF5, filename=f"granflow-{job.id}.h5")
 
 
-@router.get("/{job_id}/grid", response_model=Grid)
+def grid_obstacles(scene: Scene) -> list[GridObstacle]:
+    """The scene's obstacles as the grid reports them: a cylinder's centre and diameter, a
+    polygon's vertices (m)."""
+    return [GridObstacle(shape="cylinder", center=ob.center, diameter=ob.diameter) if ob.shape == "cylinder"
+            else GridObstacle(shape="polygon", vertices=ob.vertices) for ob in scene.obstacles]
+
+
+@router.get("/{job_id}/grid", response_model=Grid, response_model_exclude_none=True)
 def get_grid(job: JobDep, services: ServicesDep) -> Grid:
-    """x (nx), y (ny) in m and the solid mask (ny, nx) of the run; 409 before the job starts."""
+    """x (nx), y (ny) in m and the solid mask (ny, nx) of the run, the obstacles' shapes and
+    the per-frame fields the run holds (a DEM run's surface_height and solid_fraction too);
+    409 before the job starts."""
     _refuse_damaged(job, services)
     with services.readers.open(services.dispatcher.run_path(job.id)) as run:
         if run is None:
@@ -175,7 +187,7 @@ def get_grid(job: JobDep, services: ServicesDep) -> Grid:
                 raise HTTPException(status.HTTP_409_CONFLICT,
                                     f"job {job.id} ended ({job.status}) without a run file{reason}")
             raise HTTPException(status.HTTP_409_CONFLICT, f"job {job.id} ({job.status}) has no run file yet")
-        return Grid(**run.grid())
+        return Grid(**run.grid(), obstacles=grid_obstacles(job.spec.scene) if job.spec else [])
 
 
 def _refuse_damaged(job: JobRecord, services) -> None:
@@ -184,6 +196,24 @@ def _refuse_damaged(job: JobRecord, services) -> None:
         damage = services.readers.damage(services.dispatcher.run_path(job.id))
         if damage is not None:
             raise HTTPException(status.HTTP_409_CONFLICT, f"job {job.id} ({job.status}): {damage}")
+
+
+def _require_fields(chosen: list[str], job: JobRecord, services) -> None:
+    """422 naming ``fields`` when an extra field (beyond h, u, v) is asked of a run that does
+    not hold it, 409 when the run file that would say is not there yet."""
+    extra = [name for name in chosen if name not in FIELD_NAMES]
+    if not extra:
+        return
+    with services.readers.open(services.dispatcher.run_path(job.id)) as run:
+        if run is None:
+            raise HTTPException(status.HTTP_409_CONFLICT, f"job {job.id} ({job.status}) has no run file yet: "
+                                f"ask for fields {extra} once /grid lists them")
+        held = list(run.fields)
+    missing = [name for name in extra if name not in held]
+    if missing:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT,
+                            f"fields: {missing} are not in this run (it holds {held}; the DEM stores "
+                            "surface_height and solid_fraction)")
 
 
 def _resume_index(last_event_id: str | None, every: int) -> int:
@@ -218,7 +248,9 @@ def stream_job(
     job: JobDep,
     services: ServicesDep,
     request: Request,
-    fields: Annotated[list[FieldName] | None, Query(description="fields to send (default: the job's)")] = None,
+    fields: Annotated[list[StreamFieldName] | None, Query(
+        description="fields to send (default: the job's); surface_height and solid_fraction where the run "
+                    "holds them (DEM runs, listed by /grid)")] = None,
     every: Annotated[int, Query(ge=1, le=100000, description="send every n-th frame")] = 1,
     last_event_id: Annotated[str | None, Header(max_length=20)] = None,
 ) -> StreamingResponse:
@@ -234,6 +266,7 @@ def stream_job(
     if job.spec is None:
         raise HTTPException(status.HTTP_409_CONFLICT, f"job {job.id} cannot be streamed: {job.error}")
     chosen = list(dict.fromkeys(fields or job.spec.fields))
+    _require_fields(chosen, job, services)
     store = services.store
 
     def status_now() -> tuple[str, str | None, int]:

@@ -17,10 +17,15 @@
   const PAGE = 200;              // jobs per request; the list follows the API's Link: rel="next"
   const MAX_JOBS = 2000;         // most jobs listed (10 pages)
   const TERMINAL = new Set(["done", "failed", "cancelled", "interrupted"]);
-  // what the map can show: its colour-scale label and the stream's fields it needs
+  // what the map can show: its colour-scale label, the stream's fields it needs (h always, for
+  // the vacuum boundary), the factor from the stream's SI unit to the label's, and the values
   const FIELDS = {
-    h: { label: "h (mm)", stream: "h" },
-    speed: { label: "speed (m/s)", stream: "h,u,v" },
+    h: { label: "h (mm)", stream: ["h"], unit: 1e3, values: (f) => f.h },
+    speed: { label: "speed (m/s)", stream: ["h", "u", "v"], unit: 1,
+      values: (f) => f.h.map((_, k) => Math.hypot(f.u[k], f.v[k])) },
+    // the DEM's free-surface height (the top of the particles), offered when the run holds it
+    surface_height: { label: "surface (mm)", stream: ["h", "surface_height"], unit: 1e3,
+      values: (f) => f.surface_height },
   };
   // viridis at 17 equally spaced stops (matplotlib's colour map), interpolated linearly
   const VIRIDIS = [[68, 1, 84], [72, 24, 106], [71, 45, 123], [66, 64, 134], [59, 82, 139],
@@ -36,7 +41,7 @@
     token: "",
     jobs: [],
     selected: null,     // job id
-    grid: null,         // {x, y, solid, nx, ny}
+    grid: null,         // {x, y, solid, nx, ny, obstacles, fields}
     lastIndex: -1,      // last frame drawn (the stream's resume point)
     history: [],        // [[t, V_pa], ...]
     vmax: 1.0,          // top of the colour scale (the field's unit), only grows
@@ -192,7 +197,8 @@
         const grid = await api(`/v1/jobs/${jobId}/grid`);
         const x = decodeArray(grid.x).values, y = decodeArray(grid.y).values;
         const solid = decodeArray(grid.solid);
-        return { x, y, solid: solid.values, ny: solid.shape[0], nx: solid.shape[1] };
+        return { x, y, solid: solid.values, ny: solid.shape[0], nx: solid.shape[1],
+          obstacles: grid.obstacles ?? [], fields: grid.fields ?? ["h", "u", "v"] };
       } catch (error) {
         if (error.status !== 409) throw error;  // 409: not started yet, or ended without a run file
         const job = await api(`/v1/jobs/${jobId}`);
@@ -218,6 +224,7 @@
           const grid = await loadGrid(session, jobId);
           if (!grid || session !== state.session) return;  // another job's loop never touches this one's grid
           state.grid = grid;
+          offerFields(grid);
           sizeMap(grid);
         }
         const finished = await readStream(session, jobId);
@@ -243,7 +250,7 @@
       extra["Last-Event-ID"] = String(state.lastIndex);
       stats.resumedFrom.push(state.lastIndex);
     }
-    const fields = FIELDS[state.field].stream.split(",").map((f) => `fields=${f}`).join("&");
+    const fields = FIELDS[state.field].stream.map((f) => `fields=${f}`).join("&");
     const response = await fetch(`/v1/jobs/${jobId}/stream?${fields}`,
       { headers: headers(extra), signal: controller.signal, cache: "no-store" });
     if (response.status === 401) throw new Error("the server wants an API token (wrong or missing)");
@@ -327,6 +334,17 @@
     return Math.ceil(2 * v / power - 1e-9) * power / 2;
   }
 
+  // The selector offers the fields this run can stream (surface_height: DEM runs); a field
+  // the run lacks falls back to h.
+  function offerFields(grid) {
+    for (const option of $("field").options) {
+      const ok = FIELDS[option.value].stream.every((f) => grid.fields.includes(f));
+      option.hidden = option.disabled = !ok;
+      if (!ok && state.field === option.value) state.field = "h";
+    }
+    $("field").value = state.field;
+  }
+
   function sizeMap(grid) {
     const map = $("h-map");
     const scale = Math.min(MAP_MAX[0] / grid.nx, MAP_MAX[1] / grid.ny);
@@ -339,15 +357,55 @@
     offscreen.width = grid.nx;
     offscreen.height = grid.ny;
     drawMapAxes(grid);
+    state.obstaclePaths = obstaclePaths(grid);
+  }
+
+  // The map's edges in mm (cell edges: the first and last centres -+ half a cell).
+  function mapEdges(grid) {
+    const half = (a) => (a.length > 1 ? (a[1] - a[0]) / 2 : 0.5e-3);
+    return { x0: (grid.x[0] - half(grid.x)) * 1e3, x1: (grid.x[grid.nx - 1] + half(grid.x)) * 1e3,
+      y0: (grid.y[0] - half(grid.y)) * 1e3, y1: (grid.y[grid.ny - 1] + half(grid.y)) * 1e3 };
+  }
+
+  // Each obstacle's outline in canvas pixels, [[px, py], ...] (a cylinder as a 96-gon): the
+  // shapes the grid reports, drawn over the map's obstacle cells.
+  function obstaclePaths(grid) {
+    const { width, height } = state.plot;
+    const { x0, x1, y0, y1 } = mapEdges(grid);
+    const px = ([x, y]) => [AXES.left + width * (x * 1e3 - x0) / (x1 - x0),
+      AXES.top + height - height * (y * 1e3 - y0) / (y1 - y0)];
+    return grid.obstacles.map((ob) => {
+      if (ob.shape === "polygon") return ob.vertices.map(px);
+      const r = ob.diameter / 2;
+      return Array.from({ length: 96 }, (_, i) => px([ob.center[0] + r * Math.cos(i * Math.PI / 48),
+        ob.center[1] + r * Math.sin(i * Math.PI / 48)]));
+    });
+  }
+
+  function drawObstacles(ctx) {
+    const { width, height } = state.plot;
+    ctx.save();
+    ctx.beginPath();
+    ctx.rect(AXES.left, AXES.top, width, height);
+    ctx.clip();
+    ctx.beginPath();
+    for (const path of state.obstaclePaths) {
+      path.forEach(([x, y], i) => (i ? ctx.lineTo(x, y) : ctx.moveTo(x, y)));
+      ctx.closePath();
+    }
+    ctx.fillStyle = "#999";
+    ctx.fill();
+    ctx.strokeStyle = "#000";
+    ctx.lineWidth = 1;
+    ctx.stroke();
+    ctx.restore();
   }
 
   // x and y in mm along the map's edges (cell edges: centres -+ half a cell), drawn once per job.
   function drawMapAxes(grid) {
     const ctx = $("h-map").getContext("2d");
     const { width, height } = state.plot;
-    const half = (a) => (a.length > 1 ? (a[1] - a[0]) / 2 : 0.5e-3);
-    const x0 = (grid.x[0] - half(grid.x)) * 1e3, x1 = (grid.x[grid.nx - 1] + half(grid.x)) * 1e3;
-    const y0 = (grid.y[0] - half(grid.y)) * 1e3, y1 = (grid.y[grid.ny - 1] + half(grid.y)) * 1e3;
+    const { x0, x1, y0, y1 } = mapEdges(grid);
     ctx.clearRect(0, 0, ctx.canvas.width, ctx.canvas.height);
     ctx.fillStyle = "#222";
     ctx.strokeStyle = "#222";
@@ -377,21 +435,16 @@
   }
 
   // One frame of the chosen field onto the map: colour on a scale that only grows, obstacle
-  // cells grey, cells at the h = 1 mm vacuum boundary white; y up. One 32-bit write per pixel.
+  // cells grey, cells at the h = 1 mm vacuum boundary white, y up (one 32-bit write per
+  // pixel); then the obstacles' shapes over their cells.
   function drawFrame(frame) {
     const grid = state.grid;
     if (!grid) return;
     const spec = FIELDS[state.field];
     const f = {};
-    for (const name of spec.stream.split(",")) f[name] = decodeArray(frame.fields[name]).values;
-    const h = f.h;
+    for (const name of spec.stream) f[name] = decodeArray(frame.fields[name]).values;
+    const h = f.h, values = spec.values(f), unit = spec.unit;
     const { nx, ny, solid } = grid;
-    let values = h, unit = 1e3;  // h in m, drawn in mm
-    if (state.field === "speed") {
-      values = new Float32Array(h.length);
-      for (let k = 0; k < h.length; k++) values[k] = Math.hypot(f.u[k], f.v[k]);
-      unit = 1;
-    }
     const n = nx * ny;
     if (!state.wet || state.wet.length !== n) state.wet = new Uint8Array(n);
     const wet = state.wet, vac = VACUUM_MM * 1e-3;
@@ -426,6 +479,7 @@
     const ctx = $("h-map").getContext("2d");
     ctx.imageSmoothingEnabled = false;
     ctx.drawImage(offscreen, AXES.left, AXES.top, state.plot.width, state.plot.height);
+    drawObstacles(ctx);
     drawScale(vmax, spec.label);
   }
 
@@ -498,14 +552,18 @@
     return new Promise((resolve) => setTimeout(resolve, ms));
   }
 
-  // Time the drawing of a synthetic nx x ny frame, from its encoded form as the stream sends it
-  // (base64 decoding, colouring, drawing); returns the times in ms. The map is redrawn by the
-  // next streamed frame.
+  // Time the drawing of a synthetic nx x ny frame (1 mm cells) with a cylinder and a wedge,
+  // from its encoded form as the stream sends it (base64 decoding, colouring, drawing the
+  // obstacles); returns the times in ms. The map is redrawn by the next streamed frame.
   function benchmarkRender(nx, ny, repeats) {
-    const saved = { grid: state.grid, vmax: state.vmax, plot: state.plot, field: state.field };
+    const saved = { grid: state.grid, vmax: state.vmax, plot: state.plot, field: state.field,
+      obstaclePaths: state.obstaclePaths };
     state.field = "h";
+    const X = 1e-3 * nx, Y = 1e-3 * ny;
+    const obstacles = [{ shape: "cylinder", center: [0.3 * X, 0.5 * Y], diameter: 0.2 * Y },
+      { shape: "polygon", vertices: [[0.6 * X, 0.5 * Y], [0.8 * X, 0.3 * Y], [0.8 * X, 0.7 * Y]] }];
     state.grid = { nx, ny, solid: new Uint8Array(nx * ny), x: new Float64Array(nx).map((_, i) => 1e-3 * i),
-      y: new Float64Array(ny).map((_, j) => 1e-3 * j) };
+      y: new Float64Array(ny).map((_, j) => 1e-3 * j), obstacles, fields: ["h", "u", "v"] };
     sizeMap(state.grid);
     const h = new Float32Array(nx * ny);
     const times = [];
@@ -545,6 +603,7 @@
     chooseField,
     benchmarkRender,
     inletOff: () => state.inletOff,
+    obstaclePaths: () => state.obstaclePaths,
     dropStream: () => state.controller && state.controller.abort(),
   };
 

@@ -195,3 +195,78 @@ def test_job_list_pages_newest_first(driver, tmp_path):
         api.post(f"/v1/jobs/{ids[0]}/cancel")
     assert listed == ids[::-1]
     assert driver.execute_script("return window.granflowLive.stats")["jobRequests"] >= 2
+
+
+WEDGE = {"shape": "polygon", "vertices": [[0.17, 0.02], [0.19, 0.012], [0.19, 0.028]]}
+WEDGE_JOB = {"scene": TINY_SCENE | {"obstacles": [WEDGE], "t_end": 0.06}, "config": {"dx": 0.002}}
+DEM_JOB = {"scene": TINY_SCENE | {"t_end": 0.04, "output_interval": 0.01}, "solver": "dem",
+           "config": {"particle_scale": 3.0}}
+GREY = [153, 153, 153, 255]  # the obstacles' fill, #999
+
+
+def _pixel(driver, x: float, y: float) -> list[int]:
+    return driver.execute_script(
+        f"return Array.from(document.getElementById('h-map').getContext('2d')"
+        f".getImageData({x}, {y}, 1, 1).data)")
+
+
+def _offered(driver) -> list[str]:
+    return driver.execute_script("return Array.from(document.getElementById('field').options)"
+                                 ".filter((o) => !o.disabled && !o.hidden).map((o) => o.value)")
+
+
+def test_wedge_drawn_as_its_polygon_and_surface_height_offered_for_dem_runs(driver, tmp_path):
+    """The page learns the obstacles' shapes from /grid and draws a wedge as its polygon in mm
+    axes (the outline's pixels from its vertices; grey inside, not outside near its edge);
+    the field selector offers surface_height for a DEM run only, and streams it."""
+    from selenium.webdriver.common.by import By
+
+    with serve(tmp_path / "data", workers=1) as server, httpx.Client(base_url=server.url, timeout=30) as api:
+        ids = {name: api.post("/v1/jobs", json=body).json()["id"] for name, body in
+               (("wedge", WEDGE_JOB), ("dem", DEM_JOB))}
+        for job_id in ids.values():
+            wait_until(lambda j=job_id: api.get(f"/v1/jobs/{j}").json()["status"] == "done", 180, what="jobs done")
+        grid = api.get(f"/v1/jobs/{ids['wedge']}/grid").json()
+        assert grid["obstacles"] == [WEDGE] and grid["fields"] == ["h", "u", "v"]
+        dem_grid = api.get(f"/v1/jobs/{ids['dem']}/grid").json()
+        assert dem_grid["fields"] == ["h", "u", "v", "surface_height", "solid_fraction"]
+        assert dem_grid["obstacles"] == [{"shape": "cylinder", "center": [0.19, 0.02], "diameter": 0.01}]
+        refused = api.get(f"/v1/jobs/{ids['wedge']}/stream", params={"fields": "surface_height"})
+        assert refused.status_code == 422 and "fields" in refused.text and "surface_height" in refused.text
+
+        driver.get(server.url + "/")
+        stats = "return window.granflowLive.stats"
+        wait_until(lambda: driver.find_elements(By.CSS_SELECTOR, f'tr[data-job-id="{ids["dem"]}"]'), 10,
+                   what="job rows")
+        driver.execute_script(f"window.granflowLive.select('{ids['wedge']}')")
+        wait_until(lambda: driver.execute_script(stats)["ended"], 60, what="the wedge job drawn")
+        (path,) = driver.execute_script("return window.granflowLive.obstaclePaths()")
+        offered_continuum = _offered(driver)
+        # the map: 15 x 10 cells of 4 mm (150-210 mm, 0-40 mm) drawn 600 x 400 px from (44, 8)
+        to_px = lambda x, y: (44 + 600 * (1e3 * x - 150) / 60, 8 + 400 - 400 * 1e3 * y / 40)  # noqa: E731
+        inside = _pixel(driver, *to_px(0.1833, 0.02))
+        outside = _pixel(driver, *to_px(0.172, 0.026))  # beside the apex, in a fluid cell
+        wedge_map = _canvas(driver)
+
+        driver.execute_script(f"window.granflowLive.select('{ids['dem']}')")
+        wait_until(lambda: driver.execute_script(stats)["ended"], 60, what="the DEM job drawn")
+        offered_dem = _offered(driver)
+        h_map = _canvas(driver)
+        driver.execute_script("window.granflowLive.chooseField('surface_height')")
+        final = wait_until(lambda: (s := driver.execute_script(stats))["ended"] and s, 60, what="the surface map")
+        surface_map = _canvas(driver)
+        streams = [q["url"] for q in _requests(driver) if f"/v1/jobs/{ids['dem']}/stream" in q["url"]]
+        driver.execute_script(f"window.granflowLive.select('{ids['wedge']}')")
+        wait_until(lambda: driver.execute_script(stats)["ended"], 60, what="the wedge job again")
+        field_after = driver.find_element(By.ID, "field").get_attribute("value")
+        assert driver.find_element(By.ID, "message").text == ""
+
+    assert [c for point in path for c in point] == pytest.approx(
+        [c for v in WEDGE["vertices"] for c in to_px(*v)], abs=1e-6)
+    assert inside == GREY and outside not in (GREY, [150, 150, 150, 255])
+    assert wedge_map != h_map
+    assert offered_continuum == ["h", "speed"] and offered_dem == ["h", "speed", "surface_height"]
+    assert "fields=surface_height" in streams[-1]
+    assert final["indices"] == list(range(final["ended"]["frames"]))
+    assert surface_map != h_map
+    assert field_after == "h"  # a run without surface_height falls back to h
