@@ -8,6 +8,7 @@ is the run's.
 
 from __future__ import annotations
 
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,7 @@ from .plotting import (
     mark_obstacles_on_line,
     select_frames,
     side_surface,
+    vacuum_lines,
 )
 from .runfile import Run, read_run
 
@@ -42,31 +44,61 @@ FIGURE_INCHES = (12.8, 7.2)
 macroblocks of H.264)."""
 
 
-def _side_top(run: Run, frames: np.ndarray, j: int, band: float, particles: bool) -> float:
-    """Top of the side view, m: the highest free surface on row ``j`` and, with
-    ``particles``, the highest particle top (z + radius) within ``band`` of the row, over
-    ``frames`` (read frame by frame, so long runs never sit in memory at once)."""
-    top = 0.0
-    for k in frames:
-        top = max(top, float(side_surface(run.frame(k), j)[0].max()))
-        if particles:
-            snap = run.particle_snapshot(k)
-            if snap is not None and len(snap["positions"]):
-                pos = snap["positions"]
-                near = np.abs(pos[:, 1] - run.y[j]) < band
-                if near.any():
-                    radii = snap.get("radii", np.zeros(len(pos)))
-                    top = max(top, float((pos[near, 2] + radii[near]).max()))
+def _side_top(run: Run, obs, k: int, j: int, band: float, particles: bool) -> float:
+    """Top of the side view in frame ``k`` (``obs``), m: the highest free surface on row
+    ``j`` and, with ``particles``, the highest particle top (z + radius) within ``band`` of
+    the row."""
+    top = float(side_surface(obs, j)[0].max())
+    if particles:
+        snap = run.particle_snapshot(k)
+        if snap is not None and len(snap["positions"]):
+            pos = snap["positions"]
+            near = np.abs(pos[:, 1] - run.y[j]) < band
+            if near.any():
+                radii = snap.get("radii", np.zeros(len(pos)))
+                top = max(top, float((pos[near, 2] + radii[near]).max()))
     return top
 
 
-def _frame_writer(out: Path, fps: float):
-    import imageio.v2 as imageio
+GIF_PALETTE_FRAMES = 8
+"""The GIF's one palette is made from this many frames, evenly spread over those shown."""
 
+
+class _GifWriter:
+    """A GIF (Pillow) whose frames share one 256-colour palette, made (maximum coverage, no
+    dithering) from a few of the animation's own frames: what does not change between frames
+    stays the same bytes, so the GIF is a fraction of per-frame palettes' size and encodes
+    several times faster. The quantised frames (one byte a pixel) are held until the end."""
+
+    def __init__(self, out: Path, fps: float, samples: list[np.ndarray]):
+        from PIL import Image
+
+        self._Image, self.out, self.duration, self.frames = Image, out, 1000.0 / fps, []
+        self.palette = Image.fromarray(np.concatenate(samples, axis=0)).quantize(
+            colors=256, method=Image.Quantize.MAXCOVERAGE, dither=Image.Dither.NONE)
+
+    def append_data(self, picture: np.ndarray) -> None:
+        self.frames.append(self._Image.fromarray(picture).quantize(palette=self.palette,
+                                                                   dither=self._Image.Dither.NONE))
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, value, traceback) -> None:
+        if kind is None:
+            self.frames[0].save(self.out, save_all=True, append_images=self.frames[1:],
+                                duration=self.duration, loop=0)
+
+
+def _frame_writer(out: Path, fps: float, frames: _Frames):
+    """The video writer of ``out``: H.264 MP4 through imageio's ffmpeg, or a one-palette GIF."""
     if out.suffix == ".mp4":
+        import imageio.v2 as imageio
+
         return imageio.get_writer(out, format="FFMPEG", fps=fps, codec="libx264", quality=7,
                                   macro_block_size=16, pixelformat="yuv420p")
-    return imageio.get_writer(out, format="GIF-PIL", mode="I", duration=1000.0 / fps, loop=0)
+    spread = np.unique(np.linspace(0, len(frames.frames) - 1, GIF_PALETTE_FRAMES).round().astype(int))
+    return _GifWriter(out, fps, [frames.draw(int(frames.frames[i])) for i in spread])
 
 
 class _Frames:
@@ -85,9 +117,19 @@ class _Frames:
         dx = (run.x[1] - run.x[0]) * mm if nx > 1 else 1.0
         dy = (run.y[1] - run.y[0]) * mm if ny > 1 else 1.0
         extent = (run.x[0] * mm - dx / 2, run.x[-1] * mm + dx / 2, run.y[0] * mm - dy / 2, run.y[-1] * mm + dy / 2)
-        self.vmin, self.vmax = colour_limits((run.frame(k) for k in self.frames), field, vmin, vmax)
         self.band = max(abs(run.y[1] - run.y[0]) if len(run.y) > 1 else 0.0, 2e-3)
-        side_top_mm = max(_side_top(run, self.frames, self.j, self.band, particles) * mm, 1.0)
+        tops = []
+
+        def scanned():  # one read of each frame gives the colour scale and the side view's top
+            for k in self.frames:
+                obs = run.frame(k)
+                tops.append(_side_top(run, obs, k, self.j, self.band, particles))
+                yield obs
+
+        frames_read = scanned()
+        self.vmin, self.vmax = colour_limits(frames_read, field, vmin, vmax)
+        deque(frames_read, maxlen=0)  # the frames colour_limits did not need (given limits)
+        side_top_mm = max(max(tops) * mm, 1.0)
 
         self.fig = fig = Figure(figsize=FIGURE_INCHES, dpi=dpi, layout="constrained")
         self.canvas = FigureCanvasAgg(fig)
@@ -96,6 +138,7 @@ class _Frames:
         self.image = self.ax_map.imshow(np.ma.masked_all((ny, nx)), origin="lower", extent=extent,
                                         cmap=cmap or default_cmap(field), aspect="equal", vmin=self.vmin,
                                         vmax=self.vmax, interpolation="nearest")
+        self.vacuum = draw_vacuum_boundary(self.ax_map, run.frame(int(self.frames[0])))
         draw_obstacles(self.ax_map, scene)
         left.colorbar(self.image, ax=self.ax_map, label=colour_label(field), location="bottom", fraction=0.05,
                       shrink=0.6, extend="both" if field == "v" else "max")
@@ -107,7 +150,6 @@ class _Frames:
                                       bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"})
         self.scatter_map = (self.ax_map.scatter([], [], s=0.2, c="k", alpha=0.25, linewidths=0)
                             if particles else None)
-        self.contour = None
 
         self.ax_side, self.ax_v = right.subplots(2, 1)
         x_mm = run.x * mm
@@ -134,7 +176,7 @@ class _Frames:
         (self.time_dot,) = self.ax_v.plot([run.t[0]], [run.V_pa[0]], "o", color="C0")
         self._x_mm = x_mm
         # blitting: everything else is drawn once, these are drawn over it frame by frame
-        self._moving = [self.image, *self.ax_map.patches, self.scatter_map, self.clock, self.side,
+        self._moving = [self.image, self.vacuum, *self.ax_map.patches, self.scatter_map, self.clock, self.side,
                         self.surface, self.thickness, self.scatter_side, self.time_line, self.time_dot]
         self._moving = [artist for artist in self._moving if artist is not None]
         for artist in self._moving:
@@ -149,9 +191,7 @@ class _Frames:
         run = self.run
         obs = run.frame(k)
         self.image.set_data(field_values(obs, self.field))
-        if self.contour is not None:
-            self.contour.remove()
-        self.contour = draw_vacuum_boundary(self.ax_map, obs)
+        self.vacuum.set_segments(vacuum_lines(obs))
         self.clock.set_text(f"t = {obs.t:.3f} s, inlet {'on' if obs.inlet else 'off'}")
         profile = side_surface(obs, self.j)[0] * mm
         self.surface.set_ydata(profile)
@@ -168,8 +208,7 @@ class _Frames:
         self.time_line.set_xdata([obs.t, obs.t])
         self.time_dot.set_data([obs.t], [obs.V_pa])
         self.canvas.restore_region(self._background)
-        moving = self._moving[:1] + ([self.contour] if self.contour is not None else []) + self._moving[1:]
-        for artist in moving:
+        for artist in self._moving:
             self.fig.draw_artist(artist)
         return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
 
@@ -219,7 +258,7 @@ def animate_run(path: str | Path, out: str | Path | None = None, *, fps: float =
     pictures = Path(frames_dir) if frames_dir is not None else None
     if pictures is not None:
         pictures.mkdir(parents=True, exist_ok=True)
-    with _frame_writer(out, fps) as writer:
+    with _frame_writer(out, fps, frames) as writer:
         for k in tqdm(chosen, unit="frame", desc=f"animating {Path(path).name}", disable=not progress):
             picture = frames.draw(int(k))
             writer.append_data(picture)

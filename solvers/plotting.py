@@ -19,6 +19,7 @@ from .scene import Scene
 
 __all__ = ["PLOT_FIELDS", "centre_line_index", "colour_limits", "draw_obstacles", "draw_overhead",
            "draw_v_pa_history", "draw_vacuum_boundary", "field_values", "literal", "mark_obstacles_on_line",
+           "vacuum_lines",
            "plot_figure", "plot_frames", "plot_run", "select_frames", "side_surface"]
 
 PLOT_FIELDS = {
@@ -138,12 +139,25 @@ def colour_label(field: str) -> str:
     return f"{label} ({unit})" if unit != "1" else label
 
 
+def vacuum_lines(obs: Observation) -> list[np.ndarray]:
+    """The h = 1 mm contour of ``obs`` as lines of (x, y) points in mm, obstacle cells
+    masked: the lines matplotlib's ``contour`` draws (contourpy's mpl2014 algorithm with
+    corner masking, its defaults), computed without building a contour artist."""
+    if len(obs.x) < 2 or len(obs.y) < 2 or not (obs.h < VACUUM_THICKNESS).any():
+        return []
+    import contourpy
+
+    lines = contourpy.contour_generator(obs.x * 1e3, obs.y * 1e3, np.ma.masked_where(obs.solid, obs.h * 1e3),
+                                        name="mpl2014", corner_mask=True, line_type="SeparateCode")
+    return lines.lines(VACUUM_THICKNESS * 1e3)[0]  # (points of each line, their path codes)
+
+
 def draw_vacuum_boundary(ax, obs: Observation):
-    """The h = 1 mm contour (white) of ``obs`` on an overhead map in mm; None if there is none."""
-    if len(obs.x) > 1 and len(obs.y) > 1 and (obs.h < VACUUM_THICKNESS).any():
-        return ax.contour(obs.x * 1e3, obs.y * 1e3, np.where(obs.solid, np.inf, obs.h * 1e3),
-                          levels=[VACUUM_THICKNESS * 1e3], colors="white", linewidths=1.0)
-    return None
+    """The h = 1 mm contour (white) of ``obs`` on an overhead map in mm, a LineCollection
+    (set new lines with ``set_segments(vacuum_lines(obs))``)."""
+    from matplotlib.collections import LineCollection
+
+    return ax.add_collection(LineCollection(vacuum_lines(obs), colors="white", linewidths=1.0), autolim=False)
 
 
 def draw_obstacles(ax, scene: Scene) -> None:

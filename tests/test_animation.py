@@ -238,3 +238,24 @@ def test_plot_and_animation_draw_a_wedge_as_its_polygon(wedge_paths, solver):
         assert lo > vertices[0, 0] / 1e3 and hi == pytest.approx(0.195)  # a chord off the apex line
         (span,) = [p for p in side.patches if p.get_label() == "polygon"]
         assert (span.get_bbox().x0, span.get_bbox().x1) == pytest.approx((1e3 * lo, 1e3 * hi))
+
+
+def test_gif_frames_keep_the_drawn_picture(continuum_path, tmp_path):
+    """The GIF's frames are the drawn frames on one 256-colour palette: every pixel within
+    48 of 255 of its drawn colour in each channel, 3 on average (the per-frame palettes the
+    GIF had before were 13 times larger on the paper run, docs/visualisation.md)."""
+    from PIL import Image
+
+    out = animate_run(continuum_path, tmp_path / "run.gif", dpi=60, progress=False)
+    run = read_run(continuum_path)
+    frames = _Frames(run, dpi=60, particles=False)
+    with Image.open(out) as gif:
+        assert gif.n_frames == len(run)
+        errors = []
+        for k in range(len(run)):
+            gif.seek(k)
+            drawn = frames.draw(k).astype(float)
+            errors.append(np.abs(np.asarray(gif.convert("RGB"), float) - drawn).max(axis=2))
+    errors = np.array(errors)
+    print(f"GIF against the drawn frames: max {errors.max()}, mean {errors.mean():.2f} of 255")
+    assert errors.max() <= 48 and errors.mean() <= 3.0
