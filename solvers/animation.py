@@ -1,9 +1,9 @@
 """Animations of run files: overhead h map, centre-line side view and V_pa history over time.
 
-matplotlib draws each frame (the object-oriented ``Figure``, no screen needed) and
-imageio encodes them: MP4 (H.264) through the ffmpeg binary that the imageio-ffmpeg wheel
-ships, GIF through Pillow. One video frame per run frame, so the animation's frame count
-is the run's.
+matplotlib draws each frame (the object-oriented ``Figure``, no screen needed; the axes
+once, then only the artists that change) and they are encoded as MP4 (H.264, imageio and
+the ffmpeg binary that the imageio-ffmpeg wheel ships) or GIF (Pillow, one palette for all
+frames). One video frame per chosen run frame.
 """
 
 from __future__ import annotations
