@@ -358,6 +358,11 @@
     offscreen.height = grid.ny;
     drawMapAxes(grid);
     state.obstaclePaths = obstaclePaths(grid);
+    state.obstacleShape = new Path2D();  // the outlines as one path, built once per job
+    for (const path of state.obstaclePaths) {
+      path.forEach(([x, y], i) => (i ? state.obstacleShape.lineTo(x, y) : state.obstacleShape.moveTo(x, y)));
+      state.obstacleShape.closePath();
+    }
   }
 
   // The map's edges in mm (cell edges: the first and last centres -+ half a cell).
@@ -388,16 +393,11 @@
     ctx.beginPath();
     ctx.rect(AXES.left, AXES.top, width, height);
     ctx.clip();
-    ctx.beginPath();
-    for (const path of state.obstaclePaths) {
-      path.forEach(([x, y], i) => (i ? ctx.lineTo(x, y) : ctx.moveTo(x, y)));
-      ctx.closePath();
-    }
     ctx.fillStyle = "#999";
-    ctx.fill();
+    ctx.fill(state.obstacleShape);
     ctx.strokeStyle = "#000";
     ctx.lineWidth = 1;
-    ctx.stroke();
+    ctx.stroke(state.obstacleShape);
     ctx.restore();
   }
 
@@ -557,7 +557,7 @@
   // obstacles); returns the times in ms. The map is redrawn by the next streamed frame.
   function benchmarkRender(nx, ny, repeats) {
     const saved = { grid: state.grid, vmax: state.vmax, plot: state.plot, field: state.field,
-      obstaclePaths: state.obstaclePaths };
+      obstaclePaths: state.obstaclePaths, obstacleShape: state.obstacleShape };
     state.field = "h";
     const X = 1e-3 * nx, Y = 1e-3 * ny;
     const obstacles = [{ shape: "cylinder", center: [0.3 * X, 0.5 * Y], diameter: 0.2 * Y },
