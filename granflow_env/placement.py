@@ -3,8 +3,14 @@
 The action places ``n_obstacles`` cylinders: ``[x_1, y_1, x_2, y_2, ...]`` inside the
 admissible ``region = (x_lo, x_hi, y_lo, y_hi)`` (m), or ``[x_1, y_1, d_1, ...]`` with
 diameters in ``diameter_range`` (m) when it is given (otherwise every obstacle has
-``diameter``). The action space is the ``Box(-1, 1)`` that RL libraries expect, mapped
-affinely onto the region (-1: x_lo, y_lo, d_lo; +1: x_hi, y_hi, d_hi), the default; or
+``diameter``). ``structure`` places another shape instead (:mod:`.placement_shapes`):
+"wedge", "wall", "v_deflector" or a polygon template, each obstacle's share of the
+action then ``[x, y, heading_deg, *free dimensions]``: its reference point (m), its
+heading in ``heading_range`` (degrees, default -45 to 45) and the dimensions given a
+range in ``dimension_ranges`` (the others fixed by ``dimensions``, else the defaults of
+:data:`~granflow_env.placement_shapes.DEFAULT_DIMENSIONS`). The action space is the
+``Box(-1, 1)`` that RL libraries expect, mapped affinely onto the region and ranges (-1:
+x_lo, y_lo, d_lo, ...; +1: x_hi, y_hi, d_hi, ...), the default; or
 with ``normalized_actions=False`` (v0's default) a float32 ``Box`` in metres. The step
 replaces the scene's obstacles with that placement, runs the scene (its inlet schedule
 included) from an empty chute until the thickness field is steady or t_end
@@ -20,7 +26,8 @@ A non-finite action or one of the wrong shape raises ``ValueError``.
 Designs that cannot run end the episode with ``reward = failure_reward`` (finite),
 ``terminated`` and ``info["failure"]`` with the reason in ``info["termination"]``:
 
-* ``"infeasible"``: the obstacles touch or overlap (the Scene schema's message);
+* ``"infeasible"``: the obstacles touch or overlap, or reach out of the domain (the Scene
+  schema's message), or, with ``region_contains="footprint"``, out of the region;
 * ``"diverged"``: the solver could not finish the run
   (:class:`~solvers.SolverDivergedError`, naming time and place).
 
@@ -92,10 +99,12 @@ from gymnasium import spaces
 from pydantic import BaseModel
 
 from solvers import Scene, SolverDivergedError, make_solver
-from solvers.geometry import require_cylinders
+from solvers.geometry import bounding_box
+from solvers.scene import Obstacle, Polygon
 from solvers.steady import check_steady_settings, mean_observation, run_to_steady
 
 from .overrides import SceneOverrideError, override_scene
+from .placement_shapes import Structure, centroid, make_structure
 from .randomization import SceneRandomization
 from .rewards import (
     PLACEMENT_REWARDS,
@@ -107,7 +116,8 @@ from .rewards import (
 )
 from .solver_env import SolverEnv
 
-__all__ = ["FAILURE_SCALE", "ObstaclePlacementEnv", "default_region", "scoring_end"]
+__all__ = ["FAILURE_SCALE", "REGION_CONTAINS", "ObstaclePlacementEnv", "default_region",
+           "scoring_end"]
 
 DEFAULT_DIAMETER = 0.028
 """Obstacle diameter, m, when neither the keyword nor the scene gives one (the paper's)."""
@@ -117,6 +127,9 @@ FAILURE_SCALE = 1.0
 """Default ``failure_scale``: a failed design scores |r_ref| below the reference design."""
 LATTICE_CACHE = 64
 """Lattice designs (runs) kept per env for reuse."""
+REGION_CONTAINS = ("reference", "footprint")
+"""What ``region`` bounds: each obstacle's reference point (the action's Box), or also its
+whole cross-section (a design reaching out of the region is infeasible)."""
 LATTICE_SNAP = 1e-9
 """A coordinate this close to a cell centre (in cells, i.e. ~1e-12 m) is on it: round-off."""
 
@@ -153,6 +166,14 @@ def _lattice_nodes(centres: np.ndarray, value: float) -> list[tuple[float, float
     return [(float(centres[k + i]), wi) for i, wi in ((0, 1.0 - w), (1, w)) if wi > 0.0]
 
 
+def _reference_point(ob) -> tuple[float, float]:
+    """A scene obstacle's reference point: a cylinder's centre, a polygon's centroid, m."""
+    if ob.shape == "cylinder":
+        return ob.center
+    x, y = centroid(np.asarray(ob.vertices, dtype=np.float64))
+    return float(x), float(y)
+
+
 def _mean_diagnostics(samples: list[dict[str, float]]) -> dict[str, float]:
     """Per diagnostic, its mean over the samples that define it (NaN where none does)."""
     out = {}
@@ -163,7 +184,9 @@ def _mean_diagnostics(samples: list[dict[str, float]]) -> dict[str, float]:
 
 
 def default_region(scene: Scene, diameter: float) -> tuple[float, float, float, float]:
-    """From 15 % to 60 % of the chute length, one diameter clear of the side edges, m."""
+    """From 15 % to 60 % of the chute length, one ``diameter`` (m; for a polygon structure
+    the diameter of the circle about its reference point that holds it at every heading)
+    clear of the side edges, m."""
     c = scene.chute
     return (c.x_min + 0.15 * c.length, c.x_min + 0.60 * c.length,
             c.y_min + diameter, c.y_max - diameter)
@@ -175,13 +198,17 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
     Reward: ``reward`` names one of :data:`~granflow_env.rewards.PLACEMENT_REWARDS`
     (default "protect_zone", whose ``zone`` goes in ``reward_kwargs``) or is a callable
     ``fn(outcome) -> float``. Info after the step: ``t``, ``inlet``, ``diagnostics``,
-    ``clipped_cells``, ``placement`` (list of (x, y, diameter), m), ``clipped``,
+    ``clipped_cells``, ``placement`` (per obstacle (x, y, diameter), m, or a polygon
+    structure's (x, y, heading_deg, *dimensions)), ``obstacles`` (the scene obstacles
+    placed, as mappings: a polygon's vertices), ``clipped``,
     ``steady`` (runs that finished), ``objectives`` (every placement objective by name,
     interpolated as the reward), ``lattice`` (the designs run and their weights),
     ``failure`` and ``termination`` (designs that could not run) and, with
     ``report_timing``, ``wall_time`` (s). v1's keywords (``-v0`` registers the
     others): ``normalized_actions``, ``failure_scale``, ``lattice``, ``zone_weights``,
-    ``stop_at_shutoff`` (module docstring). Other keywords: :class:`SolverEnv`.
+    ``stop_at_shutoff`` (module docstring). Structures: ``structure``, ``dimensions``,
+    ``dimension_ranges``, ``heading_range``, ``region_contains``. Other keywords:
+    :class:`SolverEnv`.
 
     ``last_outcome`` keeps the :class:`~granflow_env.rewards.StepOutcome` of the last
     finished run, so other objectives of the same run can be evaluated without rerunning.
@@ -194,6 +221,11 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
                  region: tuple[float, float, float, float] | None = None,
                  diameter: float | None = None,
                  diameter_range: tuple[float, float] | None = None,
+                 structure: str | Polygon | list = "cylinder",
+                 dimensions: Mapping[str, float] | None = None,
+                 dimension_ranges: Mapping[str, tuple[float, float]] | None = None,
+                 heading_range: tuple[float, float] | None = None,
+                 region_contains: str = "reference",
                  normalized_actions: bool = True,
                  reward: str | RewardFn = "protect_zone",
                  reward_kwargs: Mapping[str, Any] | None = None,
@@ -227,7 +259,10 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
             raise ValueError(f"n_obstacles must be an integer >= 1, got {n_obstacles!r}")
         check_steady_settings(check_interval, steady_tol, steady_window)
         base = self.base_scene
-        cylinders = require_cylinders(base, "granflow/ObstaclePlacement (it places cylinders)")
+        if region_contains not in REGION_CONTAINS:
+            raise ValueError(f"region_contains must be one of {REGION_CONTAINS}, got "
+                             f"{region_contains!r}")
+        self.region_contains = region_contains
         if failure_scale is not None and not (math.isfinite(failure_scale) and failure_scale > 0):
             raise ValueError(f"failure_scale must be a finite number > 0 or None, got "
                              f"{failure_scale!r}")
@@ -239,22 +274,21 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
             failure_reward = PLACEMENT_WORST[reward](self.extreme_scene)
         if failure_reward is not None and not math.isfinite(failure_reward):
             raise ValueError(f"failure_reward must be a finite number, got {failure_reward!r}")
-        if diameter is None:
-            diameter = cylinders[0].diameter if cylinders else DEFAULT_DIAMETER
         self.n_obstacles = n_obstacles
-        self.diameter = float(diameter)
-        self.diameter_range = None if diameter_range is None else tuple(map(float, diameter_range))
-        self.region = tuple(map(float, region or default_region(base, self.diameter)))
+        self.structure = self._structure(structure, diameter, diameter_range, dimensions,
+                                         dimension_ranges, heading_range)
+        cylinder = self.structure.kind == "cylinder"
+        self.diameter = self.structure.dimensions["diameter"] if cylinder else None
+        self.diameter_range = self.structure.ranges.get("diameter") if cylinder else None
+        size = self.diameter if cylinder else 2.0 * self.structure.radius()
+        self.region = tuple(map(float, region or default_region(base, size)))
         self._check_region()
         self.steady_tol = float(steady_tol)
         self.check_interval = float(check_interval)
         self.steady_window = float(steady_window)
         self._failure_reward = None if failure_reward is None else float(failure_reward)
         self.normalized_actions = bool(normalized_actions)
-        per_low, per_high = [self.region[0], self.region[2]], [self.region[1], self.region[3]]
-        if self.diameter_range is not None:
-            per_low.append(self.diameter_range[0])
-            per_high.append(self.diameter_range[1])
+        per_low, per_high = self.structure.bounds(self.region)
         self._low = np.array(per_low * n_obstacles, dtype=np.float64)
         self._high = np.array(per_high * n_obstacles, dtype=np.float64)
         if self.normalized_actions:
@@ -266,6 +300,30 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
         self._ended = True
         self.last_outcome: StepOutcome | None = None
 
+    def _structure(self, structure, diameter, diameter_range, dimensions, dimension_ranges,
+                   heading_range) -> Structure:
+        """The structure placed; a cylinder's ``diameter`` defaults to the scene's first
+        cylinder's, else the paper's 28 mm."""
+        if structure == "cylinder":
+            dimensions = dict(dimensions or {})
+            dimension_ranges = dict(dimension_ranges or {})
+            if diameter_range is not None:
+                d_lo, d_hi = diameter_range
+                if not 0.0 < d_lo <= d_hi:
+                    raise ValueError(f"diameter_range {diameter_range} must be (d_lo, d_hi) "
+                                     "with 0 < d_lo <= d_hi (m)")
+                dimension_ranges["diameter"] = diameter_range
+            cylinders = [ob for ob in self.base_scene.obstacles if ob.shape == "cylinder"]
+            if diameter is None:
+                diameter = dimensions.get("diameter", cylinders[0].diameter if cylinders
+                                          else DEFAULT_DIAMETER)
+            dimensions["diameter"] = diameter
+        elif diameter is not None or diameter_range is not None:
+            raise ValueError("diameter and diameter_range are a cylinder's; give the "
+                             f"{structure if isinstance(structure, str) else 'polygon'}'s "
+                             "sizes in dimensions and dimension_ranges")
+        return make_structure(structure, dimensions, dimension_ranges, heading_range)
+
     def _check_region(self) -> None:
         c = self.base_scene.chute
         x_lo, x_hi, y_lo, y_hi = self.region
@@ -274,14 +332,11 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
                 f"region {self.region} must be (x_lo, x_hi, y_lo, y_hi) with {c.x_min} <= "
                 f"x_lo < x_hi <= {c.x_max} and {c.y_min} <= y_lo < y_hi <= {c.y_max} (m)"
             )
-        if self.diameter_range is not None:
-            d_lo, d_hi = self.diameter_range
-            if not 0.0 < d_lo <= d_hi:
-                raise ValueError(f"diameter_range {self.diameter_range} must be (d_lo, d_hi) "
-                                 "with 0 < d_lo <= d_hi (m)")
 
-    def placement(self, action) -> tuple[list[tuple[float, float, float]], bool]:
-        """The obstacles (x, y, diameter), m, an action places, and whether it was clipped.
+    def placement(self, action) -> tuple[list[tuple[float, ...]], bool]:
+        """The obstacles an action places, and whether it was clipped: per obstacle (x, y,
+        diameter), m, for cylinders, (x, y, heading_deg, *dimensions) for polygon
+        structures (:meth:`~granflow_env.placement_shapes.Structure.design`).
 
         An action within float32 rounding of the Box's bounds is on the bound, not clipped.
         """
@@ -300,9 +355,7 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
         if self.normalized_actions:
             inside = self._low + 0.5 * (inside + 1.0) * (self._high - self._low)
         per = inside.reshape(self.n_obstacles, -1)
-        obstacles = [(float(p[0]), float(p[1]), float(p[2]) if per.shape[1] == 3 else self.diameter)
-                     for p in per]
-        return obstacles, clipped
+        return [self.structure.design(p) for p in per], clipped
 
     def reset(self, *, seed: int | None = None, options: Mapping[str, Any] | None = None):
         """Empty chute at t = 0 of the base scene (``options`` override its fields)."""
@@ -319,17 +372,22 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
             self._failure_reward = self._reference_failure()
         return self._failure_reward
 
-    def reference_design(self) -> list[tuple[float, float, float]]:
-        """The base scene's obstacles if it has ``n_obstacles``, else that many on the
-        region's diagonal at fractions (k + 1/2) / n of it, as (x, y, d), m."""
-        base = require_cylinders(self.base_scene, "granflow/ObstaclePlacement (it places cylinders)")
-        if len(base) == self.n_obstacles:
-            return [(ob.center[0], ob.center[1], ob.diameter) for ob in base]
+    def reference_design(self) -> list[tuple[float, ...]]:
+        """The base scene's obstacles if it has ``n_obstacles`` cylinders and the env places
+        cylinders; else the structure, at the middle of its heading and dimension ranges,
+        with its reference points on the base scene's obstacles' (centres, centroids) if it
+        has ``n_obstacles``, else on the region's diagonal at fractions (k + 1/2) / n of it
+        (designs as :meth:`placement` gives them)."""
+        base, n = self.base_scene.obstacles, self.n_obstacles
+        cylinders = [ob for ob in base if isinstance(ob, Obstacle)]
+        if len(cylinders) == len(base) == n and self.structure.kind == "cylinder":
+            return [(ob.center[0], ob.center[1], ob.diameter) for ob in cylinders]
         x_lo, x_hi, y_lo, y_hi = self.region
-        d = self.diameter if self.diameter_range is None else 0.5 * sum(self.diameter_range)
-        n = self.n_obstacles
-        return [(x_lo + (k + 0.5) * (x_hi - x_lo) / n, y_lo + (k + 0.5) * (y_hi - y_lo) / n, d)
-                for k in range(n)]
+        points = ([_reference_point(ob) for ob in base] if len(base) == n else
+                  [(x_lo + (k + 0.5) * (x_hi - x_lo) / n, y_lo + (k + 0.5) * (y_hi - y_lo) / n)
+                   for k in range(n)])
+        middle = self.structure.design(0.5 * (self._low + self._high)[:len(self._low) // n])
+        return [self.structure.moved(middle, x, y) for x, y in points]
 
     def _reference_failure(self) -> float:
         """r_ref - failure_scale * |r_ref| for the reference design's objective r_ref."""
@@ -348,8 +406,22 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
 
     def _placed(self, scene: Scene, obstacles) -> Scene:
         """``scene`` with its obstacles replaced (SceneOverrideError if they cannot be)."""
-        return override_scene(scene, {"obstacles": [
-            {"center": [x, y], "diameter": d} for x, y, d in obstacles]}, source="the placement")
+        return override_scene(scene, {"obstacles": [self.structure.obstacle(design)
+                                                    for design in obstacles]},
+                              source="the placement")
+
+    def _outside_region(self, scene: Scene) -> str | None:
+        """With ``region_contains="footprint"``, why an obstacle of ``scene`` reaches out of
+        the region (None if none does)."""
+        if self.region_contains == "reference":
+            return None
+        x_lo, x_hi, y_lo, y_hi = self.region
+        for k, ob in enumerate(scene.obstacles):
+            x0, y0, x1, y1 = bounding_box(ob)
+            if not (x_lo <= x0 and x1 <= x_hi and y_lo <= y0 and y1 <= y_hi):
+                return (f"obstacles[{k}] spans x [{x0:.6g}, {x1:.6g}], y [{y0:.6g}, {y1:.6g}] m: "
+                        f"outside the region {self.region} (region_contains='footprint')")
+        return None
 
     def _lattice_designs(self, obstacles) -> tuple[list, tuple[int, ...], list[float]]:
         """The designs on the compute grid's cell centres around ``obstacles`` (C order over
@@ -357,10 +429,10 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
         the interpolation fraction towards its second node (0 with one node)."""
         grid = self._solver.grid
         per_coordinate = []
-        for x, y, _ in obstacles:
+        for x, y, *_ in obstacles:
             per_coordinate += [_lattice_nodes(grid.x, x), _lattice_nodes(grid.full_y, y)]
-        designs = [[(corner[2 * k][0], corner[2 * k + 1][0], d)
-                    for k, (_, _, d) in enumerate(obstacles)]
+        designs = [[self.structure.moved(design, corner[2 * k][0], corner[2 * k + 1][0])
+                    for k, design in enumerate(obstacles)]
                    for corner in itertools.product(*per_coordinate)]
         shape = tuple(len(nodes) for nodes in per_coordinate)
         fractions = [nodes[-1][1] if len(nodes) == 2 else 0.0 for nodes in per_coordinate]
@@ -428,6 +500,14 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
         start = time.perf_counter()
         extra: dict[str, Any] = {"placement": obstacles, "clipped": was_clipped}
         episode_scene = self.scene
+        try:
+            requested = self._placed(episode_scene, obstacles)
+        except SceneOverrideError as err:
+            return self._failed("infeasible", err, extra)
+        extra["obstacles"] = [ob.model_dump() for ob in requested.obstacles]
+        outside = self._outside_region(requested)
+        if outside is not None:
+            return self._failed("infeasible", ValueError(outside), extra)
         designs, shape, fractions = (self._lattice_designs(obstacles) if self.lattice
                                      else ([obstacles], (), []))
         previous_obs, previous_diagnostics = self._obs, self._diagnostics
