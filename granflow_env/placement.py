@@ -53,7 +53,11 @@ of their objectives: continuous, exact on the lattice, smooth within a cell. Run
 cached (the last ``LATTICE_CACHE`` lattice designs of a scene), so an optimiser
 converging within a few cells pays about one run per evaluation. ``info["lattice"]``
 lists the designs run and their weights; the observation, ``last_outcome`` and
-``info["diagnostics"]`` are the heaviest one's.
+``info["diagnostics"]`` are the heaviest one's. A polygon structure's lattice designs move
+its reference point onto the nodes and keep its heading and dimensions, which are not
+interpolated: a turn changes the geometry relative to the grid, and the reward of a wedge
+ripples along the heading by far more than along a line of positions (measured in
+docs/envs.md, Structures: the cut cells' small-cell merging changes discretely).
 
 Default continuum config: the solver's own, whose obstacles are cut cells (with the
 default muscl-hancock scheme): the reward moves smoothly with the obstacles' positions

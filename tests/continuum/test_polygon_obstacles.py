@@ -151,14 +151,16 @@ def test_the_dem_takes_the_wedge_preset_as_a_prism_wall():
     assert [type(w).__name__ for w in solver.walls()].count("PrismWall") == 1
 
 
-def test_envs_refuse_what_they_cannot_place_or_move():
+def test_envs_place_polygons_and_refuse_to_jitter_them():
     gym = pytest.importorskip("gymnasium")
     import granflow_env
+    from granflow_env.placement_shapes import centroid
     from granflow_env.randomization import SceneRandomization
 
     scene = preset("paper-2022-wedge")
-    with pytest.raises(SceneNotSupportedError, match=r"obstacles\[0\]\.shape"):
-        gym.make(granflow_env.PLACEMENT_ID, scene=scene, config={"dx": 4e-3})
+    env = gym.make(granflow_env.PLACEMENT_V1, scene=scene, config={"dx": 4e-3}, structure="wedge")
+    (x, y, *_), = env.unwrapped.reference_design()
+    assert (x, y) == pytest.approx(tuple(centroid(np.asarray(scene.obstacles[0].vertices))))
     with pytest.raises(SceneNotSupportedError, match=r"obstacles\[0\]\.shape.*obstacle_jitter"):
         SceneRandomization(obstacle_jitter=0.001).check(scene)
 
