@@ -15,7 +15,10 @@ values and the found one), drawn to ``--out`` (PNG).
     python examples/cma_wedge_placement.py                       # dx 5 mm, 48 evaluations
     python examples/cma_wedge_placement.py --dx 0.004 --budget 80 --out runs/wedge.png
 
-Needs ``cma`` (in granflow's dev extras: ``pip install cma``).
+Needs ``cma`` (in granflow's dev extras: ``pip install cma``). The reward ripples along the
+heading by several per cent (the cut cells' merging changes as the wedge turns; measured in
+docs/envs.md, Structures), so a found heading can sit on a spike of that ripple: read the
+heading plot before trusting it, and confirm at a finer ``--dx``.
 """
 
 from __future__ import annotations
