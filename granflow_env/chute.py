@@ -123,14 +123,15 @@ class ChuteEnv(SolverEnv[np.int64]):
         t_target = min(self.scene.t_end, self._steps * self.control_dt)
         return t_target - self._obs.t, bool(action)
 
-    def _end_step(self, advance):
+    def _end_step(self, advance, diagnose=None):
         """The step's result once ``advance()`` has moved the solver (returning its
-        observation, or raising :class:`~solvers.SolverDivergedError`)."""
+        observation, or raising :class:`~solvers.SolverDivergedError`); ``diagnose()``
+        gives the solver's diagnostics (default: ``solver.diagnostics``)."""
         previous_obs, previous_diagnostics = self._obs, self._diagnostics
         start = time.perf_counter()
         try:
             obs = advance()
-            diagnostics = self._solver.diagnostics()
+            diagnostics = (diagnose or self._solver.diagnostics)()
             solver_wall_time = time.perf_counter() - start
             observation, clipped = self._adapter(obs)
         except SolverDivergedError as err:

@@ -5,7 +5,8 @@
 (each with its own scene: with ``randomize`` every sub-env draws its own inlet, friction and
 obstacle offsets at each reset, so the scenes of one batch differ) and advances all their
 continuum solvers together per control step with :class:`solvers.continuum.batch.SolverBatch`
-(one call into numba, threads over scenes); the DEM's sub-envs are stepped one after the
+(one call into numba, threads over scenes), and reads every scene's diagnostics (the
+rewards' and ``info["diagnostics"]``) in a second one; the DEM's sub-envs are stepped one after the
 other (a loop over the sub-envs, no batching). Everything else (actions, rewards,
 observations, truncation) is the sub-env's own code, so sub-env i's trajectory is bit for bit
 that of ``gym.make(id, **env_kwargs)`` reset with ``seed + i``.
@@ -158,15 +159,20 @@ class ChuteVectorEnv(VectorEnv):
             else:
                 durations[i], inlets[i] = env._begin_step(actions[i])
                 stepping[i] = True
-        errors = (self._batch.advance(durations, inlets, stepping) if self._batch is not None
-                  else [None] * n)
+        errors: list = [None] * n
+        diagnostics: list = [None] * n
+        if self._batch is not None:
+            errors = self._batch.advance(durations, inlets, stepping)
+            diagnostics = self._batch.diagnostics()
         for i in np.flatnonzero(stepping):
             env = self.envs[i]
             if self._batch is not None:
                 advance = self._batched_result(env, errors[i])
             else:
                 advance = self._single_step(env, durations[i], bool(inlets[i]))
-            observation, rewards[i], terminated[i], truncated[i], info = env._end_step(advance)
+            diagnose = None if diagnostics[i] is None else (lambda d=diagnostics[i]: d)
+            observation, rewards[i], terminated[i], truncated[i], info = env._end_step(advance,
+                                                                                       diagnose)
             if self.max_episode_steps is not None and env._steps >= self.max_episode_steps:
                 truncated[i] = True
             if self.autoreset_mode == AutoresetMode.SAME_STEP and (terminated[i] or truncated[i]):

@@ -9,7 +9,10 @@ very step kernel a single solver uses (:func:`solvers.continuum.step.advance`, o
 a tiny grid gains nothing from row threads), so each scene's state is bit for bit the one
 its solver alone computes. The solvers keep their own work arrays (the batch holds numba
 typed lists of references to them), so every other method of a solver (observe,
-diagnostics, mass) works on the batch's results.
+diagnostics, mass) works on the batch's results. :meth:`SolverBatch.diagnostics` gives
+every scene's ``diagnostics()`` from one call of
+:func:`~solvers.continuum.batch_diagnostics.diagnose_scenes` (threads over scenes), bit
+for bit the solvers' own.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from numba.typed import List
 
 from ..base import _TIME_EPS
 from ..errors import SolverDivergedError
+from .batch_diagnostics import FLOW_NAMES, diagnose_scenes, scene_inputs
 from .solver import ContinuumSolver
 from .step import advance
 
@@ -105,6 +109,10 @@ class SolverBatch:
         self._geom = [List() for _ in range(10)]
         self._fparams = np.zeros((n, 0))
         self._iparams = np.zeros((n, 0), dtype=np.int64)
+        self._diag = [List() for _ in range(5)]
+        self._diag_fparams = np.zeros((n, 0))
+        self._diag_iparams = np.zeros((n, 0), dtype=np.int64)
+        self._diag_key: list[tuple] = [()] * n
         for k, solver in enumerate(solvers):
             self.bind(k, solver)
 
@@ -133,6 +141,24 @@ class SolverBatch:
                 lst[k] = array
         self._solvers[k] = solver
         self._held[k] = arrays
+        if self._diag_key[k] != (id(solver), solver.scene):
+            self._bind_diagnostics(k, solver)
+
+    def _bind_diagnostics(self, k: int, solver: ContinuumSolver) -> None:
+        """The scene-constant inputs of solver k's diagnostics (grid, masks, obstacle rim)."""
+        *arrays, fparams, iparams = scene_inputs(solver)
+        n = len(self._solvers)
+        if self._diag_fparams.shape[1] != len(fparams):
+            self._diag_fparams = np.zeros((n, len(fparams)))
+            self._diag_iparams = np.zeros((n, len(iparams)), dtype=np.int64)
+        self._diag_fparams[k] = fparams
+        self._diag_iparams[k] = iparams
+        for lst, array in zip(self._diag, arrays, strict=True):
+            if len(lst) <= k:
+                lst.append(array)
+            else:
+                lst[k] = array
+        self._diag_key[k] = (id(solver), solver.scene)
 
     def _refresh(self, k: int) -> None:
         """Re-bind solver k if it swapped its state arrays (a step taken on its own)."""
@@ -183,3 +209,24 @@ class SolverBatch:
                 solver._t = float(t[k]) + float(durations[k])
             errors.append(error)
         return errors
+
+    def diagnostics(self) -> list[dict[str, float]]:
+        """Every solver's :meth:`~ContinuumSolver.diagnostics` (the same dict, bit for bit),
+        the flow readings of all scenes from one :func:`diagnose_scenes` call on numba's
+        current thread count (at most one thread per scene)."""
+        n = len(self._solvers)
+        for k in range(n):
+            self._refresh(k)
+        out = np.empty((n, len(FLOW_NAMES)))
+        previous = numba.get_num_threads()
+        numba.set_num_threads(min(previous, n))
+        try:
+            diagnose_scenes(self._work[0], *self._diag, self._diag_fparams, self._diag_iparams, out)
+        finally:
+            numba.set_num_threads(previous)
+        result = []
+        for k, solver in enumerate(self._solvers):
+            values = dict(zip(FLOW_NAMES, out[k].tolist(), strict=True))
+            values.update(solver.mass_diagnostics())
+            result.append(values)
+        return result

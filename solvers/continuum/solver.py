@@ -325,11 +325,15 @@ class ContinuumSolver(Solver):
                                self.scene)
         out["V_pa"] = self._mean_speed()  # the observation's, bit for bit
         out["V_pa_wet"] = mean_speeds(h, u, v, ~self._fluid_full)[1]
+        out.update(self.mass_diagnostics())
+        return out
+
+    def mass_diagnostics(self) -> dict[str, float]:
+        """mass, mass_in, mass_out and mass_balance (kg) of :meth:`diagnostics`."""
         rho = self.scene.material.density
         mass = self.mass()
-        out.update(mass=mass, mass_in=rho * self._volume_in, mass_out=rho * self._volume_out,
-                   mass_balance=mass - self._mass0 - rho * (self._volume_in - self._volume_out))
-        return out
+        return {"mass": mass, "mass_in": rho * self._volume_in, "mass_out": rho * self._volume_out,
+                "mass_balance": mass - self._mass0 - rho * (self._volume_in - self._volume_out)}
 
     def _earth_pressure_text(self) -> str:
         law = self.scene.friction

@@ -164,3 +164,38 @@ def test_sb3_adapter_steps_like_dummy_vec_env():
     model.learn(total_timesteps=32)
     assert model.num_timesteps >= 32
     native.close()
+
+
+@pytest.mark.parametrize("scene", ["tiny", "paper"])
+def test_batched_diagnostics_equal_each_solvers(scene):
+    """One diagnose_scenes call over 3 randomised scenes gives each solver's diagnostics()
+    bit for bit (NaN where it has NaN), on a whole-width grid and a mirrored half grid."""
+    if scene == "tiny":
+        envs = ChuteVectorEnv(3, **kwargs(t_end=0.2))
+    else:
+        envs = ChuteVectorEnv(3, scene="paper-2022", config={"dx": 0.008},
+                              randomize={"h0": (0.006, 0.010), "u0": (1.0, 1.5)})
+    modes, shocks = set(), 0
+    rng = np.random.default_rng(1)
+    envs.reset(seed=5)
+    for _ in range(12):
+        envs.step(rng.integers(0, 2, size=3))
+        for batched, env in zip(envs._batch.diagnostics(), envs.envs, strict=True):
+            own = env.solver.diagnostics()
+            assert list(batched) == list(own)
+            np.testing.assert_array_equal(np.array(list(batched.values())),
+                                          np.array(list(own.values())))
+            modes.add(env.solver.grid.mode)
+            shocks += np.isfinite(batched["h1_upstream"])
+    assert shocks > 0
+    assert modes == {"full" if scene == "tiny" else "half"}
+
+
+def test_pairwise_sum_is_numpys():
+    """Means in the batched diagnostics use numpy's own summation order."""
+    from solvers.continuum.batch_diagnostics import pairwise_sum
+
+    rng = np.random.default_rng(2)
+    for n in [*range(1, 140), 255, 1000, 4099]:
+        a = rng.random(n + 3) * 10.0 ** rng.uniform(-6, 3, n + 3)
+        assert pairwise_sum(a, 3, n) == np.add.reduce(a[3:])
