@@ -7,7 +7,9 @@
   :class:`granflow_env.vector.ChuteVectorEnv`).
 * ``granflow/ObstaclePlacement-v1`` (:class:`granflow_env.placement.ObstaclePlacementEnv`):
   obstacle design, one step per episode, normalised actions, the objective smoothed on
-  the compute grid's lattice, scored before the inlet's shut-off, every objective in info.
+  the compute grid's lattice, scored before the inlet's shut-off, every objective in info;
+  a native vector env evaluating N placements together (an ask/tell batch,
+  :class:`granflow_env.placement_vector.PlacementVectorEnv`).
 * ``granflow/Chute-v0`` and ``granflow/ObstaclePlacement-v0``: the first versions, as
   they were (:data:`CHUTE_ID` and :data:`PLACEMENT_ID` still name them); their dynamics
   are the solver's current defaults (cut-cell obstacles). Version history: docs/envs.md.
@@ -55,4 +57,5 @@ register(id=CHUTE_V1, entry_point="granflow_env.chute:ChuteEnv",
          vector_entry_point="granflow_env.vector:ChuteVectorEnv",
          max_episode_steps=episode_steps(1.3, 0.01))
 register(id=PLACEMENT_V1, entry_point="granflow_env.placement:ObstaclePlacementEnv",
+         vector_entry_point="granflow_env.placement_vector:PlacementVectorEnv",
          max_episode_steps=1)

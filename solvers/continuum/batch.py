@@ -123,9 +123,6 @@ class SolverBatch:
         """Make ``solver`` the batch's scene ``k`` (its arrays, geometry and parameters)."""
         if not isinstance(solver, ContinuumSolver):
             raise TypeError(f"a SolverBatch holds continuum solvers, got {type(solver).__name__}")
-        if solver.scene.inlet_schedule:
-            raise ValueError("a SolverBatch steps with the inlet given per call: the scenes must "
-                             "have no inlet_schedule")
         arrays = tuple(getattr(solver._ws, name) for name in WORK_FIELDS) + _geometry(solver)
         fparams, iparams = solver.kernel_params()
         n = len(self._solvers)
@@ -172,28 +169,44 @@ class SolverBatch:
         ``solver.step(durations[k], inlet=inlet[k])`` does, for the ``active`` ones (default:
         all), on numba's current thread count (at most one thread per active scene).
         Returns per solver the error of a failed step (None: it reached its stop time); a
-        failed solver stays at the time step before the failure, as a single one would."""
+        failed solver stays at the time step before the failure, as a single one would.
+        The scenes must have no ``inlet_schedule`` (the inlet is the call's)."""
         n = len(self._solvers)
         active = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
-        t = np.zeros(n)
         t_stop = np.zeros(n)
         for k, solver in enumerate(self._solvers):
-            self._refresh(k)
-            solver._ws.out[:3] = 0.0
-            t[k] = solver._t
+            if active[k] and solver.scene.inlet_schedule:
+                raise ValueError("SolverBatch.advance steps with the inlet given per call: the "
+                                 "scenes must have no inlet_schedule (advance_to follows it)")
+            t_stop[k] = solver._t
             if active[k]:
                 solver._inlet_on = bool(inlet[k])
                 stop = solver._t + float(durations[k])
                 t_stop[k] = stop if stop > solver._t + _TIME_EPS else solver._t
-            else:
-                t_stop[k] = solver._t
-        t_reached = t.copy()
+        t_start = np.array([solver._t for solver in self._solvers])
+        errors = self.advance_to(t_stop)
+        for k, solver in enumerate(self._solvers):
+            if errors[k] is None and active[k]:
+                solver._t = float(t_start[k]) + float(durations[k])
+        return errors
+
+    def advance_to(self, t_stop: np.ndarray) -> list[SolverDivergedError | None]:
+        """Integrate solver k from its time to exactly ``t_stop[k]`` s (its own time: it
+        stays) with its current inlet state, as its ``_advance_to`` does; one numba call,
+        at most one thread per moving scene. Returns per solver the error of a failed step
+        (None: it reached ``t_stop[k]``)."""
+        n = len(self._solvers)
+        for k, solver in enumerate(self._solvers):
+            self._refresh(k)
+            solver._ws.out[:3] = 0.0
+        t_reached = np.array([solver._t for solver in self._solvers])
+        t_stop = np.asarray(t_stop, dtype=float)
         steps = np.zeros(n, dtype=np.int64)
         status = np.zeros(n, dtype=np.int64)
         dt_fail = np.zeros(n)
         rows_inlet = np.array([s._inlet_on for s in self._solvers], dtype=np.bool_)
         previous = numba.get_num_threads()
-        numba.set_num_threads(min(previous, int(active.sum()) or 1))
+        numba.set_num_threads(min(previous, int((t_stop > t_reached).sum()) or 1))
         try:
             advance_scenes(*self._work, *self._geom[:7], self._geom[7], self._geom[8], rows_inlet,
                            self._fparams, self._iparams, self._geom[9], t_reached, t_stop, steps,
@@ -203,11 +216,8 @@ class SolverBatch:
         errors: list[SolverDivergedError | None] = []
         for k, solver in enumerate(self._solvers):
             solver._account(float(t_reached[k]), int(steps[k]), solver._ws.out)
-            error = solver._step_error(float(dt_fail[k]), float(t_reached[k])) \
-                if status[k] != OK else None
-            if error is None and active[k]:
-                solver._t = float(t[k]) + float(durations[k])
-            errors.append(error)
+            errors.append(solver._step_error(float(dt_fail[k]), float(t_reached[k]))
+                          if status[k] != OK else None)
         return errors
 
     def diagnostics(self) -> list[dict[str, float]]:
