@@ -49,22 +49,13 @@ import gymnasium as gym
 import numpy as np
 
 import granflow_env
-from solvers import Chute, CoulombFriction, Inlet, Obstacle, Scene
+from granflow_env.tasks import INLET_STEPS, INLET_TASK, TASK_SCENE
 
-SCENE = Scene(
-    name="tiny-chute",
-    chute=Chute(x_min=0.15, x_max=0.21, y_min=0.0, y_max=0.04),
-    obstacles=[Obstacle(center=(0.18, 0.02), diameter=0.01)],
-    inlet=Inlet(h0=0.006, u0=1.0), friction=CoulombFriction(delta_deg=18.0),
-    t_end=0.3, output_interval=0.01, obs_dx=0.004,
-)
-TASK = {
-    "scene": SCENE, "config": {"dx": 0.002}, "control_dt": 0.01,
-    "reward": "delivery_with_shock_limit", "reward_kwargs": {"limit": 0.012},
-    "randomize": {"h0": (0.002, 0.012), "u0": (0.5, 1.5)},
-}
-"""Keywords of ``gym.make(granflow_env.CHUTE_V1, ...)`` for the randomised task."""
-STEPS = 30
+SCENE = TASK_SCENE
+TASK = INLET_TASK
+"""Keywords of ``gym.make(granflow_env.CHUTE_V1, ...)`` for the randomised task
+(``granflow/RandomInletChute-v1`` registers them)."""
+STEPS = INLET_STEPS
 """Decisions per episode: t_end / control_dt."""
 EVAL_SEED = 10_000
 SEARCH_SEED = 20_000

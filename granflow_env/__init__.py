@@ -10,6 +10,8 @@
   the compute grid's lattice, scored before the inlet's shut-off, every objective in info;
   a native vector env evaluating N placements together (an ask/tell batch,
   :class:`granflow_env.placement_vector.PlacementVectorEnv`).
+* ``granflow/RandomInletChute-v1`` and ``granflow/TinyPlacement-v1``: benchmark tasks
+  with reference scores (:mod:`granflow_env.tasks`, benchmarks/rl_tasks.py).
 * ``granflow/Chute-v0`` and ``granflow/ObstaclePlacement-v0``: the first versions, as
   they were (:data:`CHUTE_ID` and :data:`PLACEMENT_ID` still name them); their dynamics
   are the solver's current defaults (cut-cell obstacles). Version history: docs/envs.md.
@@ -33,9 +35,10 @@ workers need the script's code under ``if __name__ == "__main__":``. Full refere
 from gymnasium.envs.registration import register
 
 from .chute import episode_steps
+from .tasks import INLET_STEPS, INLET_TASK, INLET_TASK_ID, PLACEMENT_TASK, PLACEMENT_TASK_ID
 
-__all__ = ["CHUTE_ID", "CHUTE_IDS", "CHUTE_V1", "IDS", "PLACEMENT_ID", "PLACEMENT_IDS",
-           "PLACEMENT_V1", "episode_steps"]
+__all__ = ["CHUTE_ID", "CHUTE_IDS", "CHUTE_V1", "IDS", "INLET_TASK_ID", "PLACEMENT_ID",
+           "PLACEMENT_IDS", "PLACEMENT_TASK_ID", "PLACEMENT_V1", "TASK_IDS", "episode_steps"]
 
 CHUTE_ID = "granflow/Chute-v0"
 PLACEMENT_ID = "granflow/ObstaclePlacement-v0"
@@ -44,7 +47,9 @@ PLACEMENT_V1 = "granflow/ObstaclePlacement-v1"
 CHUTE_IDS = (CHUTE_ID, CHUTE_V1)
 PLACEMENT_IDS = (PLACEMENT_ID, PLACEMENT_V1)
 IDS = CHUTE_IDS + PLACEMENT_IDS
-"""Every registered id."""
+"""Every registered env id."""
+TASK_IDS = (INLET_TASK_ID, PLACEMENT_TASK_ID)
+"""The benchmark tasks (:mod:`granflow_env.tasks`): v1 envs with fixed settings."""
 
 PLACEMENT_V0_KWARGS = {"normalized_actions": False, "failure_scale": None, "lattice": False,
                        "zone_weights": "centres", "stop_at_shutoff": False}
@@ -59,3 +64,9 @@ register(id=CHUTE_V1, entry_point="granflow_env.chute:ChuteEnv",
 register(id=PLACEMENT_V1, entry_point="granflow_env.placement:ObstaclePlacementEnv",
          vector_entry_point="granflow_env.placement_vector:PlacementVectorEnv",
          max_episode_steps=1)
+register(id=INLET_TASK_ID, entry_point="granflow_env.chute:ChuteEnv",
+         vector_entry_point="granflow_env.vector:ChuteVectorEnv", kwargs=INLET_TASK,
+         max_episode_steps=INLET_STEPS)
+register(id=PLACEMENT_TASK_ID, entry_point="granflow_env.placement:ObstaclePlacementEnv",
+         vector_entry_point="granflow_env.placement_vector:PlacementVectorEnv",
+         kwargs=PLACEMENT_TASK, max_episode_steps=1)
