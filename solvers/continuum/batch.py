@@ -9,7 +9,10 @@ very step kernel a single solver uses (:func:`solvers.continuum.step.advance`, o
 a tiny grid gains nothing from row threads), so each scene's state is bit for bit the one
 its solver alone computes. The solvers keep their own work arrays (the batch holds numba
 typed lists of references to them), so every other method of a solver (observe,
-diagnostics, mass) works on the batch's results.
+diagnostics, mass) works on the batch's results. :meth:`SolverBatch.diagnostics` gives
+every scene's ``diagnostics()`` from one call of
+:func:`~solvers.continuum.batch_diagnostics.diagnose_scenes` (threads over scenes), bit
+for bit the solvers' own.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from numba.typed import List
 
 from ..base import _TIME_EPS
 from ..errors import SolverDivergedError
+from .batch_diagnostics import FLOW_NAMES, diagnose_scenes, scene_inputs
 from .solver import ContinuumSolver
 from .step import advance
 
@@ -105,6 +109,10 @@ class SolverBatch:
         self._geom = [List() for _ in range(10)]
         self._fparams = np.zeros((n, 0))
         self._iparams = np.zeros((n, 0), dtype=np.int64)
+        self._diag = [List() for _ in range(5)]
+        self._diag_fparams = np.zeros((n, 0))
+        self._diag_iparams = np.zeros((n, 0), dtype=np.int64)
+        self._diag_key: list[tuple] = [()] * n
         for k, solver in enumerate(solvers):
             self.bind(k, solver)
 
@@ -115,9 +123,6 @@ class SolverBatch:
         """Make ``solver`` the batch's scene ``k`` (its arrays, geometry and parameters)."""
         if not isinstance(solver, ContinuumSolver):
             raise TypeError(f"a SolverBatch holds continuum solvers, got {type(solver).__name__}")
-        if solver.scene.inlet_schedule:
-            raise ValueError("a SolverBatch steps with the inlet given per call: the scenes must "
-                             "have no inlet_schedule")
         arrays = tuple(getattr(solver._ws, name) for name in WORK_FIELDS) + _geometry(solver)
         fparams, iparams = solver.kernel_params()
         n = len(self._solvers)
@@ -133,6 +138,24 @@ class SolverBatch:
                 lst[k] = array
         self._solvers[k] = solver
         self._held[k] = arrays
+        if self._diag_key[k] != (id(solver), solver.scene):
+            self._bind_diagnostics(k, solver)
+
+    def _bind_diagnostics(self, k: int, solver: ContinuumSolver) -> None:
+        """The scene-constant inputs of solver k's diagnostics (grid, masks, obstacle rim)."""
+        *arrays, fparams, iparams = scene_inputs(solver)
+        n = len(self._solvers)
+        if self._diag_fparams.shape[1] != len(fparams):
+            self._diag_fparams = np.zeros((n, len(fparams)))
+            self._diag_iparams = np.zeros((n, len(iparams)), dtype=np.int64)
+        self._diag_fparams[k] = fparams
+        self._diag_iparams[k] = iparams
+        for lst, array in zip(self._diag, arrays, strict=True):
+            if len(lst) <= k:
+                lst.append(array)
+            else:
+                lst[k] = array
+        self._diag_key[k] = (id(solver), solver.scene)
 
     def _refresh(self, k: int) -> None:
         """Re-bind solver k if it swapped its state arrays (a step taken on its own)."""
@@ -146,28 +169,44 @@ class SolverBatch:
         ``solver.step(durations[k], inlet=inlet[k])`` does, for the ``active`` ones (default:
         all), on numba's current thread count (at most one thread per active scene).
         Returns per solver the error of a failed step (None: it reached its stop time); a
-        failed solver stays at the time step before the failure, as a single one would."""
+        failed solver stays at the time step before the failure, as a single one would.
+        The scenes must have no ``inlet_schedule`` (the inlet is the call's)."""
         n = len(self._solvers)
         active = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
-        t = np.zeros(n)
         t_stop = np.zeros(n)
         for k, solver in enumerate(self._solvers):
-            self._refresh(k)
-            solver._ws.out[:3] = 0.0
-            t[k] = solver._t
+            if active[k] and solver.scene.inlet_schedule:
+                raise ValueError("SolverBatch.advance steps with the inlet given per call: the "
+                                 "scenes must have no inlet_schedule (advance_to follows it)")
+            t_stop[k] = solver._t
             if active[k]:
                 solver._inlet_on = bool(inlet[k])
                 stop = solver._t + float(durations[k])
                 t_stop[k] = stop if stop > solver._t + _TIME_EPS else solver._t
-            else:
-                t_stop[k] = solver._t
-        t_reached = t.copy()
+        t_start = np.array([solver._t for solver in self._solvers])
+        errors = self.advance_to(t_stop)
+        for k, solver in enumerate(self._solvers):
+            if errors[k] is None and active[k]:
+                solver._t = float(t_start[k]) + float(durations[k])
+        return errors
+
+    def advance_to(self, t_stop: np.ndarray) -> list[SolverDivergedError | None]:
+        """Integrate solver k from its time to exactly ``t_stop[k]`` s (its own time: it
+        stays) with its current inlet state, as its ``_advance_to`` does; one numba call,
+        at most one thread per moving scene. Returns per solver the error of a failed step
+        (None: it reached ``t_stop[k]``)."""
+        n = len(self._solvers)
+        for k, solver in enumerate(self._solvers):
+            self._refresh(k)
+            solver._ws.out[:3] = 0.0
+        t_reached = np.array([solver._t for solver in self._solvers])
+        t_stop = np.asarray(t_stop, dtype=float)
         steps = np.zeros(n, dtype=np.int64)
         status = np.zeros(n, dtype=np.int64)
         dt_fail = np.zeros(n)
         rows_inlet = np.array([s._inlet_on for s in self._solvers], dtype=np.bool_)
         previous = numba.get_num_threads()
-        numba.set_num_threads(min(previous, int(active.sum()) or 1))
+        numba.set_num_threads(min(previous, int((t_stop > t_reached).sum()) or 1))
         try:
             advance_scenes(*self._work, *self._geom[:7], self._geom[7], self._geom[8], rows_inlet,
                            self._fparams, self._iparams, self._geom[9], t_reached, t_stop, steps,
@@ -177,9 +216,27 @@ class SolverBatch:
         errors: list[SolverDivergedError | None] = []
         for k, solver in enumerate(self._solvers):
             solver._account(float(t_reached[k]), int(steps[k]), solver._ws.out)
-            error = solver._step_error(float(dt_fail[k]), float(t_reached[k])) \
-                if status[k] != OK else None
-            if error is None and active[k]:
-                solver._t = float(t[k]) + float(durations[k])
-            errors.append(error)
+            errors.append(solver._step_error(float(dt_fail[k]), float(t_reached[k]))
+                          if status[k] != OK else None)
         return errors
+
+    def diagnostics(self) -> list[dict[str, float]]:
+        """Every solver's :meth:`~ContinuumSolver.diagnostics` (the same dict, bit for bit),
+        the flow readings of all scenes from one :func:`diagnose_scenes` call on numba's
+        current thread count (at most one thread per scene)."""
+        n = len(self._solvers)
+        for k in range(n):
+            self._refresh(k)
+        out = np.empty((n, len(FLOW_NAMES)))
+        previous = numba.get_num_threads()
+        numba.set_num_threads(min(previous, n))
+        try:
+            diagnose_scenes(self._work[0], *self._diag, self._diag_fparams, self._diag_iparams, out)
+        finally:
+            numba.set_num_threads(previous)
+        result = []
+        for k, solver in enumerate(self._solvers):
+            values = dict(zip(FLOW_NAMES, out[k].tolist(), strict=True))
+            values.update(solver.mass_diagnostics())
+            result.append(values)
+        return result
