@@ -25,13 +25,13 @@ import json
 import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
 import h5py
 import numpy as np
 
+from .cf import granflow_version, run_dataset
 from .observation import Observation
 from .scene import Scene
 
@@ -45,13 +45,6 @@ PARTICLE_ARRAYS = {"positions": 3, "velocities": 3, "radii": 0}
 """Per-particle datasets of ``/particles`` and their row width (0: one value per particle)."""
 EXTRA_FIELDS = ("surface_height", "solid_fraction")
 """Optional per-frame fields of Observation (None for solvers without them)."""
-
-
-def granflow_version() -> str:
-    try:
-        return version("granflow")
-    except PackageNotFoundError:
-        return "unknown"
 
 
 class RunWriter:
@@ -281,10 +274,8 @@ class Run:
         Coordinates x, y (m, cell centres) and t (seconds); variables h, u, v (t, y, x; the
         DEM's surface_height and solid_fraction too), obstacle cells NaN; V_pa and inlet (t),
         every diagnostic (t), the solid flag (y, x); the scene, solver and config in the
-        attributes. Lazy: the fields are read from the file when used. See :mod:`solvers.export`.
+        attributes. Lazy: the fields are read from the file when used. See :mod:`solvers.cf`.
         """
-        from .export import run_dataset
-
         return run_dataset(self)
 
     def index_at(self, t: float) -> int:
