@@ -23,6 +23,7 @@ import h5py
 
 from granflow_wire.encoding import encode_array, finite_or_none
 from solvers.errors import GranflowError
+from solvers.runfile import file_libver
 
 __all__ = ["LiveRun", "RunFileError", "RunReaders", "check_run_file", "seal", "settle"]
 
@@ -142,7 +143,7 @@ def seal(path: Path, frames: int) -> None:
     """Rewrite the run file of a writer that died: its first ``frames`` frames, in a file any
     HDF5 reader opens (a killed SWMR writer leaves the file marked as open for writing)."""
     sealing = path.with_name(path.name + ".sealing")
-    with h5py.File(path, "r", swmr=True) as src, h5py.File(sealing, "w", libver="latest") as dst:
+    with h5py.File(path, "r", swmr=True) as src, h5py.File(sealing, "w", libver=file_libver(path)) as dst:
         dst.attrs.update(src.attrs)
         for name in src:
             src.copy(src[name], dst, name=name)

@@ -33,8 +33,8 @@ def run_to_file(solver: Solver, path: str | Path, *, t_end: float | None = None,
     diagnostics)`` is called after each frame is on disk; ``should_stop()`` is polled
     between two solver time steps and ends the run early (the file keeps every finished
     frame; the one being computed is dropped), so it must be cheap.
-    ``particles`` also stores particle positions, velocities and radii per frame (solvers with
-    ``particle_positions()``, i.e. the DEM).
+    ``particles`` also stores particle positions, velocities, radii, ids and angular velocities
+    per frame (solvers with ``particle_positions()``, i.e. the DEM).
     ``resume`` continues an existing run file from the solver's current time (a solver
     restored from a checkpoint), dropping the file's frames from then on; without the file
     it starts a new one.

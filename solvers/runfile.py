@@ -3,7 +3,7 @@
 Layout (format "granflow-run", version 1)::
 
     /                attrs: format, format_version, solver, scene (JSON), config (JSON),
-                            granflow_version, describe (JSON)
+                            granflow_version, describe (JSON), hdf5_libver [newer files]
     /x (nx), /y (ny), /solid (ny, nx)
     /t (nt), /inlet (nt), /V_pa (nt)
     /h, /u, /v (nt, ny, nx) float32, chunked by frame, gzip-compressed
@@ -11,6 +11,14 @@ Layout (format "granflow-run", version 1)::
     /diagnostics/<name> (nt)
     /particles/positions, /particles/velocities (sum of n_k, 3) float32, /particles/radii
         (sum of n_k) float32, /particles/start (nt + 1)   [optional, DEM]
+    /particles/ids (sum of n_k) int64, /particles/angular_velocities (sum of n_k, 3) float32
+        [in /particles of newer files]
+
+Each particle dataset carries ``units`` and ``long_name`` attributes (newer files). Files
+with ``hdf5_libver = "v110"`` are written in the HDF5 1.10 file format (libver bounds
+v110, v110, the lowest that keeps SWMR), which readers built on HDF5 1.10 and later (VTK's,
+so ParaView's) decode; older files were written with ``libver="latest"`` (HDF5 2.0's
+dataset layout messages, which HDF5 1.14 cannot read) and still read here.
 
 Every appended frame is flushed, so a run killed midway leaves a readable file with
 every finished frame; a run restarted from a checkpoint at time t reopens its file
@@ -35,14 +43,27 @@ from .cf import granflow_version, run_dataset
 from .observation import Observation
 from .scene import Scene
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "Run", "RunWriter", "read_run", "recover_killed_writer",
-           "granflow_version"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "LIBVER", "PARTICLE_ATTRS", "Run", "RunWriter", "file_libver",
+           "read_run", "recover_killed_writer", "granflow_version"]
 
 FORMAT = "granflow-run"
 FORMAT_VERSION = 1
 FIELDS = ("h", "u", "v")
-PARTICLE_ARRAYS = {"positions": 3, "velocities": 3, "radii": 0}
-"""Per-particle datasets of ``/particles`` and their row width (0: one value per particle)."""
+PARTICLE_ARRAYS = {"positions": 3, "velocities": 3, "radii": 0, "ids": 0, "angular_velocities": 3}
+"""Per-particle datasets of ``/particles`` and their row width (0: one value per particle);
+``ids`` and ``angular_velocities`` are absent from older files."""
+PARTICLE_ATTRS = {
+    "positions": ("particle centre (x downslope, y cross-slope, z bed normal)", "m"),
+    "velocities": ("particle velocity", "m s-1"),
+    "radii": ("particle radius", "m"),
+    "ids": ("persistent particle id (a particle keeps its id in every frame)", "1"),
+    "angular_velocities": ("particle angular velocity (spin) about x, y, z", "rad s-1"),
+}
+"""(long_name, units) of each ``/particles`` dataset, stored as its attributes."""
+LIBVER = ("v110", "v110")
+"""HDF5 file-format bounds of new run files: the 1.10 format, SWMR's minimum, which
+HDF5 1.10 to 2.0 readers decode (``libver="latest"`` under h5py's HDF5 2.0 writes layout
+messages that HDF5 1.14, VTK's, refuses)."""
 EXTRA_FIELDS = ("surface_height", "solid_fraction")
 """Optional per-frame fields of Observation (None for solvers without them)."""
 
@@ -70,8 +91,9 @@ class RunWriter:
         if resume_at is not None and self.path.exists():
             self._reopen(solver_kind, float(resume_at), particles)
             return
-        self._file = h5py.File(self.path, "w", libver="latest")
+        self._file = h5py.File(self.path, "w", libver=LIBVER)
         f = self._file
+        f.attrs["hdf5_libver"] = LIBVER[1]
         f.attrs["format"] = FORMAT
         f.attrs["format_version"] = FORMAT_VERSION
         f.attrs["solver"] = solver_kind
@@ -96,11 +118,14 @@ class RunWriter:
             part = f.create_group("particles")
             for name, width in PARTICLE_ARRAYS.items():
                 shape = (0, width) if width else (0,)
-                part.create_dataset(name, shape=shape, maxshape=(None, *shape[1:]), dtype=np.float32,
-                                    chunks=(16384, *shape[1:]), compression="gzip", compression_opts=1)
+                ds = part.create_dataset(name, shape=shape, maxshape=(None, *shape[1:]),
+                                         dtype=np.int64 if name == "ids" else np.float32,
+                                         chunks=(16384, *shape[1:]), compression="gzip",
+                                         compression_opts=1, shuffle=name == "ids")
+                ds.attrs["long_name"], ds.attrs["units"] = PARTICLE_ATTRS[name]
             part.create_dataset("start", data=np.zeros(1, dtype=np.int64), maxshape=(None,),
                                 chunks=(256,))
-        self._particles = particles
+        self._particles = tuple(PARTICLE_ARRAYS) if particles else ()
         self._nt = 0
         self._series = {name: f[name] for name in ("t", "inlet", "V_pa", *self._fields)}
         self._diagnostics = dict(group.items())
@@ -109,12 +134,12 @@ class RunWriter:
     def _reopen(self, solver_kind: str, t: float, particles: bool) -> None:
         """Open an existing run file and drop its frames at and after time t (s)."""
         try:
-            f = self._file = h5py.File(self.path, "r+", libver="latest")
+            f = self._file = h5py.File(self.path, "r+", libver=file_libver(self.path))
         except OSError as error:
             if "already open for write" not in str(error):
                 raise
             recover_killed_writer(self.path)
-            f = self._file = h5py.File(self.path, "r+", libver="latest")
+            f = self._file = h5py.File(self.path, "r+", libver=file_libver(self.path))
         if f.attrs.get("format") != FORMAT or f.attrs.get("solver") != solver_kind:
             f.close()
             raise ValueError(f"{self.path} is not a granflow {solver_kind} run file to resume")
@@ -124,14 +149,14 @@ class RunWriter:
             f.close()
             raise ValueError(f"{self.path} has no {missing} to resume")
         keep = int(np.searchsorted(f["t"][:], t - 1e-9))
-        self._particles = particles and "particles" in f
+        self._particles = tuple(n for n in PARTICLE_ARRAYS if particles and n in f.get("particles", {}))
         self._series = {name: f[name] for name in ("t", "inlet", "V_pa", *self._fields)}
         self._diagnostics = dict(f["diagnostics"].items())
         for ds in (*self._series.values(), *self._diagnostics.values()):
             ds.resize((keep, *ds.shape[1:]))
         if self._particles:
             start = f["particles/start"]
-            for name in PARTICLE_ARRAYS:
+            for name in self._particles:
                 ds = f["particles"][name]
                 ds.resize((int(start[keep]), *ds.shape[1:]))
             start.resize((keep + 1,))
@@ -146,9 +171,11 @@ class RunWriter:
 
     def append(self, obs: Observation, diagnostics: Mapping[str, float],
                positions: np.ndarray | None = None, velocities: np.ndarray | None = None,
-               radii: np.ndarray | None = None) -> None:
+               radii: np.ndarray | None = None, ids: np.ndarray | None = None,
+               angular_velocities: np.ndarray | None = None) -> None:
         """Write one frame and flush; a file with particles also takes their positions (n, 3), m,
-        velocities (n, 3), m/s, and radii (n,), m."""
+        velocities (n, 3), m/s, radii (n,), m, persistent ids (n,) and angular velocities
+        (n, 3), rad/s (a file resumed from before ids and spin were stored ignores those two)."""
         k, series = self._nt, self._series
         unknown = diagnostics.keys() - self._diagnostics.keys()
         if unknown:
@@ -164,18 +191,20 @@ class RunWriter:
             ds.resize((k + 1,))
             ds[k] = float(diagnostics.get(name, math.nan))
         if self._particles:
-            arrays = {"positions": positions, "velocities": velocities, "radii": radii}
+            given = {"positions": positions, "velocities": velocities, "radii": radii, "ids": ids,
+                     "angular_velocities": angular_velocities}
+            arrays = {name: given[name] for name in self._particles}
             missing = [name for name, a in arrays.items() if a is None]
             if missing:
                 raise ValueError(f"this run file stores particles: pass {', '.join(missing)} with every frame")
             if {len(a) for a in arrays.values()} != {len(positions)}:
-                raise ValueError("positions, velocities and radii must hold the same particles")
+                raise ValueError(f"{', '.join(arrays)} must hold the same particles")
             start = self._file["particles/start"]
             first = int(start[k])
             for name, a in arrays.items():
                 ds = self._file["particles"][name]
                 ds.resize((first + len(a), *ds.shape[1:]))
-                ds[first:] = np.asarray(a, dtype=np.float32)
+                ds[first:] = np.asarray(a, dtype=ds.dtype)
             start.resize((k + 2,))
             start[k + 1] = first + len(positions)
         self._nt = k + 1
@@ -203,12 +232,19 @@ def recover_killed_writer(path: str | Path) -> None:
     """
     path = Path(path)
     fresh = path.with_name(path.name + ".recovering")
-    with h5py.File(path, "r", libver="latest", swmr=True) as src, \
-            h5py.File(fresh, "w", libver="latest") as dst:
+    with h5py.File(path, "r", swmr=True) as src, \
+            h5py.File(fresh, "w", libver=file_libver(path)) as dst:
         dst.attrs.update(src.attrs)
         for name in src:
             src.copy(src[name], dst, name=name)
     fresh.replace(path)
+
+
+def file_libver(path: str | Path) -> tuple[str, str] | str:
+    """The HDF5 format bounds a run file was written with, for writers that extend or copy it:
+    :data:`LIBVER` for files that say so (``hdf5_libver``), ``"latest"`` for older ones."""
+    with h5py.File(path, "r", swmr=True) as f:
+        return LIBVER if f.attrs.get("hdf5_libver") == LIBVER[1] else "latest"
 
 
 @dataclass
@@ -253,13 +289,14 @@ class Run:
 
     def particle_snapshot(self, k: int) -> dict[str, np.ndarray] | None:
         """Frame ``k``'s particles: positions (n, 3), m, and, in files that store them,
-        velocities (n, 3), m/s, and radii (n,), m; None when the run stored no particles."""
+        velocities (n, 3), m/s, radii (n,), m, ids (n,) int64 and angular_velocities (n, 3),
+        rad/s; None when the run stored no particles."""
         k = range(len(self))[k]
         with h5py.File(self.path, "r", swmr=True) as f:
             if "particles" not in f or f["particles/start"].shape[0] < k + 2:
                 return None
             a, b = f["particles/start"][k:k + 2]
-            return {name: f["particles"][name][a:b].astype(np.float64)
+            return {name: f["particles"][name][a:b].astype(np.int64 if name == "ids" else np.float64)
                     for name in PARTICLE_ARRAYS if name in f["particles"]}
 
     @property
@@ -273,8 +310,8 @@ class Run:
 
         Coordinates x, y (m, cell centres) and t (seconds); variables h, u, v (t, y, x; the
         DEM's surface_height and solid_fraction too), obstacle cells NaN; V_pa and inlet (t),
-        every diagnostic (t), the solid flag (y, x); the scene, solver and config in the
-        attributes. Lazy: the fields are read from the file when used. See :mod:`solvers.cf`.
+        every diagnostic (t), the solid flag and the obstacle area fraction (y, x); the scene,
+        solver and config in the attributes. Lazy: the fields are read from the file when used. See :mod:`solvers.cf`.
         """
         return run_dataset(self)
 

@@ -340,12 +340,14 @@ class DEMSolver(Solver):
     # -- extras for plots and diagnostics ------------------------------------------
 
     def particle_positions(self) -> dict[str, np.ndarray]:
-        """Positions (n, 3), velocities (n, 3) and radii (n,) of the simulated particles in
-        the domain, SI units (only the simulated half or strip when reduced)."""
+        """Positions (n, 3), m, velocities (n, 3), m/s, radii (n,), m, persistent ids (n,)
+        and angular velocities (n, 3), rad/s, of the simulated particles in the domain (only
+        the simulated half or strip when reduced)."""
         sys_ = self.system
         inside = sys_.in_domain_mask
         return {"positions": sys_.positions[inside], "velocities": sys_.velocities[inside],
-                "radii": sys_.radii[inside]}
+                "radii": sys_.radii[inside], "ids": sys_.ids[inside],
+                "angular_velocities": sys_.angular_velocities[inside]}
 
     def side_view(self, dz: float | None = None) -> dict[str, np.ndarray]:
         """Centre-line x-z view (Fig. 12): mass-weighted u and w (nz, nx) in a band one
