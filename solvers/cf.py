@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DIAGNOSTIC_ATTRS", "FIELD_ATTRS", "granflow_version", "run_dataset"]
+__all__ = ["DIAGNOSTIC_ATTRS", "FIELD_ATTRS", "OBSTACLE_FRACTION_ATTRS", "cell_edges", "granflow_version",
+           "obstacle_area_fraction", "run_dataset"]
 
 
 def granflow_version() -> str:
@@ -78,11 +79,28 @@ DIAGNOSTIC_ATTRS = {
 }
 """(long_name, units) of the diagnostics granflow's solvers report; a diagnostic not listed
 here gets no units attribute (unknown)."""
+OBSTACLE_FRACTION_ATTRS = {"long_name": "area fraction of the cell inside the obstacles", "units": "1"}
+"""Attributes of :func:`obstacle_area_fraction` in the exports."""
 _FLAGS = {
     "solid": ("obstacle cell mask", "flow_cell obstacle_cell"),
     "inlet": ("inlet state", "closed open"),
 }
 """(long_name, flag_meanings) of the 0/1 flag variables (CF 3.5 flags)."""
+
+
+def cell_edges(centres: np.ndarray) -> np.ndarray:
+    """Edges of uniform cells around ``centres`` (n,) -> (n + 1,), m."""
+    d = centres[1] - centres[0] if len(centres) > 1 else 1.0
+    return np.concatenate([centres - d / 2, [centres[-1] + d / 2]])
+
+
+def obstacle_area_fraction(run: Any) -> np.ndarray:
+    """Fraction (ny, nx) of each observation cell's area inside the scene's obstacles, any
+    shape (:func:`solvers.geometry.solid_area`: exact for polygons)."""
+    from .geometry import solid_area
+
+    xe, ye = cell_edges(run.x), cell_edges(run.y)
+    return solid_area(xe, ye, run.scene) / np.outer(np.diff(ye), np.diff(xe))
 
 
 @functools.cache
@@ -145,6 +163,7 @@ def run_dataset(run: Any):
         long_name, meanings = _FLAGS[name]
         data[name] = xr.Variable(dims, values.astype(np.int8), {
             "long_name": long_name, "flag_values": np.array([0, 1], dtype=np.int8), "flag_meanings": meanings})
+    data["obstacle_area_fraction"] = xr.Variable(("y", "x"), obstacle_area_fraction(run), dict(OBSTACLE_FRACTION_ATTRS))
     data["V_pa"] = xr.Variable("t", run.V_pa, {"long_name": DIAGNOSTIC_ATTRS["V_pa"][0], "units": "m s-1"})
     for name, series in run.diagnostics.items():
         long_name, units = DIAGNOSTIC_ATTRS.get(name, (f"diagnostic {name}", None))

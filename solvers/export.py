@@ -17,14 +17,14 @@ Everything is in SI units in the chute frame (x downslope, y cross-slope, z bed 
 
 from __future__ import annotations
 
-import contextlib
 import math
+import os
 from pathlib import Path
 
 import numpy as np
 
-from .cf import DIAGNOSTIC_ATTRS, FIELD_ATTRS, run_dataset
-from .runfile import Run, read_run
+from .cf import DIAGNOSTIC_ATTRS, FIELD_ATTRS, cell_edges, obstacle_area_fraction, run_dataset
+from .runfile import LIBVER, Run, file_libver, read_run
 
 __all__ = ["EXPORT_FORMATS", "DIAGNOSTIC_ATTRS", "export_run", "run_dataset", "write_netcdf",
            "write_particles_vtu", "write_particles_xyz", "write_xdmf"]
@@ -60,41 +60,76 @@ def write_netcdf(run: Run, path: str | Path) -> Path:
     return path
 
 
-def _cell_corners(centres: np.ndarray) -> np.ndarray:
-    """Edges of uniform cells around ``centres`` (n,) -> (n + 1,)."""
-    d = centres[1] - centres[0] if len(centres) > 1 else 1.0
-    return np.concatenate([centres - d / 2, [centres[-1] + d / 2]])
+def _xdmf_item(ref: str, dims: tuple[int, ...], kind: str, precision: int) -> str:
+    return (f'<DataItem DataType="{kind}" Dimensions="{" ".join(map(str, dims))}" Format="HDF" '
+            f'Precision="{precision}">{ref}</DataItem>')
 
 
 def write_xdmf(run: Run, path: str | Path) -> Path:
     """Write h, u, v (m, m/s), the DEM's surface_height (m) and solid_fraction where the run
-    has them, and the solid mask as cell data on the observation grid, one XDMF time step per
-    frame; the heavy data go to an HDF5 file beside ``path`` (same stem)."""
+    has them, the solid mask and the obstacle area fraction as cell data on the quadrilateral
+    cells of the observation grid (z = 0), one XDMF time step per frame.
+
+    The XDMF's HDF5 file beside ``path`` (same stem) holds the mesh and the two static
+    fields; the per-frame fields are HDF5 virtual datasets pointing into the run file's
+    ``/h[k]``, ``/u[k]``... (the source named relative to the data file, so the three files
+    move together) for run files in the HDF5 1.10 format (``hdf5_libver``); older run files,
+    which HDF5 1.14 readers cannot decode, have their fields copied (compressed)."""
     import h5py
-    import meshio
 
     path = Path(path).resolve()
     heavy = path.with_suffix(".h5")
-    if heavy == run.path.resolve():
+    source = run.path.resolve()
+    if heavy == source:
         raise ValueError(f"the XDMF data file {heavy} would overwrite the run file: choose another name")
     path.parent.mkdir(parents=True, exist_ok=True)
-    xe, ye = _cell_corners(run.x), _cell_corners(run.y)
+    xe, ye = cell_edges(run.x), cell_edges(run.y)
     ny, nx = run.solid.shape
     gx, gy = np.meshgrid(xe, ye)
     points = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])
     corner = (np.arange(ny)[:, None] * (nx + 1) + np.arange(nx)[None, :]).ravel()
     quads = np.column_stack([corner, corner + 1, corner + nx + 2, corner + nx + 1])
-    solid = run.solid.ravel().astype(np.int8)
-    # meshio puts the HDF5 file in the working directory under the XDMF file's stem
-    with (h5py.File(run.path.resolve(), "r", swmr=True) as f, contextlib.chdir(path.parent),
-          meshio.xdmf.TimeSeriesWriter(path.name) as writer):
-        writer.write_points_cells(points, [("quad", quads)])
-        names = [name for name in FIELD_ATTRS if name in f]
-        for k, t in enumerate(run.t):
-            cell_data = {name: [f[name][k].ravel()] for name in names}
-            cell_data["solid"] = [solid]
-            writer.write_data(float(t), cell_data=cell_data)
+    linked = file_libver(source) == LIBVER
+    with h5py.File(source, "r", swmr=True) as src, h5py.File(heavy, "w", libver=LIBVER) as dst:
+        names = [name for name in FIELD_ATTRS if name in src]
+        for name, data in (("points", points), ("quads", quads.astype(np.int64)),
+                           ("solid", run.solid.astype(np.int8)),
+                           ("obstacle_area_fraction", obstacle_area_fraction(run))):
+            dst.create_dataset(name, data=data, compression="gzip", compression_opts=4, shuffle=True)
+        for name in names:
+            group = dst.create_group(name)
+            for k in range(len(run)):
+                if linked:
+                    layout = h5py.VirtualLayout(shape=(ny, nx), dtype=np.float32)
+                    layout[:, :] = h5py.VirtualSource(os.path.relpath(source, heavy.parent), name,
+                                                      shape=src[name].shape)[k, :, :]
+                    group.create_virtual_dataset(str(k), layout)
+                else:
+                    group.create_dataset(str(k), data=src[name][k], compression="gzip",
+                                         compression_opts=4, shuffle=True)
+    ref = heavy.name
+    static = (_xdmf_attribute("solid", _xdmf_item(f"{ref}:/solid", (ny, nx), "Int", 1))
+              + _xdmf_attribute("obstacle_area_fraction",
+                                _xdmf_item(f"{ref}:/obstacle_area_fraction", (ny, nx), "Float", 8)))
+    mesh = (f'<Geometry GeometryType="XYZ">{_xdmf_item(f"{ref}:/points", points.shape, "Float", 8)}</Geometry>'
+            f'<Topology TopologyType="Quadrilateral" NumberOfElements="{len(quads)}">'
+            f'{_xdmf_item(f"{ref}:/quads", quads.shape, "Int", 8)}</Topology>')
+    shared = ('<xi:include xpointer="xpointer(//Grid[@Name=&quot;frame_0&quot;]'
+              '/*[self::Topology or self::Geometry])"/>')
+    steps = "".join(
+        f'<Grid Name="frame_{k}" GridType="Uniform">{mesh if k == 0 else shared}<Time Value="{float(t)!r}"/>'
+        + "".join(_xdmf_attribute(name, _xdmf_item(f"{ref}:/{name}/{k}", (ny, nx), "Float", 4))
+                  for name in names) + static + "</Grid>"
+        for k, t in enumerate(run.t))
+    path.write_text(
+        '<?xml version="1.0"?>\n<Xdmf xmlns:xi="http://www.w3.org/2001/XInclude" Version="3.0"><Domain>'
+        f'<Grid Name="frames" GridType="Collection" CollectionType="Temporal">{steps}</Grid>'
+        "</Domain></Xdmf>\n")
     return path
+
+
+def _xdmf_attribute(name: str, item: str) -> str:
+    return f'<Attribute Name="{name}" AttributeType="Scalar" Center="Cell">{item}</Attribute>'
 
 
 def _particle_frames(run: Run):
@@ -117,13 +152,21 @@ def _top(positions: np.ndarray, floor: float) -> float:
     return math.ceil(max(float(positions[:, 2].max()) if len(positions) else 0.0, floor) * 1e3) / 1e3
 
 
+_XYZ_COLUMNS = (("ids", "id:I:1", "%d"), ("radii", "radius:R:1", "%.6e"), ("velocities", "velo:R:3", "%.6e %.6e %.6e"),
+                ("angular_velocities", "omega:R:3", "%.6e %.6e %.6e"))
+"""Extended XYZ columns after species and position: snapshot key, property and format
+(``id`` and ``omega`` only for run files that store ids and spin)."""
+
+
 def write_particles_xyz(run: Run, path: str | Path) -> Path:
     """Write every stored particle snapshot into one extended XYZ file (a frame per run frame).
 
-    Columns: species (``X``, ASE's symbol for a non-atom), position (m), radius (m), velocity
-    (m/s); the comment line carries the time (s) and the domain as an open (non-periodic)
-    cell from (x_min, y_min, 0) to (x_max, y_max, top). Raises ValueError when the run
-    stored no particles, or no velocities and radii (older run files).
+    Columns: species (``X``, ASE's symbol for a non-atom), position (m), the persistent id
+    (``id``), radius (m), velocity (m/s) and angular velocity (``omega``, rad/s), id and
+    omega where the run file stores them; the comment line carries the time (s) and the
+    domain as an open (non-periodic) cell from (x_min, y_min, 0) to (x_max, y_max, top).
+    Raises ValueError when the run stored no particles, or no velocities and radii (older
+    run files).
     """
     c = run.scene.chute
     path = Path(path)
@@ -131,23 +174,29 @@ def write_particles_xyz(run: Run, path: str | Path) -> Path:
     with path.open("w") as out:
         for k, snap in _particle_frames(run):
             pos = snap["positions"]
+            columns = [col for col in _XYZ_COLUMNS if col[0] in snap]
             lattice = np.diag([c.x_max - c.x_min, c.y_max - c.y_min, _top(pos, c.y_max - c.y_min)])
             origin = (c.x_min, c.y_min, 0.0)
             comment = (f'Lattice="{" ".join(f"{v:.9g}" for v in lattice.ravel())}" '
                        f'Origin="{" ".join(f"{v:.9g}" for v in origin)}" '
-                       "Properties=species:S:1:pos:R:3:radius:R:1:velo:R:3 "
+                       f"Properties=species:S:1:pos:R:3:{':'.join(prop for _, prop, _ in columns)} "
                        f'Time={run.t[k]:.9g} pbc="F F F"')
             out.write(f"{len(pos)}\n{comment}\n")
-            table = np.column_stack([pos, snap["radii"], snap["velocities"]])
-            np.savetxt(out, table, fmt="X %.7e %.7e %.7e %.6e %.6e %.6e %.6e")
+            table = np.column_stack([pos] + [snap[key] for key, _, _ in columns])
+            np.savetxt(out, table, fmt=" ".join(["X %.7e %.7e %.7e"] + [fmt for _, _, fmt in columns]))
     return path
+
+
+_VTU_ARRAYS = {"ids": "id", "radii": "radius", "velocities": "velocity", "angular_velocities": "angular_velocity"}
+"""Snapshot key -> point-data name in the ParaView particle files."""
 
 
 def write_particles_vtu(run: Run, pvd: str | Path) -> list[Path]:
     """The particles as a ParaView time series: one zlib-compressed VTU file per frame in the
-    directory beside ``pvd`` of its stem (points with radius, m, and velocity, m/s), the
+    directory beside ``pvd`` of its stem (points with ``id``, ``radius``, m, ``velocity``,
+    m/s, and ``angular_velocity``, rad/s; id and spin where the run file stores them), the
     ``.pvd`` collection naming each file with its time (s), and the chute bed, its side walls
-    and the obstacles as surfaces in ``<stem>.geometry.vtu``. Returns [pvd, geometry]."""
+    and the obstacles (any shape) as surfaces in ``<stem>.geometry.vtu``. Returns [pvd, geometry]."""
     import meshio
 
     pvd = Path(pvd)
@@ -160,7 +209,8 @@ def write_particles_vtu(run: Run, pvd: str | Path) -> list[Path]:
         name = f"frame_{k:05d}.vtu"
         meshio.vtu.write(frames / name, meshio.Mesh(
             pos, [("vertex", np.arange(len(pos)).reshape(-1, 1))],
-            point_data={"radius": snap["radii"], "velocity": snap["velocities"]}), compression="zlib")
+            point_data={label: snap[key] for key, label in _VTU_ARRAYS.items() if key in snap}),
+            compression="zlib")
         entries.append(f'    <DataSet timestep="{run.t[k]:.9g}" part="0" file="{frames.name}/{name}"/>')
     pvd.write_text('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
                    "  <Collection>\n" + "\n".join(entries) + "\n  </Collection>\n</VTKFile>\n")
@@ -170,17 +220,19 @@ def write_particles_vtu(run: Run, pvd: str | Path) -> list[Path]:
 
 
 def _geometry_mesh(scene, height: float, segments: int = 64):
-    """The bed (z = 0), the side walls (lateral "wall") and each obstacle (a cylinder of
-    ``height`` m, ``segments`` facets, capped) as quads and triangles; cell data ``part``:
-    0 bed, 1 walls, 2 + i obstacle i."""
+    """The bed (z = 0), the side walls (lateral "wall") and each obstacle as a prism of
+    ``height`` m over its cross-section (:func:`solvers.geometry.outline`: a polygon's
+    vertices, a cylinder's circle at ``segments`` points): a quad per side face and the top
+    cap as one polygon cell; cell data ``part``: 0 bed, 1 walls, 2 + i obstacle i."""
     import meshio
 
+    from .geometry import outline
+
     c = scene.chute
-    points: list[list[float]] = []
+    points: list[tuple[float, float, float]] = []
     quads: list[list[int]] = []
-    tris: list[list[int]] = []
     quad_part: list[int] = []
-    tri_part: list[int] = []
+    caps: list[tuple[list[int], int]] = []
 
     def quad(corners: list[tuple[float, float, float]], part: int) -> None:
         quads.append(list(range(len(points), len(points) + 4)))
@@ -191,20 +243,14 @@ def _geometry_mesh(scene, height: float, segments: int = 64):
     if c.lateral == "wall":
         for y in (c.y_min, c.y_max):
             quad([(c.x_min, y, 0.0), (c.x_max, y, 0.0), (c.x_max, y, height), (c.x_min, y, height)], 1)
-    angle = np.linspace(0.0, 2.0 * math.pi, segments + 1)
     for i, obstacle in enumerate(scene.obstacles):
-        (cx, cy), r = obstacle.center, obstacle.radius
-        ring = [(cx + r * math.cos(a), cy + r * math.sin(a)) for a in angle]
+        ring = [(float(x), float(y)) for x, y in outline(obstacle, segments)]
         for (x0, y0), (x1, y1) in zip(ring[:-1], ring[1:], strict=True):
             quad([(x0, y0, 0.0), (x1, y1, 0.0), (x1, y1, height), (x0, y0, height)], 2 + i)
-        centre = len(points)
-        points.append((cx, cy, height))
-        for (x0, y0), (x1, y1) in zip(ring[:-1], ring[1:], strict=True):
-            tris.append([centre, len(points), len(points) + 1])
-            points.extend([(x0, y0, height), (x1, y1, height)])
-            tri_part.append(2 + i)
-    cells = [("quad", np.array(quads))] + ([("triangle", np.array(tris))] if tris else [])
-    parts = [np.array(quad_part)] + ([np.array(tri_part)] if tris else [])
+        caps.append((list(range(len(points), len(points) + len(ring) - 1)), 2 + i))
+        points.extend((x, y, height) for x, y in ring[:-1])
+    cells = [("quad", np.array(quads))] + [("polygon", np.array([cap])) for cap, _ in caps]
+    parts = [np.array(quad_part)] + [np.array([part]) for _, part in caps]
     return meshio.Mesh(np.array(points), cells, cell_data={"part": parts})
 
 

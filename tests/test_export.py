@@ -14,6 +14,7 @@ from clients.cli import main
 from clients.view_commands import EXPORT_CHOICES
 from solvers import read_run
 from solvers.export import DIAGNOSTIC_ATTRS, EXPORT_FORMATS, export_run, write_xdmf
+from solvers.geometry import obstacle_mask, solid_area
 
 xr = pytest.importorskip("xarray")
 
@@ -21,6 +22,11 @@ xr = pytest.importorskip("xarray")
 @pytest.fixture(scope="module")
 def continuum_path(tmp_path_factory):
     return viz_runs.continuum_run(tmp_path_factory.mktemp("export") / "run.h5")
+
+
+@pytest.fixture(scope="module")
+def polygon_path(tmp_path_factory):
+    return viz_runs.polygon_run(tmp_path_factory.mktemp("export-polygons") / "poly.h5")
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +78,7 @@ def test_to_xarray_has_cf_coordinates_units_and_every_series(continuum_path):
 
 
 def test_to_xarray_is_lazy_and_reads_only_the_frames_used(continuum_path, monkeypatch):
-    from solvers.export import _masked_field_type
+    from solvers.cf import _masked_field_type
 
     reads = []
     field = _masked_field_type()
@@ -110,9 +116,11 @@ def test_netcdf_opens_in_xarray_identical_to_to_xarray(continuum_path, tmp_path)
             assert "_FillValue" not in ds[name].encoding, f"coordinate {name} has no fill value (CF 2.5.1)"
 
 
-@pytest.fixture(params=["continuum", "dem"])
-def netcdf_export(request, continuum_path, dem, tmp_path):
-    path = continuum_path if request.param == "continuum" else dem[0]
+@pytest.fixture(params=["continuum", "dem", "polygons"])
+def netcdf_export(request, tmp_path):
+    path = {"continuum": "continuum_path", "dem": "dem", "polygons": "polygon_path"}[request.param]
+    path = request.getfixturevalue(path)
+    path = path[0] if isinstance(path, tuple) else path
     return path, export_run(path, "netcdf", tmp_path / f"{request.param}.nc", particles=False)[0]
 
 
@@ -233,6 +241,35 @@ def test_run_file_stores_particle_velocities_and_radii(dem):
         np.testing.assert_allclose(snapshot[name], expected[name], rtol=1e-6, atol=1e-9)
 
 
+def test_run_file_stores_persistent_ids_and_spin_with_units(dem):
+    """ids (int64) and angular velocities per frame, with units; the last frame's are the
+    solver's; a particle in two successive frames moved as its velocities say (so an id
+    names the same particle in every frame), and no id repeats within a frame."""
+    path, solver = dem
+    run = read_run(path)
+    with h5py.File(path, "r") as f:
+        units = {name: f["particles"][name].attrs["units"] for name in f["particles"] if name != "start"}
+        assert f["particles/ids"].dtype == np.int64
+    assert units == {"positions": "m", "velocities": "m s-1", "radii": "m", "ids": "1",
+                     "angular_velocities": "rad s-1"}
+    expected = solver.particle_positions()
+    last = run.particle_snapshot(-1)
+    np.testing.assert_array_equal(last["ids"], expected["ids"])
+    np.testing.assert_allclose(last["angular_velocities"], expected["angular_velocities"], rtol=1e-6, atol=1e-6)
+    assert np.abs(last["angular_velocities"]).max() > 1.0, "the particles spin (rad/s)"
+    tracked = 0
+    for k in range(len(run) - 1):
+        a, b = run.particle_snapshot(k), run.particle_snapshot(k + 1)
+        assert len(np.unique(a["ids"])) == len(a["ids"])
+        common, ia, ib = np.intersect1d(a["ids"], b["ids"], return_indices=True)
+        dt = run.t[k + 1] - run.t[k]
+        trapezoid = 0.5 * (a["velocities"][ia] + b["velocities"][ib]) * dt
+        miss = np.linalg.norm(b["positions"][ib] - a["positions"][ia] - trapezoid, axis=1)
+        assert np.mean(miss < a["radii"][ia]) > 0.9, "nine in ten moved as their velocities say, to a radius"
+        tracked += len(common)
+    assert tracked > 100
+
+
 @pytest.fixture(scope="module")
 def particle_exports(dem, tmp_path_factory):
     """The DEM run exported to another directory than the run file's (``--out`` elsewhere)."""
@@ -273,6 +310,9 @@ def test_particle_snapshots_read_back_with_ovito_in_the_chutes_box(dem, particle
             np.testing.assert_allclose(pos, snapshot["positions"], rtol=1e-6, atol=1e-9)
             np.testing.assert_allclose(data.particles["Radius"][...], snapshot["radii"], rtol=1e-6)
             np.testing.assert_allclose(data.particles["Velocity"][...], snapshot["velocities"], rtol=1e-6, atol=1e-9)
+            np.testing.assert_array_equal(data.particles.identifiers[...], snapshot["ids"])
+            np.testing.assert_allclose(data.particles["Angular Velocity"][...], snapshot["angular_velocities"],
+                                       rtol=1e-6, atol=1e-6)
 
 
 def test_particle_snapshots_read_back_with_ase(dem, particle_exports):
@@ -290,6 +330,8 @@ def test_particle_snapshots_read_back_with_ase(dem, particle_exports):
         np.testing.assert_allclose(atoms.positions, snapshot["positions"], rtol=1e-6, atol=1e-9)
         np.testing.assert_allclose(atoms.arrays["radius"], snapshot["radii"], rtol=1e-6)
         np.testing.assert_allclose(atoms.arrays["velo"], snapshot["velocities"], rtol=1e-6, atol=1e-9)
+        np.testing.assert_array_equal(atoms.arrays["id"], snapshot["ids"])
+        np.testing.assert_allclose(atoms.arrays["omega"], snapshot["angular_velocities"], rtol=1e-6, atol=1e-6)
 
 
 def test_paraview_particle_series_reads_back_with_vtk(dem, particle_exports):
@@ -320,6 +362,9 @@ def test_paraview_particle_series_reads_back_with_vtk(dem, particle_exports):
             for name, stored in (("radius", "radii"), ("velocity", "velocities")):
                 np.testing.assert_allclose(vtk_to_numpy(grid.GetPointData().GetArray(name)), snapshot[stored],
                                            rtol=1e-6, atol=1e-9)
+            np.testing.assert_array_equal(vtk_to_numpy(grid.GetPointData().GetArray("id")), snapshot["ids"])
+            np.testing.assert_allclose(vtk_to_numpy(grid.GetPointData().GetArray("angular_velocity")),
+                                       snapshot["angular_velocities"], rtol=1e-6, atol=1e-6)
     reader = vtk.vtkXMLUnstructuredGridReader()
     reader.SetFileName(str(particle_exports[1][3]))
     reader.Update()
@@ -335,3 +380,108 @@ def test_paraview_particle_series_reads_back_with_vtk(dem, particle_exports):
                                                  for i in range(geometry.GetNumberOfCells())]) == 2])
     r = np.hypot(points[on_cylinder, 0] - obstacle.center[0], points[on_cylinder, 1] - obstacle.center[1])
     assert np.all((np.abs(r - obstacle.radius) < 1e-12) | (r < 1e-12))  # on its circle, or the cap's centre
+
+
+# -- obstacles of any shape in the exports ---------------------------------------------
+
+def _area_fractions(run):
+    """solvers.geometry's exact obstacle area of each observation cell over the cell's area."""
+    dx, dy = run.x[1] - run.x[0], run.y[1] - run.y[0]
+    x_edges = np.append(run.x - dx / 2, run.x[-1] + dx / 2)
+    y_edges = np.append(run.y - dy / 2, run.y[-1] + dy / 2)
+    return solid_area(x_edges, y_edges, run.scene) / (dx * dy)
+
+
+def test_netcdf_of_polygons_carries_their_mask_and_exact_area_fractions(polygon_path, tmp_path):
+    run = read_run(polygon_path)
+    assert {ob.shape for ob in run.scene.obstacles} == {"polygon"}
+    (nc,) = export_run(polygon_path, "netcdf", tmp_path / "poly.nc")
+    fraction = _area_fractions(run)
+    assert ((fraction > 0.05) & (fraction < 0.95)).sum() > 20, "cut cells along the polygons' faces"
+    with xr.open_dataset(nc, engine="h5netcdf") as ds:
+        np.testing.assert_array_equal(ds.solid.values.astype(bool), obstacle_mask(run.x, run.y, run.scene))
+        np.testing.assert_allclose(ds.obstacle_area_fraction.values, fraction, rtol=0, atol=1e-12)
+        assert ds.obstacle_area_fraction.attrs["units"] == "1"
+        for i in range(len(run.scene.obstacles)):
+            assert np.isnan(ds.h.values[:, obstacle_mask(run.x, run.y, run.scene, only=i)]).all()
+        assert not np.isnan(ds.h.values[:, ~ds.solid.values.astype(bool)]).any()
+    total = (fraction * (run.x[1] - run.x[0]) * (run.y[1] - run.y[0])).sum()
+    exact = sum(0.5 * abs((v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]).sum())
+                for v in (np.asarray(ob.vertices) for ob in run.scene.obstacles))  # shoelace
+    assert total == pytest.approx(exact, rel=1e-12), "the fractions add up to the polygons' areas"
+
+
+def _xdmf_steps(xdmf):
+    """(times, reader) of VTK's vtkXdmfReader (ParaView's) on ``xdmf``."""
+    vtk = pytest.importorskip("vtk", reason="VTK (PyPI 'vtk', in the dev extra): ParaView's XDMF reader")
+    reader = vtk.vtkXdmfReader()
+    reader.SetFileName(str(xdmf))
+    reader.UpdateInformation()
+    return reader.GetOutputInformation(0).Get(vtk.vtkStreamingDemandDrivenPipeline.TIME_STEPS()), reader
+
+
+@pytest.mark.parametrize("layout", ["v110", "latest"])
+def test_xdmf_points_into_the_run_file_and_vtk_reads_every_step(polygon_path, tmp_path, layout):
+    """New run files (HDF5 1.10 format): the XDMF's data file holds virtual datasets into the
+    run file, not copies, and VTK's XDMF reader reads every step equal to h5py's values; a
+    run file of the older format (libver latest, no hdf5_libver) is copied instead."""
+    pytest.importorskip("vtk")
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    source = polygon_path
+    if layout == "latest":
+        source = tmp_path / "old" / "poly.h5"
+        source.parent.mkdir()
+        with h5py.File(polygon_path, "r") as src, h5py.File(source, "w", libver="latest") as dst:
+            dst.attrs.update({k: v for k, v in src.attrs.items() if k != "hdf5_libver"})
+            for name in src:
+                src.copy(src[name], dst, name=name)
+    run = read_run(source)
+    xdmf, heavy = export_run(source, "xdmf", tmp_path / "elsewhere" / "poly.fields.xdmf")
+    with h5py.File(heavy, "r") as f:
+        assert all(f["h"][str(k)].is_virtual == (layout == "v110") for k in range(len(run)))
+    steps, reader = _xdmf_steps(xdmf)
+    np.testing.assert_allclose(steps, run.t, atol=1e-12)
+    ny, nx = run.solid.shape
+    fraction = _area_fractions(run)
+    with h5py.File(source, "r") as f:
+        for k, t in enumerate(steps):
+            reader.UpdateTimeStep(t)
+            cells = reader.GetOutputDataObject(0).GetCellData()
+            for name in ("h", "u", "v"):
+                np.testing.assert_array_equal(vtk_to_numpy(cells.GetArray(name)).reshape(ny, nx), f[name][k])
+            np.testing.assert_array_equal(vtk_to_numpy(cells.GetArray("solid")).reshape(ny, nx), run.solid)
+            np.testing.assert_allclose(vtk_to_numpy(cells.GetArray("obstacle_area_fraction")).reshape(ny, nx),
+                                       fraction, rtol=0, atol=1e-12)
+
+
+def test_geometry_file_draws_the_polygons_at_their_vertices(polygon_path, tmp_path):
+    vtk = pytest.importorskip("vtk", reason="VTK (PyPI 'vtk', in the dev extra): ParaView's readers")
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    from solvers.export import _geometry_mesh
+
+    run = read_run(polygon_path)
+    path = tmp_path / "poly.geometry.vtu"
+    meshio = pytest.importorskip("meshio")
+    meshio.vtu.write(path, _geometry_mesh(run.scene, 0.02), compression="zlib")
+    reader = vtk.vtkXMLUnstructuredGridReader()
+    reader.SetFileName(str(path))
+    reader.Update()
+    geometry = reader.GetOutput()
+    part = vtk_to_numpy(geometry.GetCellData().GetArray("part"))
+    points = vtk_to_numpy(geometry.GetPoints().GetData())
+    for i, ob in enumerate(run.scene.obstacles):
+        vertices = np.asarray(ob.vertices)
+        cells = [geometry.GetCell(j) for j in np.flatnonzero(part == 2 + i)]
+        caps = [c for c in cells if c.GetCellType() == vtk.VTK_POLYGON]
+        sides = [c for c in cells if c.GetCellType() == vtk.VTK_QUAD]
+        assert len(caps) == 1 and len(sides) == len(vertices), "a cap and a side face per polygon edge"
+        cap = points[[caps[0].GetPointId(m) for m in range(caps[0].GetNumberOfPoints())]]
+        np.testing.assert_allclose(cap[:, :2], vertices, atol=1e-15)
+        np.testing.assert_allclose(cap[:, 2], 0.02)
+        for m, side in enumerate(sides):
+            corners = points[[side.GetPointId(n) for n in range(4)]]
+            nxt = (m + 1) % len(vertices)
+            np.testing.assert_allclose(corners[:, :2], vertices[[m, nxt, nxt, m]], atol=1e-15)
+            np.testing.assert_allclose(corners[:, 2], [0.0, 0.0, 0.02, 0.02])

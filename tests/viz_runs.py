@@ -1,14 +1,15 @@
 """Tiny run files for the animation and export tests: a continuum run and a DEM run with particles.
 
 Both use a 60 mm x 40 mm window of the paper's chute with a 10 mm cylinder, 4 mm
-observation cells (15 x 10), the inlet switched off before the end.
+observation cells (15 x 10), the inlet switched off before the end. A third, continuum,
+puts a wedge, a V-deflector and an oblique wall in the same window (2 mm observation cells).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from solvers import Chute, InletSwitch, Obstacle, Scene, make_solver
+from solvers import Chute, InletSwitch, Obstacle, Polygon, Scene, make_solver
 from solvers.run import run_to_file
 
 SCENE = Scene(
@@ -21,10 +22,22 @@ SCENE = Scene(
 DEM_SCENE = SCENE.model_copy(update={"name": "viz-window-dem", "t_end": 0.04,
                                       "inlet_schedule": [InletSwitch(t=0.03, on=False)]})
 
+POLYGON_SCENE = SCENE.model_copy(update={
+    "name": "viz-window-polygons", "t_end": 0.02, "obs_dx": 0.002, "inlet_schedule": [],
+    "obstacles": [Polygon.wedge((0.165, 0.012), half_angle_deg=25.0, length=0.012),
+                  Polygon.v_deflector((0.165, 0.030), half_angle_deg=35.0, arm_length=0.008, thickness=0.002),
+                  Polygon.wall((0.190, 0.008), (0.200, 0.030), thickness=0.002)]})
+
 
 def continuum_run(path: Path) -> Path:
     """11 frames of the continuum solver (dx = 2 mm)."""
     run_to_file(make_solver("continuum", SCENE, {"dx": 2e-3}), path, progress=False)
+    return path
+
+
+def polygon_run(path: Path) -> Path:
+    """3 frames of the continuum solver (dx = 2 mm) around the three polygon obstacles."""
+    run_to_file(make_solver("continuum", POLYGON_SCENE, {"dx": 2e-3}), path, progress=False)
     return path
 
 
