@@ -473,15 +473,19 @@ def test_geometry_file_draws_the_polygons_at_their_vertices(polygon_path, tmp_pa
     points = vtk_to_numpy(geometry.GetPoints().GetData())
     for i, ob in enumerate(run.scene.obstacles):
         vertices = np.asarray(ob.vertices)
-        cells = [geometry.GetCell(j) for j in np.flatnonzero(part == 2 + i)]
-        caps = [c for c in cells if c.GetCellType() == vtk.VTK_POLYGON]
-        sides = [c for c in cells if c.GetCellType() == vtk.VTK_QUAD]
+        cells = []  # (VTK cell type, corner points) of the obstacle's cells
+        for j in np.flatnonzero(part == 2 + i):
+            ids = geometry.GetCell(j).GetPointIds()  # GetCell reuses one cell object: copy now
+            cells.append((geometry.GetCellType(j), points[[ids.GetId(n) for n in range(ids.GetNumberOfIds())]]))
+        caps = [c for kind, c in cells if kind == vtk.VTK_POLYGON]
+        sides = [c for kind, c in cells if kind == vtk.VTK_QUAD]
         assert len(caps) == 1 and len(sides) == len(vertices), "a cap and a side face per polygon edge"
-        cap = points[[caps[0].GetPointId(m) for m in range(caps[0].GetNumberOfPoints())]]
+        cap = caps[0]
         np.testing.assert_allclose(cap[:, :2], vertices, atol=1e-15)
         np.testing.assert_allclose(cap[:, 2], 0.02)
-        for m, side in enumerate(sides):
-            corners = points[[side.GetPointId(n) for n in range(4)]]
-            nxt = (m + 1) % len(vertices)
-            np.testing.assert_allclose(corners[:, :2], vertices[[m, nxt, nxt, m]], atol=1e-15)
+        faces = set()
+        for corners in sides:  # each face spans an edge (v_m, v_m+1) from the bed to the top
             np.testing.assert_allclose(corners[:, 2], [0.0, 0.0, 0.02, 0.02])
+            np.testing.assert_array_equal(corners[[3, 2], :2], corners[[0, 1], :2])
+            faces.add(tuple(map(tuple, corners[:2, :2])))
+        assert faces == {(tuple(vertices[m]), tuple(vertices[(m + 1) % len(vertices)])) for m in range(len(vertices))}
