@@ -93,24 +93,24 @@ def write_xdmf(run: Run, path: str | Path) -> Path:
     with h5py.File(source, "r", swmr=True) as src, h5py.File(heavy, "w", libver=LIBVER) as dst:
         names = [name for name in FIELD_ATTRS if name in src]
         for name, data in (("points", points), ("quads", quads.astype(np.int64)),
-                           ("solid", run.solid.astype(np.int8)),
-                           ("obstacle_area_fraction", obstacle_area_fraction(run))):
+                           ("solid", run.solid.astype(np.int8).ravel()),
+                           ("obstacle_area_fraction", obstacle_area_fraction(run).ravel())):
             dst.create_dataset(name, data=data, compression="gzip", compression_opts=4, shuffle=True)
         for name in names:
             group = dst.create_group(name)
             for k in range(len(run)):
                 if linked:
-                    layout = h5py.VirtualLayout(shape=(ny, nx), dtype=np.float32)
-                    layout[:, :] = h5py.VirtualSource(os.path.relpath(source, heavy.parent), name,
-                                                      shape=src[name].shape)[k, :, :]
+                    layout = h5py.VirtualLayout(shape=(ny * nx,), dtype=np.float32)
+                    layout[:] = h5py.VirtualSource(os.path.relpath(source, heavy.parent), name,
+                                                   shape=src[name].shape)[k, :, :]
                     group.create_virtual_dataset(str(k), layout)
                 else:
-                    group.create_dataset(str(k), data=src[name][k], compression="gzip",
+                    group.create_dataset(str(k), data=src[name][k].ravel(), compression="gzip",
                                          compression_opts=4, shuffle=True)
     ref = heavy.name
-    static = (_xdmf_attribute("solid", _xdmf_item(f"{ref}:/solid", (ny, nx), "Int", 1))
+    static = (_xdmf_attribute("solid", _xdmf_item(f"{ref}:/solid", (ny * nx,), "Int", 1))
               + _xdmf_attribute("obstacle_area_fraction",
-                                _xdmf_item(f"{ref}:/obstacle_area_fraction", (ny, nx), "Float", 8)))
+                                _xdmf_item(f"{ref}:/obstacle_area_fraction", (ny * nx,), "Float", 8)))
     mesh = (f'<Geometry GeometryType="XYZ">{_xdmf_item(f"{ref}:/points", points.shape, "Float", 8)}</Geometry>'
             f'<Topology TopologyType="Quadrilateral" NumberOfElements="{len(quads)}">'
             f'{_xdmf_item(f"{ref}:/quads", quads.shape, "Int", 8)}</Topology>')
@@ -118,7 +118,7 @@ def write_xdmf(run: Run, path: str | Path) -> Path:
               '/*[self::Topology or self::Geometry])"/>')
     steps = "".join(
         f'<Grid Name="frame_{k}" GridType="Uniform">{mesh if k == 0 else shared}<Time Value="{float(t)!r}"/>'
-        + "".join(_xdmf_attribute(name, _xdmf_item(f"{ref}:/{name}/{k}", (ny, nx), "Float", 4))
+        + "".join(_xdmf_attribute(name, _xdmf_item(f"{ref}:/{name}/{k}", (ny * nx,), "Float", 4))
                   for name in names) + static + "</Grid>"
         for k, t in enumerate(run.t))
     path.write_text(

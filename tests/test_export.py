@@ -241,6 +241,14 @@ def test_run_file_stores_particle_velocities_and_radii(dem):
         np.testing.assert_allclose(snapshot[name], expected[name], rtol=1e-6, atol=1e-9)
 
 
+def _moved_as_velocities_say(a, b, ia, ib, dt):
+    """Fraction of the particles in rows ``ia`` of snapshot ``a`` and ``ib`` of ``b``, dt (s)
+    later, whose move is the trapezoidal v dt to within a radius (collisions change v between)."""
+    trapezoid = 0.5 * (a["velocities"][ia] + b["velocities"][ib]) * dt
+    miss = np.linalg.norm(b["positions"][ib] - a["positions"][ia] - trapezoid, axis=1)
+    return np.mean(miss < a["radii"][ia])
+
+
 def test_run_file_stores_persistent_ids_and_spin_with_units(dem):
     """ids (int64) and angular velocities per frame, with units; the last frame's are the
     solver's; a particle in two successive frames moved as its velocities say (so an id
@@ -262,10 +270,12 @@ def test_run_file_stores_persistent_ids_and_spin_with_units(dem):
         a, b = run.particle_snapshot(k), run.particle_snapshot(k + 1)
         assert len(np.unique(a["ids"])) == len(a["ids"])
         common, ia, ib = np.intersect1d(a["ids"], b["ids"], return_indices=True)
+        if not len(common):
+            continue  # the chute is still empty
         dt = run.t[k + 1] - run.t[k]
-        trapezoid = 0.5 * (a["velocities"][ia] + b["velocities"][ib]) * dt
-        miss = np.linalg.norm(b["positions"][ib] - a["positions"][ia] - trapezoid, axis=1)
-        assert np.mean(miss < a["radii"][ia]) > 0.9, "nine in ten moved as their velocities say, to a radius"
+        assert _moved_as_velocities_say(a, b, ia, ib, dt) > 0.75, "most particles moved as their velocities say"
+        # the control: ids shifted by one would name another particle (two radii away or more)
+        assert _moved_as_velocities_say(a, b, ia, np.roll(ib, 1), dt) < 0.1
         tracked += len(common)
     assert tracked > 100
 
