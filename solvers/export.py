@@ -3,14 +3,15 @@
 * :func:`write_netcdf`: the lazy CF dataset of :func:`solvers.cf.run_dataset` (also
   ``Run.to_xarray()``: CF names, units and coordinates, obstacle cells missing, NaN)
   stored as CF-1.8 netCDF-4 (h5netcdf).
-* :func:`write_xdmf`: XDMF + HDF5 (meshio's time-series writer) of h, u, v and the solid
-  mask on the quadrilateral cells of the observation grid, one time step per frame, which
-  ParaView opens with its XDMF readers.
+* :func:`write_xdmf`: XDMF 3 + HDF5 of h, u, v, the solid mask and the obstacle area
+  fraction on the quadrilateral cells of the observation grid, one time step per frame
+  (the fields as virtual datasets into the run file where its format allows), which
+  ParaView opens with its XDMF readers and meshio with its time-series reader.
 * :func:`write_particles_xyz`: the particle snapshots of a DEM run stored with
-  ``--particles``, as one multi-frame extended XYZ file (positions, radius, velocity; OVITO
-  and ASE read it); :func:`write_particles_vtu`: the same as a ParaView time series (a
-  compressed VTU file per frame and a ``.pvd`` collection) with the chute and obstacles as
-  a geometry file.
+  ``--particles``, as one multi-frame extended XYZ file (positions, ids, radius, velocity,
+  spin; OVITO and ASE read it); :func:`write_particles_vtu`: the same as a ParaView time
+  series (a compressed VTU file per frame and a ``.pvd`` collection) with the chute and
+  the obstacles (any shape) as a geometry file.
 
 Everything is in SI units in the chute frame (x downslope, y cross-slope, z bed normal).
 """
