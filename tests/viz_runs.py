@@ -1,8 +1,7 @@
 """Tiny run files for the animation and export tests: a continuum run and a DEM run with particles.
 
 Both use a 60 mm x 40 mm window of the paper's chute with a 10 mm cylinder, 4 mm
-observation cells (15 x 10), the inlet switched off before the end. A third, continuum,
-puts a wedge, a V-deflector and an oblique wall in the same window (2 mm observation cells).
+observation cells (15 x 10), the inlet switched off before the end.
 """
 
 from __future__ import annotations
@@ -22,6 +21,7 @@ SCENE = Scene(
 DEM_SCENE = SCENE.model_copy(update={"name": "viz-window-dem", "t_end": 0.04,
                                       "inlet_schedule": [InletSwitch(t=0.03, on=False)]})
 
+# the same window with a wedge, a V-deflector and an oblique wall, 2 mm observation cells
 POLYGON_SCENE = SCENE.model_copy(update={
     "name": "viz-window-polygons", "t_end": 0.02, "obs_dx": 0.002, "inlet_schedule": [],
     "obstacles": [Polygon.wedge((0.165, 0.012), half_angle_deg=25.0, length=0.012),
