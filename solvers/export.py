@@ -1,179 +1,37 @@
 """Run files in the formats of the field: xarray / netCDF, XDMF for ParaView, extended XYZ for OVITO.
 
-* :func:`run_dataset` (also ``Run.to_xarray()``): a lazy :class:`xarray.Dataset` with CF
-  names, units and coordinates, obstacle cells missing (NaN); :func:`write_netcdf` stores
-  it as CF-1.8 netCDF-4 (h5netcdf).
-* :func:`write_xdmf`: XDMF + HDF5 (meshio's time-series writer) of h, u, v and the solid
-  mask on the quadrilateral cells of the observation grid, one time step per frame, which
-  ParaView opens with its XDMF readers.
+* :func:`write_netcdf`: the lazy CF dataset of :func:`solvers.cf.run_dataset` (also
+  ``Run.to_xarray()``: CF names, units and coordinates, obstacle cells missing, NaN)
+  stored as CF-1.8 netCDF-4 (h5netcdf).
+* :func:`write_xdmf`: XDMF 3 + HDF5 of h, u, v, the solid mask and the obstacle area
+  fraction on the quadrilateral cells of the observation grid, one time step per frame
+  (the fields as virtual datasets into the run file where its format allows), which
+  ParaView opens with its XDMF readers and meshio with its time-series reader.
 * :func:`write_particles_xyz`: the particle snapshots of a DEM run stored with
-  ``--particles``, as one multi-frame extended XYZ file (positions, radius, velocity; OVITO
-  and ASE read it); :func:`write_particles_vtu`: the same as a ParaView time series (a
-  compressed VTU file per frame and a ``.pvd`` collection) with the chute and obstacles as
-  a geometry file.
+  ``--particles``, as one multi-frame extended XYZ file (positions, ids, radius, velocity,
+  spin; OVITO and ASE read it); :func:`write_particles_vtu`: the same as a ParaView time
+  series (a compressed VTU file per frame and a ``.pvd`` collection) with the chute and
+  the obstacles (any shape) as a geometry file.
 
 Everything is in SI units in the chute frame (x downslope, y cross-slope, z bed normal).
 """
 
 from __future__ import annotations
 
-import contextlib
-import functools
-import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
 
-from .runfile import Run, granflow_version
+from .cf import DIAGNOSTIC_ATTRS, FIELD_ATTRS, cell_edges, obstacle_area_fraction, run_dataset
+from .runfile import LIBVER, Run, file_libver, read_run
 
 __all__ = ["EXPORT_FORMATS", "DIAGNOSTIC_ATTRS", "export_run", "run_dataset", "write_netcdf",
            "write_particles_vtu", "write_particles_xyz", "write_xdmf"]
 
 EXPORT_FORMATS = {"netcdf": ".nc", "xdmf": ".fields.xdmf"}
 """Field formats of :func:`export_run` and their file suffix."""
-
-_FIELD_ATTRS = {
-    "h": {"long_name": "flow thickness (mass per area over particle density)", "units": "m"},
-    "u": {"long_name": "depth-averaged downslope velocity", "units": "m s-1"},
-    "v": {"long_name": "depth-averaged cross-slope velocity", "units": "m s-1"},
-    "surface_height": {"long_name": "free-surface height above the bed (DEM)", "units": "m"},
-    "solid_fraction": {"long_name": "depth-averaged solid volume fraction (DEM)", "units": "1"},
-}
-"""Per-frame fields (t, y, x): h, u, v of every run, the DEM's surface_height and solid_fraction
-when the run file has them."""
-DIAGNOSTIC_ATTRS = {
-    "h1": ("thickness upstream of the shock", "m"),
-    "u1": ("speed upstream of the shock", "m s-1"),
-    "Fr1": ("Froude number upstream of the shock", "1"),
-    "h2": ("shock height in front of the obstacle", "m"),
-    "h2_theory": ("normal-shock prediction of h2 (Eq. 19)", "m"),
-    "ssd_over_d": ("shock stand-off distance over obstacle diameter", "1"),
-    "x_shock": ("shock position on the centre line", "m"),
-    "ssd_mid_over_d": ("shock stand-off distance over obstacle width, mid-height reading", "1"),
-    "ssd_foot_over_d": ("shock stand-off distance over obstacle width, foot reading", "1"),
-    "x_foot": ("shock foot position on the centre line", "m"),
-    "h1_upstream": ("thickness averaged over the upstream window", "m"),
-    "u1_upstream": ("speed averaged over the upstream window", "m s-1"),
-    "Fr1_upstream": ("Froude number of the upstream window's averages", "1"),
-    "h2_theory_upstream": ("normal-shock prediction of h2 (Eq. 19) from the upstream window", "m"),
-    "x_upstream_start": ("upstream edge of the upstream window", "m"),
-    "x_upstream_end": ("downstream edge of the upstream window", "m"),
-    "vacuum_area": ("area of the granular vacuum behind the obstacle", "m2"),
-    "vacuum_length": ("length of the granular vacuum behind the obstacle", "m"),
-    "vacuum_open": ("1 when the granular vacuum reaches the outflow edge", "1"),
-    "front_x": ("downstream edge of the flow front", "m"),
-    "V_pa": ("average particle speed over the fluid cells", "m s-1"),
-    "V_pa_wet": ("average particle speed over cells with h >= 1 mm", "m s-1"),
-    "mass": ("granular mass in the domain", "kg"),
-    "mass_in": ("mass that entered through the inlet", "kg"),
-    "mass_out": ("mass that left the domain", "kg"),
-    "mass_balance": ("mass - mass_in + mass_out (zero to round-off)", "kg"),
-    "h1_surface": ("free-surface height upstream of the shock (DEM)", "m"),
-    "h2_surface": ("free-surface shock height in front of the obstacle (DEM)", "m"),
-    "h1_upstream_surface": ("free-surface height averaged over the upstream window (DEM)", "m"),
-    "Fr1_upstream_surface": ("Froude number of the upstream window on the free surface (DEM)", "1"),
-    "solid_fraction": ("bulk solid volume fraction of the flowing layer (DEM)", "1"),
-    "n_particles": ("particles (parcels) in the domain (DEM)", "1"),
-    "n_simulated": ("particles (parcels) simulated, mirror and inlet reservoir included (DEM)", "1"),
-    "n_inserted": ("particles inserted at the inlet since the start (DEM)", "1"),
-    "n_removed": ("particles removed at the outflow since the start (DEM)", "1"),
-    "n_entered": ("particles that entered the domain since the start (DEM)", "1"),
-    "n_left": ("particles that left the domain since the start (DEM)", "1"),
-}
-"""(long_name, units) of the diagnostics granflow's solvers report; a diagnostic not listed
-here gets no units attribute (unknown)."""
-_FLAGS = {
-    "solid": ("obstacle cell mask", "flow_cell obstacle_cell"),
-    "inlet": ("inlet state", "closed open"),
-}
-"""(long_name, flag_meanings) of the 0/1 flag variables (CF 3.5 flags)."""
-
-
-@functools.cache
-def _masked_field_type() -> type:
-    """The xarray backend array of one per-frame field (a class made on first use, since
-    xarray is an optional dependency)."""
-    from xarray.backends import BackendArray
-    from xarray.core import indexing
-
-    class MaskedField(BackendArray):
-        """One per-frame field of a run file, read on demand (h5py) with the obstacle cells NaN.
-
-        The run file holds 0 in solid cells (the Observation contract); the dataset masks
-        them, so the obstacle is missing data rather than an empty (vacuum) cell."""
-
-        def __init__(self, path: Path, name: str, frames: int, solid: np.ndarray):
-            self.path, self.name, self.solid = path, name, solid
-            self.shape = (frames, *solid.shape)
-            self.dtype = np.dtype(np.float32)
-
-        def __getitem__(self, key):
-            return indexing.explicit_indexing_adapter(key, self.shape, indexing.IndexingSupport.BASIC,
-                                                      self._read)
-
-        def _read(self, key: tuple) -> np.ndarray:
-            import h5py
-
-            with h5py.File(self.path, "r", swmr=True) as f:
-                values = f[self.name][key]
-            return np.where(self.solid[key[1:]], np.float32(np.nan), values)
-
-    return MaskedField
-
-
-def _lazy(path: Path, name: str, frames: int, solid: np.ndarray):
-    """Field ``name`` of the run file as an xarray lazily indexed array (read when used)."""
-    from xarray.core import indexing
-
-    return indexing.LazilyIndexedArray(_masked_field_type()(path, name, frames, solid))
-
-
-def run_dataset(run: Run):
-    """The run as an :class:`xarray.Dataset` (see the module docstring).
-
-    Lazy: the per-frame fields are read from the run file when their values are used, so a
-    large run opens without loading it. Obstacle cells of the fields are NaN."""
-    import h5py
-    import xarray as xr
-
-    with h5py.File(run.path, "r", swmr=True) as f:
-        names = [name for name in _FIELD_ATTRS if name in f]
-    coords = {
-        "t": ("t", run.t, {"long_name": "simulated time since the start of the run", "units": "seconds"}),
-        "y": ("y", run.y, {"long_name": "cross-slope position (cell centre)", "units": "m"}),
-        "x": ("x", run.x, {"long_name": "downslope position (cell centre)", "units": "m"}),
-    }
-    data = {name: xr.Variable(("t", "y", "x"), _lazy(run.path.resolve(), name, len(run), run.solid),
-                              dict(_FIELD_ATTRS[name])) for name in names}
-    for name, dims, values in (("solid", ("y", "x"), run.solid), ("inlet", ("t",), run.inlet)):
-        long_name, meanings = _FLAGS[name]
-        data[name] = xr.Variable(dims, values.astype(np.int8), {
-            "long_name": long_name, "flag_values": np.array([0, 1], dtype=np.int8), "flag_meanings": meanings})
-    data["V_pa"] = xr.Variable("t", run.V_pa, {"long_name": DIAGNOSTIC_ATTRS["V_pa"][0], "units": "m s-1"})
-    for name, series in run.diagnostics.items():
-        long_name, units = DIAGNOSTIC_ATTRS.get(name, (f"diagnostic {name}", None))
-        if name in data:
-            if name == "V_pa" and np.array_equal(series, run.V_pa, equal_nan=True):
-                continue  # the diagnostic V_pa repeats the per-frame series: stored once
-            name, long_name = f"diagnostics_{name}", f"{long_name} (diagnostic)"
-        attrs = {"long_name": long_name} | ({"units": units} if units else {})
-        data[name] = xr.Variable("t", series, attrs)
-    attrs = {
-        "Conventions": "CF-1.8",
-        "title": f"granflow run of scene {run.scene.name} ({run.solver} solver)",
-        "source": f"granflow {granflow_version()}",
-        "history": f"granflow {granflow_version()}: exported from the run file {run.path.name}",
-        "granflow_solver": run.solver,
-        "granflow_scene": run.scene.model_dump_json(),
-        "granflow_config": json.dumps(run.config),
-        "granflow_run_file": str(run.path),
-        "comment": "chute frame: x downslope, y cross-slope, z normal to the bed; "
-        f"inclination {run.scene.chute.inclination_deg} degrees; time t is simulated seconds "
-        "from the start of the run (no calendar); obstacle cells of the fields are missing data",
-    }
-    return xr.Dataset(data, coords=coords, attrs=attrs)
-
 
 def _char(attrs: dict) -> dict:
     """ASCII string attributes as fixed-length bytes: netCDF NC_CHAR, which every netCDF-C
@@ -203,41 +61,76 @@ def write_netcdf(run: Run, path: str | Path) -> Path:
     return path
 
 
-def _cell_corners(centres: np.ndarray) -> np.ndarray:
-    """Edges of uniform cells around ``centres`` (n,) -> (n + 1,)."""
-    d = centres[1] - centres[0] if len(centres) > 1 else 1.0
-    return np.concatenate([centres - d / 2, [centres[-1] + d / 2]])
+def _xdmf_item(ref: str, dims: tuple[int, ...], kind: str, precision: int) -> str:
+    return (f'<DataItem DataType="{kind}" Dimensions="{" ".join(map(str, dims))}" Format="HDF" '
+            f'Precision="{precision}">{ref}</DataItem>')
 
 
 def write_xdmf(run: Run, path: str | Path) -> Path:
     """Write h, u, v (m, m/s), the DEM's surface_height (m) and solid_fraction where the run
-    has them, and the solid mask as cell data on the observation grid, one XDMF time step per
-    frame; the heavy data go to an HDF5 file beside ``path`` (same stem)."""
+    has them, the solid mask and the obstacle area fraction as cell data on the quadrilateral
+    cells of the observation grid (z = 0), one XDMF time step per frame.
+
+    The XDMF's HDF5 file beside ``path`` (same stem) holds the mesh and the two static
+    fields; the per-frame fields are HDF5 virtual datasets pointing into the run file's
+    ``/h[k]``, ``/u[k]``... (the source named relative to the data file, so the three files
+    move together) for run files in the HDF5 1.10 format (``hdf5_libver``); older run files,
+    which HDF5 1.14 readers cannot decode, have their fields copied (compressed)."""
     import h5py
-    import meshio
 
     path = Path(path).resolve()
     heavy = path.with_suffix(".h5")
-    if heavy == run.path.resolve():
+    source = run.path.resolve()
+    if heavy == source:
         raise ValueError(f"the XDMF data file {heavy} would overwrite the run file: choose another name")
     path.parent.mkdir(parents=True, exist_ok=True)
-    xe, ye = _cell_corners(run.x), _cell_corners(run.y)
+    xe, ye = cell_edges(run.x), cell_edges(run.y)
     ny, nx = run.solid.shape
     gx, gy = np.meshgrid(xe, ye)
     points = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])
     corner = (np.arange(ny)[:, None] * (nx + 1) + np.arange(nx)[None, :]).ravel()
     quads = np.column_stack([corner, corner + 1, corner + nx + 2, corner + nx + 1])
-    solid = run.solid.ravel().astype(np.int8)
-    # meshio puts the HDF5 file in the working directory under the XDMF file's stem
-    with (h5py.File(run.path.resolve(), "r", swmr=True) as f, contextlib.chdir(path.parent),
-          meshio.xdmf.TimeSeriesWriter(path.name) as writer):
-        writer.write_points_cells(points, [("quad", quads)])
-        names = [name for name in _FIELD_ATTRS if name in f]
-        for k, t in enumerate(run.t):
-            cell_data = {name: [f[name][k].ravel()] for name in names}
-            cell_data["solid"] = [solid]
-            writer.write_data(float(t), cell_data=cell_data)
+    linked = file_libver(source) == LIBVER
+    with h5py.File(source, "r", swmr=True) as src, h5py.File(heavy, "w", libver=LIBVER) as dst:
+        names = [name for name in FIELD_ATTRS if name in src]
+        for name, data in (("points", points), ("quads", quads.astype(np.int64)),
+                           ("solid", run.solid.astype(np.int8).ravel()),
+                           ("obstacle_area_fraction", obstacle_area_fraction(run).ravel())):
+            dst.create_dataset(name, data=data, compression="gzip", compression_opts=4, shuffle=True)
+        for name in names:
+            group = dst.create_group(name)
+            for k in range(len(run)):
+                if linked:
+                    layout = h5py.VirtualLayout(shape=(ny * nx,), dtype=np.float32)
+                    layout[:] = h5py.VirtualSource(os.path.relpath(source, heavy.parent), name,
+                                                   shape=src[name].shape)[k, :, :]
+                    group.create_virtual_dataset(str(k), layout)
+                else:
+                    group.create_dataset(str(k), data=src[name][k].ravel(), compression="gzip",
+                                         compression_opts=4, shuffle=True)
+    ref = heavy.name
+    static = (_xdmf_attribute("solid", _xdmf_item(f"{ref}:/solid", (ny * nx,), "Int", 1))
+              + _xdmf_attribute("obstacle_area_fraction",
+                                _xdmf_item(f"{ref}:/obstacle_area_fraction", (ny * nx,), "Float", 8)))
+    mesh = (f'<Geometry GeometryType="XYZ">{_xdmf_item(f"{ref}:/points", points.shape, "Float", 8)}</Geometry>'
+            f'<Topology TopologyType="Quadrilateral" NumberOfElements="{len(quads)}">'
+            f'{_xdmf_item(f"{ref}:/quads", quads.shape, "Int", 8)}</Topology>')
+    shared = ('<xi:include xpointer="xpointer(//Grid[@Name=&quot;frame_0&quot;]'
+              '/*[self::Topology or self::Geometry])"/>')
+    steps = "".join(
+        f'<Grid Name="frame_{k}" GridType="Uniform">{mesh if k == 0 else shared}<Time Value="{float(t)!r}"/>'
+        + "".join(_xdmf_attribute(name, _xdmf_item(f"{ref}:/{name}/{k}", (ny * nx,), "Float", 4))
+                  for name in names) + static + "</Grid>"
+        for k, t in enumerate(run.t))
+    path.write_text(
+        '<?xml version="1.0"?>\n<Xdmf xmlns:xi="http://www.w3.org/2001/XInclude" Version="3.0"><Domain>'
+        f'<Grid Name="frames" GridType="Collection" CollectionType="Temporal">{steps}</Grid>'
+        "</Domain></Xdmf>\n")
     return path
+
+
+def _xdmf_attribute(name: str, item: str) -> str:
+    return f'<Attribute Name="{name}" AttributeType="Scalar" Center="Cell">{item}</Attribute>'
 
 
 def _particle_frames(run: Run):
@@ -260,13 +153,21 @@ def _top(positions: np.ndarray, floor: float) -> float:
     return math.ceil(max(float(positions[:, 2].max()) if len(positions) else 0.0, floor) * 1e3) / 1e3
 
 
+_XYZ_COLUMNS = (("ids", "id:I:1", "%d"), ("radii", "radius:R:1", "%.6e"), ("velocities", "velo:R:3", "%.6e %.6e %.6e"),
+                ("angular_velocities", "omega:R:3", "%.6e %.6e %.6e"))
+"""Extended XYZ columns after species and position: snapshot key, property and format
+(``id`` and ``omega`` only for run files that store ids and spin)."""
+
+
 def write_particles_xyz(run: Run, path: str | Path) -> Path:
     """Write every stored particle snapshot into one extended XYZ file (a frame per run frame).
 
-    Columns: species (``X``, ASE's symbol for a non-atom), position (m), radius (m), velocity
-    (m/s); the comment line carries the time (s) and the domain as an open (non-periodic)
-    cell from (x_min, y_min, 0) to (x_max, y_max, top). Raises ValueError when the run
-    stored no particles, or no velocities and radii (older run files).
+    Columns: species (``X``, ASE's symbol for a non-atom), position (m), the persistent id
+    (``id``), radius (m), velocity (m/s) and angular velocity (``omega``, rad/s), id and
+    omega where the run file stores them; the comment line carries the time (s) and the
+    domain as an open (non-periodic) cell from (x_min, y_min, 0) to (x_max, y_max, top).
+    Raises ValueError when the run stored no particles, or no velocities and radii (older
+    run files).
     """
     c = run.scene.chute
     path = Path(path)
@@ -274,23 +175,29 @@ def write_particles_xyz(run: Run, path: str | Path) -> Path:
     with path.open("w") as out:
         for k, snap in _particle_frames(run):
             pos = snap["positions"]
+            columns = [col for col in _XYZ_COLUMNS if col[0] in snap]
             lattice = np.diag([c.x_max - c.x_min, c.y_max - c.y_min, _top(pos, c.y_max - c.y_min)])
             origin = (c.x_min, c.y_min, 0.0)
             comment = (f'Lattice="{" ".join(f"{v:.9g}" for v in lattice.ravel())}" '
                        f'Origin="{" ".join(f"{v:.9g}" for v in origin)}" '
-                       "Properties=species:S:1:pos:R:3:radius:R:1:velo:R:3 "
+                       f"Properties=species:S:1:pos:R:3:{':'.join(prop for _, prop, _ in columns)} "
                        f'Time={run.t[k]:.9g} pbc="F F F"')
             out.write(f"{len(pos)}\n{comment}\n")
-            table = np.column_stack([pos, snap["radii"], snap["velocities"]])
-            np.savetxt(out, table, fmt="X %.7e %.7e %.7e %.6e %.6e %.6e %.6e")
+            table = np.column_stack([pos] + [snap[key] for key, _, _ in columns])
+            np.savetxt(out, table, fmt=" ".join(["X %.7e %.7e %.7e"] + [fmt for _, _, fmt in columns]))
     return path
+
+
+_VTU_ARRAYS = {"ids": "id", "radii": "radius", "velocities": "velocity", "angular_velocities": "angular_velocity"}
+"""Snapshot key -> point-data name in the ParaView particle files."""
 
 
 def write_particles_vtu(run: Run, pvd: str | Path) -> list[Path]:
     """The particles as a ParaView time series: one zlib-compressed VTU file per frame in the
-    directory beside ``pvd`` of its stem (points with radius, m, and velocity, m/s), the
+    directory beside ``pvd`` of its stem (points with ``id``, ``radius``, m, ``velocity``,
+    m/s, and ``angular_velocity``, rad/s; id and spin where the run file stores them), the
     ``.pvd`` collection naming each file with its time (s), and the chute bed, its side walls
-    and the obstacles as surfaces in ``<stem>.geometry.vtu``. Returns [pvd, geometry]."""
+    and the obstacles (any shape) as surfaces in ``<stem>.geometry.vtu``. Returns [pvd, geometry]."""
     import meshio
 
     pvd = Path(pvd)
@@ -303,7 +210,8 @@ def write_particles_vtu(run: Run, pvd: str | Path) -> list[Path]:
         name = f"frame_{k:05d}.vtu"
         meshio.vtu.write(frames / name, meshio.Mesh(
             pos, [("vertex", np.arange(len(pos)).reshape(-1, 1))],
-            point_data={"radius": snap["radii"], "velocity": snap["velocities"]}), compression="zlib")
+            point_data={label: snap[key] for key, label in _VTU_ARRAYS.items() if key in snap}),
+            compression="zlib")
         entries.append(f'    <DataSet timestep="{run.t[k]:.9g}" part="0" file="{frames.name}/{name}"/>')
     pvd.write_text('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
                    "  <Collection>\n" + "\n".join(entries) + "\n  </Collection>\n</VTKFile>\n")
@@ -313,17 +221,19 @@ def write_particles_vtu(run: Run, pvd: str | Path) -> list[Path]:
 
 
 def _geometry_mesh(scene, height: float, segments: int = 64):
-    """The bed (z = 0), the side walls (lateral "wall") and each obstacle (a cylinder of
-    ``height`` m, ``segments`` facets, capped) as quads and triangles; cell data ``part``:
-    0 bed, 1 walls, 2 + i obstacle i."""
+    """The bed (z = 0), the side walls (lateral "wall") and each obstacle as a prism of
+    ``height`` m over its cross-section (:func:`solvers.geometry.outline`: a polygon's
+    vertices, a cylinder's circle at ``segments`` points): a quad per side face and the top
+    cap as one polygon cell; cell data ``part``: 0 bed, 1 walls, 2 + i obstacle i."""
     import meshio
 
+    from .geometry import outline
+
     c = scene.chute
-    points: list[list[float]] = []
+    points: list[tuple[float, float, float]] = []
     quads: list[list[int]] = []
-    tris: list[list[int]] = []
     quad_part: list[int] = []
-    tri_part: list[int] = []
+    caps: list[tuple[list[int], int]] = []
 
     def quad(corners: list[tuple[float, float, float]], part: int) -> None:
         quads.append(list(range(len(points), len(points) + 4)))
@@ -334,20 +244,14 @@ def _geometry_mesh(scene, height: float, segments: int = 64):
     if c.lateral == "wall":
         for y in (c.y_min, c.y_max):
             quad([(c.x_min, y, 0.0), (c.x_max, y, 0.0), (c.x_max, y, height), (c.x_min, y, height)], 1)
-    angle = np.linspace(0.0, 2.0 * math.pi, segments + 1)
     for i, obstacle in enumerate(scene.obstacles):
-        (cx, cy), r = obstacle.center, obstacle.radius
-        ring = [(cx + r * math.cos(a), cy + r * math.sin(a)) for a in angle]
+        ring = [(float(x), float(y)) for x, y in outline(obstacle, segments)]
         for (x0, y0), (x1, y1) in zip(ring[:-1], ring[1:], strict=True):
             quad([(x0, y0, 0.0), (x1, y1, 0.0), (x1, y1, height), (x0, y0, height)], 2 + i)
-        centre = len(points)
-        points.append((cx, cy, height))
-        for (x0, y0), (x1, y1) in zip(ring[:-1], ring[1:], strict=True):
-            tris.append([centre, len(points), len(points) + 1])
-            points.extend([(x0, y0, height), (x1, y1, height)])
-            tri_part.append(2 + i)
-    cells = [("quad", np.array(quads))] + ([("triangle", np.array(tris))] if tris else [])
-    parts = [np.array(quad_part)] + ([np.array(tri_part)] if tris else [])
+        caps.append((list(range(len(points), len(points) + len(ring) - 1)), 2 + i))
+        points.extend((x, y, height) for x, y in ring[:-1])
+    cells = [("quad", np.array(quads))] + [("polygon", np.array([cap])) for cap, _ in caps]
+    parts = [np.array(quad_part)] + [np.array([part]) for _, part in caps]
     return meshio.Mesh(np.array(points), cells, cell_data={"part": parts})
 
 
@@ -361,8 +265,6 @@ def export_run(run_path: str | Path, to: str, out: str | Path | None = None,
     XYZ) and the ParaView series ``OUT.particles.pvd`` (frames in ``OUT.particles/``) with
     ``OUT.geometry.vtu``; None writes them when the run has them.
     """
-    from .runfile import read_run
-
     if to not in EXPORT_FORMATS:
         raise ValueError(f"to must be one of {sorted(EXPORT_FORMATS)}, got {to!r}")
     run = read_run(run_path)
