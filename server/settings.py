@@ -63,6 +63,10 @@ class Settings(BaseSettings):
     max_sweep_obstacles: Annotated[int, Field(ge=1)] = 20_000
     """Most obstacles one sweep may carry in all its points together (each is checked for
     overlaps when the sweep is created and read back with every listing of it)."""
+    max_sweep_bytes: Annotated[int, Field(ge=1024)] = 10_000_000
+    """Most bytes of job spec (scene and config as JSON) one sweep may expand to in all its
+    points together, counted before any point is built: each point as the base's spec plus
+    the point's own changes. Bounds what a small sweep of a large scene stores and lists."""
     max_request_bytes: Annotated[int, Field(ge=1024)] = 1_000_000
     """Largest request body, bytes; larger ones get 413 before they are read."""
     request_read_timeout: Annotated[float, Field(gt=0.0, le=3600.0)] = 10.0

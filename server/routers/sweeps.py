@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import json
 import math
 from collections import Counter
 from typing import Annotated, Any
@@ -16,7 +17,7 @@ from ..limits import LimitError, check_job_limits
 from ..schemas import JobSpec, SweepRequest, SweepRow, SweepStatus
 from .jobs import queue_jobs, validated_spec
 
-__all__ = ["count_points", "expand_points", "router"]
+__all__ = ["count_points", "expand_points", "router", "sweep_spec_bytes"]
 
 router = APIRouter(prefix="/v1/sweeps", tags=["sweeps"], responses=ERROR_RESPONSES)
 
@@ -35,6 +36,13 @@ def expand_points(body: SweepRequest) -> list[dict[str, Any]]:
         return body.points
     keys = list(body.grid)
     return [dict(zip(keys, values, strict=True)) for values in itertools.product(*body.grid.values())]
+
+
+def sweep_spec_bytes(base: JobSpec, points: list[dict[str, Any]]) -> int:
+    """Bytes of job spec the sweep expands to, bounded from above without building a point:
+    per point, the base spec as JSON plus the point's changes as JSON."""
+    base_bytes = len(base.model_dump_json())
+    return sum(base_bytes + len(json.dumps(point, separators=(",", ":"))) for point in points)
 
 
 def point_spec(base: JobSpec, point: dict[str, Any], index: int, services) -> JobSpec:
@@ -79,8 +87,8 @@ def sweep_status(sweep_id: str, services) -> SweepStatus:
 )
 def create_sweep(body: json_body(SweepRequest), services: ServicesDep) -> SweepStatus:
     """Queue one job per point; 422 names the point and field that does not make a valid scene,
-    or the limit (``max_sweep_points`` and ``max_sweep_obstacles``, checked before any point
-    is built)."""
+    or the limit (``max_sweep_points``, ``max_sweep_obstacles`` and ``max_sweep_bytes``,
+    checked before any point is built)."""
     count = count_points(body)
     limit = services.settings.max_sweep_points
     if count > limit:
@@ -99,6 +107,14 @@ def create_sweep(body: json_body(SweepRequest), services: ServicesDep) -> SweepS
             status.HTTP_422_UNPROCESSABLE_CONTENT,
             f"the sweep's points carry {obstacles} obstacles in all, over the server limit "
             f"max_sweep_obstacles = {limit} (GRANFLOW_MAX_SWEEP_OBSTACLES)",
+        )
+    spec_bytes = sweep_spec_bytes(base, points)
+    limit = services.settings.max_sweep_bytes
+    if spec_bytes > limit:
+        raise HTTPException(
+            status.HTTP_422_UNPROCESSABLE_CONTENT,
+            f"the sweep's points expand to about {spec_bytes} bytes of job spec in all, over the "
+            f"server limit max_sweep_bytes = {limit} (GRANFLOW_MAX_SWEEP_BYTES)",
         )
     specs = [point_spec(base, point, k, services) for k, point in enumerate(points)]
     _, sweep_id = queue_jobs(services, specs, sweep_objective=body.objective, params=points)

@@ -8,6 +8,7 @@ import tempfile
 from pathlib import Path
 
 import httpx
+import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 from service_cases import TINY_CONFIG, TINY_SCENE
@@ -44,6 +45,28 @@ def test_a_sweep_carrying_too_many_obstacles_in_all_is_refused_before_any_point_
     base = {"scene": TINY_SCENE | {"obstacles": _pins(20)}, "config": TINY_CONFIG}
     answer = api.post("/v1/sweeps", json={"base": base, "grid": {"t_end": [0.1, 0.15, 0.2]}})
     assert answer.status_code == 422 and "60 obstacles in all" in answer.text
+
+
+def test_a_small_sweep_of_a_large_scene_is_refused_by_its_spec_bytes_before_any_point_is_built():
+    # one 512-gon (about 20 KB of spec) in 1000 points: 1000 obstacles, under max_sweep_obstacles,
+    # but about 20 MB of job spec, over max_sweep_bytes = 10 MB
+    angles = np.linspace(0.0, 2.0 * np.pi, 512, endpoint=False)
+    polygon = {"shape": "polygon", "vertices": [[0.19 + 0.005 * np.cos(a), 0.02 + 0.005 * np.sin(a)] for a in angles]}
+    body = {"base": {"scene": TINY_SCENE | {"obstacles": [polygon]}, "config": TINY_CONFIG},
+            "grid": {"inlet.h0": [0.01 + 1e-5 * k for k in range(1000)]}}
+    app = create_app(Settings(data_dir=_DATA / "bytes", workers=1))
+
+    async def queue_only(scope, receive, send):
+        if scope["type"] != "lifespan":
+            await app(scope, receive, send)
+
+    api = TestClient(queue_only, base_url="http://127.0.0.1")
+    answer = api.post("/v1/sweeps", json=body)
+    assert answer.status_code == 422, answer.text
+    assert "max_sweep_bytes = 10000000 (GRANFLOW_MAX_SWEEP_BYTES)" in answer.text
+    assert api.get("/v1/jobs").json()["jobs"] == []
+    body["grid"]["inlet.h0"] = body["grid"]["inlet.h0"][:100]  # about 2 MB: accepted
+    assert api.post("/v1/sweeps", json=body).status_code == 201
 
 
 def test_a_sweep_is_cancelled_in_one_request(api):
