@@ -83,13 +83,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         settings=settings,
         store=store,
         dispatcher=dispatcher,
-        sessions=SessionManager(settings.max_sessions, settings.session_idle_timeout, settings.numba_threads),
+        sessions=SessionManager(settings.max_sessions, settings.session_idle_timeout, settings.numba_threads,
+                                settings.session_warm_hosts),
         readers=readers,
     )
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
         dispatcher.start()
+        services.sessions.start_warm_hosts()
         reaper = asyncio.create_task(_reap_sessions(services.sessions))
         try:
             with on_exit_signals(lambda: (readers.closing.set(), dispatcher.shutting_down())):

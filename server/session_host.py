@@ -6,6 +6,10 @@ session's env therefore lives in a spawned host process started like a job worke
 (:func:`~server.numba_process.init_numba_process`); the server talks to it over a
 pipe, one request at a time. A host that dies fails only its own session, with the
 reason (exit code or signal).
+
+A host is started before it is given an env (``make`` names the env id and kwargs), so
+the server can keep a few started, imported hosts ready for the next session
+(``session_warm_hosts``): creating a session then skips the spawn and the imports.
 """
 
 from __future__ import annotations
@@ -31,18 +35,19 @@ class SessionStateError(GranflowError, RuntimeError):
 _KINDS = {"value": ValueError, "type": TypeError, "state": SessionStateError}
 
 
-def _host_main(conn: multiprocessing.connection.Connection, env_id: str, kwargs: dict[str, Any],
-               numba_threads: int) -> None:
-    """The host process: make the env, then answer ``(method, args)`` requests until ``close``."""
+def _host_main(conn: multiprocessing.connection.Connection, numba_threads: int) -> None:
+    """The host process: start numba, import the envs, then answer ``(method, args)`` requests
+    (``make`` first) until ``close``."""
     from .numba_process import init_numba_process
 
     init_numba_process(numba_threads)
     import gymnasium
 
+    import granflow_env  # noqa: F401 - registers the envs and imports the solvers before any request
     from granflow_wire.encoding import encode_value
     from granflow_wire.spaces import action_from_json, space_to_json
 
-    def make() -> dict[str, Any]:
+    def make(env_id: str, kwargs: dict[str, Any]) -> dict[str, Any]:
         env = state["env"] = gymnasium.make(env_id, **kwargs)
         inner = env.unwrapped
         return {
@@ -96,11 +101,11 @@ def _host_main(conn: multiprocessing.connection.Connection, env_id: str, kwargs:
 class EnvHost:
     """The parent's end of a host process; ``call`` is not thread-safe (the session locks it)."""
 
-    def __init__(self, env_id: str, kwargs: dict[str, Any], numba_threads: int):
+    def __init__(self, numba_threads: int):
         ctx = _WorkerContext()
         self._conn, child = ctx.Pipe()
-        self.process = ctx.Process(target=_host_main, args=(child, env_id, kwargs, numba_threads),
-                                   name=f"granflow-session-{env_id}", daemon=True)
+        self.process = ctx.Process(target=_host_main, args=(child, numba_threads),
+                                   name="granflow-session-host", daemon=True)
         self.process.start()
         child.close()
 

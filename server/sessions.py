@@ -5,6 +5,8 @@ would otherwise import any module a request names). Each env runs in a
 :class:`~server.session_host.EnvHost` process, so solver code never runs in the API
 process; each session has its own lock; sessions unused for ``idle_timeout`` seconds
 are closed by :meth:`SessionManager.reap`; a session whose host died is dropped.
+``warm_hosts`` hosts are kept started (numba's pool up, the envs imported) for the next
+sessions; each one taken is replaced at once.
 """
 
 from __future__ import annotations
@@ -50,12 +52,31 @@ class Session:
 class SessionManager:
     """Open sessions, at most ``max_sessions``, closed after ``idle_timeout`` s without use."""
 
-    def __init__(self, max_sessions: int, idle_timeout: float, numba_threads: int = 1):
+    def __init__(self, max_sessions: int, idle_timeout: float, numba_threads: int = 1, warm_hosts: int = 0):
         self.max_sessions = max_sessions
         self.idle_timeout = idle_timeout
         self.numba_threads = numba_threads
+        self.warm_hosts = warm_hosts
         self._sessions: dict[str, Session] = {}
+        self._spare: list[EnvHost] = []
+        self._closed = False
         self._lock = threading.Lock()
+
+    def start_warm_hosts(self) -> None:
+        """Start hosts until ``warm_hosts`` are waiting (server start-up, and after each is taken)."""
+        with self._lock:
+            self._spare = [host for host in self._spare if host.process.is_alive()]
+            while not self._closed and len(self._spare) < self.warm_hosts:
+                self._spare.append(EnvHost(self.numba_threads))
+
+    def _take_host(self) -> EnvHost:
+        """A waiting host (replaced at once), or a new one when none is alive."""
+        with self._lock:
+            spare = [host for host in self._spare if host.process.is_alive()]
+            host = spare.pop(0) if spare else None
+            self._spare = spare
+        self.start_warm_hosts()
+        return host or EnvHost(self.numba_threads)
 
     def create(self, env_id: str, kwargs: dict[str, Any]) -> Session:
         """Make the env; ValueError for an unknown env or bad kwargs, SessionLimitError if full.
@@ -69,9 +90,9 @@ class SessionManager:
         with self._lock:
             if len(self._sessions) >= self.max_sessions:
                 raise SessionLimitError(f"max_sessions ({self.max_sessions}) sessions are open")
-        host = EnvHost(env_id, kwargs, self.numba_threads)
+        host = self._take_host()
         try:
-            made = host.call("make")
+            made = host.call("make", env_id, kwargs)
         except HostDiedError:
             host.kill()
             raise
@@ -152,9 +173,12 @@ class SessionManager:
         return sum(self.close(session_id) for session_id in stale)
 
     def close_all(self) -> None:
-        """End every session's host at once (server shutdown: a host may be mid-step)."""
+        """End every session's host and every waiting host at once (server shutdown: a host
+        may be mid-step or still importing)."""
         with self._lock:
-            sessions = list(self._sessions.values())
+            self._closed = True
+            hosts = [s.host for s in self._sessions.values()] + self._spare
             self._sessions.clear()
-        for session in sessions:
-            session.host.kill()
+            self._spare = []
+        for host in hosts:
+            host.kill()

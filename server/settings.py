@@ -46,6 +46,9 @@ class Settings(BaseSettings):
     them ``interrupted`` (their run file is then rewritten from t = 0)."""
     session_idle_timeout: Annotated[float, Field(gt=0.0)] = 600.0
     """Seconds after which an unused session is closed."""
+    session_warm_hosts: Annotated[int, Field(ge=0, le=64)] = 1
+    """Session host processes kept started (numba's thread pool up, the envs imported) for the
+    next session creations; each one taken is replaced. 0 starts a host per creation."""
     max_cells: Annotated[int, Field(ge=1)] = 4_000_000
     """Largest continuum compute grid (cells) and observation grid a job may ask for."""
     max_particles: Annotated[int, Field(ge=1)] = 2_000_000
