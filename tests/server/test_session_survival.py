@@ -10,7 +10,7 @@ import signal
 import httpx
 import psutil
 import pytest
-from service_cases import TINY_CONFIG, TINY_SCENE
+from service_cases import TINY_CONFIG, TINY_SCENE, serve
 
 from clients.client import Client
 from clients.errors import EpisodeEndedError
@@ -27,9 +27,12 @@ def _children(pid: int) -> set[int]:
     return {p.pid for p in psutil.Process(pid).children(recursive=True)}
 
 
-def test_a_session_runs_in_its_own_process_whose_death_fails_only_that_session(live_server):
-    url, server_pid = live_server.url, live_server.process.pid
-    with httpx.Client(base_url=url, timeout=60.0) as http:
+def test_a_session_runs_in_its_own_process_whose_death_fails_only_that_session(tmp_path):
+    # no warm host: the process a creation starts is that session's (tests/server/test_warm_hosts.py
+    # checks that a session takes a waiting host)
+    with (serve(tmp_path / "data", workers=1, env={"GRANFLOW_SESSION_WARM_HOSTS": "0"}) as live_server,
+          httpx.Client(base_url=live_server.url, timeout=60.0) as http):
+        server_pid = live_server.process.pid
         before = _children(server_pid)
         first = http.post("/v1/sessions", json={"env_id": ENV_ID, "kwargs": SHORT}).json()["id"]
         hosts = _children(server_pid) - before
@@ -48,7 +51,7 @@ def test_a_session_runs_in_its_own_process_whose_death_fails_only_that_session(l
         # the other session, and new ones, go on
         assert http.post(f"/v1/sessions/{other}/step", json={"action": 1}).status_code == 200
         assert http.delete(f"/v1/sessions/{other}").status_code == 204
-    assert live_server.process.poll() is None
+        assert live_server.process.poll() is None
 
 
 def test_stepping_past_the_end_of_an_episode_is_a_409_and_remote_env_raises_runtime_error(live_server):
