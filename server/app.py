@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import logging
 import sqlite3
 from pathlib import Path
@@ -93,6 +94,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         dispatcher.start()
         services.sessions.start_warm_hosts()
         reaper = asyncio.create_task(_reap_sessions(services.sessions))
+        # what start-up made lives as long as the server: kept out of the collector's full
+        # passes, each of which took 90 ms of CPU over it (172 000 objects), on the event loop
+        gc.collect()
+        gc.freeze()
         try:
             with on_exit_signals(lambda: (readers.closing.set(), dispatcher.shutting_down())):
                 yield

@@ -205,10 +205,12 @@ class RunReaders:
 
     @contextmanager
     def open(self, path: Path) -> Iterator[LiveRun | None]:
-        """The run file's shared reader, or None while no worker has created it in SWMR mode."""
+        """The run file's shared reader, or None while no worker has created it in SWMR mode
+        (a missing file is answered without HDF5: streams waiting for a job to start look
+        for it every 50 ms each, on the event loop)."""
         with self._lock:
             entry = self._open.get(path)
-            if entry is None:
+            if entry is None and path.is_file():
                 try:
                     entry = self._open[path] = [LiveRun(path), 0]
                 except (OSError, KeyError):
