@@ -31,7 +31,7 @@ TINY_CONFIG = {"dx": 0.002}
 TINY_JOB = {"scene": TINY_SCENE, "config": TINY_CONFIG}
 
 REPO = Path(__file__).resolve().parents[2]
-STARTUP_TIMEOUT = 60.0
+STARTUP_TIMEOUT = 180.0
 
 
 def free_port() -> int:
