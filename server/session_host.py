@@ -14,6 +14,7 @@ the server can keep a few started, imported hosts ready for the next session
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing.connection
 from typing import Any
 
@@ -43,7 +44,8 @@ def _host_main(conn: multiprocessing.connection.Connection, numba_threads: int) 
     init_numba_process(numba_threads)
     import gymnasium
 
-    import granflow_env  # noqa: F401 - registers the envs and imports the solvers before any request
+    with contextlib.suppress(ImportError):  # without the envs, make names the missing id
+        import granflow_env  # noqa: F401 - registers the envs and imports the solvers before any request
     from granflow_wire.encoding import encode_value
     from granflow_wire.spaces import action_from_json, space_to_json
 
