@@ -24,7 +24,7 @@ import h5py
 from granflow_wire.encoding import encode_array, finite_or_none
 from granflow_wire.schemas import STREAM_FIELD_NAMES
 from solvers.errors import GranflowError
-from solvers.runfile import file_libver
+from solvers.runfile import file_libver, keep_frames
 
 __all__ = ["LiveRun", "RunFileError", "RunReaders", "check_run_file", "seal", "settle"]
 
@@ -151,9 +151,7 @@ def seal(path: Path, frames: int) -> None:
         dst.attrs.update(src.attrs)
         for name in src:
             src.copy(src[name], dst, name=name)
-        per_frame = [dst[name] for name in _PER_FRAME] + list(dst["diagnostics"].values())
-        for ds in per_frame:
-            ds.resize(frames, axis=0)
+        keep_frames(dst, frames)
     os.replace(sealing, path)
 
 

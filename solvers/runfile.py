@@ -68,6 +68,21 @@ EXTRA_FIELDS = ("surface_height", "solid_fraction")
 """Optional per-frame fields of Observation (None for solvers without them)."""
 
 
+def keep_frames(f: h5py.File, frames: int) -> None:
+    """Cut every per-frame dataset of the open run file ``f`` to its first ``frames`` frames:
+    the series, the fields (the DEM's extra fields too), the diagnostics and the particles."""
+    per_frame = [f[name] for name in ("t", "inlet", "V_pa", *FIELDS, *EXTRA_FIELDS) if name in f]
+    for ds in (*per_frame, *f["diagnostics"].values()):
+        ds.resize((frames, *ds.shape[1:]))
+    if "particles" in f:
+        start = f["particles/start"]
+        for name in PARTICLE_ARRAYS:
+            if name in f["particles"]:
+                ds = f["particles"][name]
+                ds.resize((int(start[frames]), *ds.shape[1:]))
+        start.resize((frames + 1,))
+
+
 class RunWriter:
     """Append frames of one run to an HDF5 file; use as a context manager.
 
@@ -152,14 +167,7 @@ class RunWriter:
         self._particles = tuple(n for n in PARTICLE_ARRAYS if particles and n in f.get("particles", {}))
         self._series = {name: f[name] for name in ("t", "inlet", "V_pa", *self._fields)}
         self._diagnostics = dict(f["diagnostics"].items())
-        for ds in (*self._series.values(), *self._diagnostics.values()):
-            ds.resize((keep, *ds.shape[1:]))
-        if self._particles:
-            start = f["particles/start"]
-            for name in self._particles:
-                ds = f["particles"][name]
-                ds.resize((int(start[keep]), *ds.shape[1:]))
-            start.resize((keep + 1,))
+        keep_frames(f, keep)
         self._nt = keep
         f.flush()
         f.swmr_mode = True
