@@ -98,7 +98,7 @@ def summarise(run_path: Path, sessions: list[dict]) -> dict:
     DEM convention), ``frames`` every frame's diagnostics (V_pa, vacuum_length, ...) at the
     run file's frame times; ``t`` and ``V_pa`` repeat the V_pa history; cost in s of all sessions.
     """
-    from validation import mean_field_diagnostics
+    from speed_accuracy_analysis import mean_field_diagnostics
 
     from solvers import read_run
 

@@ -28,19 +28,21 @@ import math
 import sys
 from pathlib import Path
 
-import speed_accuracy as SA
+import speed_accuracy_analysis as SAA
+import speed_accuracy_cases as SAC
+import speed_accuracy_report as SAR
 
-sys.path.insert(0, str(SA.ROOT / "tests" / "continuum"))
+sys.path.insert(0, str(SAC.ROOT / "tests" / "continuum"))
 import wedge_flow as WF  # noqa: E402  (the exact solutions the tests use)
 
-RESULTS = SA.ROOT / "benchmarks" / "results" / "obstacle_convergence"
+RESULTS = SAC.ROOT / "benchmarks" / "results" / "obstacle_convergence"
 OBSTACLES = ("staircase", "cut-cell")
 GRIDS_MM = (2.0, 1.0, 0.5, 0.25)
 MARK_START, MARK_END = "<!-- obstacle-axis:start -->", "<!-- obstacle-axis:end -->"
 COMPARED = ("h1", "u1", "Fr1", "h2", "ssd_over_d", "vacuum_length")
 CASES = {f"{obstacles}-dx{dx:g}": {"solver": "continuum", "config": {
     "dx": dx * 1e-3, "scheme": "muscl-hancock", "obstacles": obstacles, "limiter": "minmod",
-    "fidelity": "auto", "threads": SA.THREADS}}
+    "fidelity": "auto", "threads": SAC.THREADS}}
     for dx in GRIDS_MM for obstacles in OBSTACLES}
 
 
@@ -90,7 +92,7 @@ def analytic_section(rows: dict[str, dict]) -> list[str]:
         obstacles, dx = case_id.rsplit("-dx", 1)
         w, p = row["wedge"], row["parallel"]
         lines.append(f"| {obstacles} | {dx} | {w['h2']:+.2%} | {w['h_wall']:+.2%} | "
-                     f"{SA._fmt(w['beta_deg'], 2)} | {w['l1']:.4f} | {p['h']:.2%} | {p['velocity']:.2%} "
+                     f"{SAR._fmt(w['beta_deg'], 2)} | {w['l1']:.4f} | {p['h']:.2%} | {p['velocity']:.2%} "
                      f"| {p['l1']:.2e} |")
     return lines
 
@@ -98,7 +100,7 @@ def analytic_section(rows: dict[str, dict]) -> list[str]:
 def richardson(coarse: float, mid: float, fine: float) -> tuple[float, float]:
     """(observed order p, extrapolated limit) from three grids in ratio 2; NaN limit when the
     differences do not shrink (p <= 0) or change sign (no asymptotic range)."""
-    p = SA.observed_order(coarse, mid, fine)
+    p = SAA.observed_order(coarse, mid, fine)
     if not math.isfinite(p) or p <= 0.0 or (coarse - mid) * (mid - fine) < 0.0:
         return p, math.nan
     return p, fine + (fine - mid) / (2.0 ** p - 1.0)
@@ -107,8 +109,8 @@ def richardson(coarse: float, mid: float, fine: float) -> tuple[float, float]:
 def _value(q: str, s: dict[str, float]) -> str:
     v = s[q]
     if q in ("h1", "h2", "vacuum_length"):
-        return SA._fmt(v * 1e3, 4)
-    return SA._fmt(v, 4)
+        return SAR._fmt(v * 1e3, 4)
+    return SAR._fmt(v, 4)
 
 
 def section(results: dict[str, dict], analytic: dict[str, dict]) -> list[str]:
@@ -127,9 +129,9 @@ def section(results: dict[str, dict], analytic: dict[str, dict]) -> list[str]:
         "|---|---:|---:|---|" + "---:|" * len(COMPARED),
     ]
     for case_id, r in results.items():
-        s = SA.steady(r)
+        s = SAA.steady(r)
         load = f"{r['load_average_before'][0]:.1f} / {r['load_average_after'][0]:.1f}"
-        lines.append(f"| {case_id} | {r['steps']} | {SA._seconds(r['cpu_s'])} | {load} | "
+        lines.append(f"| {case_id} | {r['steps']} | {SAR._seconds(r['cpu_s'])} | {load} | "
                      + " | ".join(_value(q, s) for q in COMPARED) + " |")
     lines += ["", "Observed order p from three grids in ratio 2 and the Richardson limit (`-`: the "
               "differences do not shrink monotonically, no asymptotic range):", "",
@@ -139,12 +141,12 @@ def section(results: dict[str, dict], analytic: dict[str, dict]) -> list[str]:
         ids = [f"{obstacles}-dx{dx:g}" for dx in grids]
         if not all(i in results for i in ids):
             continue
-        s = [SA.steady(results[i]) for i in ids]
+        s = [SAA.steady(results[i]) for i in ids]
         cells = []
         for q in COMPARED:
             p, lim = richardson(*(x[q] for x in s))
             scale = 1e3 if q in ("h1", "h2", "vacuum_length") else 1.0
-            cells.append(f"{SA._fmt(p, 2)} | {SA._fmt(lim * scale, 4)}")
+            cells.append(f"{SAR._fmt(p, 2)} | {SAR._fmt(lim * scale, 4)}")
         lines.append(f"| {obstacles} | {' / '.join(f'{g:g}' for g in grids)} | " + " | ".join(cells) + " |")
     return lines
 
@@ -158,15 +160,15 @@ def main() -> None:
     parser.add_argument("--case", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.case:
-        SA.CASES[args.case] = CASES[args.case]
-        print(json.dumps(SA.run_case(args.case)))
+        SAC.CASES[args.case] = CASES[args.case]
+        print(json.dumps(SAC.run_case(args.case)))
         return
     analytic = run_analytic() if not args.report_only or (RESULTS / "analytic.json").exists() else {}
     if not args.report_only:
-        SA.run_cases_in_processes(__file__, CASES, RESULTS, args.cases, args.timeout)
-    lines = section(SA.load_cached(CASES, RESULTS), analytic)
+        SAC.run_cases_in_processes(__file__, CASES, RESULTS, args.cases, args.timeout)
+    lines = section(SAC.load_cached(CASES, RESULTS), analytic)
     print("\n".join(lines))
-    SA.write_study_block(MARK_START, MARK_END, lines,
+    SAR.write_study_block(MARK_START, MARK_END, lines,
                          Path(args.notes).read_text() if args.notes else "")
 
 

@@ -20,9 +20,11 @@ import json
 import math
 from pathlib import Path
 
-import speed_accuracy as SA
+import speed_accuracy_analysis as SAA
+import speed_accuracy_cases as SAC
+import speed_accuracy_report as SAR
 
-RESULTS = SA.ROOT / "benchmarks" / "results" / "scheme_study"
+RESULTS = SAC.ROOT / "benchmarks" / "results" / "scheme_study"
 SCHEMES = ("kp-rk2", "muscl-hancock")
 GRIDS_MM = (4.0, 2.0, 1.0, 0.5)
 REFERENCES = ("kp-rk2-dx0.5", "kp-rk2-dx1")
@@ -30,7 +32,7 @@ REFERENCES = ("kp-rk2-dx0.5", "kp-rk2-dx1")
 MARK_START, MARK_END = "<!-- scheme-axis:start -->", "<!-- scheme-axis:end -->"
 COMPARED = ("h1", "u1", "Fr1", "h2", "ssd_over_d", "vacuum_length")
 CASES = {f"{scheme}-dx{dx:g}": {"solver": "continuum", "config": {
-    "dx": dx * 1e-3, "scheme": scheme, "limiter": "minmod", "fidelity": "auto", "threads": SA.THREADS}}
+    "dx": dx * 1e-3, "scheme": scheme, "limiter": "minmod", "fidelity": "auto", "threads": SAC.THREADS}}
     for dx in GRIDS_MM for scheme in SCHEMES}
 
 
@@ -56,24 +58,24 @@ def section(results: dict[str, dict]) -> list[str]:
         "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for case_id, r in results.items():
-        s = SA.steady(r)
-        err = SA.errors_against(r, ref) if ref and case_id != ref_id else {}
-        ssd_err = abs(s["ssd_over_d"] - SA.steady(ref)["ssd_over_d"]) if err else math.nan
+        s = SAA.steady(r)
+        err = SAA.errors_against(r, ref) if ref and case_id != ref_id else {}
+        ssd_err = abs(s["ssd_over_d"] - SAA.steady(ref)["ssd_over_d"]) if err else math.nan
         twin = results.get(case_id.replace("muscl-hancock", "kp-rk2"))
         if twin is not None and twin is not r:
-            t = SA.steady(twin)
-            vs = (SA.rel_err(s["h2"], t["h2"]), abs(s["ssd_over_d"] - t["ssd_over_d"]),
-                  max(SA.rel_err(s[q], t[q]) for q in ("h1", "u1", "Fr1", "h2")))
+            t = SAA.steady(twin)
+            vs = (SAA.rel_err(s["h2"], t["h2"]), abs(s["ssd_over_d"] - t["ssd_over_d"]),
+                  max(SAA.rel_err(s[q], t[q]) for q in ("h1", "u1", "Fr1", "h2")))
         else:
             vs = (math.nan, math.nan, math.nan)
         load = f"{r['load_average_before'][0]:.1f} / {r['load_average_after'][0]:.1f}"
         lines.append(
-            f"| {case_id} | {r['steps']} | {SA._seconds(r['cpu_s'])} | {SA._seconds(r['wall_s'])} | {load} "
+            f"| {case_id} | {r['steps']} | {SAR._seconds(r['cpu_s'])} | {SAR._seconds(r['wall_s'])} | {load} "
             f"| {s['h1'] * 1e3:.2f} | {s['u1']:.3f} | {s['Fr1']:.2f} | {s['h2'] * 1e3:.1f} "
-            f"| {s['ssd_over_d']:.3f} | {s['vacuum_length'] * 1e3:.1f} | {SA._pct(err.get('h2', math.nan))} "
-            f"| {SA._fmt(ssd_err, 2)} | {SA._pct(err.get('vacuum_length', math.nan))} "
-            f"| {SA._pct(err.get('V_pa_history', math.nan))} | {SA._pct(vs[0])} | {SA._fmt(vs[1], 2)} "
-            f"| {SA._pct(vs[2])} |")
+            f"| {s['ssd_over_d']:.3f} | {s['vacuum_length'] * 1e3:.1f} | {SAR._pct(err.get('h2', math.nan))} "
+            f"| {SAR._fmt(ssd_err, 2)} | {SAR._pct(err.get('vacuum_length', math.nan))} "
+            f"| {SAR._pct(err.get('V_pa_history', math.nan))} | {SAR._pct(vs[0])} | {SAR._fmt(vs[1], 2)} "
+            f"| {SAR._pct(vs[2])} |")
     figure = pareto_plot(results)
     if figure:
         lines += ["", f"![scheme Pareto front](figures/{figure.name})"]
@@ -92,7 +94,7 @@ def pareto_plot(results: dict[str, dict]) -> Path | None:
     ref = results[ref_id]
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     for scheme, marker, colour in (("kp-rk2", "o", "tab:blue"), ("muscl-hancock", "s", "tab:green")):
-        pts = [(r["cpu_s"], SA.headline(SA.errors_against(r, ref)), c) for c, r in results.items()
+        pts = [(r["cpu_s"], SAA.headline(SAA.errors_against(r, ref)), c) for c, r in results.items()
                if c.startswith(scheme) and c != ref_id]
         ax.plot([p[0] for p in pts], [max(p[1], 1e-4) for p in pts], marker=marker, color=colour,
                 label=scheme)
@@ -106,7 +108,7 @@ def pareto_plot(results: dict[str, dict]) -> Path | None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    path = SA.FIGURES / "scheme_pareto.png"
+    path = SAR.FIGURES / "scheme_pareto.png"
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
@@ -120,14 +122,14 @@ def main() -> None:
     parser.add_argument("--case", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.case:
-        SA.CASES[args.case] = CASES[args.case]
-        print(json.dumps(SA.run_case(args.case)))
+        SAC.CASES[args.case] = CASES[args.case]
+        print(json.dumps(SAC.run_case(args.case)))
         return
     if not args.report_only:
-        SA.run_cases_in_processes(__file__, CASES, RESULTS, timeout_s=args.timeout)
-    lines = section(SA.load_cached(CASES, RESULTS))
+        SAC.run_cases_in_processes(__file__, CASES, RESULTS, timeout_s=args.timeout)
+    lines = section(SAC.load_cached(CASES, RESULTS))
     print("\n".join(lines))
-    SA.write_study_block(MARK_START, MARK_END, lines,
+    SAR.write_study_block(MARK_START, MARK_END, lines,
                          Path(args.notes).read_text() if args.notes else "")
 
 

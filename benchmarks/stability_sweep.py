@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 from pydantic import ValidationError
-from speed_accuracy import machine_description  # same directory
+from speed_accuracy_report import machine_description  # same directory
 from tqdm import tqdm
 
 from solvers import (

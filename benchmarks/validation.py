@@ -42,14 +42,10 @@ matplotlib.use("Agg")
 import dem_reference  # noqa: E402  (same directory)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from speed_accuracy import (  # noqa: E402  (same directory)
-    DEM_REFERENCE_SUMMARY,
-    _shown,
-    machine_description,
-    reference_from_summary,
-)
+from speed_accuracy_analysis import _shown, mean_field_diagnostics, mean_frame, reference_from_summary  # noqa: E402
+from speed_accuracy_report import DEM_REFERENCE_SUMMARY, machine_description  # noqa: E402
 
-from solvers import Observation, make_solver, preset, read_run  # noqa: E402
+from solvers import make_solver, preset, read_run  # noqa: E402
 from solvers.diagnostics import (  # noqa: E402
     DIAGNOSTIC_NAMES,
     SURFACE_DIAGNOSTIC_NAMES,
@@ -154,32 +150,6 @@ def steady(run, key: str) -> float:
 
 def frame_at(run, t: float):
     return run.frame(int(np.argmin(np.abs(run.t - t))))
-
-
-def mean_frame(run, t0: float, t1: float) -> Observation:
-    """Thickness and mass-weighted velocities averaged over the frames in [t0, t1] s.
-
-    The DEM's 4 mm parcels on the 2 mm observation grid leave most cells empty or full in
-    any one frame; like the paper's average of ten DEM solutions, a time average shows
-    the mean flow. For a steady continuum run it changes nothing."""
-    ks = np.nonzero((run.t >= t0 - 1e-9) & (run.t <= t1 + 1e-9))[0]
-    h = m = n = surface = 0.0
-    for k in ks:
-        obs = run.frame(int(k))
-        h, m, n = h + obs.h, m + obs.h * obs.u, n + obs.h * obs.v
-        surface = None if obs.surface_height is None else surface + obs.surface_height
-    h, m, n = h / len(ks), m / len(ks), n / len(ks)
-    safe = np.where(h > 0.0, h, 1.0)
-    return Observation(t=float(run.t[ks].mean()), h=h, u=np.where(h > 0.0, m / safe, 0.0),
-                       v=np.where(h > 0.0, n / safe, 0.0), V_pa=float(run.V_pa[ks].mean()),
-                       x=run.x, y=run.y, solid=run.solid, inlet=bool(run.inlet[ks[-1]]),
-                       surface_height=None if surface is None else surface / len(ks))
-
-
-def mean_field_diagnostics(run, scene) -> dict[str, float]:
-    """Shock and vacuum diagnostics of the 0.9-1.0 s mean field (see ``mean_frame``)."""
-    f = mean_frame(run, *STEADY)
-    return flow_diagnostics(f.h, f.u, f.v, f.x, f.y, f.solid, scene, surface=f.surface_height)
 
 
 # -- timeline ------------------------------------------------------------------------------
