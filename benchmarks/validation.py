@@ -13,11 +13,16 @@ a finished file is reused, so the script resumes):
   0.5-0.6 s (``refinement.json``);
 * ``dem-no-obstacle``: ``paper-2022-no-obstacle`` with the DEM defaults on the whole width (a
   half domain would put the centre line on its mirror plane), 0-1.0 s, a frame every
-  10 ms: the undisturbed stream the upstream window of the ``dem`` run is checked against.
+  10 ms: the undisturbed stream the upstream window of the ``dem`` run is checked against;
+* the options, Table II columns only (0-1.0 s, a frame every 10 ms): ``continuum-earth-pressure``
+  (``paper-2022`` with Savage-Hutter's K, ``friction.earth_pressure``, internal angle 26 deg),
+  ``dem-settled-inlet`` (the DEM defaults with ``inlet_solid_fraction`` 0.46) and ``dem-bulk``
+  (``paper-2022-bulk``, rho_s read as the bulk density).
 
 Beside them, the particle-resolved DEM (1 mm spheres, ``benchmarks/dem_reference.py``) from
 its published summary (``docs/dem-reference-summary.json``, ``--dem-reference PATH``) when
-it exists; the report says when it does not.
+it exists, and the same run under ``paper-2022-bulk`` from ``docs/dem-reference-bulk-summary.json``
+(``--dem-reference-bulk PATH``); the report says when either does not exist.
 
     python benchmarks/validation.py              # run what is missing, write the report
     python benchmarks/validation.py --only continuum,mu-ib,tan-21.5
@@ -45,7 +50,8 @@ import numpy as np  # noqa: E402
 from speed_accuracy_analysis import _shown, mean_field_diagnostics, mean_frame, reference_from_summary  # noqa: E402
 from speed_accuracy_report import DEM_REFERENCE_SUMMARY, machine_description  # noqa: E402
 
-from solvers import make_solver, preset, read_run  # noqa: E402
+from solvers import Scene, make_solver, preset, read_run  # noqa: E402
+from solvers.bounds import earth_pressure_coefficients, jump_ratio  # noqa: E402
 from solvers.diagnostics import (  # noqa: E402
     DIAGNOSTIC_NAMES,
     SURFACE_DIAGNOSTIC_NAMES,
@@ -56,6 +62,7 @@ from solvers.diagnostics import (  # noqa: E402
 )
 from solvers.plotting import draw_overhead  # noqa: E402
 from solvers.run import run_to_file  # noqa: E402
+from solvers.scene import SavageHutterPressure  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "validation"
@@ -69,9 +76,27 @@ RUNS = {
     "mu-ib": ("continuum", "paper-2022-mu-ib", {"dx": 2e-3, "threads": 1}, 1.0, 0.05),
     "tan-21.5": ("continuum", "paper-2022-tan-21.5", {"dx": 2e-3, "threads": 1}, 1.0, 0.05),
     "dem-no-obstacle": ("dem", "paper-2022-no-obstacle", {"threads": 1, "fidelity": "full"}, 1.0, 0.01),
+    "continuum-earth-pressure": ("continuum", "paper-2022", {"threads": 1}, 1.0, 0.01),
+    "dem-settled-inlet": ("dem", "paper-2022", {"threads": 1, "inlet_solid_fraction": 0.46}, 1.0, 0.01),
+    "dem-bulk": ("dem", "paper-2022-bulk", {"threads": 1}, 1.0, 0.01),
 }
 """name -> (solver, preset, config, t_end s, output interval s); one numba thread each (the
-machine is shared: parallel loops would wait for their slowest thread)."""
+machine is shared: parallel loops would wait for their slowest thread). The option runs (the
+last three) stop at 1.0 s: they serve Table II only."""
+EARTH_PRESSURE_RUNS = {"continuum-earth-pressure": SavageHutterPressure()}
+"""Runs whose preset's friction law takes this earth-pressure model (Savage-Hutter's K from the
+grains' static internal angle, 26 deg, and the law's basal angle; the paper's, not fitted)."""
+
+
+def run_scene(name: str) -> Scene:
+    """The scene of run ``name``: its preset, with the earth-pressure model of
+    ``EARTH_PRESSURE_RUNS`` when it has one."""
+    scene = preset(RUNS[name][1])
+    if name not in EARTH_PRESSURE_RUNS:
+        return scene
+    law = scene.friction
+    law = type(law).model_validate({**law.model_dump(), "earth_pressure": EARTH_PRESSURE_RUNS[name].model_dump()})
+    return scene.model_copy(update={"friction": law})
 STEADY = (0.9, 1.0)
 REFINEMENT_DX = (4e-3, 2e-3, 1e-3, 0.5e-3)
 REFINEMENT_WINDOW = (0.5, 0.6)
@@ -87,14 +112,14 @@ def run_path(name: str) -> Path:
 
 def ensure_run(name: str) -> None:
     """Compute run ``name`` unless a complete run file exists; time it in a side file."""
-    kind, scene_name, config, t_end, interval = RUNS[name]
+    kind, _, config, t_end, interval = RUNS[name]
     path, timing = run_path(name), RESULTS / f"{name}.json"
     expected = round(t_end / interval) + 1
     if path.exists() and timing.exists() and len(read_run(path)) == expected:
         return
     RESULTS.mkdir(parents=True, exist_ok=True)
-    print(f"running {name}: {kind} {scene_name} {config} to {t_end} s", flush=True)
-    solver = make_solver(kind, scene_name, config)
+    print(f"running {name}: {kind} {RUNS[name][1]} {config} to {t_end} s", flush=True)
+    solver = make_solver(kind, run_scene(name), config)
     start, cpu = time.perf_counter(), time.process_time()
     run_to_file(solver, path, t_end=t_end, output_interval=interval, progress=False)
     timing.write_text(json.dumps({
@@ -349,6 +374,18 @@ REFERENCE_COLUMN = "granflow DEM particle-resolved, 1 mm (diagnostics of the mea
 CONTINUUM_COLUMN = "granflow continuum (mean of the frames' diagnostics)"
 DEM_FRAMES_COLUMN = "granflow dem (mean of the frames' diagnostics)"
 DEM_MEAN_COLUMN = "granflow dem (diagnostics of the mean field)"
+EARTH_PRESSURE_COLUMN = "granflow continuum, Savage-Hutter K (mean of the frames' diagnostics)"
+SETTLED_INLET_COLUMN = "granflow dem, settled inlet phi = 0.46 (diagnostics of the mean field)"
+BULK_COLUMN = "granflow dem, `paper-2022-bulk` (diagnostics of the mean field)"
+BULK_REFERENCE_COLUMN = "granflow DEM particle-resolved, `paper-2022-bulk`, 1 mm (diagnostics of the mean field)"
+OPTION_COLUMNS = {"continuum-earth-pressure": EARTH_PRESSURE_COLUMN, "dem-settled-inlet": SETTLED_INLET_COLUMN,
+                  "dem-bulk": BULK_COLUMN}
+"""Run -> Table II column of each option run (the continuum's from its frames, the DEM's from its
+mean field, as the default columns)."""
+BULK_REFERENCE_SUMMARY = ROOT / "docs" / "dem-reference-bulk-summary.json"
+"""The particle-resolved run under ``paper-2022-bulk``'s reading (``benchmarks/dem_reference.py
+--preset paper-2022-bulk``), published beside the first one; its column says 'not run' until
+it exists (``--dem-reference-bulk PATH``)."""
 
 
 def dem_frame_diagnostics(run, scene) -> dict[str, float]:
@@ -365,9 +402,11 @@ def dem_frame_diagnostics(run, scene) -> dict[str, float]:
             else math.nan for key in rows[0]}
 
 
-def granflow_columns(runs, scene, reference: dict | None = None) -> dict[str, dict[str, float]]:
-    """Column label -> steady shock readings of each granflow run (and of the particle-resolved
-    reference, a study result from ``speed_accuracy.reference_from_summary``)."""
+def granflow_columns(runs, scene, reference: dict | None = None,
+                     bulk: dict | None = None) -> dict[str, dict[str, float]]:
+    """Column label -> steady shock readings of each granflow run, of the option runs and of the
+    particle-resolved references (``reference`` and, under ``paper-2022-bulk``, ``bulk``: study
+    results from ``speed_accuracy_analysis.reference_from_summary``)."""
     cols = {}
     if "continuum" in runs:
         r = runs["continuum"]
@@ -379,6 +418,13 @@ def granflow_columns(runs, scene, reference: dict | None = None) -> dict[str, di
         label = REFERENCE_COLUMN if reference["steady_from"] == "mean field" else \
             REFERENCE_COLUMN.replace("diagnostics of the mean field", "mean of the frames' diagnostics")
         cols[label] = _reading_values(reference["mean_field"])
+    for name, label in OPTION_COLUMNS.items():
+        if name in runs:
+            run = runs[name]
+            cols[label] = _reading_values(mean_field_diagnostics(run, run.scene) if RUNS[name][0] == "dem" else
+                                          {k: steady(run, k) for k in READING_KEYS if k in run.diagnostics})
+    if bulk is not None:
+        cols[BULK_REFERENCE_COLUMN] = _reading_values(bulk["mean_field"])
     return cols
 
 
@@ -421,27 +467,29 @@ def paper_value(paper_key: str | None, column: str) -> float | None:
     return t2[paper_key][t2["columns"].index(column)]
 
 
-def table_ii(runs, scene, reference: dict | None) -> list[str]:
-    mine = granflow_columns(runs, scene, reference)
+def table_ii(runs, scene, reference: dict | None, bulk: dict | None = None) -> list[str]:
+    mine = granflow_columns(runs, scene, reference, bulk)
     lfl = {label: like_for_like(label, vals) for label, vals in mine.items()}
     paper_cols = ("experiment", "dem", "continuum")
-    head = [f"paper {c}" for c in paper_cols] + list(mine)
+    absent = [] if bulk is not None else [BULK_REFERENCE_COLUMN]
+    head = [f"paper {c}" for c in paper_cols] + list(mine) + absent
     lines = ["### As the paper reads it", "",
              "| quantity | reading rule (granflow) | " + " | ".join(head) + " |",
              "|---|---|" + "---:|" * len(head)]
     for row, paper_key, scale, _, _, rule in LIKE_FOR_LIKE:
         cells = [fmt(paper_value(paper_key, c)) for c in paper_cols]
-        cells += [fmt(lfl[label][row], scale) for label in mine]
+        cells += [fmt(lfl[label][row], scale) for label in mine] + ["not run"] * len(absent)
         lines.append(f"| {row} | {rule} | " + " | ".join(cells) + " |")
     lines += ["", "The paper's SSD row gives one number per column without saying how the shock "
               "position was read; it is repeated on both SSD rows. Its 'h2 by Eq. 19' are its "
               "Theory-1 (from the DEM) and Theory-2 (from the continuum) columns.", "",
-              "### Every reading", "", "| diagnostic | " + " | ".join(mine) + " |",
-              "|---|" + "---:|" * len(mine)]
+              "### Every reading", "", "| diagnostic | " + " | ".join([*mine, *absent]) + " |",
+              "|---|" + "---:|" * (len(mine) + len(absent))]
     for key in READING_KEYS:
         scale = 1.0 if key.startswith(("u1", "Fr1", "ssd")) else 1e3
         unit = "" if key.startswith(("Fr1", "ssd")) else (" (m/s)" if key.startswith("u1") else " (mm)")
-        lines.append(f"| `{key}`{unit} | " + " | ".join(fmt(v[key], scale) for v in mine.values()) + " |")
+        lines.append(f"| `{key}`{unit} | " + " | ".join([*(fmt(v[key], scale) for v in mine.values()),
+                                                         *["not run"] * len(absent)]) + " |")
     lines += ["", *READING_NOTES]
     return lines
 
@@ -488,6 +536,16 @@ READING_NOTES = [
 ]
 
 
+def bulk_note(bulk: dict | None, where: str) -> str:
+    """Where the bulk-reading particle-resolved column comes from, or that it has not run."""
+    if bulk is None:
+        return (f"The particle-resolved DEM under `paper-2022-bulk` ({BULK_REFERENCE_COLUMN}) has **not run**: "
+                f"its summary `{where}` does not exist (`benchmarks/dem_reference.py --preset paper-2022-bulk`, "
+                "published there); `python benchmarks/validation.py --report-only` fills its column once it does.")
+    return (f"The particle-resolved column under `paper-2022-bulk` is read from `{where}` "
+            f"({bulk['cpu_s'] / 3600:.1f} h CPU, to t = {bulk['frames'][-1]['t']:.3g} s).")
+
+
 def load_reference(path: Path) -> tuple[dict | None, str]:
     """The particle-resolved run's summary as a study result (or None) and where it was looked for."""
     return (reference_from_summary(json.loads(path.read_text()), path) if path.exists() else None), _shown(path)
@@ -505,8 +563,8 @@ def reference_note(reference: dict | None, where: str = _shown(DEM_REFERENCE_SUM
             f"to t = {reference['frames'][-1]['t']:.3g} s).")
 
 
-def write_report(runs, timings, reference: dict | None = None,
-                 where: str = _shown(DEM_REFERENCE_SUMMARY)) -> None:
+def write_report(runs, timings, reference: dict | None = None, where: str = _shown(DEM_REFERENCE_SUMMARY),
+                 bulk: dict | None = None, bulk_where: str = _shown(BULK_REFERENCE_SUMMARY)) -> None:
     scene = preset("paper-2022")
     figs = {}
     if "continuum" in runs or "dem" in runs:
@@ -531,14 +589,15 @@ def write_report(runs, timings, reference: dict | None = None,
         d = t["describe"]
         red = d.get("reductions", [])
         red = red if isinstance(red, list) else [str(red)]
-        lines.append(f"| {name} | {kind}, `{pre}`, {cfg or 'defaults'} | {t['wall_s']:.0f} | "
+        pre = f"`{pre}` + Savage-Hutter K" if name in EARTH_PRESSURE_RUNS else f"`{pre}`"
+        lines.append(f"| {name} | {kind}, {pre}, {cfg or 'defaults'} | {t['wall_s']:.0f} | "
                      f"{t['cpu_s']:.0f} | {t['load_average_after'][0]:.1f} | {'; '.join(map(str, red))} |")
-    lines += ["", "## Table II: the shock at t = 1.0 s", "", *table_ii(runs, scene, reference), ""]
-    lines += [reference_note(reference, where), ""]
+    lines += ["", "## Table II: the shock at t = 1.0 s", "", *table_ii(runs, scene, reference, bulk), ""]
+    lines += [reference_note(reference, where), "", bulk_note(bulk, bulk_where), ""]
     lines += ["## Where granflow still differs from the experiment", "",
               "Read like for like (the table above); issue 23's targets are checked in the findings at the "
               "end of this page. No parameter was tuned to Table II.", "",
-              *against_experiment(runs, scene, reference), ""]
+              *against_experiment(runs, scene, reference), *options_against_experiment(runs, scene), ""]
     refinement = RESULTS / "refinement.json"
     if refinement.exists():
         lines += [*refinement_table(json.loads(refinement.read_text())), ""]
@@ -579,7 +638,7 @@ def write_report(runs, timings, reference: dict | None = None,
                              f"{fmt(r.diagnostics['h2'][-1], 1e3)} |")
         lines += ["", f"![mu(I_b)](figures/{figs['mu_ib']})", ""]
     lines += ["## Where granflow differs from the paper, and why", "",
-              *findings(runs, scene, arrival, deposit, reference),
+              *findings(runs, scene, arrival, deposit, reference, bulk),
               "", "Why:", "", *DIFFERENCES, ""]
     DOC.write_text("\n".join(lines) + "\n")
     print(f"wrote {DOC.relative_to(ROOT)}")
@@ -588,20 +647,51 @@ def write_report(runs, timings, reference: dict | None = None,
 SSD_EITHER = "SSD / D, either reading"
 TARGETS = ((CONTINUUM_COLUMN, 0.10, ("u1 (m/s)", "h2 (mm)")),
            (DEM_MEAN_COLUMN, 0.25, ("h1 (mm)", "u1 (m/s)", "h2 (mm)", SSD_EITHER)),
-           (REFERENCE_COLUMN, 0.15, ("h1 (mm)", "u1 (m/s)", "h2 (mm)", SSD_EITHER)))
+           (REFERENCE_COLUMN, 0.15, ("h1 (mm)", "u1 (m/s)", "h2 (mm)", SSD_EITHER)),
+           (EARTH_PRESSURE_COLUMN, 0.10, ("u1 (m/s)", "h2 (mm)")),
+           (SETTLED_INLET_COLUMN, 0.25, ("h1 (mm)", "u1 (m/s)", "h2 (mm)", SSD_EITHER)),
+           (BULK_COLUMN, 0.25, ("h1 (mm)", "u1 (m/s)", "h2 (mm)", SSD_EITHER)),
+           (BULK_REFERENCE_COLUMN, 0.15, ("h1 (mm)", "u1 (m/s)", "h2 (mm)", SSD_EITHER)))
 """Issue 23's targets against the experiment: column, tolerance, the rows it applies to
 (``SSD_EITHER``: the nearer of the mid-height and foot readings, the paper's being unknown)."""
+CONTINUUM_OPTIONS = (CONTINUUM_COLUMN, EARTH_PRESSURE_COLUMN)
+"""The continuum's physically motivated options (K = 1, Savage-Hutter's K): the target is on the best."""
 
 
-def experiment_findings(runs, scene, reference: dict | None) -> list[str]:
+def experiment_errors(label: str, vals: dict[str, float]) -> dict[str, float]:
+    """Row -> relative difference of the column's like-for-like reading from the experiment (and
+    ``SSD_EITHER``)."""
+    lfl = like_for_like(label, vals)
+    errors = {row: lfl[row] / target - 1.0 for row, target in EXPERIMENT_TARGETS}
+    ssd = [e for r, e in errors.items() if r.startswith("SSD") and math.isfinite(e)]
+    errors[SSD_EITHER] = min(ssd, key=abs) if ssd else math.nan
+    return errors
+
+
+def best_continuum_option(columns: dict[str, dict[str, float]]) -> list[str]:
+    """The continuum option nearest the experiment on the target's rows (largest |difference|)."""
+    tol, rows = next((t, r) for label, t, r in TARGETS if label == CONTINUUM_COLUMN)
+    worst = {label: max(abs(experiment_errors(label, columns[label])[r]) for r in rows)
+             for label in CONTINUUM_OPTIONS if label in columns}
+    worst = {label: w for label, w in worst.items() if math.isfinite(w)}
+    if len(worst) < 2:
+        return []
+    best = min(worst, key=worst.get)
+    verdict = "met" if worst[best] <= tol else "missed"
+    return [f"- **Continuum, best option** on {' and '.join(rows)}: {best}, largest difference "
+            f"{100 * worst[best]:.0f} % (the other: " + ", ".join(f"{100 * w:.0f} %" for label, w in worst.items()
+                                                             if label != best)
+            + f"). Target (within {100 * tol:.0f} %): **{verdict}**."]
+
+
+def experiment_findings(runs, scene, reference: dict | None, bulk: dict | None = None) -> list[str]:
     """Each granflow column against the experiment, read like for like, and issue 23's targets."""
     out = []
     tolerance = {label: (tol, rows) for label, tol, rows in TARGETS}
-    for label, vals in granflow_columns(runs, scene, reference).items():
+    columns = granflow_columns(runs, scene, reference, bulk)
+    for label, vals in columns.items():
         lfl = like_for_like(label, vals)
-        errors = {row: lfl[row] / target - 1.0 for row, target in EXPERIMENT_TARGETS}
-        ssd = [e for r, e in errors.items() if r.startswith("SSD") and math.isfinite(e)]
-        errors[SSD_EITHER] = min(ssd, key=abs) if ssd else math.nan
+        errors = experiment_errors(label, vals)
         parts = [f"{row} {fmt(lfl[row], 1e3 if '(mm)' in row else 1.0)} ({100 * errors[row]:+.0f} %)"
                  if math.isfinite(errors[row]) else f"{row} not readable" for row, _ in EXPERIMENT_TARGETS]
         line = f"- {label} against the experiment: " + "; ".join(parts) + "."
@@ -616,6 +706,9 @@ def experiment_findings(runs, scene, reference: dict | None) -> list[str]:
                                                    f"not checkable on {', '.join(unread)}" if unread else "")
                                  if text) + ".")
         out.append(line)
+    out += best_continuum_option(columns)
+    if bulk is None:
+        out.append(f"- {BULK_REFERENCE_COLUMN}: not run (target within 15 % not checkable).")
     return out
 
 
@@ -672,9 +765,9 @@ def against_experiment(runs, scene, reference: dict | None) -> list[str]:
             f"upstream average it gives {c['h2_theory_upstream'] * 1e3:.1f} mm. So the overshoot is the "
             "depth-averaged jump itself (K = 1 pressure, plus the friction and gravity source over the "
             "heap), not the upstream state and not the numerics. Savage-Hutter's earth pressure "
-            "(`friction.earth_pressure`, docs/continuum.md, its Table II readings there) does not close "
-            "the gap: the zone in front of the face sits at the passive coefficient and the jump overshoots "
-            "the other way (h2 about 55 mm at 1 mm, SSD/D about 0.44).")
+            "(`friction.earth_pressure`, docs/continuum.md, its Table II readings there and its column "
+            "here) does not close the gap: the zone in front of the face sits at the passive coefficient and "
+            "the jump overshoots the other way (h2 about 55 mm at 1 mm, SSD/D about 0.44, docs/continuum.md).")
         mid, foot = c["ssd_mid_over_d"], c["ssd_foot_over_d"]
         path = RESULTS / "refinement.json"
         grids = json.loads(path.read_text()) if path.exists() else {}
@@ -737,7 +830,7 @@ def against_experiment(runs, scene, reference: dict | None) -> list[str]:
             "rho_s = 811.54 kg/m3, a bulk density used as a particle density (issue 23's density "
             "convention). Remaining causes: the loose inlet stream and the density convention, each "
             "an option now (`DEMConfig.inlet_solid_fraction`, preset `paper-2022-bulk`; their "
-            "readings in docs/density.md, not yet columns of this table); for the standoff, the "
+            "readings in docs/density.md and, once run, their columns here); for the standoff, the "
             "diffuse jump of 4 mm parcels"
             + (f" (the particle-resolved run's mid-height SSD/D is {columns[REFERENCE_COLUMN]['ssd_mid_over_d']:.2f})"
                if REFERENCE_COLUMN in columns else "") + ".")
@@ -753,14 +846,58 @@ def against_experiment(runs, scene, reference: dict | None) -> list[str]:
     return out
 
 
-def findings(runs, scene, arrival, deposit, reference: dict | None = None) -> list[str]:
+def _against(value: float, target: float, scale: float = 1.0, digits: int = 3) -> str:
+    return f"{fmt(value, scale, digits)} ({100 * (value / target - 1):+.0f} %)" if math.isfinite(value) else "-"
+
+
+def options_against_experiment(runs, scene) -> list[str]:
+    """The option columns (Savage-Hutter K, settled inlet, bulk reading) against the experiment,
+    with what their own readings say about the difference left."""
+    exp = dict(EXPERIMENT_TARGETS)
+    columns = granflow_columns(runs, scene)
+    out = []
+    if EARTH_PRESSURE_COLUMN in columns:
+        c = columns[EARTH_PRESSURE_COLUMN]
+        k_act, k_pass = earth_pressure_coefficients(runs["continuum-earth-pressure"].scene)
+        fr_sq = c["Fr1_upstream"] ** 2
+        jump = c["h1_upstream"] * jump_ratio(fr_sq, k_act, k_pass)
+        out.append(
+            f"- **Continuum with Savage-Hutter's K** (K_act {k_act:.3f}, K_pass {k_pass:.3f}): u1_upstream "
+            f"{_against(c['u1_upstream'], exp['u1 (m/s)'])} m/s, h2 {_against(c['h2'], exp['h2 (mm)'], 1e3)} mm, "
+            f"SSD/D mid-height {_against(c['ssd_mid_over_d'], 0.21)}, foot {_against(c['ssd_foot_over_d'], 0.21)}. "
+            "The jump from the active stream into a passive zone (mass and h u^2 + K g_n h^2 / 2 across it, "
+            "`solvers.bounds.jump_ratio`) gives, from this column's own upstream average (h1_upstream "
+            f"{c['h1_upstream'] * 1e3:.2f} mm, Fr1_upstream {c['Fr1_upstream']:.2f}), {jump * 1e3:.1f} mm before "
+            f"the stagnation head; with K = 1 (Eq. 19) {c['h2_theory_upstream'] * 1e3:.1f} mm: the passive K "
+            "over the zone in front of the face is what lowers h2 and pushes the jump upstream.")
+    base = columns.get(DEM_MEAN_COLUMN)
+    for label in (SETTLED_INLET_COLUMN, BULK_COLUMN):
+        if label not in columns:
+            continue
+        d = columns[label]
+        phi = d["h1_upstream"] / d["h1_upstream_surface"]
+        vs = ""
+        if base is not None:
+            vs = (f" Against the default DEM: u1_upstream {d['u1_upstream'] - base['u1_upstream']:+.2f} m/s, "
+                  f"free-surface h1_upstream {1e3 * (d['h1_upstream_surface'] - base['h1_upstream_surface']):+.1f} mm, "
+                  f"free-surface h2 {1e3 * (d['h2_surface'] - base['h2_surface']):+.1f} mm.")
+        out.append(
+            f"- **{label}**: u1_upstream {_against(d['u1_upstream'], exp['u1 (m/s)'])} m/s, free-surface "
+            f"h1_upstream {_against(d['h1_upstream_surface'], exp['h1 (mm)'], 1e3)} mm, free-surface h2 "
+            f"{_against(d['h2_surface'], exp['h2 (mm)'], 1e3)} mm, SSD/D mid-height "
+            f"{_against(d['ssd_mid_over_d'], 0.21)}, foot {_against(d['ssd_foot_over_d'], 0.21)}; the layer's "
+            f"solid fraction over the upstream window (h1_upstream / h1_upstream_surface) is {phi:.2f}." + vs)
+    return out
+
+
+def findings(runs, scene, arrival, deposit, reference: dict | None = None, bulk: dict | None = None) -> list[str]:
     """The measured differences, one line per comparison."""
     t2, cols = PAPER["table_II"], PAPER["table_II"]["columns"]
     keys = (("h1 (mm)", "h1_mm", 1e-3), ("u1 (m/s)", "u1_m_per_s", 1.0), ("Fr1", "Fr1", 1.0),
             ("h2 (mm)", "h2_mm", 1e-3), ("SSD / D, mid-height", "ssd_over_diameter", 1.0),
             ("SSD / D, foot", "ssd_over_diameter", 1.0))
-    out = experiment_findings(runs, scene, reference)
-    for label, vals in granflow_columns(runs, scene, reference).items():
+    out = experiment_findings(runs, scene, reference, bulk)
+    for label, vals in granflow_columns(runs, scene, reference, bulk).items():
         col = cols.index("dem" if _is_dem(label) else "continuum")
         lfl = like_for_like(label, vals)
         parts = [f"{row} {100 * (lfl[row] / (t2[pk][col] * sc) - 1):+.0f} %" for row, pk, sc in keys
@@ -858,6 +995,9 @@ def main() -> None:
     parser.add_argument("--dem-reference", type=Path, default=DEM_REFERENCE_SUMMARY, metavar="PATH",
                         help="the particle-resolved run's summary.json (benchmarks/dem_reference.py); "
                              f"default {_shown(DEM_REFERENCE_SUMMARY)}")
+    parser.add_argument("--dem-reference-bulk", type=Path, default=BULK_REFERENCE_SUMMARY, metavar="PATH",
+                        help="the particle-resolved run's summary.json under paper-2022-bulk; "
+                             f"default {_shown(BULK_REFERENCE_SUMMARY)} (absent: its column says 'not run')")
     args = parser.parse_args()
     if not args.report_only:
         for name in args.only.split(","):
@@ -871,7 +1011,7 @@ def main() -> None:
         if path.exists() and timing.exists():
             runs[name] = read_run(path)
             timings[name] = json.loads(timing.read_text())
-    write_report(runs, timings, *load_reference(args.dem_reference))
+    write_report(runs, timings, *load_reference(args.dem_reference), *load_reference(args.dem_reference_bulk))
 
 
 if __name__ == "__main__":

@@ -220,3 +220,36 @@ def test_the_published_summary_is_a_finished_particle_resolved_run_the_studies_r
     assert 0.0 < steady["ssd_over_d"] < 1.0 and steady["vacuum_length"] > 0.0
     balance = [abs(f["mass_balance"]) / max(f["mass_in"], 1e-12) for f in ref.result["frames"][1:]]
     assert max(balance) < 1e-6
+
+
+def test_validation_page_has_a_bulk_reading_column_that_says_not_run_until_its_summary_exists(tmp_path):
+    import validation
+
+    bulk, where = validation.load_reference(tmp_path / "dem-reference-bulk-summary.json")
+    assert bulk is None and "**not run**" in validation.bulk_note(bulk, where)
+    table = validation.table_ii({}, None, None, bulk)
+    header = next(line for line in table if line.startswith("| quantity |"))
+    assert header.rstrip(" |").endswith(validation.BULK_REFERENCE_COLUMN)
+    h2_row = next(line for line in table if line.startswith("| h2 (mm) |"))
+    assert h2_row.endswith("| not run |")
+    path = tmp_path / "dem-reference-bulk-summary.json"
+    path.write_text(json.dumps(fake_summary(scale=0.9)))
+    bulk, where = validation.load_reference(path)
+    columns = validation.granflow_columns({}, None, None, bulk)
+    assert list(columns) == [validation.BULK_REFERENCE_COLUMN]
+    assert columns[validation.BULK_REFERENCE_COLUMN]["h2"] == pytest.approx(0.9 * STEADY_VALUES["h2"])
+    assert "not run" not in "\n".join(validation.table_ii({}, None, None, bulk))
+    assert where in validation.bulk_note(bulk, where)
+
+
+def test_validation_option_runs_change_only_their_option():
+    import validation
+
+    from solvers import preset
+
+    earth = validation.run_scene("continuum-earth-pressure")
+    assert earth.friction.earth_pressure.internal_deg == 26.0
+    assert earth.model_copy(update={"friction": preset("paper-2022").friction}) == preset("paper-2022")
+    assert validation.run_scene("dem-settled-inlet") == preset("paper-2022")
+    assert validation.RUNS["dem-settled-inlet"][2]["inlet_solid_fraction"] == 0.46
+    assert validation.run_scene("dem-bulk") == preset("paper-2022-bulk")
