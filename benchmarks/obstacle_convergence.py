@@ -8,8 +8,8 @@ wall (largest deviation of h and of the velocity).
 
 The paper scene (``paper-2022``, 1.3 s), muscl-hancock, minmod, fidelity auto, one numba
 thread, dx = 2, 1, 0.5, 0.25 mm with ``obstacles = "staircase"`` and ``"cut-cell"``, every
-case in its own process with the measurement of ``benchmarks/speed_accuracy.py`` (its
-``run_case``: diagnostics every 0.01 s, the steady quantities averaged over 0.9-1.0 s).
+case in its own process with the measurement of the speed-accuracy study
+(``speed_accuracy_cases.run_case``: diagnostics every 0.01 s, the steady quantities averaged over 0.9-1.0 s).
 Per representation and quantity: the observed order p = log2(|q(1) - q(0.5)| / |q(0.5) -
 q(0.25)|) and the Richardson limit q(0.25) + (q(0.25) - q(0.5)) / (2^p - 1) (for p > 0).
 Results are cached under ``benchmarks/results/obstacle_convergence/``; the report replaces

@@ -2,7 +2,7 @@
 
 The paper scene (``paper-2022``, 1.3 s: run-up, steady state, run-out), minmod, fidelity
 auto, one numba thread, dx = 4, 2, 1, 0.5 mm for each scheme, every case in its own process
-with the measurement of ``benchmarks/speed_accuracy.py`` (its ``run_case``: diagnostics
+with the measurement of the speed-accuracy study (``speed_accuracy_cases.run_case``: diagnostics
 every 0.01 s, the steady quantities averaged over 0.9-1.0 s, CPU and wall time of the
 solve, cheap cases timed three times). Results are cached under
 ``benchmarks/results/scheme_study/``; the report replaces the section between its markers

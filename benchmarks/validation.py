@@ -532,7 +532,10 @@ READING_NOTES = [
     "free-surface-foot readings only (h1, u1, Fr1, h2, h2_theory, ssd_over_d, x_shock, h1_surface, "
     "h2_surface), not the fields: its upstream averages and foot standoff cannot be read from it ('-') "
     "until the reference is re-run (`benchmarks/dem_reference.py` stores them in its summary through "
-    "`mean_field_diagnostics`).",
+    "`speed_accuracy_analysis.mean_field_diagnostics`). The option columns (Savage-Hutter's K, the settled "
+    "inlet, `paper-2022-bulk`) are read as the default column of their solver (the continuum's frames, the "
+    "DEM's mean field) from runs to 1.0 s with a frame every 10 ms; the bulk-reading particle-resolved "
+    "column from `docs/dem-reference-bulk-summary.json`, 'not run' while it does not exist.",
 ]
 
 
