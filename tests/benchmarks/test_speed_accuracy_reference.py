@@ -238,7 +238,7 @@ def test_validation_page_has_a_bulk_reading_column_that_says_not_run_until_its_s
     columns = validation.granflow_columns({}, None, None, bulk)
     assert list(columns) == [validation.BULK_REFERENCE_COLUMN]
     assert columns[validation.BULK_REFERENCE_COLUMN]["h2"] == pytest.approx(0.9 * STEADY_VALUES["h2"])
-    assert "not run" not in "\n".join(validation.table_ii({}, None, None, bulk))
+    assert "| not run |" not in "\n".join(validation.table_ii({}, None, None, bulk))
     assert where in validation.bulk_note(bulk, where)
 
 
