@@ -889,7 +889,9 @@ def options_against_experiment(runs, scene) -> list[str]:
             f"h1_upstream {_against(d['h1_upstream_surface'], exp['h1 (mm)'], 1e3)} mm, free-surface h2 "
             f"{_against(d['h2_surface'], exp['h2 (mm)'], 1e3)} mm, SSD/D mid-height "
             f"{_against(d['ssd_mid_over_d'], 0.21)}, foot {_against(d['ssd_foot_over_d'], 0.21)}; the layer's "
-            f"solid fraction over the upstream window (h1_upstream / h1_upstream_surface) is {phi:.2f}." + vs)
+            f"solid fraction over the upstream window (h1_upstream / h1_upstream_surface) is {phi:.2f}, its "
+            f"mass-equivalent h1_upstream {_against(d['h1_upstream'], exp['h1 (mm)'], 1e3)} mm (the free "
+            "surface lies 1 / phi above the depth that carries the mass)." + vs)
     return out
 
 
