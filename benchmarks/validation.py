@@ -888,10 +888,11 @@ def options_against_experiment(runs, scene) -> list[str]:
             f"- **{label}**: u1_upstream {_against(d['u1_upstream'], exp['u1 (m/s)'])} m/s, free-surface "
             f"h1_upstream {_against(d['h1_upstream_surface'], exp['h1 (mm)'], 1e3)} mm, free-surface h2 "
             f"{_against(d['h2_surface'], exp['h2 (mm)'], 1e3)} mm, SSD/D mid-height "
-            f"{_against(d['ssd_mid_over_d'], 0.21)}, foot {_against(d['ssd_foot_over_d'], 0.21)}; the layer's "
-            f"solid fraction over the upstream window (h1_upstream / h1_upstream_surface) is {phi:.2f}, its "
-            f"mass-equivalent h1_upstream {_against(d['h1_upstream'], exp['h1 (mm)'], 1e3)} mm (the free "
-            "surface lies 1 / phi above the depth that carries the mass)." + vs)
+            f"{_against(d['ssd_mid_over_d'], 0.21)}, foot {_against(d['ssd_foot_over_d'], 0.21)}. Over the "
+            f"upstream window the depth that carries the mass, h1_upstream "
+            f"{_against(d['h1_upstream'], exp['h1 (mm)'], 1e3)} mm, is {phi:.2f} of the free surface (the "
+            "layer's solid fraction where rho_s is the spheres' density; under `paper-2022-bulk`, where h is "
+            "the depth of a layer at the preset's solid fraction, the layer's over the preset's)." + vs)
     return out
 
 
