@@ -28,10 +28,11 @@ for the caller to count, never to hide.
 
 Both carry the factor ``BOUND_MARGIN``. paper-2022 on the default continuum solver
 reaches |u| = 2.30 m/s and h = 86 mm (2 mm observation cells); its bounds are 3.03 m/s
-and 135 mm. With Savage-Hutter's K (internal angle 26 deg: K_act 0.666, K_pass 2.285) its
-bounds are 2.91 m/s and 86 mm, against the steady h2 of 54.9 mm read at dx = 1 mm
-(docs/continuum.md); on the tiny chute of the tests the flow fills 52 % of the thickness bound
-and 67 % of the speed bound with this K (29 % and 68 % with K = 1).
+and 135 mm. With Savage-Hutter's K (internal angle 26 deg: K_act 0.666, K_pass 2.285) it
+reaches |u| = 2.24 m/s and h = 57 mm over 0-1.0 s (dx = 1 mm, 2 mm observation cells, frames
+every 10 ms); its bounds are 2.91 m/s and 86 mm (the hydrostatic ones, 3.03 m/s and 135 mm,
+would be more than twice its thickness). On the tiny chute of the tests the flow fills 52 % of
+the thickness bound and 67 % of the speed bound with this K (29 % and 68 % with K = 1).
 """
 
 from __future__ import annotations
