@@ -29,6 +29,18 @@ It writes, outside the repository (default ``../granflow-data/dem-reference/``, 
 repository, so on a new machine the studies still have their reference. Publish only a
 finished run of the reference settings.
 
+``--preset`` (default ``paper-2022``) and ``--inlet-solid-fraction``
+(``DEMConfig.inlet_solid_fraction``, default the loose conveyor) run the reference under
+another density reading or inlet (``docs/density.md``); both are recorded in ``cost.json``
+and the summary. Without them the run is the published one, bit for bit. Such a run goes to
+its own directory and, published, to its own file beside the reference's:
+
+    nohup python benchmarks/dem_reference.py --preset paper-2022-bulk \\
+        --inlet-solid-fraction 0.46 --threads 2 --t-end 1.0 \\
+        --out-dir ../granflow-data/dem-reference-bulk > ../granflow-data/dem-reference-bulk/log.txt 2>&1 &
+    python benchmarks/dem_reference.py --out-dir ../granflow-data/dem-reference-bulk \\
+        --summarise-only --publish docs/dem-reference-bulk-summary.json
+
 ``--estimate`` instead times a few steps of the run from the start state, prints the
 particle count and extrapolates the cost, and writes nothing.
 """
@@ -62,12 +74,27 @@ solver's default 0.2 (not the list builds, which the particles' displacement set
 STEADY = (0.9, 1.0)
 FRAME = 0.01
 MAX_PARTICLES = 3_000_000
+TABLE_II = ("h1", "u1", "Fr1", "h1_surface", "h1_upstream", "h1_upstream_surface", "u1_upstream",
+            "Fr1_upstream", "Fr1_upstream_surface", "h2", "h2_surface", "ssd_over_d",
+            "ssd_mid_over_d", "ssd_foot_over_d", "vacuum_length", "n_particles")
+"""The steady readings printed with the summary (Table II's and the like-for-like ones)."""
 
 
-def reference_config(stiffness_scale: float, dt_fraction: float, threads: int | None) -> dict:
-    return {"particle_scale": 1.0, "stiffness_scale": stiffness_scale,
-            "dt_fraction": dt_fraction, "fidelity": "full", "max_particles": MAX_PARTICLES,
-            "threads": threads}
+PRESET = "paper-2022"
+"""The default scene: spheres of rho_s = 811.54 kg/m^3 (``docs/density.md``); the published
+summary is of it."""
+
+
+def reference_config(stiffness_scale: float, dt_fraction: float, threads: int | None,
+                     inlet_solid_fraction: float | None = None) -> dict:
+    """The reference's ``DEMConfig``; ``inlet_solid_fraction`` (the settled inlet) only when
+    given, so the default configuration is the published run's."""
+    config = {"particle_scale": 1.0, "stiffness_scale": stiffness_scale,
+              "dt_fraction": dt_fraction, "fidelity": "full", "max_particles": MAX_PARTICLES,
+              "threads": threads}
+    if inlet_solid_fraction is not None:
+        config["inlet_solid_fraction"] = inlet_solid_fraction
+    return config
 
 
 class SessionCost:
@@ -75,11 +102,11 @@ class SessionCost:
     sessions' at every checkpoint and at the end, so a killed session keeps its cost up to
     its last checkpoint."""
 
-    def __init__(self, out_dir: Path, threads: int | None):
+    def __init__(self, out_dir: Path, threads: int | None, options: dict | None = None):
         self.path = out_dir / "cost.json"
         self.earlier = json.loads(self.path.read_text()) if self.path.exists() else []
         self.entry = {"started": datetime.now(UTC).isoformat(timespec="seconds"),
-                      "threads": threads, "load_before": os.getloadavg()}
+                      "threads": threads, **(options or {}), "load_before": os.getloadavg()}
         self._wall0, self._cpu0 = time.perf_counter(), time.process_time()
 
     def record(self, t_reached: float) -> list[dict]:
@@ -115,7 +142,7 @@ def summarise(run_path: Path, sessions: list[dict]) -> dict:
             "steady_window_s": STEADY, "steady": diag,
             "mean_field": mean_field_diagnostics(run, run.scene) if steady.any() else {},
             "frames": frames, "simulated_s": simulated, "particle_steps": particle_steps,
-            "config": run.config, "describe": run.describe,
+            "preset": run.scene.name, "config": run.config, "describe": run.describe,
             "wall_s": sum(s["wall_s"] for s in sessions),
             "cpu_s": sum(s["cpu_s"] for s in sessions), "sessions": sessions,
             "finished_utc": finished_utc(sessions)}
@@ -130,10 +157,10 @@ def finished_utc(sessions: list[dict]) -> str:
     return end.isoformat(timespec="seconds")
 
 
-def estimate(config: dict, steps: int) -> None:
+def estimate(preset: str, config: dict, steps: int) -> None:
     from solvers import make_solver
 
-    solver = make_solver("dem", "paper-2022", config)
+    solver = make_solver("dem", preset, config)
     sys_ = solver.system
     solver.step(sys_.dt * 200)  # warm-up: compile, first rows
     n0 = sys_.n
@@ -159,19 +186,28 @@ def main() -> None:
                         help="simulated seconds between checkpoints (default 0.02)")
     parser.add_argument("--threads", type=int, help="numba threads (default: the idle cores)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--preset", default=PRESET,
+                        help=f"scene preset (default {PRESET}; paper-2022-bulk: rho_s read as the "
+                             "bulk density, spheres rho_s / phi, docs/density.md)")
+    parser.add_argument("--inlet-solid-fraction", type=float,
+                        help="DEMConfig.inlet_solid_fraction, in (0, 0.5]: the settled inlet "
+                             "(default: the loose conveyor)")
     parser.add_argument("--estimate", type=int, metavar="STEPS",
                         help="time this many steps and extrapolate the cost; writes nothing")
     parser.add_argument("--summarise-only", action="store_true",
                         help="rewrite summary.json from the run file and cost.json; runs nothing")
-    parser.add_argument("--publish", action="store_true",
-                        help=f"also write the summary to {PUBLISHED_SUMMARY.relative_to(ROOT)}, the "
-                             "studies' default reference (a finished run of the reference settings only)")
+    parser.add_argument("--publish", nargs="?", type=Path, const=PUBLISHED_SUMMARY,
+                        metavar="PATH",
+                        help=f"also write the summary to PATH (default {PUBLISHED_SUMMARY.relative_to(ROOT)}, "
+                             "the studies' default reference: a finished run of the reference "
+                             "settings only; give another run its own file beside it)")
     args = parser.parse_args()
     if args.t_end < 1.0:
         parser.error("--t-end must be at least 1.0 s (the steady state and the inlet stop)")
-    config = reference_config(args.stiffness_scale, args.dt_fraction, args.threads)
+    config = reference_config(args.stiffness_scale, args.dt_fraction, args.threads,
+                              args.inlet_solid_fraction)
     if args.estimate:
-        estimate(config, args.estimate)
+        estimate(args.preset, config, args.estimate)
         return
 
     from solvers import load_scene, make_solver
@@ -194,14 +230,15 @@ def main() -> None:
         solver = load_checkpoint(ckpt)
         print(f"resuming from {ckpt} at t = {solver.t:.4g} s")
     else:
-        scene = load_scene("paper-2022")
+        scene = load_scene(args.preset)
         scene = scene.model_validate(scene.model_dump() | {"t_end": args.t_end,
                                                            "output_interval": FRAME})
         solver = make_solver("dem", scene, config)
         solver.reset(seed=args.seed)
         print(f"starting: {solver.describe()['reductions']}, dt = {solver.system.dt:.3g} s")
     resumed = solver.t > 0.0
-    cost = SessionCost(out_dir, args.threads)
+    cost = SessionCost(out_dir, args.threads, {
+        "preset": solver.scene.name, "inlet_solid_fraction": solver.config.inlet_solid_fraction})
     checkpoints = Checkpointer(solver, ckpt, args.checkpoint_interval, run_file=run_path)
 
     def on_frame(k, obs, diagnostics):
@@ -220,18 +257,25 @@ def main() -> None:
     write_summary(out_dir, run_path, sessions, args.publish)
 
 
-def write_summary(out_dir: Path, run_path: Path, sessions: list[dict], publish: bool) -> None:
-    """``summary.json`` in ``out_dir`` and, with ``publish``, ``PUBLISHED_SUMMARY``."""
+def write_summary(out_dir: Path, run_path: Path, sessions: list[dict],
+                  publish: Path | None) -> None:
+    """``summary.json`` in ``out_dir`` and, with ``publish``, a copy there; only a run of
+    ``PRESET`` with the loose inlet may replace ``PUBLISHED_SUMMARY``."""
     summary = summarise(run_path, sessions)
+    options = {"preset": summary["preset"],
+               "inlet_solid_fraction": summary["config"].get("inlet_solid_fraction")}
+    if publish is not None and publish.resolve() == PUBLISHED_SUMMARY and options != {
+            "preset": PRESET, "inlet_solid_fraction": None}:
+        raise SystemExit(f"--publish: {PUBLISHED_SUMMARY.relative_to(ROOT)} is the reference "
+                         f"of {PRESET} with the loose inlet, this run has {options}; "
+                         "publish it to its own file (--publish PATH)")
     text = json.dumps(summary, indent=1, default=str)
     (out_dir / "summary.json").write_text(text)
-    if publish:
-        PUBLISHED_SUMMARY.write_text(text + "\n")
-        print(f"published {PUBLISHED_SUMMARY.relative_to(ROOT)}")
+    if publish is not None:
+        publish.write_text(text + "\n")
+        print(f"published {publish}")
     steady = summary["steady"]
-    print(json.dumps({k: steady.get(k) for k in ("h1", "u1", "Fr1", "h2", "h2_surface",
-                                                  "ssd_over_d", "vacuum_length", "n_particles")},
-                     indent=2))
+    print(json.dumps({k: steady.get(k) for k in TABLE_II}, indent=2))
     print(f"wrote {out_dir / 'summary.json'} from {run_path}")
 
 
