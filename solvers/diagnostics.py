@@ -91,6 +91,7 @@ __all__ = [
     "normal_shock_ratio",
     "obstacle_mask",
     "upstream_window",
+    "vacuum_diagnostics",
 ]
 
 VACUUM_THICKNESS = 1.0e-3
@@ -257,14 +258,16 @@ def _shock(h: np.ndarray, u: np.ndarray, v: np.ndarray, x: np.ndarray, y: np.nda
     return out
 
 
-def _vacuum(h: np.ndarray, x: np.ndarray, y: np.ndarray, solid: np.ndarray,
-            scene: Scene) -> dict[str, float]:
+def vacuum_diagnostics(h: np.ndarray, x: np.ndarray, y: np.ndarray, solid: np.ndarray,
+                       scene: Scene, threshold: float = VACUUM_THICKNESS) -> dict[str, float]:
+    """``vacuum_area`` (m^2), ``vacuum_length`` (m) and ``vacuum_open`` of one snapshot (see
+    the module docstring), the vacuum being the cells thinner than ``threshold`` (m)."""
     if not scene.obstacles:
         return {"vacuum_area": math.nan, "vacuum_length": math.nan, "vacuum_open": math.nan}
     st = stagnation(scene.obstacles[0])
     dx = float(x[1] - x[0]) if len(x) > 1 else scene.chute.length
     dy = float(y[1] - y[0]) if len(y) > 1 else scene.chute.width
-    vacuum = (h < VACUUM_THICKNESS) & ~solid
+    vacuum = (h < threshold) & ~solid
     labels, _ = ndimage.label(vacuum)
     body = obstacle_mask(x, y, scene, only=0)
     X, _ = np.meshgrid(x, y)
@@ -288,7 +291,7 @@ def flow_diagnostics(h: np.ndarray, u: np.ndarray, v: np.ndarray, x: np.ndarray,
     """Shock, vacuum and front diagnostics of one snapshot (see the module docstring);
     with ``surface`` (the free-surface height, m, same grid) also ``SURFACE_DIAGNOSTIC_NAMES``."""
     out = _shock(h, u, v, x, y, scene, surface)
-    out.update(_vacuum(h, x, y, solid, scene))
+    out.update(vacuum_diagnostics(h, x, y, solid, scene))
     wet_cols = np.nonzero((h >= VACUUM_THICKNESS).any(axis=0))[0]
     dx = float(x[1] - x[0]) if len(x) > 1 else scene.chute.length
     out["front_x"] = float(x[wet_cols[-1]] + 0.5 * dx) if wet_cols.size else scene.chute.x_min
