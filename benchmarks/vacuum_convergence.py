@@ -5,11 +5,13 @@ The continuum on the Fig. 22 scenes (``paper-2022-tan-21.5``: Coulomb mu = tan 2
 1.0 s) with the solver's defaults (muscl-hancock, minmod, cut cells, fidelity auto: the half
 domain of the mirror-symmetric scene) at dx = 2, 1, 0.5, 0.25 mm (``--grids``), one case per
 (law, dx). Each case runs to 1.0 s, the frames 0.01 s apart; over the steady window 0.9-1.0 s
-it averages the frames' vacuum readings and the field (h, h u, h v), and reads the vacuum of
-the mean field, each with the cells thinner than 0.5, 1 (the paper's contour,
+it averages the frames' vacuum readings and the thickness h, and reads the vacuum of the mean
+field, each on the observation grid set to the compute grid (``obs_dx = dx``; the default
+2 mm observation grid would quantise every length to 2 mm) and with the cells thinner than 0.5, 1 (the paper's contour,
 ``solvers.diagnostics.VACUUM_THICKNESS``) and 2 mm counting as vacuum
 (``solvers.diagnostics.vacuum_diagnostics``: the region connected to the cylinder's rear
-half; length from the rear face to the farthest vacuum cell's edge). The spread of the
+half; length from the rear face to the farthest vacuum cell's edge); beside them the
+frame mean of the solver's own ``diagnostics()`` (compute grid, 1 mm). The spread of the
 length between the 0.5 and 2 mm thresholds, in cells, says over how many cells the tip of
 the vacuum rises from 0.5 to 2 mm.
 
@@ -72,19 +74,22 @@ def vacuum_readings(h, x, y, solid, scene) -> dict[str, float]:
 def run_case(law: str, dx_mm: float) -> dict:
     """One (law, dx) run to STEADY[1] s: window means of the frames' vacuum readings and the
     readings of the window's mean field."""
-    from solvers import make_solver
+    from solvers import make_solver, preset
 
     config = {"dx": dx_mm * 1e-3, "threads": 1}
     make_solver("continuum", LAWS[law], dict(config, dx=8e-3)).step(0.02)  # compile the kernels
-    solver = make_solver("continuum", LAWS[law], config)
+    scene = preset(LAWS[law]).model_copy(update={"obs_dx": dx_mm * 1e-3})
+    solver = make_solver("continuum", scene, config)
     load_before, cpu0, wall0 = os.getloadavg(), time.process_time(), time.perf_counter()
     frames, sums = [], 0.0
     for k in range(1, round(STEADY[1] / FRAME) + 1):
         obs = solver.step(k * FRAME - solver.t)
         if obs.t >= STEADY[0] - 1e-9:
-            frames.append(vacuum_readings(obs.h, obs.x, obs.y, obs.solid, solver.scene))
-            sums = sums + np.stack([obs.h, obs.h * obs.u, obs.h * obs.v])
-    h = sums[0] / len(frames)
+            d = solver.diagnostics()
+            frames.append(vacuum_readings(obs.h, obs.x, obs.y, obs.solid, solver.scene)
+                          | {f"solver_{q}": d[q] for q in QUANTITIES})
+            sums = sums + obs.h
+    h = sums / len(frames)
     mean_field = vacuum_readings(h, obs.x, obs.y, obs.solid, solver.scene)
     frame_mean = {key: float(np.mean([f[key] for f in frames])) for key in frames[0]}
     frame_std = {key: float(np.std([f[key] for f in frames])) for key in frames[0]}
@@ -93,7 +98,6 @@ def run_case(law: str, dx_mm: float) -> dict:
             "frame_mean": frame_mean, "frame_std": frame_std,
             "cpu_s": time.process_time() - cpu0, "wall_s": time.perf_counter() - wall0,
             "load_before": load_before, "load_after": os.getloadavg(),
-            "geometry": solver.describe().get("geometry"),
             "finished_utc": datetime.now(UTC).isoformat(timespec="seconds")}
 
 
@@ -118,8 +122,9 @@ def analyse(cases: dict[tuple[str, float], dict], grids: tuple[float, ...]) -> d
 
 def table(cases: dict[tuple[str, float], dict]) -> str:
     head = ("| law | dx mm | length mm (0.5 / 1 / 2 mm threshold) | area cm^2 (0.5 / 1 / 2) | "
-            "frame-mean length mm (std) | tip 0.5-2 mm spread, cells | CPU s |")
-    lines = [head, "|---|---:|---|---|---|---:|---:|"]
+            "frame-mean length mm (std) | solver's diagnostics() length mm | "
+            "tip 0.5-2 mm spread, cells | CPU s |")
+    lines = [head, "|---|---:|---|---|---|---:|---:|---:|"]
     for (law, dx), c in sorted(cases.items(), key=lambda kv: (kv[0][0], -kv[0][1])):
         m = c["mean_field"]
         lengths = " / ".join(f"{1e3 * m[f'vacuum_length_{t:g}mm']:.1f}" for t in THRESHOLDS_MM)
@@ -127,7 +132,8 @@ def table(cases: dict[tuple[str, float], dict]) -> str:
         spread = (m["vacuum_length_2mm"] - m["vacuum_length_0.5mm"]) / (dx * 1e-3)
         lines.append(f"| {law} | {dx:g} | {lengths} | {areas} | "
                      f"{1e3 * c['frame_mean']['vacuum_length_1mm']:.1f} "
-                     f"({1e3 * c['frame_std']['vacuum_length_1mm']:.1f}) | {spread:.1f} | "
+                     f"({1e3 * c['frame_std']['vacuum_length_1mm']:.1f}) | "
+                     f"{1e3 * c['frame_mean']['solver_vacuum_length']:.1f} | {spread:.1f} | "
                      f"{c['cpu_s']:.0f} |")
     return "\n".join(lines)
 
