@@ -639,7 +639,7 @@ def write_report(runs, timings, reference: dict | None = None, where: str = _sho
                              f"{fmt(r.diagnostics['vacuum_length'][-1], 1e3)} | "
                              f"{fmt(r.diagnostics['vacuum_open'][-1], 1, 1)} | "
                              f"{fmt(r.diagnostics['h2'][-1], 1e3)} |")
-        lines += ["", f"![mu(I_b)](figures/{figs['mu_ib']})", ""]
+        lines += ["", f"![mu(I_b)](figures/{figs['mu_ib']})", "", VACUUM_POINTER, ""]
     lines += ["## Where granflow differs from the paper, and why", "",
               *findings(runs, scene, arrival, deposit, reference, bulk),
               "", "Why:", "", *DIFFERENCES, ""]
@@ -647,6 +647,9 @@ def write_report(runs, timings, reference: dict | None = None, where: str = _sho
     print(f"wrote {DOC.relative_to(ROOT)}")
 
 
+VACUUM_POINTER = ("The vacuum under grid refinement (both laws, thresholds 0.5 / 1 / 2 mm, read on "
+                  "an observation grid as fine as the compute grid, where the table above reads "
+                  "the 2 mm one): [vacuum.md](vacuum.md).")
 SSD_EITHER = "SSD / D, either reading"
 TARGETS = ((CONTINUUM_COLUMN, 0.10, ("u1 (m/s)", "h2 (mm)")),
            (DEM_MEAN_COLUMN, 0.25, ("h1 (mm)", "u1 (m/s)", "h2 (mm)", SSD_EITHER)),
