@@ -39,7 +39,7 @@ from solvers.scene import MAX_OBS_CELLS
 
 from .overrides import SceneOverrideError
 from .placement import LATTICE_CACHE, ObstaclePlacementEnv
-from .vector import MODES
+from .vector import MODES, sub_env_seeds
 
 if TYPE_CHECKING:
     from solvers.continuum.solver import ContinuumSolver
@@ -136,12 +136,7 @@ class PlacementVectorEnv(VectorEnv):
               options: dict[str, Any] | None = None):
         """Reset every sub-env; sub-env i gets seed + i."""
         self._check_open()
-        if seed is None or isinstance(seed, int | np.integer):
-            seeds = [None if seed is None else int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed must be None, an int or {self.num_envs} seeds, got {seed!r}")
+        seeds = sub_env_seeds(seed, self.num_envs)
         infos: dict[str, Any] = {}
         observations = []
         for i, env in enumerate(self.envs):

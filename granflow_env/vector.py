@@ -45,6 +45,17 @@ MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_S
 """Names of the supported autoreset modes."""
 
 
+
+def sub_env_seeds(seed: int | Sequence[int | None] | None, num_envs: int) -> list[int | None]:
+    """Each sub-env's reset seed: seed + i for an int (Gymnasium's convention), the given
+    list for a sequence of ``num_envs`` seeds, None for all when ``seed`` is None."""
+    if seed is None or isinstance(seed, int | np.integer):
+        return [None if seed is None else int(seed) + i for i in range(num_envs)]
+    seeds = list(seed)
+    if len(seeds) != num_envs:
+        raise ValueError(f"seed must be None, an int or {num_envs} seeds, got {seed!r}")
+    return seeds
+
 class ChuteVectorEnv(VectorEnv):
     """N ChuteEnv stepped together (see the module docstring); keywords: ChuteEnv's."""
 
@@ -117,12 +128,7 @@ class ChuteVectorEnv(VectorEnv):
               options: dict[str, Any] | None = None):
         """Reset the sub-envs (those of ``options["reset_mask"]``); sub-env i gets seed + i."""
         self._check_open()
-        if seed is None or isinstance(seed, int | np.integer):
-            seeds = [None if seed is None else int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed must be None, an int or {self.num_envs} seeds, got {seed!r}")
+        seeds = sub_env_seeds(seed, self.num_envs)
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         if mask is not None:
