@@ -7,12 +7,17 @@ process; each session has its own lock; sessions unused for ``idle_timeout`` sec
 are closed by :meth:`SessionManager.reap`; a session whose host died is dropped.
 ``warm_hosts`` hosts are kept started (numba's pool up, the envs imported) for the next
 sessions; each one taken is replaced at once.
+
+Every host is started from one thread that lives as long as the manager: a host dies with
+the server through Linux's parent-death signal, which the kernel sends when the *thread*
+that forked it exits, and the API's request threads exit after 10 s idle.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -61,13 +66,19 @@ class SessionManager:
         self._spare: list[EnvHost] = []
         self._closed = False
         self._lock = threading.Lock()
+        self._starter = ThreadPoolExecutor(max_workers=1, thread_name_prefix="granflow-host-starter")
+        """The one thread every host is started from (see the module docstring)."""
+
+    def _start_host(self) -> EnvHost:
+        """A new host, started from the manager's own thread."""
+        return self._starter.submit(EnvHost, self.numba_threads).result()
 
     def start_warm_hosts(self) -> None:
         """Start hosts until ``warm_hosts`` are waiting (server start-up, and after each is taken)."""
         with self._lock:
             self._spare = [host for host in self._spare if host.process.is_alive()]
             while not self._closed and len(self._spare) < self.warm_hosts:
-                self._spare.append(EnvHost(self.numba_threads))
+                self._spare.append(self._start_host())
 
     def _take_host(self) -> EnvHost:
         """A waiting host (replaced at once), or a new one when none is alive."""
@@ -76,7 +87,12 @@ class SessionManager:
             host = spare.pop(0) if spare else None
             self._spare = spare
         self.start_warm_hosts()
-        return host or EnvHost(self.numba_threads)
+        if host is None:
+            with self._lock:
+                if self._closed:
+                    raise SessionLimitError("the server is shutting down: no new sessions")
+            host = self._start_host()
+        return host
 
     def create(self, env_id: str, kwargs: dict[str, Any]) -> Session:
         """Make the env; ValueError for an unknown env or bad kwargs, SessionLimitError if full.
@@ -182,3 +198,4 @@ class SessionManager:
             self._spare = []
         for host in hosts:
             host.kill()
+        self._starter.shutdown(wait=False)

@@ -81,7 +81,9 @@ def test_sigterm_stops_running_jobs_and_records_them_interrupted(tmp_path):
 
 def test_a_worker_killed_mid_job_fails_that_job_and_the_next_one_runs(tmp_path):
     scene = TINY_SCENE | {"t_end": 5.0, "output_interval": 0.01}
-    with serve(tmp_path / "data", workers=1) as server, Client(server.url) as client:
+    # no warm session host: the server's only spawned child is then the job worker
+    with (serve(tmp_path / "data", workers=1, env={"GRANFLOW_SESSION_WARM_HOSTS": "0"}) as server,
+          Client(server.url) as client):
         doomed = client.submit(scene, config=TINY_CONFIG).id
         wait_until(lambda: client.status(doomed).frames >= 2, 120, what="2 frames")
         children = subprocess.run(
