@@ -39,7 +39,7 @@ from solvers.scene import MAX_OBS_CELLS
 
 from .overrides import SceneOverrideError
 from .placement import LATTICE_CACHE, ObstaclePlacementEnv
-from .vector import MODES, sub_env_seeds
+from .vector import checked_vector_arguments, sub_env_seeds
 
 if TYPE_CHECKING:
     from solvers.continuum.solver import ContinuumSolver
@@ -101,12 +101,7 @@ class PlacementVectorEnv(VectorEnv):
         if max_episode_steps not in (None, 1):
             raise ValueError(f"a placement episode is one step: max_episode_steps must be 1 or "
                              f"None, got {max_episode_steps!r}")
-        if not (isinstance(num_envs, int | np.integer) and num_envs >= 1):
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        mode = MODES.get(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
-        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
-            raise ValueError(f"autoreset_mode must be AutoresetMode.NEXT_STEP or SAME_STEP (or "
-                             f"'next_step', 'same_step'), got {autoreset_mode!r}")
+        mode = checked_vector_arguments(num_envs, autoreset_mode)
         if env_kwargs.get("render_mode") is not None:
             raise ValueError("PlacementVectorEnv renders nothing: render_mode must be None")
         self.envs = [ObstaclePlacementEnv(**env_kwargs) for _ in range(int(num_envs))]

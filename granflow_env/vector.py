@@ -46,6 +46,18 @@ MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_S
 
 
 
+
+def checked_vector_arguments(num_envs, autoreset_mode: AutoresetMode | str) -> AutoresetMode:
+    """The autoreset mode a native vector env was asked for (an AutoresetMode or its
+    value), after checking it and ``num_envs`` (an integer >= 1); ValueError otherwise."""
+    if not (isinstance(num_envs, int | np.integer) and num_envs >= 1):
+        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    mode = MODES.get(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
+    if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+        raise ValueError(f"autoreset_mode must be AutoresetMode.NEXT_STEP or SAME_STEP (or "
+                         f"'next_step', 'same_step'), got {autoreset_mode!r}")
+    return mode
+
 def sub_env_seeds(seed: int | Sequence[int | None] | None, num_envs: int) -> list[int | None]:
     """Each sub-env's reset seed: seed + i for an int (Gymnasium's convention), the given
     list for a sequence of ``num_envs`` seeds, None for all when ``seed`` is None."""
@@ -63,12 +75,7 @@ class ChuteVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int, *, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
                  max_episode_steps: int | None = None, **env_kwargs: Any):
-        if not (isinstance(num_envs, int | np.integer) and num_envs >= 1):
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        mode = MODES.get(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
-        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
-            raise ValueError(f"autoreset_mode must be AutoresetMode.NEXT_STEP or SAME_STEP (or "
-                             f"'next_step', 'same_step'), got {autoreset_mode!r}")
+        mode = checked_vector_arguments(num_envs, autoreset_mode)
         if max_episode_steps is not None and not (isinstance(max_episode_steps, int)
                                                   and max_episode_steps >= 1):
             raise ValueError(f"max_episode_steps must be an integer >= 1 or None, got "
