@@ -47,7 +47,7 @@ PLACEMENT_V1 = "granflow/ObstaclePlacement-v1"
 CHUTE_IDS = (CHUTE_ID, CHUTE_V1)
 PLACEMENT_IDS = (PLACEMENT_ID, PLACEMENT_V1)
 IDS = CHUTE_IDS + PLACEMENT_IDS
-"""Every registered env id."""
+"""Every registered env id but the benchmark tasks (TASK_IDS)."""
 TASK_IDS = (INLET_TASK_ID, PLACEMENT_TASK_ID)
 """The benchmark tasks (:mod:`granflow_env.tasks`): v1 envs with fixed settings."""
 

@@ -29,9 +29,11 @@ def warnings_of_check_env(env) -> list[str]:
     return [str(w.message) for w in caught if "gymnasium" in w.filename]
 
 
-@pytest.mark.parametrize("env_id", [granflow_env.CHUTE_V1, granflow_env.PLACEMENT_V1])
+@pytest.mark.parametrize("env_id", [granflow_env.CHUTE_V1, granflow_env.PLACEMENT_V1,
+                                    *granflow_env.TASK_IDS])
 def test_check_env_passes_without_warnings_for_v1_defaults(env_id):
-    """paper-2022 and every default of the id (v0's: tests/envs/test_chute.py, test_placement.py)."""
+    """paper-2022 (the tasks: their own scenes) and every default of the id (v0's:
+    tests/envs/test_chute.py, test_placement.py)."""
     assert warnings_of_check_env(gym.make(env_id)) == []
 
 
