@@ -117,20 +117,53 @@ class SessionCost:
         return sessions
 
 
-def summarise(run_path: Path, sessions: list[dict]) -> dict:
+STEADINESS = ("h1_upstream_surface", "u1_upstream", "h2_surface", "ssd_mid_over_d",
+              "mass")
+"""The readings whose change from the window before the steady window the summary reports
+(``steadiness``): the mean field's Table II readings and the frames' mass in the domain."""
+
+
+def _in_window(t: np.ndarray, window: tuple[float, float]) -> np.ndarray:
+    return (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+
+
+def steadiness(run, window: tuple[float, float]) -> dict:
+    """How far the readings of ``window`` are from those of the window of as many frames just
+    before it: each of ``STEADINESS`` in both (mean field; ``mass``, the mass in the domain,
+    as the frames' mean) and the relative change, so a summary read over a window other than
+    STEADY shows whether the flow had settled there."""
+    from speed_accuracy_analysis import mean_field_diagnostics
+
+    span = window[1] - window[0]
+    before = (window[0] - span - FRAME, window[0] - FRAME)
+    rows = {}
+    for label, w in (("before", before), ("window", window)):
+        diag = mean_field_diagnostics(run, run.scene, w)
+        mass = run.diagnostics.get("mass")
+        diag["mass"] = (float(np.nanmean(mass[_in_window(run.t, w)]))
+                        if mass is not None else math.nan)
+        rows[label] = {k: diag.get(k, math.nan) for k in STEADINESS}
+    change = {k: (rows["window"][k] - rows["before"][k]) / abs(rows["before"][k])
+              if rows["before"][k] else math.nan for k in STEADINESS}
+    return {"before_s": before, "window_s": window, **rows, "relative_change": change}
+
+
+def summarise(run_path: Path, sessions: list[dict], window: tuple[float, float] = STEADY) -> dict:
     """The reference's summary: what ``speed_accuracy.py`` and ``validation.py`` compare with.
 
-    ``steady`` is the mean of the frames' diagnostics over STEADY, ``mean_field`` the
-    diagnostics of the field (h, h u, h v, surface height) averaged over STEADY (the study's
-    DEM convention), ``frames`` every frame's diagnostics (V_pa, vacuum_length, ...) at the
-    run file's frame times; ``t`` and ``V_pa`` repeat the V_pa history; cost in s of all sessions.
+    ``steady`` is the mean of the frames' diagnostics over ``window`` (default STEADY),
+    ``mean_field`` the diagnostics of the field (h, h u, h v, surface height) averaged over
+    it (the study's DEM convention), ``steadiness`` their change from the window before
+    (:func:`steadiness`), ``frames`` every frame's diagnostics (V_pa, vacuum_length, ...) at
+    the run file's frame times; ``t`` and ``V_pa`` repeat the V_pa history; cost in s of all
+    sessions.
     """
     from speed_accuracy_analysis import mean_field_diagnostics
 
     from solvers import read_run
 
     run = read_run(run_path)
-    steady = (run.t >= STEADY[0] - 1e-9) & (run.t <= STEADY[1] + 1e-9)
+    steady = _in_window(run.t, window)
     diag = {name: float(np.nanmean(series[steady])) if steady.any() else math.nan
             for name, series in run.diagnostics.items()}
     frames = [{"t": float(t), **run.diagnostics_at(k)} for k, t in enumerate(run.t)]
@@ -139,8 +172,9 @@ def summarise(run_path: Path, sessions: list[dict]) -> dict:
     particle_steps = (float(np.mean(n_simulated)) * simulated / run.describe["dt_s"]
                       if n_simulated is not None and "dt_s" in run.describe else math.nan)
     return {"summary_version": 2, "solver": "dem", "t": run.t.tolist(), "V_pa": run.V_pa.tolist(),
-            "steady_window_s": STEADY, "steady": diag,
-            "mean_field": mean_field_diagnostics(run, run.scene) if steady.any() else {},
+            "steady_window_s": window, "steady": diag,
+            "mean_field": mean_field_diagnostics(run, run.scene, window) if steady.any() else {},
+            "steadiness": steadiness(run, window) if steady.any() else {},
             "frames": frames, "simulated_s": simulated, "particle_steps": particle_steps,
             "preset": run.scene.name, "config": run.config, "describe": run.describe,
             "wall_s": sum(s["wall_s"] for s in sessions),
@@ -196,6 +230,11 @@ def main() -> None:
                         help="time this many steps and extrapolate the cost; writes nothing")
     parser.add_argument("--summarise-only", action="store_true",
                         help="rewrite summary.json from the run file and cost.json; runs nothing")
+    parser.add_argument("--steady-window", type=float, nargs=2, default=STEADY,
+                        metavar=("T0", "T1"),
+                        help=f"window of the steady readings, s (default {STEADY[0]} {STEADY[1]}); "
+                             "another window is for a run stopped before 1.0 s, and the summary's "
+                             "'steadiness' shows its readings against the window before it")
     parser.add_argument("--publish", nargs="?", type=Path, const=PUBLISHED_SUMMARY,
                         metavar="PATH",
                         help=f"also write the summary to PATH (default {PUBLISHED_SUMMARY.relative_to(ROOT)}, "
@@ -223,7 +262,7 @@ def main() -> None:
             parser.error(f"--summarise-only: no run file {run_path}")
         cost = out_dir / "cost.json"
         write_summary(out_dir, run_path, json.loads(cost.read_text()) if cost.exists() else [],
-                      args.publish)
+                      args.publish, tuple(args.steady_window))
         return
     out_dir.mkdir(parents=True, exist_ok=True)
     if ckpt.exists():
@@ -254,14 +293,14 @@ def main() -> None:
             save_checkpoint(solver, ckpt, run_file=run_path)
     finally:
         sessions = cost.record(solver.t)
-    write_summary(out_dir, run_path, sessions, args.publish)
+    write_summary(out_dir, run_path, sessions, args.publish, tuple(args.steady_window))
 
 
 def write_summary(out_dir: Path, run_path: Path, sessions: list[dict],
-                  publish: Path | None) -> None:
+                  publish: Path | None, window: tuple[float, float] = STEADY) -> None:
     """``summary.json`` in ``out_dir`` and, with ``publish``, a copy there; only a run of
     ``PRESET`` with the loose inlet may replace ``PUBLISHED_SUMMARY``."""
-    summary = summarise(run_path, sessions)
+    summary = summarise(run_path, sessions, window)
     options = {"preset": summary["preset"],
                "inlet_solid_fraction": summary["config"].get("inlet_solid_fraction")}
     if publish is not None and publish.resolve() == PUBLISHED_SUMMARY and options != {
@@ -276,6 +315,8 @@ def write_summary(out_dir: Path, run_path: Path, sessions: list[dict],
         print(f"published {publish}")
     steady = summary["steady"]
     print(json.dumps({k: steady.get(k) for k in TABLE_II}, indent=2))
+    print("steadiness (mean field against the window before):",
+          json.dumps(summary["steadiness"], indent=2, default=str))
     print(f"wrote {out_dir / 'summary.json'} from {run_path}")
 
 

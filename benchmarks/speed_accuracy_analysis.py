@@ -264,9 +264,10 @@ def mean_frame(run, t0: float, t1: float) -> Observation:
                        surface_height=None if surface is None else surface / len(ks))
 
 
-def mean_field_diagnostics(run, scene) -> dict[str, float]:
-    """Shock and vacuum diagnostics of the 0.9-1.0 s mean field (see ``mean_frame``)."""
+def mean_field_diagnostics(run, scene, window: tuple[float, float] = STEADY) -> dict[str, float]:
+    """Shock and vacuum diagnostics of the field averaged over ``window`` (s; default the
+    study's 0.9-1.0 s; see ``mean_frame``)."""
     from solvers.diagnostics import flow_diagnostics
 
-    f = mean_frame(run, *STEADY)
+    f = mean_frame(run, *window)
     return flow_diagnostics(f.h, f.u, f.v, f.x, f.y, f.solid, scene, surface=f.surface_height)

@@ -185,6 +185,28 @@ def test_the_reference_scripts_summary_fits_the_study(tmp_path):
     assert "vacuum_length" in ref["frames"][-1] and ref["frames"][-1]["V_pa"] > 0.0
 
 
+def test_a_summary_over_another_window_reports_its_steadiness(tmp_path):
+    """A run stopped before 1.0 s is read over its own window, with the readings of the window
+    of as many frames before it: alike once the flow has settled, apart in the run-up."""
+    import dem_reference
+
+    from solvers import make_solver
+    from solvers.run import run_to_file
+
+    run = tmp_path / "reference.h5"
+    run_to_file(make_solver("continuum", "paper-2022", {"dx": 8e-3, "threads": 1}), run, t_end=0.7,
+                output_interval=dem_reference.FRAME, progress=False)
+    summary = dem_reference.summarise(run, [{"wall_s": 1.0, "cpu_s": 2.0}], (0.6, 0.7))
+    assert summary["steady_window_s"] == (0.6, 0.7)
+    check = summary["steadiness"]
+    assert check["before_s"] == pytest.approx((0.49, 0.59))
+    assert set(check["relative_change"]) == set(dem_reference.STEADINESS)
+    assert abs(check["relative_change"]["mass"]) < 0.01
+    assert abs(check["relative_change"]["u1_upstream"]) < 0.02
+    run_up = dem_reference.summarise(run, [{"wall_s": 1.0, "cpu_s": 2.0}], (0.11, 0.16))
+    assert run_up["steadiness"]["relative_change"]["mass"] > 0.1
+
+
 def test_validation_page_names_the_particle_resolved_column_or_says_it_is_pending(tmp_path):
     import validation
 
