@@ -6,11 +6,14 @@ Two loads, each on a fresh server on 127.0.0.1 with 1 local worker:
   in the server at once; each step is 0.1 s of flow at dx = 0.5 mm);
 - ``readers``: 50 SSE readers following one running job (0.5 s of flow at 2.5 ms frames).
 
-/healthz is probed every 50 ms while a load runs; the table gives the probes' median, 95th
-percentile and maximum latency (ms), and how long the load took. Side by side, in the same
-probing loop, an empty asyncio app (uvicorn serving one constant JSON answer, no granflow
-code) is probed the same way: what it suffers is the machine's scheduling and the probing
-client, not granflow. Bounded: each load stops after ``--timeout`` s.
+Each load runs in a process of its own (the session steps' or the readers' client), so
+the probe's process does nothing but probe: /healthz of granflow and, at the same
+instant, of an empty asyncio app (uvicorn serving one constant JSON answer, no granflow
+code), every 50 ms while the load runs. What the empty app suffers is the machine's
+scheduling, not granflow. The table gives each app's median, 95th percentile and maximum
+latency (ms), how many probes took over 50 ms and how many of those while the other app
+answered within 50 ms at the same instant ("alone"), how long the load took and the
+1-minute load average at its start and end. Bounded: each load stops after ``--timeout`` s.
 
 A third table times session creation (``POST /v1/sessions`` of the test chute) with no
 warm session host and with one (``GRANFLOW_SESSION_WARM_HOSTS``), each creation after
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import multiprocessing
 import os
 import socket
 import statistics
@@ -44,6 +48,10 @@ SCENE = {
     "output_interval": 0.02,
     "obs_dx": 0.004,
 }
+PROBE_PERIOD = 0.05
+"""Seconds between two probes of each app."""
+SLOW_MS = 50.0
+"""The liveness target: /healthz answers within 50 ms."""
 
 
 def _free_port() -> int:
@@ -93,22 +101,29 @@ def _server(data: Path, env: dict[str, str] | None = None, control: bool = False
         log.close()
 
 
-async def _probe(url: str, stop: asyncio.Event) -> list[float]:
-    latencies = []
-    async with httpx.AsyncClient(base_url=url, timeout=60) as http:
-        while not stop.is_set():
-            start = time.perf_counter()
-            await http.get("/healthz")
-            latencies.append(time.perf_counter() - start)
-            await asyncio.sleep(0.05)
+async def _timed(http: httpx.AsyncClient) -> float:
+    start = time.perf_counter()
+    (await http.get("/healthz")).raise_for_status()
+    return time.perf_counter() - start
+
+
+async def _probe(urls: list[str], done) -> list[list[float]]:
+    """/healthz of every url at the same instant, every 50 ms, until ``done()``; latencies, s."""
+    clients = [httpx.AsyncClient(base_url=url, timeout=60) for url in urls]
+    latencies: list[list[float]] = [[] for _ in urls]
+    try:
+        while not done():
+            for series, took in zip(latencies, await asyncio.gather(*(_timed(c) for c in clients)), strict=True):
+                series.append(took)
+            await asyncio.sleep(PROBE_PERIOD)
+    finally:
+        for client in clients:
+            await client.aclose()
     return latencies
 
 
-async def _probes(urls: list[str], stop: asyncio.Event) -> list[list[float]]:
-    return list(await asyncio.gather(*(_probe(url, stop) for url in urls)))
-
-
-async def _steps(url: str, control: str, n: int, timeout: float) -> tuple[list[list[float]], float]:
+async def _steps(url: str, n: int, timeout: float, started) -> float:
+    """``n`` slow steps at once over 3 sessions; seconds they took."""
     kwargs = {"scene": SCENE, "config": {"dx": 0.0005}, "control_dt": 0.1, "report_timing": False}
     async with httpx.AsyncClient(base_url=url, timeout=timeout) as http:
         sessions = []
@@ -117,19 +132,18 @@ async def _steps(url: str, control: str, n: int, timeout: float) -> tuple[list[l
             created.raise_for_status()
             sessions.append(created.json()["id"])
             (await http.post(f"/v1/sessions/{sessions[-1]}/reset", json={"seed": 0})).raise_for_status()
-        stop = asyncio.Event()
-        prober = asyncio.create_task(_probes([url, control], stop))
+        started()
         start = time.perf_counter()
-        await asyncio.wait_for(asyncio.gather(*(http.post(f"/v1/sessions/{sessions[k % 3]}/step",
-                                                          json={"action": 1}) for k in range(n))), timeout)
-        took = time.perf_counter() - start
-        stop.set()
-        return await prober, took
+        steps = [http.post(f"/v1/sessions/{sessions[k % 3]}/step", json={"action": 1}) for k in range(n)]
+        for response in await asyncio.wait_for(asyncio.gather(*steps), timeout):
+            response.raise_for_status()
+        return time.perf_counter() - start
 
 
-async def _readers(url: str, control: str, n: int, timeout: float) -> tuple[list[list[float]], float]:
+async def _readers(url: str, n: int, timeout: float, started) -> float:
+    """``n`` SSE readers of one job from its submission to its end event; seconds they took."""
     job = {"scene": SCENE | {"t_end": 0.5, "output_interval": 0.0025}, "config": {"dx": 0.001}}
-    async with httpx.AsyncClient(base_url=url, timeout=timeout) as http:
+    async with httpx.AsyncClient(base_url=url, timeout=timeout, limits=httpx.Limits(max_connections=n + 1)) as http:
         job_id = (await http.post("/v1/jobs", json=job)).json()["id"]
 
         async def read() -> int:
@@ -139,14 +153,40 @@ async def _readers(url: str, control: str, n: int, timeout: float) -> tuple[list
                     events += line.startswith("event: frame")
             return events
 
-        stop = asyncio.Event()
-        prober = asyncio.create_task(_probes([url, control], stop))
+        started()
         start = time.perf_counter()
         frames = await asyncio.wait_for(asyncio.gather(*(read() for _ in range(n))), timeout)
         took = time.perf_counter() - start
-        stop.set()
         assert len(set(frames)) == 1, f"readers saw different frame counts: {sorted(set(frames))}"
-        return await prober, took
+        return took
+
+
+def _generate(kind: str, url: str, n: int, timeout: float, conn) -> None:
+    """A load, in a process of its own: sends "started" when the load begins, then its duration."""
+    load = {"steps": _steps, "readers": _readers}[kind]
+    conn.send(asyncio.run(load(url, n, timeout, lambda: conn.send("started"))))
+
+
+def _probed_load(kind: str, urls: list[str], n: int, timeout: float) -> tuple[list[list[float]], float, tuple]:
+    """Run a load generator process against ``urls[0]`` and probe ``urls`` while it runs:
+    (latencies per url, s the load took, 1-min load averages at its start and end)."""
+    ctx = multiprocessing.get_context("spawn")
+    receive, send = ctx.Pipe(duplex=False)
+    generator = ctx.Process(target=_generate, args=(kind, urls[0], n, timeout, send), daemon=True)
+    generator.start()
+    send.close()
+    try:
+        if not receive.poll(timeout) or receive.recv() != "started":
+            raise RuntimeError(f"the {kind} load did not start within {timeout:g} s")
+        loads = [os.getloadavg()[0]]
+        probed = asyncio.run(_probe(urls, lambda: receive.poll() or not generator.is_alive()))
+        loads.append(os.getloadavg()[0])
+        took = receive.recv()  # EOFError if the generator failed (its traceback is on stderr)
+    finally:
+        generator.join(timeout=10)
+        if generator.is_alive():
+            generator.kill()
+    return probed, took, tuple(loads)
 
 
 async def _creates(url: str, n: int, settle: float) -> list[float]:
@@ -163,14 +203,18 @@ async def _creates(url: str, n: int, settle: float) -> list[float]:
     return took
 
 
-def _row(name: str, latencies: list[float], took: float) -> str:
-    ms = sorted(1000 * x for x in latencies)
-    p95 = ms[min(len(ms) - 1, int(0.95 * len(ms)))]
-    return (f"| {name} | {len(ms)} | {statistics.median(ms):.1f} | {p95:.1f} | {ms[-1]:.1f} | {took:.1f} |")
-
-
-def _load(name: str, probed: list[list[float]], took: float) -> list[str]:
-    return [_row(f"{name}: granflow /healthz", probed[0], took), _row(f"{name}: empty asyncio app", probed[1], took)]
+def _rows(load: str, probed: list[list[float]], took: float, loads: tuple) -> list[str]:
+    """Table rows of one load: granflow's /healthz, then the empty app probed at the same instants."""
+    rows = []
+    for k, name in enumerate(("granflow /healthz", "empty asyncio app")):
+        mine, other = [1000 * x for x in probed[k]], [1000 * x for x in probed[1 - k]]
+        ms = sorted(mine)
+        p95 = ms[min(len(ms) - 1, int(0.95 * len(ms)))]
+        over = sum(a > SLOW_MS for a in mine)
+        alone = sum(a > SLOW_MS >= b for a, b in zip(mine, other, strict=True))
+        rows.append(f"| {load if k == 0 else ''} | {name} | {len(ms)} | {statistics.median(ms):.1f} | {p95:.1f} "
+                    f"| {ms[-1]:.1f} | {over} ({alone}) | {took:.1f} | {loads[0]:.1f}-{loads[1]:.1f} |")
+    return rows
 
 
 def main() -> None:
@@ -182,20 +226,24 @@ def main() -> None:
     parser.add_argument("--settle", type=float, default=20.0, help="s of rest before each creation")
     args = parser.parse_args()
     rows, creates = [], []
+    began = time.strftime("%Y-%m-%d %H:%M", time.gmtime())
     with tempfile.TemporaryDirectory(prefix="granflow-liveness-") as tmp:
         with _server(Path(tmp) / "control", control=True) as control:
-            with _server(Path(tmp) / "steps") as url:
-                probed, took = asyncio.run(_steps(url, control, args.steps, args.timeout))
-                rows += _load(f"{args.steps} concurrent slow session steps", probed, took)
-            with _server(Path(tmp) / "readers") as url:
-                probed, took = asyncio.run(_readers(url, control, args.readers, args.timeout))
-                rows += _load(f"{args.readers} SSE readers of one job", probed, took)
+            for kind, n, name in (("steps", args.steps, f"{args.steps} concurrent slow session steps"),
+                                  ("readers", args.readers, f"{args.readers} SSE readers of one job")):
+                with _server(Path(tmp) / kind) as url:
+                    rows += _rows(name, *_probed_load(kind, [url, control], n, args.timeout))
         for warm in (0, 1) if args.creates else ():
             with _server(Path(tmp) / f"creates-{warm}", env={"GRANFLOW_SESSION_WARM_HOSTS": str(warm)}) as url:
                 took = asyncio.run(_creates(url, args.creates, args.settle))
                 creates.append(f"| {warm} | " + " | ".join(f"{t:.2f}" for t in took) + " |")
-    print("| load | probes | median ms | p95 ms | max ms | load took s |")
-    print("| --- | ---: | ---: | ---: | ---: | ---: |")
+    print(f"{began}-{time.strftime('%H:%M', time.gmtime())} UTC, {os.cpu_count()} CPUs, "
+          f"/healthz probed every {1000 * PROBE_PERIOD:.0f} ms; over {SLOW_MS:.0f} ms (alone: while the other app, "
+          "probed at the same instant, answered within it)")
+    print()
+    print("| load | app probed | probes | median ms | p95 ms | max ms | over 50 ms (alone) | load took s "
+          "| load average |")
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     print("\n".join(rows))
     if not creates:
         return
