@@ -32,6 +32,7 @@ from .sessions import SessionManager
 from .settings import Settings
 from .shutdown import on_exit_signals
 from .store import JobStore
+from .streaming import Followers
 from .websafety import add_web_safety
 from .workers import make_backend
 
@@ -59,6 +60,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     data_lock = DataDirLock(settings.data_dir)
     store = JobStore(settings.store_path)
     readers = RunReaders()
+    followers = Followers(readers)
     dispatcher = Dispatcher(store, make_backend(settings), settings.runs_dir, readers, settings)
     settled = store.recover(requeue=settings.requeue_interrupted)
     for job_id in settled if settings.dask_scheduler else []:
@@ -87,6 +89,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         sessions=SessionManager(settings.max_sessions, settings.session_idle_timeout, settings.numba_threads,
                                 settings.session_warm_hosts),
         readers=readers,
+        followers=followers,
     )
 
     @contextlib.asynccontextmanager
@@ -99,10 +102,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         gc.collect()
         gc.freeze()
         try:
-            with on_exit_signals(lambda: (readers.closing.set(), dispatcher.shutting_down())):
+            with on_exit_signals(lambda: (followers.closing.set(), dispatcher.shutting_down())):
                 yield
         finally:
             reaper.cancel()
+            followers.close()
             services.sessions.close_all()
             dispatcher.stop()
             store.close()

@@ -16,6 +16,7 @@ from .schemas import ErrorBody, RequestError
 from .sessions import SessionManager
 from .settings import Settings
 from .store import JobRecord, JobStore
+from .streaming import Followers
 
 __all__ = [
     "ERROR_RESPONSES",
@@ -42,6 +43,7 @@ class Services:
     dispatcher: Dispatcher
     sessions: SessionManager
     readers: RunReaders
+    followers: Followers
 
 
 def get_services(request: Request) -> Services:

@@ -12,8 +12,6 @@ from __future__ import annotations
 import multiprocessing
 import os
 import threading
-import time
-from collections import OrderedDict
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -29,10 +27,6 @@ from solvers.runfile import file_libver, keep_frames
 __all__ = ["LiveRun", "RunFileError", "RunReaders", "check_run_file", "seal", "settle"]
 
 _PER_FRAME = ("t", "inlet", "V_pa", "h", "u", "v")
-_REFRESH_SHARED = 0.05
-"""Seconds a refresh of a file being written serves every reader (their poll period)."""
-_SHARED_FRAMES = 16
-"""Frames kept for readers following the same job (a paper-grid frame is about 0.3 MB)."""
 
 
 class RunFileError(GranflowError):
@@ -80,10 +74,6 @@ class LiveRun:
         """The per-frame fields this run file holds (h, u, v and the DEM's extra fields)."""
         self._datasets = [self.file[name] for name in dict.fromkeys((*_PER_FRAME, *self.fields))]
         self._datasets += list(self.file["diagnostics"].values())
-        self._extent: tuple[float, int] | None = None
-        """(monotonic time, frames started) of the last refresh while a writer appends."""
-        self._frames: OrderedDict[tuple[int, tuple[str, ...]], dict[str, Any]] = OrderedDict()
-        """The last frames read, shared by every reader following this run file."""
 
     def refresh(self, writer_active: bool = True) -> int:
         """Number of frames that are complete on disk.
@@ -94,14 +84,9 @@ class LiveRun:
         writer has closed the file, every frame counts.
         """
         with self.lock:
-            now = time.monotonic()
-            if writer_active and self._extent is not None and now - self._extent[0] < _REFRESH_SHARED:
-                n = self._extent[1]  # many readers following one job refresh it once
-            else:
-                for ds in self._datasets:
-                    ds.refresh()
-                n = min(ds.shape[0] for ds in self._datasets)
-                self._extent = (now, n) if writer_active else None
+            for ds in self._datasets:
+                ds.refresh()
+            n = min(ds.shape[0] for ds in self._datasets)
         return max(0, n - 1) if writer_active else n
 
     def last_time(self, n: int) -> float:
@@ -110,16 +95,10 @@ class LiveRun:
             return float(self.file["t"][n - 1]) if n else 0.0
 
     def frame(self, k: int, fields: Sequence[str]) -> dict[str, Any]:
-        """Frame ``k`` as a JSON-ready :class:`~server.schemas.FrameEvent` dict (not to be
-        modified: readers of the same frame share it; a complete frame never changes)."""
-        key = (k, tuple(fields))
+        """Frame ``k`` as a JSON-ready :class:`~server.schemas.FrameEvent` dict."""
         with self.lock:
-            cached = self._frames.get(key)
-            if cached is not None:
-                self._frames.move_to_end(key)
-                return cached
             f = self.file
-            frame = {
+            return {
                 "index": k,
                 "t": float(f["t"][k]),
                 "V_pa": finite_or_none(f["V_pa"][k]),
@@ -127,10 +106,6 @@ class LiveRun:
                 "diagnostics": {name: finite_or_none(ds[k]) for name, ds in f["diagnostics"].items()},
                 "fields": {name: encode_array(f[name][k]) for name in fields},
             }
-            self._frames[key] = frame
-            if len(self._frames) > _SHARED_FRAMES:
-                self._frames.popitem(last=False)
-            return frame
 
     def grid(self) -> dict[str, Any]:
         """x, y and solid as encoded arrays, and the names of the per-frame fields held."""
@@ -203,14 +178,12 @@ class RunReaders:
     def __init__(self):
         self._lock = threading.Lock()
         self._open: dict[Path, list] = {}
-        self.closing = threading.Event()
-        """Set when the server shuts down: streams following run files end at once."""
 
     @contextmanager
     def open(self, path: Path) -> Iterator[LiveRun | None]:
         """The run file's shared reader, or None while no worker has created it in SWMR mode
-        (a missing file is answered without HDF5: streams waiting for a job to start look
-        for it every 50 ms each, on the event loop)."""
+        (a missing file is answered without HDF5: the stream follower of a job that has not
+        started looks for it every 50 ms)."""
         with self._lock:
             entry = self._open.get(path)
             if entry is None and path.is_file():

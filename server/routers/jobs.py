@@ -25,7 +25,7 @@ from ..schemas import (
     JobStatus,
 )
 from ..store import JobRecord
-from ..streaming import NDJSON, SSE, follow_frames, ndjson_lines, sse_events
+from ..streaming import NDJSON, SSE
 
 __all__ = ["job_status", "queue_jobs", "router", "validated_spec"]
 
@@ -273,12 +273,9 @@ def stream_job(
         current = store.get(job.id)
         return current.status, current.error, current.frames
 
-    path = services.dispatcher.run_path(job.id)
-    frames = follow_frames(services.readers, path, status_now, chosen, every, start)
-    if NDJSON in request.headers.get("accept", ""):
-        return StreamingResponse(ndjson_lines(frames), media_type=NDJSON)
-    return StreamingResponse(
-        sse_events(frames),
-        media_type=SSE,
-        headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
-    )
+    media_type = NDJSON if NDJSON in request.headers.get("accept", "") else SSE
+    chunks = services.followers.stream(services.dispatcher.run_path(job.id), status_now, chosen, every, start,
+                                       media_type)
+    if media_type == NDJSON:
+        return StreamingResponse(chunks, media_type=NDJSON)
+    return StreamingResponse(chunks, media_type=SSE, headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
