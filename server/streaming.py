@@ -48,7 +48,7 @@ _QUEUED = 16
 _CACHED = 64
 """Encoded frames a follower keeps for streams that are behind the others."""
 
-JobStatus = Callable[[], tuple[str, str | None, int]]
+StatusNow = Callable[[], tuple[str, str | None, int]]
 """The job's (status, error, frames recorded complete) from the store."""
 
 
@@ -120,7 +120,7 @@ class _Stream:
 class Follower:
     """The thread that follows one job's run file for all its streams."""
 
-    def __init__(self, readers: RunReaders, path: Path, job_status: JobStatus, closing: threading.Event,
+    def __init__(self, readers: RunReaders, path: Path, job_status: StatusNow, closing: threading.Event,
                  lock: threading.Lock):
         self.path = path
         self.streams: list[_Stream] = []
@@ -224,11 +224,12 @@ class Followers:
         with self._lock:
             return list(self._followers)
 
-    async def stream(self, path: Path, job_status: JobStatus, fields: Sequence[str], every: int, start: int,
+    async def stream(self, path: Path, job_status: StatusNow, fields: Sequence[str], every: int, start: int,
                      media_type: str) -> AsyncIterator[bytes]:
         """Frames ``start, start+every, ...`` of the run at ``path`` encoded for ``media_type``,
         then the end event; ``job_status()`` is the job's (status, error, frames) in the store
-        (once the job is over, the stream ends with the frames the store recorded complete)."""
+        (the first stream's serves the follower; once the job is over, the stream ends with the
+        frames the store recorded complete)."""
         stream = _Stream(fields, media_type, every, start)
         with self._lock:
             follower = self._followers.get(path)
