@@ -14,8 +14,9 @@ The wedge cross-check (``docs/obstacles.md``): ``--preset paper-2022-wedge --sam
 runs the ``dem`` kind with ``inlet_jam_release=False``, the lammps kind's inlet, so both
 insert the same parcels at the same steps; one results file per seed (``--name``), and
 ``--summary name1,name2`` prints steady means per seed and their mean and spread. The kind
-``dem-rounded`` is the dem kind on the outline LAMMPS holds (convex corners rounded by the
-parcel radius, :func:`rounded_outline`).
+``dem-rounded`` is the dem kind on the outline LAMMPS holds (convex corners rounded by
+``--corner-rounding`` parcel radii, the lammps kind's ``corner_rounding``,
+:func:`rounded_outline`).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import numpy as np
 
 from solvers import load_scene, make_solver
 from solvers.dem.walls import PrismWall
+from solvers.lammps.config import LammpsConfig
 from solvers.lammps.translate import RoundedPrism
 
 
@@ -57,13 +59,14 @@ def rounded_outline(wall: PrismWall, radius: float, points_per_arc: int = 17) ->
     return replace(wall, vertices=tuple(tuple(map(float, q)) for q in outline))
 
 
-def run(kind: str, scene, config: dict, seed: int) -> dict:
+def run(kind: str, scene, config: dict, seed: int, corner_rounding: float) -> dict:
     """``kind`` ``dem-rounded``: the dem kind whose prism walls are the lammps kind's
-    rounded outlines (:func:`rounded_outline`); the scene, its solid mask and the
-    diagnostics' stagnation line stay the sharp polygon's, as in the lammps kind."""
+    outlines, convex corners rounded by ``corner_rounding`` parcel radii
+    (:func:`rounded_outline`); the scene, its solid mask and the diagnostics' stagnation
+    line stay the sharp polygon's, as in the lammps kind."""
     solver = make_solver("dem" if kind == "dem-rounded" else kind, scene, config)
     if kind == "dem-rounded":
-        sharp, radius = solver.walls, 0.5 * solver.parcel_diameter
+        sharp, radius = solver.walls, 0.5 * corner_rounding * solver.parcel_diameter
         solver.walls = lambda: [rounded_outline(w, radius) if isinstance(w, PrismWall) else w
                                 for w in sharp()]
     solver.reset(seed=seed)
@@ -83,8 +86,8 @@ def run(kind: str, scene, config: dict, seed: int) -> dict:
                      "mass_balance": d["mass_balance"], "n_particles": d["n_particles"],
                      "n_inserted": d["n_inserted"]})
     wall = time.perf_counter() - start
-    out = {"kind": kind, "config": config, "wall_s": wall, "particle_steps": particle_steps,
-           "frames": rows, "timings": getattr(solver, "timings", None)}
+    out = {"kind": kind, "config": config, "corner_rounding": corner_rounding, "wall_s": wall,
+           "particle_steps": particle_steps, "frames": rows, "timings": getattr(solver, "timings", None)}
     if hasattr(solver, "close"):
         solver.close()
     return out
@@ -103,6 +106,9 @@ def main() -> None:
                         help="dem kind with inlet_jam_release=False (the lammps kind's inlet)")
     parser.add_argument("--t-from", type=float, default=None,
                         help="start of the steady window, s (default 0.6 t_end)")
+    parser.add_argument("--corner-rounding", type=float,
+                        default=LammpsConfig.model_fields["corner_rounding"].default,
+                        help="prisms' corner rounding, parcel radii (lammps and dem-rounded)")
     parser.add_argument("--summary", default=None,
                         help="comma-separated results names (one per seed): steady means")
     args = parser.parse_args()
@@ -120,8 +126,10 @@ def main() -> None:
         config = {"ranks": int(ranks)} if ranks else {}
         if kind.startswith("dem") and args.same_inlet:
             config["inlet_jam_release"] = False
+        if kind == "lammps":
+            config["corner_rounding"] = args.corner_rounding
         print(f"running {spec} (load {_load()}) ...", flush=True)
-        results["runs"].append(run(kind, scene, config, args.seed))
+        results["runs"].append(run(kind, scene, config, args.seed, args.corner_rounding))
         out = Path(__file__).parent / "results" / f"{args.name}.json"
         out.parent.mkdir(exist_ok=True)
         out.write_text(json.dumps(results, indent=1, default=float))

@@ -7,7 +7,8 @@ bulk_solid_fraction, max_particles) means exactly what it means for granflow's D
 when set; ``resort_interval`` (memory layout of the numba arrays) has no effect, and
 ``max_overlap_fraction`` is checked on every gathered state (each frame), not every step.
 Added: ``ranks``, the
-``launcher``, the ``executable`` and the inlet ``feed_window``.
+``launcher``, the ``executable``, the inlet ``feed_window`` and the ``corner_rounding`` of
+polygon prisms.
 """
 
 from __future__ import annotations
@@ -63,6 +64,14 @@ class LammpsConfig(DEMConfig):
     feed_window: Annotated[float, Field(gt=0.0, le=1.0)] = FEED_WINDOW_S
     """Longest simulated time (s) between inlet insertions; the inlet zone upstream of x_min
     is lengthened by u0 x feed_window to hold the particles inserted ahead of time."""
+    corner_rounding: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
+    """Radius of the cylinders that round polygon prisms' convex corners, as a fraction of
+    the parcel radius r, in (0, 1] (LAMMPS's region walls miss convex edges made by
+    intersections). A corner of interior angle theta is cut back by
+    R_c (1/sin(theta/2) - 1); LAMMPS's Hertz R* there is 2 r R_c / (r + 2 R_c) against
+    granflow's sharp edge's r, so the corner contact softens as R_c shrinks (contact time
+    x ((r + 2 R_c) / (2 R_c))^(1/5)). The default 0.5 gives the corner a parcel pair's
+    R* = r/2: below it the corners are the softest contacts of the run."""
 
     @model_validator(mode="after")
     def _lammps_runs_it(self) -> LammpsConfig:

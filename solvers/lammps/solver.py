@@ -57,9 +57,12 @@ def refuse_untranslatable(scene: Scene) -> None:
                          "per pair of unequal spheres; the lammps kind needs size_dispersity = 0")
 
 
-def model_for(solver: DEMSolver, feed_reach: float, ranks: int) -> LammpsModel:
+def model_for(solver: DEMSolver, feed_reach: float, ranks: int,
+              corner_rounding: float = LammpsConfig.model_fields["corner_rounding"].default,
+              ) -> LammpsModel:
     """The LAMMPS model of a DEM solver whose ParticleSystem is built (after ``_reset``):
-    its walls, gravity and keep box, lengthened upstream by ``feed_reach`` (m)."""
+    its walls, gravity and keep box, lengthened upstream by ``feed_reach`` (m), prisms'
+    convex corners rounded by ``corner_rounding`` parcel radii."""
     sys_ = solver.system
     p = sys_.params
     c = solver.scene.chute
@@ -75,7 +78,7 @@ def model_for(solver: DEMSolver, feed_reach: float, ranks: int) -> LammpsModel:
     x_release = stream.x_release if stream.u0 > 0.0 else None
     return LammpsModel(material=solver.parcel_material, walls=solver.walls(), gravity=g,
                        box=box, periodic_y=sys_.periodic_y is not None, x_release=x_release,
-                       ranks=ranks)
+                       ranks=ranks, corner_radius=0.5 * corner_rounding * solver.parcel_diameter)
 
 
 class LammpsSolver(DEMSolver):
@@ -109,7 +112,7 @@ class LammpsSolver(DEMSolver):
                                0 if seed is None else int(seed), cfg.feed_window,
                                cfg.max_particles)
         self._id_offset = int(template.counters[K.NEXT_ID])
-        self.model = model_for(self, self._feed.upstream_reach, cfg.ranks)
+        self.model = model_for(self, self._feed.upstream_reach, cfg.ranks, cfg.corner_rounding)
         self._domain = Domain(float(template.params[K.DOM_X0]), float(template.params[K.DOM_X1]),
                               float(template.params[K.DOM_Y0]), float(template.params[K.DOM_Y1]))
         if self._recorder is not None:
@@ -129,7 +132,7 @@ class LammpsSolver(DEMSolver):
         self.system = GatheredParticles(state, self._domain, self._ledger, self._template,
                                         removed=self._ledger.inserted - len(state["id"]))
         worst, k = worst_overlap(state["pos"], state["radius"], self.model.walls,
-                                 0.5 * self.model.material.diameter,
+                                 self.model.rounding,
                                  at_least=self.config.max_overlap_fraction)
         if worst > self.config.max_overlap_fraction:
             x, y, z = state["pos"][k]
@@ -242,4 +245,5 @@ class LammpsSolver(DEMSolver):
         )
         if any(isinstance(w, PrismWall) for w in self.model.walls):
             out["prism_corners"] = PRISM_CORNERS
+            out["corner_radius_m"] = self.model.rounding
         return out

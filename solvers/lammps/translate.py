@@ -82,14 +82,17 @@ changes it), by name; ``describe()["model_differences"]``."""
 PRISM_CORNERS = (
     "polygon prisms: LAMMPS's region walls miss the convex edges that an intersection of "
     "planes makes (its fix wall/gran/region documentation), so each convex corner is rounded "
-    "with radius r (the parcel radius): a corner of interior angle theta is cut back by "
-    "r (1/sin(theta/2) - 1) and the rounded edge has R* = 2r/3 (LAMMPS takes a cylinder "
-    "region's radius of curvature as twice its radius: the apex impact's contact time is "
-    "(2/3)^(-1/5) = 1.0845 times granflow's) where granflow's sharp edge has R* = r; the "
-    "rolling limit is the faces' (R* = r); a concave polygon is written as the triangles of "
-    "its cut outline")
-"""How the lammps kind's polygon prisms differ from granflow's (:func:`prism_regions`);
-``describe()["prism_corners"]`` of a scene holding polygons."""
+    "by a vertical cylinder of radius R_c = corner_rounding x r (r the parcel radius), whose "
+    "distance LAMMPS computes exactly for any R_c > 0: a corner of interior angle theta is cut "
+    "back by R_c (1/sin(theta/2) - 1). LAMMPS takes a cylinder region's radius of curvature "
+    "as twice its radius, so the rounded edge has R* = 2 r R_c / (r + 2 R_c) where granflow's "
+    "sharp edge has R* = r: an impact there lasts ((r + 2 R_c) / (2 R_c))^(1/5) times "
+    "granflow's at the same restitution, and a sphere sliding from a face onto the rounding "
+    "sees its normal force change by sqrt(R*/r) at the tangent point; the rolling limit is "
+    "the faces' (R* = r); a concave polygon is written as the triangles of its cut outline")
+"""How the lammps kind's polygon prisms differ from granflow's (:func:`prism_regions`,
+``LammpsConfig.corner_rounding``); ``describe()["prism_corners"]`` of a scene holding
+polygons."""
 
 
 def _ears(poly: np.ndarray) -> list[tuple[int, int, int]]:
@@ -156,8 +159,9 @@ class RoundedPrism:
         if short.any():
             k = int(np.flatnonzero(short)[0])
             raise SceneNotSupportedError(
-                f"face {k} ({length[k]:.4g} m) is shorter than the rounding of its corners by the "
-                f"parcel radius {corner_radius:.4g} m in LAMMPS", field=wall.label)
+                f"face {k} ({length[k]:.4g} m) is shorter than the rounding of its corners with "
+                f"radius {corner_radius:.4g} m in LAMMPS (lower corner_rounding)",
+                field=wall.label)
         centres = v + (a + b) / np.linalg.norm(a + b, axis=1)[:, None] * (
             corner_radius / np.sin(np.where(corner, half, 0.5 * np.pi)))[:, None]
         return cls(v, corner, setback, a, b, centres, corner_radius)
@@ -261,9 +265,10 @@ class LammpsModel:
 
     ``material`` is the parcel material (diameter = parcel diameter, scaled E);
     ``walls`` granflow's :class:`PlaneWall` / :class:`CylinderWall` / :class:`PrismWall`
-    list (convex prisms, corners rounded: :func:`prism_regions`); ``box`` the
-    simulation box (particles leaving it are deleted: the outflow); ``periodic_y`` whether
-    y is periodic; ``x_release`` the end of the inlet zone (None: no inlet zone).
+    list (prisms' convex corners rounded by ``corner_radius`` (m, None: the parcel radius):
+    :func:`prism_regions`); ``box`` the simulation box (particles leaving it are deleted:
+    the outflow); ``periodic_y`` whether y is periodic; ``x_release`` the end of the inlet
+    zone (None: no inlet zone).
     """
 
     material: Material
@@ -273,6 +278,12 @@ class LammpsModel:
     periodic_y: bool
     x_release: float | None
     ranks: int = 1
+    corner_radius: float | None = None
+
+    @property
+    def rounding(self) -> float:
+        """The radius (m) rounding prisms' convex corners."""
+        return 0.5 * self.material.diameter if self.corner_radius is None else self.corner_radius
 
     def _contact(self, friction: float, rolling: float) -> str:
         m = self.material
@@ -297,7 +308,7 @@ class LammpsModel:
             mu_r = m.rolling_friction if w.rolling_friction is None else w.rolling_friction
             name = f"wall{k}"
             if isinstance(w, PrismWall):
-                out += prism_regions(name, w, r)
+                out += prism_regions(name, w, self.rounding)
                 out.append(f"fix {name} all wall/gran/region granular "
                            f"{self._contact(mu, mu_r)} region {name}")
                 continue
