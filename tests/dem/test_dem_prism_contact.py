@@ -332,12 +332,13 @@ def test_lammps_regions_of_a_convex_prism_round_its_corners_tangentially():
         prism_regions("wall0", PrismWall(WEDGE, label="obstacles[0]"), 0.01)
 
 
-def _lammps_impact(walls, start, velocity, gap_of, steps, material=TABLE_I):
-    """LAMMPS's run of :func:`_impact`'s sphere: (final velocity, contact time (s))."""
+def _lammps_impact(walls, start, velocity, gap_of, steps, material=TABLE_I, corner_radius=None):
+    """LAMMPS's run of :func:`_impact`'s sphere, prisms' convex corners rounded by
+    ``corner_radius`` (m, None: R): (final velocity, contact time (s))."""
     box = ((-0.01, 0.01), (-0.01, 0.01), (-0.01, 0.01))
     dt = 0.01 * rayleigh_time(R, TABLE_I.density, TABLE_I.youngs_modulus, TABLE_I.poisson_ratio)
     model = LammpsModel(material=material, walls=walls, gravity=(0.0, 0.0, 0.0), box=box,
-                        periodic_y=False, x_release=None)
+                        periodic_y=False, x_release=None, corner_radius=corner_radius)
     system = LammpsSystem(model, dt, LammpsConfig().launch_command())
     try:
         system.add(np.array([1]), np.array([start]), np.array([velocity]), np.zeros((1, 3)),
@@ -353,11 +354,9 @@ def _lammps_impact(walls, start, velocity, gap_of, steps, material=TABLE_I):
     return rows[-1, 3:], (t_out - t_in) * dt
 
 
-def test_lammps_face_and_rounded_apex_impacts_match_granflows_prism():
-    """Through the lammps kind's translation: a face impact is granflow's (restitution and
-    contact time within 1 %); at the apex LAMMPS meets the corner rounded with radius R,
-    whose curvature radius it takes as 2 R (R* = 2R/3 against granflow's R), so the
-    restitution is the same and the Hertz contact time longer by (2/3)^(-1/5), within 1 %."""
+def test_lammps_face_impact_matches_granflows_prism():
+    """Through the lammps kind's translation a face impact is granflow's (restitution and
+    contact time within 1 %)."""
     speed = 0.8
     normal = _unit([WEDGE[1, 1] - WEDGE[0, 1], -(WEDGE[1, 0] - WEDGE[0, 0])])  # face 0's, outward
     mid = 0.5 * (WEDGE[0] + WEDGE[1])
@@ -373,19 +372,32 @@ def test_lammps_face_and_rounded_apex_impacts_match_granflows_prism():
     e_g, e_l = float(v_g[:2] @ normal) / speed, float(v_l[:2] @ normal) / speed
     print(f"face: e granflow {e_g:.6f} LAMMPS {e_l:.6f}; t_c {tc_g:.6e} s vs {tc_l:.6e} s")
     assert e_l == pytest.approx(e_g, rel=0.01) and tc_l == pytest.approx(tc_g, rel=0.01)
-    # head-on at the apex, from 2 um off each code's surface
-    setback = R * (1.0 / math.sin(math.radians(20.0)) - 1.0)
+
+
+@pytest.mark.parametrize("rounding", [1.0, 0.5, 0.25, 0.1])
+def test_lammps_rounded_apex_impact_is_granflows_edge_with_lammps_curvature(rounding):
+    """Head-on at the wedge's apex, rounded with radius R_c = rounding x R: LAMMPS meets the
+    cylinder at its exact distance (the rebound is on the axis), takes its curvature radius
+    as 2 R_c (R* = 2 R R_c / (R + 2 R_c) against granflow's edge R* = R), so the
+    restitution is granflow's and the Hertz contact time longer by
+    ((R + 2 R_c) / (2 R_c))^(1/5), within 1 %."""
+    speed = 0.8
+    rc = rounding * R
+    walls = [PrismWall(WEDGE, label="obstacles[0]")]
+    setback = rc * (1.0 / math.sin(math.radians(20.0)) - 1.0)
     v_g, _, tc_g = _impact(walls, (-R - 2e-6, 0.0, 0.0), (speed, 0.0, 0.0),
                            lambda p: float(np.linalg.norm(p[:2])) - R, steps=700)
-    centre = np.array([R / math.sin(math.radians(20.0)), 0.0])
+    centre = np.array([rc / math.sin(math.radians(20.0)), 0.0])
     v_l, tc_l = _lammps_impact(walls, (setback - R - 2e-6, 0.0, 0.0), (speed, 0.0, 0.0),
-                               lambda p: float(np.linalg.norm(np.asarray(p)[:2] - centre)) - 2 * R,
-                               800)
+                               lambda p: float(np.linalg.norm(np.asarray(p)[:2] - centre)) - R - rc,
+                               1000, corner_radius=rc)
     e_g, e_l = -v_g[0] / speed, -v_l[0] / speed
-    print(f"apex: e granflow {e_g:.6f} LAMMPS {e_l:.6f}; t_c {tc_g:.6e} s vs {tc_l:.6e} s "
-          f"(ratio {tc_l / tc_g:.5f}, Hertz (2/3)^(-1/5) = {1.5 ** 0.2:.5f})")
+    hertz = ((R + 2.0 * rc) / (2.0 * rc)) ** 0.2
+    print(f"apex, R_c = {rounding} R: e granflow {e_g:.6f} LAMMPS {e_l:.6f}; t_c {tc_g:.6e} s "
+          f"vs {tc_l:.6e} s (ratio {tc_l / tc_g:.5f}, Hertz {hertz:.5f})")
     assert e_l == pytest.approx(e_g, rel=0.01)
-    assert tc_l / tc_g == pytest.approx(1.5 ** 0.2, rel=0.01)
+    assert abs(v_l[1]) < 1e-6 * speed
+    assert tc_l / tc_g == pytest.approx(hertz, rel=0.01)
 
 
 def test_prism_contacts_continue_bit_for_bit_from_a_saved_state():
