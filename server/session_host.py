@@ -9,7 +9,10 @@ reason (exit code or signal).
 
 A host is started before it is given an env (``make`` names the env id and kwargs), so
 the server can keep a few started, imported hosts ready for the next session
-(``session_warm_hosts``): creating a session then skips the spawn and the imports.
+(``session_warm_hosts``): creating a session then skips the spawn and the imports. Before
+a host says it is ready it also makes and closes :data:`WARM_UP_ENV`: numba's first
+cached-kernel load in a process sets up its typing and target contexts (10.7 s of a
+14.4 s first creation at load average 16), which a creation then skips.
 """
 
 from __future__ import annotations
@@ -22,7 +25,11 @@ from solvers.errors import GranflowError
 
 from .workers import _WorkerContext, how_it_died
 
-__all__ = ["EnvHost", "HostDiedError", "SessionStateError"]
+__all__ = ["WARM_UP_ENV", "EnvHost", "HostDiedError", "SessionStateError"]
+
+WARM_UP_ENV = "granflow/Chute-v1"
+"""Made with its defaults (the paper scene, the continuum solver) and closed by every host
+before it is ready."""
 
 
 class HostDiedError(GranflowError, RuntimeError):
@@ -37,15 +44,20 @@ _KINDS = {"value": ValueError, "type": TypeError, "state": SessionStateError}
 
 
 def _host_main(conn: multiprocessing.connection.Connection, numba_threads: int) -> None:
-    """The host process: start numba, import the envs, then answer ``(method, args)`` requests
-    (``make`` first) until ``close``."""
+    """The host process: start numba, import the envs and make :data:`WARM_UP_ENV`, say
+    ``ready``, then answer ``(method, args)`` requests (``make`` first) until ``close``."""
     from .numba_process import init_numba_process
 
     init_numba_process(numba_threads)
     import gymnasium
 
-    with contextlib.suppress(ImportError):  # without the envs, make names the missing id
+    try:
         import granflow_env  # noqa: F401 - registers the envs and imports the solvers before any request
+    except ImportError:  # without the envs, make names the missing id
+        pass
+    else:
+        with contextlib.suppress(Exception):  # a broken env is reported by the make that needs it
+            gymnasium.make(WARM_UP_ENV).close()
     from granflow_wire.encoding import encode_value
     from granflow_wire.spaces import action_from_json, space_to_json
 
@@ -78,6 +90,7 @@ def _host_main(conn: multiprocessing.connection.Connection, numba_threads: int) 
 
     state: dict[str, Any] = {}
     methods = {"make": make, "reset": reset, "step": step}
+    conn.send(("ready", None))
     while True:
         try:
             method, args = conn.recv()
@@ -110,11 +123,24 @@ class EnvHost:
                                    name="granflow-session-host", daemon=True)
         self.process.start()
         child.close()
+        self._ready = False
+
+    def ready(self, timeout: float | None = 0.0) -> bool:
+        """Whether the host has started (numba up, the envs imported, :data:`WARM_UP_ENV` made),
+        waiting up to ``timeout`` s for it (None: until it has, or has died)."""
+        if not self._ready:
+            try:
+                self._ready = self._conn.poll(timeout) and self._conn.recv() == ("ready", None)
+            except (EOFError, OSError):
+                pass
+        return self._ready
 
     def call(self, method: str, *args: Any) -> Any:
         """The answer of ``method(*args)`` in the host; ValueError/TypeError/SessionStateError
-        as the env raised them, HostDiedError if the host died, RuntimeError for anything else."""
+        as the env raised them, HostDiedError if the host died, RuntimeError for anything else;
+        waits for the host to be ready first."""
         try:
+            self.ready(timeout=None)
             self._conn.send((method, args))
             kind, value = self._conn.recv()
         except (EOFError, OSError, BrokenPipeError):

@@ -81,9 +81,10 @@ class SessionManager:
                 self._spare.append(self._start_host())
 
     def _take_host(self) -> EnvHost:
-        """A waiting host (replaced at once), or a new one when none is alive."""
+        """A waiting host, the longest-waiting ready one first (replaced at once), or a new one
+        when none is alive."""
         with self._lock:
-            spare = [host for host in self._spare if host.process.is_alive()]
+            spare = sorted((host for host in self._spare if host.process.is_alive()), key=lambda h: not h.ready())
             host = spare.pop(0) if spare else None
             self._spare = spare
         self.start_warm_hosts()

@@ -1,9 +1,11 @@
 """Warm session hosts: ``session_warm_hosts`` started host processes wait for the next session
 creations; each one taken is replaced, a dead one is never handed out, and shutdown ends
-them all."""
+them all. A host is ready once numba's per-process start-up is done, so a creation only
+builds its env."""
 
 from __future__ import annotations
 
+import psutil
 import pytest
 from service_cases import TINY_CONFIG, TINY_SCENE, wait_until
 
@@ -54,3 +56,39 @@ def test_no_waiting_host_when_disabled():
     manager = SessionManager(max_sessions=1, idle_timeout=600.0, warm_hosts=0)
     manager.start_warm_hosts()
     assert manager._spare == []
+
+
+def _cpu_seconds(pid: int) -> float:
+    times = psutil.Process(pid).cpu_times()
+    return times.user + times.system
+
+
+def test_a_ready_host_makes_an_env_without_numbas_first_load():
+    """numba's first cached-kernel load in a process sets up its typing and target contexts:
+    0.37 s of CPU (8.8 s of wall time at load average 14) where a later make takes 0.05 s.
+    A host does it before it says it is ready, so its first make takes under 0.15 s of CPU."""
+    from server.session_host import EnvHost
+
+    host = EnvHost(numba_threads=1)
+    try:
+        assert host.ready(timeout=600.0)
+        before = _cpu_seconds(host.process.pid)
+        host.call("make", "granflow/Chute-v0", _kwargs())
+        assert _cpu_seconds(host.process.pid) - before < 0.15
+    finally:
+        host.close()
+
+
+def test_a_ready_waiting_host_is_taken_before_one_still_starting():
+    from server.sessions import SessionManager
+
+    manager = SessionManager(max_sessions=1, idle_timeout=600.0, warm_hosts=2)
+    manager.start_warm_hosts()
+    starting, ready = manager._spare
+    psutil.Process(starting.process.pid).suspend()  # held before it can say it is ready
+    try:
+        assert ready.ready(timeout=600.0) and not starting.ready()
+        assert manager.create("granflow/Chute-v0", _kwargs()).host is ready
+    finally:
+        psutil.Process(starting.process.pid).resume()
+        manager.close_all()
