@@ -2,7 +2,8 @@
 
 The scene is a 60 mm x 40 mm chute window with a 10 mm cylinder: 15 x 10 observation
 cells, a 30 x 20 continuum grid, 0.2 s of flow in 11 frames; a warm job takes well
-under a second of compute.
+under a second of compute. ``schemathesis_run`` runs ``schemathesis run --checks all``
+against a server seeded by ``seed_real_ids``.
 """
 
 from __future__ import annotations
@@ -128,3 +129,57 @@ def wait_until(predicate, timeout: float, period: float = 0.05, what: str = "con
             return value
         time.sleep(period)
     raise AssertionError(f"{what} not reached within {timeout} s")
+
+
+SCHEMATHESIS_CONFIG = """
+[generation]
+max-examples = {examples}
+
+# Schema-valid bodies the server refuses with 422 naming the rule: JSON schema cannot say
+# x_max > x_min, "obstacle inside the domain", "output_interval <= t_end", "scene or
+# preset", or the server's limits (max_cells, max_t_end, ...). Every other answer to
+# schema-valid data must be one schemathesis expects by default.
+[checks.positive_data_acceptance]
+expected-statuses = ["2xx", "401", "404", "409", "422", "429"]
+
+[parameters]
+job_id = "{job_id}"
+session_id = "{session_id}"
+sweep_id = "{sweep_id}"
+"""
+"""schemathesis's configuration: examples per operation and the ids path parameters take."""
+
+
+def _finished(api: httpx.Client, job_id: str) -> bool:
+    status = api.get(f"/v1/jobs/{job_id}").json()["status"]
+    assert status not in ("failed", "cancelled", "interrupted"), status
+    return status == "done"
+
+
+def seed_real_ids(api: httpx.Client, timeout: float = 180.0) -> dict[str, str]:
+    """A finished tiny job, an open session of the tiny chute and a finished one-point sweep on
+    the server ``api`` talks to (up to ``timeout`` s for the session and for each job): their
+    ids, as ``job_id``, ``session_id`` and ``sweep_id``."""
+    job = api.post("/v1/jobs", json=TINY_JOB)
+    assert job.status_code == 201, job.text
+    session = api.post("/v1/sessions", json={"env_id": "granflow/Chute-v0", "kwargs": TINY_JOB}, timeout=timeout)
+    assert session.status_code == 201, session.text
+    sweep = api.post("/v1/sweeps", json={"base": TINY_JOB, "points": [{"inlet.h0": 0.01}]})
+    assert sweep.status_code == 201, sweep.text
+    for job_id in (job.json()["id"], sweep.json()["rows"][0]["job_id"]):
+        wait_until(lambda job_id=job_id: _finished(api, job_id), timeout=timeout, what=f"job {job_id} done")
+    return {"job_id": job.json()["id"], "session_id": session.json()["id"], "sweep_id": sweep.json()["id"]}
+
+
+def schemathesis_run(url: str, ids: dict[str, str], work_dir: Path, *, examples: int, seed: int = 1,
+                     timeout: float = 900.0) -> subprocess.CompletedProcess:
+    """``schemathesis run <url>/openapi.json --checks all`` (one worker, 60 s request timeout,
+    ``examples`` per operation, path ids from ``ids``), its config and report in ``work_dir``."""
+    config = work_dir / "schemathesis.toml"
+    config.write_text(SCHEMATHESIS_CONFIG.format(examples=examples, **ids))
+    return subprocess.run(
+        [sys.executable, "-m", "schemathesis.cli", "--config-file", str(config), "run", f"{url}/openapi.json",
+         "--checks", "all", "--seed", str(seed), "--workers", "1", "--request-timeout", "60",
+         "--report", "junit", "--report-dir", str(work_dir / "report")],
+        capture_output=True, text=True, timeout=timeout, cwd=work_dir,
+    )

@@ -3,7 +3,7 @@ process (no workers: jobs stay queued; the test client speaks as host ``testserv
 every operation, every check, a few examples each.
 
 The run against a real ``granflow serve`` with real ids is ``test_schemathesis.py``; this
-one is small enough for every test run and shares its expectations (``CONFIG``).
+one is small enough for every test run and shares its expectations (``SCHEMATHESIS_CONFIG``).
 """
 
 from __future__ import annotations
@@ -14,14 +14,14 @@ from pathlib import Path
 import schemathesis
 from hypothesis import HealthCheck, settings
 from schemathesis.config import SchemathesisConfig
-from test_schemathesis import CONFIG
+from service_cases import SCHEMATHESIS_CONFIG
 
 from server import Settings, create_app
 
 _APP = create_app(Settings(data_dir=Path(tempfile.mkdtemp(prefix="granflow-schemathesis-")), workers=1,
                            max_sessions=1, allowed_hosts=["testserver"]))
 _ID = "0" * 32
-_CONFIG = SchemathesisConfig.from_str(CONFIG.format(examples=5, job_id=_ID, session_id=_ID, sweep_id=_ID))
+_CONFIG = SchemathesisConfig.from_str(SCHEMATHESIS_CONFIG.format(examples=5, job_id=_ID, session_id=_ID, sweep_id=_ID))
 
 
 async def _queue_only(scope, receive, send):  # no lifespan: no workers start, jobs stay queued
