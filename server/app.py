@@ -19,6 +19,7 @@ from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import compile_path
 
+from solvers import preset
 from solvers.runfile import granflow_version
 
 from .auth import bearer_of, check_token_setting, require_token, token_accepted, unauthorized
@@ -44,6 +45,14 @@ _STATIC = Path(__file__).parent / "static"
 
 _REAP_PERIOD = 5.0
 """Seconds between sweeps for idle sessions."""
+
+
+def _load_scene_kernels() -> None:
+    """Validate a polygon scene: its checks run numba kernels (``solvers.polygon_kernels``) in
+    this process, and the first kernel a process loads sets up numba's typing and target
+    contexts (0.46 s of CPU; a POST /v1/jobs of the wedge preset answered after 14.8 s at
+    load average 14), which the first request with a polygon then skips."""
+    preset("paper-2022-wedge")
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -94,6 +103,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         dispatcher.start()
         services.sessions.start_warm_hosts()
         reaper = asyncio.create_task(_reap_sessions(services.sessions))
+        _load_scene_kernels()
         # what start-up made lives as long as the server: kept out of the collector's full
         # passes, each of which took 90 ms of CPU over it (172 000 objects), on the event loop
         gc.collect()

@@ -203,3 +203,26 @@ def test_deleting_the_lock_file_does_not_let_a_second_server_in(tmp_path):
         job = client.status(job_id)
         assert job.status == "running" and job.error is None
         client.cancel(job_id)
+
+
+_FIRST_POLYGON_SCENE = """
+import sys, time
+from fastapi.testclient import TestClient
+from server import Settings, create_app
+from solvers import preset
+with TestClient(create_app(Settings(data_dir=sys.argv[1], workers=1, session_warm_hosts=0))):
+    cpu = time.thread_time()
+    preset("paper-2022-wedge")
+    print(time.thread_time() - cpu)
+"""
+
+
+def test_a_started_server_validates_its_first_polygon_scene_without_numbas_first_load(tmp_path):
+    """A polygon obstacle's checks run numba kernels in the API process; the first kernel a
+    process loads sets up numba's contexts (0.46 s of CPU, a POST /v1/jobs of the wedge
+    preset answered after 14.8 s at load average 14). Start-up does it: the first polygon
+    scene a request brings costs under 0.1 s of the request thread's CPU."""
+    run = subprocess.run([sys.executable, "-c", _FIRST_POLYGON_SCENE, str(tmp_path / "data")], capture_output=True,
+                         text=True, timeout=600, cwd=REPO, env=os.environ | {"PYTHONPATH": str(REPO)})
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert float(run.stdout.split()[-1]) < 0.1
