@@ -8,7 +8,8 @@ advances them all to their own stop times in one call of :func:`advance_scenes`,
 very step kernel a single solver uses (:func:`solvers.continuum.step.advance`, on one thread:
 a tiny grid gains nothing from row threads), so each scene's state is bit for bit the one
 its solver alone computes. The solvers keep their own work arrays (the batch holds numba
-typed lists of references to them), so every other method of a solver (observe,
+typed lists of their :class:`~solvers.continuum.fields.Workspace` and
+:class:`~solvers.continuum.fields.Geometry` bundles), so every other method of a solver (observe,
 diagnostics, mass) works on the batch's results. :meth:`SolverBatch.diagnostics` gives
 every scene's ``diagnostics()`` from one call of
 :func:`~solvers.continuum.batch_diagnostics.diagnose_scenes` (threads over scenes), bit
@@ -27,6 +28,7 @@ from numba.typed import List
 from ..base import _TIME_EPS
 from ..errors import SolverDivergedError
 from .batch_diagnostics import FLOW_NAMES, diagnose_scenes, scene_inputs
+from .fields import Workspace
 from .solver import ContinuumSolver
 from .step import advance
 
@@ -36,60 +38,46 @@ OK, BAD_STATE = 0, 1
 """Per-scene status codes of :func:`advance_scenes`: finished, or a step that failed (its dt
 in ``dt_fail``: negative for a bad thickness, tiny for a collapsed step)."""
 
-WORK_FIELDS = ("U", "U1", "U2", "vel", "earth", "k_rate", "faces", "fx", "fy", "content", "share", "drain", "rest",
-               "row_buffers", "lo", "hi", "copied", "ax", "ay", "speed_x", "speed_y", "bad", "out")
-"""The :class:`~solvers.continuum.workspace.Workspace` arrays a step reads or writes, in
-:func:`~solvers.continuum.step.advance`'s order."""
 
 
 @njit(cache=True, parallel=True)
-def advance_scenes(U, U1, U2, vel, earth, k_rate, faces, fx, fy, content, share, drain, rest,
-                   row_buffers, lo, hi,
-                   copied, ax, ay, speed_x, speed_y, bad, out, solid, blocked, alpha, ap_x, ap_y,
-                   merge_from, merge_to, rows_on, rows_off, inlet, fparams, iparams, law_params,
+def advance_scenes(work, geom, rows_on, rows_off, inlet, fparams, iparams, law_params,
                    t, t_stop, steps, status, dt_fail):
     """Advance scene k from ``t[k]`` to ``t_stop[k]`` (s) for every k, one scene per thread.
 
-    Every array argument but the last seven is a typed list with one entry per scene, the
-    arrays of that scene's solver (``out`` zeroed in its first three slots by the caller);
-    ``inlet[k]`` picks ``rows_on[k]`` or ``rows_off[k]`` as the inlet rows; ``fparams`` and
-    ``iparams`` (N, ...) hold each scene's kernel parameters. On return ``t[k]`` is the
-    time reached, ``steps[k]`` the time steps taken, ``status[k]`` OK or BAD_STATE (then
-    ``t[k]`` is the time before the failing step and ``dt_fail[k]`` its dt). The time loop is
+    ``work``, ``geom``, ``rows_on``, ``rows_off`` and ``law_params`` are typed lists with one
+    entry per scene: its solver's :class:`~solvers.continuum.fields.Workspace` (``out`` zeroed
+    in its first three slots by the caller) and :class:`~solvers.continuum.fields.Geometry`,
+    its inlet rows and the closed gate's (none), its friction law's parameters; ``inlet[k]``
+    picks ``rows_on[k]`` or ``rows_off[k]`` as the inlet rows; ``fparams`` and ``iparams``
+    (N, ...) hold each scene's kernel parameters. On return ``t[k]`` is the time reached,
+    ``steps[k]`` the time steps taken, ``status[k]`` OK or BAD_STATE (then ``t[k]`` is the
+    time before the failing step and ``dt_fail[k]`` its dt). The time loop is
     :meth:`ContinuumSolver._march`'s: the same dt sequence, the state copied from the
     step's result (rather than swapped) so each solver keeps its arrays.
     """
-    n = len(U)
+    n = len(work)
     for k in prange(n):
+        ws = work[k]
+        scene = geom[k]
+        laws = law_params[k]
         tk = t[k]
         count = 0
         status[k] = OK
         rows = rows_on[k] if inlet[k] else rows_off[k]
         while tk < t_stop[k]:
-            dt = advance(U[k], U1[k], U2[k], vel[k], earth[k], k_rate[k], faces[k], fx[k], fy[k],
-                         content[k], share[k],
-                         drain[k], rest[k], row_buffers[k], lo[k], hi[k], copied[k], ax[k], ay[k],
-                         speed_x[k], speed_y[k], bad[k], out[k], solid[k], blocked[k], alpha[k],
-                         ap_x[k], ap_y[k], merge_from[k], merge_to[k], rows, fparams[k], iparams[k],
-                         law_params[k], t_stop[k] - tk)
+            dt = advance(ws, scene, rows, fparams[k], iparams[k], laws, t_stop[k] - tk)
             if dt == 0.0:
                 break
             if dt < 0.0 or dt < 1e-12 * (tk if tk > 1.0 else 1.0):
                 status[k] = BAD_STATE
                 dt_fail[k] = dt
                 break
-            U[k][:] = U2[k]
+            ws.U[:] = ws.U2
             tk = tk + dt if t_stop[k] - tk > dt else t_stop[k]
             count += 1
         t[k] = tk
         steps[k] = count
-
-
-def _geometry(solver: ContinuumSolver) -> tuple:
-    """The solver's read-only step arguments: masks, cut-cell geometry, inlet rows, law."""
-    return (solver._solid, solver._blocked, solver._alpha, solver._ap[0], solver._ap[1],
-            solver._merge[0], solver._merge[1], solver._inlet_rows, solver._no_rows,
-            solver._law_params)
 
 
 class SolverBatch:
@@ -104,9 +92,10 @@ class SolverBatch:
         if n < 1:
             raise ValueError("a SolverBatch needs at least one solver")
         self._solvers: list[ContinuumSolver | None] = [None] * n
-        self._held: list[tuple] = [()] * n
-        self._work = [List() for _ in WORK_FIELDS]
-        self._geom = [List() for _ in range(10)]
+        self._held: list[Workspace | None] = [None] * n
+        self._scene_lists = [List() for _ in range(6)]
+        """Typed lists of every scene's Workspace, Geometry, inlet rows, gate rows (none), law
+        parameters and state ``U`` (the last for the diagnostics)."""
         self._fparams = np.zeros((n, 0))
         self._iparams = np.zeros((n, 0), dtype=np.int64)
         self._diag = [List() for _ in range(5)]
@@ -123,7 +112,8 @@ class SolverBatch:
         """Make ``solver`` the batch's scene ``k`` (its arrays, geometry and parameters)."""
         if not isinstance(solver, ContinuumSolver):
             raise TypeError(f"a SolverBatch holds continuum solvers, got {type(solver).__name__}")
-        arrays = tuple(getattr(solver._ws, name) for name in WORK_FIELDS) + _geometry(solver)
+        entries = (solver._ws, solver._geom, solver._inlet_rows, solver._no_rows,
+                   solver._law_params, solver._ws.U)
         fparams, iparams = solver.kernel_params()
         n = len(self._solvers)
         if self._fparams.shape[1] != len(fparams):
@@ -131,13 +121,13 @@ class SolverBatch:
             self._iparams = np.zeros((n, len(iparams)), dtype=np.int64)
         self._fparams[k] = fparams
         self._iparams[k] = iparams
-        for lst, array in zip(self._work + self._geom, arrays, strict=True):
+        for lst, entry in zip(self._scene_lists, entries, strict=True):
             if len(lst) <= k:
-                lst.append(array)
+                lst.append(entry)
             else:
-                lst[k] = array
+                lst[k] = entry
         self._solvers[k] = solver
-        self._held[k] = arrays
+        self._held[k] = solver._ws
         if self._diag_key[k] != (id(solver), solver.scene):
             self._bind_diagnostics(k, solver)
 
@@ -160,7 +150,7 @@ class SolverBatch:
     def _refresh(self, k: int) -> None:
         """Re-bind solver k if it swapped its state arrays (a step taken on its own)."""
         solver = self._solvers[k]
-        if solver._ws.U is not self._held[k][0] or solver._ws.U2 is not self._held[k][2]:
+        if solver._ws is not self._held[k]:
             self.bind(k, solver)
 
     def advance(self, durations: np.ndarray, inlet: np.ndarray,
@@ -208,9 +198,9 @@ class SolverBatch:
         previous = numba.get_num_threads()
         numba.set_num_threads(min(previous, int((t_stop > t_reached).sum()) or 1))
         try:
-            advance_scenes(*self._work, *self._geom[:7], self._geom[7], self._geom[8], rows_inlet,
-                           self._fparams, self._iparams, self._geom[9], t_reached, t_stop, steps,
-                           status, dt_fail)
+            work, geom, rows_on, rows_off, law_params, _ = self._scene_lists
+            advance_scenes(work, geom, rows_on, rows_off, rows_inlet, self._fparams, self._iparams,
+                           law_params, t_reached, t_stop, steps, status, dt_fail)
         finally:
             numba.set_num_threads(previous)
         errors: list[SolverDivergedError | None] = []
@@ -231,7 +221,7 @@ class SolverBatch:
         previous = numba.get_num_threads()
         numba.set_num_threads(min(previous, n))
         try:
-            diagnose_scenes(self._work[0], *self._diag, self._diag_fparams, self._diag_iparams, out)
+            diagnose_scenes(self._scene_lists[5], *self._diag, self._diag_fparams, self._diag_iparams, out)
         finally:
             numba.set_num_threads(previous)
         result = []

@@ -22,6 +22,8 @@ import math
 
 from numba import njit, prange
 
+from . import params as P
+from .fields import H
 from .kernels import GHOST, _ghost_source
 
 __all__ = ["cross_slope_coefficients", "earth_pressure", "switched"]
@@ -54,17 +56,35 @@ def _neighbour_normal(h, q, solid, j, i, q0, h_dry):
 
 
 @njit(cache=True, parallel=True)
-def earth_pressure(h, u, v, solid, k_act, k_pass, tan2_delta, ramp, g_n, h_dry, dx, dy,
-                   south, north, kx, ky, rate):
-    """K_x and K_y (NY, NX) of every interior cell from h (m) and the cell velocities u, v
-    (m/s), then the ghost cells': a copy of the interior cell each ghost layer stands for
-    (west and east borders: the edge column; south and north: the ``south`` / ``north`` rule of
-    :func:`solvers.continuum.kernels.fill_ghosts`). Solid cells get 1 (never read).
+def earth_pressure(U, ws, geom, fparams, iparams):
+    """K_x and K_y (NY, NX) of every interior cell into ``ws.earth`` from the thickness of the
+    state ``U`` (m) and the cell velocities u, v (``ws.vel``, m/s), then the ghost cells': a
+    copy of the interior cell each ghost layer stands for (west and east borders: the edge
+    column; south and north: the ``iparams[SOUTH]`` / ``iparams[NORTH]`` rule of
+    :func:`solvers.continuum.kernels.fill_ghosts`). Solid cells get 1 (never read). K_act,
+    K_pass, tan^2 delta and the ramp are ``fparams[K_ACT, K_PASS, TAN2_DELTA, K_RAMP]``.
 
-    ``rate[j]`` (1/s) receives row j's largest nu_x / dx^2 + nu_y / dy^2 over the cells on the
+    ``rate[j]`` (``ws.k_rate``, 1/s) receives row j's largest nu_x / dx^2 + nu_y / dy^2 over the cells on the
     ramp (-ramp < s < 0), where K depends on the strain rate and so acts as a bulk viscosity
     nu = |dK/ds| sqrt(g_n h) h / 2 (m^2/s): an explicit step is stable for dt <= 1 / rate.
     """
+    h = U[H]
+    u = ws.vel[0]
+    v = ws.vel[1]
+    solid = geom.solid
+    kx = ws.earth[0]
+    ky = ws.earth[1]
+    rate = ws.k_rate
+    k_act = fparams[P.K_ACT]
+    k_pass = fparams[P.K_PASS]
+    tan2_delta = fparams[P.TAN2_DELTA]
+    ramp = fparams[P.K_RAMP]
+    g_n = fparams[P.G_N]
+    h_dry = fparams[P.H_DRY]
+    dx = fparams[P.DX]
+    dy = fparams[P.DY]
+    south = iparams[P.SOUTH]
+    north = iparams[P.NORTH]
     ny_tot, nx_tot = h.shape
     for j in prange(GHOST, ny_tot - GHOST):
         row_rate = 0.0

@@ -3,10 +3,10 @@
 Unsplit MUSCL-Hancock (van Leer 1979; Toro, *Riemann Solvers and Numerical Methods
 for Fluid Dynamics*, ch. 14) for the paper's Eqs. (2)-(6): per cell the primitive
 variables (h, u, v) get limited slopes in x and y (the generalised minmod of
-:func:`solvers.continuum.kernels._slope`, solid neighbours mirrored), the cell state is
+:func:`solvers.continuum.numerics.slope`, solid neighbours mirrored), the cell state is
 advanced half a step with the quasi-linear equations (both directions, the slope-gravity
 source and the basal friction as a non-reversing projection), and the face states of
-that half-step state feed the HLL flux (:func:`solvers.continuum.kernels._face_flux`,
+that half-step state feed the HLL flux (:func:`solvers.continuum.numerics.face_flux`,
 whose central-upwind form is HLL with the Davis wave-speed bounds) once per step.
 Second order in space and time at Courant numbers up to 1 on the sum of the
 directional rates, at a quarter of kp-rk2's flux evaluations per simulated second.
@@ -18,6 +18,11 @@ would drain more than it holds in one step has them scaled to what it holds (the
 draining-time-step limiter of Bollermann, Noelle and Lukacova-Medvid'ova 2011), a
 conservative change (the scaled flux is the face's, for both neighbours), so h >= 0
 exactly at any Courant number.
+
+The kernels take the step's :class:`~solvers.continuum.fields.Workspace` (``ws``) and
+:class:`~solvers.continuum.fields.Geometry` (``geom``) and the parameter arrays of
+:mod:`solvers.continuum.params`; the pointwise pieces they share with kp-rk2 are in
+:mod:`solvers.continuum.numerics`.
 """
 
 from __future__ import annotations
@@ -26,7 +31,10 @@ import math
 
 from numba import njit, prange
 
-from .kernels import GHOST, _admissible, _basal_mu, _pair_flux, _slope
+from . import params as P
+from .fields import H, M, N
+from .kernels import GHOST
+from .numerics import admissible, basal_mu, pair_flux, slope
 
 __all__ = ["cut_contents", "cut_states", "drain_fractions", "face_fluxes", "limit_draining",
            "predict_faces"]
@@ -43,20 +51,38 @@ def _neighbour(h, u, v, solid, j, i, h0, u0, v0, normal_is_u):
 
 
 @njit(cache=True, parallel=True)
-def predict_faces(h, u, v, solid, inlet_rows, lo, hi, theta, g_n, g_x, h_dry, dt, dx, dy, use_y,
-                  law, law_params, kx, ky, faces):
+def predict_faces(U, ws, geom, inlet_rows, dt, fparams, iparams, law_params):
     """Half-step face states of the cells around every row's active range.
 
-    ``faces`` (12, NY, NX) receives (h, u, v) on the west (0:3), east (3:6), south (6:9)
-    and north (9:12) face of each computed cell, from h, u, v (m, m/s) at the start of the
-    step: the state advanced by dt/2 with the quasi-linear equations
+    ``ws.faces`` (12, NY, NX) receives (h, u, v) on the west (0:3), east (3:6), south (6:9)
+    and north (9:12) face of each computed cell, from the thickness of ``U`` and the velocities
+    ``ws.vel`` (m, m/s) at the start of the step: the state advanced by dt/2 with the
+    quasi-linear equations
     h_t = -(u h_x + h u_x + v h_y + h v_y), u_t = -(u u_x + K_x g_n h_x + v u_y) + g_x,
-    v_t = -(u v_x + v v_y + K_y g_n h_y) with the cell's earth-pressure coefficients ``kx``,
-    ``ky`` (frozen over the step; 1 when hydrostatic), then basal friction over dt/2 (projected,
+    v_t = -(u v_x + v v_y + K_y g_n h_y) with the cell's earth-pressure coefficients K_x,
+    K_y (``ws.earth``, frozen over the step; 1 when hydrostatic), then basal friction over dt/2
+    (law ``iparams[LAW]`` with ``law_params``, projected,
     never reversing), plus or minus half its limited slopes; thicknesses clipped at 0. The inlet's
     ghost cells (``inlet_rows``, west of the interior) hold the imposed state: they are not
     advanced.
     """
+    h = U[H]
+    u = ws.vel[0]
+    v = ws.vel[1]
+    solid = geom.solid
+    faces = ws.faces
+    lo = ws.lo
+    hi = ws.hi
+    kx = ws.earth[0]
+    ky = ws.earth[1]
+    theta = fparams[P.THETA]
+    g_n = fparams[P.G_N]
+    g_x = fparams[P.G_X]
+    h_dry = fparams[P.H_DRY]
+    dx = fparams[P.DX]
+    dy = fparams[P.DY]
+    use_y = iparams[P.USE_Y] != 0
+    law = iparams[P.LAW]
     ny_tot, nx_tot = h.shape
     half = 0.5 * dt
     rx = dt / dx  # dt/2 times the derivative 2 s / dx of a half-slope s
@@ -76,18 +102,18 @@ def predict_faces(h, u, v, solid, inlet_rows, lo, hi, theta, g_n, g_x, h_dry, dt
             h0, u0, v0 = h[j, i], u[j, i], v[j, i]
             hw, uw, vw = _neighbour(h, u, v, solid, j, i - 1, h0, u0, v0, True)
             he, ue, ve = _neighbour(h, u, v, solid, j, i + 1, h0, u0, v0, True)
-            sh = 0.5 * _slope(hw, h0, he, theta)
-            su = 0.5 * _slope(uw, u0, ue, theta)
-            sv = 0.5 * _slope(vw, v0, ve, theta)
+            sh = 0.5 * slope(hw, h0, he, theta)
+            su = 0.5 * slope(uw, u0, ue, theta)
+            sv = 0.5 * slope(vw, v0, ve, theta)
             th = 0.0
             tu = 0.0
             tv = 0.0
             if use_y:
                 hs, us, vs = _neighbour(h, u, v, solid, j - 1, i, h0, u0, v0, False)
                 hn, un, vn = _neighbour(h, u, v, solid, j + 1, i, h0, u0, v0, False)
-                th = 0.5 * _slope(hs, h0, hn, theta)
-                tu = 0.5 * _slope(us, u0, un, theta)
-                tv = 0.5 * _slope(vs, v0, vn, theta)
+                th = 0.5 * slope(hs, h0, hn, theta)
+                tu = 0.5 * slope(us, u0, un, theta)
+                tv = 0.5 * slope(vs, v0, vn, theta)
             hp = h0 - rx * (u0 * sh + h0 * su) - ry * (v0 * th + h0 * tv)
             up = u0 - rx * (u0 * su + kx[j, i] * g_n * sh) - ry * v0 * tu + half * g_x
             vp = v0 - rx * u0 * sv - ry * (v0 * tv + ky[j, i] * g_n * th)
@@ -98,7 +124,7 @@ def predict_faces(h, u, v, solid, inlet_rows, lo, hi, theta, g_n, g_x, h_dry, dt
                 up = 0.0
                 vp = 0.0
             elif speed > 0.0:
-                loss = half * g_n * _basal_mu(law, law_params, h0, speed, g_n)
+                loss = half * g_n * basal_mu(law, law_params, h0, speed, g_n)
                 scale = 1.0 - loss / speed if loss < speed else 0.0
                 up *= scale
                 vp *= scale
@@ -117,22 +143,39 @@ def predict_faces(h, u, v, solid, inlet_rows, lo, hi, theta, g_n, g_x, h_dry, dt
 
 
 @njit(cache=True, parallel=True)
-def face_fluxes(faces, solid, rest, lo, hi, copied, inlet_rows, g_n, kx, ky, use_y, ap_x, ap_y, cut,
-                fx, fy, speed_x, speed_y):
-    """HLL fluxes through the x-faces and (``use_y``) y-faces of the active cells, times the
-    faces' open fractions ``ap_x`` / ``ap_y`` when ``cut`` (cut cells), with each side's
-    earth-pressure coefficient ``kx`` (x-faces) or ``ky`` (y-faces), 1 when hydrostatic.
+def face_fluxes(ws, geom, inlet_rows, fparams, iparams):
+    """HLL fluxes between the face states ``ws.faces`` through the x-faces and
+    (``iparams[USE_Y]``) y-faces of the active cells, times the faces' open fractions
+    ``geom.ap_x`` / ``geom.ap_y`` with cut cells (``iparams[CUT]``), with each side's
+    earth-pressure coefficient K_x (x-faces) or K_y (y-faces) (``ws.earth``, 1 when hydrostatic).
 
-    x-face i of row j (``fx[:, j, i]``) separates cells i - 1 and i, y-face j of column i
-    (``fy[:, j, i]``) rows j - 1 and j; a solid cell on one side makes the face a slip
+    x-face i of row j (``ws.fx[:, j, i]``) separates cells i - 1 and i, y-face j of column i
+    (``ws.fy[:, j, i]``) rows j - 1 and j; a solid cell on one side makes the face a slip
     wall (mirror state, zero mass flux), faces between two cells at rest are locked (see
     :mod:`solvers.continuum.kernels`), and the faces between computed and held cells are
     walls (except the west end of a ``copied`` row); the west border of a row without inflow
     (``inlet_rows`` False: the closed gate) is a slip wall like an obstacle's face, since the
     half-step predictor does not keep its mirrored ghost cells a mirror (the slope gravity
-    acts on both the same way). ``speed_x`` / ``speed_y`` receive the largest wave speed per
-    row / face row, m/s.
+    acts on both the same way). ``ws.speed_x`` / ``ws.speed_y`` receive the largest wave speed
+    per row / face row, m/s.
     """
+    faces = ws.faces
+    solid = geom.solid
+    rest = ws.rest
+    lo = ws.lo
+    hi = ws.hi
+    copied = ws.copied
+    kx = ws.earth[0]
+    ky = ws.earth[1]
+    fx = ws.fx
+    fy = ws.fy
+    speed_x = ws.speed_x
+    speed_y = ws.speed_y
+    ap_x = geom.ap_x
+    ap_y = geom.ap_y
+    g_n = fparams[P.G_N]
+    use_y = iparams[P.USE_Y] != 0
+    cut = iparams[P.CUT] != 0
     ny_tot, nx_tot = solid.shape
     for j in prange(GHOST, ny_tot - GHOST):
         smax = 0.0
@@ -141,7 +184,7 @@ def face_fluxes(faces, solid, rest, lo, hi, copied, inlet_rows, g_n, kx, ky, use
             east = hi[j] + 1 if hi[j] < nx_tot - GHOST - 1 else -1
             for i in range(lo[j], hi[j] + 2):
                 wall_w = solid[j, i - 1] or (i == GHOST and not inlet_rows[j])
-                a, b, c, s = _pair_flux(wall_w, solid[j, i], rest[j, i - 1] and rest[j, i],
+                a, b, c, s = pair_flux(wall_w, solid[j, i], rest[j, i - 1] and rest[j, i],
                                         faces[3, j, i - 1], faces[4, j, i - 1], faces[5, j, i - 1],
                                         faces[0, j, i], faces[1, j, i], faces[2, j, i],
                                         kx[j, i - 1] * g_n, kx[j, i] * g_n)
@@ -163,7 +206,7 @@ def face_fluxes(faces, solid, rest, lo, hi, copied, inlet_rows, g_n, kx, ky, use
         b_hi = min(hi[j - 1], hi[j])
         for i in range(min(lo[j - 1], lo[j]), max(hi[j - 1], hi[j]) + 1):
             # along y the normal velocity is v and the tangential one u
-            a, b, c, s = _pair_flux(solid[j - 1, i], solid[j, i], rest[j - 1, i] and rest[j, i],
+            a, b, c, s = pair_flux(solid[j - 1, i], solid[j, i], rest[j - 1, i] and rest[j, i],
                                     faces[9, j - 1, i], faces[11, j - 1, i], faces[10, j - 1, i],
                                     faces[6, j, i], faces[8, j, i], faces[7, j, i],
                                     ky[j - 1, i] * g_n, ky[j, i] * g_n)
@@ -180,18 +223,32 @@ def face_fluxes(faces, solid, rest, lo, hi, copied, inlet_rows, g_n, kx, ky, use
 
 
 @njit(cache=True, parallel=True)
-def drain_fractions(h, fx, fy, lo, hi, solid, alpha, cut, merge_from, merge_to, dt, dx, dy, use_y,
-                    held, drain):
-    """Per cell, min(1, content / (dt * outgoing flux)): the share of its outgoing fluxes it
-    can supply in one step (the share is 1 for ghost, held and solid cells). Returns the
-    number of cells below 1.
+def drain_fractions(U, ws, geom, dt, fparams, iparams):
+    """Per cell of the state ``U``, min(1, content / (dt * outgoing flux)) into ``ws.drain``:
+    the share of its outgoing fluxes (``ws.fx``, ``ws.fy``) it can supply in one step (the
+    share is 1 for ghost, held and solid cells). Returns the number of cells below 1.
 
-    With ``cut`` cells the content is alpha h (alpha: the fluid fraction), and a merged group
-    (:func:`cut_states`) is one cell: its members share the fraction of the group's summed
-    content over their summed outgoing fluxes, so a small cell's fluxes are not throttled by
-    its own small volume (the group's state stays admissible all the same). ``held`` (NY, NX)
-    is scratch.
+    With cut cells (``iparams[CUT]``) the content is alpha h (alpha: the fluid fraction), and a
+    merged group (:func:`cut_states`) is one cell: its members share the fraction of the group's
+    summed content over their summed outgoing fluxes, so a small cell's fluxes are not throttled
+    by its own small volume (the group's state stays admissible all the same). ``held`` (NY, NX,
+    ``ws.share``) is scratch.
     """
+    h = U[H]
+    fx = ws.fx
+    fy = ws.fy
+    lo = ws.lo
+    hi = ws.hi
+    held = ws.share
+    drain = ws.drain
+    solid = geom.solid
+    alpha = geom.alpha
+    merge_from = geom.merge_from
+    merge_to = geom.merge_to
+    dx = fparams[P.DX]
+    dy = fparams[P.DY]
+    use_y = iparams[P.USE_Y] != 0
+    cut = iparams[P.CUT] != 0
     ny_tot, nx_tot = h.shape
     for j in prange(ny_tot):
         for i in range(nx_tot):
@@ -243,8 +300,15 @@ def _draining_share(mass_flux, drain_minus, drain_plus):
 
 
 @njit(cache=True, parallel=True)
-def limit_draining(fx, fy, lo, hi, drain, use_y):
-    """Scale every face's fluxes by the :func:`drain_fractions` share of the cell it drains."""
+def limit_draining(ws, iparams):
+    """Scale every face's fluxes (``ws.fx``, ``ws.fy``) by the :func:`drain_fractions` share
+    (``ws.drain``) of the cell it drains."""
+    fx = ws.fx
+    fy = ws.fy
+    lo = ws.lo
+    hi = ws.hi
+    drain = ws.drain
+    use_y = iparams[P.USE_Y] != 0
     ny_tot = drain.shape[0]
     for j in prange(GHOST, ny_tot - GHOST):
         for i in range(lo[j], hi[j] + 2):
@@ -265,21 +329,41 @@ def limit_draining(fx, fy, lo, hi, drain, use_y):
 
 
 @njit(cache=True, parallel=True)
-def cut_contents(h, m, n, fx, fy, lo, hi, solid, alpha, ap_x, ap_y, dt, dx, dy, g_x, g_n, h_dry,
-                 use_y, kx, ky, content):
+def cut_contents(U, ws, geom, dt, fparams, iparams):
     """Per active fluid cell, its content after the step before merging and friction: alpha U
-    + dt (minus the aperture-weighted flux divergence, plus alpha (0, g_x h, 0), plus the wall's
-    pressure force), per unit cell area (m, m^2/s) into ``content`` (3, NY, NX).
+    + dt (minus the aperture-weighted flux divergence of ``ws.fx``, ``ws.fy``, plus
+    alpha (0, g_x h, 0), plus the wall's pressure force), per unit cell area (m, m^2/s) into
+    ``ws.content`` (3, NY, NX).
 
     The wall's share of the cell's boundary, by the divergence theorem, has the outward
     normal times length -(ap_e - ap_w) dy, -(ap_n - ap_s) dx; its force is that of the
     mirror-state Riemann problem normal to it (as on a staircase wall face): along x
     h u_n^2 + K_x g_n h^2 / 2 + (|u_n| + c) h u_n times the normal's x-part, along y the same
     with K_y, where u_n is the velocity into the wall and c = sqrt(K_n g_n h) with
-    K_n = K_x n_x^2 + K_y n_y^2 (``kx``, ``ky``: the cell's earth-pressure coefficients, 1 when
+    K_n = K_x n_x^2 + K_y n_y^2 (``ws.earth``: the cell's earth-pressure coefficients, 1 when
     hydrostatic). The depth-integrated stress is diag(K_x, K_y) g_n h^2 / 2, so a layer at rest
     stays in balance with the faces' pressures.
     """
+    h = U[H]
+    m = U[M]
+    n = U[N]
+    fx = ws.fx
+    fy = ws.fy
+    lo = ws.lo
+    hi = ws.hi
+    kx = ws.earth[0]
+    ky = ws.earth[1]
+    content = ws.content
+    solid = geom.solid
+    alpha = geom.alpha
+    ap_x = geom.ap_x
+    ap_y = geom.ap_y
+    dx = fparams[P.DX]
+    dy = fparams[P.DY]
+    g_x = fparams[P.G_X]
+    g_n = fparams[P.G_N]
+    h_dry = fparams[P.H_DRY]
+    use_y = iparams[P.USE_Y] != 0
     ny_tot = h.shape[0]
     for j in prange(GHOST, ny_tot - GHOST):
         for i in range(lo[j], hi[j] + 1):
@@ -312,14 +396,29 @@ def cut_contents(h, m, n, fx, fy, lo, hi, solid, alpha, ap_x, ap_y, dt, dx, dy, 
 
 
 @njit(cache=True, parallel=True)
-def cut_states(content, lo, hi, solid, alpha, merge_from, merge_to, share, dt, g_n, h_dry, law,
-               law_params, h_out, m_out, n_out, bad):
-    """New states from :func:`cut_contents`: each merging cell's content joins its target's,
-    a group's state is its summed content over its summed fluid fraction, then the friction
-    projection (impulse dt mu g_n h); merging cells take their target's state. A merge whose
-    cells are not both active this step is skipped (the small cell then stands alone).
-    ``share`` (NY, NX) is scratch for the groups' fluid fractions; ``bad[j]`` receives the
-    first column of row j with a non-finite or negative thickness."""
+def cut_states(ws, geom, dt, fparams, iparams, law_params, U_out):
+    """New states ``U_out`` from :func:`cut_contents` (``ws.content``): each merging cell's
+    content joins its target's, a group's state is its summed content over its summed fluid
+    fraction, then the friction projection (impulse dt mu g_n h, law ``iparams[LAW]`` with
+    ``law_params``); merging cells take their target's state. A merge whose cells are not both
+    active this step is skipped (the small cell then stands alone). ``share`` (NY, NX,
+    ``ws.share``) is scratch for the groups' fluid fractions; ``ws.bad[j]`` receives the first
+    column of row j with a non-finite or negative thickness."""
+    content = ws.content
+    lo = ws.lo
+    hi = ws.hi
+    share = ws.share
+    bad = ws.bad
+    solid = geom.solid
+    alpha = geom.alpha
+    merge_from = geom.merge_from
+    merge_to = geom.merge_to
+    g_n = fparams[P.G_N]
+    h_dry = fparams[P.H_DRY]
+    law = iparams[P.LAW]
+    h_out = U_out[H]
+    m_out = U_out[M]
+    n_out = U_out[N]
     ny_tot, nx_tot = solid.shape
     for j in range(ny_tot):
         for i in range(nx_tot):
@@ -343,7 +442,7 @@ def cut_states(content, lo, hi, solid, alpha, merge_from, merge_to, share, dt, g
             hn = content[0, j, i] / share[j, i]
             mn = content[1, j, i] / share[j, i]
             nn = content[2, j, i] / share[j, i]
-            hn, mn, nn, ok = _admissible(hn, mn, nn, impulse_per_mu, law, law_params, g_n, h_dry)
+            hn, mn, nn, ok = admissible(hn, mn, nn, impulse_per_mu, law, law_params, g_n, h_dry)
             if not ok and bad[j] < 0:
                 bad[j] = i
             h_out[j, i] = hn

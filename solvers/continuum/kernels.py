@@ -1,10 +1,13 @@
 """Numba kernels of the depth-averaged continuum solver (Eqs. 2-6 of the paper).
 
-Free functions over arrays and scalars: the ``"kp-rk2"`` scheme's fluxes and the pieces
-both schemes share (friction, ghost cells, active ranges, the uniform-row block); one
-time step is :func:`solvers.continuum.step.advance`, the one-stage scheme's kernels are
-in :mod:`solvers.continuum.hancock`, and the time loop, boundary choices and I/O live in
-:mod:`solvers.continuum.solver`. Conserved variables on a Cartesian grid with
+Free functions over arrays: the ``"kp-rk2"`` scheme's fluxes and stage update and the
+grid kernels both schemes share (velocities, wave speeds, ghost cells, active ranges, the
+uniform-row block). They take the step's :class:`~solvers.continuum.fields.Workspace`
+(``ws``) and :class:`~solvers.continuum.fields.Geometry` (``geom``) and the parameter arrays
+of :mod:`solvers.continuum.params`; the pointwise pieces (limiter, face flux, friction) are
+in :mod:`solvers.continuum.numerics`. One time step is :func:`solvers.continuum.step.advance`,
+the one-stage scheme's kernels are in :mod:`solvers.continuum.hancock`, and the time loop,
+boundary choices and I/O live in :mod:`solvers.continuum.solver`. Conserved variables on a Cartesian grid with
 ``GHOST`` ghost layers: ``h`` (m), ``m = h u`` and ``n = h v`` (m^2/s), arrays
 shaped (NY, NX) with row index j (y) and column index i (x).
 
@@ -47,64 +50,12 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from . import params as P
+from .fields import H, M, N
+from .numerics import admissible, pair_flux, slope, velocity
+
 GHOST = 2
 """Ghost layers on every side (the stencil of the second-order reconstruction)."""
-
-COULOMB, MU_IB, POULIQUEN = 0, 1, 2
-"""Friction-law codes for :func:`rk_update` (``law`` argument)."""
-
-
-@njit(cache=True, inline="always")
-def _minmod(a, b, c):
-    """The argument of least magnitude if all three share a sign, else 0 (branch-free)."""
-    s = math.copysign(1.0, a)
-    return s * max(0.0, min(s * a, s * b, s * c))
-
-
-@njit(cache=True, inline="always")
-def _slope(qm, q0, qp, theta):
-    """Limited slope (per cell) of q from its left, centre and right values."""
-    return _minmod(theta * (q0 - qm), 0.5 * (qp - qm), theta * (qp - q0))
-
-
-@njit(cache=True, inline="always")
-def _velocity(h, q, h_dry):
-    """Desingularised velocity q / h: exact for h >= h_dry, smoothly to 0 below."""
-    h2 = h * h
-    return 2.0 * h * q / (h2 + max(h2, h_dry * h_dry))
-
-
-@njit(cache=True, inline="always")
-def _face_flux(hl, ul, vl, hr, ur, vr, locked, gl, gr):
-    """Central-upwind flux through a face from left/right states (h, u normal, v along).
-
-    ``gl`` and ``gr`` are each side's K g cos(zeta) (m/s^2; K the earth-pressure coefficient
-    normal to the face, 1 when hydrostatic): pressure K g cos(zeta) h^2 / 2, wave speeds
-    u +- sqrt(K g cos(zeta) h). Returns (F_h, F_p, F_q, local wave speed) for the mass,
-    normal-momentum and transverse-momentum equations. ``locked`` faces pass no mass and only
-    the central momentum flux.
-    """
-    pl = hl * ul
-    ql = hl * vl
-    pr = hr * ur
-    qr = hr * vr
-    cl = math.sqrt(gl * hl)
-    cr = math.sqrt(gr * hr)
-    fpl = pl * ul + 0.5 * gl * hl * hl
-    fpr = pr * ur + 0.5 * gr * hr * hr
-    if locked:
-        return 0.0, 0.5 * (fpl + fpr), 0.5 * (ql * ul + qr * ur), max(cl, cr)
-    ap = max(ul + cl, ur + cr, 0.0)
-    am = min(ul - cl, ur - cr, 0.0)
-    width = ap - am
-    if width < 1e-14:
-        return 0.0, 0.0, 0.0, 0.0
-    inv = 1.0 / width
-    w = ap * am * inv
-    fh = (ap * pl - am * pr) * inv + w * (hr - hl)
-    fp = (ap * fpl - am * fpr) * inv + w * (pr - pl)
-    fq = (ap * ql * ul - am * qr * ur) * inv + w * (qr - ql)
-    return fh, fp, fq, max(ap, -am)
 
 
 @njit(cache=True, inline="always")
@@ -128,37 +79,26 @@ def _cell_faces(h, up, uq, solid, j0, i0, dj, di, theta):
         hp, upp, uqp = h0, -up0, uq0
     else:
         hp, upp, uqp = h[jp, ip], up[jp, ip], uq[jp, ip]
-    sh = 0.5 * _slope(hm, h0, hp, theta)
-    sp = 0.5 * _slope(upm, up0, upp, theta)
-    sq = 0.5 * _slope(uqm, uq0, uqp, theta)
+    sh = 0.5 * slope(hm, h0, hp, theta)
+    sp = 0.5 * slope(upm, up0, upp, theta)
+    sq = 0.5 * slope(uqm, uq0, uqp, theta)
     return h0 - sh, up0 - sp, uq0 - sq, h0 + sh, up0 + sp, uq0 + sq
 
 
-@njit(cache=True, inline="always")
-def _pair_flux(solid_l, solid_r, locked, hl, ul, vl, hr, ur, vr, gl, gr):
-    """Flux through a face from the left cell's +side state to the right cell's -side state
-    (``gl``, ``gr``: each cell's K g cos(zeta), see :func:`_face_flux`).
-
-    A solid cell on one side makes the face a slip wall: the state beyond it is the
-    mirror (h, -u, v) of the fluid side's, with its K, so no mass crosses.
-    """
-    if solid_l and solid_r:
-        return 0.0, 0.0, 0.0, 0.0
-    if solid_r:
-        return _face_flux(hl, ul, vl, hl, -ul, vl, False, gl, gl)
-    if solid_l:
-        return _face_flux(hr, -ur, vr, hr, ur, vr, False, gr, gr)
-    return _face_flux(hl, ul, vl, hr, ur, vr, locked, gl, gr)
-
-
 @njit(cache=True, parallel=True)
-def velocities(h, m, n, h_dry, u, v):
-    """Desingularised cell velocities u = m / h, v = n / h (m/s) on the whole grid."""
+def velocities(U, h_dry, vel):
+    """Desingularised cell velocities u = m / h, v = n / h (m/s) of the state ``U`` on the
+    whole grid into ``vel`` (2, NY, NX)."""
+    h = U[H]
+    m = U[M]
+    n = U[N]
+    u = vel[0]
+    v = vel[1]
     ny_tot, nx_tot = h.shape
     for j in prange(ny_tot):
         for i in range(nx_tot):
-            u[j, i] = _velocity(h[j, i], m[j, i], h_dry)
-            v[j, i] = _velocity(h[j, i], n[j, i], h_dry)
+            u[j, i] = velocity(h[j, i], m[j, i], h_dry)
+            v[j, i] = velocity(h[j, i], n[j, i], h_dry)
 
 
 @njit(cache=True)
@@ -176,17 +116,33 @@ def mean_speed(h, m, n, fluid, h_dry):
 
 
 @njit(cache=True, parallel=True)
-def x_fluxes(h, u, v, solid, rest, lo, hi, copied, theta, g_n, kx, fh, fm, fn, speed):
-    """Fluxes through the x-faces of the active cells of every interior row, with the cells'
-    earth-pressure coefficients ``kx`` (1 when hydrostatic).
+def x_fluxes(U, ws, geom, fparams):
+    """Fluxes of the stage state ``U`` (its thickness, the velocities ``ws.vel``) through the
+    x-faces of the active cells of every interior row into ``ws.fx``, with the cells'
+    earth-pressure coefficients K_x (``ws.earth[0]``, 1 when hydrostatic).
 
-    Face i of row j (stored at ``f*[j, i]``) separates cells i - 1 and i; row j's
+    Face i of row j (stored at ``fx[:, j, i]``) separates cells i - 1 and i; row j's
     active cells are ``lo[j] <= i <= hi[j]`` (none when lo > hi). Each cell is
-    reconstructed once, its +side state carried to the next face. ``speed[j]``
+    reconstructed once, its +side state carried to the next face. ``ws.speed_x[j]``
     receives the row's largest wave speed, m/s. A range's ends inside the domain
     border held cells (walls), except the west end of a row whose cells west of it are
     ``copied`` from the representative row (an ordinary face).
     """
+    h = U[H]
+    u = ws.vel[0]
+    v = ws.vel[1]
+    solid = geom.solid
+    rest = ws.rest
+    lo = ws.lo
+    hi = ws.hi
+    copied = ws.copied
+    kx = ws.earth[0]
+    speed = ws.speed_x
+    fh = ws.fx[H]
+    fm = ws.fx[M]
+    fn = ws.fx[N]
+    theta = fparams[P.THETA]
+    g_n = fparams[P.G_N]
     ny_tot, nx_tot = h.shape
     for j in prange(GHOST, ny_tot - GHOST):
         smax = 0.0
@@ -196,7 +152,7 @@ def x_fluxes(h, u, v, solid, rest, lo, hi, copied, theta, g_n, kx, fh, fm, fn, s
             _, _, _, eh, eu, ev = _cell_faces(h, u, v, solid, j, lo[j] - 1, 0, 1, theta)
             for i in range(lo[j], hi[j] + 2):
                 wh, wu, wv, nh, nu, nv = _cell_faces(h, u, v, solid, j, i, 0, 1, theta)
-                a, b, c, s = _pair_flux(solid[j, i - 1], solid[j, i], rest[j, i - 1] and rest[j, i],
+                a, b, c, s = pair_flux(solid[j, i - 1], solid[j, i], rest[j, i - 1] and rest[j, i],
                                         eh, eu, ev, wh, wu, wv, kx[j, i - 1] * g_n, kx[j, i] * g_n)
                 if i == west or i == east:
                     a, b, c = 0.0, 0.0, 0.0
@@ -223,15 +179,31 @@ def _row_faces(h, u, v, solid, j, lo, hi, theta, out):
 
 
 @njit(cache=True, parallel=True)
-def y_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, ky, gh, gm, gn, speed, rows):
-    """Fluxes through the y-faces: face j of column i (``g*[j, i]``) separates rows j - 1 and j;
-    ``ky`` holds the cells' cross-slope earth-pressure coefficients (1 when hydrostatic).
+def y_fluxes(U, ws, geom, fparams):
+    """Fluxes of the stage state ``U`` (as :func:`x_fluxes`) through the y-faces into
+    ``ws.fy``: face j of column i (``fy[:, j, i]``) separates rows j - 1 and j, with the cells'
+    cross-slope earth-pressure coefficients K_y (``ws.earth[1]``, 1 when hydrostatic).
 
-    Computed for the union of the active ranges of the two rows; ``speed[j]`` gets
+    Computed for the union of the active ranges of the two rows; ``ws.speed_y[j]`` gets
     the largest wave speed over face row j, m/s. Face rows are split into
-    ``rows.shape[0]`` blocks; each block reconstructs every row once into its two
-    row buffers ``rows[block]`` (shape (2, 6, NX)).
+    ``rows.shape[0]`` blocks (``rows``: ``ws.row_buffers``); each block reconstructs every row
+    once into its two row buffers ``rows[block]`` (shape (2, 6, NX)).
     """
+    h = U[H]
+    u = ws.vel[0]
+    v = ws.vel[1]
+    solid = geom.solid
+    rest = ws.rest
+    lo = ws.lo
+    hi = ws.hi
+    ky = ws.earth[1]
+    speed = ws.speed_y
+    rows = ws.row_buffers
+    gh = ws.fy[H]
+    gm = ws.fy[M]
+    gn = ws.fy[N]
+    theta = fparams[P.THETA]
+    g_n = fparams[P.G_N]
     ny_tot = h.shape[0]
     first, last = GHOST, ny_tot - GHOST
     n_blocks = rows.shape[0]
@@ -256,7 +228,7 @@ def y_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, ky, gh, gm, gn, speed, ro
             b_lo = max(lo[j - 1], lo[j])
             b_hi = min(hi[j - 1], hi[j])
             for i in range(a_lo, a_hi + 1):
-                a, b, c, s = _pair_flux(solid[j - 1, i], solid[j, i], rest[j - 1, i] and rest[j, i],
+                a, b, c, s = pair_flux(solid[j - 1, i], solid[j, i], rest[j - 1, i] and rest[j, i],
                                         below[3, i], below[4, i], below[5, i],
                                         above[0, i], above[1, i], above[2, i],
                                         ky[j - 1, i] * g_n, ky[j, i] * g_n)
@@ -270,66 +242,45 @@ def y_fluxes(h, u, v, solid, rest, lo, hi, theta, g_n, ky, gh, gm, gn, speed, ro
             below, above = above, below
 
 
-@njit(cache=True, inline="always")
-def _basal_mu(law, params, h, speed, g_n):
-    if law == COULOMB:
-        return params[0]
-    froude = speed / math.sqrt(g_n * h)
-    if law == MU_IB:
-        mu1, mu2, ib1, ib2, d = params[0], params[1], params[2], params[3], params[4]
-        ib = math.sqrt(2.0) * d / h * froude
-        if ib <= ib1:
-            return mu1
-        if ib > ib2:
-            return mu2
-        return mu1 + (mu2 - mu1) * (ib - ib1) / (ib2 - ib1)
-    tan1, tan2, beta, length = params[0], params[1], params[2], params[3]
-    return tan1 + (tan2 - tan1) * length * froude / (beta * h + length * froude)
-
-
-@njit(cache=True, inline="always")
-def _friction_projection(h, m, n, impulse_per_mu, law, params, g_n, h_dry):
-    """Momentum after the basal friction impulse ``impulse_per_mu * mu * h``.
-
-    The impulse opposes (m, n); if it is at least |(m, n)| the cell stops exactly (the
-    static regime), otherwise the momentum shrinks along its own direction: friction
-    never reverses the flow.
-    """
-    q = math.sqrt(m * m + n * n)
-    if h < h_dry or q == 0.0:
-        return 0.0, 0.0
-    impulse = impulse_per_mu * _basal_mu(law, params, h, q / h, g_n) * h
-    if impulse >= q:
-        return 0.0, 0.0
-    scale = 1.0 - impulse / q
-    return m * scale, n * scale
-
-
-@njit(cache=True, inline="always")
-def _admissible(hn, mn, nn, impulse_per_mu, law, params, g_n, h_dry):
-    """A cell's updated state made admissible: ``(h, m, n, ok)`` with h clipped at 0 and the
-    friction projection applied; ``ok`` is False for a non-finite or negative thickness."""
-    ok = hn >= -1e-13 and math.isfinite(mn) and math.isfinite(nn)
-    if not ok or hn < 0.0:
-        hn = 0.0
-    mn, nn = _friction_projection(hn, mn, nn, impulse_per_mu, law, params, g_n, h_dry)
-    return hn, mn, nn, ok
-
-
 @njit(cache=True, parallel=True)
-def rk_update(h0, m0, n0, hs, ms, ns, fh, fm, fn, gh, gm, gn, lo, hi, solid,
-              a0, bs, dt, dx, dy, g_x, g_n, h_dry, use_y, law, params,
-              h_out, m_out, n_out, bad):
-    """One SSP-RK stage with friction: out = P(a0 * U0 + bs * (Us + dt * L(Us))).
+def rk_update(U0, Us, a0, bs, dt, ws, geom, fparams, iparams, params, U_out):
+    """One SSP-RK stage with friction: U_out = P(a0 * U0 + bs * (Us + dt * L(Us))) on the
+    active fluid cells, from the fluxes of Us in ``ws.fx`` and (``iparams[USE_Y]``) ``ws.fy``.
 
     L is minus the flux divergence plus the slope-gravity source (0, g sin(zeta) h, 0);
     P is the friction projection with the impulse bs * dt * mu * g cos(zeta) * h, so a
     state in exact balance between driving and friction is a fixed point of every
     stage (steady states do not depend on dt) and decelerating flow stops exactly.
-    ``law`` is COULOMB (params: mu), MU_IB (mu1, mu2, I_b1, I_b2, d) or POULIQUEN
-    (tan delta1, tan delta2, beta, L). ``bad[j]`` receives the first column of row j
+    ``iparams[LAW]`` is COULOMB (``params``: mu), MU_IB (mu1, mu2, I_b1, I_b2, d) or POULIQUEN
+    (tan delta1, tan delta2, beta, L). ``ws.bad[j]`` receives the first column of row j
     holding a non-finite or negative thickness, else -1.
     """
+    h0 = U0[H]
+    m0 = U0[M]
+    n0 = U0[N]
+    hs = Us[H]
+    ms = Us[M]
+    ns = Us[N]
+    h_out = U_out[H]
+    m_out = U_out[M]
+    n_out = U_out[N]
+    fh = ws.fx[H]
+    fm = ws.fx[M]
+    fn = ws.fx[N]
+    gh = ws.fy[H]
+    gm = ws.fy[M]
+    gn = ws.fy[N]
+    lo = ws.lo
+    hi = ws.hi
+    bad = ws.bad
+    solid = geom.solid
+    dx = fparams[P.DX]
+    dy = fparams[P.DY]
+    g_x = fparams[P.G_X]
+    g_n = fparams[P.G_N]
+    h_dry = fparams[P.H_DRY]
+    use_y = iparams[P.USE_Y] != 0
+    law = iparams[P.LAW]
     ny_tot = h0.shape[0]
     impulse_per_mu = bs * dt * g_n
     for j in prange(GHOST, ny_tot - GHOST):
@@ -347,7 +298,7 @@ def rk_update(h0, m0, n0, hs, ms, ns, fh, fm, fn, gh, gm, gn, lo, hi, solid,
             hn = a0 * h0[j, i] + bs * (hs[j, i] + dt * dh)
             mn = a0 * m0[j, i] + bs * (ms[j, i] + dt * dm)
             nn = a0 * n0[j, i] + bs * (ns[j, i] + dt * dn)
-            hn, mn, nn, ok = _admissible(hn, mn, nn, impulse_per_mu, law, params, g_n, h_dry)
+            hn, mn, nn, ok = admissible(hn, mn, nn, impulse_per_mu, law, params, g_n, h_dry)
             if not ok and bad[j] < 0:
                 bad[j] = i
             h_out[j, i] = hn
@@ -356,9 +307,21 @@ def rk_update(h0, m0, n0, hs, ms, ns, fh, fm, fn, gh, gm, gn, lo, hi, solid,
 
 
 @njit(cache=True, parallel=True)
-def wave_speeds(h, m, n, lo, hi, h_dry, g_n, kx, ky, ax, ay):
-    """Largest |u| + c_x and |v| + c_y per row over the active cells (including ghosts), m/s,
-    with c_x = sqrt(K_x g_n h), c_y = sqrt(K_y g_n h) (``kx``, ``ky``: 1 when hydrostatic)."""
+def wave_speeds(U, ws, fparams):
+    """Largest |u| + c_x and |v| + c_y of the state ``U`` per row over the active cells
+    (including ghosts) into ``ws.ax``, ``ws.ay``, m/s, with c_x = sqrt(K_x g_n h),
+    c_y = sqrt(K_y g_n h) (K: ``ws.earth``, 1 when hydrostatic)."""
+    h = U[H]
+    m = U[M]
+    n = U[N]
+    lo = ws.lo
+    hi = ws.hi
+    kx = ws.earth[0]
+    ky = ws.earth[1]
+    ax = ws.ax
+    ay = ws.ay
+    h_dry = fparams[P.H_DRY]
+    g_n = fparams[P.G_N]
     ny_tot, nx_tot = h.shape
     for j in prange(ny_tot):
         sx = 0.0
@@ -369,8 +332,8 @@ def wave_speeds(h, m, n, lo, hi, h_dry, g_n, kx, ky, ax, ay):
             hc = h[j, i]
             if hc <= 0.0:
                 continue
-            sx = max(sx, abs(_velocity(hc, m[j, i], h_dry)) + math.sqrt(kx[j, i] * g_n * hc))
-            sy = max(sy, abs(_velocity(hc, n[j, i], h_dry)) + math.sqrt(ky[j, i] * g_n * hc))
+            sx = max(sx, abs(velocity(hc, m[j, i], h_dry)) + math.sqrt(kx[j, i] * g_n * hc))
+            sy = max(sy, abs(velocity(hc, n[j, i], h_dry)) + math.sqrt(ky[j, i] * g_n * hc))
         ax[j] = sx
         ay[j] = sy
 
@@ -462,13 +425,22 @@ def fill_ghost_mask(solid, south, north):
 
 
 @njit(cache=True)
-def fill_ghosts(h, m, n, inlet_rows, h_in, m_in, n_in, south, north):
-    """Boundary conditions as ghost-cell values around the interior.
+def fill_ghosts(U, inlet_rows, fparams, iparams):
+    """Boundary conditions as ghost-cell values around the interior of the state ``U``.
 
-    West (x_min): rows with ``inlet_rows`` take the inlet state (h_in, m_in, n_in), the
-    others are a closed gate (mirror); east (x_max): zero gradient; south (y_min) and
-    north (y_max): MIRROR, COPY or WRAP (periodic).
+    West (x_min): rows with ``inlet_rows`` take the inlet state (``fparams[H_IN, M_IN,
+    N_IN]``), the others are a closed gate (mirror); east (x_max): zero gradient; south (y_min)
+    and north (y_max): ``iparams[SOUTH]``, ``iparams[NORTH]``, each MIRROR, COPY or WRAP
+    (periodic).
     """
+    h = U[H]
+    m = U[M]
+    n = U[N]
+    h_in = fparams[P.H_IN]
+    m_in = fparams[P.M_IN]
+    n_in = fparams[P.N_IN]
+    south = iparams[P.SOUTH]
+    north = iparams[P.NORTH]
     ny_tot, nx_tot = h.shape
     nx = nx_tot - 2 * GHOST
     ny = ny_tot - 2 * GHOST
@@ -499,14 +471,31 @@ def fill_ghosts(h, m, n, inlet_rows, h_in, m_in, n_in, south, north):
 
 
 @njit(cache=True)
-def _set_active(h, m, n, solid, skip_dry, h_wet, reach, wrap, south, north, rep, tol, lo, hi, copied):
-    """Active column ranges per row (all interior cells unless ``skip_dry``, see
-    :func:`active_ranges`), and the uniform block: with ``rep`` >= 0, the interior rows
-    other than ``rep`` start ``reach`` cells west of :func:`uniform_columns` (``tol``; their
-    cells further west are ``copied`` from ``rep`` after each stage; the two stages of a
-    step see ``reach`` cells). A ghost row takes the range of the row its values come
-    from under the ``south`` / ``north`` rule, so a boundary face is a wall exactly where
-    the face it stands for is one. Returns the block's end column (GHOST when none)."""
+def set_active(U, ws, geom, fparams, iparams):
+    """Active column ranges per row of the state ``U`` into ``ws.lo``, ``ws.hi`` (all interior
+    cells unless ``iparams[SKIP_DRY]``, see :func:`active_ranges` with h_wet = h_dry and
+    ``iparams[REACH]``), and the uniform block: with ``rep = iparams[REP]`` >= 0, the interior
+    rows other than ``rep`` start ``reach`` cells west of :func:`uniform_columns` (on
+    ``geom.blocked``, ``fparams[UNIFORM_TOL]``; their cells further west are ``ws.copied``
+    from ``rep`` after each stage; the two stages of a step see ``reach`` cells). A ghost row
+    takes the range of the row its values come from under the south / north rule, so a
+    boundary face is a wall exactly where the face it stands for is one. Returns the block's
+    end column (GHOST when none)."""
+    h = U[H]
+    m = U[M]
+    n = U[N]
+    solid = geom.blocked
+    lo = ws.lo
+    hi = ws.hi
+    copied = ws.copied
+    skip_dry = iparams[P.SKIP_DRY] != 0
+    h_wet = fparams[P.H_DRY]
+    reach = iparams[P.REACH]
+    wrap = iparams[P.WRAP] != 0
+    south = iparams[P.SOUTH]
+    north = iparams[P.NORTH]
+    rep = iparams[P.REP]
+    tol = fparams[P.UNIFORM_TOL]
     ny_tot, nx_tot = h.shape
     ny = ny_tot - 2 * GHOST
     if skip_dry:

@@ -28,13 +28,14 @@ from ..geometry import stagnation
 from ..observation import Observation
 from ..scene import CoulombFriction, MuIbFriction, Scene
 from . import kernels as K
+from . import numerics as NUM
 from . import step as STEP
 from .config import SERIAL_CELLS, ContinuumConfig
 from .cutcell import MERGE_BELOW, build_cut_cells
+from .fields import Geometry, Workspace
 from .grid import build_grid
 from .params import pack_floats, pack_ints
 from .remap import build_remap
-from .workspace import Workspace
 
 __all__ = ["ContinuumSolver"]
 
@@ -71,10 +72,10 @@ def _earth_pressure_params(scene: Scene) -> dict[str, float]:
 def _friction_params(scene: Scene) -> tuple[int, np.ndarray]:
     law = scene.friction
     if isinstance(law, CoulombFriction):
-        return K.COULOMB, np.array([law.mu])
+        return NUM.COULOMB, np.array([law.mu])
     if isinstance(law, MuIbFriction):
-        return K.MU_IB, np.array([law.mu1, law.mu2, law.I_b1, law.I_b2, scene.material.diameter])
-    return K.POULIQUEN, np.array([math.tan(math.radians(law.delta1_deg)),
+        return NUM.MU_IB, np.array([law.mu1, law.mu2, law.I_b1, law.I_b2, scene.material.diameter])
+    return NUM.POULIQUEN, np.array([math.tan(math.radians(law.delta1_deg)),
                                   math.tan(math.radians(law.delta2_deg)), law.beta, law.L])
 
 
@@ -126,18 +127,14 @@ class ContinuumSolver(Solver):
         K.fill_ghost_mask(grid.solid, *self._ghost_rules)
         self._cut = build_cut_cells(scene, grid.x, grid.y, grid.dx, grid.dy, K.GHOST) if cut else None
         if self._cut is not None:
-            self._solid = self._cut.solid
-            K.fill_ghost_mask(self._solid, *self._ghost_rules)
-            self._blocked = self._cut.alpha < 1.0
-            self._alpha = self._cut.alpha
-            self._merge = self._cut.merged
-            self._ap = (self._cut.ap_x, self._cut.ap_y)
+            K.fill_ghost_mask(self._cut.solid, *self._ghost_rules)
+            self._geom = Geometry(self._cut.solid, self._cut.alpha < 1.0, self._cut.alpha,
+                                  self._cut.ap_x, self._cut.ap_y, *self._cut.merged)
         else:
-            self._solid = self._blocked = grid.solid
-            self._alpha = np.ones((0, 0))
-            self._merge = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
-            self._ap = (np.ones((0, 0)), np.ones((0, 0)))
-        self._fluid_computed = ~self._solid[grid.interior]
+            none = np.ones((0, 0))
+            no_merge = np.zeros(0, dtype=np.int64)
+            self._geom = Geometry(grid.solid, grid.solid, none, none, none, no_merge, no_merge)
+        self._fluid_computed = ~self._geom.solid[grid.interior]
         self._fluid_full = grid.expand(self._fluid_computed)
         self._x_obs, self._y_obs = scene.obs_axes()
         self._remap = build_remap(grid, scene, None if self._cut is None
@@ -217,24 +214,20 @@ class ContinuumSolver(Solver):
         another until ``t_stop``."""
         fparams, iparams = self.kernel_params()
         rows = self._inlet_rows if self._inlet_on else self._no_rows
-        ws = self._ws
-        out = ws.out
+        out = self._ws.out
         out[:3] = 0.0  # the kernel accumulates inflow, outflow and cells computed over the steps
         t, steps = self._t, 0
         try:
             while t < t_stop:
                 self._stop_point(t)
-                dt = STEP.advance(ws.U, ws.U1, ws.U2, ws.vel, ws.earth, ws.k_rate, ws.faces, ws.fx, ws.fy, ws.content,
-                                  ws.share, ws.drain, ws.rest, ws.row_buffers, ws.lo, ws.hi,
-                                  ws.copied, ws.ax, ws.ay, ws.speed_x, ws.speed_y, ws.bad, out,
-                                  self._solid, self._blocked, self._alpha, *self._ap, *self._merge,
-                                  rows, fparams, iparams, self._law_params, t_stop - t)
+                dt = STEP.advance(self._ws, self._geom, rows, fparams, iparams, self._law_params,
+                                  t_stop - t)
                 if dt == 0.0:  # nothing moves and nothing comes in
                     break
                 error = self._step_error(dt, t)
                 if error is not None:
                     raise error
-                ws.U, ws.U2 = ws.U2, ws.U
+                self._ws = self._ws.swapped()
                 t = t + dt if t_stop - t > dt else t_stop
                 steps += 1
         finally:

@@ -18,7 +18,7 @@ from solvers import (
     Scene,
     make_solver,
 )
-from solvers.continuum import kernels as K
+from solvers.continuum import numerics as NUM
 
 
 def test_mu_ib_law_matches_eq_21():
@@ -26,19 +26,19 @@ def test_mu_ib_law_matches_eq_21():
     g_n, h = 9.8 * math.cos(math.radians(40)), 0.004
     for ib, expected in [(0.5, 0.3939), (1.0, 0.3939), (1.05, 0.19695), (1.1, 0.0), (2.0, 0.0)]:
         speed = ib / (math.sqrt(2) * 0.001 / h) * math.sqrt(g_n * h)
-        assert K._basal_mu(K.MU_IB, params, h, speed, g_n) == pytest.approx(expected, abs=1e-9)
+        assert NUM.basal_mu(NUM.MU_IB, params, h, speed, g_n) == pytest.approx(expected, abs=1e-9)
     step = np.array([0.4877, 0.0, 0.6, 0.6, 0.001])
     speed = 0.6 / (math.sqrt(2) * 0.001 / h) * math.sqrt(g_n * h)
-    assert K._basal_mu(K.MU_IB, step, h, 0.99 * speed, g_n) == pytest.approx(0.4877)
-    assert K._basal_mu(K.MU_IB, step, h, 1.01 * speed, g_n) == 0.0
+    assert NUM.basal_mu(NUM.MU_IB, step, h, 0.99 * speed, g_n) == pytest.approx(0.4877)
+    assert NUM.basal_mu(NUM.MU_IB, step, h, 1.01 * speed, g_n) == 0.0
 
 
 def test_pouliquen_law_limits():
     law = PouliquenFriction()
     t1, t2 = math.tan(math.radians(law.delta1_deg)), math.tan(math.radians(law.delta2_deg))
     params = np.array([t1, t2, law.beta, law.L])
-    assert K._basal_mu(K.POULIQUEN, params, 0.01, 0.0, 9.8) == pytest.approx(t1)
-    fast = K._basal_mu(K.POULIQUEN, params, 1e-4, 50.0, 9.8)
+    assert NUM.basal_mu(NUM.POULIQUEN, params, 0.01, 0.0, 9.8) == pytest.approx(t1)
+    fast = NUM.basal_mu(NUM.POULIQUEN, params, 1e-4, 50.0, 9.8)
     assert t1 < fast < t2 and fast == pytest.approx(t2, rel=0.05)
 
 

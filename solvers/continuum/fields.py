@@ -1,27 +1,43 @@
-"""The continuum solver's work arrays, allocated together in one place."""
+"""The continuum step's arrays, described once: the work arrays and the scene's geometry.
+
+The kernels (:mod:`solvers.continuum.step`, :mod:`solvers.continuum.kernels`,
+:mod:`solvers.continuum.hancock`, :mod:`solvers.continuum.earth`) receive them as two named
+tuples, built once by the solver: a :class:`Workspace` (the state and everything a step
+writes) and a :class:`Geometry` (the obstacles on the grid, read only), next to the scalar
+parameter arrays of :mod:`solvers.continuum.params`. A
+:class:`~solvers.continuum.batch.SolverBatch` holds one of each per scene in numba typed
+lists. Shapes are for a grid of (NY, NX) cells including ghosts; the state, stage and flux
+arrays stack the components (h, m, n) = (h, h u, h v) along their first axis, indexed by
+:data:`H`, :data:`M`, :data:`N`.
+
+A kernel binds the arrays it uses one per statement (``fx = ws.fx``), never several in one
+tuple assignment (``fx, fy, lo, hi = ws.fx, ...``): numba 0.68's parallel loops do not see
+arrays unpacked from a built tuple (four or more names) as the arguments' own and drop their
+writes (numba PR #7167, open).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Workspace"]
+__all__ = ["Geometry", "H", "M", "N", "Workspace"]
+
+H, M, N = 0, 1, 2
+"""Components of the state, stage, flux and content stacks: thickness h (m), momenta
+m = h u and n = h v (m^2/s) and their fluxes."""
 
 
-@dataclass
-class Workspace:
-    """Every array a time step reads or writes besides the scene's masks.
-
-    Shapes for a grid of (NY, NX) cells including ghosts; fields are (h, m, n) stacks.
-    """
+class Workspace(NamedTuple):
+    """Every array a time step reads or writes besides the scene's geometry."""
 
     U: np.ndarray
     """State (3, NY, NX): h (m), m = h u and n = h v (m^2/s)."""
     U1: np.ndarray
     """First Runge-Kutta stage (3, NY, NX) (kp-rk2 only)."""
     U2: np.ndarray
-    """Result of the step (3, NY, NX); swapped with ``U`` after each step."""
+    """Result of the step (3, NY, NX); the solver swaps it with ``U`` after each step."""
     vel: np.ndarray
     """Desingularised cell velocities u, v (2, NY, NX), m/s."""
     earth: np.ndarray
@@ -88,7 +104,33 @@ class Workspace:
             bad=np.full(ny, -1, dtype=np.int64), out=np.zeros(4),
         )
 
+    def swapped(self) -> Workspace:
+        """The same arrays with ``U`` and ``U2`` exchanged (the step's result becomes the state)."""
+        return self._replace(U=self.U2, U2=self.U)
+
     def clear_state(self) -> None:
         """Zero the state and stage arrays (a reset)."""
         for arr in (self.U, self.U1, self.U2):
             arr.fill(0.0)
+
+
+class Geometry(NamedTuple):
+    """The obstacles on the padded compute grid, read only by the step (see
+    :mod:`solvers.continuum.cutcell`); the cut-cell arrays are read only with cut cells
+    (``iparams[CUT]``) and are empty stand-ins otherwise."""
+
+    solid: np.ndarray
+    """Cells without fluid (NY, NX), bool, ghost rows filled by the lateral rules."""
+    blocked: np.ndarray
+    """Cells that are not wholly fluid (NY, NX), bool: the uniform-row block ends at them
+    (``solid`` on the staircase)."""
+    alpha: np.ndarray
+    """Fluid area fraction of each cell (NY, NX); (0, 0) on the staircase."""
+    ap_x: np.ndarray
+    """Open fraction of each x-face (NY, NX + 1); (0, 0) on the staircase."""
+    ap_y: np.ndarray
+    """Open fraction of each y-face (NY + 1, NX); (0, 0) on the staircase."""
+    merge_from: np.ndarray
+    """Flat index (j NX + i) of each small cell merged into a neighbour (K,), int64."""
+    merge_to: np.ndarray
+    """Flat index of the cell each ``merge_from`` cell merges into (K,), int64."""
