@@ -6,7 +6,7 @@ obstacles themselves (:func:`solvers.geometry.solid_area` and
 :func:`~solvers.geometry.face_apertures`: exact for polygons, corners included; a circle's
 areas by 48-point quadrature), so they change continuously with an obstacle's position (the
 staircase of whole cells changes in steps of a cell). The finite-volume update of a cut
-cell (:func:`solvers.continuum.hancock.cut_update`) weights each face's flux by its
+cell (:func:`solvers.continuum.hancock.cut_contents`) weights each face's flux by its
 aperture, adds the wall's pressure from a Riemann problem normal to the wall (the mirror
 state, as the staircase's wall faces do) and passes no mass through the wall. The wall's
 normal times its length in a cell is the imbalance of the apertures (the divergence
