@@ -244,6 +244,27 @@ def test_the_published_summary_is_a_finished_particle_resolved_run_the_studies_r
     assert max(balance) < 1e-6
 
 
+def test_the_bulk_reading_summary_is_a_finished_settled_inlet_run_steady_over_its_window():
+    """docs/dem-reference-bulk-summary.json: the reference's settings under ``paper-2022-bulk``
+    with the settled inlet, to 1.0 s, mass-conserving, its Table II readings within 2 % of
+    those of the 0.1 s before its steady window."""
+    import dem_reference
+    import validation
+
+    summary = json.loads(validation.BULK_REFERENCE_SUMMARY.read_text())
+    cfg = summary["config"]
+    assert summary["preset"] == "paper-2022-bulk" and cfg["inlet_solid_fraction"] == 0.46
+    assert (cfg["particle_scale"], cfg["fidelity"]) == (1.0, "full")
+    assert (cfg["stiffness_scale"], cfg["dt_fraction"]) == (dem_reference.STIFFNESS_SCALE, dem_reference.DT_FRACTION)
+    assert tuple(summary["steady_window_s"]) == dem_reference.STEADY
+    assert summary["t"][-1] >= dem_reference.STEADY[1] - 1e-9
+    change = summary["steadiness"]["relative_change"]
+    assert set(change) == set(dem_reference.STEADINESS)
+    assert max(abs(c) for c in change.values()) < 0.02
+    balance = [abs(f["mass_balance"]) / max(f["mass_in"], 1e-12) for f in summary["frames"][1:]]
+    assert max(balance) < 1e-6
+
+
 def test_validation_page_has_a_bulk_reading_column_that_says_not_run_until_its_summary_exists(tmp_path):
     import validation
 
