@@ -69,7 +69,9 @@ def main() -> None:
     parser.add_argument("--creates", type=int, default=2, help="timed creations of each env after the run")
     parser.add_argument("--settle", type=float, default=20.0, help="seconds of rest before each timed creation")
     parser.add_argument("--timeout", type=float, default=3600.0, help="seconds the schemathesis run may take")
-    parser.add_argument("--out", type=Path, default=Path("schemathesis-cli.log"), help="full output")
+    parser.add_argument("--out", type=Path, default=Path(tempfile.gettempdir()) / "granflow-schemathesis-cli.log",
+                        help="full output, and its junit report beside it (default in the temporary "
+                             "directory, outside the repository)")
     args = parser.parse_args()
     print(f"schemathesis {version('schemathesis')}; load average before: {_load()}", flush=True)
     with tempfile.TemporaryDirectory(prefix="granflow-schemathesis-") as tmp:
