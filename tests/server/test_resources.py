@@ -183,6 +183,34 @@ def test_overlap_check_of_many_obstacles_keeps_the_server_responsive(api, usage)
     print(f"1000 obstacles: {used.cpu:.3f} s server CPU, {used.wall:.3f} s wall; {len(answers)} /healthz probes")
 
 
+def polygon_field(n: int, vertices: int = 3, size: float = 0.001, pitch: float = 0.003) -> list[dict]:
+    """``n`` regular ``vertices``-gons of circumradius ``size`` (m) on :func:`obstacle_field`'s lattice."""
+    turn = 2.0 * math.pi / vertices
+    return [{"shape": "polygon", "vertices": [[x + size * math.cos(k * turn), y + size * math.sin(k * turn)]
+                                               for k in range(vertices)]}
+            for x, y in (ob["center"] for ob in obstacle_field(n, pitch=pitch))]
+
+
+def test_bad_polygons_at_the_limits_are_refused_within_budget(api, usage):
+    """Issue 24: a polygon scene's checks (self-crossing, overlap of 1000 polygons, the vertex
+    limits) refuse as cheaply as a cylinder's."""
+    crossing = polygon_field(1, vertices=512, size=0.004)
+    ring = crossing[0]["vertices"]
+    ring[100], ring[300] = ring[300], ring[100]
+    used = refused(api, usage, "POST", "/v1/scenes/validate", "intersects itself",
+                   json={"name": "star", "obstacles": crossing})
+    print(f"a 512-gon crossing itself: {used.cpu:.3f} s server CPU")
+    overlapping = polygon_field(1000)
+    overlapping[-1] = overlapping[-2]
+    used = refused(api, usage, "POST", "/v1/scenes/validate", "obstacles[999] overlaps obstacles[998]",
+                   json={"name": "prisms", "obstacles": overlapping})
+    print(f"1000 triangles, the last two overlapping: {used.cpu:.3f} s server CPU")
+    refused(api, usage, "POST", "/v1/scenes/validate", "polygon vertices in all, more than 20000",
+            json={"name": "prisms", "obstacles": polygon_field(40, vertices=512, size=0.001, pitch=0.0025)})
+    refused(api, usage, "POST", "/v1/scenes/validate", "at most 512",
+            json={"name": "prisms", "obstacles": polygon_field(1, vertices=513)})
+
+
 def test_listing_does_not_revalidate_stored_obstacles(api, usage):
     scene = {"name": "forest", "obstacles": obstacle_field(1000), "t_end": 0.02, "output_interval": 0.01}
     job = api.post("/v1/jobs", json={"scene": scene, "config": {"dx": 0.004}})
