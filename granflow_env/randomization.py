@@ -7,8 +7,8 @@ episode and over which ranges (all optional; SI units):
   its (lo, hi);
 * ``delta_deg`` (degrees): the basal friction angle of a Coulomb friction law, uniform in
   (lo, hi);
-* ``obstacle_jitter`` (m): every obstacle centre moves by a uniform offset in
-  [-jitter, jitter] along x and along y.
+* ``obstacle_jitter`` (m): every obstacle (a cylinder or a polygon, moved whole) moves
+  by a uniform offset in [-jitter, jitter] along x and along y.
 
 :meth:`SceneRandomization.draw` turns the env's random generator into a mapping of scene
 overrides (the same form as ``reset(options=...)``), so a seeded ``reset`` gives the same
@@ -25,7 +25,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from solvers import CoulombFriction, Scene
-from solvers.geometry import require_cylinders
+from solvers.geometry import bounding_box, gap, translated
 
 from .overrides import override_scene
 
@@ -46,7 +46,7 @@ class SceneRandomization(BaseModel):
     delta_deg: Range | None = None
     """Coulomb basal friction angle range (lo, hi), degrees, within [0, 90)."""
     obstacle_jitter: Annotated[float, Field(ge=0.0)] = 0.0
-    """Largest offset of an obstacle centre along x and along y, m, >= 0."""
+    """Largest offset of an obstacle along x and along y, m, >= 0."""
 
     @model_validator(mode="after")
     def _ordered(self) -> SceneRandomization:
@@ -93,12 +93,10 @@ class SceneRandomization(BaseModel):
             overrides["friction"] = {"law": "coulomb", "delta_deg": value(self.delta_deg)} | (
                 {} if ep is None else {"earth_pressure": ep.model_dump()})
         if self.obstacle_jitter > 0.0 and scene.obstacles and rng is not None:
-            cylinders = require_cylinders(scene, "SceneRandomization.obstacle_jitter")
             offsets = rng.uniform(-self.obstacle_jitter, self.obstacle_jitter,
-                                  size=(len(cylinders), 2))
-            overrides["obstacles"] = [
-                {"center": [ob.center[0] + dx, ob.center[1] + dy], "diameter": ob.diameter}
-                for ob, (dx, dy) in zip(cylinders, offsets, strict=True)]
+                                  size=(len(scene.obstacles), 2))
+            overrides["obstacles"] = [translated(ob, float(dx), float(dy)).model_dump()
+                                      for ob, (dx, dy) in zip(scene.obstacles, offsets, strict=True)]
         return overrides
 
     def draw(self, scene: Scene, rng: np.random.Generator) -> dict[str, Any]:
@@ -115,14 +113,11 @@ class SceneRandomization(BaseModel):
 
 def _obstacle_clearance(scene: Scene) -> float:
     """Smallest free distance (m) from an obstacle to a domain edge, or half the gap to another."""
-    cylinders = require_cylinders(scene, "SceneRandomization.obstacle_jitter")
     c = scene.chute
     clearance = math.inf
-    for k, ob in enumerate(cylinders):
-        x, y = ob.center
-        clearance = min(clearance, x - c.x_min - ob.radius, c.x_max - x - ob.radius,
-                        y - c.y_min - ob.radius, c.y_max - y - ob.radius)
-        for other in cylinders[:k]:
-            gap = math.dist(ob.center, other.center) - ob.radius - other.radius
-            clearance = min(clearance, 0.5 * gap)
+    for k, ob in enumerate(scene.obstacles):
+        x0, y0, x1, y1 = bounding_box(ob)
+        clearance = min(clearance, x0 - c.x_min, c.x_max - x1, y0 - c.y_min, c.y_max - y1)
+        for other in scene.obstacles[:k]:
+            clearance = min(clearance, 0.5 * gap(ob, other))
     return clearance

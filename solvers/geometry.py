@@ -12,8 +12,8 @@ either and answer with one meaning for both, so no caller tests the shape:
 * :func:`bounding_box`, :func:`gap`, :func:`first_overlap`: extents and overlaps;
 * :func:`stagnation`: where the diagnostics read the shock and the vacuum;
 * :func:`near_face`, :func:`span_on_line`: neighbourhoods for rewards and side views;
-* :func:`outline`, :func:`patch`: what plots draw;
-* :func:`require_cylinders`: the refusal of a solver or env that models circles only.
+* :func:`translated`, :func:`mirrored`: the obstacle moved or reflected;
+* :func:`outline`, :func:`patch`: what plots draw.
 
 Lengths in m. Cylinders keep the arithmetic they always had (bit-identical results).
 """
@@ -26,10 +26,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import SceneNotSupportedError
-
 if TYPE_CHECKING:
-    from .scene import Obstacle, Scene
+    from .scene import Scene
 
 __all__ = [
     "Stagnation",
@@ -43,13 +41,13 @@ __all__ = [
     "obstacle_mask",
     "outline",
     "patch",
-    "require_cylinders",
     "same_obstacle",
     "signed_area",
     "signed_distance",
     "solid_area",
     "span_on_line",
     "stagnation",
+    "translated",
 ]
 
 _GAUSS = np.polynomial.legendre.leggauss(48)
@@ -211,6 +209,13 @@ def mirrored(ob: Any, y_line: float) -> Any:
         return ob.model_copy(update={"center": (ob.center[0], 2.0 * y_line - ob.center[1])})
     v = _vertices(ob)[::-1]
     return ob.model_copy(update={"vertices": [(float(x), float(2.0 * y_line - y)) for x, y in v]})
+
+
+def translated(ob: Any, dx: float, dy: float) -> Any:
+    """The obstacle moved by (dx, dy), m."""
+    if _is_cylinder(ob):
+        return ob.model_copy(update={"center": (ob.center[0] + dx, ob.center[1] + dy)})
+    return ob.model_copy(update={"vertices": [(x + dx, y + dy) for x, y in ob.vertices]})
 
 
 def same_obstacle(a: Any, b: Any, tol: float) -> bool:
@@ -388,16 +393,3 @@ def patch(ob: Any, scale: float = 1.0, **style):
         return Circle((ob.center[0] * scale, ob.center[1] * scale), ob.radius * scale, **style)
     return Polygon(_vertices(ob) * scale, closed=True, **style)
 
-
-def require_cylinders(scene: Scene, what: str) -> list[Obstacle]:
-    """The scene's obstacles, all cylinders; else raise
-    :class:`~solvers.errors.SceneNotSupportedError` naming ``obstacles[k].shape`` for the
-    first that is not (``what`` names the solver or env)."""
-    from .scene import Obstacle  # the scene module imports this one
-
-    for k, ob in enumerate(scene.obstacles):
-        if not isinstance(ob, Obstacle):
-            raise SceneNotSupportedError(
-                f"{what} models cylindrical obstacles only, not shape {ob.shape!r} "
-                "(the solvers take polygons)", field=f"obstacles[{k}].shape")
-    return [ob for ob in scene.obstacles if isinstance(ob, Obstacle)]

@@ -1,6 +1,6 @@
 """Polygon obstacles in the continuum: the cut cells' exact geometry, the oblique jump at a
 wedge against the exact shallow-water relations (``polygon_wedge``), its detachment at
-theta_max, conservation, the staircase, and the solvers that refuse polygons by name."""
+theta_max, conservation, the staircase, and polygons in the envs and plots."""
 
 from __future__ import annotations
 
@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from polygon_wedge import H1, X_APEX, max_deflection, measure_jump, settle_time, standoff, weak_jump, wedge_scene
 
-from solvers import SceneNotSupportedError, geometry, make_solver, preset
+from solvers import geometry, make_solver, preset
 from solvers.continuum.cutcell import build_cut_cells
+from solvers.overrides import override_scene
 from solvers.scene import Polygon
 
 DX = 2e-3
@@ -151,9 +152,10 @@ def test_the_dem_takes_the_wedge_preset_as_a_prism_wall():
     assert [type(w).__name__ for w in solver.walls()].count("PrismWall") == 1
 
 
-def test_envs_place_polygons_and_refuse_to_jitter_them():
+def test_envs_place_polygons_and_jitter_them_whole():
     gym = pytest.importorskip("gymnasium")
     import granflow_env
+    from granflow_env.overrides import SceneOverrideError
     from granflow_env.placement_shapes import centroid
     from granflow_env.randomization import SceneRandomization
 
@@ -161,8 +163,26 @@ def test_envs_place_polygons_and_refuse_to_jitter_them():
     env = gym.make(granflow_env.PLACEMENT_V1, scene=scene, config={"dx": 4e-3}, structure="wedge")
     (x, y, *_), = env.unwrapped.reference_design()
     assert (x, y) == pytest.approx(tuple(centroid(np.asarray(scene.obstacles[0].vertices))))
-    with pytest.raises(SceneNotSupportedError, match=r"obstacles\[0\]\.shape.*obstacle_jitter"):
-        SceneRandomization(obstacle_jitter=0.001).check(scene)
+    jitter = SceneRandomization(obstacle_jitter=0.003)
+    jitter.check(scene)
+    wedge = np.asarray(scene.obstacles[0].vertices)
+    offsets = []
+    for seed in range(6):
+        drawn = override_scene(scene, jitter.draw(scene, np.random.default_rng(seed)))
+        moved = np.asarray(drawn.obstacles[0].vertices)
+        offset = moved - wedge
+        assert np.ptp(offset, axis=0) == pytest.approx([0.0, 0.0], abs=1e-15), "moved whole"
+        assert np.all(np.abs(offset) <= 0.003)
+        offsets.append(offset[0])
+    assert len({tuple(o) for o in offsets}) == 6, "every seed its own place"
+    # alone in the chute, the wedge's clearance is its bounding box's distance to the nearest
+    # edge, and a jitter must stay below it over sqrt(2)
+    x0, y0, x1, y1 = (wedge[:, 0].min(), wedge[:, 1].min(), wedge[:, 0].max(), wedge[:, 1].max())
+    c = scene.chute
+    largest = min(x0 - c.x_min, c.x_max - x1, y0 - c.y_min, c.y_max - y1) / np.sqrt(2.0)
+    with pytest.raises(SceneOverrideError, match=r"obstacle_jitter .* must be below"):
+        gym.make(granflow_env.CHUTE_V1, scene=scene, config={"dx": 4e-3},
+                 randomize={"obstacle_jitter": 1.01 * largest})
 
 
 def test_plots_draw_the_polygon_and_shade_its_span():
