@@ -13,6 +13,7 @@ import os
 # instead. Set before the OpenMP runtime starts; a value the user set wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
+from . import kernel_cache
 from .base import Solver
 from .errors import GranflowError, SceneNotSupportedError, SolverDivergedError, SolverStopped, StabilityLimitError
 from .observation import Observation
@@ -32,6 +33,10 @@ from .scene import (
     Scene,
 )
 from .threading_layer import use_fork_safe_layer
+
+# numba's cache sees a kernel's own file only (solvers/kernel_cache.py): before any kernel
+# loads, drop the cache when any kernel source changed
+kernel_cache.refresh()
 
 # TBB instead of GNU OpenMP, so that processes forked after a parallel kernel ran (e.g.
 # gymnasium's async vector envs) can run kernels too; see solvers/threading_layer.py.
