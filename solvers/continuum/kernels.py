@@ -309,18 +309,18 @@ def rk_update(U0, Us, a0, bs, dt, ws, geom, fparams, iparams, params, U_out):
 @njit(cache=True, parallel=True)
 def wave_speeds(U, ws, fparams):
     """Largest |u| + c_x and |v| + c_y of the state ``U`` per row over the active cells
-    (including ghosts) into ``ws.ax``, ``ws.ay``, m/s, with c_x = sqrt(K_x g_n h),
-    c_y = sqrt(K_y g_n h) (K: ``ws.earth``, 1 when hydrostatic)."""
+    (including ghosts) into ``ws.ax``, ``ws.ay``, m/s, with u, v the cells' velocities
+    (``ws.vel``, :func:`velocities` of ``U``), c_x = sqrt(K_x g_n h), c_y = sqrt(K_y g_n h) (K:
+    ``ws.earth``, 1 when hydrostatic; one square root where K_x = K_y)."""
     h = U[H]
-    m = U[M]
-    n = U[N]
+    u = ws.vel[0]
+    v = ws.vel[1]
     lo = ws.lo
     hi = ws.hi
     kx = ws.earth[0]
     ky = ws.earth[1]
     ax = ws.ax
     ay = ws.ay
-    h_dry = fparams[P.H_DRY]
     g_n = fparams[P.G_N]
     ny_tot, nx_tot = h.shape
     for j in prange(ny_tot):
@@ -332,8 +332,10 @@ def wave_speeds(U, ws, fparams):
             hc = h[j, i]
             if hc <= 0.0:
                 continue
-            sx = max(sx, abs(velocity(hc, m[j, i], h_dry)) + math.sqrt(kx[j, i] * g_n * hc))
-            sy = max(sy, abs(velocity(hc, n[j, i], h_dry)) + math.sqrt(ky[j, i] * g_n * hc))
+            cx = math.sqrt(kx[j, i] * g_n * hc)
+            cy = cx if ky[j, i] == kx[j, i] else math.sqrt(ky[j, i] * g_n * hc)
+            sx = max(sx, abs(u[j, i]) + cx)
+            sy = max(sy, abs(v[j, i]) + cy)
         ax[j] = sx
         ay[j] = sy
 

@@ -100,8 +100,8 @@ def advance(ws, geom, inlet_rows, fparams, iparams, law_params, dt_max):
     rep = iparams[P.REP]
     fill_ghosts(U, inlet_rows, fparams, iparams)
     block_end = set_active(U, ws, geom, fparams, iparams)
+    velocities(U, fparams[P.H_DRY], ws.vel)
     if iparams[P.EARTH] != 0:
-        velocities(U, fparams[P.H_DRY], ws.vel)
         earth_pressure(U, ws, geom, fparams, iparams)
     wave_speeds(U, ws, fparams)
     # a 1D row takes the step of the 2D grid it stands for (|v| + c across), so the
@@ -122,7 +122,6 @@ def advance(ws, geom, inlet_rows, fparams, iparams, law_params, dt_max):
     inflow = 0.0
     outflow = 0.0
     if iparams[P.SCHEME] == MUSCL_HANCOCK:
-        velocities(U, fparams[P.H_DRY], ws.vel)
         predict_faces(U, ws, geom, inlet_rows, dt, fparams, iparams, law_params)
         face_fluxes(ws, geom, inlet_rows, fparams, iparams)
         if drain_fractions(U, ws, geom, dt, fparams, iparams) > 0:
@@ -146,7 +145,7 @@ def advance(ws, geom, inlet_rows, fparams, iparams, law_params, dt_max):
             bs = 1.0 if stage == 0 else 0.5
             if stage == 1:
                 fill_ghosts(src, inlet_rows, fparams, iparams)
-            velocities(src, fparams[P.H_DRY], ws.vel)
+                velocities(src, fparams[P.H_DRY], ws.vel)
             x_fluxes(src, ws, geom, fparams)
             if iparams[P.USE_Y] != 0:
                 y_fluxes(src, ws, geom, fparams)
