@@ -48,6 +48,15 @@ class CutCells:
     target: np.ndarray
     solid: np.ndarray
 
+    def wall_normals(self, dx: float, dy: float) -> np.ndarray:
+        """Per cell (3, NY, NX), the aperture imbalances (ap_e - ap_w) / dx and (ap_n - ap_s) / dy
+        (1/m: minus the outward normal times length of the cell's wall over its area; 0 away from
+        walls) and their vector's length, for grid spacings dx, dy (m): the scene constants of
+        :func:`solvers.continuum.hancock.cut_contents`."""
+        wx = np.diff(self.ap_x, axis=1) / dx
+        wy = np.diff(self.ap_y, axis=0) / dy
+        return np.stack([wx, wy, np.sqrt(wx * wx + wy * wy)])
+
     @property
     def merged(self) -> tuple[np.ndarray, np.ndarray]:
         """(flat index of each merging cell, flat index of its target)."""

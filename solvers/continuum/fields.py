@@ -130,6 +130,10 @@ class Geometry(NamedTuple):
     """Open fraction of each x-face (NY, NX + 1); (0, 0) on the staircase."""
     ap_y: np.ndarray
     """Open fraction of each y-face (NY + 1, NX); (0, 0) on the staircase."""
+    wall: np.ndarray
+    """Per cell, the aperture imbalances along x and y over dx, dy and their vector's length
+    (3, NY, NX), 1/m (:meth:`~solvers.continuum.cutcell.CutCells.wall_normals`); (3, 0, 0) on
+    the staircase."""
     merge_from: np.ndarray
     """Flat index (j NX + i) of each small cell merged into a neighbour (K,), int64."""
     merge_to: np.ndarray

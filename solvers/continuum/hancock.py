@@ -336,7 +336,8 @@ def cut_contents(U, ws, geom, dt, fparams, iparams):
     ``ws.content`` (3, NY, NX).
 
     The wall's share of the cell's boundary, by the divergence theorem, has the outward
-    normal times length -(ap_e - ap_w) dy, -(ap_n - ap_s) dx; its force is that of the
+    normal times length -(ap_e - ap_w) dy, -(ap_n - ap_s) dx (``geom.wall``: the imbalances
+    over dx, dy and their length, 2D grids); its force is that of the
     mirror-state Riemann problem normal to it (as on a staircase wall face): along x
     h u_n^2 + K_x g_n h^2 / 2 + (|u_n| + c) h u_n times the normal's x-part, along y the same
     with K_y, where u_n is the velocity into the wall and c = sqrt(K_n g_n h) with
@@ -356,8 +357,7 @@ def cut_contents(U, ws, geom, dt, fparams, iparams):
     content = ws.content
     solid = geom.solid
     alpha = geom.alpha
-    ap_x = geom.ap_x
-    ap_y = geom.ap_y
+    wall = geom.wall
     dx = fparams[P.DX]
     dy = fparams[P.DY]
     g_x = fparams[P.G_X]
@@ -378,9 +378,9 @@ def cut_contents(U, ws, geom, dt, fparams, iparams):
                 dh -= (fy[0, j + 1, i] - fy[0, j, i]) / dy
                 dm -= (fy[1, j + 1, i] - fy[1, j, i]) / dy
                 dn -= (fy[2, j + 1, i] - fy[2, j, i]) / dy
-            wx = (ap_x[j, i + 1] - ap_x[j, i]) / dx
-            wy = (ap_y[j + 1, i] - ap_y[j, i]) / dy if use_y else 0.0
-            size = math.sqrt(wx * wx + wy * wy)
+            wx = wall[0, j, i]
+            wy = wall[1, j, i]
+            size = wall[2, j, i]
             if size > 0.0 and hc > h_dry:
                 u = m[j, i] / hc
                 v = n[j, i] / hc
