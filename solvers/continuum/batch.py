@@ -40,6 +40,11 @@ OK, BAD_STATE = 0, 1
 in ``dt_fail``: negative for a bad thickness, tiny for a collapsed step)."""
 
 
+@njit(cache=True)
+def _swapped(ws):
+    """The workspace ``ws`` with its state ``U`` and step result ``U2`` exchanged."""
+    return Workspace(ws.U2, ws.U1, ws.U, *ws[3:])
+
 
 @njit(cache=True, parallel=True)
 def advance_scenes(work, geom, rows_on, rows_off, inlet, fparams, iparams, law_params,
@@ -54,8 +59,9 @@ def advance_scenes(work, geom, rows_on, rows_off, inlet, fparams, iparams, law_p
     (N, ...) hold each scene's kernel parameters. On return ``t[k]`` is the time reached,
     ``steps[k]`` the time steps taken, ``status[k]`` OK or BAD_STATE (then ``t[k]`` is the
     time before the failing step and ``dt_fail[k]`` its dt). The time loop is
-    :meth:`ContinuumSolver._march`'s: the same dt sequence, the state copied from the
-    step's result (rather than swapped) so each solver keeps its arrays.
+    :meth:`ContinuumSolver._march`'s: the same dt sequence, the state and the step's result
+    swapped after each step, and the state copied into the solver's ``U`` at the end when an
+    odd number of swaps left it in ``U2`` (each solver keeps its arrays).
     """
     n = len(work)
     for k in prange(n):
@@ -74,9 +80,11 @@ def advance_scenes(work, geom, rows_on, rows_off, inlet, fparams, iparams, law_p
                 status[k] = BAD_STATE
                 dt_fail[k] = dt
                 break
-            ws.U[:] = ws.U2
+            ws = _swapped(ws)
             tk = tk + dt if t_stop[k] - tk > dt else t_stop[k]
             count += 1
+        if count % 2 == 1:
+            work[k].U[:] = ws.U
         t[k] = tk
         steps[k] = count
 
@@ -178,8 +186,10 @@ class SolverBatch:
     def advance_to(self, t_stop: np.ndarray) -> list[SolverDivergedError | None]:
         """Integrate solver k from its time to exactly ``t_stop[k]`` s (its own time: it
         stays) with its current inlet state, as its ``_advance_to`` does; one numba call,
-        at most one thread per moving scene. Returns per solver the error of a failed step
-        (None: it reached ``t_stop[k]``)."""
+        at most one thread per moving scene, the scenes handed to the threads one at a time
+        as they become free (numba's chunks of one iteration: the scenes' costs differ with
+        their inflow and flow extent). Returns per solver the error of a failed step (None:
+        it reached ``t_stop[k]``)."""
         n = len(self._solvers)
         for k, solver in enumerate(self._solvers):
             self._refresh(k)
@@ -194,8 +204,10 @@ class SolverBatch:
         numba.set_num_threads(min(previous, int((t_stop > t_reached).sum()) or 1))
         try:
             work, geom, rows_on, rows_off, law_params, _ = self._scene_lists
-            advance_scenes(work, geom, rows_on, rows_off, rows_inlet, self._fparams, self._iparams,
-                           law_params, t_reached, t_stop, steps, status, dt_fail)
+            with numba.parallel_chunksize(1):
+                advance_scenes(work, geom, rows_on, rows_off, rows_inlet, self._fparams,
+                               self._iparams, law_params, t_reached, t_stop, steps, status,
+                               dt_fail)
         finally:
             numba.set_num_threads(previous)
         errors: list[SolverDivergedError | None] = []
