@@ -437,11 +437,16 @@ def cut_states(ws, geom, dt, fparams, iparams, law_params, U_out):
         for i in range(lo[j], hi[j] + 1):
             if solid[j, i]:
                 continue
-            if share[j, i] < 0.0:
+            frac = share[j, i]
+            if frac < 0.0:
                 continue
-            hn = content[0, j, i] / share[j, i]
-            mn = content[1, j, i] / share[j, i]
-            nn = content[2, j, i] / share[j, i]
+            hn = content[0, j, i]
+            mn = content[1, j, i]
+            nn = content[2, j, i]
+            if frac != 1.0:  # a whole cell's content is its state (x / 1 is x exactly)
+                hn /= frac
+                mn /= frac
+                nn /= frac
             hn, mn, nn, ok = admissible(hn, mn, nn, impulse_per_mu, law, law_params, g_n, h_dry)
             if not ok and bad[j] < 0:
                 bad[j] = i
