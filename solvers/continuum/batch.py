@@ -11,10 +11,12 @@ their launches nested in the scenes' loop cost more than its arithmetic), so eac
 state is bit for bit the one its solver alone computes. The solvers keep their own work arrays (the batch holds numba
 typed lists of their :class:`~solvers.continuum.fields.Workspace` and
 :class:`~solvers.continuum.fields.Geometry` bundles), so every other method of a solver (observe,
-diagnostics, mass) works on the batch's results. :meth:`SolverBatch.diagnostics` gives
-every scene's ``diagnostics()`` from one call of
-:func:`~solvers.continuum.batch_diagnostics.diagnose_scenes` (threads over scenes), bit
-for bit the solvers' own.
+diagnostics, mass) works on the batch's results. :meth:`SolverBatch.readings` gives
+every scene's ``observe()`` and ``diagnostics()`` (as a table) from three calls
+(:func:`~solvers.continuum.batch_observe.observe_scenes`,
+:func:`~solvers.continuum.batch_diagnostics.diagnose_scenes` and
+:func:`~solvers.continuum.batch_observe.thickness_sums`, threads over scenes), bit for bit
+the solvers' own.
 """
 
 from __future__ import annotations
@@ -27,13 +29,19 @@ from numba import njit, prange
 
 from ..base import _TIME_EPS
 from ..errors import SolverDivergedError
+from ..observation import Observation
 from ..typed_lists import put_items
 from .batch_diagnostics import FLOW_NAMES, diagnose_scenes
+from .batch_observe import NUMPY_BUFFER, observe_scenes, thickness_sums
 from .fields import Geometry, Workspace
-from .solver import ContinuumSolver
+from .kernels import GHOST
+from .solver import MASS_NAMES, ContinuumSolver, domain_mass, mass_readings
 from .step import advance_serial
 
-__all__ = ["SolverBatch", "advance_scenes"]
+__all__ = ["DIAGNOSTIC_NAMES", "SolverBatch", "advance_scenes"]
+
+DIAGNOSTIC_NAMES = FLOW_NAMES + MASS_NAMES
+"""Columns of :meth:`SolverBatch.readings`' table: the keys of ``diagnostics()``, in order."""
 
 OK, BAD_STATE = 0, 1
 """Per-scene status codes of :func:`advance_scenes`: finished, or a step that failed (its dt
@@ -105,6 +113,11 @@ class SolverBatch:
         self._diag_geometry: list[Geometry | None] = [None] * n
         """Per scene, the geometry its diagnostics' inputs were read for: solvers that share a
         geometry (one layout, :func:`~solvers.continuum.solver._layout`) share those inputs."""
+        self._observing: list = [None] * 9
+        """Typed lists of every scene's fluid fraction and remap arrays (its layout's)."""
+        self._h_dry = np.zeros(n)
+        self._mass_constants = np.zeros((n, 4))
+        """Per scene the density, dx, dy and area factor of its mass (:func:`domain_mass`)."""
         for k, solver in enumerate(solvers):
             self.bind(k, solver)
 
@@ -124,6 +137,8 @@ class SolverBatch:
             self._iparams = np.zeros((n, len(iparams)), dtype=np.int64)
         self._fparams[k] = fparams
         self._iparams[k] = iparams
+        self._h_dry[k] = solver.config.h_dry
+        self._mass_constants[k] = solver.mass_constants()
         put_items(self._scene_lists, k, entries)
         self._solvers[k] = solver
         self._held[k] = solver._ws
@@ -140,6 +155,7 @@ class SolverBatch:
         self._diag_fparams[k] = fparams
         self._diag_iparams[k] = iparams
         put_items(self._diag, k, arrays)
+        put_items(self._observing, k, (solver._layout.alpha, *solver._remap.arrays))
         self._diag_geometry[k] = solver._geom
 
     def _refresh(self, k: int) -> None:
@@ -205,23 +221,36 @@ class SolverBatch:
                           if status[k] != OK else None)
         return errors
 
-    def diagnostics(self) -> list[dict[str, float]]:
-        """Every solver's :meth:`~ContinuumSolver.diagnostics` (the same dict, bit for bit),
-        the flow readings of all scenes from one :func:`diagnose_scenes` call on numba's
-        current thread count (at most one thread per scene)."""
+    def readings(self) -> tuple[list[Observation], np.ndarray, np.ndarray]:
+        """Every solver's ``observe()`` and ``diagnostics()``, bit for bit, from three numba
+        calls on numba's current thread count (at most one thread per scene): (the
+        Observations, their fields h, u, v stacked (N, 3, ny, nx) -- m, m/s, the
+        Observations' own arrays -- and the diagnostics as a table (N, len(DIAGNOSTIC_NAMES))).
+        The scenes must share one observation grid."""
         n = len(self._solvers)
         for k in range(n):
             self._refresh(k)
-        out = np.empty((n, len(FLOW_NAMES)))
+        shapes = {solver._remap.scale.shape for solver in self._solvers}
+        if len(shapes) > 1:
+            raise ValueError(f"SolverBatch.readings needs one observation grid, the scenes have "
+                             f"{sorted(shapes)} cells")
+        fields = np.empty((n, 3, *shapes.pop()))
+        flow = np.empty((n, len(FLOW_NAMES)))
+        sums = np.empty(n)
+        U = self._scene_lists[5]
         previous = numba.get_num_threads()
         numba.set_num_threads(min(previous, n))
         try:
-            diagnose_scenes(self._scene_lists[5], *self._diag, self._diag_fparams, self._diag_iparams, out)
+            observe_scenes(U, *self._observing, self._h_dry, GHOST, fields)
+            diagnose_scenes(U, *self._diag, self._diag_fparams, self._diag_iparams, flow)
+            thickness_sums(U, self._observing[0], GHOST, NUMPY_BUFFER, sums)
         finally:
             numba.set_num_threads(previous)
-        result = []
-        for k, solver in enumerate(self._solvers):
-            values = dict(zip(FLOW_NAMES, out[k].tolist(), strict=True))
-            values.update(solver.mass_diagnostics())
-            result.append(values)
-        return result
+        books = np.array([(s._volume_in, s._volume_out, s._mass0) for s in self._solvers])
+        density = self._mass_constants[:, 0]
+        masses = mass_readings(density, domain_mass(sums, *self._mass_constants.T), *books.T)
+        table = np.column_stack([flow, *(masses[name] for name in MASS_NAMES)])
+        v_pa = flow[:, FLOW_NAMES.index("V_pa")].tolist()
+        observations = [solver._observation(fields[k], v_pa[k])
+                        for k, solver in enumerate(self._solvers)]
+        return observations, fields, table

@@ -63,13 +63,11 @@ class ObservationRemap:
     solid: np.ndarray
     """Observation cells whose centres lie inside an obstacle."""
 
-    def fields(self, U: np.ndarray, h_dry: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(h, u, v) on the observation grid from the state stack U = (h, h u, h v) with ghosts."""
-        out = np.empty((3, *self.scale.shape))
-        remap_fields(U[0], U[1], U[2], self.row_pointers, self.row_index, self.row_even, self.row_odd,
-                     self.col_pointers, self.col_index, self.col_weight, self.scale, h_dry, out,
-                     np.empty((3, U.shape[2] - 2 * GHOST)))
-        return out[0], out[1], out[2]
+    @property
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The kernel's arguments (row_pointers ... scale) in :func:`remap_fields`' order."""
+        return (self.row_pointers, self.row_index, self.row_even, self.row_odd,
+                self.col_pointers, self.col_index, self.col_weight, self.scale)
 
 
 def build_remap(grid: ComputeGrid, scene: Scene, fluid: np.ndarray | None = None) -> ObservationRemap:

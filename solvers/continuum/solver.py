@@ -33,6 +33,7 @@ from . import kernels as K
 from . import numerics as NUM
 from . import step as STEP
 from .batch_diagnostics import FLOW_NAMES, diagnose_scene, scene_inputs
+from .batch_observe import NUMPY_BUFFER, observe_scene, thickness_sum
 from .config import SERIAL_CELLS, ContinuumConfig
 from .cutcell import MERGE_BELOW, CutCells, build_cut_cells
 from .fields import Geometry, Workspace
@@ -40,7 +41,7 @@ from .grid import ComputeGrid, build_grid
 from .params import pack_floats, pack_ints
 from .remap import ObservationRemap, build_remap
 
-__all__ = ["ContinuumSolver"]
+__all__ = ["MASS_NAMES", "ContinuumSolver", "domain_mass", "mass_readings"]
 
 THETA = {"minmod": 1.3, "mc": 2.0}
 """Generalised-minmod parameter of each limiter (see :mod:`solvers.continuum.kernels`)."""
@@ -115,6 +116,12 @@ class _Layout:
     diagnosis_lists: tuple
     """The same as typed lists of one scene and (1, ...) parameter rows, for
     :func:`~solvers.continuum.batch_diagnostics.diagnose_scene`."""
+    alpha: np.ndarray
+    """Fluid fraction of every cell, ghosts included, with cut cells; (0, 0) without."""
+    observation_lists: tuple
+    """``alpha`` and the remap's arrays as typed lists of one scene, and ``h_dry`` (1,), m,
+    for :func:`~solvers.continuum.batch_observe.observe_scene` (``alpha`` alone for
+    :func:`~solvers.continuum.batch_observe.thickness_sum`)."""
 
 
 LAYOUTS_KEPT = 8
@@ -184,11 +191,33 @@ def _build_layout(scene: Scene, config: ContinuumConfig) -> _Layout:
     diagnosis = scene_inputs(grid, scene, config.h_dry, fluid_computed, fluid_full)
     *arrays, fparams, iparams = diagnosis
     diagnosis_lists = (*(list_of(a) for a in arrays), fparams[None], iparams[None])
+    alpha = np.zeros((0, 0)) if cells is None else cells.alpha
+    observation_lists = (*(list_of(a) for a in (alpha, *remap.arrays)), np.array([config.h_dry]))
     return _Layout(grid=grid, threads=threads, cut=cells, geom=geom, inlet_rows=rows,
                    uniform_rep=uniform_rep, ghost_rules=ghost_rules,
                    fluid_computed=fluid_computed, fluid_full=fluid_full,
                    x_obs=x_obs, y_obs=y_obs, remap=remap, diagnosis=diagnosis,
-                   diagnosis_lists=diagnosis_lists)
+                   diagnosis_lists=diagnosis_lists, alpha=alpha,
+                   observation_lists=observation_lists)
+
+
+MASS_NAMES = ("mass", "mass_in", "mass_out", "mass_balance")
+"""The mass diagnostics (kg) of :func:`mass_readings`, in the order ``diagnostics()`` lists them."""
+
+
+def domain_mass(thickness_sum, density, dx, dy, area_factor):
+    """Mass in the domain, kg, from the sum of the computed cells' thickness (m; times their
+    fluid fraction with cut cells), the density (kg/m^3), the cell size (m) and the grid's
+    area factor (the whole width over the computed part); scalars or arrays alike."""
+    return density * thickness_sum * dx * dy * area_factor
+
+
+def mass_readings(density, mass, volume_in, volume_out, mass0) -> dict:
+    """The :data:`MASS_NAMES` readings, kg, from the mass in the domain (kg), the volumes
+    that came in and went out (m^3) and the mass at reset (kg); scalars or arrays alike.
+    ``mass_balance`` is mass - mass0 - mass_in + mass_out: zero to round-off."""
+    return {"mass": mass, "mass_in": density * volume_in, "mass_out": density * volume_out,
+            "mass_balance": mass - mass0 - density * (volume_in - volume_out)}
 
 
 def _lateral_rules(lateral: str, mode: str) -> tuple[int, int]:
@@ -358,10 +387,16 @@ class ContinuumSolver(Solver):
         return self.grid.expand(h), self.grid.expand(m), self.grid.expand(n, odd=True)
 
     def observe(self) -> Observation:
-        U = self._ws.U if self._cut is None else self._ws.U * self._cut.alpha
-        h, u, v = self._remap.fields(U, self.config.h_dry)
-        return Observation(t=self._t, h=h, u=u, v=v, V_pa=self._mean_speed(), x=self._x_obs,
-                           y=self._y_obs, solid=self._remap.solid, inlet=self._inlet_on)
+        out = np.empty((1, 3, *self._remap.scale.shape))
+        observe_scene(list_of(self._ws.U), *self._layout.observation_lists, K.GHOST, out)
+        return self._observation(out[0], self._mean_speed())
+
+    def _observation(self, fields: np.ndarray, V_pa: float) -> Observation:
+        """The Observation of the current state from its remapped ``fields`` (3, ny, nx): h
+        (m), u, v (m/s) (:func:`~solvers.continuum.batch_observe.observe_scenes`) and V_pa, m/s."""
+        return Observation(t=self._t, h=fields[0], u=fields[1], v=fields[2], V_pa=V_pa,
+                           x=self._x_obs, y=self._y_obs, solid=self._remap.solid,
+                           inlet=self._inlet_on)
 
     def _mean_speed(self) -> float:
         """V_pa over the computed cells (equal to the whole width's: the reductions mirror or
@@ -371,11 +406,15 @@ class ContinuumSolver(Solver):
 
     def mass(self) -> float:
         """Mass in the domain, kg."""
-        h = self._ws.U[0][self.grid.interior]
-        if self._cut is not None:
-            h = h * self._cut.alpha[self.grid.interior]
-        return (self.scene.material.density * h.sum() * self.grid.dx * self.grid.dy
-                * self.grid.area_factor)
+        out = np.empty(1)
+        thickness_sum(list_of(self._ws.U), self._layout.observation_lists[0], K.GHOST,
+                      NUMPY_BUFFER, out)
+        return domain_mass(out[0], *self.mass_constants())
+
+    def mass_constants(self) -> tuple[float, float, float, float]:
+        """(density, kg/m^3; dx, dy, m; area factor) of :func:`domain_mass`."""
+        grid = self.grid
+        return self.scene.material.density, grid.dx, grid.dy, grid.area_factor
 
     def diagnostics(self) -> dict[str, float]:
         """Shock, vacuum and front (:mod:`solvers.diagnostics`), V_pa, V_pa_wet (m/s) and masses (kg).
@@ -393,10 +432,8 @@ class ContinuumSolver(Solver):
 
     def mass_diagnostics(self) -> dict[str, float]:
         """mass, mass_in, mass_out and mass_balance (kg) of :meth:`diagnostics`."""
-        rho = self.scene.material.density
-        mass = self.mass()
-        return {"mass": mass, "mass_in": rho * self._volume_in, "mass_out": rho * self._volume_out,
-                "mass_balance": mass - self._mass0 - rho * (self._volume_in - self._volume_out)}
+        return mass_readings(self.scene.material.density, self.mass(), self._volume_in,
+                             self._volume_out, self._mass0)
 
     def _earth_pressure_text(self) -> str:
         law = self.scene.friction

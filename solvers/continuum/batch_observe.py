@@ -1,0 +1,100 @@
+"""Observations and masses of many continuum scenes in one numba call, threads over scenes.
+
+:func:`observe_scenes` remaps every scene's state onto its observation grid
+(:func:`~solvers.continuum.remap.remap_fields`, the state times the fluid fraction with cut
+cells, as :meth:`ContinuumSolver.observe` multiplies it), :func:`thickness_sums` sums each
+scene's interior thickness (times the fluid fraction with cut cells) in the order numpy's
+``h.sum()`` takes (:func:`numpy_order_sum`), so a solver's own ``observe()`` and ``mass()``
+(these kernels on a list of one scene, :data:`observe_scene`, :data:`thickness_sum`) and a
+:class:`~solvers.continuum.batch.SolverBatch`'s give the same numbers bit for bit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from ..serial import serial_twin
+from .batch_diagnostics import pairwise_sum
+from .remap import remap_fields
+
+__all__ = ["NUMPY_BUFFER", "numpy_order_sum", "observe_scene", "observe_scenes", "thickness_sum",
+           "thickness_sums"]
+
+NUMPY_BUFFER = 8192
+"""Values per block of numpy's buffered sum of a non-contiguous array (its iterator's buffer)."""
+
+
+@njit(cache=True)
+def numpy_order_sum(a, contiguous, buffer):
+    """Sum of the 2D array ``a`` as numpy's ``a.sum()`` adds it (numpy 2.4): one pairwise sum
+    over all values for a C-contiguous array (``contiguous``), else the pairwise sums of
+    blocks of whole rows (as many as fit in ``buffer`` values, at least one) added in turn."""
+    ny, nx = a.shape
+    flat = np.empty(ny * nx)
+    for j in range(ny):
+        for i in range(nx):
+            flat[j * nx + i] = a[j, i]
+    rows = ny if contiguous else max(1, buffer // nx)
+    total = pairwise_sum(flat, 0, min(rows, ny) * nx)
+    for j in range(rows, ny, rows):
+        total += pairwise_sum(flat, j * nx, (min(j + rows, ny) - j) * nx)
+    return total
+
+
+@njit(cache=True)
+def _content(U, alpha):
+    """The state ``U`` (3, NY, NX) times the fluid fraction ``alpha`` (NY, NX) cell by cell
+    (content per cell area), or ``U`` itself for an empty ``alpha`` (no cut cells)."""
+    if alpha.size == 0:
+        return U
+    out = np.empty_like(U)
+    for c in range(U.shape[0]):
+        for j in range(U.shape[1]):
+            for i in range(U.shape[2]):
+                out[c, j, i] = U[c, j, i] * alpha[j, i]
+    return out
+
+
+@njit(cache=True)
+def _thickness_sum(h, alpha, g, buffer):
+    """Sum of the interior of ``h`` (``g`` ghost layers) times ``alpha`` (if not empty)."""
+    ny, nx = h.shape[0] - 2 * g, h.shape[1] - 2 * g
+    if alpha.size == 0:
+        return numpy_order_sum(h[g:g + ny, g:g + nx], False, buffer)
+    product = np.empty((ny, nx))
+    for j in range(ny):
+        for i in range(nx):
+            product[j, i] = h[g + j, g + i] * alpha[g + j, g + i]
+    return numpy_order_sum(product, True, buffer)
+
+
+@njit(cache=True, parallel=True)
+def observe_scenes(U, alpha, row_pointers, row_index, row_even, row_odd, col_pointers, col_index,
+                   col_weight, scale, h_dry, ghost, out):
+    """Observation h (m), u and v (m/s) of scene k into ``out[k]`` (3, ny_obs, nx_obs) for
+    every k, one scene per thread. Per scene (typed lists): the state ``U[k]`` with ``ghost``
+    ghost layers, the fluid fraction ``alpha[k]`` (shaped as a field of ``U[k]``; (0, 0)
+    without cut cells), its :class:`~solvers.continuum.remap.ObservationRemap` arrays;
+    ``h_dry[k]``: its dry threshold, m."""
+    for k in prange(len(U)):
+        state = _content(U[k], alpha[k])
+        remap_fields(state[0], state[1], state[2], row_pointers[k], row_index[k], row_even[k],
+                     row_odd[k], col_pointers[k], col_index[k], col_weight[k], scale[k],
+                     h_dry[k], out[k], np.empty((3, state.shape[2] - 2 * ghost)))
+
+
+@njit(cache=True, parallel=True)
+def thickness_sums(U, alpha, ghost, buffer, out):
+    """Sum of scene k's interior thickness (m; times ``alpha[k]`` with cut cells, see
+    :func:`observe_scenes`) into ``out[k]`` for every k, in numpy's order
+    (:func:`numpy_order_sum`: the product with alpha is a contiguous array, the bare
+    thickness a strided view), one scene per thread."""
+    for k in prange(len(U)):
+        out[k] = _thickness_sum(U[k][0], alpha[k], ghost, buffer)
+
+
+observe_scene = serial_twin(observe_scenes)
+""":func:`observe_scenes` on the calling thread: one solver's own ``observe()``."""
+thickness_sum = serial_twin(thickness_sums)
+""":func:`thickness_sums` on the calling thread: one solver's own ``mass()``."""
