@@ -73,6 +73,8 @@ class ChuteEnv(SolverEnv[np.int64]):
                              f"got {control_dt!r}")
         self.control_dt = float(control_dt)
         self._reward = resolve_reward(reward, CHUTE_REWARDS, reward_kwargs)
+        self.builtin_reward = isinstance(reward, str)
+        """Whether the reward is one of CHUTE_REWARDS (then it also takes a StepOutcomes batch)."""
         super().__init__(scene=scene, solver=solver, config=config, obs_shape=obs_shape,
                          h_max=h_max, speed_max=speed_max, randomize=randomize,
                          report_timing=report_timing, render_mode=render_mode)
@@ -115,13 +117,20 @@ class ChuteEnv(SolverEnv[np.int64]):
     def _begin_step(self, action) -> tuple[float, bool]:
         """Check the action and count the step: (duration to advance, s; inlet on)."""
         self._check_open()
+        self._check_action(action)
+        return self._count_step(bool(action))
+
+    def _check_action(self, action) -> None:
         if not self.action_space.contains(action):
             raise ValueError(f"action must be 0 (inlet off) or 1 (inlet on), got {action!r}")
+
+    def _count_step(self, inlet: bool) -> tuple[float, bool]:
+        """Count a step of a checked action: (duration to advance, s; ``inlet``)."""
         if self._ended:
             raise RuntimeError("the episode has ended (terminated or at t_end): call reset()")
         self._steps += 1
         t_target = min(self.scene.t_end, self._steps * self.control_dt)
-        return t_target - self._obs.t, bool(action)
+        return t_target - self._obs.t, inlet
 
     def _end_step(self, advance, diagnose=None):
         """The step's result once ``advance()`` has moved the solver (returning its
@@ -140,10 +149,15 @@ class ChuteEnv(SolverEnv[np.int64]):
             info = self._info(previous_obs, previous_diagnostics, clipped)
             info["termination"] = str(err)
             return observation, 0.0, True, False, info
-        self._obs, self._diagnostics = obs, diagnostics
+        truncated = self._record_step(obs, diagnostics)
         reward = float(self._reward(StepOutcome(obs, diagnostics, previous_obs,
                                                 previous_diagnostics, self.scene)))
-        truncated = self._steps >= self.max_steps
-        self._ended = truncated
         timing = {"wall_time": time.perf_counter() - start, "solver_wall_time": solver_wall_time}
         return observation, reward, False, truncated, self._info(obs, diagnostics, clipped, timing)
+
+    def _record_step(self, obs, diagnostics: dict[str, float]) -> bool:
+        """Keep a step's solver observation and diagnostics; whether it reached t_end
+        (truncated: the episode has ended)."""
+        self._obs, self._diagnostics = obs, diagnostics
+        self._ended = self._steps >= self.max_steps
+        return self._ended

@@ -66,36 +66,67 @@ class ObservationAdapter:
 
     def _block_mean(self, field: np.ndarray) -> np.ndarray:
         (ny, nx), (by, bx) = self.shape, self._block
-        return field.reshape(ny, by, nx, bx).mean(axis=(1, 3))
+        return field.reshape(len(field), ny, by, nx, bx).mean(axis=(2, 4))
 
-    def _fields(self, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _fields(self, h: np.ndarray, u: np.ndarray, v: np.ndarray,
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if not self._coarse:
-            return obs.h, obs.u, obs.v
-        h = self._block_mean(obs.h)
-        wet = h > 0.0
-        safe = np.where(wet, h, 1.0)
-        u = np.where(wet, self._block_mean(obs.h * obs.u) / safe, 0.0)
-        v = np.where(wet, self._block_mean(obs.h * obs.v) / safe, 0.0)
-        return h, u, v
+            return h, u, v
+        h_block = self._block_mean(h)
+        wet = h_block > 0.0
+        safe = np.where(wet, h_block, 1.0)
+        u_block = np.where(wet, self._block_mean(h * u) / safe, 0.0)
+        v_block = np.where(wet, self._block_mean(h * v) / safe, 0.0)
+        return h_block, u_block, v_block
 
     def __call__(self, obs: Observation) -> tuple[dict[str, np.ndarray], int]:
-        """(observation dict, number of values clipped to the declared bounds).
+        """(observation dict, number of values clipped to the declared bounds): :meth:`batch`
+        on a batch of one.
 
         Raises :class:`~solvers.SolverDivergedError` for a non-finite field, which a
         solver must never report.
         """
-        h, u, v = self._fields(obs)
-        raw = {"h": h, "u": u, "v": v, "V_pa": np.array([obs.V_pa])}
-        out, clipped = {}, 0
+        out, clipped, bad = self.batch(obs.h[None], obs.u[None], obs.v[None], np.array([obs.V_pa]))
+        if bad[0]:
+            raise self.divergence(obs.h, obs.u, obs.v, obs.V_pa, obs.t)
+        return {name: value[0] for name, value in out.items()}, int(clipped[0])
+
+    def _raw(self, h: np.ndarray, u: np.ndarray, v: np.ndarray, V_pa: np.ndarray,
+             ) -> dict[str, np.ndarray]:
+        """The observation fields of N snapshots before clipping and rounding to float32."""
+        h, u, v = self._fields(h, u, v)
+        return {"h": h, "u": u, "v": v, "V_pa": V_pa[:, None]}
+
+    def batch(self, h: np.ndarray, u: np.ndarray, v: np.ndarray, V_pa: np.ndarray,
+              ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+        """The observations of N snapshots at once: fields h (m), u, v (m/s) stacked (N, grid
+        ny, grid nx) and V_pa (N,) (m/s) -> (observation dict of arrays (N, ...), values
+        clipped per snapshot (N,), which snapshots hold a non-finite value (N,): their
+        observation is not valid, :meth:`divergence` tells where)."""
+        raw = self._raw(h, u, v, V_pa)
+        n = len(V_pa)
+        out, clipped, bad = {}, np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool)
         for name, value in raw.items():
             low, high = self._bounds[name]
             if not (value.min() >= low and value.max() <= high):  # also catches NaN
-                bad = ~np.isfinite(np.atleast_2d(value))
-                if bad.any():
-                    j, i = np.argwhere(bad)[0]
-                    raise SolverDivergedError(f"non-finite {name} in the observation", t=obs.t,
-                                              where=f"observation cell (row {j}, column {i})")
-                clipped += int(np.count_nonzero((value < low) | (value > high)))
-                value = np.clip(value, low, high)
+                axes = tuple(range(1, value.ndim))
+                outside = np.count_nonzero((value < low) | (value > high), axis=axes)
+                bad |= ~np.isfinite(value).all(axis=axes)
+                clipped += outside
+                rows = np.flatnonzero(outside > 0)  # a non-finite one is not valid anyway
+                value = value.copy()
+                value[rows] = np.clip(value[rows], low, high)
             out[name] = value.astype(np.float32)
-        return out, clipped
+        return out, clipped, bad
+
+    def divergence(self, h: np.ndarray, u: np.ndarray, v: np.ndarray, V_pa: float,
+                   t: float) -> SolverDivergedError:
+        """The error of a snapshot (fields (grid ny, grid nx), m and m/s; V_pa, m/s) holding a
+        non-finite value: its first such field and observation cell, at time ``t`` (s)."""
+        for name, value in self._raw(h[None], u[None], v[None], np.array([V_pa])).items():
+            bad = ~np.isfinite(np.atleast_2d(value[0]))
+            if bad.any():
+                j, i = np.argwhere(bad)[0]
+                return SolverDivergedError(f"non-finite {name} in the observation", t=t,
+                                           where=f"observation cell (row {j}, column {i})")
+        raise ValueError("the observation holds no non-finite value")

@@ -4,7 +4,9 @@ Every reward is ``fn(outcome: StepOutcome, **params) -> float``; the envs select
 name (``reward="mass_delivered"``) with ``reward_kwargs`` bound to its parameters, or
 take the user's own callable of the same signature.
 
-Chute (inlet control, per step):
+Chute (inlet control, per step; each also takes a :class:`StepOutcomes`, many sub-envs'
+outcomes as arrays, and returns their rewards elementwise, bit for bit the scalar ones: the
+native vector env's batch):
 
 * ``mass_delivered``: kg of material that left the domain during the step, through the
   outflow edge x = x_max (and the sides when ``chute.lateral`` is "open"): the solver's
@@ -59,6 +61,7 @@ __all__ = [
     "PLACEMENT_WORST",
     "RewardFn",
     "StepOutcome",
+    "StepOutcomes",
     "default_zone",
     "delivery_with_shock_limit",
     "largest_vacuum_area",
@@ -93,6 +96,31 @@ class StepOutcome:
         """Simulated time the step covered, s."""
         return self.obs.t - self.previous_obs.t
 
+    @property
+    def inlet_h0(self) -> float:
+        """The scene's inlet thickness, m."""
+        return self.scene.inlet.h0
+
+    @property
+    def mass_flow_rate(self) -> float:
+        """The scene's inlet mass flow while on, kg/s (:meth:`~solvers.Scene.mass_flow_rate`)."""
+        return self.scene.mass_flow_rate()
+
+
+@dataclass(frozen=True)
+class StepOutcomes:
+    """The step outcomes of many sub-envs, as arrays (N,) (entry k: sub-env k's): what the
+    Chute rewards read of a :class:`StepOutcome`, diagnostics by name (kg, m, m/s)."""
+
+    diagnostics: Mapping[str, np.ndarray]
+    previous_diagnostics: Mapping[str, np.ndarray]
+    duration: np.ndarray
+    """Simulated time each step covered, s."""
+    inlet_h0: np.ndarray
+    """Each scene's inlet thickness, m."""
+    mass_flow_rate: np.ndarray
+    """Each scene's inlet mass flow while on, kg/s."""
+
 
 RewardFn = Callable[..., float]
 
@@ -100,23 +128,23 @@ RewardFn = Callable[..., float]
 # -- inlet control ------------------------------------------------------------
 
 
-def mass_delivered(o: StepOutcome) -> float:
+def mass_delivered(o: StepOutcome | StepOutcomes) -> Any:
     """Mass that left the domain (x = x_max, open sides) during the step, kg."""
     return o.diagnostics["mass_out"] - o.previous_diagnostics["mass_out"]
 
 
-def shock_height_penalty(o: StepOutcome, limit: float | None = None) -> float:
-    """-(h2 - limit) / limit when the shock height h2 exceeds ``limit`` (m), else 0."""
-    limit = 2.0 * o.scene.inlet.h0 if limit is None else float(limit)
-    h2 = o.diagnostics.get("h2", math.nan)
-    if not math.isfinite(h2) or h2 <= limit:
-        return 0.0
-    return -(h2 - limit) / limit
+def shock_height_penalty(o: StepOutcome | StepOutcomes, limit: float | None = None) -> Any:
+    """-(h2 - limit) / limit when the shock height h2 exceeds ``limit`` (m, default twice
+    the inlet thickness h0), else 0."""
+    limit = 2.0 * o.inlet_h0 if limit is None else float(limit)
+    h2 = np.asarray(o.diagnostics.get("h2", math.nan))
+    over = np.isfinite(h2) & (h2 > limit)
+    return np.where(over, -(h2 - limit) / limit, 0.0)[()]
 
 
-def delivery_with_shock_limit(o: StepOutcome, limit: float | None = None) -> float:
+def delivery_with_shock_limit(o: StepOutcome | StepOutcomes, limit: float | None = None) -> Any:
     """``mass_delivered`` + (inlet mass per step) * ``shock_height_penalty``, kg."""
-    full_step = o.scene.mass_flow_rate() * o.duration
+    full_step = o.mass_flow_rate * o.duration
     return mass_delivered(o) + full_step * shock_height_penalty(o, limit)
 
 

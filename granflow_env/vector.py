@@ -5,10 +5,17 @@
 (each with its own scene: with ``randomize`` every sub-env draws its own inlet, friction and
 obstacle offsets at each reset, so the scenes of one batch differ) and advances all their
 continuum solvers together per control step with :class:`solvers.continuum.batch.SolverBatch`
-(one call into numba, threads over scenes), and reads every scene's diagnostics (the
-rewards' and ``info["diagnostics"]``) in a second one; the DEM's sub-envs are stepped one after the
-other (a loop over the sub-envs, no batching). Everything else (actions, rewards,
-observations, truncation) is the sub-env's own code, so sub-env i's trajectory is bit for bit
+(one call into numba, threads over scenes), and reads every scene's observation fields and
+diagnostics (the rewards' and ``info["diagnostics"]``) in three more
+(:meth:`~solvers.continuum.batch.SolverBatch.readings`). With a built-in reward (a name of
+:data:`~granflow_env.rewards.CHUTE_REWARDS`) and no ``report_timing``, the step's
+observations (:meth:`~granflow_env.observations.ObservationAdapter.batch`), rewards (the
+reward on a :class:`~granflow_env.rewards.StepOutcomes`), truncation and infos are then
+computed for all sub-envs at once in array code, the same functions a single env applies to
+its batch of one; per sub-env only its bookkeeping (step count, latest state) and resets
+remain. A callable reward, ``report_timing``, a failed step or a non-finite observation take
+the sub-env's own ``_end_step`` instead; the DEM's sub-envs are stepped one after the other
+(a loop over the sub-envs, no batching). Either way sub-env i's trajectory is bit for bit
 that of ``gym.make(id, **env_kwargs)`` reset with ``seed + i``.
 
 Conventions (those of Gymnasium's ``SyncVectorEnv``): single and batched spaces,
@@ -30,14 +37,16 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space, create_empty_array
 
 from solvers import estimate_cost
+from solvers.continuum.batch import DIAGNOSTIC_NAMES, SolverBatch
 from solvers.scene import MAX_OBS_CELLS
 
 from .chute import ChuteEnv
+from .rewards import StepOutcomes
 
 if TYPE_CHECKING:
     from solvers.continuum.solver import ContinuumSolver
 
-__all__ = ["ChuteVectorEnv", "batched_infos"]
+__all__ = ["ChuteVectorEnv", "batched_infos", "merged_infos", "rows_infos"]
 
 MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP,
          AutoresetMode.NEXT_STEP.value: AutoresetMode.NEXT_STEP,
@@ -100,6 +109,45 @@ def batched_infos(entries: Sequence[tuple[int, Mapping[str, Any]]], num_envs: in
     return infos
 
 
+def rows_infos(rows: np.ndarray, columns: Mapping[str, Any], num_envs: int) -> dict[str, Any]:
+    """The vector info (:func:`batched_infos`' form) of the sub-envs ``rows`` from their
+    infos' values key by key: ``columns[key]`` is (values over ``rows``, which rows hold the
+    key), or a mapping of such for a nested dict (held by every row)."""
+    infos: dict[str, Any] = {}
+    if len(rows) == 0:
+        return infos
+    for key, column in columns.items():
+        mask = np.zeros(num_envs, dtype=np.bool_)
+        if isinstance(column, Mapping):
+            infos[key] = rows_infos(rows, column, num_envs)
+            mask[rows] = True
+        else:
+            values, held = column
+            if not held.any():
+                continue
+            infos[key] = np.zeros(num_envs, dtype=values.dtype)
+            infos[key][rows[held]] = values[held]
+            mask[rows[held]] = True
+        infos[f"_{key}"] = mask
+    return infos
+
+
+def merged_infos(infos: dict[str, Any], other: Mapping[str, Any]) -> dict[str, Any]:
+    """``infos`` with the vector info ``other`` of other sub-envs (disjoint masks) added
+    into it, as :func:`batched_infos` of both sets of entries would hold them."""
+    for key in [key for key in other if f"_{key}" in other]:
+        value, mask = other[key], other[f"_{key}"]
+        if key not in infos:
+            infos[key], infos[f"_{key}"] = value, mask
+            continue
+        if isinstance(value, Mapping):
+            merged_infos(infos[key], value)
+        else:
+            infos[key][mask] = value[mask]
+        infos[f"_{key}"] = infos[f"_{key}"] | mask
+    return infos
+
+
 class ChuteVectorEnv(VectorEnv):
     """N ChuteEnv stepped together (see the module docstring); keywords: ChuteEnv's."""
 
@@ -130,9 +178,15 @@ class ChuteVectorEnv(VectorEnv):
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._batch = None
         if first.solver_kind == "continuum":
-            from solvers.continuum.batch import SolverBatch
-
             self._batch = SolverBatch([cast("ContinuumSolver", env.solver) for env in self.envs])
+        self._batched_end = (self._batch is not None and first.builtin_reward
+                             and not first.report_timing)
+        """Whether steps end in array code (:meth:`_finish_batched`)."""
+        self._table = np.zeros((self.num_envs, len(DIAGNOSTIC_NAMES)))
+        """Every sub-env's latest diagnostics (the batched rewards' previous ones)."""
+        self._inlet_h0 = np.zeros(self.num_envs)
+        self._mass_flow = np.zeros(self.num_envs)
+        """Every episode scene's inlet thickness h0 (m) and mass flow while on (kg/s)."""
         self._closed = False
 
     @staticmethod
@@ -156,10 +210,14 @@ class ChuteVectorEnv(VectorEnv):
         return {key: value.copy() for key, value in self._obs.items()}
 
     def _reset_one(self, i: int, seed: int | None = None, options: dict | None = None):
-        observation, info = self.envs[i].reset(seed=seed, options=options)
-        self.envs[i]._check_episode_limit(self.max_episode_steps)
+        env = self.envs[i]
+        observation, info = env.reset(seed=seed, options=options)
+        env._check_episode_limit(self.max_episode_steps)
         if self._batch is not None:
-            self._batch.bind(i, cast("ContinuumSolver", self.envs[i].solver))
+            self._batch.bind(i, cast("ContinuumSolver", env.solver))
+            self._table[i] = [env._diagnostics[name] for name in DIAGNOSTIC_NAMES]
+            self._inlet_h0[i] = env.scene.inlet.h0
+            self._mass_flow[i] = env.scene.mass_flow_rate()
         self._put(i, observation)
         return info
 
@@ -184,59 +242,140 @@ class ChuteVectorEnv(VectorEnv):
 
     def step(self, actions):
         """One control step of every sub-env (a reset for those whose episode ended, in
-        next-step mode); the continuum solvers advance in one batched call."""
+        next-step mode). The continuum solvers advance in one batched call and, with a
+        built-in reward and no ``report_timing``, every sub-env's observation, reward and info
+        come from batched array code (:meth:`_finish_batched`); otherwise (a callable reward,
+        ``report_timing``, the DEM) and for a failed step each sub-env's own ``_end_step``
+        makes them."""
         self._check_open()
         actions = np.asarray(actions)
-        if actions.shape != (self.num_envs,):
-            raise ValueError(f"actions must have shape ({self.num_envs},), one 0/1 per sub-env, "
-                             f"got {actions!r}")
         n = self.num_envs
+        if actions.shape != (n,):
+            raise ValueError(f"actions must have shape ({n},), one 0/1 per sub-env, "
+                             f"got {actions!r}")
+        stepping = ~(self._autoreset & (self.autoreset_mode == AutoresetMode.NEXT_STEP))
+        self._check_actions(actions, stepping)
+        entries: list[tuple[int, Mapping[str, Any]]] = [
+            (int(i), self._reset_one(int(i))) for i in np.flatnonzero(~stepping)]
+        durations = np.zeros(n)
+        inlets = np.zeros(n, dtype=bool)
+        t_before = np.zeros(n)
+        for i in np.flatnonzero(stepping):
+            env = self.envs[i]
+            t_before[i] = env._obs.t
+            durations[i], inlets[i] = env._count_step(bool(actions[i]))
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
-        durations = np.zeros(n)
-        inlets = np.zeros(n, dtype=bool)
-        stepping = np.zeros(n, dtype=bool)
-        entries: list[tuple[int, Mapping[str, Any]]] = []
-        for i, env in enumerate(self.envs):
-            if self._autoreset[i] and self.autoreset_mode == AutoresetMode.NEXT_STEP:
-                entries.append((i, self._reset_one(i)))
-            else:
-                durations[i], inlets[i] = env._begin_step(actions[i])
-                stepping[i] = True
-        errors: list = [None] * n
-        diagnostics: list = [None] * n
-        if self._batch is not None:
+        batched_info: dict[str, Any] = {}
+        if self._batch is None:
+            ends = {int(i): (self._single_step(self.envs[i], durations[i], bool(inlets[i])), None)
+                    for i in np.flatnonzero(stepping)}
+        else:
             errors = self._batch.advance(durations, inlets, stepping)
-            diagnostics = self._batch.diagnostics()
-        for i in np.flatnonzero(stepping):
-            env = self.envs[i]
-            if self._batch is not None:
-                advance = self._batched_result(env, errors[i])
-            else:
-                advance = self._single_step(env, durations[i], bool(inlets[i]))
-            diagnose = None if diagnostics[i] is None else (lambda d=diagnostics[i]: d)
-            observation, rewards[i], terminated[i], truncated[i], info = env._end_step(advance,
-                                                                                       diagnose)
-            if self.max_episode_steps is not None and env._steps >= self.max_episode_steps:
-                truncated[i] = True
-            if self.autoreset_mode == AutoresetMode.SAME_STEP and (terminated[i] or truncated[i]):
-                entries.append((i, {"final_obs": observation, "final_info": info}))
-                info = self._reset_one(i)
-            else:
-                self._put(i, observation)
-            entries.append((i, info))
+            observations, fields, table = self._batch.readings()
+            rows = np.flatnonzero(stepping & np.array([error is None for error in errors])
+                                  & self._batched_end)
+            rows, finished, batched_info = self._finish_batched(rows, observations, fields, table,
+                                                                t_before, rewards, truncated)
+            entries += finished
+            ends = {i: self._batched_result(errors[i], observations[i], table[i])
+                    for i in sorted(set(np.flatnonzero(stepping).tolist()) - set(rows.tolist()))}
+        for i, (advance, diagnose) in ends.items():
+            observation, rewards[i], terminated[i], truncated[i], info = self.envs[i]._end_step(
+                advance, diagnose)
+            truncated[i] |= self._over_limit(self.envs[i])
+            entries += self._settle(i, observation, bool(terminated[i] or truncated[i]), info)
         self._autoreset = terminated | truncated
         return (self._observations(), rewards, terminated, truncated,
-                batched_infos(entries, self.num_envs))
+                merged_infos(batched_infos(entries, n), batched_info))
+
+    def _check_actions(self, actions: np.ndarray, stepping: np.ndarray) -> None:
+        """ValueError (the sub-env's own) unless every stepping sub-env's action is 0 or 1."""
+        chosen = actions[stepping]
+        if chosen.dtype.kind in "iu" and not ((chosen < 0) | (chosen > 1)).any():
+            return
+        for i in np.flatnonzero(stepping):
+            self.envs[i]._check_action(actions[i])
+
+    def _over_limit(self, env: ChuteEnv) -> bool:
+        """Whether ``max_episode_steps`` truncates ``env``'s episode now (TimeLimit's rule)."""
+        return self.max_episode_steps is not None and env._steps >= self.max_episode_steps
+
+    def _settle(self, i: int, observation: dict[str, np.ndarray], done: bool,
+                info: dict[str, Any]) -> list[tuple[int, Mapping[str, Any]]]:
+        """Sub-env i's step entries: its info, observation put in the batch, or (same-step
+        mode, episode over) its final ones and a reset."""
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done:
+            return [(i, {"final_obs": observation, "final_info": info}), (i, self._reset_one(i))]
+        self._put(i, observation)
+        return [(i, info)]
+
+    def _finish_batched(self, rows: np.ndarray, observations: list, fields: np.ndarray,
+                        table: np.ndarray, t_before: np.ndarray, rewards: np.ndarray,
+                        truncated: np.ndarray,
+                        ) -> tuple[np.ndarray, list[tuple[int, Mapping[str, Any]]], dict[str, Any]]:
+        """The steps of the sub-envs ``rows`` from the batch's readings (observations, their
+        fields (N, 3, ny, nx) and the diagnostics table, :meth:`SolverBatch.readings`) in
+        array code: the observation adapter's :meth:`~ObservationAdapter.batch`, the reward
+        on a :class:`~granflow_env.rewards.StepOutcomes`, the infos as arrays; rewards and
+        truncation go into ``rewards`` and ``truncated``. Returns (the rows done here: those
+        whose observation is finite, the others are left to their ``_end_step``; the entries
+        of those whose episode ended in same-step mode; the vector info of the others)."""
+        if len(rows) == 0:
+            return rows, [], {}
+        adapter = self.envs[0]._adapter
+        v_pa = table[rows, DIAGNOSTIC_NAMES.index("V_pa")]
+        batch, clipped, bad = adapter.batch(fields[rows, 0], fields[rows, 1], fields[rows, 2], v_pa)
+        keep = ~bad
+        rows, clipped, v_pa = rows[keep], clipped[keep], v_pa[keep]
+        batch = {key: value[keep] for key, value in batch.items()}
+        now, before = table[rows], self._table[rows]
+        diagnostics = dict(zip(DIAGNOSTIC_NAMES, now.T, strict=True))
+        outcomes = StepOutcomes(diagnostics=diagnostics,
+                                previous_diagnostics=dict(zip(DIAGNOSTIC_NAMES, before.T, strict=True)),
+                                duration=np.array([observations[k].t for k in rows]) - t_before[rows],
+                                inlet_h0=self._inlet_h0[rows], mass_flow_rate=self._mass_flow[rows])
+        rewards[rows] = self.envs[0]._reward(outcomes)
+        self._table[rows] = now
+        values = now.tolist()
+        ended = np.zeros(len(rows), dtype=bool)
+        for r, k in enumerate(rows.tolist()):
+            env = self.envs[k]
+            diagnostics_k = dict(zip(DIAGNOSTIC_NAMES, values[r], strict=True))
+            ended[r] = env._record_step(observations[k], diagnostics_k) or self._over_limit(env)
+        truncated[rows] = ended
+        done = rows
+        entries: list[tuple[int, Mapping[str, Any]]] = []
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            for r in np.flatnonzero(ended).tolist():
+                env = self.envs[rows[r]]
+                observation = {key: value[r] for key, value in batch.items()}
+                entries += self._settle(int(rows[r]), observation, True,
+                                        env._info(env._obs, env._diagnostics, int(clipped[r])))
+            rows, clipped = rows[~ended], clipped[~ended]
+            batch = {key: value[~ended] for key, value in batch.items()}
+            diagnostics = {key: value[~ended] for key, value in diagnostics.items()}
+        for key, value in batch.items():
+            self._obs[key][rows] = value
+        t = np.array([observations[k].t for k in rows])
+        inlet = np.array([observations[k].inlet for k in rows], dtype=bool)
+        everywhere = np.ones(len(rows), dtype=bool)
+        columns = {"t": (t, everywhere), "inlet": (inlet, everywhere),
+                   "diagnostics": {name: (value, np.isfinite(value))
+                                   for name, value in diagnostics.items()},
+                   "clipped_cells": (clipped, everywhere)}
+        return done, entries, rows_infos(rows, columns, self.num_envs)
 
     @staticmethod
-    def _batched_result(env: ChuteEnv, error):
+    def _batched_result(error, observation, diagnostics: np.ndarray):
+        """(advance, diagnose) of a sub-env's ``_end_step`` from the batch's step (its error,
+        or its observation and diagnostics row)."""
         def advance():
             if error is not None:
                 raise error
-            return env.solver.observe()
-        return advance
+            return observation
+        return advance, lambda: dict(zip(DIAGNOSTIC_NAMES, diagnostics.tolist(), strict=True))
 
     @staticmethod
     def _single_step(env: ChuteEnv, duration: float, inlet: bool):

@@ -9,6 +9,7 @@ from env_cases import SOLVER_CONFIGS, SOLVER_KINDS, tiny_scene
 
 import granflow_env
 from granflow_env.vector import MODES, ChuteVectorEnv, batched_infos
+from solvers.continuum.batch import DIAGNOSTIC_NAMES
 
 RANDOMIZE = {"h0": (0.003, 0.010), "u0": (0.6, 1.4), "delta_deg": (16.0, 20.0),
              "obstacle_jitter": 0.004}
@@ -197,9 +198,10 @@ def test_sb3_adapter_steps_like_dummy_vec_env():
 
 
 @pytest.mark.parametrize("scene", ["tiny", "paper"])
-def test_batched_diagnostics_equal_each_solvers(scene):
-    """One diagnose_scenes call over 3 randomised scenes gives each solver's diagnostics()
-    bit for bit (NaN where it has NaN), on a whole-width grid and a mirrored half grid."""
+def test_batched_readings_equal_each_solvers(scene):
+    """SolverBatch.readings over 3 randomised scenes gives each solver's observe() and
+    diagnostics() bit for bit (NaN where it has NaN), on a whole-width grid with cut cells
+    and a mirrored half grid."""
     if scene == "tiny":
         envs = ChuteVectorEnv(3, **kwargs(t_end=0.2))
     else:
@@ -210,13 +212,17 @@ def test_batched_diagnostics_equal_each_solvers(scene):
     envs.reset(seed=5)
     for _ in range(12):
         envs.step(rng.integers(0, 2, size=3))
-        for batched, env in zip(envs._batch.diagnostics(), envs.envs, strict=True):
+        observations, fields, table = envs._batch.readings()
+        for k, env in enumerate(envs.envs):
             own = env.solver.diagnostics()
-            assert list(batched) == list(own)
-            np.testing.assert_array_equal(np.array(list(batched.values())),
-                                          np.array(list(own.values())))
+            assert list(own) == list(DIAGNOSTIC_NAMES)
+            np.testing.assert_array_equal(table[k], np.array(list(own.values())))
+            assert_same(vars(observations[k]), vars(env.solver.observe()))
+            np.testing.assert_array_equal(fields[k], np.stack([observations[k].h,
+                                                               observations[k].u,
+                                                               observations[k].v]))
             modes.add(env.solver.grid.mode)
-            shocks += np.isfinite(batched["h1_upstream"])
+            shocks += np.isfinite(table[k, DIAGNOSTIC_NAMES.index("h1_upstream")])
     assert shocks > 0
     assert modes == {"full" if scene == "tiny" else "half"}
 
