@@ -8,6 +8,7 @@ import pytest
 from env_cases import SOLVER_CONFIGS, SOLVER_KINDS, tiny_scene
 
 import granflow_env
+from granflow_env.rewards import CHUTE_REWARDS
 from granflow_env.vector import MODES, ChuteVectorEnv, batched_infos
 from solvers.continuum.batch import DIAGNOSTIC_NAMES
 
@@ -98,6 +99,49 @@ def test_native_trajectories_equal_independent_envs(mode):
     native.close()
     with pytest.raises(RuntimeError, match="closed"):
         native.step(np.ones(3, dtype=np.int64))
+
+
+def _delivered_per_wet_cell(outcome):
+    """A user's reward: kg delivered per wet observation cell (reads the observation)."""
+    wet = int((outcome.obs.h > 0.0).sum())
+    return (outcome.diagnostics["mass_out"] - outcome.previous_diagnostics["mass_out"]) / max(wet, 1)
+
+
+REWARD_CASES = {**{name: {"reward": name} for name in CHUTE_REWARDS},
+                "shock_limit_kwargs": {"reward": "delivery_with_shock_limit",
+                                       "reward_kwargs": {"limit": 0.004}},
+                "callable": {"reward": _delivered_per_wet_cell}}
+"""Every built-in reward (batched on StepOutcomes), one with kwargs, and a callable one (the
+sub-envs' own _end_step)."""
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+@pytest.mark.parametrize("reward", list(REWARD_CASES))
+def test_native_rewards_and_clipped_coarse_observations_equal_independent_envs(reward, mode):
+    """Each reward path over 12 steps of 5-step episodes on a coarse observation grid (5 x 5
+    blocks of the 10 x 15 cells) with bounds low enough that values are clipped: observations,
+    rewards, flags and infos (clipped_cells included) bitwise SyncVectorEnv's."""
+    case = {**kwargs(), **REWARD_CASES[reward], "obs_shape": (5, 5), "h_max": 0.004,
+            "speed_max": 1.0}
+    native = gym.make_vec(granflow_env.CHUTE_V1, num_envs=3, vectorization_mode="vector_entry_point",
+                          autoreset_mode=mode, **case)
+    sync = gym.make_vec(granflow_env.CHUTE_V1, num_envs=3, vectorization_mode="sync",
+                        vector_kwargs={"autoreset_mode": MODES[mode]}, **case)
+    assert native.unwrapped._batched_end == (reward != "callable")
+    a, b = rollout(native, 12), rollout(sync, 12)
+    assert_same(a, b)
+    assert any(step[4]["clipped_cells"].any() for step in a[1:]), "values were clipped"
+    assert any(step[1].any() for step in a[1:]), "some reward is nonzero"
+
+
+def test_report_timing_steps_each_sub_env_on_its_own():
+    """With report_timing the steps end in each sub-env's _end_step: wall times per sub-env."""
+    native = gym.make_vec(granflow_env.CHUTE_V1, num_envs=2, vectorization_mode="vector_entry_point",
+                          report_timing=True, **kwargs())
+    assert not native.unwrapped._batched_end
+    native.reset(seed=0)
+    *_, info = native.step(np.ones(2, dtype=np.int64))
+    assert info["_wall_time"].all() and (info["wall_time"] >= info["solver_wall_time"]).all()
 
 
 @pytest.mark.parametrize("kind", SOLVER_KINDS)
@@ -235,3 +279,18 @@ def test_pairwise_sum_is_numpys():
     for n in [*range(1, 140), 255, 1000, 4099]:
         a = rng.random(n + 3) * 10.0 ** rng.uniform(-6, 3, n + 3)
         assert pairwise_sum(a, 3, n) == np.add.reduce(a[3:])
+
+
+def test_numpy_order_sum_is_numpys():
+    """The continuum's thickness sums (masses) add as numpy's sum does: a strided interior
+    view in blocks of whole rows, a contiguous product in one pairwise sum, rows wider than
+    numpy's buffer one by one."""
+    from solvers.continuum.batch_observe import NUMPY_BUFFER, numpy_order_sum
+
+    rng = np.random.default_rng(3)
+    for ny, nx in [(1, 7), (3, 1), (20, 30), (64, 127), (90, 200), (2, 9000), (300, 41)]:
+        state = rng.random((ny + 4, nx + 4)) * 10.0 ** rng.uniform(-8, 0, (ny + 4, nx + 4))
+        view = state[2:-2, 2:-2]
+        product = view * rng.random(view.shape)
+        assert numpy_order_sum(view, False, NUMPY_BUFFER) == view.sum()
+        assert numpy_order_sum(product, True, NUMPY_BUFFER) == product.sum()
