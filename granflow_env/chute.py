@@ -80,6 +80,7 @@ class ChuteEnv(SolverEnv[np.int64]):
                          report_timing=report_timing, render_mode=render_mode)
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.control_dt}
         self.action_space = spaces.Discrete(2)
+        self._max_steps = episode_steps(self.scene.t_end, self.control_dt)
         self._steps = 0
         self._ended = True
 
@@ -89,7 +90,7 @@ class ChuteEnv(SolverEnv[np.int64]):
     @property
     def max_steps(self) -> int:
         """Steps in the current episode: ``episode_steps(scene.t_end, control_dt)``."""
-        return episode_steps(self.scene.t_end, self.control_dt)
+        return self._max_steps
 
     def reset(self, *, seed: int | None = None, options: Mapping[str, Any] | None = None):
         """Empty chute at t = 0; ``options`` override scene fields for this episode."""
@@ -97,6 +98,7 @@ class ChuteEnv(SolverEnv[np.int64]):
             raise SceneOverrideError("Chute: the action is the inlet schedule, so options must "
                                      "not set inlet_schedule")
         self._start_episode(seed, options)
+        self._max_steps = episode_steps(self.scene.t_end, self.control_dt)
         self._steps = 0
         self._ended = False
         observation, clipped = self._adapter(self._obs)

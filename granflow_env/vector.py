@@ -110,25 +110,30 @@ def batched_infos(entries: Sequence[tuple[int, Mapping[str, Any]]], num_envs: in
 
 
 def rows_infos(rows: np.ndarray, columns: Mapping[str, Any], num_envs: int) -> dict[str, Any]:
-    """The vector info (:func:`batched_infos`' form) of the sub-envs ``rows`` from their
-    infos' values key by key: ``columns[key]`` is (values over ``rows``, which rows hold the
-    key), or a mapping of such for a nested dict (held by every row)."""
+    """The vector info (:func:`batched_infos`' form) of the sub-envs ``rows``, whose infos
+    hold the same keys, from their values key by key: ``columns[key]`` is the values over
+    ``rows``, or for a nested dict of floats (names, values (len(rows), len(names)), held:
+    which of them each row's dict holds)."""
     infos: dict[str, Any] = {}
     if len(rows) == 0:
         return infos
+    mask = np.zeros(num_envs, dtype=np.bool_)
+    mask[rows] = True
     for key, column in columns.items():
-        mask = np.zeros(num_envs, dtype=np.bool_)
-        if isinstance(column, Mapping):
-            infos[key] = rows_infos(rows, column, num_envs)
-            mask[rows] = True
+        if isinstance(column, tuple):
+            names, values, held = column
+            full = np.zeros((len(names), num_envs))
+            full[:, rows] = np.where(held, values, 0.0).T
+            full_held = np.zeros((len(names), num_envs), dtype=np.bool_)
+            full_held[:, rows] = held.T
+            nested: dict[str, Any] = {}
+            for j in np.flatnonzero(full_held.any(axis=1)).tolist():
+                nested[names[j]], nested[f"_{names[j]}"] = full[j], full_held[j]
+            infos[key] = nested
         else:
-            values, held = column
-            if not held.any():
-                continue
-            infos[key] = np.zeros(num_envs, dtype=values.dtype)
-            infos[key][rows[held]] = values[held]
-            mask[rows[held]] = True
-        infos[f"_{key}"] = mask
+            infos[key] = np.zeros(num_envs, dtype=column.dtype)
+            infos[key][rows] = column
+        infos[f"_{key}"] = mask.copy()
     return infos
 
 
@@ -276,8 +281,8 @@ class ChuteVectorEnv(VectorEnv):
             observations, fields, table = self._batch.readings()
             rows = np.flatnonzero(stepping & np.array([error is None for error in errors])
                                   & self._batched_end)
-            rows, finished, batched_info = self._finish_batched(rows, observations, fields, table,
-                                                                t_before, rewards, truncated)
+            rows, finished, batched_info = self._finish_batched(
+                rows, observations, fields, table, t_before, inlets, rewards, truncated)
             entries += finished
             ends = {i: self._batched_result(errors[i], observations[i], table[i])
                     for i in sorted(set(np.flatnonzero(stepping).tolist()) - set(rows.tolist()))}
@@ -312,13 +317,14 @@ class ChuteVectorEnv(VectorEnv):
         return [(i, info)]
 
     def _finish_batched(self, rows: np.ndarray, observations: list, fields: np.ndarray,
-                        table: np.ndarray, t_before: np.ndarray, rewards: np.ndarray,
-                        truncated: np.ndarray,
+                        table: np.ndarray, t_before: np.ndarray, inlets: np.ndarray,
+                        rewards: np.ndarray, truncated: np.ndarray,
                         ) -> tuple[np.ndarray, list[tuple[int, Mapping[str, Any]]], dict[str, Any]]:
         """The steps of the sub-envs ``rows`` from the batch's readings (observations, their
-        fields (N, 3, ny, nx) and the diagnostics table, :meth:`SolverBatch.readings`) in
-        array code: the observation adapter's :meth:`~ObservationAdapter.batch`, the reward
-        on a :class:`~granflow_env.rewards.StepOutcomes`, the infos as arrays; rewards and
+        fields (N, 3, ny, nx) and the diagnostics table, :meth:`SolverBatch.readings`; the
+        times before the step, s, and the inlet states it ran with) in array code: the
+        observation adapter's :meth:`~ObservationAdapter.batch`, the reward on a
+        :class:`~granflow_env.rewards.StepOutcomes`, the infos as arrays; rewards and
         truncation go into ``rewards`` and ``truncated``. Returns (the rows done here: those
         whose observation is finite, the others are left to their ``_end_step``; the entries
         of those whose episode ended in same-step mode; the vector info of the others)."""
@@ -331,10 +337,10 @@ class ChuteVectorEnv(VectorEnv):
         rows, clipped, v_pa = rows[keep], clipped[keep], v_pa[keep]
         batch = {key: value[keep] for key, value in batch.items()}
         now, before = table[rows], self._table[rows]
-        diagnostics = dict(zip(DIAGNOSTIC_NAMES, now.T, strict=True))
-        outcomes = StepOutcomes(diagnostics=diagnostics,
+        t = np.array([observations[k].t for k in rows.tolist()])
+        outcomes = StepOutcomes(diagnostics=dict(zip(DIAGNOSTIC_NAMES, now.T, strict=True)),
                                 previous_diagnostics=dict(zip(DIAGNOSTIC_NAMES, before.T, strict=True)),
-                                duration=np.array([observations[k].t for k in rows]) - t_before[rows],
+                                duration=t - t_before[rows],
                                 inlet_h0=self._inlet_h0[rows], mass_flow_rate=self._mass_flow[rows])
         rewards[rows] = self.envs[0]._reward(outcomes)
         self._table[rows] = now
@@ -353,18 +359,13 @@ class ChuteVectorEnv(VectorEnv):
                 observation = {key: value[r] for key, value in batch.items()}
                 entries += self._settle(int(rows[r]), observation, True,
                                         env._info(env._obs, env._diagnostics, int(clipped[r])))
-            rows, clipped = rows[~ended], clipped[~ended]
+            rows, clipped, t, now = rows[~ended], clipped[~ended], t[~ended], now[~ended]
             batch = {key: value[~ended] for key, value in batch.items()}
-            diagnostics = {key: value[~ended] for key, value in diagnostics.items()}
         for key, value in batch.items():
             self._obs[key][rows] = value
-        t = np.array([observations[k].t for k in rows])
-        inlet = np.array([observations[k].inlet for k in rows], dtype=bool)
-        everywhere = np.ones(len(rows), dtype=bool)
-        columns = {"t": (t, everywhere), "inlet": (inlet, everywhere),
-                   "diagnostics": {name: (value, np.isfinite(value))
-                                   for name, value in diagnostics.items()},
-                   "clipped_cells": (clipped, everywhere)}
+        columns = {"t": t, "inlet": inlets[rows],
+                   "diagnostics": (DIAGNOSTIC_NAMES, now, np.isfinite(now)),
+                   "clipped_cells": clipped}
         return done, entries, rows_infos(rows, columns, self.num_envs)
 
     @staticmethod

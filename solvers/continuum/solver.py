@@ -263,6 +263,9 @@ class ContinuumSolver(Solver):
         self._ws = Workspace.allocate(grid.shape, self._threads,
                                       two_stage=STEP.STAGES[self._scheme] == 2,
                                       cut=self._cut is not None)
+        self._listed: np.ndarray | None = None
+        self._listed_state = None
+        """The state array last listed by :meth:`_state_list`, and its list."""
         self.steps = 0
         """Time steps taken since reset."""
         self.cell_updates = 0
@@ -386,9 +389,16 @@ class ContinuumSolver(Solver):
         h, m, n = (a[inner] for a in self._ws.U)
         return self.grid.expand(h), self.grid.expand(m), self.grid.expand(n, odd=True)
 
+    def _state_list(self):
+        """The state U as a typed list of one (the compiled readings' input), made once per
+        state array: observe, diagnostics and mass of one step share it."""
+        if self._listed is not self._ws.U:
+            self._listed, self._listed_state = self._ws.U, list_of(self._ws.U)
+        return self._listed_state
+
     def observe(self) -> Observation:
         out = np.empty((1, 3, *self._remap.scale.shape))
-        observe_scene(list_of(self._ws.U), *self._layout.observation_lists, K.GHOST, out)
+        observe_scene(self._state_list(), *self._layout.observation_lists, K.GHOST, out)
         return self._observation(out[0], self._mean_speed())
 
     def _observation(self, fields: np.ndarray, V_pa: float) -> Observation:
@@ -407,7 +417,7 @@ class ContinuumSolver(Solver):
     def mass(self) -> float:
         """Mass in the domain, kg."""
         out = np.empty(1)
-        thickness_sum(list_of(self._ws.U), self._layout.observation_lists[0], K.GHOST,
+        thickness_sum(self._state_list(), self._layout.observation_lists[0], K.GHOST,
                       NUMPY_BUFFER, out)
         return domain_mass(out[0], *self.mass_constants())
 
@@ -425,7 +435,7 @@ class ContinuumSolver(Solver):
         mass - mass_in + mass_out (the domain starts empty): zero to round-off.
         """
         out = np.empty((1, len(FLOW_NAMES)))
-        diagnose_scene(list_of(self._ws.U), *self._layout.diagnosis_lists, out)
+        diagnose_scene(self._state_list(), *self._layout.diagnosis_lists, out)
         values = dict(zip(FLOW_NAMES, out[0].tolist(), strict=True))
         values.update(self.mass_diagnostics())
         return values
