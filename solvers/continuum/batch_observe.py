@@ -4,8 +4,8 @@
 (:func:`~solvers.continuum.remap.remap_fields`, the state times the fluid fraction with cut
 cells, as :meth:`ContinuumSolver.observe` multiplies it), :func:`thickness_sums` sums each
 scene's interior thickness (times the fluid fraction with cut cells) in the order numpy's
-``h.sum()`` takes (:func:`numpy_order_sum`), so a solver's own ``observe()`` and ``mass()``
-(these kernels on a list of one scene, :data:`observe_scene`, :data:`thickness_sum`) and a
+``h.sum()`` takes (:func:`numpy_order_sum`). A solver's own ``observe()`` and ``mass()`` are
+their per-scene functions (:func:`observe_one`, :func:`thickness_sum`), so they and a
 :class:`~solvers.continuum.batch.SolverBatch`'s give the same numbers bit for bit.
 """
 
@@ -14,11 +14,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ..serial import serial_twin
 from .batch_diagnostics import pairwise_sum
 from .remap import remap_fields
 
-__all__ = ["NUMPY_BUFFER", "numpy_order_sum", "observe_scene", "observe_scenes", "thickness_sum",
+__all__ = ["NUMPY_BUFFER", "numpy_order_sum", "observe_one", "observe_scenes", "thickness_sum",
            "thickness_sums"]
 
 NUMPY_BUFFER = 8192
@@ -57,8 +56,11 @@ def _content(U, alpha):
 
 
 @njit(cache=True)
-def _thickness_sum(h, alpha, g, buffer):
-    """Sum of the interior of ``h`` (``g`` ghost layers) times ``alpha`` (if not empty)."""
+def thickness_sum(h, alpha, ghost, buffer):
+    """Sum of the interior thickness ``h`` (m, ``ghost`` ghost layers) times the fluid
+    fraction ``alpha`` (if not empty), in numpy's order (:func:`numpy_order_sum`: the product
+    with alpha is a contiguous array, the bare thickness a strided view): a solver's own."""
+    g = ghost
     ny, nx = h.shape[0] - 2 * g, h.shape[1] - 2 * g
     if alpha.size == 0:
         return numpy_order_sum(h[g:g + ny, g:g + nx], False, buffer)
@@ -69,32 +71,34 @@ def _thickness_sum(h, alpha, g, buffer):
     return numpy_order_sum(product, True, buffer)
 
 
+@njit(cache=True)
+def observe_one(U, alpha, row_pointers, row_index, row_even, row_odd, col_pointers, col_index,
+                col_weight, scale, h_dry, ghost, out):
+    """Observation h (m), u and v (m/s) of one scene into ``out`` (3, ny_obs, nx_obs): its
+    state ``U`` with ``ghost`` ghost layers, times the fluid fraction ``alpha`` (shaped as a
+    field of ``U``; (0, 0) without cut cells), remapped with its
+    :class:`~solvers.continuum.remap.ObservationRemap` arrays; ``h_dry``: dry threshold, m.
+    A solver's own."""
+    state = _content(U, alpha)
+    remap_fields(state[0], state[1], state[2], row_pointers, row_index, row_even, row_odd,
+                 col_pointers, col_index, col_weight, scale, h_dry, out,
+                 np.empty((3, state.shape[2] - 2 * ghost)))
+
+
 @njit(cache=True, parallel=True)
 def observe_scenes(U, alpha, row_pointers, row_index, row_even, row_odd, col_pointers, col_index,
                    col_weight, scale, h_dry, ghost, out):
-    """Observation h (m), u and v (m/s) of scene k into ``out[k]`` (3, ny_obs, nx_obs) for
-    every k, one scene per thread. Per scene (typed lists): the state ``U[k]`` with ``ghost``
-    ghost layers, the fluid fraction ``alpha[k]`` (shaped as a field of ``U[k]``; (0, 0)
-    without cut cells), its :class:`~solvers.continuum.remap.ObservationRemap` arrays;
-    ``h_dry[k]``: its dry threshold, m."""
+    """:func:`observe_one` of scene k into ``out[k]`` for every k, one scene per thread; the
+    per-scene arguments as typed lists (``h_dry`` an array)."""
     for k in prange(len(U)):
-        state = _content(U[k], alpha[k])
-        remap_fields(state[0], state[1], state[2], row_pointers[k], row_index[k], row_even[k],
-                     row_odd[k], col_pointers[k], col_index[k], col_weight[k], scale[k],
-                     h_dry[k], out[k], np.empty((3, state.shape[2] - 2 * ghost)))
+        observe_one(U[k], alpha[k], row_pointers[k], row_index[k], row_even[k], row_odd[k],
+                    col_pointers[k], col_index[k], col_weight[k], scale[k], h_dry[k], ghost,
+                    out[k])
 
 
 @njit(cache=True, parallel=True)
 def thickness_sums(U, alpha, ghost, buffer, out):
-    """Sum of scene k's interior thickness (m; times ``alpha[k]`` with cut cells, see
-    :func:`observe_scenes`) into ``out[k]`` for every k, in numpy's order
-    (:func:`numpy_order_sum`: the product with alpha is a contiguous array, the bare
-    thickness a strided view), one scene per thread."""
+    """:func:`thickness_sum` of scene k's state ``U[k]`` and fluid fraction ``alpha[k]``
+    (typed lists) into ``out[k]`` for every k, one scene per thread."""
     for k in prange(len(U)):
-        out[k] = _thickness_sum(U[k][0], alpha[k], ghost, buffer)
-
-
-observe_scene = serial_twin(observe_scenes)
-""":func:`observe_scenes` on the calling thread: one solver's own ``observe()``."""
-thickness_sum = serial_twin(thickness_sums)
-""":func:`thickness_sums` on the calling thread: one solver's own ``mass()``."""
+        out[k] = thickness_sum(U[k][0], alpha[k], ghost, buffer)

@@ -33,7 +33,7 @@ from . import kernels as K
 from . import numerics as NUM
 from . import step as STEP
 from .batch_diagnostics import FLOW_NAMES, diagnose_scene, scene_inputs
-from .batch_observe import NUMPY_BUFFER, observe_scene, thickness_sum
+from .batch_observe import NUMPY_BUFFER, observe_one, thickness_sum
 from .config import SERIAL_CELLS, ContinuumConfig
 from .cutcell import MERGE_BELOW, CutCells, build_cut_cells
 from .fields import Geometry, Workspace
@@ -118,10 +118,6 @@ class _Layout:
     :func:`~solvers.continuum.batch_diagnostics.diagnose_scene`."""
     alpha: np.ndarray
     """Fluid fraction of every cell, ghosts included, with cut cells; (0, 0) without."""
-    observation_lists: tuple
-    """``alpha`` and the remap's arrays as typed lists of one scene, and ``h_dry`` (1,), m,
-    for :func:`~solvers.continuum.batch_observe.observe_scene` (``alpha`` alone for
-    :func:`~solvers.continuum.batch_observe.thickness_sum`)."""
 
 
 LAYOUTS_KEPT = 8
@@ -192,13 +188,11 @@ def _build_layout(scene: Scene, config: ContinuumConfig) -> _Layout:
     *arrays, fparams, iparams = diagnosis
     diagnosis_lists = (*(list_of(a) for a in arrays), fparams[None], iparams[None])
     alpha = np.zeros((0, 0)) if cells is None else cells.alpha
-    observation_lists = (*(list_of(a) for a in (alpha, *remap.arrays)), np.array([config.h_dry]))
     return _Layout(grid=grid, threads=threads, cut=cells, geom=geom, inlet_rows=rows,
                    uniform_rep=uniform_rep, ghost_rules=ghost_rules,
                    fluid_computed=fluid_computed, fluid_full=fluid_full,
                    x_obs=x_obs, y_obs=y_obs, remap=remap, diagnosis=diagnosis,
-                   diagnosis_lists=diagnosis_lists, alpha=alpha,
-                   observation_lists=observation_lists)
+                   diagnosis_lists=diagnosis_lists, alpha=alpha)
 
 
 MASS_NAMES = ("mass", "mass_in", "mass_out", "mass_balance")
@@ -263,9 +257,6 @@ class ContinuumSolver(Solver):
         self._ws = Workspace.allocate(grid.shape, self._threads,
                                       two_stage=STEP.STAGES[self._scheme] == 2,
                                       cut=self._cut is not None)
-        self._listed: np.ndarray | None = None
-        self._listed_state = None
-        """The state array last listed by :meth:`_state_list`, and its list."""
         self.steps = 0
         """Time steps taken since reset."""
         self.cell_updates = 0
@@ -389,17 +380,11 @@ class ContinuumSolver(Solver):
         h, m, n = (a[inner] for a in self._ws.U)
         return self.grid.expand(h), self.grid.expand(m), self.grid.expand(n, odd=True)
 
-    def _state_list(self):
-        """The state U as a typed list of one (the compiled readings' input), made once per
-        state array: observe, diagnostics and mass of one step share it."""
-        if self._listed is not self._ws.U:
-            self._listed, self._listed_state = self._ws.U, list_of(self._ws.U)
-        return self._listed_state
-
     def observe(self) -> Observation:
-        out = np.empty((1, 3, *self._remap.scale.shape))
-        observe_scene(self._state_list(), *self._layout.observation_lists, K.GHOST, out)
-        return self._observation(out[0], self._mean_speed())
+        out = np.empty((3, *self._remap.scale.shape))
+        observe_one(self._ws.U, self._layout.alpha, *self._remap.arrays, self.config.h_dry,
+                    K.GHOST, out)
+        return self._observation(out, self._mean_speed())
 
     def _observation(self, fields: np.ndarray, V_pa: float) -> Observation:
         """The Observation of the current state from its remapped ``fields`` (3, ny, nx): h
@@ -416,10 +401,8 @@ class ContinuumSolver(Solver):
 
     def mass(self) -> float:
         """Mass in the domain, kg."""
-        out = np.empty(1)
-        thickness_sum(self._state_list(), self._layout.observation_lists[0], K.GHOST,
-                      NUMPY_BUFFER, out)
-        return domain_mass(out[0], *self.mass_constants())
+        total = thickness_sum(self._ws.U[0], self._layout.alpha, K.GHOST, NUMPY_BUFFER)
+        return domain_mass(total, *self.mass_constants())
 
     def mass_constants(self) -> tuple[float, float, float, float]:
         """(density, kg/m^3; dx, dy, m; area factor) of :func:`domain_mass`."""
@@ -435,7 +418,7 @@ class ContinuumSolver(Solver):
         mass - mass_in + mass_out (the domain starts empty): zero to round-off.
         """
         out = np.empty((1, len(FLOW_NAMES)))
-        diagnose_scene(self._state_list(), *self._layout.diagnosis_lists, out)
+        diagnose_scene(list_of(self._ws.U), *self._layout.diagnosis_lists, out)
         values = dict(zip(FLOW_NAMES, out[0].tolist(), strict=True))
         values.update(self.mass_diagnostics())
         return values
