@@ -6,7 +6,7 @@
 obstacle offsets at each reset, so the scenes of one batch differ) and advances all their
 continuum solvers together per control step with :class:`solvers.continuum.batch.SolverBatch`
 (one call into numba, threads over scenes), and reads every scene's observation fields and
-diagnostics (the rewards' and ``info["diagnostics"]``) in three more
+diagnostics (the rewards' and ``info["diagnostics"]``) in a second one
 (:meth:`~solvers.continuum.batch.SolverBatch.readings`). With a built-in reward (a name of
 :data:`~granflow_env.rewards.CHUTE_REWARDS`) and no ``report_timing``, the step's
 observations (:meth:`~granflow_env.observations.ObservationAdapter.batch`), rewards (the

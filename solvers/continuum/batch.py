@@ -12,10 +12,8 @@ state is bit for bit the one its solver alone computes. The solvers keep their o
 typed lists of their :class:`~solvers.continuum.fields.Workspace` and
 :class:`~solvers.continuum.fields.Geometry` bundles), so every other method of a solver (observe,
 diagnostics, mass) works on the batch's results. :meth:`SolverBatch.readings` gives
-every scene's ``observe()`` and ``diagnostics()`` (as a table) from three calls
-(:func:`~solvers.continuum.batch_observe.observe_scenes`,
-:func:`~solvers.continuum.batch_diagnostics.diagnose_scenes` and
-:func:`~solvers.continuum.batch_observe.thickness_sums`, threads over scenes), bit for bit
+every scene's ``observe()`` and ``diagnostics()`` (as a table) from one call of
+:func:`~solvers.continuum.batch_readings.read_scenes` (threads over scenes), bit for bit
 the solvers' own.
 """
 
@@ -31,8 +29,8 @@ from ..base import _TIME_EPS
 from ..errors import SolverDivergedError
 from ..observation import Observation
 from ..typed_lists import put_items
-from .batch_diagnostics import FLOW_NAMES, diagnose_scenes
-from .batch_observe import NUMPY_BUFFER, observe_scenes, thickness_sums
+from .batch_diagnostics import FLOW_NAMES
+from .batch_readings import NUMPY_BUFFER, read_scenes
 from .fields import Geometry, Workspace
 from .kernels import GHOST
 from .solver import MASS_NAMES, ContinuumSolver, domain_mass, mass_readings
@@ -222,8 +220,8 @@ class SolverBatch:
         return errors
 
     def readings(self) -> tuple[list[Observation], np.ndarray, np.ndarray]:
-        """Every solver's ``observe()`` and ``diagnostics()``, bit for bit, from three numba
-        calls on numba's current thread count (at most one thread per scene): (the
+        """Every solver's ``observe()`` and ``diagnostics()``, bit for bit, from one numba
+        call on numba's current thread count (at most one thread per scene): (the
         Observations, their fields h, u, v stacked (N, 3, ny, nx) -- m, m/s, the
         Observations' own arrays -- and the diagnostics as a table (N, len(DIAGNOSTIC_NAMES))).
         The scenes must share one observation grid."""
@@ -241,9 +239,8 @@ class SolverBatch:
         previous = numba.get_num_threads()
         numba.set_num_threads(min(previous, n))
         try:
-            observe_scenes(U, *self._observing, self._h_dry, GHOST, fields)
-            diagnose_scenes(U, *self._diag, self._diag_fparams, self._diag_iparams, flow)
-            thickness_sums(U, self._observing[0], GHOST, NUMPY_BUFFER, sums)
+            read_scenes(U, *self._observing, self._h_dry, *self._diag, self._diag_fparams,
+                        self._diag_iparams, GHOST, NUMPY_BUFFER, fields, flow, sums)
         finally:
             numba.set_num_threads(previous)
         books = np.array([(s._volume_in, s._volume_out, s._mass0) for s in self._solvers])

@@ -1,7 +1,8 @@
-"""Flow diagnostics of many continuum scenes in one numba call, threads over scenes.
+"""Flow diagnostics of a continuum scene in compiled code, for one solver or a batch of scenes.
 
-:func:`diagnose_scenes` computes, for each scene of a
-:class:`~solvers.continuum.batch.SolverBatch`, what
+:func:`diagnose_one` computes, for a scene (one solver's, or each of a
+:class:`~solvers.continuum.batch.SolverBatch`'s in
+:func:`~solvers.continuum.batch_readings.read_scenes`), what
 :meth:`ContinuumSolver.diagnostics` reads from its state with
 :func:`solvers.diagnostics.flow_diagnostics` and :func:`~solvers.diagnostics.mean_speeds`
 (shock on the primary obstacle's stagnation line, upstream window, granular vacuum
@@ -19,21 +20,20 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 from scipy import ndimage
 
 from ..diagnostics import FOOT_SCALE, UPSTREAM_TOLERANCE, VACUUM_THICKNESS, obstacle_mask
 from ..geometry import stagnation
-from ..serial import serial_twin
 from .kernels import GHOST, mean_speed
 
-__all__ = ["FLOW_NAMES", "MODES", "diagnose_scene", "diagnose_scenes", "pairwise_sum", "scene_inputs"]
+__all__ = ["FLOW_NAMES", "MODES", "diagnose_one", "pairwise_sum", "scene_inputs"]
 
 FLOW_NAMES = ("h1", "u1", "Fr1", "h2", "h2_theory", "ssd_over_d", "x_shock", "ssd_mid_over_d",
               "ssd_foot_over_d", "x_foot", "h1_upstream", "u1_upstream", "Fr1_upstream",
               "h2_theory_upstream", "x_upstream_start", "x_upstream_end", "vacuum_area",
               "vacuum_length", "vacuum_open", "front_x", "V_pa", "V_pa_wet")
-"""Columns of :func:`diagnose_scenes`' output, in the order ``diagnostics()`` lists them."""
+"""Columns of :func:`diagnose_one`'s output, in the order ``diagnostics()`` lists them."""
 MODES = {"full": 0, "half": 1, "1d": 2}
 """Compute-grid modes (:class:`~solvers.continuum.grid.ComputeGrid`) as kernel codes."""
 
@@ -275,33 +275,23 @@ def _scene(U, x, y, solid, fluid, rim, fp, ip, out, hc, sc, speeds, stack, seen)
     out[21] = pairwise_sum(speeds, 0, wet) / wet if wet else 0.0
 
 
-@njit(cache=True, parallel=True)
-def diagnose_scenes(U, x, y, solid, fluid, rim, fparams, iparams, out):
-    """:data:`FLOW_NAMES` of scene k into ``out[k]`` for every k, one scene per thread.
-
-    Per scene (typed lists): the state ``U[k]`` (3, ny + 2 ghosts, nx + 2 ghosts), the cell
-    centres ``x[k]`` (nx,) and whole-width ``y[k]`` (ny_full,), m, the whole-width
-    ``solid[k]`` and computed ``fluid[k]`` masks, the vacuum seed cells ``rim[k]``
-    (whole width); ``fparams[k]`` and ``iparams[k]``: :func:`scene_inputs`.
-    """
-    for k in prange(len(U)):
-        nx = len(x[k])
-        ny_full = len(y[k])
-        _scene(U[k], x[k], y[k], solid[k], fluid[k], rim[k], fparams[k], iparams[k], out[k],
-               np.empty(nx), np.empty(nx), np.empty(ny_full * nx),
-               np.empty((ny_full * nx, 2), dtype=np.int64),
-               np.empty((ny_full, nx), dtype=np.bool_))
-
-
-diagnose_scene = serial_twin(diagnose_scenes)
-""":func:`diagnose_scenes` on the calling thread (:func:`solvers.serial.serial_twin`): one
-solver's own :meth:`~ContinuumSolver.diagnostics`, a list of one scene."""
+@njit(cache=True)
+def diagnose_one(U, x, y, solid, fluid, rim, fparams, iparams, out):
+    """:data:`FLOW_NAMES` of one scene into ``out``: its state ``U`` (3, ny + 2 ghosts,
+    nx + 2 ghosts), the cell centres ``x`` (nx,) and whole-width ``y`` (ny_full,), m, the
+    whole-width ``solid`` and computed ``fluid`` masks, the vacuum seed cells ``rim`` (whole
+    width); ``fparams`` and ``iparams``: :func:`scene_inputs`."""
+    nx = len(x)
+    ny_full = len(y)
+    _scene(U, x, y, solid, fluid, rim, fparams, iparams, out, np.empty(nx), np.empty(nx),
+           np.empty(ny_full * nx), np.empty((ny_full * nx, 2), dtype=np.int64),
+           np.empty((ny_full, nx), dtype=np.bool_))
 
 
 def scene_inputs(grid, scene, h_dry: float, fluid_computed: np.ndarray,
                  fluid_full: np.ndarray) -> tuple:
     """(x, y, solid, fluid, rim, fparams, iparams) of a continuum scene for
-    :func:`diagnose_scenes`: its compute ``grid``'s cell centres, the whole-width solid and
+    :func:`diagnose_one`: its compute ``grid``'s cell centres, the whole-width solid and
     computed fluid masks, the rim of the primary obstacle (fluid-side 4-neighbours of its
     cells downstream of its middle) and the scalars of the readings (``h_dry``, m)."""
     x, y = grid.x, grid.full_y

@@ -28,12 +28,11 @@ from ..errors import SolverDivergedError
 from ..geometry import stagnation
 from ..observation import Observation
 from ..scene import CoulombFriction, MuIbFriction, Scene
-from ..typed_lists import list_of
 from . import kernels as K
 from . import numerics as NUM
 from . import step as STEP
-from .batch_diagnostics import FLOW_NAMES, diagnose_scene, scene_inputs
-from .batch_observe import NUMPY_BUFFER, observe_one, thickness_sum
+from .batch_diagnostics import FLOW_NAMES, diagnose_one, scene_inputs
+from .batch_readings import NUMPY_BUFFER, observe_one, thickness_sum
 from .config import SERIAL_CELLS, ContinuumConfig
 from .cutcell import MERGE_BELOW, CutCells, build_cut_cells
 from .fields import Geometry, Workspace
@@ -113,9 +112,6 @@ class _Layout:
     remap: ObservationRemap
     diagnosis: tuple
     """The scene-constant inputs of the diagnostics (:func:`scene_inputs`)."""
-    diagnosis_lists: tuple
-    """The same as typed lists of one scene and (1, ...) parameter rows, for
-    :func:`~solvers.continuum.batch_diagnostics.diagnose_scene`."""
     alpha: np.ndarray
     """Fluid fraction of every cell, ghosts included, with cut cells; (0, 0) without."""
 
@@ -185,14 +181,12 @@ def _build_layout(scene: Scene, config: ContinuumConfig) -> _Layout:
     remap = build_remap(grid, scene, None if cells is None else cells.alpha[grid.interior])
     fluid_full = grid.expand(fluid_computed)
     diagnosis = scene_inputs(grid, scene, config.h_dry, fluid_computed, fluid_full)
-    *arrays, fparams, iparams = diagnosis
-    diagnosis_lists = (*(list_of(a) for a in arrays), fparams[None], iparams[None])
     alpha = np.zeros((0, 0)) if cells is None else cells.alpha
     return _Layout(grid=grid, threads=threads, cut=cells, geom=geom, inlet_rows=rows,
                    uniform_rep=uniform_rep, ghost_rules=ghost_rules,
                    fluid_computed=fluid_computed, fluid_full=fluid_full,
                    x_obs=x_obs, y_obs=y_obs, remap=remap, diagnosis=diagnosis,
-                   diagnosis_lists=diagnosis_lists, alpha=alpha)
+                   alpha=alpha)
 
 
 MASS_NAMES = ("mass", "mass_in", "mass_out", "mass_balance")
@@ -388,7 +382,7 @@ class ContinuumSolver(Solver):
 
     def _observation(self, fields: np.ndarray, V_pa: float) -> Observation:
         """The Observation of the current state from its remapped ``fields`` (3, ny, nx): h
-        (m), u, v (m/s) (:func:`~solvers.continuum.batch_observe.observe_scenes`) and V_pa, m/s."""
+        (m), u, v (m/s) (:func:`~solvers.continuum.batch_readings.observe_one`) and V_pa, m/s."""
         return Observation(t=self._t, h=fields[0], u=fields[1], v=fields[2], V_pa=V_pa,
                            x=self._x_obs, y=self._y_obs, solid=self._remap.solid,
                            inlet=self._inlet_on)
@@ -418,7 +412,7 @@ class ContinuumSolver(Solver):
         mass - mass_in + mass_out (the domain starts empty): zero to round-off.
         """
         out = np.empty((1, len(FLOW_NAMES)))
-        diagnose_scene(list_of(self._ws.U), *self._layout.diagnosis_lists, out)
+        diagnose_one(self._ws.U, *self._layout.diagnosis, out[0])
         values = dict(zip(FLOW_NAMES, out[0].tolist(), strict=True))
         values.update(self.mass_diagnostics())
         return values

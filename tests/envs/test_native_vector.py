@@ -285,7 +285,7 @@ def test_numpy_order_sum_is_numpys():
     """The continuum's thickness sums (masses) add as numpy's sum does: a strided interior
     view in blocks of whole rows, a contiguous product in one pairwise sum, rows wider than
     numpy's buffer one by one."""
-    from solvers.continuum.batch_observe import NUMPY_BUFFER, numpy_order_sum
+    from solvers.continuum.batch_readings import NUMPY_BUFFER, numpy_order_sum
 
     rng = np.random.default_rng(3)
     for ny, nx in [(1, 7), (3, 1), (20, 30), (64, 127), (90, 200), (2, 9000), (300, 41)]:

@@ -1,12 +1,14 @@
-"""Observations and masses of many continuum scenes in one numba call, threads over scenes.
+"""The readings of continuum scenes in compiled code: observation, mass, diagnostics; many
+scenes in one numba call, threads over scenes.
 
-:func:`observe_scenes` remaps every scene's state onto its observation grid
+:func:`observe_one` remaps a scene's state onto its observation grid
 (:func:`~solvers.continuum.remap.remap_fields`, the state times the fluid fraction with cut
-cells, as :meth:`ContinuumSolver.observe` multiplies it), :func:`thickness_sums` sums each
-scene's interior thickness (times the fluid fraction with cut cells) in the order numpy's
-``h.sum()`` takes (:func:`numpy_order_sum`). A solver's own ``observe()`` and ``mass()`` are
-their per-scene functions (:func:`observe_one`, :func:`thickness_sum`), so they and a
-:class:`~solvers.continuum.batch.SolverBatch`'s give the same numbers bit for bit.
+cells), :func:`thickness_sum` sums its interior thickness (times the fluid fraction with
+cut cells) in the order numpy's ``h.sum()`` takes (:func:`numpy_order_sum`). A solver's own
+``observe()``, ``mass()`` and ``diagnostics()`` call them (and
+:func:`~solvers.continuum.batch_diagnostics.diagnose_one`) on its arrays;
+:func:`read_scenes` calls all three for every scene of a
+:class:`~solvers.continuum.batch.SolverBatch`, so the numbers are the same bit for bit.
 """
 
 from __future__ import annotations
@@ -14,11 +16,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .batch_diagnostics import pairwise_sum
+from .batch_diagnostics import diagnose_one, pairwise_sum
 from .remap import remap_fields
 
-__all__ = ["NUMPY_BUFFER", "numpy_order_sum", "observe_one", "observe_scenes", "thickness_sum",
-           "thickness_sums"]
+__all__ = ["NUMPY_BUFFER", "numpy_order_sum", "observe_one", "read_scenes", "thickness_sum"]
 
 NUMPY_BUFFER = 8192
 """Values per block of numpy's buffered sum of a non-contiguous array (its iterator's buffer)."""
@@ -86,19 +87,18 @@ def observe_one(U, alpha, row_pointers, row_index, row_even, row_odd, col_pointe
 
 
 @njit(cache=True, parallel=True)
-def observe_scenes(U, alpha, row_pointers, row_index, row_even, row_odd, col_pointers, col_index,
-                   col_weight, scale, h_dry, ghost, out):
-    """:func:`observe_one` of scene k into ``out[k]`` for every k, one scene per thread; the
-    per-scene arguments as typed lists (``h_dry`` an array)."""
+def read_scenes(U, alpha, row_pointers, row_index, row_even, row_odd, col_pointers, col_index,
+                col_weight, scale, h_dry, x, y, solid, fluid, rim, fparams, iparams, ghost, buffer,
+                fields, flow, sums):
+    """Every scene's readings, one scene per thread: scene k's :func:`observe_one` into
+    ``fields[k]``, :func:`~solvers.continuum.batch_diagnostics.diagnose_one` into ``flow[k]``
+    and :func:`thickness_sum` into ``sums[k]``. Per scene (typed lists): the state ``U[k]``,
+    ``alpha[k]``, the remap arrays and the diagnostics' inputs ``x[k]`` ... ``rim[k]``; per
+    scene rows of ``h_dry``, ``fparams`` and ``iparams``."""
     for k in prange(len(U)):
         observe_one(U[k], alpha[k], row_pointers[k], row_index[k], row_even[k], row_odd[k],
                     col_pointers[k], col_index[k], col_weight[k], scale[k], h_dry[k], ghost,
-                    out[k])
-
-
-@njit(cache=True, parallel=True)
-def thickness_sums(U, alpha, ghost, buffer, out):
-    """:func:`thickness_sum` of scene k's state ``U[k]`` and fluid fraction ``alpha[k]``
-    (typed lists) into ``out[k]`` for every k, one scene per thread."""
-    for k in prange(len(U)):
-        out[k] = thickness_sum(U[k][0], alpha[k], ghost, buffer)
+                    fields[k])
+        diagnose_one(U[k], x[k], y[k], solid[k], fluid[k], rim[k], fparams[k], iparams[k],
+                     flow[k])
+        sums[k] = thickness_sum(U[k][0], alpha[k], ghost, buffer)
