@@ -73,11 +73,14 @@ class ChuteEnv(SolverEnv[np.int64]):
                              f"got {control_dt!r}")
         self.control_dt = float(control_dt)
         self._reward = resolve_reward(reward, CHUTE_REWARDS, reward_kwargs)
+        self.builtin_reward = isinstance(reward, str)
+        """Whether the reward is one of CHUTE_REWARDS (then it also takes a StepOutcomes batch)."""
         super().__init__(scene=scene, solver=solver, config=config, obs_shape=obs_shape,
                          h_max=h_max, speed_max=speed_max, randomize=randomize,
                          report_timing=report_timing, render_mode=render_mode)
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.control_dt}
         self.action_space = spaces.Discrete(2)
+        self._max_steps = episode_steps(self.scene.t_end, self.control_dt)
         self._steps = 0
         self._ended = True
 
@@ -87,7 +90,7 @@ class ChuteEnv(SolverEnv[np.int64]):
     @property
     def max_steps(self) -> int:
         """Steps in the current episode: ``episode_steps(scene.t_end, control_dt)``."""
-        return episode_steps(self.scene.t_end, self.control_dt)
+        return self._max_steps
 
     def reset(self, *, seed: int | None = None, options: Mapping[str, Any] | None = None):
         """Empty chute at t = 0; ``options`` override scene fields for this episode."""
@@ -95,6 +98,7 @@ class ChuteEnv(SolverEnv[np.int64]):
             raise SceneOverrideError("Chute: the action is the inlet schedule, so options must "
                                      "not set inlet_schedule")
         self._start_episode(seed, options)
+        self._max_steps = episode_steps(self.scene.t_end, self.control_dt)
         self._steps = 0
         self._ended = False
         observation, clipped = self._adapter(self._obs)
@@ -115,13 +119,20 @@ class ChuteEnv(SolverEnv[np.int64]):
     def _begin_step(self, action) -> tuple[float, bool]:
         """Check the action and count the step: (duration to advance, s; inlet on)."""
         self._check_open()
+        self._check_action(action)
+        return self._count_step(bool(action))
+
+    def _check_action(self, action) -> None:
         if not self.action_space.contains(action):
             raise ValueError(f"action must be 0 (inlet off) or 1 (inlet on), got {action!r}")
+
+    def _count_step(self, inlet: bool) -> tuple[float, bool]:
+        """Count a step of a checked action: (duration to advance, s; ``inlet``)."""
         if self._ended:
             raise RuntimeError("the episode has ended (terminated or at t_end): call reset()")
         self._steps += 1
         t_target = min(self.scene.t_end, self._steps * self.control_dt)
-        return t_target - self._obs.t, bool(action)
+        return t_target - self._obs.t, inlet
 
     def _end_step(self, advance, diagnose=None):
         """The step's result once ``advance()`` has moved the solver (returning its
@@ -140,10 +151,15 @@ class ChuteEnv(SolverEnv[np.int64]):
             info = self._info(previous_obs, previous_diagnostics, clipped)
             info["termination"] = str(err)
             return observation, 0.0, True, False, info
-        self._obs, self._diagnostics = obs, diagnostics
+        truncated = self._record_step(obs, diagnostics)
         reward = float(self._reward(StepOutcome(obs, diagnostics, previous_obs,
                                                 previous_diagnostics, self.scene)))
-        truncated = self._steps >= self.max_steps
-        self._ended = truncated
         timing = {"wall_time": time.perf_counter() - start, "solver_wall_time": solver_wall_time}
         return observation, reward, False, truncated, self._info(obs, diagnostics, clipped, timing)
+
+    def _record_step(self, obs, diagnostics: dict[str, float]) -> bool:
+        """Keep a step's solver observation and diagnostics; whether it reached t_end
+        (truncated: the episode has ended)."""
+        self._obs, self._diagnostics = obs, diagnostics
+        self._ended = self._steps >= self.max_steps
+        return self._ended
