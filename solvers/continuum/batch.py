@@ -134,7 +134,7 @@ class SolverBatch:
         """Make ``solver`` the batch's scene ``k`` (its arrays, geometry and parameters)."""
         if not isinstance(solver, ContinuumSolver):
             raise TypeError(f"a SolverBatch holds continuum solvers, got {type(solver).__name__}")
-        entries = (solver._ws, solver._geom, solver._inlet_rows, solver._no_rows,
+        entries = (solver._ws, solver._layout.geom, solver._layout.inlet_rows, solver._no_rows,
                    solver._law_params, solver._ws.U)
         fparams, iparams = solver.kernel_params()
         n = len(self._solvers)
@@ -148,7 +148,7 @@ class SolverBatch:
         put_items(self._scene_lists, k, entries)
         self._solvers[k] = solver
         self._held[k] = solver._ws
-        if self._diag_geometry[k] is not solver._geom:
+        if self._diag_geometry[k] is not solver._layout.geom:
             self._bind_diagnostics(k, solver)
 
     def _bind_diagnostics(self, k: int, solver: ContinuumSolver) -> None:
@@ -161,8 +161,8 @@ class SolverBatch:
         self._diag_fparams[k] = fparams
         self._diag_iparams[k] = iparams
         put_items(self._diag, k, arrays)
-        put_items(self._observing, k, (solver._layout.alpha, *solver._remap.arrays))
-        self._diag_geometry[k] = solver._geom
+        put_items(self._observing, k, (solver._layout.alpha, *solver._layout.remap.arrays))
+        self._diag_geometry[k] = solver._layout.geom
 
     def _refresh(self, k: int) -> None:
         """Re-bind solver k if it swapped its state arrays (a step taken on its own)."""
@@ -240,7 +240,7 @@ class SolverBatch:
         n = len(self._solvers)
         for k in range(n):
             self._refresh(k)
-        shapes = {solver._remap.scale.shape for solver in self._solvers}
+        shapes = {solver._layout.remap.scale.shape for solver in self._solvers}
         if len(shapes) > 1:
             raise ValueError(f"SolverBatch.readings needs one observation grid, the scenes have "
                              f"{sorted(shapes)} cells")

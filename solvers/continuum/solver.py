@@ -238,20 +238,10 @@ class ContinuumSolver(Solver):
         self._scheme = STEP.KP_RK2 if config.scheme == "kp-rk2" else STEP.MUSCL_HANCOCK
         self._layout = layout = _layout(scene, config)
         self.grid = grid = layout.grid
-        self._threads = layout.threads
-        self._cut = layout.cut
-        self._geom = layout.geom
-        self._inlet_rows = layout.inlet_rows
         self._no_rows = np.zeros_like(layout.inlet_rows)
-        self._uniform_rep = layout.uniform_rep
-        self._ghost_rules = layout.ghost_rules
-        self._fluid_computed = layout.fluid_computed
-        self._fluid_full = layout.fluid_full
-        self._x_obs, self._y_obs = layout.x_obs, layout.y_obs
-        self._remap = layout.remap
-        self._ws = Workspace.allocate(grid.shape, self._threads,
+        self._ws = Workspace.allocate(grid.shape, self._layout.threads,
                                       two_stage=STEP.STAGES[self._scheme] == 2,
-                                      cut=self._cut is not None)
+                                      cut=self._layout.cut is not None)
         self.steps = 0
         """Time steps taken since reset."""
         self.cell_updates = 0
@@ -272,7 +262,7 @@ class ContinuumSolver(Solver):
         """Cells whose centres lie in a block of ``scene.initial`` take its state."""
         grid, c = self.grid, self.scene.chute
         h, m, n = (a[grid.interior] for a in self._ws.U)
-        fluid = self._fluid_computed
+        fluid = self._layout.fluid_computed
         for block in self.scene.initial:
             (x0, x1), (y0, y1) = block.x_range, block.y_range or (c.y_min, c.y_max)
             inside = np.outer((grid.y >= y0) & (grid.y <= y1), (grid.x >= x0) & (grid.x <= x1))
@@ -285,7 +275,7 @@ class ContinuumSolver(Solver):
 
     def _advance_to(self, t_stop: float) -> None:
         previous = numba.get_num_threads()
-        numba.set_num_threads(self._threads)
+        numba.set_num_threads(self._layout.threads)
         try:
             self._march(t_stop)
         finally:
@@ -299,12 +289,12 @@ class ContinuumSolver(Solver):
                               cfl=cfg.courant, dx=grid.dx, dy=grid.dy, h_in=inlet.h0,
                               m_in=inlet.h0 * inlet.u0, n_in=inlet.h0 * inlet.v0,
                               uniform_tol=UNIFORM_TOL, **_earth_pressure_params(self.scene))
-        iparams = pack_ints(south=self._ghost_rules[0], north=self._ghost_rules[1],
+        iparams = pack_ints(south=self._layout.ghost_rules[0], north=self._layout.ghost_rules[1],
                             use_y=grid.mode != "1d", skip_dry=self._skip_dry,
                             reach=STENCIL_REACH * STEP.STAGES[self._scheme],
                             wrap=self.scene.chute.lateral == "periodic" and grid.mode == "full",
-                            law=self._law, rep=self._uniform_rep, scheme=self._scheme,
-                            cut=self._cut is not None,
+                            law=self._law, rep=self._layout.uniform_rep, scheme=self._scheme,
+                            cut=self._layout.cut is not None,
                             earth=self.scene.friction.earth_pressure is not None)
         return fparams, iparams
 
@@ -312,15 +302,15 @@ class ContinuumSolver(Solver):
         """The time loop: one CFL-limited step (:func:`solvers.continuum.step.advance`, or its
         serial twin on one thread) after another until ``t_stop``."""
         fparams, iparams = self.kernel_params()
-        advance = STEP.advance if self._threads > 1 else STEP.advance_serial
-        rows = self._inlet_rows if self._inlet_on else self._no_rows
+        advance = STEP.advance if self._layout.threads > 1 else STEP.advance_serial
+        rows = self._layout.inlet_rows if self._inlet_on else self._no_rows
         out = self._ws.out
         out[:3] = 0.0  # the kernel accumulates inflow, outflow and cells computed over the steps
         t, steps = self._t, 0
         try:
             while t < t_stop:
                 self._stop_point(t)
-                dt = advance(self._ws, self._geom, rows, fparams, iparams, self._law_params,
+                dt = advance(self._ws, self._layout.geom, rows, fparams, iparams, self._law_params,
                              t_stop - t)
                 if dt == 0.0:  # nothing moves and nothing comes in
                     break
@@ -376,8 +366,8 @@ class ContinuumSolver(Solver):
         return self.grid.expand(h), self.grid.expand(m), self.grid.expand(n, odd=True)
 
     def observe(self) -> Observation:
-        out = np.empty((3, *self._remap.scale.shape))
-        observe_one(self._ws.U, self._layout.alpha, *self._remap.arrays, self.config.h_dry,
+        out = np.empty((3, *self._layout.remap.scale.shape))
+        observe_one(self._ws.U, self._layout.alpha, *self._layout.remap.arrays, self.config.h_dry,
                     K.GHOST, out)
         return self._observation(out, self._mean_speed())
 
@@ -385,14 +375,14 @@ class ContinuumSolver(Solver):
         """The Observation of the current state from its remapped ``fields`` (3, ny, nx): h
         (m), u, v (m/s) (:func:`~solvers.continuum.batch_readings.observe_one`) and V_pa, m/s."""
         return Observation(t=self._t, h=fields[0], u=fields[1], v=fields[2], V_pa=V_pa,
-                           x=self._x_obs, y=self._y_obs, solid=self._remap.solid,
+                           x=self._layout.x_obs, y=self._layout.y_obs, solid=self._layout.remap.solid,
                            inlet=self._inlet_on)
 
     def _mean_speed(self) -> float:
         """V_pa over the computed cells (equal to the whole width's: the reductions mirror or
         broadcast them), m/s."""
         h, m, n = (a[self.grid.interior] for a in self._ws.U)
-        return K.mean_speed(h, m, n, self._fluid_computed, self.config.h_dry)
+        return K.mean_speed(h, m, n, self._layout.fluid_computed, self.config.h_dry)
 
     def mass(self) -> float:
         """Mass in the domain, kg."""
@@ -450,15 +440,15 @@ class ContinuumSolver(Solver):
                 "columns where every row holds the same state with v = 0 (the uniform inflow) "
                 "are computed on one row and copied to the others (their y-fluxes cancel; rows "
                 f"alike to {UNIFORM_TOL:g} relative)"]
-                if self._uniform_rep >= 0 else []),
+                if self._layout.uniform_rep >= 0 else []),
             "grid": {"nx": grid.nx, "ny": grid.ny, "dx": grid.dx, "dy": grid.dy,
                      "ny_full_width": grid.ny_full},
             "skip_dry_cells": self._skip_dry,
-            "threads": self._threads,
+            "threads": self._layout.threads,
             "dry_threshold_m": self.config.h_dry,
             "friction": law.model_dump(),
             "obstacles": ("slip walls on the staircase of cells whose centres lie inside an obstacle"
-                          if self._cut is None else
+                          if self._layout.cut is None else
                           "cut cells: fluid fractions and face apertures of the exact obstacle "
                           f"shapes, cells below {MERGE_BELOW:g} fluid merged with a neighbour, slip walls"),
             "diagnostics_obstacle": _primary_text(self.scene),

@@ -20,9 +20,9 @@ def reference_diagnostics(solver) -> dict[str, float]:
     wet = h > h_dry
     safe = np.where(wet, h, 1.0)
     u, v = np.where(wet, m / safe, 0.0), np.where(wet, n / safe, 0.0)
-    out = flow_diagnostics(h, u, v, grid.x, grid.full_y, ~solver._fluid_full, solver.scene)
+    out = flow_diagnostics(h, u, v, grid.x, grid.full_y, ~solver._layout.fluid_full, solver.scene)
     out["V_pa"] = solver.observe().V_pa
-    out["V_pa_wet"] = mean_speeds(h, u, v, ~solver._fluid_full)[1]
+    out["V_pa_wet"] = mean_speeds(h, u, v, ~solver._layout.fluid_full)[1]
     out.update(solver.mass_diagnostics())
     return out
 

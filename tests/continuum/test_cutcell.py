@@ -61,7 +61,7 @@ def test_no_mass_through_the_wall_and_a_closed_balance():
     solver.step(0.15)
     d = solver.diagnostics()
     assert abs(d["mass_balance"]) <= 1e-10 * d["mass_in"]
-    cut = solver._cut
+    cut = solver._layout.cut
     # faces that are closed carry no flux; cells without fluid hold nothing
     fx, fy = solver._ws.fx, solver._ws.fy
     assert not fx[0][cut.ap_x == 0.0].any() and not fy[0][cut.ap_y == 0.0].any()
@@ -78,7 +78,7 @@ def test_a_layer_at_rest_stays_at_rest_around_an_off_grid_cylinder():
     solver = make_solver("continuum", scene, {**CUT, "dx": 2e-3, "fidelity": "full"})
     solver.step(0.05)
     h, m, n = (a[solver.grid.interior] for a in solver._ws.U)
-    fluid = ~solver._cut.solid[solver.grid.interior]
+    fluid = ~solver._layout.cut.solid[solver.grid.interior]
     assert np.abs(h[fluid] - 0.01).max() < 1e-12
     assert np.abs(m).max() < 1e-12 and np.abs(n).max() < 1e-12
 
@@ -97,4 +97,4 @@ def test_obstacles_auto_is_cut_cells_with_muscl_hancock_and_the_staircase_with_k
     assert kp.config.geometry == "staircase" and kp.describe()["obstacles"].startswith("slip walls on the staircase")
     staircase = make_solver("continuum", scene, {"obstacles": "staircase"})
     assert staircase.describe()["obstacles"].startswith("slip walls on the staircase")
-    assert default._cut is not None and kp._cut is None and staircase._cut is None
+    assert default._layout.cut is not None and kp._layout.cut is None and staircase._layout.cut is None

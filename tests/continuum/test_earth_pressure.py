@@ -235,7 +235,7 @@ def test_paper_scene_stays_finite_and_conservative_at_the_extremes(phi, delta, s
         h = solver.observe().h
         assert np.isfinite(h).all() and h.min() >= 0.0
         assert abs(d["mass_balance"]) <= 1e-10 * d["mass_in"]
-    kx = solver._ws.earth[0][solver.grid.interior][~solver._geom.solid[solver.grid.interior]]
+    kx = solver._ws.earth[0][solver.grid.interior][~solver._layout.geom.solid[solver.grid.interior]]
     assert kx.min() >= k_act - 1e-12 and kx.max() <= k_pass + 1e-12
     # a bow wave stands in front of the cylinder (at phi = 60 deg, K_pass = 13.9, only 2 h1 high)
     hc = solver._full_fields()[0][solver.grid.full_y.size // 2]
@@ -277,7 +277,7 @@ def test_a_layer_at_rest_stays_at_rest_around_an_off_grid_cut_cell_cylinder():
     solver = make_solver("continuum", scene, {"obstacles": "cut-cell", "dx": 2e-3, "fidelity": "full"})
     solver.step(0.05)
     h, m, n = (a[solver.grid.interior] for a in solver._ws.U)
-    fluid = ~solver._cut.solid[solver.grid.interior]
+    fluid = ~solver._layout.cut.solid[solver.grid.interior]
     kx, ky = (k[solver.grid.interior][fluid] for k in solver._ws.earth)
     assert kx == pytest.approx(k_pair(26.0, 0.0)[0], rel=1e-12)
     assert np.abs(ky - kx).max() < 1e-12

@@ -17,7 +17,7 @@ def test_scenes_differing_in_inlet_and_friction_share_a_layout_and_geometry_chan
         "inlet": base.inlet.model_copy(update={"h0": 0.012, "u0": 1.2}),
         "friction": CoulombFriction(delta_deg=20.0)})
     b = make_solver("continuum", other_inflow, config)
-    assert b._layout is a._layout and b._geom is a._geom
+    assert b._layout is a._layout and b._layout.geom is a._layout.geom
     assert b._ws.U is not a._ws.U  # the state stays each solver's own
     moved = base.model_copy(update={"obstacles": [
         base.obstacles[0].model_copy(update={"center": (0.30, 0.09)})]})

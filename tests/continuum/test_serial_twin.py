@@ -33,9 +33,9 @@ def test_the_serial_step_equals_the_parallel_one_bit_for_bit():
     for kernel in (step.advance, advance_serial):
         solver = ContinuumSolver(scene, ContinuumConfig(dx=0.004))
         solver.reset(seed=0)
-        ws, geom = solver._ws, solver._geom
+        ws, geom = solver._ws, solver._layout.geom
         for _ in range(40):
-            dt = kernel(ws, geom, solver._inlet_rows, *solver.kernel_params(), solver._law_params,
+            dt = kernel(ws, geom, solver._layout.inlet_rows, *solver.kernel_params(), solver._law_params,
                         1.0)
             assert dt > 0.0
             ws.U[:] = ws.U2
