@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
+import warnings
 from pathlib import Path
 
 __all__ = ["refresh"]
@@ -29,24 +30,32 @@ DIGEST_NAME = "kernel-sources.sha256"
 """The digest's file in ``solvers/__pycache__``."""
 
 
-def kernel_sources(package: Path = PACKAGE) -> list[Path]:
-    """The package's Python files that import numba, in a fixed order."""
-    return [p for p in sorted(package.rglob("*.py"))
-            if "__pycache__" not in p.parts and b"numba" in p.read_bytes()]
+def kernel_sources(package: Path = PACKAGE) -> list[tuple[str, bytes]]:
+    """(path relative to ``package``, contents) of the package's Python files that import
+    numba, in a fixed order."""
+    sources = []
+    for p in sorted(package.rglob("*.py")):
+        if "__pycache__" not in p.parts:
+            text = p.read_bytes()
+            if b"numba" in text:
+                sources.append((p.relative_to(package).as_posix(), text))
+    return sources
 
 
-def digest(sources: list[Path], package: Path = PACKAGE) -> str:
-    """SHA-256 over each source's path (relative to ``package``) and bytes."""
+def digest(sources: list[tuple[str, bytes]]) -> str:
+    """SHA-256 over each source's relative path and contents."""
     h = hashlib.sha256()
-    for p in sources:
-        h.update(p.relative_to(package).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
+    for name, text in sources:
+        h.update(name.encode() + b"\0" + text + b"\0")
     return h.hexdigest()
 
 
 def refresh(package: Path = PACKAGE) -> bool:
     """Delete the package's numba cache files if any kernel source changed since the digest
     was written, and write the new digest; True when it deleted (or started) the cache.
-    Does nothing where ``package/__pycache__`` cannot be written."""
+    Does nothing where ``package/__pycache__`` cannot be written. A cache file or the digest
+    that cannot be deleted or written (a full disk) is warned about, not raised: the cache
+    is then dropped again at the next import."""
     cache = package / "__pycache__"
     try:
         cache.mkdir(exist_ok=True)
@@ -55,15 +64,23 @@ def refresh(package: Path = PACKAGE) -> bool:
     if not os.access(cache, os.W_OK):
         return False
     stamp = cache / DIGEST_NAME
-    current = digest(kernel_sources(package), package)
+    current = digest(kernel_sources(package))
     try:
         if stamp.read_text() == current:
             return False
-    except OSError:
+    except (OSError, UnicodeDecodeError):
         pass
-    for stale in (*package.rglob("__pycache__/*.nbi"), *package.rglob("__pycache__/*.nbc")):
-        stale.unlink(missing_ok=True)
-    with tempfile.NamedTemporaryFile("w", dir=cache, delete=False, suffix=".tmp") as f:
-        f.write(current)
-    os.replace(f.name, stamp)
+    temporary: Path | None = None
+    try:
+        for stale in (*package.rglob("__pycache__/*.nbi"), *package.rglob("__pycache__/*.nbc")):
+            stale.unlink(missing_ok=True)
+        with tempfile.NamedTemporaryFile("w", dir=cache, delete=False, suffix=".tmp") as f:
+            temporary = Path(f.name)
+            f.write(current)
+        os.replace(temporary, stamp)
+    except OSError as err:
+        warnings.warn(f"granflow could not refresh numba's kernel cache in {cache} ({err}); "
+                      "it is dropped again at the next import", RuntimeWarning, stacklevel=2)
+        if temporary is not None:
+            temporary.unlink(missing_ok=True)
     return True

@@ -99,3 +99,32 @@ def test_a_read_only_package_is_left_alone(tmp_path):
         assert kernel_cache.refresh(package) is False
     finally:
         (package / "__pycache__").chmod(0o755)
+
+
+def test_a_full_disk_warns_and_leaves_no_partial_digest(tmp_path, monkeypatch):
+    """The digest cannot be written (ENOSPC): a warning, no exception at import, no
+    temporary file left, and the next refresh tries again."""
+    import errno
+
+    package = make_package(tmp_path, 1)
+
+    def full(*_):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(kernel_cache.os, "replace", full)
+    with pytest.warns(RuntimeWarning, match="No space left on device"):
+        assert kernel_cache.refresh(package) is True
+    assert sorted(p.name for p in (package / "__pycache__").iterdir()) == []
+    monkeypatch.undo()
+    assert kernel_cache.refresh(package) is True, "no digest was recorded"
+    assert kernel_cache.refresh(package) is False
+
+
+def test_a_corrupt_digest_drops_the_cache(tmp_path):
+    package = make_package(tmp_path, 1)
+    assert kernel_cache.refresh(package) is True
+    (package / "__pycache__" / kernel_cache.DIGEST_NAME).write_bytes(b"\xff\xfe garbage")
+    cached = package / "__pycache__" / "caller.doubled-7.py311.nbi"
+    cached.write_bytes(b"index")
+    assert kernel_cache.refresh(package) is True
+    assert not cached.exists()
