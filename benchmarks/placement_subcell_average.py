@@ -65,7 +65,7 @@ def report(runs: dict) -> None:
           "| local maxima |")
     print("| --- | ---: | ---: | ---: | ---: |")
     rules = [(f"{k} x {k} offsets", rewards.mean(axis=(1, 2)), k * k)]
-    if k % 2 == 0:
+    if k % 2 == 0 and k > 2:
         for a in (0, 1):
             for b in (0, 1):
                 rules.append((f"{k // 2} x {k // 2} offsets (x from {a}, y from {b}, every second)",
