@@ -71,13 +71,14 @@ def advance_scenes(work, geom, rows_on, rows_off, inlet, fparams, iparams, law_p
     """
     n = len(work)
     for k in prange(n):
-        ws = work[k]
-        scene = geom[k]
-        laws = law_params[k]
+        i = np.int64(k)  # typed lists take a signed index (prange's may be unsigned)
+        ws = work[i]
+        scene = geom[i]
+        laws = law_params[i]
         tk = t[k]
         count = 0
         status[k] = OK
-        rows = rows_on[k] if inlet[k] else rows_off[k]
+        rows = rows_on[i] if inlet[k] else rows_off[i]
         while tk < t_stop[k]:
             dt = advance_serial(ws, scene, rows, fparams[k], iparams[k], laws, t_stop[k] - tk)
             if dt == 0.0:
@@ -90,7 +91,7 @@ def advance_scenes(work, geom, rows_on, rows_off, inlet, fparams, iparams, law_p
             tk = tk + dt if t_stop[k] - tk > dt else t_stop[k]
             count += 1
         if count % 2 == 1:
-            work[k].U[:] = ws.U
+            work[i].U[:] = ws.U
         t[k] = tk
         steps[k] = count
 

@@ -96,9 +96,10 @@ def read_scenes(U, alpha, row_pointers, row_index, row_even, row_odd, col_pointe
     ``alpha[k]``, the remap arrays and the diagnostics' inputs ``x[k]`` ... ``rim[k]``; per
     scene rows of ``h_dry``, ``fparams`` and ``iparams``."""
     for k in prange(len(U)):
-        observe_one(U[k], alpha[k], row_pointers[k], row_index[k], row_even[k], row_odd[k],
-                    col_pointers[k], col_index[k], col_weight[k], scale[k], h_dry[k], ghost,
-                    fields[k])
-        diagnose_one(U[k], x[k], y[k], solid[k], fluid[k], rim[k], fparams[k], iparams[k],
-                     flow[k])
-        sums[k] = thickness_sum(U[k][0], alpha[k], ghost, buffer)
+        i = np.int64(k)  # typed lists take a signed index (prange's may be unsigned)
+        observe_one(U[i], alpha[i], row_pointers[i], row_index[i], row_even[i], row_odd[i],
+                    col_pointers[i], col_index[i], col_weight[i], scale[i], h_dry[i], ghost,
+                    fields[i])
+        diagnose_one(U[i], x[i], y[i], solid[i], fluid[i], rim[i], fparams[i], iparams[i],
+                     flow[i])
+        sums[i] = thickness_sum(U[i][0], alpha[i], ghost, buffer)
