@@ -148,7 +148,7 @@ class SolverEnv(gym.Env[ObsType, ActType], Generic[ActType]):
                 "obs_dx must keep the grid's shape"
             )
         solver_seed = int(self.np_random.integers(2**31 - 1))
-        if scene != self._solver.scene:
+        if not self._solver.rescene(scene):  # a new solver only for a new layout
             self._solver = make_solver(self.solver_kind, scene, self.config)
         self._obs = self._solver.reset(seed=solver_seed)
         self._diagnostics = self._solver.diagnostics()

@@ -3,6 +3,7 @@
 Solvers are built by :func:`solvers.registry.make_solver`; every solver offers
 
 * ``reset(seed=None) -> Observation``: back to t = 0 (empty chute);
+* ``rescene(scene) -> bool``: take a new scene without a new solver where it can (then reset);
 * ``step(duration, inlet=None) -> Observation``: advance ``duration`` simulated
   seconds, after switching the inlet on/off when ``inlet`` is given; the scene's
   inlet schedule switches the inlet at its times during the step;
@@ -59,6 +60,12 @@ class Solver(abc.ABC):
         self._inlet_on = self.scene.inlet_on_at(0.0)
         self._reset(seed)
         return self.observe()
+
+    def rescene(self, scene: Scene) -> bool:
+        """Make ``scene`` this solver's scene if the solver can run it as a new one built for
+        it would (here: an equal scene; a subclass may take more), to be reset before the
+        next step; whether it did (False: build a new solver)."""
+        return scene == self.scene
 
     def step(self, duration: float, inlet: bool | None = None) -> Observation:
         """Advance ``duration`` s (> 0); ``inlet`` switches the inlet first when given."""

@@ -33,9 +33,12 @@ def list_put(items, k, item):
         items.append(item)
 
 
-def put_items(lists: list, k: int, entries: Sequence) -> None:
-    """Entry i of ``entries`` as item k of typed list i of ``lists`` (a None: made now)."""
+def put_items(lists: list, k: int, entries: Sequence, held: Sequence | None = None) -> None:
+    """Entry i of ``entries`` as item k of typed list i of ``lists`` (a None: made now),
+    unless it is ``held[i]``, the item k put there before."""
     for i, entry in enumerate(entries):
+        if held is not None and held[i] is entry:
+            continue
         if lists[i] is None:
             lists[i] = list_of(entry)
         else:

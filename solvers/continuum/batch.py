@@ -108,7 +108,8 @@ class SolverBatch:
         if n < 1:
             raise ValueError("a SolverBatch needs at least one solver")
         self._solvers: list[ContinuumSolver | None] = [None] * n
-        self._held: list[Workspace | None] = [None] * n
+        self._held: list[tuple | None] = [None] * n
+        """Per scene, the entries of the typed lists bound for it (its solver's arrays)."""
         self._scene_lists: list = [None] * 6
         """Typed lists of every scene's Workspace, Geometry, inlet rows, gate rows (none), law
         parameters and state ``U`` (the last for the diagnostics)."""
@@ -146,9 +147,9 @@ class SolverBatch:
         self._iparams[k] = iparams
         self._h_dry[k] = solver.config.h_dry
         self._mass_constants[k] = solver.mass_constants()
-        put_items(self._scene_lists, k, entries)
+        put_items(self._scene_lists, k, entries, self._held[k])
         self._solvers[k] = solver
-        self._held[k] = solver._ws
+        self._held[k] = entries
         if self._diag_geometry[k] is not solver._layout.geom:
             self._bind_diagnostics(k, solver)
 
@@ -167,8 +168,8 @@ class SolverBatch:
 
     def _refresh(self, k: int) -> None:
         """Re-bind solver k if it swapped its state arrays (a step taken on its own)."""
-        solver = self._solvers[k]
-        if solver._ws is not self._held[k]:
+        solver, held = self._solvers[k], self._held[k]
+        if held is None or solver._ws is not held[0]:
             self.bind(k, solver)
 
     def advance(self, durations: np.ndarray, inlet: np.ndarray,

@@ -84,34 +84,42 @@ class Workspace(NamedTuple):
 
     @classmethod
     def allocate(cls, shape: tuple[int, int], threads: int, two_stage: bool, cut: bool) -> Workspace:
-        """Zeroed arrays for a (NY, NX) grid; the stage and row buffers only for ``two_stage``,
-        the cut-cell arrays only for ``cut``."""
+        """The arrays for a (NY, NX) grid, as :meth:`clear` sets them; the stage and row
+        buffers only for ``two_stage``, the cut-cell arrays only for ``cut``."""
         ny, nx = shape
         stage = (3, ny, nx) if two_stage else (3, 0, 0)
-        return cls(
-            U=np.zeros((3, ny, nx)), U1=np.zeros(stage), U2=np.zeros((3, ny, nx)),
-            vel=np.zeros((2, ny, nx)), earth=np.ones((2, ny, nx)), k_rate=np.zeros(ny),
-            faces=np.zeros((0, 0, 0) if two_stage else (12, ny, nx)),
-            fx=np.zeros((3, ny, nx + 1)), fy=np.zeros((3, ny + 1, nx)),
-            content=np.zeros((3, ny, nx) if cut else (3, 0, 0)),
-            share=np.zeros((0, 0) if two_stage else (ny, nx)),
-            drain=np.ones((0, 0) if two_stage else (ny, nx)),
-            rest=np.zeros((ny, nx), dtype=np.bool_),
-            row_buffers=np.zeros((min(threads, ny), 2, 6, nx) if two_stage else (1, 2, 6, 0)),
-            lo=np.zeros(ny, dtype=np.int64), hi=np.zeros(ny, dtype=np.int64),
-            copied=np.zeros(ny, dtype=np.bool_),
-            ax=np.zeros(ny), ay=np.zeros(ny), speed_x=np.zeros(ny), speed_y=np.zeros(ny + 1),
-            bad=np.full(ny, -1, dtype=np.int64), out=np.zeros(4),
+        ws = cls(
+            U=np.empty((3, ny, nx)), U1=np.empty(stage), U2=np.empty((3, ny, nx)),
+            vel=np.empty((2, ny, nx)), earth=np.empty((2, ny, nx)), k_rate=np.empty(ny),
+            faces=np.empty((0, 0, 0) if two_stage else (12, ny, nx)),
+            fx=np.empty((3, ny, nx + 1)), fy=np.empty((3, ny + 1, nx)),
+            content=np.empty((3, ny, nx) if cut else (3, 0, 0)),
+            share=np.empty((0, 0) if two_stage else (ny, nx)),
+            drain=np.empty((0, 0) if two_stage else (ny, nx)),
+            rest=np.empty((ny, nx), dtype=np.bool_),
+            row_buffers=np.empty((min(threads, ny), 2, 6, nx) if two_stage else (1, 2, 6, 0)),
+            lo=np.empty(ny, dtype=np.int64), hi=np.empty(ny, dtype=np.int64),
+            copied=np.empty(ny, dtype=np.bool_),
+            ax=np.empty(ny), ay=np.empty(ny), speed_x=np.empty(ny), speed_y=np.empty(ny + 1),
+            bad=np.empty(ny, dtype=np.int64), out=np.empty(4),
         )
+        ws.clear()
+        return ws
 
     def swapped(self) -> Workspace:
         """The same arrays with ``U`` and ``U2`` exchanged (the step's result becomes the state)."""
         return self._replace(U=self.U2, U2=self.U)
 
-    def clear_state(self) -> None:
-        """Zero the state and stage arrays (a reset)."""
-        for arr in (self.U, self.U1, self.U2):
-            arr.fill(0.0)
+    def clear(self) -> None:
+        """Every array at its starting value (:data:`START_VALUES`, else 0): a new workspace's,
+        a reset's (so a reset solver holds nothing of its previous runs)."""
+        for name, array in zip(self._fields, self, strict=True):
+            array.fill(START_VALUES.get(name, 0))
+
+
+START_VALUES = {"earth": 1.0, "drain": 1.0, "bad": -1}
+"""The work arrays that do not start at 0, and their value: K = 1 (hydrostatic), all of a
+cell's outgoing fluxes suppliable, no bad cell."""
 
 
 class Geometry(NamedTuple):

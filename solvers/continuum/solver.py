@@ -229,11 +229,8 @@ class ContinuumSolver(Solver):
 
     def __init__(self, scene: Scene, config: ContinuumConfig):
         super().__init__(scene, config)
-        zeta = scene.chute.zeta
-        self._g_n = scene.chute.g * math.cos(zeta)
-        self._g_x = scene.chute.g * math.sin(zeta)
+        self._take_scene_params()
         self._theta = THETA[config.limiter]
-        self._law, self._law_params = _friction_params(scene)
         self._skip_dry = config.fidelity == "auto"
         self._scheme = STEP.KP_RK2 if config.scheme == "kp-rk2" else STEP.MUSCL_HANCOCK
         self._layout = layout = _layout(scene, config)
@@ -247,10 +244,30 @@ class ContinuumSolver(Solver):
         self.cell_updates = 0
         """Sum over steps of the cells computed (active cells) since reset."""
 
+    def _take_scene_params(self) -> None:
+        """The scene's parameters outside the layout: gravity along and normal to the bed
+        (m/s^2) and the friction law."""
+        zeta = self.scene.chute.zeta
+        self._g_n = self.scene.chute.g * math.cos(zeta)
+        self._g_x = self.scene.chute.g * math.sin(zeta)
+        self._law, self._law_params = _friction_params(self.scene)
+
+    def rescene(self, scene: Scene) -> bool:
+        """Take ``scene`` when it has this solver's layout (an equal :func:`_layout_key`: the
+        same domain, obstacles, observation grid, inlet span, v0 and initial blocks), so only
+        what the kernels take as parameters differs (inlet h0 and u0, friction, material):
+        the grid, remap and work arrays stay, reset() clears them as new."""
+        if scene is not self.scene and _layout_key(scene, self.config) != _layout_key(
+                self.scene, self.config):
+            return False
+        self.scene = scene
+        self._take_scene_params()
+        return True
+
     # -- state --------------------------------------------------------------
 
     def _reset(self, seed: int | None) -> None:
-        self._ws.clear_state()
+        self._ws.clear()
         self._place_initial_blocks()
         self._mass0 = self.mass()
         self._volume_in = 0.0
