@@ -52,6 +52,8 @@ MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_S
          AutoresetMode.NEXT_STEP.value: AutoresetMode.NEXT_STEP,
          AutoresetMode.SAME_STEP.value: AutoresetMode.SAME_STEP}
 """Names of the supported autoreset modes."""
+V_PA = DIAGNOSTIC_NAMES.index("V_pa")
+"""Column of the mean particle speed V_pa (m/s) in the diagnostics table."""
 
 
 
@@ -278,13 +280,14 @@ class ChuteVectorEnv(VectorEnv):
                     for i in np.flatnonzero(stepping)}
         else:
             errors = self._batch.advance(durations, inlets, stepping)
-            observations, fields, table = self._batch.readings()
+            fields, table = self._batch.readings()
+            t_after = self._batch.t
             rows = np.flatnonzero(stepping & np.array([error is None for error in errors])
                                   & self._batched_end)
             rows, finished, batched_info = self._finish_batched(
-                rows, observations, fields, table, t_before, inlets, rewards, truncated)
+                rows, fields, table, t_before, t_after, inlets, rewards, truncated)
             entries += finished
-            ends = {i: self._batched_result(errors[i], observations[i], table[i])
+            ends = {i: self._batched_result(errors[i], self.envs[i], fields[i], table[i])
                     for i in sorted(set(np.flatnonzero(stepping).tolist()) - set(rows.tolist()))}
         for i, (advance, diagnose) in ends.items():
             observation, rewards[i], terminated[i], truncated[i], info = self.envs[i]._end_step(
@@ -316,13 +319,13 @@ class ChuteVectorEnv(VectorEnv):
         self._put(i, observation)
         return [(i, info)]
 
-    def _finish_batched(self, rows: np.ndarray, observations: list, fields: np.ndarray,
-                        table: np.ndarray, t_before: np.ndarray, inlets: np.ndarray,
-                        rewards: np.ndarray, truncated: np.ndarray,
+    def _finish_batched(self, rows: np.ndarray, fields: np.ndarray,
+                        table: np.ndarray, t_before: np.ndarray, t_after: np.ndarray,
+                        inlets: np.ndarray, rewards: np.ndarray, truncated: np.ndarray,
                         ) -> tuple[np.ndarray, list[tuple[int, Mapping[str, Any]]], dict[str, Any]]:
-        """The steps of the sub-envs ``rows`` from the batch's readings (observations, their
+        """The steps of the sub-envs ``rows`` from the batch's readings (the observation
         fields (N, 3, ny, nx) and the diagnostics table, :meth:`SolverBatch.readings`; the
-        times before the step, s, and the inlet states it ran with) in array code: the
+        times before and after the step, s, and the inlet states it ran with) in array code: the
         observation adapter's :meth:`~ObservationAdapter.batch`, the reward on a
         :class:`~granflow_env.rewards.StepOutcomes`, the infos as arrays; rewards and
         truncation go into ``rewards`` and ``truncated``. Returns (the rows done here: those
@@ -331,13 +334,13 @@ class ChuteVectorEnv(VectorEnv):
         if len(rows) == 0:
             return rows, [], {}
         adapter = self.envs[0]._adapter
-        v_pa = table[rows, DIAGNOSTIC_NAMES.index("V_pa")]
+        v_pa = table[rows, V_PA]
         batch, clipped, bad = adapter.batch(fields[rows, 0], fields[rows, 1], fields[rows, 2], v_pa)
         keep = ~bad
         rows, clipped, v_pa = rows[keep], clipped[keep], v_pa[keep]
         batch = {key: value[keep] for key, value in batch.items()}
         now, before = table[rows], self._table[rows]
-        t = np.array([observations[k].t for k in rows.tolist()])
+        t = t_after[rows]
         outcomes = StepOutcomes(diagnostics=dict(zip(DIAGNOSTIC_NAMES, now.T, strict=True)),
                                 previous_diagnostics=dict(zip(DIAGNOSTIC_NAMES, before.T, strict=True)),
                                 duration=t - t_before[rows],
@@ -349,7 +352,8 @@ class ChuteVectorEnv(VectorEnv):
         for r, k in enumerate(rows.tolist()):
             env = self.envs[k]
             diagnostics_k = dict(zip(DIAGNOSTIC_NAMES, values[r], strict=True))
-            ended[r] = env._record_step(observations[k], diagnostics_k) or self._over_limit(env)
+            snapshot = cast("ContinuumSolver", env.solver)._observation(fields[k], values[r][V_PA])
+            ended[r] = env._record_step(snapshot, diagnostics_k) or self._over_limit(env)
         truncated[rows] = ended
         done = rows
         entries: list[tuple[int, Mapping[str, Any]]] = []
@@ -369,13 +373,13 @@ class ChuteVectorEnv(VectorEnv):
         return done, entries, rows_infos(rows, columns, self.num_envs)
 
     @staticmethod
-    def _batched_result(error, observation, diagnostics: np.ndarray):
+    def _batched_result(error, env: ChuteEnv, fields: np.ndarray, diagnostics: np.ndarray):
         """(advance, diagnose) of a sub-env's ``_end_step`` from the batch's step (its error,
-        or its observation and diagnostics row)."""
+        or its observation fields (3, ny, nx) and diagnostics row)."""
         def advance():
             if error is not None:
                 raise error
-            return observation
+            return cast("ContinuumSolver", env.solver)._observation(fields, float(diagnostics[V_PA]))
         return advance, lambda: dict(zip(DIAGNOSTIC_NAMES, diagnostics.tolist(), strict=True))
 
     @staticmethod

@@ -20,6 +20,7 @@ the solvers' own.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import cast
 
 import numba
 import numpy as np
@@ -27,13 +28,24 @@ from numba import njit, prange
 
 from ..base import _TIME_EPS
 from ..errors import SolverDivergedError
-from ..observation import Observation
 from ..typed_lists import put_items
 from .batch_diagnostics import FLOW_NAMES
 from .batch_readings import NUMPY_BUFFER, read_scenes
 from .fields import Geometry, Workspace
 from .kernels import GHOST
-from .solver import MASS_NAMES, ContinuumSolver, domain_mass, mass_readings
+from .solver import (
+    BOOKS,
+    INLET_ON,
+    MASS0,
+    MASS_NAMES,
+    VOLUME_IN,
+    VOLUME_OUT,
+    ContinuumSolver,
+    T,
+    account,
+    domain_mass,
+    mass_readings,
+)
 from .step import advance_serial
 
 __all__ = ["DIAGNOSTIC_NAMES", "SolverBatch", "advance_scenes"]
@@ -54,17 +66,18 @@ def _swapped(ws):
 
 @njit(cache=True, parallel=True)
 def advance_scenes(work, geom, rows_on, rows_off, inlet, fparams, iparams, law_params,
-                   t, t_stop, steps, status, dt_fail):
+                   t, t_stop, steps, status, dt_fail, flows):
     """Advance scene k from ``t[k]`` to ``t_stop[k]`` (s) for every k, one scene per thread.
 
     ``work``, ``geom``, ``rows_on``, ``rows_off`` and ``law_params`` are typed lists with one
-    entry per scene: its solver's :class:`~solvers.continuum.fields.Workspace` (``out`` zeroed
-    in its first three slots by the caller) and :class:`~solvers.continuum.fields.Geometry`,
-    its inlet rows and the closed gate's (none), its friction law's parameters; ``inlet[k]``
-    picks ``rows_on[k]`` or ``rows_off[k]`` as the inlet rows; ``fparams`` and ``iparams``
-    (N, ...) hold each scene's kernel parameters. On return ``t[k]`` is the time reached,
-    ``steps[k]`` the time steps taken, ``status[k]`` OK or BAD_STATE (then ``t[k]`` is the
-    time before the failing step and ``dt_fail[k]`` its dt). The time loop is
+    entry per scene: its solver's :class:`~solvers.continuum.fields.Workspace` and
+    :class:`~solvers.continuum.fields.Geometry`, its inlet rows and the closed gate's (none),
+    its friction law's parameters; ``inlet[k]`` picks ``rows_on[k]`` or ``rows_off[k]`` as the
+    inlet rows; ``fparams`` and ``iparams`` (N, ...) hold each scene's kernel parameters. On
+    return ``t[k]`` is the time reached, ``steps[k]`` the time steps taken, ``status[k]`` OK
+    or BAD_STATE (then ``t[k]`` is the time before the failing step and ``dt_fail[k]`` its
+    dt) and ``flows[k]`` the march's accumulators (the first three of the workspace's ``out``,
+    zeroed first: inflow and outflow volumes per area factor, cells computed). The time loop is
     :meth:`ContinuumSolver._march`'s: the same dt sequence, the state and the step's result
     swapped after each step, and the state copied into the solver's ``U`` at the end when an
     odd number of swaps left it in ``U2`` (each solver keeps its arrays).
@@ -78,6 +91,7 @@ def advance_scenes(work, geom, rows_on, rows_off, inlet, fparams, iparams, law_p
         tk = t[k]
         count = 0
         status[k] = OK
+        ws.out[:3] = 0.0
         rows = rows_on[i] if inlet[k] else rows_off[i]
         while tk < t_stop[k]:
             dt = advance_serial(ws, scene, rows, fparams[k], iparams[k], laws, t_stop[k] - tk)
@@ -94,13 +108,16 @@ def advance_scenes(work, geom, rows_on, rows_off, inlet, fparams, iparams, law_p
             work[i].U[:] = ws.U
         t[k] = tk
         steps[k] = count
+        flows[k, :] = ws.out[:3]
 
 
 class SolverBatch:
     """N continuum solvers stepped by one :func:`advance_scenes` call (see the module docstring).
 
     ``solvers`` may be replaced one by one (:meth:`bind`), e.g. when an env resets into a new
-    scene; the batch re-reads a solver's arrays whenever they are not the ones it holds.
+    scene; the batch re-reads a solver's arrays whenever they are not the ones it holds. A
+    bound solver keeps its bookkeeping (time, volumes, step counts: ``BOOKS``) in its row of
+    the batch's table, so the batch books every scene's march in array code.
     """
 
     def __init__(self, solvers: Sequence[ContinuumSolver]):
@@ -110,6 +127,11 @@ class SolverBatch:
         self._solvers: list[ContinuumSolver | None] = [None] * n
         self._held: list[tuple | None] = [None] * n
         """Per scene, the entries of the typed lists bound for it (its solver's arrays)."""
+        self._books = np.zeros((n, len(BOOKS)))
+        self._rows: list[np.ndarray | None] = [None] * n
+        """Every solver's bookkeeping (N, BOOKS) and the rows the solvers hold of it."""
+        self._scheduled = np.zeros(n, dtype=bool)
+        """Which scenes have an inlet schedule (:meth:`advance` refuses them)."""
         self._scene_lists: list = [None] * 6
         """Typed lists of every scene's Workspace, Geometry, inlet rows, gate rows (none), law
         parameters and state ``U`` (the last for the diagnostics)."""
@@ -123,6 +145,7 @@ class SolverBatch:
         geometry (one layout, :func:`~solvers.continuum.solver._layout`) share those inputs."""
         self._observing: list = [None] * 9
         """Typed lists of every scene's fluid fraction and remap arrays (its layout's)."""
+        self._obs_shapes: list[tuple[int, int] | None] = [None] * n
         self._h_dry = np.zeros(n)
         self._mass_constants = np.zeros((n, 4))
         """Per scene the density, dx, dy and area factor of its mass (:func:`domain_mass`)."""
@@ -131,6 +154,11 @@ class SolverBatch:
 
     def __len__(self) -> int:
         return len(self._solvers)
+
+    @property
+    def t(self) -> np.ndarray:
+        """Every solver's time, s (N,) (a copy)."""
+        return self._books[:, T].copy()
 
     def bind(self, k: int, solver: ContinuumSolver) -> None:
         """Make ``solver`` the batch's scene ``k`` (its arrays, geometry and parameters)."""
@@ -147,9 +175,16 @@ class SolverBatch:
         self._iparams[k] = iparams
         self._h_dry[k] = solver.config.h_dry
         self._mass_constants[k] = solver.mass_constants()
+        self._scheduled[k] = bool(solver.scene.inlet_schedule)
         put_items(self._scene_lists, k, entries, self._held[k])
+        replaced = self._solvers[k]
+        if replaced is not None and replaced is not solver and replaced._books is self._rows[k]:
+            replaced._books = replaced._books.copy()  # it keeps its bookkeeping, not the row
         self._solvers[k] = solver
         self._held[k] = entries
+        if solver._books is not self._rows[k]:
+            self._books[k] = solver._books
+            solver._books = self._rows[k] = self._books[k]
         if self._diag_geometry[k] is not solver._layout.geom:
             self._bind_diagnostics(k, solver)
 
@@ -164,13 +199,16 @@ class SolverBatch:
         self._diag_iparams[k] = iparams
         put_items(self._diag, k, arrays)
         put_items(self._observing, k, (solver._layout.alpha, *solver._layout.remap.arrays))
+        self._obs_shapes[k] = solver._layout.remap.scale.shape
         self._diag_geometry[k] = solver._layout.geom
 
-    def _refresh(self, k: int) -> None:
-        """Re-bind solver k if it swapped its state arrays (a step taken on its own)."""
-        solver, held = self._solvers[k], self._held[k]
-        if held is None or solver._ws is not held[0]:
-            self.bind(k, solver)
+    def _refresh(self) -> None:
+        """Re-bind the solvers that swapped their state arrays (a step taken on their own) or
+        whose bookkeeping another batch took over."""
+        for k, (solver, held, row) in enumerate(zip(self._solvers, self._held, self._rows,
+                                                     strict=True)):
+            if held is None or solver is None or solver._ws is not held[0] or solver._books is not row:
+                self.bind(k, cast(ContinuumSolver, solver))
 
     def advance(self, durations: np.ndarray, inlet: np.ndarray,
                 active: np.ndarray | None = None) -> list[SolverDivergedError | None]:
@@ -182,21 +220,19 @@ class SolverBatch:
         The scenes must have no ``inlet_schedule`` (the inlet is the call's)."""
         n = len(self._solvers)
         active = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
-        t_stop = np.zeros(n)
-        for k, solver in enumerate(self._solvers):
-            if active[k] and solver.scene.inlet_schedule:
-                raise ValueError("SolverBatch.advance steps with the inlet given per call: the "
-                                 "scenes must have no inlet_schedule (advance_to follows it)")
-            t_stop[k] = solver._t
-            if active[k]:
-                solver._inlet_on = bool(inlet[k])
-                stop = solver._t + float(durations[k])
-                t_stop[k] = stop if stop > solver._t + _TIME_EPS else solver._t
-        t_start = np.array([solver._t for solver in self._solvers])
+        if (active & self._scheduled).any():
+            raise ValueError("SolverBatch.advance steps with the inlet given per call: the "
+                             "scenes must have no inlet_schedule (advance_to follows it)")
+        self._refresh()
+        books = self._books
+        t_start = books[:, T].copy()
+        books[active, INLET_ON] = np.asarray(inlet, dtype=bool)[active]
+        durations = np.asarray(durations, dtype=float)
+        stop = t_start + durations
+        t_stop = np.where(active & (stop > t_start + _TIME_EPS), stop, t_start)
         errors = self.advance_to(t_stop)
-        for k, solver in enumerate(self._solvers):
-            if errors[k] is None and active[k]:
-                solver._t = float(t_start[k]) + float(durations[k])
+        done = active & np.array([error is None for error in errors])
+        books[done, T] = t_start[done] + durations[done]
         return errors
 
     def advance_to(self, t_stop: np.ndarray) -> list[SolverDivergedError | None]:
@@ -207,46 +243,44 @@ class SolverBatch:
         their inflow and flow extent). Returns per solver the error of a failed step (None:
         it reached ``t_stop[k]``)."""
         n = len(self._solvers)
-        for k, solver in enumerate(self._solvers):
-            self._refresh(k)
-            solver._ws.out[:3] = 0.0
-        t_reached = np.array([solver._t for solver in self._solvers])
+        self._refresh()
+        books = self._books
+        t_reached = books[:, T].copy()
         t_stop = np.asarray(t_stop, dtype=float)
         steps = np.zeros(n, dtype=np.int64)
         status = np.zeros(n, dtype=np.int64)
         dt_fail = np.zeros(n)
-        rows_inlet = np.array([s._inlet_on for s in self._solvers], dtype=np.bool_)
+        flows = np.zeros((n, 3))
         previous = numba.get_num_threads()
         numba.set_num_threads(min(previous, int((t_stop > t_reached).sum()) or 1))
         try:
             work, geom, rows_on, rows_off, law_params, _ = self._scene_lists
             with numba.parallel_chunksize(1):
-                advance_scenes(work, geom, rows_on, rows_off, rows_inlet, self._fparams,
-                               self._iparams, law_params, t_reached, t_stop, steps, status,
-                               dt_fail)
+                advance_scenes(work, geom, rows_on, rows_off, books[:, INLET_ON] != 0.0,
+                               self._fparams, self._iparams, law_params, t_reached, t_stop,
+                               steps, status, dt_fail, flows)
         finally:
             numba.set_num_threads(previous)
-        errors: list[SolverDivergedError | None] = []
-        for k, solver in enumerate(self._solvers):
-            solver._account(float(t_reached[k]), int(steps[k]), solver._ws.out)
-            errors.append(solver._step_error(float(dt_fail[k]), float(t_reached[k]))
-                          if status[k] != OK else None)
+        account(books, t_reached, steps, flows, self._mass_constants[:, 3])
+        errors: list[SolverDivergedError | None] = [None] * n
+        for k in np.flatnonzero(status != OK).tolist():
+            errors[k] = cast(ContinuumSolver, self._solvers[k])._step_error(
+                float(dt_fail[k]), float(t_reached[k]))
         return errors
 
-    def readings(self) -> tuple[list[Observation], np.ndarray, np.ndarray]:
-        """Every solver's ``observe()`` and ``diagnostics()``, bit for bit, from one numba
-        call on numba's current thread count (at most one thread per scene): (the
-        Observations, their fields h, u, v stacked (N, 3, ny, nx) -- m, m/s, the
-        Observations' own arrays -- and the diagnostics as a table (N, len(DIAGNOSTIC_NAMES))).
-        The scenes must share one observation grid."""
+    def readings(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every solver's ``observe()`` fields and ``diagnostics()``, bit for bit, from one
+        numba call on numba's current thread count (at most one thread per scene): (the fields
+        h, u, v stacked (N, 3, ny, nx) -- m, m/s, an Observation's arrays
+        (``solver._observation``) -- and the diagnostics as a table (N,
+        len(DIAGNOSTIC_NAMES))). The scenes must share one observation grid."""
         n = len(self._solvers)
-        for k in range(n):
-            self._refresh(k)
-        shapes = {solver._layout.remap.scale.shape for solver in self._solvers}
+        self._refresh()
+        shapes = set(self._obs_shapes)
         if len(shapes) > 1:
             raise ValueError(f"SolverBatch.readings needs one observation grid, the scenes have "
                              f"{sorted(shapes)} cells")
-        fields = np.empty((n, 3, *shapes.pop()))
+        fields = np.empty((n, 3, *cast(tuple, shapes.pop())))
         flow = np.empty((n, len(FLOW_NAMES)))
         sums = np.empty(n)
         U = self._scene_lists[5]
@@ -257,11 +291,9 @@ class SolverBatch:
                         self._diag_iparams, GHOST, NUMPY_BUFFER, fields, flow, sums)
         finally:
             numba.set_num_threads(previous)
-        books = np.array([(s._volume_in, s._volume_out, s._mass0) for s in self._solvers])
         density = self._mass_constants[:, 0]
-        masses = mass_readings(density, domain_mass(sums, *self._mass_constants.T), *books.T)
+        books = self._books
+        masses = mass_readings(density, domain_mass(sums, *self._mass_constants.T),
+                               books[:, VOLUME_IN], books[:, VOLUME_OUT], books[:, MASS0])
         table = np.column_stack([flow, *(masses[name] for name in MASS_NAMES)])
-        v_pa = flow[:, FLOW_NAMES.index("V_pa")].tolist()
-        observations = [solver._observation(fields[k], v_pa[k])
-                        for k, solver in enumerate(self._solvers)]
-        return observations, fields, table
+        return fields, table

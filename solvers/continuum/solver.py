@@ -40,7 +40,7 @@ from .grid import ComputeGrid, build_grid
 from .params import pack_floats, pack_ints
 from .remap import ObservationRemap, build_remap
 
-__all__ = ["MASS_NAMES", "ContinuumSolver", "domain_mass", "mass_readings"]
+__all__ = ["BOOKS", "MASS_NAMES", "ContinuumSolver", "account", "domain_mass", "mass_readings"]
 
 THETA = {"minmod": 1.3, "mc": 2.0}
 """Generalised-minmod parameter of each limiter (see :mod:`solvers.continuum.kernels`)."""
@@ -190,6 +190,35 @@ def _build_layout(scene: Scene, config: ContinuumConfig) -> _Layout:
                    alpha=alpha)
 
 
+BOOKS = ("t", "volume_in", "volume_out", "mass0", "steps", "cell_updates", "inlet_on")
+"""A solver's bookkeeping, the slots of its ``_books`` array (a SolverBatch's table holds one
+row per scene): time (s), volumes that came in and went out (m^3), mass at reset (kg), time
+steps and cells computed since reset, inlet on (1) or off (0)."""
+T, VOLUME_IN, VOLUME_OUT, MASS0, STEPS, CELL_UPDATES, INLET_ON = range(len(BOOKS))
+
+
+def account(books, t, steps, out, area) -> None:
+    """Book marches that reached ``t`` (s) in ``steps`` time steps with the accumulators
+    ``out`` (inflow, outflow volumes per area factor, cells computed) on grids of area factor
+    ``area``: into a solver's ``books`` (:data:`BOOKS`) with scalars, or a batch's (N, BOOKS)
+    with arrays (N,) and ``out`` (N, 3)."""
+    books[..., T] = t
+    books[..., STEPS] += steps
+    books[..., VOLUME_IN] += out[..., 0] * area
+    books[..., VOLUME_OUT] += out[..., 1] * area
+    books[..., CELL_UPDATES] += out[..., 2]
+
+
+def _booked(slot: int, kind: type, doc: str) -> property:
+    """The attribute kept in slot ``slot`` of a solver's ``_books``, read as ``kind``."""
+    def get(self):
+        return kind(self._books[slot])
+
+    def put(self, value) -> None:
+        self._books[slot] = value
+    return property(get, put, doc=doc)
+
+
 MASS_NAMES = ("mass", "mass_in", "mass_out", "mass_balance")
 """The mass diagnostics (kg) of :func:`mass_readings`, in the order ``diagnostics()`` lists them."""
 
@@ -227,7 +256,18 @@ class ContinuumSolver(Solver):
 
     kind = "continuum"
 
+    _t = _booked(T, float, "Simulated time, s.")
+    _inlet_on = _booked(INLET_ON, bool, "Whether the inlet delivers now.")
+    _volume_in = _booked(VOLUME_IN, float, "Volume that came in since reset, m^3.")
+    _volume_out = _booked(VOLUME_OUT, float, "Volume that went out since reset, m^3.")
+    _mass0 = _booked(MASS0, float, "Mass at reset, kg.")
+    steps = _booked(STEPS, int, "Time steps taken since reset.")
+    cell_updates = _booked(CELL_UPDATES, int, "Sum over steps of the cells computed (active "
+                                              "cells) since reset.")
+
     def __init__(self, scene: Scene, config: ContinuumConfig):
+        self._books = np.zeros(len(BOOKS))
+        """The bookkeeping (:data:`BOOKS`); a row of its SolverBatch's table while bound."""
         super().__init__(scene, config)
         self._take_scene_params()
         self._theta = THETA[config.limiter]
@@ -239,10 +279,6 @@ class ContinuumSolver(Solver):
         self._ws = Workspace.allocate(grid.shape, self._layout.threads,
                                       two_stage=STEP.STAGES[self._scheme] == 2,
                                       cut=self._layout.cut is not None)
-        self.steps = 0
-        """Time steps taken since reset."""
-        self.cell_updates = 0
-        """Sum over steps of the cells computed (active cells) since reset."""
 
     def _take_scene_params(self) -> None:
         """The scene's parameters outside the layout: gravity along and normal to the bed
@@ -338,7 +374,7 @@ class ContinuumSolver(Solver):
                 t = t + dt if t_stop - t > dt else t_stop
                 steps += 1
         finally:
-            self._account(t, steps, out)
+            account(self._books, t, steps, out, self.grid.area_factor)
 
     def _step_error(self, dt: float, t: float) -> SolverDivergedError | None:
         """The error of a time step ``dt`` (s) taken at ``t`` (s) that failed (negative: a bad
@@ -351,16 +387,6 @@ class ContinuumSolver(Solver):
             return SolverDivergedError("time step collapsed (dt < 1e-12 s)", t=t,
                                        where=self._where_fastest())
         return None
-
-    def _account(self, t: float, steps: int, out: np.ndarray) -> None:
-        """Book a march that reached ``t`` (s) in ``steps`` time steps with the accumulators
-        ``out`` (inflow, outflow volumes per area factor, cells computed)."""
-        area = self.grid.area_factor
-        self._t = t
-        self.steps += steps
-        self._volume_in += out[0] * area
-        self._volume_out += out[1] * area
-        self.cell_updates += int(out[2])
 
     def _cell_text(self, j: int, i: int) -> str:
         g = K.GHOST

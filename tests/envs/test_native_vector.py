@@ -256,15 +256,14 @@ def test_batched_readings_equal_each_solvers(scene):
     envs.reset(seed=5)
     for _ in range(12):
         envs.step(rng.integers(0, 2, size=3))
-        observations, fields, table = envs._batch.readings()
+        fields, table = envs._batch.readings()
+        np.testing.assert_array_equal(envs._batch.t, [env.solver.t for env in envs.envs])
         for k, env in enumerate(envs.envs):
             own = env.solver.diagnostics()
             assert list(own) == list(DIAGNOSTIC_NAMES)
             np.testing.assert_array_equal(table[k], np.array(list(own.values())))
-            assert_same(vars(observations[k]), vars(env.solver.observe()))
-            np.testing.assert_array_equal(fields[k], np.stack([observations[k].h,
-                                                               observations[k].u,
-                                                               observations[k].v]))
+            observation = env.solver._observation(fields[k], float(table[k, DIAGNOSTIC_NAMES.index("V_pa")]))
+            assert_same(vars(observation), vars(env.solver.observe()))
             modes.add(env.solver.grid.mode)
             shocks += np.isfinite(table[k, DIAGNOSTIC_NAMES.index("h1_upstream")])
     assert shocks > 0
@@ -294,3 +293,24 @@ def test_numpy_order_sum_is_numpys():
         product = view * rng.random(view.shape)
         assert numpy_order_sum(view, False, NUMPY_BUFFER) == view.sum()
         assert numpy_order_sum(product, True, NUMPY_BUFFER) == product.sum()
+
+
+def test_a_batch_books_its_solvers_and_lets_a_replaced_one_go_with_its_own_books():
+    """A bound solver's time and step counts are its row of the batch's table: a batch step
+    moves them as solver.step does; a solver replaced by bind keeps its own."""
+    from solvers import make_solver
+    from solvers.continuum.batch import SolverBatch
+
+    scene = tiny_scene().model_copy(update={"t_end": 0.05})
+    a, b, alone = (make_solver("continuum", scene, SOLVER_CONFIGS["continuum"]) for _ in range(3))
+    batch = SolverBatch([a, b])
+    batch.advance(np.full(2, 0.01), np.ones(2, dtype=bool))
+    alone.step(0.01, inlet=True)
+    for solver in (a, b):
+        assert (solver.t, solver.steps, solver.cell_updates, solver.inlet_on) == (
+            alone.t, alone.steps, alone.cell_updates, True)
+        np.testing.assert_equal(solver.diagnostics(), alone.diagnostics())
+    batch.bind(1, alone)
+    batch.advance(np.full(2, 0.01), np.zeros(2, dtype=bool))
+    assert b.t == 0.01 and a.t == alone.t == 0.02 and not alone.inlet_on and b.inlet_on
+    np.testing.assert_array_equal(batch.t, [0.02, 0.02])
