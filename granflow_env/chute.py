@@ -132,7 +132,7 @@ class ChuteEnv(SolverEnv[np.int64]):
             raise RuntimeError("the episode has ended (terminated or at t_end): call reset()")
         self._steps += 1
         t_target = min(self.scene.t_end, self._steps * self.control_dt)
-        return t_target - self._obs.t, inlet
+        return t_target - self._solver.t, inlet
 
     def _end_step(self, advance, diagnose=None):
         """The step's result once ``advance()`` has moved the solver (returning its
@@ -160,6 +160,10 @@ class ChuteEnv(SolverEnv[np.int64]):
     def _record_step(self, obs, diagnostics: dict[str, float]) -> bool:
         """Keep a step's solver observation and diagnostics; whether it reached t_end
         (truncated: the episode has ended)."""
-        self._obs, self._diagnostics = obs, diagnostics
+        self._keep(obs, diagnostics)
+        return self._step_ends()
+
+    def _step_ends(self) -> bool:
+        """Whether the step just recorded reached t_end (then the episode has ended)."""
         self._ended = self._steps >= self.max_steps
         return self._ended

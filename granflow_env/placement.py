@@ -532,7 +532,7 @@ class ObstaclePlacementEnv(SolverEnv[np.ndarray]):
                    for index in itertools.product(*(range(n) for n in shape))]
         k_max = int(np.argmax(weights))
         self.last_outcome, _, observation, clipped, _ = runs[k_max]
-        self._obs, self._diagnostics = self.last_outcome.obs, self.last_outcome.diagnostics
+        self._keep(self.last_outcome.obs, self.last_outcome.diagnostics)
         reward = _multilinear([float(self._reward(run[0])) for run in runs], shape, fractions)
         objectives = [placement_objectives(run[0], *self._zone) for run in runs]
         extra["objectives"] = {name: _multilinear([obj[name] for obj in objectives], shape,

@@ -8,7 +8,7 @@ The envs hold no physics: every number comes from a solver made by
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
@@ -88,8 +88,9 @@ class SolverEnv(gym.Env[ObsType, ActType], Generic[ActType]):
         h_max = thickness_bound(self.extreme_scene) if h_max is None else float(h_max)
         self._adapter = ObservationAdapter(self.base_scene.obs_shape(), obs_shape, h_max, speed_max)
         self.observation_space = self._adapter.space
-        self._obs: Observation = self._solver.observe()
-        self._diagnostics: dict[str, float] = self._solver.diagnostics()
+        self._latest: tuple[Observation, Mapping[str, float]]
+        self._readings: Callable[[], tuple[Observation, Mapping[str, float]]] | None = None
+        self._keep(self._solver.observe(), self._solver.diagnostics())
 
     @property
     def scene(self) -> Scene:
@@ -150,9 +151,32 @@ class SolverEnv(gym.Env[ObsType, ActType], Generic[ActType]):
         solver_seed = int(self.np_random.integers(2**31 - 1))
         if not self._solver.rescene(scene):  # a new solver only for a new layout
             self._solver = make_solver(self.solver_kind, scene, self.config)
-        self._obs = self._solver.reset(seed=solver_seed)
-        self._diagnostics = self._solver.diagnostics()
+        self._keep(self._solver.reset(seed=solver_seed), self._solver.diagnostics())
         return solver_seed
+
+    def _keep(self, obs: Observation, diagnostics: Mapping[str, float]) -> None:
+        """Make ``obs`` and ``diagnostics`` the env's latest solver readings."""
+        self._latest, self._readings = (obs, diagnostics), None
+
+    def _keep_readings(self, readings: Callable[[], tuple[Observation, Mapping[str, float]]]) -> None:
+        """Keep the latest solver readings as ``readings()`` (observation, diagnostics), made
+        when first read: a native vector env's sub-env, whose steps read the batch's arrays."""
+        self._readings = readings
+
+    @property
+    def _obs(self) -> Observation:
+        """The latest solver observation (the last step's or reset's)."""
+        return self._latest_readings()[0]
+
+    @property
+    def _diagnostics(self) -> Mapping[str, float]:
+        """The latest solver diagnostics (the last step's or reset's)."""
+        return self._latest_readings()[1]
+
+    def _latest_readings(self) -> tuple[Observation, Mapping[str, float]]:
+        if self._readings is not None:
+            self._keep(*self._readings())
+        return self._latest
 
     def _info(self, obs: Observation, diagnostics: Mapping[str, float], clipped: int,
               timing: Mapping[str, float] | None = None) -> dict[str, Any]:

@@ -30,6 +30,7 @@ subset. ``max_episode_steps`` (default: the registration's) truncates like ``Tim
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from functools import partial
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
@@ -44,6 +45,7 @@ from .chute import ChuteEnv
 from .rewards import StepOutcomes
 
 if TYPE_CHECKING:
+    from solvers import Observation
     from solvers.continuum.solver import ContinuumSolver
 
 __all__ = ["ChuteVectorEnv", "batched_infos", "merged_infos", "rows_infos"]
@@ -153,6 +155,15 @@ def merged_infos(infos: dict[str, Any], other: Mapping[str, Any]) -> dict[str, A
             infos[key][mask] = value[mask]
         infos[f"_{key}"] = infos[f"_{key}"] | mask
     return infos
+
+
+def step_readings(solver: ContinuumSolver, fields: np.ndarray, values: list[float], t: float,
+                   inlet: bool) -> tuple[Observation, dict[str, float]]:
+    """A sub-env's solver observation and diagnostics from a batch step's readings: its fields
+    (3, ny, nx) (m, m/s) and diagnostics row (:data:`DIAGNOSTIC_NAMES`), at time ``t`` (s)
+    with the inlet ``inlet``."""
+    return (solver._observation(fields, values[V_PA], t, inlet),
+            dict(zip(DIAGNOSTIC_NAMES, values, strict=True)))
 
 
 class ChuteVectorEnv(VectorEnv):
@@ -266,11 +277,8 @@ class ChuteVectorEnv(VectorEnv):
             (int(i), self._reset_one(int(i))) for i in np.flatnonzero(~stepping)]
         durations = np.zeros(n)
         inlets = np.zeros(n, dtype=bool)
-        t_before = np.zeros(n)
-        for i in np.flatnonzero(stepping):
-            env = self.envs[i]
-            t_before[i] = env._obs.t
-            durations[i], inlets[i] = env._count_step(bool(actions[i]))
+        for i in np.flatnonzero(stepping).tolist():
+            durations[i], inlets[i] = self.envs[i]._count_step(bool(actions[i]))
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
@@ -279,6 +287,7 @@ class ChuteVectorEnv(VectorEnv):
             ends = {int(i): (self._single_step(self.envs[i], durations[i], bool(inlets[i])), None)
                     for i in np.flatnonzero(stepping)}
         else:
+            t_before = self._batch.t
             errors = self._batch.advance(durations, inlets, stepping)
             fields, table = self._batch.readings()
             t_after = self._batch.t
@@ -347,13 +356,13 @@ class ChuteVectorEnv(VectorEnv):
                                 inlet_h0=self._inlet_h0[rows], mass_flow_rate=self._mass_flow[rows])
         rewards[rows] = self.envs[0]._reward(outcomes)
         self._table[rows] = now
-        values = now.tolist()
+        values, times, inlet = now.tolist(), t.tolist(), inlets[rows].tolist()
         ended = np.zeros(len(rows), dtype=bool)
         for r, k in enumerate(rows.tolist()):
             env = self.envs[k]
-            diagnostics_k = dict(zip(DIAGNOSTIC_NAMES, values[r], strict=True))
-            snapshot = cast("ContinuumSolver", env.solver)._observation(fields[k], values[r][V_PA])
-            ended[r] = env._record_step(snapshot, diagnostics_k) or self._over_limit(env)
+            env._keep_readings(partial(step_readings, cast("ContinuumSolver", env.solver),
+                                       fields[k], values[r], times[r], inlet[r]))
+            ended[r] = env._step_ends() or self._over_limit(env)
         truncated[rows] = ended
         done = rows
         entries: list[tuple[int, Mapping[str, Any]]] = []
@@ -376,11 +385,15 @@ class ChuteVectorEnv(VectorEnv):
     def _batched_result(error, env: ChuteEnv, fields: np.ndarray, diagnostics: np.ndarray):
         """(advance, diagnose) of a sub-env's ``_end_step`` from the batch's step (its error,
         or its observation fields (3, ny, nx) and diagnostics row)."""
+        solver = cast("ContinuumSolver", env.solver)
+        observation, named = step_readings(solver, fields, diagnostics.tolist(), solver.t,
+                                            solver.inlet_on)
+
         def advance():
             if error is not None:
                 raise error
-            return cast("ContinuumSolver", env.solver)._observation(fields, float(diagnostics[V_PA]))
-        return advance, lambda: dict(zip(DIAGNOSTIC_NAMES, diagnostics.tolist(), strict=True))
+            return observation
+        return advance, lambda: named
 
     @staticmethod
     def _single_step(env: ChuteEnv, duration: float, inlet: bool):

@@ -412,14 +412,15 @@ class ContinuumSolver(Solver):
         out = np.empty((3, *self._layout.remap.scale.shape))
         observe_one(self._ws.U, self._layout.alpha, *self._layout.remap.arrays, self.config.h_dry,
                     K.GHOST, out)
-        return self._observation(out, self._mean_speed())
+        return self._observation(out, self._mean_speed(), self._t, self._inlet_on)
 
-    def _observation(self, fields: np.ndarray, V_pa: float) -> Observation:
-        """The Observation of the current state from its remapped ``fields`` (3, ny, nx): h
-        (m), u, v (m/s) (:func:`~solvers.continuum.batch_readings.observe_one`) and V_pa, m/s."""
-        return Observation(t=self._t, h=fields[0], u=fields[1], v=fields[2], V_pa=V_pa,
+    def _observation(self, fields: np.ndarray, V_pa: float, t: float, inlet: bool) -> Observation:
+        """The Observation of a state at time ``t`` (s) with the inlet ``inlet`` from its
+        remapped ``fields`` (3, ny, nx): h (m), u, v (m/s)
+        (:func:`~solvers.continuum.batch_readings.observe_one`) and V_pa, m/s."""
+        return Observation(t=t, h=fields[0], u=fields[1], v=fields[2], V_pa=V_pa,
                            x=self._layout.x_obs, y=self._layout.y_obs, solid=self._layout.remap.solid,
-                           inlet=self._inlet_on)
+                           inlet=inlet)
 
     def _mean_speed(self) -> float:
         """V_pa over the computed cells (equal to the whole width's: the reductions mirror or

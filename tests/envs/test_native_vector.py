@@ -262,7 +262,9 @@ def test_batched_readings_equal_each_solvers(scene):
             own = env.solver.diagnostics()
             assert list(own) == list(DIAGNOSTIC_NAMES)
             np.testing.assert_array_equal(table[k], np.array(list(own.values())))
-            observation = env.solver._observation(fields[k], float(table[k, DIAGNOSTIC_NAMES.index("V_pa")]))
+            observation = env.solver._observation(
+                fields[k], float(table[k, DIAGNOSTIC_NAMES.index("V_pa")]), env.solver.t,
+                env.solver.inlet_on)
             assert_same(vars(observation), vars(env.solver.observe()))
             modes.add(env.solver.grid.mode)
             shocks += np.isfinite(table[k, DIAGNOSTIC_NAMES.index("h1_upstream")])
