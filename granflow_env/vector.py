@@ -45,7 +45,7 @@ from .chute import ChuteEnv
 from .rewards import StepOutcomes
 
 if TYPE_CHECKING:
-    from solvers import Observation
+    from solvers import Observation, Solver
     from solvers.continuum.solver import ContinuumSolver
 
 __all__ = ["ChuteVectorEnv", "batched_infos", "merged_infos", "rows_infos"]
@@ -157,12 +157,13 @@ def merged_infos(infos: dict[str, Any], other: Mapping[str, Any]) -> dict[str, A
     return infos
 
 
-def step_readings(solver: ContinuumSolver, fields: np.ndarray, values: list[float], t: float,
+def step_readings(solver: Solver, fields: np.ndarray, table: np.ndarray, k: int, t: float,
                    inlet: bool) -> tuple[Observation, dict[str, float]]:
-    """A sub-env's solver observation and diagnostics from a batch step's readings: its fields
-    (3, ny, nx) (m, m/s) and diagnostics row (:data:`DIAGNOSTIC_NAMES`), at time ``t`` (s)
-    with the inlet ``inlet``."""
-    return (solver._observation(fields, values[V_PA], t, inlet),
+    """Sub-env k's solver observation and diagnostics from a batch step's readings (the
+    fields (N, 3, ny, nx), m and m/s, and the diagnostics table, :meth:`SolverBatch.readings`)
+    at time ``t`` (s) with the inlet ``inlet``."""
+    values = table[k].tolist()
+    return (cast("ContinuumSolver", solver)._observation(fields[k], values[V_PA], t, inlet),
             dict(zip(DIAGNOSTIC_NAMES, values, strict=True)))
 
 
@@ -233,7 +234,8 @@ class ChuteVectorEnv(VectorEnv):
         env._check_episode_limit(self.max_episode_steps)
         if self._batch is not None:
             self._batch.bind(i, cast("ContinuumSolver", env.solver))
-            self._table[i] = [env._diagnostics[name] for name in DIAGNOSTIC_NAMES]
+            diagnostics = env._diagnostics
+            self._table[i] = [diagnostics[name] for name in DIAGNOSTIC_NAMES]
             self._inlet_h0[i] = env.scene.inlet.h0
             self._mass_flow[i] = env.scene.mass_flow_rate()
         self._put(i, observation)
@@ -277,8 +279,12 @@ class ChuteVectorEnv(VectorEnv):
             (int(i), self._reset_one(int(i))) for i in np.flatnonzero(~stepping)]
         durations = np.zeros(n)
         inlets = np.zeros(n, dtype=bool)
-        for i in np.flatnonzero(stepping).tolist():
-            durations[i], inlets[i] = self.envs[i]._count_step(bool(actions[i]))
+        moving = np.flatnonzero(stepping)
+        if len(moving):
+            chosen = actions[moving].astype(bool).tolist()
+            durations[moving], inlets[moving] = zip(*(
+                self.envs[i]._count_step(on) for i, on in zip(moving.tolist(), chosen, strict=True)),
+                strict=True)
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
@@ -296,7 +302,7 @@ class ChuteVectorEnv(VectorEnv):
             rows, finished, batched_info = self._finish_batched(
                 rows, fields, table, t_before, t_after, inlets, rewards, truncated)
             entries += finished
-            ends = {i: self._batched_result(errors[i], self.envs[i], fields[i], table[i])
+            ends = {i: self._batched_result(errors[i], self.envs[i], fields, table, i)
                     for i in sorted(set(np.flatnonzero(stepping).tolist()) - set(rows.tolist()))}
         for i, (advance, diagnose) in ends.items():
             observation, rewards[i], terminated[i], truncated[i], info = self.envs[i]._end_step(
@@ -343,11 +349,12 @@ class ChuteVectorEnv(VectorEnv):
         if len(rows) == 0:
             return rows, [], {}
         adapter = self.envs[0]._adapter
-        v_pa = table[rows, V_PA]
-        batch, clipped, bad = adapter.batch(fields[rows, 0], fields[rows, 1], fields[rows, 2], v_pa)
-        keep = ~bad
-        rows, clipped, v_pa = rows[keep], clipped[keep], v_pa[keep]
-        batch = {key: value[keep] for key, value in batch.items()}
+        batch, clipped, bad = adapter.batch(fields[rows, 0], fields[rows, 1], fields[rows, 2],
+                                            table[rows, V_PA])
+        if bad.any():
+            keep = ~bad
+            rows, clipped = rows[keep], clipped[keep]
+            batch = {key: value[keep] for key, value in batch.items()}
         now, before = table[rows], self._table[rows]
         t = t_after[rows]
         outcomes = StepOutcomes(diagnostics=dict(zip(DIAGNOSTIC_NAMES, now.T, strict=True)),
@@ -356,17 +363,17 @@ class ChuteVectorEnv(VectorEnv):
                                 inlet_h0=self._inlet_h0[rows], mass_flow_rate=self._mass_flow[rows])
         rewards[rows] = self.envs[0]._reward(outcomes)
         self._table[rows] = now
-        values, times, inlet = now.tolist(), t.tolist(), inlets[rows].tolist()
-        ended = np.zeros(len(rows), dtype=bool)
+        times, inlet, ends = t.tolist(), inlets[rows].tolist(), []
         for r, k in enumerate(rows.tolist()):
             env = self.envs[k]
-            env._keep_readings(partial(step_readings, cast("ContinuumSolver", env.solver),
-                                       fields[k], values[r], times[r], inlet[r]))
-            ended[r] = env._step_ends() or self._over_limit(env)
+            env._keep_readings(partial(step_readings, env.solver, fields, table, k, times[r],
+                                       inlet[r]))
+            ends.append(env._step_ends() or self._over_limit(env))
+        ended = np.array(ends, dtype=bool)
         truncated[rows] = ended
         done = rows
         entries: list[tuple[int, Mapping[str, Any]]] = []
-        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and ended.any():
             for r in np.flatnonzero(ended).tolist():
                 env = self.envs[rows[r]]
                 observation = {key: value[r] for key, value in batch.items()}
@@ -382,12 +389,11 @@ class ChuteVectorEnv(VectorEnv):
         return done, entries, rows_infos(rows, columns, self.num_envs)
 
     @staticmethod
-    def _batched_result(error, env: ChuteEnv, fields: np.ndarray, diagnostics: np.ndarray):
-        """(advance, diagnose) of a sub-env's ``_end_step`` from the batch's step (its error,
-        or its observation fields (3, ny, nx) and diagnostics row)."""
-        solver = cast("ContinuumSolver", env.solver)
-        observation, named = step_readings(solver, fields, diagnostics.tolist(), solver.t,
-                                            solver.inlet_on)
+    def _batched_result(error, env: ChuteEnv, fields: np.ndarray, table: np.ndarray, k: int):
+        """(advance, diagnose) of sub-env k's ``_end_step`` from the batch's step (its error,
+        or its row of the observation fields and diagnostics, :meth:`SolverBatch.readings`)."""
+        solver = env.solver
+        observation, named = step_readings(solver, fields, table, k, solver.t, solver.inlet_on)
 
         def advance():
             if error is not None:

@@ -230,7 +230,7 @@ class SolverBatch:
         durations = np.asarray(durations, dtype=float)
         stop = t_start + durations
         t_stop = np.where(active & (stop > t_start + _TIME_EPS), stop, t_start)
-        errors = self.advance_to(t_stop)
+        errors = self._advance_bound(t_stop)
         done = active & np.array([error is None for error in errors])
         books[done, T] = t_start[done] + durations[done]
         return errors
@@ -242,8 +242,12 @@ class SolverBatch:
         as they become free (numba's chunks of one iteration: the scenes' costs differ with
         their inflow and flow extent). Returns per solver the error of a failed step (None:
         it reached ``t_stop[k]``)."""
-        n = len(self._solvers)
         self._refresh()
+        return self._advance_bound(t_stop)
+
+    def _advance_bound(self, t_stop: np.ndarray) -> list[SolverDivergedError | None]:
+        """:meth:`advance_to` of solvers just refreshed (their arrays and books bound)."""
+        n = len(self._solvers)
         books = self._books
         t_reached = books[:, T].copy()
         t_stop = np.asarray(t_stop, dtype=float)
