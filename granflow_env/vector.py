@@ -12,11 +12,14 @@ diagnostics (the rewards' and ``info["diagnostics"]``) in a second one
 observations (:meth:`~granflow_env.observations.ObservationAdapter.batch`), rewards (the
 reward on a :class:`~granflow_env.rewards.StepOutcomes`), truncation and infos are then
 computed for all sub-envs at once in array code, the same functions a single env applies to
-its batch of one; per sub-env only its bookkeeping (step count, latest state) and resets
-remain. A callable reward, ``report_timing``, a failed step or a non-finite observation take
-the sub-env's own ``_end_step`` instead; the DEM's sub-envs are stepped one after the other
-(a loop over the sub-envs, no batching). Either way sub-env i's trajectory is bit for bit
-that of ``gym.make(id, **env_kwargs)`` reset with ``seed + i``.
+its batch of one; per sub-env only its step count and resets remain (a sub-env keeps the
+step's readings as the batch's arrays and builds its Observation only when its own code
+reads it; a reset keeps its solver when the scene has the same layout,
+:meth:`~solvers.base.Solver.rescene`). A callable reward, ``report_timing``, a failed
+step or a non-finite observation take the sub-env's own ``_end_step`` instead; the DEM's
+sub-envs are stepped one after the other (a loop over the sub-envs, no batching). Either way
+sub-env i's trajectory is bit for bit that of ``gym.make(id, **env_kwargs)`` reset with
+``seed + i``.
 
 Conventions (those of Gymnasium's ``SyncVectorEnv``): single and batched spaces,
 ``metadata["autoreset_mode"]`` (``AutoresetMode.NEXT_STEP``, the default: the step after an
