@@ -292,10 +292,11 @@ class ChuteVectorEnv(VectorEnv):
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
         batched_info: dict[str, Any] = {}
+        ends: dict[int, tuple] = {}
         if self._batch is None:
             ends = {int(i): (self._single_step(self.envs[i], durations[i], bool(inlets[i])), None)
                     for i in np.flatnonzero(stepping)}
-        else:
+        elif stepping.any():  # else every sub-env reset: nothing to advance or read
             t_before = self._batch.t
             errors = self._batch.advance(durations, inlets, stepping)
             fields, table = self._batch.readings()
