@@ -12,11 +12,14 @@ diagnostics (the rewards' and ``info["diagnostics"]``) in a second one
 observations (:meth:`~granflow_env.observations.ObservationAdapter.batch`), rewards (the
 reward on a :class:`~granflow_env.rewards.StepOutcomes`), truncation and infos are then
 computed for all sub-envs at once in array code, the same functions a single env applies to
-its batch of one; per sub-env only its bookkeeping (step count, latest state) and resets
-remain. A callable reward, ``report_timing``, a failed step or a non-finite observation take
-the sub-env's own ``_end_step`` instead; the DEM's sub-envs are stepped one after the other
-(a loop over the sub-envs, no batching). Either way sub-env i's trajectory is bit for bit
-that of ``gym.make(id, **env_kwargs)`` reset with ``seed + i``.
+its batch of one; per sub-env only its step count and resets remain (a sub-env keeps the
+step's readings as the batch's arrays and builds its Observation only when its own code
+reads it; a reset keeps its solver when the scene has the same layout,
+:meth:`~solvers.base.Solver.rescene`). A callable reward, ``report_timing``, a failed
+step or a non-finite observation take the sub-env's own ``_end_step`` instead; the DEM's
+sub-envs are stepped one after the other (a loop over the sub-envs, no batching). Either way
+sub-env i's trajectory is bit for bit that of ``gym.make(id, **env_kwargs)`` reset with
+``seed + i``.
 
 Conventions (those of Gymnasium's ``SyncVectorEnv``): single and batched spaces,
 ``metadata["autoreset_mode"]`` (``AutoresetMode.NEXT_STEP``, the default: the step after an
@@ -30,6 +33,7 @@ subset. ``max_episode_steps`` (default: the registration's) truncates like ``Tim
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from functools import partial
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
@@ -44,6 +48,7 @@ from .chute import ChuteEnv
 from .rewards import StepOutcomes
 
 if TYPE_CHECKING:
+    from solvers import Observation, Solver
     from solvers.continuum.solver import ContinuumSolver
 
 __all__ = ["ChuteVectorEnv", "batched_infos", "merged_infos", "rows_infos"]
@@ -52,6 +57,8 @@ MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_S
          AutoresetMode.NEXT_STEP.value: AutoresetMode.NEXT_STEP,
          AutoresetMode.SAME_STEP.value: AutoresetMode.SAME_STEP}
 """Names of the supported autoreset modes."""
+V_PA = DIAGNOSTIC_NAMES.index("V_pa")
+"""Column of the mean particle speed V_pa (m/s) in the diagnostics table."""
 
 
 
@@ -153,6 +160,16 @@ def merged_infos(infos: dict[str, Any], other: Mapping[str, Any]) -> dict[str, A
     return infos
 
 
+def step_readings(solver: Solver, fields: np.ndarray, table: np.ndarray, k: int, t: float,
+                   inlet: bool) -> tuple[Observation, dict[str, float]]:
+    """Sub-env k's solver observation and diagnostics from a batch step's readings (the
+    fields (N, 3, ny, nx), m and m/s, and the diagnostics table, :meth:`SolverBatch.readings`)
+    at time ``t`` (s) with the inlet ``inlet``."""
+    values = table[k].tolist()
+    return (cast("ContinuumSolver", solver)._observation(fields[k], values[V_PA], t, inlet),
+            dict(zip(DIAGNOSTIC_NAMES, values, strict=True)))
+
+
 class ChuteVectorEnv(VectorEnv):
     """N ChuteEnv stepped together (see the module docstring); keywords: ChuteEnv's."""
 
@@ -220,7 +237,8 @@ class ChuteVectorEnv(VectorEnv):
         env._check_episode_limit(self.max_episode_steps)
         if self._batch is not None:
             self._batch.bind(i, cast("ContinuumSolver", env.solver))
-            self._table[i] = [env._diagnostics[name] for name in DIAGNOSTIC_NAMES]
+            diagnostics = env._diagnostics
+            self._table[i] = [diagnostics[name] for name in DIAGNOSTIC_NAMES]
             self._inlet_h0[i] = env.scene.inlet.h0
             self._mass_flow[i] = env.scene.mass_flow_rate()
         self._put(i, observation)
@@ -264,27 +282,31 @@ class ChuteVectorEnv(VectorEnv):
             (int(i), self._reset_one(int(i))) for i in np.flatnonzero(~stepping)]
         durations = np.zeros(n)
         inlets = np.zeros(n, dtype=bool)
-        t_before = np.zeros(n)
-        for i in np.flatnonzero(stepping):
-            env = self.envs[i]
-            t_before[i] = env._obs.t
-            durations[i], inlets[i] = env._count_step(bool(actions[i]))
+        moving = np.flatnonzero(stepping)
+        if len(moving):
+            chosen = actions[moving].astype(bool).tolist()
+            durations[moving], inlets[moving] = zip(*(
+                self.envs[i]._count_step(on) for i, on in zip(moving.tolist(), chosen, strict=True)),
+                strict=True)
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
         batched_info: dict[str, Any] = {}
+        ends: dict[int, tuple] = {}
         if self._batch is None:
             ends = {int(i): (self._single_step(self.envs[i], durations[i], bool(inlets[i])), None)
                     for i in np.flatnonzero(stepping)}
-        else:
+        elif stepping.any():  # else every sub-env reset: nothing to advance or read
+            t_before = self._batch.t
             errors = self._batch.advance(durations, inlets, stepping)
-            observations, fields, table = self._batch.readings()
+            fields, table = self._batch.readings()
+            t_after = self._batch.t
             rows = np.flatnonzero(stepping & np.array([error is None for error in errors])
                                   & self._batched_end)
             rows, finished, batched_info = self._finish_batched(
-                rows, observations, fields, table, t_before, inlets, rewards, truncated)
+                rows, fields, table, t_before, t_after, inlets, rewards, truncated)
             entries += finished
-            ends = {i: self._batched_result(errors[i], observations[i], table[i])
+            ends = {i: self._batched_result(errors[i], self.envs[i], fields, table, i)
                     for i in sorted(set(np.flatnonzero(stepping).tolist()) - set(rows.tolist()))}
         for i, (advance, diagnose) in ends.items():
             observation, rewards[i], terminated[i], truncated[i], info = self.envs[i]._end_step(
@@ -316,13 +338,13 @@ class ChuteVectorEnv(VectorEnv):
         self._put(i, observation)
         return [(i, info)]
 
-    def _finish_batched(self, rows: np.ndarray, observations: list, fields: np.ndarray,
-                        table: np.ndarray, t_before: np.ndarray, inlets: np.ndarray,
-                        rewards: np.ndarray, truncated: np.ndarray,
+    def _finish_batched(self, rows: np.ndarray, fields: np.ndarray,
+                        table: np.ndarray, t_before: np.ndarray, t_after: np.ndarray,
+                        inlets: np.ndarray, rewards: np.ndarray, truncated: np.ndarray,
                         ) -> tuple[np.ndarray, list[tuple[int, Mapping[str, Any]]], dict[str, Any]]:
-        """The steps of the sub-envs ``rows`` from the batch's readings (observations, their
+        """The steps of the sub-envs ``rows`` from the batch's readings (the observation
         fields (N, 3, ny, nx) and the diagnostics table, :meth:`SolverBatch.readings`; the
-        times before the step, s, and the inlet states it ran with) in array code: the
+        times before and after the step, s, and the inlet states it ran with) in array code: the
         observation adapter's :meth:`~ObservationAdapter.batch`, the reward on a
         :class:`~granflow_env.rewards.StepOutcomes`, the infos as arrays; rewards and
         truncation go into ``rewards`` and ``truncated``. Returns (the rows done here: those
@@ -331,29 +353,31 @@ class ChuteVectorEnv(VectorEnv):
         if len(rows) == 0:
             return rows, [], {}
         adapter = self.envs[0]._adapter
-        v_pa = table[rows, DIAGNOSTIC_NAMES.index("V_pa")]
-        batch, clipped, bad = adapter.batch(fields[rows, 0], fields[rows, 1], fields[rows, 2], v_pa)
-        keep = ~bad
-        rows, clipped, v_pa = rows[keep], clipped[keep], v_pa[keep]
-        batch = {key: value[keep] for key, value in batch.items()}
+        batch, clipped, bad = adapter.batch(fields[rows, 0], fields[rows, 1], fields[rows, 2],
+                                            table[rows, V_PA])
+        if bad.any():
+            keep = ~bad
+            rows, clipped = rows[keep], clipped[keep]
+            batch = {key: value[keep] for key, value in batch.items()}
         now, before = table[rows], self._table[rows]
-        t = np.array([observations[k].t for k in rows.tolist()])
+        t = t_after[rows]
         outcomes = StepOutcomes(diagnostics=dict(zip(DIAGNOSTIC_NAMES, now.T, strict=True)),
                                 previous_diagnostics=dict(zip(DIAGNOSTIC_NAMES, before.T, strict=True)),
                                 duration=t - t_before[rows],
                                 inlet_h0=self._inlet_h0[rows], mass_flow_rate=self._mass_flow[rows])
         rewards[rows] = self.envs[0]._reward(outcomes)
         self._table[rows] = now
-        values = now.tolist()
-        ended = np.zeros(len(rows), dtype=bool)
+        times, inlet, ends = t.tolist(), inlets[rows].tolist(), []
         for r, k in enumerate(rows.tolist()):
             env = self.envs[k]
-            diagnostics_k = dict(zip(DIAGNOSTIC_NAMES, values[r], strict=True))
-            ended[r] = env._record_step(observations[k], diagnostics_k) or self._over_limit(env)
+            env._keep_readings(partial(step_readings, env.solver, fields, table, k, times[r],
+                                       inlet[r]))
+            ends.append(env._step_ends() or self._over_limit(env))
+        ended = np.array(ends, dtype=bool)
         truncated[rows] = ended
         done = rows
         entries: list[tuple[int, Mapping[str, Any]]] = []
-        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and ended.any():
             for r in np.flatnonzero(ended).tolist():
                 env = self.envs[rows[r]]
                 observation = {key: value[r] for key, value in batch.items()}
@@ -369,14 +393,17 @@ class ChuteVectorEnv(VectorEnv):
         return done, entries, rows_infos(rows, columns, self.num_envs)
 
     @staticmethod
-    def _batched_result(error, observation, diagnostics: np.ndarray):
-        """(advance, diagnose) of a sub-env's ``_end_step`` from the batch's step (its error,
-        or its observation and diagnostics row)."""
+    def _batched_result(error, env: ChuteEnv, fields: np.ndarray, table: np.ndarray, k: int):
+        """(advance, diagnose) of sub-env k's ``_end_step`` from the batch's step (its error,
+        or its row of the observation fields and diagnostics, :meth:`SolverBatch.readings`)."""
+        solver = env.solver
+        observation, named = step_readings(solver, fields, table, k, solver.t, solver.inlet_on)
+
         def advance():
             if error is not None:
                 raise error
             return observation
-        return advance, lambda: dict(zip(DIAGNOSTIC_NAMES, diagnostics.tolist(), strict=True))
+        return advance, lambda: named
 
     @staticmethod
     def _single_step(env: ChuteEnv, duration: float, inlet: bool):

@@ -40,7 +40,7 @@ from .grid import ComputeGrid, build_grid
 from .params import pack_floats, pack_ints
 from .remap import ObservationRemap, build_remap
 
-__all__ = ["MASS_NAMES", "ContinuumSolver", "domain_mass", "mass_readings"]
+__all__ = ["BOOKS", "MASS_NAMES", "ContinuumSolver", "account", "domain_mass", "mass_readings"]
 
 THETA = {"minmod": 1.3, "mc": 2.0}
 """Generalised-minmod parameter of each limiter (see :mod:`solvers.continuum.kernels`)."""
@@ -190,6 +190,35 @@ def _build_layout(scene: Scene, config: ContinuumConfig) -> _Layout:
                    alpha=alpha)
 
 
+BOOKS = ("t", "volume_in", "volume_out", "mass0", "steps", "cell_updates", "inlet_on")
+"""A solver's bookkeeping, the slots of its ``_books`` array (a SolverBatch's table holds one
+row per scene): time (s), volumes that came in and went out (m^3), mass at reset (kg), time
+steps and cells computed since reset, inlet on (1) or off (0)."""
+T, VOLUME_IN, VOLUME_OUT, MASS0, STEPS, CELL_UPDATES, INLET_ON = range(len(BOOKS))
+
+
+def account(books, t, steps, out, area) -> None:
+    """Book marches that reached ``t`` (s) in ``steps`` time steps with the accumulators
+    ``out`` (inflow, outflow volumes per area factor, cells computed) on grids of area factor
+    ``area``: into a solver's ``books`` (:data:`BOOKS`) with scalars, or a batch's (N, BOOKS)
+    with arrays (N,) and ``out`` (N, 3)."""
+    books[..., T] = t
+    books[..., STEPS] += steps
+    books[..., VOLUME_IN] += out[..., 0] * area
+    books[..., VOLUME_OUT] += out[..., 1] * area
+    books[..., CELL_UPDATES] += out[..., 2]
+
+
+def _booked(slot: int, kind: type, doc: str) -> property:
+    """The attribute kept in slot ``slot`` of a solver's ``_books``, read as ``kind``."""
+    def get(self):
+        return kind(self._books[slot])
+
+    def put(self, value) -> None:
+        self._books[slot] = value
+    return property(get, put, doc=doc)
+
+
 MASS_NAMES = ("mass", "mass_in", "mass_out", "mass_balance")
 """The mass diagnostics (kg) of :func:`mass_readings`, in the order ``diagnostics()`` lists them."""
 
@@ -227,13 +256,21 @@ class ContinuumSolver(Solver):
 
     kind = "continuum"
 
+    _t = _booked(T, float, "Simulated time, s.")
+    _inlet_on = _booked(INLET_ON, bool, "Whether the inlet delivers now.")
+    _volume_in = _booked(VOLUME_IN, float, "Volume that came in since reset, m^3.")
+    _volume_out = _booked(VOLUME_OUT, float, "Volume that went out since reset, m^3.")
+    _mass0 = _booked(MASS0, float, "Mass at reset, kg.")
+    steps = _booked(STEPS, int, "Time steps taken since reset.")
+    cell_updates = _booked(CELL_UPDATES, int, "Sum over steps of the cells computed (active "
+                                              "cells) since reset.")
+
     def __init__(self, scene: Scene, config: ContinuumConfig):
+        self._books = np.zeros(len(BOOKS))
+        """The bookkeeping (:data:`BOOKS`); a row of its SolverBatch's table while bound."""
         super().__init__(scene, config)
-        zeta = scene.chute.zeta
-        self._g_n = scene.chute.g * math.cos(zeta)
-        self._g_x = scene.chute.g * math.sin(zeta)
+        self._take_scene_params()
         self._theta = THETA[config.limiter]
-        self._law, self._law_params = _friction_params(scene)
         self._skip_dry = config.fidelity == "auto"
         self._scheme = STEP.KP_RK2 if config.scheme == "kp-rk2" else STEP.MUSCL_HANCOCK
         self._layout = layout = _layout(scene, config)
@@ -242,15 +279,31 @@ class ContinuumSolver(Solver):
         self._ws = Workspace.allocate(grid.shape, self._layout.threads,
                                       two_stage=STEP.STAGES[self._scheme] == 2,
                                       cut=self._layout.cut is not None)
-        self.steps = 0
-        """Time steps taken since reset."""
-        self.cell_updates = 0
-        """Sum over steps of the cells computed (active cells) since reset."""
+
+    def _take_scene_params(self) -> None:
+        """The scene's parameters outside the layout: gravity along and normal to the bed
+        (m/s^2) and the friction law."""
+        zeta = self.scene.chute.zeta
+        self._g_n = self.scene.chute.g * math.cos(zeta)
+        self._g_x = self.scene.chute.g * math.sin(zeta)
+        self._law, self._law_params = _friction_params(self.scene)
+
+    def rescene(self, scene: Scene) -> bool:
+        """Take ``scene`` when it has this solver's layout (an equal :func:`_layout_key`: the
+        same domain, obstacles, observation grid, inlet span, v0 and initial blocks), so only
+        what the kernels take as parameters differs (inlet h0 and u0, friction, material):
+        the grid, remap and work arrays stay, reset() clears them as new."""
+        if scene is not self.scene and _layout_key(scene, self.config) != _layout_key(
+                self.scene, self.config):
+            return False
+        self.scene = scene
+        self._take_scene_params()
+        return True
 
     # -- state --------------------------------------------------------------
 
     def _reset(self, seed: int | None) -> None:
-        self._ws.clear_state()
+        self._ws.clear()
         self._place_initial_blocks()
         self._mass0 = self.mass()
         self._volume_in = 0.0
@@ -321,7 +374,7 @@ class ContinuumSolver(Solver):
                 t = t + dt if t_stop - t > dt else t_stop
                 steps += 1
         finally:
-            self._account(t, steps, out)
+            account(self._books, t, steps, out, self.grid.area_factor)
 
     def _step_error(self, dt: float, t: float) -> SolverDivergedError | None:
         """The error of a time step ``dt`` (s) taken at ``t`` (s) that failed (negative: a bad
@@ -334,16 +387,6 @@ class ContinuumSolver(Solver):
             return SolverDivergedError("time step collapsed (dt < 1e-12 s)", t=t,
                                        where=self._where_fastest())
         return None
-
-    def _account(self, t: float, steps: int, out: np.ndarray) -> None:
-        """Book a march that reached ``t`` (s) in ``steps`` time steps with the accumulators
-        ``out`` (inflow, outflow volumes per area factor, cells computed)."""
-        area = self.grid.area_factor
-        self._t = t
-        self.steps += steps
-        self._volume_in += out[0] * area
-        self._volume_out += out[1] * area
-        self.cell_updates += int(out[2])
 
     def _cell_text(self, j: int, i: int) -> str:
         g = K.GHOST
@@ -369,14 +412,15 @@ class ContinuumSolver(Solver):
         out = np.empty((3, *self._layout.remap.scale.shape))
         observe_one(self._ws.U, self._layout.alpha, *self._layout.remap.arrays, self.config.h_dry,
                     K.GHOST, out)
-        return self._observation(out, self._mean_speed())
+        return self._observation(out, self._mean_speed(), self._t, self._inlet_on)
 
-    def _observation(self, fields: np.ndarray, V_pa: float) -> Observation:
-        """The Observation of the current state from its remapped ``fields`` (3, ny, nx): h
-        (m), u, v (m/s) (:func:`~solvers.continuum.batch_readings.observe_one`) and V_pa, m/s."""
-        return Observation(t=self._t, h=fields[0], u=fields[1], v=fields[2], V_pa=V_pa,
+    def _observation(self, fields: np.ndarray, V_pa: float, t: float, inlet: bool) -> Observation:
+        """The Observation of a state at time ``t`` (s) with the inlet ``inlet`` from its
+        remapped ``fields`` (3, ny, nx): h (m), u, v (m/s)
+        (:func:`~solvers.continuum.batch_readings.observe_one`) and V_pa, m/s."""
+        return Observation(t=t, h=fields[0], u=fields[1], v=fields[2], V_pa=V_pa,
                            x=self._layout.x_obs, y=self._layout.y_obs, solid=self._layout.remap.solid,
-                           inlet=self._inlet_on)
+                           inlet=inlet)
 
     def _mean_speed(self) -> float:
         """V_pa over the computed cells (equal to the whole width's: the reductions mirror or
