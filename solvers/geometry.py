@@ -8,6 +8,8 @@ either and answer with one meaning for both, so no caller tests the shape:
 * :func:`obstacle_mask`: grid cells whose centres lie inside (the staircase, solid masks);
 * :func:`solid_area`, :func:`face_apertures`: the exact area of each cell and length of each
   face inside the obstacles (the continuum's cut cells);
+* :func:`wall_pieces`: the polygons' edges cut into the cells they cross (each piece's
+  outward normal times length);
 * :func:`signed_distance`: distance to the boundary (negative inside) and outward normal;
 * :func:`bounding_box`, :func:`gap`, :func:`first_overlap`: extents and overlaps;
 * :func:`stagnation`: where the diagnostics read the shock and the vacuum;
@@ -48,6 +50,7 @@ __all__ = [
     "span_on_line",
     "stagnation",
     "translated",
+    "wall_pieces",
 ]
 
 _GAUSS = np.polynomial.legendre.leggauss(48)
@@ -315,6 +318,52 @@ def face_apertures(x_edges, y_edges, scene: Scene) -> tuple[np.ndarray, np.ndarr
     dy = np.diff(y_edges)[:, None]
     dx = np.diff(x_edges)[None, :]
     return np.clip(1.0 - blocked_x / dy, 0.0, 1.0), np.clip(1.0 - blocked_y / dx, 0.0, 1.0)
+
+
+def wall_pieces(x_edges: np.ndarray, y_edges: np.ndarray, scene: Scene) -> np.ndarray:
+    """The polygons' edges cut at the grid lines x_edges, y_edges (m) into pieces, one per
+    cell an edge crosses: rows (j, i, l_x, l_y), (k, 4), with (l_x, l_y) the piece's
+    outward normal (into the fluid) times its length, m. A piece belongs to the cell on its
+    fluid side; an edge lying on a grid line is left out (it is a face's, whose aperture
+    :func:`face_apertures` gives), and so are pieces outside the grid. Cylinders have none
+    (a circle has no corners: its wall stays one summed normal per cell)."""
+    rows = []
+    nx, ny = len(x_edges) - 1, len(y_edges) - 1
+    size = min(float(np.min(np.diff(x_edges))), float(np.min(np.diff(y_edges))))
+    for ob in scene.obstacles:
+        if _is_cylinder(ob):
+            continue
+        v = _vertices(ob)
+        if signed_area(v) < 0.0:
+            v = v[::-1]
+        for (x0, y0), (x1, y1) in zip(v, np.roll(v, -1, axis=0), strict=True):
+            ex, ey = x1 - x0, y1 - y0
+            length = math.hypot(ex, ey)
+            on_line = ((ex == 0.0 and np.min(np.abs(x_edges - x0)) <= 1e-12 * size)
+                       or (ey == 0.0 and np.min(np.abs(y_edges - y0)) <= 1e-12 * size))
+            if length == 0.0 or on_line:
+                continue
+            # the edge's parameters where it crosses a grid line, its ends included
+            cuts = [0.0, 1.0]
+            for a, e, lines in ((x0, ex, x_edges), (y0, ey, y_edges)):
+                if e != 0.0:
+                    t = (np.asarray(lines) - a) / e
+                    cuts.extend(t[(t > 0.0) & (t < 1.0)].tolist())
+            t = np.unique(cuts)
+            t0, t1 = t[:-1], t[1:]
+            keep = (t1 - t0) * length > 1e-12 * size
+            t0, t1 = t0[keep], t1[keep]
+            # each piece's middle, nudged to the fluid side, picks its cell
+            nudge = 1e-6 * size / length
+            mid = 0.5 * (t0 + t1)
+            px = x0 + mid * ex + nudge * ey
+            py = y0 + mid * ey - nudge * ex
+            i = np.searchsorted(x_edges, px) - 1
+            j = np.searchsorted(y_edges, py) - 1
+            inside = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
+            span = (t1 - t0)[inside]
+            rows.append(np.column_stack([j[inside], i[inside], span * ey, -span * ex]))
+    return np.concatenate(rows) if rows else np.zeros((0, 4))
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,10 @@ aperture, adds the wall's pressure from a Riemann problem normal to the wall (th
 state, as the staircase's wall faces do) and passes no mass through the wall. The wall's
 normal times its length in a cell is the imbalance of the apertures (the divergence
 theorem), exact for any shape: in a cell holding a polygon's corner it is the sum of both
-faces' pieces. A cell whose fraction is below ``MERGE_BELOW`` is merged with its fullest
+faces' pieces. A cell that a polygon's edges cross also keeps those edges' pieces
+(:func:`~solvers.geometry.wall_pieces`): each piece pushes along its own normal (at a corner
+the single summed normal would meet the flow head-on), and together they sum to the same
+wall. A cell whose fraction is below ``MERGE_BELOW`` is merged with its fullest
 neighbour: the pair shares one state, updated from the sum of their contents, so no step
 sees a tiny cell (the small-cell time-step limit). Cells with no fluid at all are solid,
 and so are the slivers that have no neighbour to merge into (gaps narrower than a cell).
@@ -23,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import face_apertures, solid_area
+from ..geometry import face_apertures, solid_area, wall_pieces
 from ..scene import Scene
 
 __all__ = ["MERGE_BELOW", "CutCells", "build_cut_cells", "face_apertures", "solid_area"]
@@ -39,7 +42,9 @@ class CutCells:
     ``alpha`` (NY, NX): fluid area fraction of each cell (1 in ghost cells); ``ap_x``
     (NY, NX + 1) and ``ap_y`` (NY + 1, NX): open fraction of each face (face i of row j
     between cells i - 1 and i, as the flux arrays); ``target`` (NY, NX): flat index of the
-    cell a small cell merges into, -1 for none; ``solid``: cells with no fluid.
+    cell a small cell merges into, -1 for none; ``solid``: cells with no fluid; ``pieces``
+    (K, 3): the polygons' wall pieces in fluid cells, (flat cell index, the normal into the
+    fluid times length along x, along y (m)).
     """
 
     alpha: np.ndarray
@@ -47,6 +52,7 @@ class CutCells:
     ap_y: np.ndarray
     target: np.ndarray
     solid: np.ndarray
+    pieces: np.ndarray
 
     def wall_normals(self, dx: float, dy: float) -> np.ndarray:
         """Per cell (3, NY, NX), the aperture imbalances (ap_e - ap_w) / dx and (ap_n - ap_s) / dy
@@ -56,6 +62,34 @@ class CutCells:
         wx = np.diff(self.ap_x, axis=1) / dx
         wy = np.diff(self.ap_y, axis=0) / dy
         return np.stack([wx, wy, np.sqrt(wx * wx + wy * wy)])
+
+    def wall_pieces(self, dx: float, dy: float) -> tuple[np.ndarray, np.ndarray]:
+        """The walls of the cells with two wall pieces or more (a polygon's corner), piece by
+        piece, for grid spacings dx, dy (m): (start, pieces), the pieces of flat cell index f
+        at ``pieces[:, start[f]:start[f + 1]]`` (none: the cell's wall is the single summed
+        normal of :meth:`wall_normals`, as for cylinders and straight walls); rows: each
+        piece's normal into the fluid times its length over the cell's area along x and y
+        (1/m) and their vector's length. A cell's pieces sum to its summed normal: what the
+        polygons' pieces leave of it (a face closed by an edge on it or by a neighbour made
+        solid, another obstacle's wall) is one more piece."""
+        cell = self.pieces[:, 0].astype(np.int64)
+        w = self.pieces[:, 1:] / (dx * dy)
+        ncell = self.alpha.size
+        summed = np.zeros((ncell, 2))
+        np.add.at(summed, cell, w)
+        cells = np.unique(cell)
+        walls = self.wall_normals(dx, dy)[:2].reshape(2, -1)
+        rest = walls[:, cells].T - summed[cells]
+        left = np.hypot(rest[:, 0], rest[:, 1]) > 1e-9 / min(dx, dy)
+        cell = np.concatenate([cell, cells[left]])
+        w = np.concatenate([w, rest[left]])
+        order = np.argsort(cell, kind="stable")
+        cell, w = cell[order], w[order]
+        split = np.bincount(cell, minlength=ncell)[cell] >= 2
+        cell, w = cell[split], w[split]
+        start = np.zeros(ncell + 1, dtype=np.int64)
+        np.add.at(start, cell + 1, 1)
+        return np.cumsum(start), np.stack([w[:, 0], w[:, 1], np.hypot(w[:, 0], w[:, 1])])
 
     @property
     def merged(self) -> tuple[np.ndarray, np.ndarray]:
@@ -100,6 +134,7 @@ def build_cut_cells(scene: Scene, x: np.ndarray, y: np.ndarray, dx: float, dy: f
     ap_x[g:g + ny, g:g + nx + 1] = ap_x_in
     ap_y[g:g + ny + 1, g:g + nx] = ap_y_in
     target = _merge_targets(alpha, (slice(g, g + ny), slice(g, g + nx)))
+    pieces = wall_pieces(x_edges, y_edges, scene)
     # a sliver with no neighbour to merge into (in a gap narrower than a cell, where a cylinder
     # touches a wall) becomes solid: it would limit the time step
     alpha[(alpha < MERGE_BELOW) & (target < 0)] = 0.0
@@ -109,4 +144,7 @@ def build_cut_cells(scene: Scene, x: np.ndarray, y: np.ndarray, dx: float, dy: f
     ap_x[:, :-1] *= ~solid
     ap_y[1:, :] *= ~solid
     ap_y[:-1, :] *= ~solid
-    return CutCells(alpha, ap_x, ap_y, target, solid)
+    flat = (pieces[:, 0].astype(np.int64) + g) * alpha.shape[1] + pieces[:, 1].astype(np.int64) + g
+    fluid_piece = ~solid.ravel()[flat]
+    return CutCells(alpha, ap_x, ap_y, target, solid,
+                    np.column_stack([flat, pieces[:, 2:]])[fluid_piece])

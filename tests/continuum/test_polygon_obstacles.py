@@ -72,6 +72,48 @@ def test_a_polygon_on_grid_lines_cuts_no_cell():
     assert not cut.merged[0].size
 
 
+@pytest.mark.parametrize("ob", [Polygon.wedge((0.2013, 0.0517), 17.3, 0.0713, heading_deg=23.0),
+                                Polygon.v_deflector((0.2503, 0.1007), 30.0, 0.05, 0.004, heading_deg=-11.0)])
+def test_a_corner_cell_keeps_each_edges_wall(ob):
+    # the edges cut into cells hold the whole perimeter; a cell holding a vertex has one
+    # piece per edge there, along that edge's outward normal; every split cell's pieces sum to
+    # its summed normal (the apertures' imbalance); a straight wall keeps its single normal.
+    # No vertex on a grid line (there its two edges start in different cells)
+    dx = 1e-3
+    scene = preset("paper-2022").model_copy(update={"obstacles": [ob]})
+    x = 0.150 + dx * (np.arange(330) + 0.5)
+    y = dx * (np.arange(200) + 0.5)
+    cut = build_cut_cells(scene, x, y, dx, dx, 2)
+    v = np.asarray(ob.vertices)
+    edges = np.roll(v, -1, axis=0) - v
+    assert np.hypot(cut.pieces[:, 1], cut.pieces[:, 2]).sum() == pytest.approx(
+        np.hypot(edges[:, 0], edges[:, 1]).sum(), rel=1e-12)
+    start, pieces = cut.wall_pieces(dx, dx)
+    walls = cut.wall_normals(dx, dx).reshape(3, -1)
+    split = np.flatnonzero(np.diff(start) > 0)
+    summed = np.array([pieces[:2, start[f]:start[f + 1]].sum(axis=1) for f in split]).T
+    assert np.abs(summed - walls[:2, split]).max() < 1e-9 / dx
+    nx_tot = cut.alpha.shape[1]
+    normals = np.column_stack([edges[:, 1], -edges[:, 0]]) / np.hypot(edges[:, 0], edges[:, 1])[:, None]
+    for k, (vx, vy) in enumerate(v):
+        f = (int((vy - 0.0) // dx) + 2) * nx_tot + int((vx - 0.150) // dx) + 2
+        if cut.solid.ravel()[f]:
+            continue
+        assert f in split
+        unit = pieces[:2, start[f]:start[f + 1]] / pieces[2, start[f]:start[f + 1]]
+        for e in (k - 1, k):  # the edges ending and starting at vertex k
+            assert np.abs(unit - normals[e][:, None]).sum(axis=0).min() < 1e-9
+    assert len(split) < 0.5 * np.count_nonzero(walls[2] > 0)
+
+
+def test_a_cylinder_keeps_one_wall_normal_per_cell():
+    paper = preset("paper-2022")
+    dx = 1e-3
+    cut = build_cut_cells(paper, 0.150 + dx * (np.arange(330) + 0.5), dx * (np.arange(200) + 0.5), dx, dx, 2)
+    start, pieces = cut.wall_pieces(dx, dx)
+    assert not cut.pieces.size and not pieces.size and not start.any()
+
+
 def test_the_256_gon_cuts_the_cells_of_its_cylinder():
     # vertices on the circle: per cell the solid area differs by the segments between the
     # polygon and the circle, r (1 - cos(pi / 256)) = 1.05 um deep: under 1.5 um x 1 mm a cell
