@@ -134,6 +134,14 @@ class Geometry(NamedTuple):
     """Per cell, the aperture imbalances along x and y over dx, dy and their vector's length
     (3, NY, NX), 1/m (:meth:`~solvers.continuum.cutcell.CutCells.wall_normals`); (3, 0, 0) on
     the staircase."""
+    piece_start: np.ndarray
+    """Per flat cell index f (NY NX + 1,), int64: the cell's wall pieces are
+    ``pieces[:, piece_start[f]:piece_start[f + 1]]`` (:meth:`~solvers.continuum.cutcell.
+    CutCells.wall_pieces`; none: the cell's wall is ``wall``'s single normal); (0,) on the
+    staircase."""
+    pieces: np.ndarray
+    """The wall pieces of the cells a polygon's edges cross (3, P), as ``wall`` per piece,
+    1/m; (3, 0) on the staircase."""
     merge_from: np.ndarray
     """Flat index (j NX + i) of each small cell merged into a neighbour (K,), int64."""
     merge_to: np.ndarray

@@ -328,6 +328,20 @@ def limit_draining(ws, iparams):
                 fy[2, j, i] *= c
 
 
+@njit(cache=True, inline="always")
+def wall_force(hc, u, v, wx, wy, size, gx, gy):
+    """The force (x, y; m^3/s^2 per m^2 of cell) of one wall on a cell with thickness ``hc``
+    (m) and velocity u, v (m/s): the mirror-state Riemann problem along the wall's normal,
+    (wx, wy) minus its outward normal times its length over the cell's area (1/m) and
+    ``size`` their length, with pressure gravities gx, gy (K g_n along x and y, m/s^2); see
+    :func:`cut_contents`."""
+    un = -(u * wx + v * wy) / size
+    g_wall = gx if gx == gy else (gx * wx * wx + gy * wy * wy) / (size * size)
+    c = math.sqrt(g_wall * hc)
+    return ((hc * un * un + 0.5 * gx * hc * hc + (abs(un) + c) * hc * un) * wx,
+            (hc * un * un + 0.5 * gy * hc * hc + (abs(un) + c) * hc * un) * wy)
+
+
 @njit(cache=True, parallel=True)
 def cut_contents(U, ws, geom, dt, fparams, iparams):
     """Per active fluid cell, its content after the step before merging and friction: alpha U
@@ -343,7 +357,10 @@ def cut_contents(U, ws, geom, dt, fparams, iparams):
     with K_y, where u_n is the velocity into the wall and c = sqrt(K_n g_n h) with
     K_n = K_x n_x^2 + K_y n_y^2 (``ws.earth``: the cell's earth-pressure coefficients, 1 when
     hydrostatic). The depth-integrated stress is diag(K_x, K_y) g_n h^2 / 2, so a layer at rest
-    stays in balance with the faces' pressures.
+    stays in balance with the faces' pressures (:func:`wall_force`). A cell whose wall is in
+    pieces (``geom.pieces``, a polygon's corner) takes the sum of each piece's force along its
+    own normal: the pressures sum to the single normal's, while the dynamic part sees each
+    edge's normal velocity (the summed normal would meet an apex head-on).
     """
     h = U[H]
     m = U[M]
@@ -358,13 +375,15 @@ def cut_contents(U, ws, geom, dt, fparams, iparams):
     solid = geom.solid
     alpha = geom.alpha
     wall = geom.wall
+    piece_start = geom.piece_start
+    pieces = geom.pieces
     dx = fparams[P.DX]
     dy = fparams[P.DY]
     g_x = fparams[P.G_X]
     g_n = fparams[P.G_N]
     h_dry = fparams[P.H_DRY]
     use_y = iparams[P.USE_Y] != 0
-    ny_tot = h.shape[0]
+    ny_tot, nx_tot = h.shape
     for j in prange(GHOST, ny_tot - GHOST):
         for i in range(lo[j], hi[j] + 1):
             if solid[j, i]:
@@ -378,18 +397,24 @@ def cut_contents(U, ws, geom, dt, fparams, iparams):
                 dh -= (fy[0, j + 1, i] - fy[0, j, i]) / dy
                 dm -= (fy[1, j + 1, i] - fy[1, j, i]) / dy
                 dn -= (fy[2, j + 1, i] - fy[2, j, i]) / dy
-            wx = wall[0, j, i]
-            wy = wall[1, j, i]
             size = wall[2, j, i]
-            if size > 0.0 and hc > h_dry:
+            p0 = piece_start[j * nx_tot + i]
+            p1 = piece_start[j * nx_tot + i + 1]
+            if hc > h_dry and (size > 0.0 or p0 < p1):
                 u = m[j, i] / hc
                 v = n[j, i] / hc
-                un = -(u * wx + v * wy) / size
                 gx, gy = kx[j, i] * g_n, ky[j, i] * g_n
-                g_wall = gx if gx == gy else (gx * wx * wx + gy * wy * wy) / (size * size)
-                c = math.sqrt(g_wall * hc)
-                dm += (hc * un * un + 0.5 * gx * hc * hc + (abs(un) + c) * hc * un) * wx
-                dn += (hc * un * un + 0.5 * gy * hc * hc + (abs(un) + c) * hc * un) * wy
+                if p0 == p1:
+                    push_x, push_y = wall_force(hc, u, v, wall[0, j, i], wall[1, j, i], size, gx, gy)
+                else:  # a corner: each piece along its own normal
+                    push_x = push_y = 0.0
+                    for k in range(p0, p1):
+                        fwx, fwy = wall_force(hc, u, v, pieces[0, k], pieces[1, k], pieces[2, k],
+                                              gx, gy)
+                        push_x += fwx
+                        push_y += fwy
+                dm += push_x
+                dn += push_y
             content[0, j, i] = a * hc + dt * dh
             content[1, j, i] = a * m[j, i] + dt * dm
             content[2, j, i] = a * n[j, i] + dt * dn

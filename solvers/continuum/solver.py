@@ -171,12 +171,13 @@ def _build_layout(scene: Scene, config: ContinuumConfig) -> _Layout:
     if cells is not None:
         K.fill_ghost_mask(cells.solid, *ghost_rules)
         geom = Geometry(cells.solid, cells.alpha < 1.0, cells.alpha, cells.ap_x, cells.ap_y,
-                        cells.wall_normals(grid.dx, grid.dy), *cells.merged)
+                        cells.wall_normals(grid.dx, grid.dy), *cells.wall_pieces(grid.dx, grid.dy),
+                        *cells.merged)
     else:
         none = np.ones((0, 0))
         no_merge = np.zeros(0, dtype=np.int64)
         geom = Geometry(grid.solid, grid.solid, none, none, none, np.zeros((3, 0, 0)), no_merge,
-                        no_merge)
+                        np.zeros((3, 0)), no_merge, no_merge)
     fluid_computed = ~geom.solid[grid.interior]
     x_obs, y_obs = scene.obs_axes()
     remap = build_remap(grid, scene, None if cells is None else cells.alpha[grid.interior])
