@@ -72,10 +72,6 @@ class Workspace(NamedTuple):
     """Largest |u| + c per row (NY,), m/s."""
     ay: np.ndarray
     """Largest |v| + c per row (NY,), m/s."""
-    speed_x: np.ndarray
-    """Largest x-face wave speed per row (NY,), m/s."""
-    speed_y: np.ndarray
-    """Largest y-face wave speed per face row (NY + 1,), m/s."""
     bad: np.ndarray
     """Per row, the first column holding a non-finite or negative thickness, else -1."""
     out: np.ndarray
@@ -100,7 +96,7 @@ class Workspace(NamedTuple):
             row_buffers=np.zeros((min(threads, ny), 2, 6, nx) if two_stage else (1, 2, 6, 0)),
             lo=np.zeros(ny, dtype=np.int64), hi=np.zeros(ny, dtype=np.int64),
             copied=np.zeros(ny, dtype=np.bool_),
-            ax=np.zeros(ny), ay=np.zeros(ny), speed_x=np.zeros(ny), speed_y=np.zeros(ny + 1),
+            ax=np.zeros(ny), ay=np.zeros(ny),
             bad=np.full(ny, -1, dtype=np.int64), out=np.zeros(4),
         )
 

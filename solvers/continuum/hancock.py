@@ -33,24 +33,24 @@ from numba import njit, prange
 
 from . import params as P
 from .fields import H, M, N
-from .kernels import GHOST
-from .numerics import admissible, basal_mu, pair_flux, slope
+from .kernels import GHOST, face_row_fluxes
+from .numerics import COULOMB, admissible, basal_mu, slope
 
 __all__ = ["cut_contents", "cut_states", "drain_fractions", "face_fluxes", "limit_draining",
            "predict_faces"]
 
 
 @njit(cache=True, inline="always")
-def _neighbour(h, u, v, solid, j, i, h0, u0, v0, normal_is_u):
-    """State (h, u, v) of cell (j, i), or the mirror of (h0, u0, v0) if it is solid."""
-    if solid[j, i]:
+def _neighbour(solid, h, u, v, h0, u0, v0, normal_is_u):
+    """State (h, u, v) of a neighbour, or the mirror of the cell's (h0, u0, v0) if it is solid."""
+    if solid:
         if normal_is_u:
             return h0, -u0, v0
         return h0, u0, -v0
-    return h[j, i], u[j, i], v[j, i]
+    return h, u, v
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def predict_faces(U, ws, geom, inlet_rows, dt, fparams, iparams, law_params):
     """Half-step face states of the cells around every row's active range.
 
@@ -64,7 +64,12 @@ def predict_faces(U, ws, geom, inlet_rows, dt, fparams, iparams, law_params):
     (law ``iparams[LAW]`` with ``law_params``, projected,
     never reversing), plus or minus half its limited slopes; thicknesses clipped at 0. The inlet's
     ghost cells (``inlet_rows``, west of the interior) hold the imposed state: they are not
-    advanced.
+    advanced. Solid cells get values too, which no flux reads (a solid side is a mirror).
+
+    Per row, passes over 1-D views from the row's first cell whose bodies select instead of
+    branching, so that LLVM vectorises them (see :func:`solvers.continuum.kernels.face_row_fluxes`):
+    the half-slopes, the half step (one call per friction law: the law is a constant in it),
+    the faces.
     """
     h = U[H]
     u = ws.vel[0]
@@ -96,53 +101,115 @@ def predict_faces(U, ws, geom, inlet_rows, dt, fparams, iparams, law_params):
             c_hi = max(hi[jm], hi[j], hi[jp]) + 1
         else:
             c_lo, c_hi = lo[j] - 1, hi[j] + 1
-        for i in range(max(c_lo, 1), min(c_hi, nx_tot - 2) + 1):
-            if solid[j, i]:
-                continue
-            h0, u0, v0 = h[j, i], u[j, i], v[j, i]
-            hw, uw, vw = _neighbour(h, u, v, solid, j, i - 1, h0, u0, v0, True)
-            he, ue, ve = _neighbour(h, u, v, solid, j, i + 1, h0, u0, v0, True)
-            sh = 0.5 * slope(hw, h0, he, theta)
-            su = 0.5 * slope(uw, u0, ue, theta)
-            sv = 0.5 * slope(vw, v0, ve, theta)
-            th = 0.0
-            tu = 0.0
-            tv = 0.0
-            if use_y:
-                hs, us, vs = _neighbour(h, u, v, solid, j - 1, i, h0, u0, v0, False)
-                hn, un, vn = _neighbour(h, u, v, solid, j + 1, i, h0, u0, v0, False)
-                th = 0.5 * slope(hs, h0, hn, theta)
-                tu = 0.5 * slope(us, u0, un, theta)
-                tv = 0.5 * slope(vs, v0, vn, theta)
-            hp = h0 - rx * (u0 * sh + h0 * su) - ry * (v0 * th + h0 * tv)
-            up = u0 - rx * (u0 * su + kx[j, i] * g_n * sh) - ry * v0 * tu + half * g_x
-            vp = v0 - rx * u0 * sv - ry * (v0 * tv + ky[j, i] * g_n * th)
-            speed = math.sqrt(up * up + vp * vp)
-            if i < GHOST and inlet_rows[j]:
-                hp, up, vp = h0, u0, v0
-            elif h0 < h_dry:
-                up = 0.0
-                vp = 0.0
-            elif speed > 0.0:
-                loss = half * g_n * basal_mu(law, law_params, h0, speed, g_n)
-                scale = 1.0 - loss / speed if loss < speed else 0.0
-                up *= scale
-                vp *= scale
-            faces[0, j, i] = max(hp - sh, 0.0)
-            faces[1, j, i] = up - su
-            faces[2, j, i] = vp - sv
-            faces[3, j, i] = max(hp + sh, 0.0)
-            faces[4, j, i] = up + su
-            faces[5, j, i] = vp + sv
-            faces[6, j, i] = max(hp - th, 0.0)
-            faces[7, j, i] = up - tu
-            faces[8, j, i] = vp - tv
-            faces[9, j, i] = max(hp + th, 0.0)
-            faces[10, j, i] = up + tu
-            faces[11, j, i] = vp + tv
+        first = max(c_lo, 1)
+        w = first - 1  # the first cell's west neighbour: the row's own views start there
+        n = min(c_hi, nx_tot - 2) + 1 - first
+        inlet_end = GHOST - first if inlet_rows[j] else 0  # cells k < inlet_end are the inlet's
+        h_row = h[j, w:]
+        u_row = u[j, w:]
+        v_row = v[j, w:]
+        # the face slots of ws.faces (from the row's first cell): west and east of h, u, v, then
+        # south and north; between the passes the east and north slots hold the half-slopes
+        # along x and y, the west slots the half-step state
+        h_w = faces[0, j, first:]
+        u_w = faces[1, j, first:]
+        v_w = faces[2, j, first:]
+        h_e = faces[3, j, first:]
+        u_e = faces[4, j, first:]
+        v_e = faces[5, j, first:]
+        h_so = faces[6, j, first:]
+        u_so = faces[7, j, first:]
+        v_so = faces[8, j, first:]
+        h_no = faces[9, j, first:]
+        u_no = faces[10, j, first:]
+        v_no = faces[11, j, first:]
+        _half_slopes(n, theta, True, solid[j, w:], h_row, u_row, v_row, h_row[1:], u_row[1:],
+                     v_row[1:], solid[j, first + 1:], h[j, first + 1:], u[j, first + 1:],
+                     v[j, first + 1:], h_e, u_e, v_e)
+        if use_y:
+            _half_slopes(n, theta, False, solid[j - 1, first:], h[j - 1, first:], u[j - 1, first:],
+                         v[j - 1, first:], h_row[1:], u_row[1:], v_row[1:], solid[j + 1, first:],
+                         h[j + 1, first:], u[j + 1, first:], v[j + 1, first:], h_no, u_no, v_no)
+        else:
+            for k in range(n):
+                h_no[k] = 0.0
+                u_no[k] = 0.0
+                v_no[k] = 0.0
+        # the law is a constant in each call: no branch on it in the Coulomb law's loop
+        if law == COULOMB:
+            _half_step(n, COULOMB, law_params, inlet_end, half, rx, ry, g_n, g_x, h_dry,
+                       h_row[1:], u_row[1:], v_row[1:], kx[j, first:], ky[j, first:],
+                       h_e, u_e, v_e, h_no, u_no, v_no, h_w, u_w, v_w)
+        else:
+            _half_step(n, law, law_params, inlet_end, half, rx, ry, g_n, g_x, h_dry,
+                       h_row[1:], u_row[1:], v_row[1:], kx[j, first:], ky[j, first:],
+                       h_e, u_e, v_e, h_no, u_no, v_no, h_w, u_w, v_w)
+        # the faces, plus or minus the half-slopes: south, north (reading the half-step state in
+        # the west slots), then west and east (replacing it); loops over few arrays each, which
+        # LLVM vectorises (one loop over all of them needs too many overlap checks)
+        for k in range(n):
+            h_so[k] = max(h_w[k] - h_no[k], 0.0)
+            u_so[k] = u_w[k] - u_no[k]
+            v_so[k] = v_w[k] - v_no[k]
+        for k in range(n):
+            h_no[k] = max(h_w[k] + h_no[k], 0.0)
+            u_no[k] = u_w[k] + u_no[k]
+            v_no[k] = v_w[k] + v_no[k]
+        for k in range(n):
+            hp, up, vp = h_w[k], u_w[k], v_w[k]
+            sh, su, sv = h_e[k], u_e[k], v_e[k]
+            h_w[k] = max(hp - sh, 0.0)
+            u_w[k] = up - su
+            v_w[k] = vp - sv
+            h_e[k] = max(hp + sh, 0.0)
+            u_e[k] = up + su
+            v_e[k] = vp + sv
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, inline="always")
+def _half_slopes(n, theta, normal_is_u, solid_m, h_m, u_m, v_m, h, u, v, solid_p, h_p, u_p, v_p,
+                 sh, su, sv):
+    """Half the limited slopes (``sh``, ``su``, ``sv``) of h, u, v of n cells of a row along
+    x (``normal_is_u``) or y, from 1-D views from the first cell: the cells (h, u, v), their
+    neighbours on the minus side (``*_m``) and plus side (``*_p``), solid ones mirrored."""
+    for k in range(n):
+        h0, u0, v0 = h[k], u[k], v[k]
+        hm, um, vm = _neighbour(solid_m[k], h_m[k], u_m[k], v_m[k], h0, u0, v0, normal_is_u)
+        hp, up, vp = _neighbour(solid_p[k], h_p[k], u_p[k], v_p[k], h0, u0, v0, normal_is_u)
+        sh[k] = 0.5 * slope(hm, h0, hp, theta)
+        su[k] = 0.5 * slope(um, u0, up, theta)
+        sv[k] = 0.5 * slope(vm, v0, vp, theta)
+
+
+@njit(cache=True, inline="always")
+def _half_step(n, law, law_params, inlet_end, half, rx, ry, g_n, g_x, h_dry, h, u, v, kx, ky,
+               sh, su, sv, th, tu, tv, hp_out, up_out, vp_out):
+    """The state of n cells of a row (1-D views from the first cell) advanced by dt/2 = ``half``
+    (s) with the quasi-linear equations from their half-slopes (:func:`_half_slopes`;
+    ``rx``, ``ry``: dt / dx, dt / dy), then the friction projection (law ``law``); cells
+    k < ``inlet_end`` (the inlet's ghost cells) keep their state."""
+    for k in range(n):
+        h0, u0, v0 = h[k], u[k], v[k]
+        hp = h0 - rx * (u0 * sh[k] + h0 * su[k]) - ry * (v0 * th[k] + h0 * tv[k])
+        up = u0 - rx * (u0 * su[k] + kx[k] * g_n * sh[k]) - ry * v0 * tu[k] + half * g_x
+        vp = v0 - rx * u0 * sv[k] - ry * (v0 * tv[k] + ky[k] * g_n * th[k])
+        speed = math.sqrt(up * up + vp * vp)
+        loss = half * g_n * basal_mu(law, law_params, h0, speed, g_n)
+        scale = 1.0 - loss / speed if loss < speed else 0.0
+        if k < inlet_end:
+            hp, up, vp = h0, u0, v0
+        elif h0 < h_dry:
+            up = 0.0
+            vp = 0.0
+        elif speed > 0.0:
+            up *= scale
+            vp *= scale
+        hp_out[k] = hp
+        up_out[k] = up
+        vp_out[k] = vp
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
 def face_fluxes(ws, geom, inlet_rows, fparams, iparams):
     """HLL fluxes between the face states ``ws.faces`` through the x-faces and
     (``iparams[USE_Y]``) y-faces of the active cells, times the faces' open fractions
@@ -156,8 +223,7 @@ def face_fluxes(ws, geom, inlet_rows, fparams, iparams):
     walls (except the west end of a ``copied`` row); the west border of a row without inflow
     (``inlet_rows`` False: the closed gate) is a slip wall like an obstacle's face, since the
     half-step predictor does not keep its mirrored ghost cells a mirror (the slope gravity
-    acts on both the same way). ``ws.speed_x`` / ``ws.speed_y`` receive the largest wave speed
-    per row / face row, m/s.
+    acts on both the same way).
     """
     faces = ws.faces
     solid = geom.solid
@@ -169,8 +235,6 @@ def face_fluxes(ws, geom, inlet_rows, fparams, iparams):
     ky = ws.earth[1]
     fx = ws.fx
     fy = ws.fy
-    speed_x = ws.speed_x
-    speed_y = ws.speed_y
     ap_x = geom.ap_x
     ap_y = geom.ap_y
     g_n = fparams[P.G_N]
@@ -178,48 +242,46 @@ def face_fluxes(ws, geom, inlet_rows, fparams, iparams):
     cut = iparams[P.CUT] != 0
     ny_tot, nx_tot = solid.shape
     for j in prange(GHOST, ny_tot - GHOST):
-        smax = 0.0
-        if lo[j] <= hi[j]:
-            west = lo[j] if lo[j] > GHOST and not copied[j] else -1
-            east = hi[j] + 1 if hi[j] < nx_tot - GHOST - 1 else -1
-            for i in range(lo[j], hi[j] + 2):
-                wall_w = solid[j, i - 1] or (i == GHOST and not inlet_rows[j])
-                a, b, c, s = pair_flux(wall_w, solid[j, i], rest[j, i - 1] and rest[j, i],
-                                        faces[3, j, i - 1], faces[4, j, i - 1], faces[5, j, i - 1],
-                                        faces[0, j, i], faces[1, j, i], faces[2, j, i],
-                                        kx[j, i - 1] * g_n, kx[j, i] * g_n)
-                if i == west or i == east:
-                    a, b, c = 0.0, 0.0, 0.0
-                if cut:
-                    w = ap_x[j, i]
-                    a, b, c = a * w, b * w, c * w
-                fx[0, j, i] = a
-                fx[1, j, i] = b
-                fx[2, j, i] = c
-                smax = max(smax, s)
-        speed_x[j] = smax
+        if lo[j] > hi[j]:
+            continue
+        c = lo[j] - 1  # faces lo..hi + 1, the first one's west cell c
+        n = hi[j] + 2 - lo[j]
+        west_wall = lo[j] > GHOST and not copied[j]
+        east_wall = hi[j] < nx_tot - GHOST - 1
+        face_row_fluxes(n, 1 if west_wall else 0, n - 2 if east_wall else n - 1,
+                        -1 if inlet_rows[j] else GHOST - lo[j], solid[j, c:], solid[j, c + 1:],
+                        rest[j, c:], rest[j, c + 1:], kx[j, c:], kx[j, c + 1:], g_n,
+                        faces[3, j, c:], faces[4, j, c:], faces[5, j, c:],
+                        faces[0, j, c + 1:], faces[1, j, c + 1:], faces[2, j, c + 1:],
+                        fx[0, j, c + 1:], fx[1, j, c + 1:], fx[2, j, c + 1:])
+        if cut:
+            _open_fraction(n, ap_x[j, c + 1:], fx[0, j, c + 1:], fx[1, j, c + 1:], fx[2, j, c + 1:])
     if not use_y:
         return
     for j in prange(GHOST, ny_tot - GHOST + 1):
-        smax = 0.0
-        b_lo = max(lo[j - 1], lo[j])
-        b_hi = min(hi[j - 1], hi[j])
-        for i in range(min(lo[j - 1], lo[j]), max(hi[j - 1], hi[j]) + 1):
-            # along y the normal velocity is v and the tangential one u
-            a, b, c, s = pair_flux(solid[j - 1, i], solid[j, i], rest[j - 1, i] and rest[j, i],
-                                    faces[9, j - 1, i], faces[11, j - 1, i], faces[10, j - 1, i],
-                                    faces[6, j, i], faces[8, j, i], faces[7, j, i],
-                                    ky[j - 1, i] * g_n, ky[j, i] * g_n)
-            if i < b_lo or i > b_hi:  # one side is a held cell: a wall
-                a, b, c = 0.0, 0.0, 0.0
-            if cut:
-                w = ap_y[j, i]
-                a, b, c = a * w, b * w, c * w
-            fy[0, j, i] = a
-            fy[2, j, i] = b
-            fy[1, j, i] = c
-            smax = max(smax, s)
-        speed_y[j] = smax
+        # along y the normal velocity is v and the tangential one u; a held cell on one side
+        # (outside max lo..min hi) makes the face a wall
+        c = min(lo[j - 1], lo[j])
+        n = max(hi[j - 1], hi[j]) + 1 - c
+        face_row_fluxes(n, max(lo[j - 1], lo[j]) - c, min(hi[j - 1], hi[j]) - c, -1,
+                        solid[j - 1, c:], solid[j, c:], rest[j - 1, c:], rest[j, c:],
+                        ky[j - 1, c:], ky[j, c:], g_n,
+                        faces[9, j - 1, c:], faces[11, j - 1, c:], faces[10, j - 1, c:],
+                        faces[6, j, c:], faces[8, j, c:], faces[7, j, c:],
+                        fy[0, j, c:], fy[2, j, c:], fy[1, j, c:])
+        if cut:
+            _open_fraction(n, ap_y[j, c:], fy[0, j, c:], fy[1, j, c:], fy[2, j, c:])
+
+
+@njit(cache=True)
+def _open_fraction(n, aperture, f_h, f_m, f_n):
+    """The fluxes of a row of n faces times the faces' open fractions (1-D views from the
+    row's first face)."""
+    for k in range(n):
+        w = aperture[k]
+        f_h[k] *= w
+        f_m[k] *= w
+        f_n[k] *= w
 
 
 @njit(cache=True, parallel=True)

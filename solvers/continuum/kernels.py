@@ -85,6 +85,31 @@ def _cell_faces(h, up, uq, solid, j0, i0, dj, di, theta):
     return h0 - sh, up0 - sp, uq0 - sq, h0 + sh, up0 + sp, uq0 + sq
 
 
+@njit(cache=True, inline="always")
+def face_row_fluxes(n, open_lo, open_hi, wall_l, solid_l, solid_r, rest_l, rest_r, k_l, k_r, g_n,
+                    hl, ul, vl, hr, ur, vr, f_h, f_p, f_q):
+    """:func:`~solvers.continuum.numerics.pair_flux` through the faces k = 0..n-1 of a row of
+    faces into ``f_h``, ``f_p``, ``f_q`` (mass, normal and transverse momentum).
+
+    Every other argument but the scalars is a 1-D view whose index 0 is the row's first face:
+    ``*_l`` of the cell before each face, ``*_r`` of the cell after it; ``k_l``, ``k_r`` are the
+    cells' earth-pressure coefficients normal to the faces (times ``g_n`` = g cos(zeta), m/s^2),
+    (hl, ul, vl) the +side states of the cells before (h, u normal, v along) and (hr, ur, vr) the
+    -side states after. Face ``wall_l`` (-1: none) has a wall before it, the faces outside
+    ``open_lo``..``open_hi`` pass nothing (walls to held cells). Views from index 0 and a body
+    without branches let LLVM vectorise the loop (numba's wraparound of negative indices folds
+    away for an index counted from 0).
+    """
+    for k in range(n):
+        a, b, c = pair_flux(solid_l[k] | (k == wall_l), solid_r[k], rest_l[k] & rest_r[k],
+                            hl[k], ul[k], vl[k], hr[k], ur[k], vr[k], k_l[k] * g_n, k_r[k] * g_n)
+        if k < open_lo or k > open_hi:
+            a, b, c = 0.0, 0.0, 0.0
+        f_h[k] = a
+        f_p[k] = b
+        f_q[k] = c
+
+
 @njit(cache=True, parallel=True)
 def velocities(U, h_dry, vel):
     """Desingularised cell velocities u = m / h, v = n / h (m/s) of the state ``U`` on the
@@ -115,7 +140,7 @@ def mean_speed(h, m, n, fluid, h_dry):
     return total / count if count else 0.0
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def x_fluxes(U, ws, geom, fparams):
     """Fluxes of the stage state ``U`` (its thickness, the velocities ``ws.vel``) through the
     x-faces of the active cells of every interior row into ``ws.fx``, with the cells'
@@ -123,9 +148,8 @@ def x_fluxes(U, ws, geom, fparams):
 
     Face i of row j (stored at ``fx[:, j, i]``) separates cells i - 1 and i; row j's
     active cells are ``lo[j] <= i <= hi[j]`` (none when lo > hi). Each cell is
-    reconstructed once, its +side state carried to the next face. ``ws.speed_x[j]``
-    receives the row's largest wave speed, m/s. A range's ends inside the domain
-    border held cells (walls), except the west end of a row whose cells west of it are
+    reconstructed once, its +side state carried to the next face. A range's ends inside the
+    domain border held cells (walls), except the west end of a row whose cells west of it are
     ``copied`` from the representative row (an ordinary face).
     """
     h = U[H]
@@ -137,7 +161,6 @@ def x_fluxes(U, ws, geom, fparams):
     hi = ws.hi
     copied = ws.copied
     kx = ws.earth[0]
-    speed = ws.speed_x
     fh = ws.fx[H]
     fm = ws.fx[M]
     fn = ws.fx[N]
@@ -145,23 +168,20 @@ def x_fluxes(U, ws, geom, fparams):
     g_n = fparams[P.G_N]
     ny_tot, nx_tot = h.shape
     for j in prange(GHOST, ny_tot - GHOST):
-        smax = 0.0
         if lo[j] <= hi[j]:
             west = lo[j] if lo[j] > GHOST and not copied[j] else -1
             east = hi[j] + 1 if hi[j] < nx_tot - GHOST - 1 else -1
             _, _, _, eh, eu, ev = _cell_faces(h, u, v, solid, j, lo[j] - 1, 0, 1, theta)
             for i in range(lo[j], hi[j] + 2):
                 wh, wu, wv, nh, nu, nv = _cell_faces(h, u, v, solid, j, i, 0, 1, theta)
-                a, b, c, s = pair_flux(solid[j, i - 1], solid[j, i], rest[j, i - 1] and rest[j, i],
-                                        eh, eu, ev, wh, wu, wv, kx[j, i - 1] * g_n, kx[j, i] * g_n)
+                a, b, c = pair_flux(solid[j, i - 1], solid[j, i], rest[j, i - 1] and rest[j, i],
+                                    eh, eu, ev, wh, wu, wv, kx[j, i - 1] * g_n, kx[j, i] * g_n)
                 if i == west or i == east:
                     a, b, c = 0.0, 0.0, 0.0
                 fh[j, i] = a
                 fm[j, i] = b
                 fn[j, i] = c
-                smax = max(smax, s)
                 eh, eu, ev = nh, nu, nv
-        speed[j] = smax
 
 
 @njit(cache=True, inline="always")
@@ -178,14 +198,13 @@ def _row_faces(h, u, v, solid, j, lo, hi, theta, out):
         out[5, i] = nu
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def y_fluxes(U, ws, geom, fparams):
     """Fluxes of the stage state ``U`` (as :func:`x_fluxes`) through the y-faces into
     ``ws.fy``: face j of column i (``fy[:, j, i]``) separates rows j - 1 and j, with the cells'
     cross-slope earth-pressure coefficients K_y (``ws.earth[1]``, 1 when hydrostatic).
 
-    Computed for the union of the active ranges of the two rows; ``ws.speed_y[j]`` gets
-    the largest wave speed over face row j, m/s. Face rows are split into
+    Computed for the union of the active ranges of the two rows. Face rows are split into
     ``rows.shape[0]`` blocks (``rows``: ``ws.row_buffers``); each block reconstructs every row
     once into its two row buffers ``rows[block]`` (shape (2, 6, NX)).
     """
@@ -197,7 +216,6 @@ def y_fluxes(U, ws, geom, fparams):
     lo = ws.lo
     hi = ws.hi
     ky = ws.earth[1]
-    speed = ws.speed_y
     rows = ws.row_buffers
     gh = ws.fy[H]
     gm = ws.fy[M]
@@ -222,23 +240,13 @@ def y_fluxes(U, ws, geom, fparams):
             r_lo = max(min(lo[j - 1], lo[j], lo[jn]), GHOST)
             r_hi = max(hi[j - 1], hi[j], hi[jn])
             _row_faces(h, u, v, solid, j, r_lo, r_hi, theta, above)
-            a_lo = min(lo[j - 1], lo[j])
-            a_hi = max(hi[j - 1], hi[j])
-            smax = 0.0
-            b_lo = max(lo[j - 1], lo[j])
-            b_hi = min(hi[j - 1], hi[j])
-            for i in range(a_lo, a_hi + 1):
-                a, b, c, s = pair_flux(solid[j - 1, i], solid[j, i], rest[j - 1, i] and rest[j, i],
-                                        below[3, i], below[4, i], below[5, i],
-                                        above[0, i], above[1, i], above[2, i],
-                                        ky[j - 1, i] * g_n, ky[j, i] * g_n)
-                if i < b_lo or i > b_hi:  # one side is a held cell: a wall
-                    a, b, c = 0.0, 0.0, 0.0
-                gh[j, i] = a
-                gn[j, i] = b
-                gm[j, i] = c
-                smax = max(smax, s)
-            speed[j] = smax
+            c = min(lo[j - 1], lo[j])  # a held cell on one side outside max lo..min hi: a wall
+            face_row_fluxes(max(hi[j - 1], hi[j]) + 1 - c, max(lo[j - 1], lo[j]) - c,
+                            min(hi[j - 1], hi[j]) - c, -1, solid[j - 1, c:], solid[j, c:],
+                            rest[j - 1, c:], rest[j, c:], ky[j - 1, c:], ky[j, c:], g_n,
+                            below[3, c:], below[4, c:], below[5, c:],
+                            above[0, c:], above[1, c:], above[2, c:],
+                            gh[j, c:], gn[j, c:], gm[j, c:])
             below, above = above, below
 
 

@@ -48,9 +48,9 @@ def face_flux(hl, ul, vl, hr, ur, vr, locked, gl, gr):
 
     ``gl`` and ``gr`` are each side's K g cos(zeta) (m/s^2; K the earth-pressure coefficient
     normal to the face, 1 when hydrostatic): pressure K g cos(zeta) h^2 / 2, wave speeds
-    u +- sqrt(K g cos(zeta) h). Returns (F_h, F_p, F_q, local wave speed) for the mass,
-    normal-momentum and transverse-momentum equations. ``locked`` faces pass no mass and only
-    the central momentum flux.
+    u +- sqrt(K g cos(zeta) h). Returns (F_h, F_p, F_q) for the mass, normal-momentum and
+    transverse-momentum equations. ``locked`` faces pass no mass and only the central momentum
+    flux. Without branches (every form computed, one selected), so loops over faces vectorise.
     """
     pl = hl * ul
     ql = hl * vl
@@ -60,19 +60,19 @@ def face_flux(hl, ul, vl, hr, ur, vr, locked, gl, gr):
     cr = math.sqrt(gr * hr)
     fpl = pl * ul + 0.5 * gl * hl * hl
     fpr = pr * ur + 0.5 * gr * hr * hr
-    if locked:
-        return 0.0, 0.5 * (fpl + fpr), 0.5 * (ql * ul + qr * ur), max(cl, cr)
     ap = max(ul + cl, ur + cr, 0.0)
     am = min(ul - cl, ur - cr, 0.0)
     width = ap - am
-    if width < 1e-14:
-        return 0.0, 0.0, 0.0, 0.0
     inv = 1.0 / width
     w = ap * am * inv
     fh = (ap * pl - am * pr) * inv + w * (hr - hl)
     fp = (ap * fpl - am * fpr) * inv + w * (pr - pl)
     fq = (ap * ql * ul - am * qr * ur) * inv + w * (qr - ql)
-    return fh, fp, fq, max(ap, -am)
+    if locked:
+        fh, fp, fq = 0.0, 0.5 * (fpl + fpr), 0.5 * (ql * ul + qr * ur)
+    elif width < 1e-14:
+        fh, fp, fq = 0.0, 0.0, 0.0
+    return fh, fp, fq
 
 
 @njit(cache=True, inline="always")
@@ -81,15 +81,17 @@ def pair_flux(solid_l, solid_r, locked, hl, ul, vl, hr, ur, vr, gl, gr):
     (``gl``, ``gr``: each cell's K g cos(zeta), see :func:`face_flux`).
 
     A solid cell on one side makes the face a slip wall: the state beyond it is the
-    mirror (h, -u, v) of the fluid side's, with its K, so no mass crosses.
+    mirror (h, -u, v) of the fluid side's, with its K, so no mass crosses; between two solid
+    cells nothing crosses.
     """
-    if solid_l and solid_r:
-        return 0.0, 0.0, 0.0, 0.0
     if solid_r:
-        return face_flux(hl, ul, vl, hl, -ul, vl, False, gl, gl)
-    if solid_l:
-        return face_flux(hr, -ur, vr, hr, ur, vr, False, gr, gr)
-    return face_flux(hl, ul, vl, hr, ur, vr, locked, gl, gr)
+        hr, ur, vr, gr = hl, -ul, vl, gl
+    elif solid_l:
+        hl, ul, vl, gl = hr, -ur, vr, gr
+    fh, fp, fq = face_flux(hl, ul, vl, hr, ur, vr, locked and not (solid_l or solid_r), gl, gr)
+    if solid_l and solid_r:
+        fh, fp, fq = 0.0, 0.0, 0.0
+    return fh, fp, fq
 
 
 @njit(cache=True, inline="always")
