@@ -110,10 +110,10 @@ def face_row_fluxes(n, open_lo, open_hi, wall_l, solid_l, solid_r, rest_l, rest_
         f_q[k] = c
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def velocities(U, h_dry, vel):
     """Desingularised cell velocities u = m / h, v = n / h (m/s) of the state ``U`` on the
-    whole grid into ``vel`` (2, NY, NX)."""
+    whole grid into ``vel`` (2, NY, NX) (no zero-division branch: the loop vectorises)."""
     h = U[H]
     m = U[M]
     n = U[N]

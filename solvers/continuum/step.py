@@ -118,7 +118,7 @@ def advance(ws, geom, inlet_rows, fparams, iparams, law_params, dt_max):
     ny_tot, nx_tot = rest.shape
     for j in range(ny_tot):
         for i in range(nx_tot):
-            rest[j, i] = m[j, i] == 0.0 and n[j, i] == 0.0
+            rest[j, i] = (m[j, i] == 0.0) & (n[j, i] == 0.0)
     inflow = 0.0
     outflow = 0.0
     if iparams[P.SCHEME] == MUSCL_HANCOCK:
