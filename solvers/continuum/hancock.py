@@ -273,7 +273,7 @@ def face_fluxes(ws, geom, inlet_rows, fparams, iparams):
             _open_fraction(n, ap_y[j, c:], fy[0, j, c:], fy[1, j, c:], fy[2, j, c:])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _open_fraction(n, aperture, f_h, f_m, f_n):
     """The fluxes of a row of n faces times the faces' open fractions (1-D views from the
     row's first face)."""
