@@ -34,7 +34,7 @@ from numba import njit, prange
 from . import params as P
 from .fields import H, M, N
 from .kernels import GHOST, face_row_fluxes
-from .numerics import COULOMB, admissible, basal_mu, slope
+from .numerics import COULOMB, MU_IB, POULIQUEN, admissible, basal_mu, slope
 
 __all__ = ["cut_contents", "cut_states", "drain_fractions", "face_fluxes", "limit_draining",
            "predict_faces"]
@@ -135,13 +135,17 @@ def predict_faces(U, ws, geom, inlet_rows, dt, fparams, iparams, law_params):
                 h_no[k] = 0.0
                 u_no[k] = 0.0
                 v_no[k] = 0.0
-        # the law is a constant in each call: no branch on it in the Coulomb law's loop
+        # the law is a constant in each call: no branch on it in the loop
         if law == COULOMB:
             _half_step(n, COULOMB, law_params, inlet_end, half, rx, ry, g_n, g_x, h_dry,
                        h_row[1:], u_row[1:], v_row[1:], kx[j, first:], ky[j, first:],
                        h_e, u_e, v_e, h_no, u_no, v_no, h_w, u_w, v_w)
+        elif law == MU_IB:
+            _half_step(n, MU_IB, law_params, inlet_end, half, rx, ry, g_n, g_x, h_dry,
+                       h_row[1:], u_row[1:], v_row[1:], kx[j, first:], ky[j, first:],
+                       h_e, u_e, v_e, h_no, u_no, v_no, h_w, u_w, v_w)
         else:
-            _half_step(n, law, law_params, inlet_end, half, rx, ry, g_n, g_x, h_dry,
+            _half_step(n, POULIQUEN, law_params, inlet_end, half, rx, ry, g_n, g_x, h_dry,
                        h_row[1:], u_row[1:], v_row[1:], kx[j, first:], ky[j, first:],
                        h_e, u_e, v_e, h_no, u_no, v_no, h_w, u_w, v_w)
         # the faces, plus or minus the half-slopes: south, north (reading the half-step state in
