@@ -72,10 +72,6 @@ class Workspace(NamedTuple):
     """Largest |u| + c per row (NY,), m/s."""
     ay: np.ndarray
     """Largest |v| + c per row (NY,), m/s."""
-    speed_x: np.ndarray
-    """Largest x-face wave speed per row (NY,), m/s."""
-    speed_y: np.ndarray
-    """Largest y-face wave speed per face row (NY + 1,), m/s."""
     bad: np.ndarray
     """Per row, the first column holding a non-finite or negative thickness, else -1."""
     out: np.ndarray
@@ -100,7 +96,7 @@ class Workspace(NamedTuple):
             row_buffers=np.empty((min(threads, ny), 2, 6, nx) if two_stage else (1, 2, 6, 0)),
             lo=np.empty(ny, dtype=np.int64), hi=np.empty(ny, dtype=np.int64),
             copied=np.empty(ny, dtype=np.bool_),
-            ax=np.empty(ny), ay=np.empty(ny), speed_x=np.empty(ny), speed_y=np.empty(ny + 1),
+            ax=np.empty(ny), ay=np.empty(ny),
             bad=np.empty(ny, dtype=np.int64), out=np.empty(4),
         )
         ws.clear()
