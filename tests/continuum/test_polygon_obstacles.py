@@ -24,6 +24,16 @@ errors lie a factor 4 or more inside them, while the staircase's steps (F = 4, 1
 put the jump 3.8 deg too steep and 10.7 % too deep at 2 mm (3.1 deg, 4.1 % at 1 mm)."""
 
 
+PAPER_X = 0.150 + 1e-3 * (np.arange(330) + 0.5)
+PAPER_Y = 1e-3 * (np.arange(200) + 0.5)
+"""Cell centres (m) of the paper chute's interior on a 1 mm grid."""
+
+
+def _paper_cut_cells(scene):
+    """The cut cells of ``scene``'s obstacles on the paper chute's 1 mm grid (2 ghost cells)."""
+    return build_cut_cells(scene, PAPER_X, PAPER_Y, 1e-3, 1e-3, 2)
+
+
 def _sampled_fraction(ob, x0: float, y0: float, d: float, n: int = 300) -> float:
     """Fraction of the square cell [x0, x0 + d] x [y0, y0 + d] inside ``ob``, by n x n points."""
     s = (np.arange(n) + 0.5) / n * d
@@ -37,10 +47,7 @@ def test_cut_cell_fractions_and_apertures_are_the_polygons(ob):
     # concave and convex, at angles to the grid: the areas sum to the polygon's, every cut
     # cell's fraction and a sample of face apertures agree with a 300 x 300 point count
     dx = 1e-3
-    scene = preset("paper-2022").model_copy(update={"obstacles": [ob]})
-    x = 0.150 + dx * (np.arange(330) + 0.5)
-    y = dx * (np.arange(200) + 0.5)
-    cut = build_cut_cells(scene, x, y, dx, dx, 2)
+    cut = _paper_cut_cells(preset("paper-2022").model_copy(update={"obstacles": [ob]}))
     v = np.asarray(ob.vertices)
     inner = (slice(2, -2), slice(2, -2))
     assert ((1.0 - cut.alpha[inner]).sum() * dx * dx == pytest.approx(geometry.signed_area(v), rel=1e-12))
@@ -60,12 +67,9 @@ def test_cut_cell_fractions_and_apertures_are_the_polygons(ob):
 def test_a_polygon_on_grid_lines_cuts_no_cell():
     # a square whose edges lie on cell faces (to round-off: 0.150 + 140 * 0.001 is not 0.290):
     # whole cells solid, every face open or closed
-    dx = 1e-3
     scene = preset("paper-2022").model_copy(update={"obstacles": [
         Polygon(vertices=[(0.290, 0.090), (0.310, 0.090), (0.310, 0.110), (0.290, 0.110)])]})
-    x = 0.150 + dx * (np.arange(330) + 0.5)
-    y = dx * (np.arange(200) + 0.5)
-    cut = build_cut_cells(scene, x, y, dx, dx, 2)
+    cut = _paper_cut_cells(scene)
     for fractions in (cut.alpha, cut.ap_x, cut.ap_y):
         assert (np.minimum(fractions, 1.0 - fractions) < 1e-12).all()
     assert cut.solid.sum() == 400
@@ -80,10 +84,7 @@ def test_a_corner_cell_keeps_each_edges_wall(ob):
     # its summed normal (the apertures' imbalance); a straight wall keeps its single normal.
     # No vertex on a grid line (there its two edges start in different cells)
     dx = 1e-3
-    scene = preset("paper-2022").model_copy(update={"obstacles": [ob]})
-    x = 0.150 + dx * (np.arange(330) + 0.5)
-    y = dx * (np.arange(200) + 0.5)
-    cut = build_cut_cells(scene, x, y, dx, dx, 2)
+    cut = _paper_cut_cells(preset("paper-2022").model_copy(update={"obstacles": [ob]}))
     v = np.asarray(ob.vertices)
     edges = np.roll(v, -1, axis=0) - v
     assert np.hypot(cut.pieces[:, 1], cut.pieces[:, 2]).sum() == pytest.approx(
@@ -109,7 +110,7 @@ def test_a_corner_cell_keeps_each_edges_wall(ob):
 def test_a_cylinder_keeps_one_wall_normal_per_cell():
     paper = preset("paper-2022")
     dx = 1e-3
-    cut = build_cut_cells(paper, 0.150 + dx * (np.arange(330) + 0.5), dx * (np.arange(200) + 0.5), dx, dx, 2)
+    cut = _paper_cut_cells(paper)
     start, pieces = cut.wall_pieces(dx, dx)
     assert not cut.pieces.size and not pieces.size and not start.any()
 
@@ -117,16 +118,13 @@ def test_a_cylinder_keeps_one_wall_normal_per_cell():
 def test_the_256_gon_cuts_the_cells_of_its_cylinder():
     # vertices on the circle: per cell the solid area differs by the segments between the
     # polygon and the circle, r (1 - cos(pi / 256)) = 1.05 um deep: under 1.5 um x 1 mm a cell
-    dx = 1e-3
     paper = preset("paper-2022")
     ob = paper.obstacles[0]
     phi = 2 * math.pi * np.arange(256) / 256
     gon = Polygon(vertices=[(ob.center[0] + ob.radius * math.cos(p), ob.center[1] + ob.radius * math.sin(p))
                             for p in phi])
-    x = 0.150 + dx * (np.arange(330) + 0.5)
-    y = dx * (np.arange(200) + 0.5)
-    a = build_cut_cells(paper, x, y, dx, dx, 2)
-    b = build_cut_cells(paper.model_copy(update={"obstacles": [gon]}), x, y, dx, dx, 2)
+    a = _paper_cut_cells(paper)
+    b = _paper_cut_cells(paper.model_copy(update={"obstacles": [gon]}))
     assert np.abs(a.alpha - b.alpha).max() < 1.5e-3
     assert (a.solid == b.solid).all()
 
